@@ -1,0 +1,44 @@
+//! Arguments shared by the subcommands that read a dataset, and their resolution into library options.
+
+use crate::dataset::{Dataset, Kind, LoadOptions, OpenOptions};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct DatasetArgs {
+    /// Dataset root (SemanticKITTI/ScribbleKITTI root with sequences/, nuScenes dataroot, .mcap, or one .bin/.pcd.bin)
+    pub root: PathBuf,
+    /// Dataset kind (detected from the layout when omitted)
+    #[arg(long = "dataset", value_enum)]
+    pub kind: Option<Kind>,
+    /// KITTI label folder inside each sequence (default: labels, or scribbles for ScribbleKITTI)
+    #[arg(long)]
+    pub label_dir: Option<String>,
+    /// nuScenes version folder (default: v1.0-trainval, v1.0-mini or v1.0-test, whichever exists)
+    #[arg(long)]
+    pub version: Option<String>,
+    /// MCAP topic to read (repeatable; default: every PointCloud2 topic)
+    #[arg(long = "topic")]
+    pub topics: Vec<String>,
+    /// A label configuration in the format of semantic-kitti.yaml, replacing the built-in map
+    #[arg(long)]
+    pub label_config: Option<PathBuf>,
+    /// Drop points with non-finite values (counted and reported) instead of failing the scan
+    #[arg(long)]
+    pub drop_invalid: bool,
+}
+
+impl DatasetArgs {
+    pub fn open(&self) -> anyhow::Result<Dataset> {
+        let opts = OpenOptions {
+            kind: self.kind,
+            label_dir: self.label_dir.clone(),
+            version: self.version.clone(),
+            topics: self.topics.clone(),
+            label_config: self.label_config.clone(),
+        };
+        Ok(Dataset::open(&self.root, &opts)?)
+    }
+    pub fn load_options(&self) -> LoadOptions {
+        LoadOptions { drop_invalid: self.drop_invalid }
+    }
+}

@@ -1,0 +1,98 @@
+//! The command line: argument structs per subcommand (one file each), one printer for all output,
+//! and the exit code policy — 0 all done, 1 some scans failed or a check found problems, 2 the
+//! command could not run at all.
+
+mod args;
+mod demo;
+mod info;
+mod synth;
+
+pub use args::DatasetArgs;
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+
+#[derive(Parser, Debug)]
+#[command(name = "lasermix", version, about = "Prepare LiDAR segmentation datasets for semi-supervised training (LaserMix)")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Describe a dataset: scans, points, labels, inclination, beams, problems
+    Info(info::InfoArgs),
+    /// Generate a synthetic dataset in the layout of SemanticKITTI, ScribbleKITTI or nuScenes
+    Synth(synth::SynthArgs),
+    /// Generate a small dataset and run the pipeline on it
+    Demo(demo::DemoArgs),
+}
+
+/// The outcome of a subcommand, mapped to the exit code.
+pub enum Outcome {
+    Ok,
+    /// the command ran, but some items failed or a check did not pass
+    Partial,
+}
+
+pub fn main() -> i32 {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info(a) => info::run(a),
+        Command::Synth(a) => synth::run(a),
+        Command::Demo(a) => demo::run(a),
+    };
+    match result {
+        Ok(Outcome::Ok) => 0,
+        Ok(Outcome::Partial) => 1,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            2
+        }
+    }
+}
+
+/// All output goes through here: human text on stdout, or one JSON document with `--json`.
+pub struct Printer {
+    pub json: bool,
+    pub quiet: bool,
+}
+
+impl Printer {
+    pub fn line(&self, s: impl AsRef<str>) {
+        if !self.json && !self.quiet {
+            println!("{}", s.as_ref());
+        }
+    }
+    pub fn emit_json(&self, v: &impl serde::Serialize) -> anyhow::Result<()> {
+        if self.json {
+            println!("{}", serde_json::to_string_pretty(v)?);
+        }
+        Ok(())
+    }
+    /// A warning or per-item error: always on stderr.
+    pub fn warn(&self, s: impl AsRef<str>) {
+        eprintln!("warning: {}", s.as_ref());
+    }
+    /// A progress bar with rate and ETA on a terminal; hidden otherwise or when quiet.
+    pub fn progress(&self, len: usize, what: &str) -> ProgressBar {
+        if self.quiet || !std::io::stderr().is_terminal() {
+            return ProgressBar::hidden();
+        }
+        let pb = ProgressBar::new(len as u64);
+        pb.set_style(
+            ProgressStyle::with_template("{msg:>10} [{bar:40}] {pos}/{len} {per_sec} ETA {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        pb.set_message(what.to_string());
+        pb
+    }
+}
+
+/// A rayon pool of `jobs` threads (0 = one per core).
+pub fn pool(jobs: usize) -> anyhow::Result<rayon::ThreadPool> {
+    Ok(rayon::ThreadPoolBuilder::new().num_threads(jobs).build()?)
+}

@@ -1,0 +1,50 @@
+//! `lasermix synth`: generate a synthetic dataset.
+
+use super::{Outcome, Printer};
+use crate::dataset::Kind;
+use crate::synth::{write::generate, SynthOptions};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct SynthArgs {
+    /// Output directory (the dataset root)
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Layout to write
+    #[arg(long = "dataset", value_enum, default_value = "semantickitti")]
+    pub kind: Kind,
+    /// Number of sequences (KITTI, numbered 00, 01, …) or scenes (nuScenes)
+    #[arg(long, default_value_t = 2)]
+    pub sequences: usize,
+    /// Scans per sequence or scene
+    #[arg(long, default_value_t = 10)]
+    pub scans_per_sequence: usize,
+    #[arg(long, default_value_t = 1205)]
+    pub seed: u64,
+    /// Worker threads (0 = one per core)
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    #[arg(long)]
+    pub quiet: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
+    let p = Printer { json: a.json, quiet: a.quiet };
+    let opts = SynthOptions { kind: a.kind, sequences: a.sequences, scans_per_sequence: a.scans_per_sequence, seed: a.seed };
+    let pb = p.progress(a.sequences * a.scans_per_sequence, "synth");
+    let start = std::time::Instant::now();
+    let summary = super::pool(a.jobs)?.install(|| generate(&a.out, &opts, &|| pb.inc(1)))?;
+    pb.finish_and_clear();
+    let secs = start.elapsed().as_secs_f64();
+    p.emit_json(&serde_json::json!({"out": a.out, "dataset": a.kind.name(), "scans": summary.scans, "points": summary.points, "seconds": secs}))?;
+    p.line(format!(
+        "wrote {} {} scans ({} points) to {} in {secs:.1} s",
+        summary.scans,
+        a.kind.name(),
+        summary.points,
+        a.out.display()
+    ));
+    Ok(Outcome::Ok)
+}

@@ -1,0 +1,433 @@
+//! Datasets: detecting what a ROOT holds (SemanticKITTI, ScribbleKITTI, a nuScenes dataroot, MCAP
+//! recordings, or a single point file), listing its scans in a stable order, and loading one scan
+//! with its labels validated against the dataset's label map.
+
+use crate::error::{Error, Result};
+use crate::formats::{kitti, mcap, nuscenes};
+use crate::labels::LabelMap;
+use crate::scan::Scan;
+use crate::subsets::{self, Subset};
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Kind {
+    #[value(name = "semantickitti")]
+    SemanticKitti,
+    #[value(name = "scribblekitti")]
+    ScribbleKitti,
+    #[value(name = "nuscenes")]
+    NuScenes,
+    #[value(name = "mcap")]
+    Mcap,
+}
+
+impl Kind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::SemanticKitti => "semantickitti",
+            Kind::ScribbleKitti => "scribblekitti",
+            Kind::NuScenes => "nuscenes",
+            Kind::Mcap => "mcap",
+        }
+    }
+    pub fn is_kitti(self) -> bool {
+        matches!(self, Kind::SemanticKitti | Kind::ScribbleKitti)
+    }
+}
+
+/// Where a scan's points are and how they are encoded.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Points {
+    KittiBin(PathBuf),
+    PcdBin(PathBuf),
+    Mcap { file: PathBuf, topic: String, index: usize },
+}
+
+/// One scan of a dataset, not yet loaded.
+#[derive(Clone, Debug)]
+pub struct ScanRef {
+    /// `SS/FFFFFF` (KITTI), the sample_data token (nuScenes), `<topic>/<index>` (MCAP)
+    pub id: String,
+    /// sequence number, scene name, or topic
+    pub sequence: String,
+    /// order inside its sequence (0-based)
+    pub frame: usize,
+    pub points: Points,
+    pub labels: Option<PathBuf>,
+    /// nuScenes sample token (the LaserMix lists name these)
+    pub sample_token: Option<String>,
+    pub log_time: Option<u64>,
+    pub subset: Subset,
+}
+
+impl ScanRef {
+    /// The source files, for manifests.
+    pub fn sources(&self) -> Vec<String> {
+        let p = match &self.points {
+            Points::KittiBin(p) | Points::PcdBin(p) | Points::Mcap { file: p, .. } => p,
+        };
+        std::iter::once(p).chain(self.labels.as_ref()).map(|p| p.display().to_string()).collect()
+    }
+    pub fn points_path(&self) -> &Path {
+        match &self.points {
+            Points::KittiBin(p) | Points::PcdBin(p) | Points::Mcap { file: p, .. } => p,
+        }
+    }
+}
+
+/// How to open a ROOT.
+#[derive(Clone, Debug, Default)]
+pub struct OpenOptions {
+    pub kind: Option<Kind>,
+    /// KITTI label folder (default `labels`, `scribbles` for ScribbleKITTI)
+    pub label_dir: Option<String>,
+    /// nuScenes version folder (default: the first of v1.0-trainval, v1.0-mini, v1.0-test)
+    pub version: Option<String>,
+    /// MCAP topics (default: every PointCloud2 topic)
+    pub topics: Vec<String>,
+    /// a `semantic-kitti.yaml`-style label configuration replacing the built-in map
+    pub label_config: Option<PathBuf>,
+}
+
+/// How to load a scan.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LoadOptions {
+    /// drop points with non-finite values instead of failing
+    pub drop_invalid: bool,
+}
+
+/// A loaded scan and what was dropped on the way.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub scan: Scan,
+    /// points dropped for non-finite values (only with `drop_invalid`)
+    pub dropped: usize,
+    /// NaN points of non-dense PointCloud2 clouds, skipped as the format intends
+    pub skipped_nan: usize,
+}
+
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    pub kind: Kind,
+    pub root: PathBuf,
+    pub scans: Vec<ScanRef>,
+    pub label_map: LabelMap,
+    /// things found wrong while listing (reported by `info`)
+    pub problems: Vec<String>,
+}
+
+fn not_dataset(path: &Path, why: impl Into<String>) -> Error {
+    Error::NotADataset { path: path.to_path_buf(), why: why.into() }
+}
+
+fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| Error::io(dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
+    v.sort();
+    Ok(v)
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
+impl Dataset {
+    /// Detects and lists the dataset at `root`.
+    pub fn open(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
+        if !root.exists() {
+            return Err(Error::io(root, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory")));
+        }
+        let kind = match opts.kind {
+            Some(k) => k,
+            None => detect(root)?,
+        };
+        let mut ds = match kind {
+            Kind::SemanticKitti | Kind::ScribbleKitti => open_kitti(root, kind, opts)?,
+            Kind::NuScenes => open_nuscenes(root, opts)?,
+            Kind::Mcap => open_mcap(root, opts)?,
+        };
+        if let Some(cfg) = &opts.label_config {
+            ds.label_map = LabelMap::from_yaml(cfg)?;
+        }
+        Ok(ds)
+    }
+
+    /// Loads one scan: points, labels (count and ids checked) and the non-finite policy.
+    pub fn load(&self, r: &ScanRef, opts: LoadOptions) -> Result<Loaded> {
+        let (mut scan, skipped_nan) = match &r.points {
+            Points::KittiBin(p) => (kitti::read_bin(p)?, 0),
+            Points::PcdBin(p) => (nuscenes::read_pcd_bin(p)?, 0),
+            Points::Mcap { file, topic, index } => mcap::read_scan(file, topic, *index)?,
+        };
+        if let Some(lp) = &r.labels {
+            let labels = match self.kind {
+                Kind::NuScenes => nuscenes::read_lidarseg(lp, scan.len())?,
+                _ => kitti::read_label(lp, scan.len())?,
+            };
+            self.label_map.check(&labels, lp)?;
+            scan.labels = Some(labels);
+        }
+        let mut dropped = 0;
+        if let Some(i) = scan.first_non_finite() {
+            if !opts.drop_invalid {
+                return Err(Error::NonFinite { path: r.points_path().to_path_buf(), index: i });
+            }
+            dropped = scan.drop_non_finite();
+        }
+        Ok(Loaded { scan, dropped, skipped_nan })
+    }
+
+    /// Scans of one standard subset (`None`: all).
+    pub fn subset(&self, subset: Option<Subset>) -> Vec<&ScanRef> {
+        self.scans.iter().filter(|s| subset.is_none_or(|w| s.subset == w)).collect()
+    }
+
+    /// Looks scans up by id.
+    pub fn index_by_id(&self) -> HashMap<&str, usize> {
+        self.scans.iter().enumerate().map(|(i, s)| (s.id.as_str(), i)).collect()
+    }
+}
+
+/// Guesses the dataset kind from the layout.
+pub fn detect(root: &Path) -> Result<Kind> {
+    let name = file_name(root);
+    if root.is_file() {
+        return if name.ends_with(".mcap") {
+            Ok(Kind::Mcap)
+        } else if name.ends_with(".pcd.bin") {
+            Ok(Kind::NuScenes)
+        } else if name.ends_with(".bin") {
+            Ok(Kind::SemanticKitti)
+        } else {
+            Err(not_dataset(root, "a single file must be a KITTI .bin, a nuScenes .pcd.bin or an .mcap"))
+        };
+    }
+    if root.join("sequences").is_dir() {
+        let seqs = sorted_entries(&root.join("sequences"))?;
+        let scribbles = seqs.iter().any(|s| s.join("scribbles").is_dir());
+        let labels = seqs.iter().any(|s| s.join("labels").is_dir());
+        return Ok(if scribbles && !labels { Kind::ScribbleKitti } else { Kind::SemanticKitti });
+    }
+    if root.join("samples").join("LIDAR_TOP").is_dir() || version_dir(root, None).is_some() {
+        return Ok(Kind::NuScenes);
+    }
+    if root.is_dir() && sorted_entries(root)?.iter().any(|p| file_name(p).ends_with(".mcap")) {
+        return Ok(Kind::Mcap);
+    }
+    Err(not_dataset(
+        root,
+        "found neither sequences/ (SemanticKITTI), samples/LIDAR_TOP or v1.0-*/ (nuScenes), nor .mcap files",
+    ))
+}
+
+fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
+    let label_map = LabelMap::semantickitti();
+    let mut problems = Vec::new();
+    let mut scans = Vec::new();
+    if root.is_file() {
+        let id = root.file_stem().map_or("scan".into(), |s| s.to_string_lossy().into_owned());
+        let label = root
+            .parent()
+            .and_then(Path::parent)
+            .map(|seq| seq.join("labels").join(format!("{id}.label")))
+            .filter(|p| p.is_file());
+        scans.push(ScanRef {
+            id,
+            sequence: String::new(),
+            frame: 0,
+            points: Points::KittiBin(root.to_path_buf()),
+            labels: label,
+            sample_token: None,
+            log_time: None,
+            subset: Subset::Other,
+        });
+        return Ok(Dataset { kind, root: root.into(), scans, label_map, problems });
+    }
+    let label_dir = opts
+        .label_dir
+        .clone()
+        .unwrap_or_else(|| if kind == Kind::ScribbleKitti { "scribbles".into() } else { "labels".into() });
+    let seq_root = root.join("sequences");
+    if !seq_root.is_dir() {
+        return Err(not_dataset(root, "no sequences/ folder"));
+    }
+    for seq_dir in sorted_entries(&seq_root)? {
+        if !seq_dir.is_dir() {
+            continue;
+        }
+        let seq = file_name(&seq_dir);
+        let velo = seq_dir.join("velodyne");
+        if !velo.is_dir() {
+            problems.push(format!("sequence {seq} has no velodyne/ folder"));
+            continue;
+        }
+        let mut frame = 0;
+        let mut unlabeled = 0;
+        for bin in sorted_entries(&velo)? {
+            if !file_name(&bin).ends_with(".bin") {
+                continue;
+            }
+            let stem = bin.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let label = seq_dir.join(&label_dir).join(format!("{stem}.label"));
+            let labels = label.is_file().then_some(label);
+            unlabeled += labels.is_none() as usize;
+            scans.push(ScanRef {
+                id: format!("{seq}/{stem}"),
+                sequence: seq.clone(),
+                frame,
+                points: Points::KittiBin(bin),
+                labels,
+                sample_token: None,
+                log_time: None,
+                subset: subsets::kitti_subset(&seq),
+            });
+            frame += 1;
+        }
+        if unlabeled > 0 && subsets::kitti_subset(&seq) != Subset::Test {
+            problems.push(format!("sequence {seq}: {unlabeled} scans without {label_dir}/ files"));
+        }
+    }
+    if scans.is_empty() {
+        return Err(not_dataset(root, "sequences/ holds no velodyne/*.bin scans"));
+    }
+    Ok(Dataset { kind, root: root.into(), scans, label_map, problems })
+}
+
+fn version_dir(root: &Path, version: Option<&str>) -> Option<PathBuf> {
+    let candidates: Vec<&str> = match version {
+        Some(v) => vec![v],
+        None => vec!["v1.0-trainval", "v1.0-mini", "v1.0-test"],
+    };
+    candidates.into_iter().map(|v| root.join(v)).find(|d| d.join("sample_data.json").is_file())
+}
+
+fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
+    let label_map = LabelMap::nuscenes();
+    let mut problems = Vec::new();
+    let plain = |p: PathBuf| {
+        let id = file_name(&p).trim_end_matches(".pcd.bin").to_string();
+        ScanRef {
+            id,
+            sequence: String::new(),
+            frame: 0,
+            points: Points::PcdBin(p),
+            labels: None,
+            sample_token: None,
+            log_time: None,
+            subset: Subset::Other,
+        }
+    };
+    if root.is_file() {
+        let scans = vec![plain(root.to_path_buf())];
+        return Ok(Dataset { kind: Kind::NuScenes, root: root.into(), scans, label_map, problems });
+    }
+    let Some(vdir) = version_dir(root, opts.version.as_deref()) else {
+        let dir = root.join("samples").join("LIDAR_TOP");
+        if !dir.is_dir() {
+            return Err(not_dataset(root, "no v1.0-*/sample_data.json and no samples/LIDAR_TOP/"));
+        }
+        problems.push("no v1.0-*/ tables: scans listed from samples/LIDAR_TOP without tokens, scenes or labels".into());
+        let scans: Vec<ScanRef> =
+            sorted_entries(&dir)?.into_iter().filter(|p| file_name(p).ends_with(".pcd.bin")).map(plain).collect();
+        return Ok(Dataset { kind: Kind::NuScenes, root: root.into(), scans, label_map, problems });
+    };
+    let mini = file_name(&vdir).contains("mini");
+    let scenes: Vec<nuscenes::SceneRec> = nuscenes::read_table(&vdir, "scene")?;
+    let samples: Vec<nuscenes::SampleRec> = nuscenes::read_table(&vdir, "sample")?;
+    let sample_data: Vec<nuscenes::SampleDataRec> = nuscenes::read_table(&vdir, "sample_data")?;
+    let lidarseg: Vec<nuscenes::LidarsegRec> = if vdir.join("lidarseg.json").is_file() {
+        nuscenes::read_table(&vdir, "lidarseg")?
+    } else {
+        Vec::new()
+    };
+    let sample_by_token: HashMap<&str, &nuscenes::SampleRec> = samples.iter().map(|s| (s.token.as_str(), s)).collect();
+    let lidar_by_sample: HashMap<&str, &nuscenes::SampleDataRec> = sample_data
+        .iter()
+        .filter(|sd| sd.is_key_frame && sd.filename.starts_with("samples/LIDAR_TOP/"))
+        .map(|sd| (sd.sample_token.as_str(), sd))
+        .collect();
+    let seg_by_sd: HashMap<&str, &str> =
+        lidarseg.iter().map(|l| (l.sample_data_token.as_str(), l.filename.as_str())).collect();
+    let mut scans = Vec::new();
+    let mut scenes_sorted: Vec<&nuscenes::SceneRec> = scenes.iter().collect();
+    scenes_sorted.sort_by(|a, b| a.name.cmp(&b.name));
+    for scene in scenes_sorted {
+        let subset = subsets::nuscenes_subset(&scene.name, mini);
+        let mut token = scene.first_sample_token.as_str();
+        let mut frame = 0;
+        let mut seen = 0;
+        while !token.is_empty() {
+            let Some(sample) = sample_by_token.get(token) else {
+                problems.push(format!("scene {}: sample {token} is not in sample.json", scene.name));
+                break;
+            };
+            seen += 1;
+            if seen > samples.len() {
+                problems.push(format!("scene {}: the sample chain loops", scene.name));
+                break;
+            }
+            match lidar_by_sample.get(token) {
+                Some(sd) => {
+                    let labels = seg_by_sd.get(sd.token.as_str()).map(|f| root.join(f));
+                    if let Some(l) = &labels {
+                        if !l.is_file() {
+                            problems.push(format!("lidarseg file {} is missing", l.display()));
+                        }
+                    }
+                    scans.push(ScanRef {
+                        id: sd.token.clone(),
+                        sequence: scene.name.clone(),
+                        frame,
+                        points: Points::PcdBin(root.join(&sd.filename)),
+                        labels: labels.filter(|l| l.is_file()),
+                        sample_token: Some(sample.token.clone()),
+                        log_time: Some(sd.timestamp.max(0) as u64 * 1000),
+                        subset,
+                    });
+                    frame += 1;
+                }
+                None => problems.push(format!("sample {token} has no LIDAR_TOP key frame")),
+            }
+            token = sample.next.as_str();
+        }
+    }
+    Ok(Dataset { kind: Kind::NuScenes, root: root.into(), scans, label_map, problems })
+}
+
+fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
+    let files: Vec<PathBuf> = if root.is_file() {
+        vec![root.to_path_buf()]
+    } else {
+        sorted_entries(root)?.into_iter().filter(|p| file_name(p).ends_with(".mcap")).collect()
+    };
+    let many = files.len() > 1;
+    let mut scans = Vec::new();
+    let mut problems = Vec::new();
+    for file in files {
+        let msgs = mcap::list(&file, &opts.topics)?;
+        if msgs.is_empty() {
+            problems.push(format!("{}: no PointCloud2 messages on the chosen topics", file.display()));
+        }
+        let stem = file_name(&file).trim_end_matches(".mcap").to_string();
+        let mut per_topic: BTreeMap<String, usize> = BTreeMap::new();
+        for m in msgs {
+            *per_topic.entry(m.topic.clone()).or_default() += 1;
+            let id = if many { format!("{stem}{}/{}", m.topic, m.index) } else { format!("{}/{}", m.topic, m.index) };
+            scans.push(ScanRef {
+                id,
+                sequence: if many { format!("{stem}{}", m.topic) } else { m.topic.clone() },
+                frame: m.index,
+                points: Points::Mcap { file: file.clone(), topic: m.topic, index: m.index },
+                labels: None,
+                sample_token: None,
+                log_time: Some(m.log_time),
+                subset: Subset::Other,
+            });
+        }
+    }
+    Ok(Dataset { kind: Kind::Mcap, root: root.into(), scans, label_map: LabelMap::semantickitti(), problems })
+}

@@ -1,0 +1,51 @@
+//! KITTI odometry point files (`.bin`: f32 x, y, z, remission) and SemanticKITTI label files
+//! (`.label`: u32, semantic id in the low 16 bits, instance id in the high 16).
+
+use crate::error::{Error, Result};
+use crate::scan::Scan;
+use std::path::Path;
+
+/// Reads a KITTI `.bin`. A size that is not a multiple of 16 bytes is an error.
+pub fn read_bin(path: &Path) -> Result<Scan> {
+    let mut cols = super::read_f32_records(path, 4)?.into_iter();
+    let mut next = || cols.next().unwrap_or_default();
+    Ok(Scan { x: next(), y: next(), z: next(), intensity: next(), ..Default::default() })
+}
+
+/// Reads a `.label` file; its count must equal `points`.
+pub fn read_label(path: &Path, points: usize) -> Result<Vec<u32>> {
+    let bytes = super::map_file(path)?;
+    if bytes.len() % 4 != 0 {
+        return Err(Error::BadSize { path: path.to_path_buf(), size: bytes.len() as u64, record: 4 });
+    }
+    if bytes.len() / 4 != points {
+        return Err(Error::CountMismatch { path: path.to_path_buf(), points, labels: bytes.len() / 4 });
+    }
+    Ok(bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+}
+
+/// The bytes of a KITTI `.bin` for `scan`.
+pub fn encode_bin(scan: &Scan) -> Vec<u8> {
+    let mut out = Vec::with_capacity(scan.len() * 16);
+    for i in 0..scan.len() {
+        for v in [scan.x[i], scan.y[i], scan.z[i], scan.intensity[i]] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    out
+}
+
+/// The bytes of a `.label` file.
+pub fn encode_label(labels: &[u32]) -> Vec<u8> {
+    labels.iter().flat_map(|l| l.to_le_bytes()).collect()
+}
+
+/// Writes `scan` as a `.bin` atomically.
+pub fn write_bin(path: &Path, scan: &Scan) -> Result<()> {
+    crate::atomic::write(path, &encode_bin(scan))
+}
+
+/// Writes labels as a `.label` atomically.
+pub fn write_label(path: &Path, labels: &[u32]) -> Result<()> {
+    crate::atomic::write(path, &encode_label(labels))
+}

@@ -1,0 +1,108 @@
+//! nuScenes files: `.pcd.bin` points (f32 x, y, z, intensity, ring), `_lidarseg.bin` labels (u8 fine
+//! class per point) and the JSON tables of a dataroot (`v1.0-*/scene.json`, `sample.json`,
+//! `sample_data.json`, `lidarseg.json`, `category.json`), of which only the used fields are read.
+
+use crate::error::{Error, Result};
+use crate::scan::Scan;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Reads a nuScenes `.pcd.bin`; ring is stored as a float and kept as u16.
+pub fn read_pcd_bin(path: &Path) -> Result<Scan> {
+    let mut cols = super::read_f32_records(path, 5)?.into_iter();
+    let mut next = || cols.next().unwrap_or_default();
+    let (x, y, z, intensity, ring_f) = (next(), next(), next(), next(), next());
+    let mut ring = Vec::with_capacity(ring_f.len());
+    for (i, r) in ring_f.iter().enumerate() {
+        if !(r.is_finite() && *r >= 0.0 && *r <= u16::MAX as f32) {
+            return Err(Error::invalid(path, format!("point {i} has ring {r}, not a laser index")));
+        }
+        ring.push(*r as u16);
+    }
+    Ok(Scan { x, y, z, intensity, ring: Some(ring), ..Default::default() })
+}
+
+/// Reads a `_lidarseg.bin`; its count must equal `points`.
+pub fn read_lidarseg(path: &Path, points: usize) -> Result<Vec<u32>> {
+    let bytes = super::map_file(path)?;
+    if bytes.len() != points {
+        return Err(Error::CountMismatch { path: path.to_path_buf(), points, labels: bytes.len() });
+    }
+    Ok(bytes.iter().map(|&b| b as u32).collect())
+}
+
+/// The bytes of a `.pcd.bin` (ring 0 where the scan has none).
+pub fn encode_pcd_bin(scan: &Scan) -> Vec<u8> {
+    let mut out = Vec::with_capacity(scan.len() * 20);
+    for i in 0..scan.len() {
+        let ring = scan.ring.as_ref().map_or(0.0, |r| r[i] as f32);
+        for v in [scan.x[i], scan.y[i], scan.z[i], scan.intensity[i], ring] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    out
+}
+
+/// Writes a `_lidarseg.bin`; every label must fit in a byte (fine ids are 0..31).
+pub fn write_lidarseg(path: &Path, labels: &[u32]) -> Result<()> {
+    let bytes = labels
+        .iter()
+        .map(|&l| u8::try_from(l).map_err(|_| Error::invalid(path, format!("label {l} does not fit a lidarseg byte"))))
+        .collect::<Result<Vec<u8>>>()?;
+    crate::atomic::write(path, &bytes)
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SceneRec {
+    pub token: String,
+    pub log_token: String,
+    pub nbr_samples: usize,
+    pub first_sample_token: String,
+    pub last_sample_token: String,
+    pub name: String,
+    pub description: String,
+}
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SampleRec {
+    pub token: String,
+    pub timestamp: i64,
+    pub prev: String,
+    pub next: String,
+    pub scene_token: String,
+}
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SampleDataRec {
+    pub token: String,
+    pub sample_token: String,
+    pub ego_pose_token: String,
+    pub calibrated_sensor_token: String,
+    pub timestamp: i64,
+    pub fileformat: String,
+    pub is_key_frame: bool,
+    pub height: u32,
+    pub width: u32,
+    pub filename: String,
+    pub prev: String,
+    pub next: String,
+}
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LidarsegRec {
+    pub token: String,
+    pub sample_data_token: String,
+    pub filename: String,
+}
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CategoryRec {
+    pub token: String,
+    pub name: String,
+    pub description: String,
+    #[serde(default)]
+    pub index: Option<u32>,
+}
+
+/// Reads one JSON table of a dataroot version folder.
+pub fn read_table<T: for<'de> Deserialize<'de>>(dir: &Path, name: &str) -> Result<Vec<T>> {
+    let path = dir.join(format!("{name}.json"));
+    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::Json { path, message: e.to_string() })
+}

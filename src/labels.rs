@@ -1,0 +1,298 @@
+//! Label maps: raw dataset ids to training classes (0 = ignore, 1..C), their names and colours,
+//! for SemanticKITTI (and ScribbleKITTI), nuScenes-lidarseg, and any `semantic-kitti.yaml`-style file.
+//! An unknown raw id is an error, never silently a class.
+
+use crate::error::{Error, Result};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// How class indices are written: lasermix's default (0 = ignore, classes 1..C) or
+/// mmdet3d's (classes 0..C-1, ignore = C).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClassIndexing {
+    #[default]
+    Ignore0,
+    Mmdet3d,
+}
+
+#[derive(Clone, Debug)]
+pub struct LabelMap {
+    pub name: String,
+    /// raw semantic id -> class (0 = ignore)
+    pub learning_map: BTreeMap<u32, u8>,
+    /// class -> raw id
+    pub learning_map_inv: Vec<u32>,
+    /// class names; index 0 is the ignore class
+    pub class_names: Vec<String>,
+    pub raw_names: BTreeMap<u32, String>,
+    /// RGB colour per raw id
+    pub raw_colors: BTreeMap<u32, [u8; 3]>,
+    lut: Vec<i16>,
+}
+
+/// SemanticKITTI: raw id, name, class, colour (BGR as in semantic-kitti-api's config).
+const SEMANTIC_KITTI: &[(u32, &str, u8, [u8; 3])] = &[
+    (0, "unlabeled", 0, [0, 0, 0]),
+    (1, "outlier", 0, [0, 0, 255]),
+    (10, "car", 1, [245, 150, 100]),
+    (11, "bicycle", 2, [245, 230, 100]),
+    (13, "bus", 5, [250, 80, 100]),
+    (15, "motorcycle", 3, [150, 60, 30]),
+    (16, "on-rails", 5, [255, 0, 0]),
+    (18, "truck", 4, [180, 30, 80]),
+    (20, "other-vehicle", 5, [255, 0, 0]),
+    (30, "person", 6, [30, 30, 255]),
+    (31, "bicyclist", 7, [200, 40, 255]),
+    (32, "motorcyclist", 8, [90, 30, 150]),
+    (40, "road", 9, [255, 0, 255]),
+    (44, "parking", 10, [255, 150, 255]),
+    (48, "sidewalk", 11, [75, 0, 75]),
+    (49, "other-ground", 12, [75, 0, 175]),
+    (50, "building", 13, [0, 200, 255]),
+    (51, "fence", 14, [50, 120, 255]),
+    (52, "other-structure", 0, [0, 150, 255]),
+    (60, "lane-marking", 9, [170, 255, 150]),
+    (70, "vegetation", 15, [0, 175, 0]),
+    (71, "trunk", 16, [0, 60, 135]),
+    (72, "terrain", 17, [80, 240, 150]),
+    (80, "pole", 18, [150, 240, 255]),
+    (81, "traffic-sign", 19, [0, 0, 255]),
+    (99, "other-object", 0, [255, 255, 50]),
+    (252, "moving-car", 1, [245, 150, 100]),
+    (253, "moving-bicyclist", 7, [200, 40, 255]),
+    (254, "moving-person", 6, [30, 30, 255]),
+    (255, "moving-motorcyclist", 8, [90, 30, 150]),
+    (256, "moving-on-rails", 5, [255, 0, 0]),
+    (257, "moving-bus", 5, [250, 80, 100]),
+    (258, "moving-truck", 4, [180, 30, 80]),
+    (259, "moving-other-vehicle", 5, [255, 0, 0]),
+];
+const SEMANTIC_KITTI_CLASSES: [u32; 20] = [0, 10, 11, 15, 18, 20, 30, 31, 32, 40, 44, 48, 49, 50, 51, 70, 71, 72, 80, 81];
+
+/// nuScenes-lidarseg: fine index (category.json `index`), name, challenge class (devkit mapping).
+pub const NUSCENES_FINE: &[(u32, &str, u8)] = &[
+    (0, "noise", 0),
+    (1, "animal", 0),
+    (2, "human.pedestrian.adult", 7),
+    (3, "human.pedestrian.child", 7),
+    (4, "human.pedestrian.construction_worker", 7),
+    (5, "human.pedestrian.personal_mobility", 0),
+    (6, "human.pedestrian.police_officer", 7),
+    (7, "human.pedestrian.stroller", 0),
+    (8, "human.pedestrian.wheelchair", 0),
+    (9, "movable_object.barrier", 1),
+    (10, "movable_object.debris", 0),
+    (11, "movable_object.pushable_pullable", 0),
+    (12, "movable_object.trafficcone", 8),
+    (13, "static_object.bicycle_rack", 0),
+    (14, "vehicle.bicycle", 2),
+    (15, "vehicle.bus.bendy", 3),
+    (16, "vehicle.bus.rigid", 3),
+    (17, "vehicle.car", 4),
+    (18, "vehicle.construction", 5),
+    (19, "vehicle.emergency.ambulance", 0),
+    (20, "vehicle.emergency.police", 0),
+    (21, "vehicle.motorcycle", 6),
+    (22, "vehicle.trailer", 9),
+    (23, "vehicle.truck", 10),
+    (24, "flat.driveable_surface", 11),
+    (25, "flat.other", 12),
+    (26, "flat.sidewalk", 13),
+    (27, "flat.terrain", 14),
+    (28, "static.manmade", 15),
+    (29, "static.other", 0),
+    (30, "static.vegetation", 16),
+    (31, "vehicle.ego", 0),
+];
+const NUSCENES_CLASSES: [&str; 17] = [
+    "ignore", "barrier", "bicycle", "bus", "car", "construction_vehicle", "motorcycle", "pedestrian",
+    "traffic_cone", "trailer", "truck", "driveable_surface", "other_flat", "sidewalk", "terrain", "manmade",
+    "vegetation",
+];
+/// RGB colour per nuScenes challenge class (lasermix's own palette, close to the KITTI one).
+const NUSCENES_CLASS_RGB: [[u8; 3]; 17] = [
+    [0, 0, 0], [255, 120, 50], [255, 192, 203], [255, 255, 0], [0, 150, 245], [0, 255, 255], [200, 180, 0],
+    [255, 0, 0], [255, 240, 150], [135, 60, 0], [160, 32, 240], [255, 0, 255], [139, 137, 137], [75, 0, 75],
+    [150, 240, 80], [230, 230, 250], [0, 175, 0],
+];
+
+impl LabelMap {
+    fn build(
+        name: &str,
+        learning_map: BTreeMap<u32, u8>,
+        learning_map_inv: Vec<u32>,
+        class_names: Vec<String>,
+        raw_names: BTreeMap<u32, String>,
+        raw_colors: BTreeMap<u32, [u8; 3]>,
+    ) -> Self {
+        let max = learning_map.keys().copied().max().unwrap_or(0) as usize;
+        let mut lut = vec![-1i16; max + 1];
+        for (&raw, &c) in &learning_map {
+            lut[raw as usize] = c as i16;
+        }
+        LabelMap { name: name.into(), learning_map, learning_map_inv, class_names, raw_names, raw_colors, lut }
+    }
+
+    /// The built-in SemanticKITTI map (also used by ScribbleKITTI, whose 0 means "no scribble").
+    pub fn semantickitti() -> Self {
+        let mut lm = BTreeMap::new();
+        let mut names = BTreeMap::new();
+        let mut colors = BTreeMap::new();
+        for &(raw, name, class, bgr) in SEMANTIC_KITTI {
+            lm.insert(raw, class);
+            names.insert(raw, name.to_string());
+            colors.insert(raw, [bgr[2], bgr[1], bgr[0]]);
+        }
+        let class_names = SEMANTIC_KITTI_CLASSES.iter().map(|r| names[r].clone()).collect();
+        Self::build("semantickitti", lm, SEMANTIC_KITTI_CLASSES.to_vec(), class_names, names, colors)
+    }
+
+    /// The built-in nuScenes-lidarseg map: 32 fine classes to the devkit's 16 challenge classes.
+    pub fn nuscenes() -> Self {
+        let mut lm = BTreeMap::new();
+        let mut names = BTreeMap::new();
+        let mut colors = BTreeMap::new();
+        let mut inv = vec![0u32; NUSCENES_CLASSES.len()];
+        for &(raw, name, class) in NUSCENES_FINE {
+            lm.insert(raw, class);
+            names.insert(raw, name.to_string());
+            colors.insert(raw, NUSCENES_CLASS_RGB[class as usize]);
+            if class > 0 && inv[class as usize] == 0 {
+                inv[class as usize] = raw;
+            }
+        }
+        let class_names = NUSCENES_CLASSES.iter().map(|s| s.to_string()).collect();
+        Self::build("nuscenes", lm, inv, class_names, names, colors)
+    }
+
+    /// Reads a label configuration in the format of semantic-kitti-api's `semantic-kitti.yaml`
+    /// (sections `labels`, `color_map` in BGR, `learning_map`, `learning_map_inv`).
+    pub fn from_yaml(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let doc = crate::yaml::parse(&text).map_err(|m| Error::invalid(path, m))?;
+        let num = |s: &str| s.trim().parse::<u32>().map_err(|_| Error::invalid(path, format!("not a number: {s:?}")));
+        let section = |name: &str| {
+            doc.maps.get(name).ok_or_else(|| Error::invalid(path, format!("no `{name}` section")))
+        };
+        let scalar = |v: &crate::yaml::Value| match v {
+            crate::yaml::Value::Scalar(s) => Ok(s.clone()),
+            _ => Err(Error::invalid(path, "expected a scalar")),
+        };
+        let mut lm = BTreeMap::new();
+        for (k, v) in section("learning_map")? {
+            let class = num(&scalar(v)?)?;
+            lm.insert(num(k)?, u8::try_from(class).map_err(|_| Error::invalid(path, "class above 255"))?);
+        }
+        let mut inv_pairs = BTreeMap::new();
+        for (k, v) in section("learning_map_inv")? {
+            inv_pairs.insert(num(k)?, num(&scalar(v)?)?);
+        }
+        let classes = inv_pairs.keys().max().map_or(0, |m| *m as usize + 1);
+        let mut inv = vec![0u32; classes];
+        for (c, r) in inv_pairs {
+            inv[c as usize] = r;
+        }
+        let mut names = BTreeMap::new();
+        if let Some(sec) = doc.maps.get("labels") {
+            for (k, v) in sec {
+                names.insert(num(k)?, scalar(v)?);
+            }
+        }
+        let mut colors = BTreeMap::new();
+        if let Some(sec) = doc.maps.get("color_map") {
+            for (k, v) in sec {
+                if let crate::yaml::Value::List(l) = v {
+                    if l.len() == 3 {
+                        let c: Vec<u8> = l.iter().map(|s| s.trim().parse().unwrap_or(0)).collect();
+                        colors.insert(num(k)?, [c[2], c[1], c[0]]);
+                    }
+                }
+            }
+        }
+        let class_names = inv.iter().map(|r| names.get(r).cloned().unwrap_or_else(|| format!("class-{r}"))).collect();
+        let name = path.file_stem().map_or("custom".into(), |s| s.to_string_lossy().into_owned());
+        Ok(Self::build(&name, lm, inv, class_names, names, colors))
+    }
+
+    /// Number of classes C, not counting the ignore class.
+    pub fn num_classes(&self) -> usize {
+        self.class_names.len().saturating_sub(1)
+    }
+
+    /// The class of a raw semantic id, or None when the id is unknown.
+    #[inline]
+    pub fn class_of(&self, raw_semantic: u32) -> Option<u8> {
+        match self.lut.get(raw_semantic as usize) {
+            Some(&c) if c >= 0 => Some(c as u8),
+            _ => None,
+        }
+    }
+
+    /// Maps raw stored labels (semantic in the low 16 bits) to class indices; the first unknown id
+    /// is an error naming `path`.
+    pub fn map_labels(&self, raw: &[u32], path: &Path, indexing: ClassIndexing) -> Result<Vec<u8>> {
+        raw.iter()
+            .map(|&r| {
+                let id = crate::scan::semantic(r);
+                self.class_of(id)
+                    .map(|c| self.index(c, indexing))
+                    .ok_or_else(|| Error::UnknownLabel { path: path.to_path_buf(), id, map: self.name.clone() })
+            })
+            .collect()
+    }
+
+    /// Checks that every raw id is known.
+    pub fn check(&self, raw: &[u32], path: &Path) -> Result<()> {
+        match raw.iter().map(|&r| crate::scan::semantic(r)).find(|&id| self.class_of(id).is_none()) {
+            Some(id) => Err(Error::UnknownLabel { path: path.to_path_buf(), id, map: self.name.clone() }),
+            None => Ok(()),
+        }
+    }
+
+    /// A class (0 = ignore) written under `indexing`.
+    #[inline]
+    pub fn index(&self, class: u8, indexing: ClassIndexing) -> u8 {
+        match indexing {
+            ClassIndexing::Ignore0 => class,
+            ClassIndexing::Mmdet3d if class == 0 => self.num_classes() as u8,
+            ClassIndexing::Mmdet3d => class - 1,
+        }
+    }
+
+    /// RGB colour of a class (that of its raw id in `learning_map_inv`).
+    pub fn class_color(&self, class: u8) -> [u8; 3] {
+        self.learning_map_inv
+            .get(class as usize)
+            .and_then(|r| self.raw_colors.get(r))
+            .copied()
+            .unwrap_or([0, 0, 0])
+    }
+
+    pub fn raw_name(&self, raw: u32) -> String {
+        self.raw_names.get(&raw).cloned().unwrap_or_else(|| "?".into())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn builtin_maps_have_their_class_counts_and_reject_unknown_ids() {
+        let k = LabelMap::semantickitti();
+        assert_eq!(k.num_classes(), 19);
+        assert_eq!(k.class_of(252), Some(1));
+        assert_eq!(k.class_of(52), Some(0));
+        assert_eq!(k.class_of(2), None);
+        assert_eq!(k.index(0, ClassIndexing::Mmdet3d), 19);
+        assert_eq!(k.index(1, ClassIndexing::Mmdet3d), 0);
+        let err = k.map_labels(&[10, 7], Path::new("a.label"), ClassIndexing::Ignore0).unwrap_err();
+        assert!(err.to_string().contains("unknown raw label id 7") && err.to_string().contains("a.label"));
+        let n = LabelMap::nuscenes();
+        assert_eq!(n.num_classes(), 16);
+        assert_eq!(n.class_of(17), Some(4));
+        assert_eq!(n.class_of(31), Some(0));
+        assert_eq!(n.class_of(32), None);
+        assert_eq!(n.class_names[16], "vegetation");
+    }
+}

@@ -1,0 +1,22 @@
+//! lasermix: prepares LiDAR segmentation datasets for semi-supervised training.
+//!
+//! The pipeline reads top to bottom as data flows: [`dataset`] lists and loads scans through the
+//! readers in [`formats`]; [`project`] and [`voxel`] turn one scan into a range image and a
+//! cylindrical voxel grid, which [`convert`] caches; [`split`] chooses labeled scans; [`mix`] makes
+//! LaserMix pairs and its baselines; [`synth`] generates realistic scenes for tests and demos.
+
+pub mod atomic;
+pub mod dataset;
+pub mod error;
+pub mod formats;
+pub mod info;
+pub mod labels;
+pub mod npy;
+pub mod rng;
+pub mod scan;
+pub mod subsets;
+pub mod synth;
+pub mod yaml;
+pub mod cli;
+
+pub use error::{Error, Result};

@@ -1,0 +1,122 @@
+//! The columnar scan: what every reader produces and every stage consumes.
+//! Coordinates and intensity are f32 as stored by the sensors' formats; labels are kept as stored
+//! (KITTI: semantic id in the low 16 bits, instance id in the high 16; nuScenes: the fine class id).
+
+/// One LiDAR sweep, column by column.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Scan {
+    pub x: Vec<f32>,
+    pub y: Vec<f32>,
+    pub z: Vec<f32>,
+    /// KITTI remission (0..1) or nuScenes intensity (0..255), as stored.
+    pub intensity: Vec<f32>,
+    /// Laser index, 0 = lowest beam (nuScenes, PointCloud2 `ring`).
+    pub ring: Option<Vec<u16>>,
+    /// Per-point time offset in seconds (PointCloud2 `t`/`time`).
+    pub time: Option<Vec<f32>>,
+    /// Raw labels as stored: `semantic | instance << 16`.
+    pub labels: Option<Vec<u32>>,
+}
+
+/// The semantic id of a raw stored label (low 16 bits).
+#[inline]
+pub fn semantic(raw: u32) -> u32 {
+    raw & 0xFFFF
+}
+
+/// The instance id of a raw stored label (high 16 bits).
+#[inline]
+pub fn instance(raw: u32) -> u32 {
+    raw >> 16
+}
+
+/// Inclination (pitch) of a point in radians: atan2(z, hypot(x, y)), as LaserMix defines it.
+#[inline]
+pub fn inclination(x: f32, y: f32, z: f32) -> f32 {
+    z.atan2(x.hypot(y))
+}
+
+impl Scan {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+    pub fn with_capacity(n: usize) -> Self {
+        Scan {
+            x: Vec::with_capacity(n),
+            y: Vec::with_capacity(n),
+            z: Vec::with_capacity(n),
+            intensity: Vec::with_capacity(n),
+            ..Default::default()
+        }
+    }
+    /// Index of the first point with a non-finite coordinate or intensity.
+    pub fn first_non_finite(&self) -> Option<usize> {
+        (0..self.len()).find(|&i| {
+            !(self.x[i].is_finite() && self.y[i].is_finite() && self.z[i].is_finite() && self.intensity[i].is_finite())
+        })
+    }
+    /// Keeps only the points for which `keep` is true, in order, in every column.
+    pub fn retain(&mut self, keep: &[bool]) {
+        fn filter<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().unwrap_or(&false));
+        }
+        filter(&mut self.x, keep);
+        filter(&mut self.y, keep);
+        filter(&mut self.z, keep);
+        filter(&mut self.intensity, keep);
+        if let Some(r) = &mut self.ring {
+            filter(r, keep);
+        }
+        if let Some(t) = &mut self.time {
+            filter(t, keep);
+        }
+        if let Some(l) = &mut self.labels {
+            filter(l, keep);
+        }
+    }
+    /// Drops the points with a non-finite value; returns how many were dropped.
+    pub fn drop_non_finite(&mut self) -> usize {
+        let keep: Vec<bool> = (0..self.len())
+            .map(|i| self.x[i].is_finite() && self.y[i].is_finite() && self.z[i].is_finite() && self.intensity[i].is_finite())
+            .collect();
+        let dropped = keep.iter().filter(|k| !**k).count();
+        if dropped > 0 {
+            self.retain(&keep);
+        }
+        dropped
+    }
+    /// Appends point `i` of `other` (all columns this scan has).
+    pub fn push_from(&mut self, other: &Scan, i: usize) {
+        self.x.push(other.x[i]);
+        self.y.push(other.y[i]);
+        self.z.push(other.z[i]);
+        self.intensity.push(other.intensity[i]);
+        if let Some(r) = &mut self.ring {
+            r.push(other.ring.as_ref().map_or(0, |o| o[i]));
+        }
+        if let Some(t) = &mut self.time {
+            t.push(other.time.as_ref().map_or(0.0, |o| o[i]));
+        }
+        if let Some(l) = &mut self.labels {
+            l.push(other.labels.as_ref().map_or(0, |o| o[i]));
+        }
+    }
+    /// An empty scan with the same optional columns as the union of `a` and `b`.
+    pub fn empty_like(a: &Scan, b: &Scan, capacity: usize) -> Scan {
+        let mut s = Scan::with_capacity(capacity);
+        if a.ring.is_some() || b.ring.is_some() {
+            s.ring = Some(Vec::with_capacity(capacity));
+        }
+        if a.time.is_some() || b.time.is_some() {
+            s.time = Some(Vec::with_capacity(capacity));
+        }
+        if a.labels.is_some() || b.labels.is_some() {
+            s.labels = Some(Vec::with_capacity(capacity));
+        }
+        s
+    }
+}

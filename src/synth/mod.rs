@@ -1,0 +1,68 @@
+//! `lasermix synth`: realistic synthetic datasets in the exact layout of the real ones, so that
+//! every feature can be tested, shown and benchmarked without a download. A seeded street scene
+//! per sequence (see [`scene`]) is scanned by a simulated spinning LiDAR ([`lidar`]) as the ego
+//! vehicle drives along it; [`write`] lays the scans out as SemanticKITTI, ScribbleKITTI or nuScenes.
+
+pub mod lidar;
+pub mod scene;
+pub mod write;
+
+use crate::dataset::Kind;
+use crate::rng::Rng;
+use crate::scan::Scan;
+
+/// What to generate.
+#[derive(Clone, Debug)]
+pub struct SynthOptions {
+    pub kind: Kind,
+    pub sequences: usize,
+    pub scans_per_sequence: usize,
+    pub seed: u64,
+}
+
+/// Seconds between consecutive scans of a sequence: 10 Hz for KITTI, 2 Hz key frames for nuScenes.
+pub fn frame_interval(kind: Kind) -> f32 {
+    if kind == Kind::NuScenes {
+        0.5
+    } else {
+        0.1
+    }
+}
+
+/// The scene of one sequence.
+pub fn sequence_scene(opts: &SynthOptions, sequence: usize) -> scene::Scene {
+    let mut rng = Rng::derive(opts.seed, 1, sequence as u64);
+    let length = 11.0 * frame_interval(opts.kind) * opts.scans_per_sequence as f32;
+    scene::generate(&mut rng, -100.0, length + 150.0)
+}
+
+/// Scans frame `frame` of a sequence: the point cloud and its raw labels (KITTI ids with instance
+/// ids in the high 16 bits, or nuScenes fine ids), in sensor order.
+pub fn synth_scan(opts: &SynthOptions, scene: &scene::Scene, sequence: usize, frame: usize) -> Scan {
+    let nuscenes = opts.kind == Kind::NuScenes;
+    let sensor = if nuscenes { lidar::Sensor::hdl32() } else { lidar::Sensor::hdl64() };
+    let t = frame as f32 * frame_interval(opts.kind);
+    let mut rng = Rng::derive(opts.seed, 2 + sequence as u64, frame as u64);
+    let hits = lidar::scan(&sensor, scene, scene.ego_speed * t, t, &mut rng);
+    let mut scan = Scan::with_capacity(hits.len());
+    let mut labels = Vec::with_capacity(hits.len());
+    let mut ring = Vec::with_capacity(hits.len());
+    for h in &hits {
+        scan.x.push(h.p[0]);
+        scan.y.push(h.p[1]);
+        scan.z.push(h.p[2]);
+        if nuscenes {
+            scan.intensity.push((h.remission * 255.0).round());
+            labels.push(h.material.nuscenes_id());
+            ring.push(h.ring);
+        } else {
+            scan.intensity.push((h.remission * 100.0).round() / 100.0);
+            labels.push(h.material.kitti_id() | (h.instance as u32) << 16);
+        }
+    }
+    if nuscenes {
+        scan.ring = Some(ring);
+    }
+    scan.labels = Some(labels);
+    scan
+}

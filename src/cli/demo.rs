@@ -18,6 +18,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         sequences: 2,
         scans_per_sequence: 10,
         seed: 1205,
+        columns: None,
     };
     let t = std::time::Instant::now();
     let s = crate::synth::write::generate(&data, &opts, &|| {})?;

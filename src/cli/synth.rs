@@ -21,6 +21,9 @@ pub struct SynthArgs {
     pub scans_per_sequence: usize,
     #[arg(long, default_value_t = 1205)]
     pub seed: u64,
+    /// Azimuth columns per revolution (default: 2048 for 64 beams, 1084 for 32); fewer make tiny files
+    #[arg(long)]
+    pub columns: Option<usize>,
     /// Worker threads (0 = one per core)
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
@@ -32,7 +35,7 @@ pub struct SynthArgs {
 
 pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
     let p = Printer { json: a.json, quiet: a.quiet };
-    let opts = SynthOptions { kind: a.kind, sequences: a.sequences, scans_per_sequence: a.scans_per_sequence, seed: a.seed };
+    let opts = SynthOptions { kind: a.kind, sequences: a.sequences, scans_per_sequence: a.scans_per_sequence, seed: a.seed, columns: a.columns };
     let pb = p.progress(a.sequences * a.scans_per_sequence, "synth");
     let start = std::time::Instant::now();
     let summary = super::pool(a.jobs)?.install(|| generate(&a.out, &opts, &|| pb.inc(1)))?;

@@ -16,7 +16,7 @@ pub struct CloudMessage {
     pub log_time: u64,
 }
 
-fn encoding_of(ch: &mcap::Channel) -> Option<Encoding> {
+fn encoding_of(ch: &::mcap::Channel) -> Option<Encoding> {
     let schema = ch.schema.as_ref()?;
     if !schema.name.ends_with("PointCloud2") {
         return None;
@@ -40,7 +40,7 @@ fn for_each_cloud(
 ) -> Result<()> {
     let bytes = super::map_file(path)?;
     let run = || -> Result<()> {
-        let stream = mcap::MessageStream::new(&bytes).map_err(|e| corrupt(path, e))?;
+        let stream = ::mcap::MessageStream::new(&bytes).map_err(|e| corrupt(path, e))?;
         let mut counts: std::collections::HashMap<String, usize> = Default::default();
         for msg in stream {
             let msg = msg.map_err(|e| corrupt(path, e))?;
@@ -110,14 +110,24 @@ pub fn read_all(path: &Path, topics: &[String]) -> Result<Vec<(CloudMessage, Sca
 
 /// Writes PointCloud2 messages to a new MCAP file (zstd chunks), one channel per topic.
 pub fn write(path: &Path, encoding: Encoding, messages: &[(String, u64, PointCloud2)]) -> Result<()> {
+    write_compressed(path, encoding, Some(::mcap::Compression::Zstd), messages)
+}
+
+/// Writes PointCloud2 messages with the given chunk compression (None: uncompressed chunks).
+pub fn write_compressed(
+    path: &Path,
+    encoding: Encoding,
+    compression: Option<::mcap::Compression>,
+    messages: &[(String, u64, PointCloud2)],
+) -> Result<()> {
     let (schema_name, schema_enc, msg_enc) = match encoding {
         Encoding::Cdr => ("sensor_msgs/msg/PointCloud2", "ros2msg", "cdr"),
         Encoding::Ros1 => ("sensor_msgs/PointCloud2", "ros1msg", "ros1"),
     };
     let mut buf = std::io::Cursor::new(Vec::new());
-    let err = |e: mcap::McapError| corrupt(path, e);
+    let err = |e: ::mcap::McapError| corrupt(path, e);
     {
-        let mut w = mcap::WriteOptions::new().create(&mut buf).map_err(err)?;
+        let mut w = ::mcap::WriteOptions::new().compression(compression).create(&mut buf).map_err(err)?;
         let schema = w.add_schema(schema_name, schema_enc, b"").map_err(err)?;
         let mut channels = std::collections::BTreeMap::new();
         for (seq, (topic, log_time, msg)) in messages.iter().enumerate() {
@@ -129,7 +139,7 @@ pub fn write(path: &Path, encoding: Encoding, messages: &[(String, u64, PointClo
                     id
                 }
             };
-            let header = mcap::records::MessageHeader {
+            let header = ::mcap::records::MessageHeader {
                 channel_id: id,
                 sequence: seq as u32,
                 log_time: *log_time,

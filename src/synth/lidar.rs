@@ -133,8 +133,11 @@ pub fn scan(sensor: &Sensor, scene: &Scene, ego_x: f32, t: f32, rng: &mut Rng) -
     let mut hits = Vec::with_capacity(sensor.elevations.len() * w);
     let nb = sensor.elevations.len();
     for (b, &el) in sensor.elevations.iter().enumerate() {
-        let (se, ce) = el.to_radians().sin_cos();
+        // a real sensor's beams sit slightly off their nominal angles, fixed per beam
+        let el = el + 0.08 * ((b as f32 * 2.399).sin());
         for (col, bin) in bins.iter().enumerate() {
+            let jitter = 0.004 * rng.normal() as f32;
+            let (se, ce) = (el + jitter).to_radians().sin_cos();
             let yaw = std::f32::consts::PI - (col as f32 + offset) * col_width;
             let (sy, cy) = yaw.sin_cos();
             let d = [ce * cy, ce * sy, se];

@@ -18,6 +18,8 @@ pub struct SynthOptions {
     pub sequences: usize,
     pub scans_per_sequence: usize,
     pub seed: u64,
+    /// azimuth columns per revolution (default: the sensor's, 2048 or 1084); fewer make tiny fixtures
+    pub columns: Option<usize>,
 }
 
 /// Seconds between consecutive scans of a sequence: 10 Hz for KITTI, 2 Hz key frames for nuScenes.
@@ -40,7 +42,10 @@ pub fn sequence_scene(opts: &SynthOptions, sequence: usize) -> scene::Scene {
 /// ids in the high 16 bits, or nuScenes fine ids), in sensor order.
 pub fn synth_scan(opts: &SynthOptions, scene: &scene::Scene, sequence: usize, frame: usize) -> Scan {
     let nuscenes = opts.kind == Kind::NuScenes;
-    let sensor = if nuscenes { lidar::Sensor::hdl32() } else { lidar::Sensor::hdl64() };
+    let mut sensor = if nuscenes { lidar::Sensor::hdl32() } else { lidar::Sensor::hdl64() };
+    if let Some(c) = opts.columns {
+        sensor.columns = c.max(8);
+    }
     let t = frame as f32 * frame_interval(opts.kind);
     let mut rng = Rng::derive(opts.seed, 2 + sequence as u64, frame as u64);
     let hits = lidar::scan(&sensor, scene, scene.ego_speed * t, t, &mut rng);

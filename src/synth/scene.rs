@@ -170,7 +170,7 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
         let mut x = x_min;
         while x < x_max {
             let len = rng.range(8.0, 26.0) as f32;
-            if rng.chance(0.72) {
+            if rng.chance(0.55) {
                 let near = 11.0 + rng.range(0.0, 4.0) as f32;
                 let depth = rng.range(8.0, 16.0) as f32;
                 let h = rng.range(6.0, 20.0) as f32;
@@ -199,9 +199,9 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
         // street trees on the sidewalk edge
         let mut x = x_min + rng.range(0.0, 8.0) as f32;
         while x < x_max {
-            if rng.chance(0.7) {
+            if rng.chance(0.8) {
                 let th = rng.range(2.2, 3.8) as f32;
-                let r = rng.range(1.4, 2.8) as f32;
+                let r = rng.range(1.8, 3.2) as f32;
                 let y = side * 9.4;
                 stuff(&mut objects, Shape::Cylinder { c: [x, y], r: 0.18, z0: 0.0, z1: th + 0.3 }, Material::Trunk);
                 stuff(&mut objects, Shape::Sphere { c: [x, y, th + r * 0.75], r }, Material::Vegetation);

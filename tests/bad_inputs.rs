@@ -1,0 +1,145 @@
+//! Bad input gives a clear error naming the file and the problem, and a non-zero exit; never a panic.
+
+mod common;
+use common::{copy_tree, fixture, run, s};
+use lasermix::formats::mcap;
+use lasermix::formats::pointcloud2::{from_scan_xyzi, Encoding, PointCloud2};
+use proptest::prelude::*;
+
+fn kitti_copy() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    copy_tree(&fixture("semantickitti-tiny"), dir.path());
+    dir
+}
+
+fn assert_fails(args: &[&str], file: &str, cause: &str) {
+    let (code, _, err) = run(args);
+    assert_ne!(code, 0, "expected failure for {args:?}");
+    assert!(err.contains(file), "error does not name {file}: {err}");
+    assert!(err.contains(cause), "error does not say {cause:?}: {err}");
+    assert!(!err.contains("panicked"), "panic: {err}");
+}
+
+#[test]
+fn truncated_bin() {
+    let d = kitti_copy();
+    let bin = d.path().join("sequences/00/velodyne/000001.bin");
+    let len = std::fs::metadata(&bin).unwrap().len();
+    std::fs::OpenOptions::new().write(true).open(&bin).unwrap().set_len(len - 5).unwrap();
+    assert_fails(&["info", s(d.path())], "000001.bin", "not a multiple of the 16-byte point record");
+}
+
+#[test]
+fn label_count_mismatch() {
+    let d = kitti_copy();
+    let label = d.path().join("sequences/01/labels/000002.label");
+    let len = std::fs::metadata(&label).unwrap().len();
+    std::fs::OpenOptions::new().write(true).open(&label).unwrap().set_len(len - 8).unwrap();
+    assert_fails(&["info", s(d.path())], "000002.label", "labels but its scan has");
+}
+
+#[test]
+fn unknown_raw_label_id() {
+    let d = kitti_copy();
+    let label = d.path().join("sequences/00/labels/000000.label");
+    let mut bytes = std::fs::read(&label).unwrap();
+    bytes[40..44].copy_from_slice(&(7u32 | 3 << 16).to_le_bytes());
+    std::fs::write(&label, bytes).unwrap();
+    assert_fails(&["info", s(d.path())], "000000.label", "unknown raw label id 7");
+}
+
+#[test]
+fn non_finite_points_fail_or_are_dropped_with_the_flag() {
+    let d = kitti_copy();
+    let bin = d.path().join("sequences/00/velodyne/000000.bin");
+    let mut bytes = std::fs::read(&bin).unwrap();
+    bytes[16 * 3..16 * 3 + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&bin, bytes).unwrap();
+    assert_fails(&["info", s(d.path())], "000000.bin", "point 3 has a non-finite coordinate");
+    let v = common::json(&["info", s(d.path()), "--drop-invalid", "--json"]);
+    assert_eq!(v["dropped_points"], 1);
+}
+
+#[test]
+fn garbage_bytes_as_mcap() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join("garbage.mcap");
+    std::fs::write(&p, b"this is not an mcap file at all, just text bytes").unwrap();
+    assert_fails(&["info", s(&p)], "garbage.mcap", "corrupt MCAP");
+}
+
+#[test]
+fn truncated_mcap() {
+    let shared = common::shared("mcap/kitti-000000-ros2.mcap");
+    let bytes = match shared {
+        Some(p) => std::fs::read(p).unwrap(),
+        None => {
+            let scan = lasermix::scan::Scan { x: vec![1.0; 5000], y: vec![2.0; 5000], z: vec![0.5; 5000], intensity: vec![0.1; 5000], ..Default::default() };
+            let d = tempfile::tempdir().unwrap();
+            let p = d.path().join("m.mcap");
+            mcap::write(&p, Encoding::Cdr, &[("/p".into(), 1, from_scan_xyzi(&scan, "v", 1))]).unwrap();
+            std::fs::read(p).unwrap()
+        }
+    };
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path().join("truncated.mcap");
+    std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
+    assert_fails(&["info", s(&p)], "truncated.mcap", "corrupt MCAP");
+}
+
+#[test]
+fn missing_directory() {
+    assert_fails(&["info", "/nonexistent/lasermix/dataset"], "/nonexistent/lasermix/dataset", "no such file or directory");
+}
+
+#[test]
+fn not_a_dataset() {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("readme.txt"), "hello").unwrap();
+    assert_fails(&["info", s(d.path())], s(d.path()), "not a dataset lasermix reads");
+}
+
+#[test]
+fn corrupt_nuscenes_table() {
+    let d = tempfile::tempdir().unwrap();
+    copy_tree(&fixture("nuscenes-tiny"), d.path());
+    std::fs::write(d.path().join("v1.0-trainval/sample.json"), "[{\"token\": 1").unwrap();
+    assert_fails(&["info", s(d.path())], "sample.json", "expected a string at line 1");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(400))]
+    #[test]
+    fn random_bytes_never_panic_the_mcap_reader(bytes in proptest::collection::vec(any::<u8>(), 0..2048)) {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("fuzz.mcap");
+        let mut data = b"\x89MCAP0\r\n".to_vec();
+        data.extend_from_slice(&bytes);
+        std::fs::write(&p, &data).unwrap();
+        let _ = mcap::list(&p, &[]);
+        std::fs::write(&p, &bytes).unwrap();
+        let _ = mcap::read_all(&p, &[]);
+    }
+
+    #[test]
+    fn random_bytes_never_panic_the_pointcloud2_decoder(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
+        for enc in [Encoding::Cdr, Encoding::Ros1] {
+            if let Ok(m) = PointCloud2::decode(&bytes, enc) {
+                let _ = m.to_scan();
+            }
+        }
+    }
+
+    #[test]
+    fn mutated_valid_messages_never_panic(pos in 0usize..200, val in any::<u8>(), cut in 0usize..220) {
+        let scan = lasermix::scan::Scan { x: vec![1.0; 3], y: vec![2.0; 3], z: vec![0.5; 3], intensity: vec![0.1; 3], ..Default::default() };
+        for enc in [Encoding::Cdr, Encoding::Ros1] {
+            let mut b = from_scan_xyzi(&scan, "velodyne", 1).encode(enc);
+            if pos < b.len() { b[pos] = val; }
+            b.truncate(cut.min(b.len()));
+            if let Ok(m) = PointCloud2::decode(&b, enc) {
+                let _ = m.to_scan();
+            }
+        }
+    }
+}

@@ -42,7 +42,11 @@ impl Kind {
 pub enum Points {
     KittiBin(PathBuf),
     PcdBin(PathBuf),
-    Mcap { file: PathBuf, topic: String, index: usize },
+    Mcap {
+        file: PathBuf,
+        topic: String,
+        index: usize,
+    },
 }
 
 /// One scan of a dataset, not yet loaded.
@@ -68,7 +72,10 @@ impl ScanRef {
         let p = match &self.points {
             Points::KittiBin(p) | Points::PcdBin(p) | Points::Mcap { file: p, .. } => p,
         };
-        std::iter::once(p).chain(self.labels.as_ref()).map(|p| p.display().to_string()).collect()
+        std::iter::once(p)
+            .chain(self.labels.as_ref())
+            .map(|p| p.display().to_string())
+            .collect()
     }
     pub fn points_path(&self) -> &Path {
         match &self.points {
@@ -119,7 +126,10 @@ pub struct Dataset {
 }
 
 fn not_dataset(path: &Path, why: impl Into<String>) -> Error {
-    Error::NotADataset { path: path.to_path_buf(), why: why.into() }
+    Error::NotADataset {
+        path: path.to_path_buf(),
+        why: why.into(),
+    }
 }
 
 fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
@@ -132,14 +142,19 @@ fn sorted_entries(dir: &Path) -> Result<Vec<PathBuf>> {
 }
 
 fn file_name(p: &Path) -> String {
-    p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+    p.file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 impl Dataset {
     /// Detects and lists the dataset at `root`.
     pub fn open(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         if !root.exists() {
-            return Err(Error::io(root, std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory")));
+            return Err(Error::io(
+                root,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or directory"),
+            ));
         }
         let kind = match opts.kind {
             Some(k) => k,
@@ -174,21 +189,35 @@ impl Dataset {
         let mut dropped = 0;
         if let Some(i) = scan.first_non_finite() {
             if !opts.drop_invalid {
-                return Err(Error::NonFinite { path: r.points_path().to_path_buf(), index: i });
+                return Err(Error::NonFinite {
+                    path: r.points_path().to_path_buf(),
+                    index: i,
+                });
             }
             dropped = scan.drop_non_finite();
         }
-        Ok(Loaded { scan, dropped, skipped_nan })
+        Ok(Loaded {
+            scan,
+            dropped,
+            skipped_nan,
+        })
     }
 
     /// Scans of one standard subset (`None`: all).
     pub fn subset(&self, subset: Option<Subset>) -> Vec<&ScanRef> {
-        self.scans.iter().filter(|s| subset.is_none_or(|w| s.subset == w)).collect()
+        self.scans
+            .iter()
+            .filter(|s| subset.is_none_or(|w| s.subset == w))
+            .collect()
     }
 
     /// Looks scans up by id.
     pub fn index_by_id(&self) -> HashMap<&str, usize> {
-        self.scans.iter().enumerate().map(|(i, s)| (s.id.as_str(), i)).collect()
+        self.scans
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.id.as_str(), i))
+            .collect()
     }
 }
 
@@ -203,19 +232,30 @@ pub fn detect(root: &Path) -> Result<Kind> {
         } else if name.ends_with(".bin") {
             Ok(Kind::SemanticKitti)
         } else {
-            Err(not_dataset(root, "a single file must be a KITTI .bin, a nuScenes .pcd.bin or an .mcap"))
+            Err(not_dataset(
+                root,
+                "a single file must be a KITTI .bin, a nuScenes .pcd.bin or an .mcap",
+            ))
         };
     }
     if root.join("sequences").is_dir() {
         let seqs = sorted_entries(&root.join("sequences"))?;
         let scribbles = seqs.iter().any(|s| s.join("scribbles").is_dir());
         let labels = seqs.iter().any(|s| s.join("labels").is_dir());
-        return Ok(if scribbles && !labels { Kind::ScribbleKitti } else { Kind::SemanticKitti });
+        return Ok(if scribbles && !labels {
+            Kind::ScribbleKitti
+        } else {
+            Kind::SemanticKitti
+        });
     }
     if root.join("samples").join("LIDAR_TOP").is_dir() || version_dir(root, None).is_some() {
         return Ok(Kind::NuScenes);
     }
-    if root.is_dir() && sorted_entries(root)?.iter().any(|p| file_name(p).ends_with(".mcap")) {
+    if root.is_dir()
+        && sorted_entries(root)?
+            .iter()
+            .any(|p| file_name(p).ends_with(".mcap"))
+    {
         return Ok(Kind::Mcap);
     }
     Err(not_dataset(
@@ -229,7 +269,9 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
     let mut problems = Vec::new();
     let mut scans = Vec::new();
     if root.is_file() {
-        let id = root.file_stem().map_or("scan".into(), |s| s.to_string_lossy().into_owned());
+        let id = root
+            .file_stem()
+            .map_or("scan".into(), |s| s.to_string_lossy().into_owned());
         let label = root
             .parent()
             .and_then(Path::parent)
@@ -245,12 +287,21 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
             log_time: None,
             subset: Subset::Other,
         });
-        return Ok(Dataset { kind, root: root.into(), scans, label_map, problems });
+        return Ok(Dataset {
+            kind,
+            root: root.into(),
+            scans,
+            label_map,
+            problems,
+        });
     }
-    let label_dir = opts
-        .label_dir
-        .clone()
-        .unwrap_or_else(|| if kind == Kind::ScribbleKitti { "scribbles".into() } else { "labels".into() });
+    let label_dir = opts.label_dir.clone().unwrap_or_else(|| {
+        if kind == Kind::ScribbleKitti {
+            "scribbles".into()
+        } else {
+            "labels".into()
+        }
+    });
     let seq_root = root.join("sequences");
     if !seq_root.is_dir() {
         return Err(not_dataset(root, "no sequences/ folder"));
@@ -271,7 +322,10 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
             if !file_name(&bin).ends_with(".bin") {
                 continue;
             }
-            let stem = bin.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let stem = bin
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let label = seq_dir.join(&label_dir).join(format!("{stem}.label"));
             let labels = label.is_file().then_some(label);
             unlabeled += labels.is_none() as usize;
@@ -288,13 +342,24 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
             frame += 1;
         }
         if unlabeled > 0 && subsets::kitti_subset(&seq) != Subset::Test {
-            problems.push(format!("sequence {seq}: {unlabeled} scans without {label_dir}/ files"));
+            problems.push(format!(
+                "sequence {seq}: {unlabeled} scans without {label_dir}/ files"
+            ));
         }
     }
     if scans.is_empty() {
-        return Err(not_dataset(root, "sequences/ holds no velodyne/*.bin scans"));
+        return Err(not_dataset(
+            root,
+            "sequences/ holds no velodyne/*.bin scans",
+        ));
     }
-    Ok(Dataset { kind, root: root.into(), scans, label_map, problems })
+    Ok(Dataset {
+        kind,
+        root: root.into(),
+        scans,
+        label_map,
+        problems,
+    })
 }
 
 fn version_dir(root: &Path, version: Option<&str>) -> Option<PathBuf> {
@@ -302,7 +367,10 @@ fn version_dir(root: &Path, version: Option<&str>) -> Option<PathBuf> {
         Some(v) => vec![v],
         None => vec!["v1.0-trainval", "v1.0-mini", "v1.0-test"],
     };
-    candidates.into_iter().map(|v| root.join(v)).find(|d| d.join("sample_data.json").is_file())
+    candidates
+        .into_iter()
+        .map(|v| root.join(v))
+        .find(|d| d.join("sample_data.json").is_file())
 }
 
 fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
@@ -323,17 +391,35 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     };
     if root.is_file() {
         let scans = vec![plain(root.to_path_buf())];
-        return Ok(Dataset { kind: Kind::NuScenes, root: root.into(), scans, label_map, problems });
+        return Ok(Dataset {
+            kind: Kind::NuScenes,
+            root: root.into(),
+            scans,
+            label_map,
+            problems,
+        });
     }
     let Some(vdir) = version_dir(root, opts.version.as_deref()) else {
         let dir = root.join("samples").join("LIDAR_TOP");
         if !dir.is_dir() {
-            return Err(not_dataset(root, "no v1.0-*/sample_data.json and no samples/LIDAR_TOP/"));
+            return Err(not_dataset(
+                root,
+                "no v1.0-*/sample_data.json and no samples/LIDAR_TOP/",
+            ));
         }
         problems.push("no v1.0-*/ tables: scans listed from samples/LIDAR_TOP without tokens, scenes or labels".into());
-        let scans: Vec<ScanRef> =
-            sorted_entries(&dir)?.into_iter().filter(|p| file_name(p).ends_with(".pcd.bin")).map(plain).collect();
-        return Ok(Dataset { kind: Kind::NuScenes, root: root.into(), scans, label_map, problems });
+        let scans: Vec<ScanRef> = sorted_entries(&dir)?
+            .into_iter()
+            .filter(|p| file_name(p).ends_with(".pcd.bin"))
+            .map(plain)
+            .collect();
+        return Ok(Dataset {
+            kind: Kind::NuScenes,
+            root: root.into(),
+            scans,
+            label_map,
+            problems,
+        });
     };
     let mini = file_name(&vdir).contains("mini");
     let scenes: Vec<nuscenes::SceneRec> = nuscenes::read_table(&vdir, "scene")?;
@@ -344,14 +430,17 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     } else {
         Vec::new()
     };
-    let sample_by_token: HashMap<&str, &nuscenes::SampleRec> = samples.iter().map(|s| (s.token.as_str(), s)).collect();
+    let sample_by_token: HashMap<&str, &nuscenes::SampleRec> =
+        samples.iter().map(|s| (s.token.as_str(), s)).collect();
     let lidar_by_sample: HashMap<&str, &nuscenes::SampleDataRec> = sample_data
         .iter()
         .filter(|sd| sd.is_key_frame && sd.filename.starts_with("samples/LIDAR_TOP/"))
         .map(|sd| (sd.sample_token.as_str(), sd))
         .collect();
-    let seg_by_sd: HashMap<&str, &str> =
-        lidarseg.iter().map(|l| (l.sample_data_token.as_str(), l.filename.as_str())).collect();
+    let seg_by_sd: HashMap<&str, &str> = lidarseg
+        .iter()
+        .map(|l| (l.sample_data_token.as_str(), l.filename.as_str()))
+        .collect();
     let mut scans = Vec::new();
     let mut scenes_sorted: Vec<&nuscenes::SceneRec> = scenes.iter().collect();
     scenes_sorted.sort_by(|a, b| a.name.cmp(&b.name));
@@ -362,7 +451,10 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         let mut seen = 0;
         while !token.is_empty() {
             let Some(sample) = sample_by_token.get(token) else {
-                problems.push(format!("scene {}: sample {token} is not in sample.json", scene.name));
+                problems.push(format!(
+                    "scene {}: sample {token} is not in sample.json",
+                    scene.name
+                ));
                 break;
             };
             seen += 1;
@@ -395,14 +487,23 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             token = sample.next.as_str();
         }
     }
-    Ok(Dataset { kind: Kind::NuScenes, root: root.into(), scans, label_map, problems })
+    Ok(Dataset {
+        kind: Kind::NuScenes,
+        root: root.into(),
+        scans,
+        label_map,
+        problems,
+    })
 }
 
 fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     let files: Vec<PathBuf> = if root.is_file() {
         vec![root.to_path_buf()]
     } else {
-        sorted_entries(root)?.into_iter().filter(|p| file_name(p).ends_with(".mcap")).collect()
+        sorted_entries(root)?
+            .into_iter()
+            .filter(|p| file_name(p).ends_with(".mcap"))
+            .collect()
     };
     let many = files.len() > 1;
     let mut scans = Vec::new();
@@ -410,18 +511,33 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     for file in files {
         let msgs = mcap::list(&file, &opts.topics)?;
         if msgs.is_empty() {
-            problems.push(format!("{}: no PointCloud2 messages on the chosen topics", file.display()));
+            problems.push(format!(
+                "{}: no PointCloud2 messages on the chosen topics",
+                file.display()
+            ));
         }
         let stem = file_name(&file).trim_end_matches(".mcap").to_string();
         let mut per_topic: BTreeMap<String, usize> = BTreeMap::new();
         for m in msgs {
             *per_topic.entry(m.topic.clone()).or_default() += 1;
-            let id = if many { format!("{stem}{}/{}", m.topic, m.index) } else { format!("{}/{}", m.topic, m.index) };
+            let id = if many {
+                format!("{stem}{}/{}", m.topic, m.index)
+            } else {
+                format!("{}/{}", m.topic, m.index)
+            };
             scans.push(ScanRef {
                 id,
-                sequence: if many { format!("{stem}{}", m.topic) } else { m.topic.clone() },
+                sequence: if many {
+                    format!("{stem}{}", m.topic)
+                } else {
+                    m.topic.clone()
+                },
                 frame: m.index,
-                points: Points::Mcap { file: file.clone(), topic: m.topic, index: m.index },
+                points: Points::Mcap {
+                    file: file.clone(),
+                    topic: m.topic,
+                    index: m.index,
+                },
                 labels: None,
                 sample_token: None,
                 log_time: Some(m.log_time),
@@ -429,5 +545,11 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             });
         }
     }
-    Ok(Dataset { kind: Kind::Mcap, root: root.into(), scans, label_map: LabelMap::semantickitti(), problems })
+    Ok(Dataset {
+        kind: Kind::Mcap,
+        root: root.into(),
+        scans,
+        label_map: LabelMap::semantickitti(),
+        problems,
+    })
 }

@@ -7,11 +7,22 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{}: size {size} bytes is not a multiple of the {record}-byte point record (truncated or not a point file)", path.display())]
-    BadSize { path: PathBuf, size: u64, record: usize },
+    BadSize {
+        path: PathBuf,
+        size: u64,
+        record: usize,
+    },
     #[error("{}: holds {labels} labels but its scan has {points} points", path.display())]
-    CountMismatch { path: PathBuf, points: usize, labels: usize },
+    CountMismatch {
+        path: PathBuf,
+        points: usize,
+        labels: usize,
+    },
     #[error("{}: point {index} has a non-finite coordinate (pass --drop-invalid to drop such points)", path.display())]
     NonFinite { path: PathBuf, index: usize },
     #[error("{}: unknown raw label id {id} (not in the {map} label map)", path.display())]
@@ -19,7 +30,12 @@ pub enum Error {
     #[error("{}: corrupt MCAP: {message}", path.display())]
     Mcap { path: PathBuf, message: String },
     #[error("{}: bad PointCloud2 message {index} on {topic}: {message}", path.display())]
-    PointCloud { path: PathBuf, topic: String, index: usize, message: String },
+    PointCloud {
+        path: PathBuf,
+        topic: String,
+        index: usize,
+        message: String,
+    },
     #[error("{}: {message}", path.display())]
     Json { path: PathBuf, message: String },
     #[error("{}: not a dataset lasermix reads: {why}", path.display())]
@@ -34,9 +50,15 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
     pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
-        Error::Io { path: path.as_ref().to_path_buf(), source }
+        Error::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
     }
     pub fn invalid(path: impl AsRef<Path>, message: impl Into<String>) -> Self {
-        Error::Invalid { path: path.as_ref().to_path_buf(), message: message.into() }
+        Error::Invalid {
+            path: path.as_ref().to_path_buf(),
+            message: message.into(),
+        }
     }
 }

@@ -100,7 +100,11 @@ pub fn estimate_beams(scan: &Scan) -> Option<(usize, &'static str)> {
     let (first, last) = (segments[0], segments[segments.len() - 1]);
     segments.sort_unstable();
     let median = segments[segments.len() / 2];
-    let beams = if wraps >= 2 && (first + last) * 2 < median * 3 { wraps } else { wraps + 1 };
+    let beams = if wraps >= 2 && (first + last) * 2 < median * 3 {
+        wraps
+    } else {
+        wraps + 1
+    };
     (8..=256).contains(&beams).then_some((beams, "scan-order"))
 }
 
@@ -111,7 +115,9 @@ fn per_scan(scan: &Scan) -> PerScan {
         let deg = inclination(scan.x[i], scan.y[i], scan.z[i]).to_degrees();
         min = min.min(deg);
         max = max.max(deg);
-        let b = (((deg as f64) + 90.0) / BIN_DEG).floor().clamp(0.0, (BINS - 1) as f64) as usize;
+        let b = (((deg as f64) + 90.0) / BIN_DEG)
+            .floor()
+            .clamp(0.0, (BINS - 1) as f64) as usize;
         hist[b] += 1;
     }
     let mut labels = BTreeMap::new();
@@ -208,7 +214,10 @@ pub fn collect(ds: &Dataset, load: LoadOptions, progress: &(dyn Fn() + Sync)) ->
     let points = PointStats {
         total,
         min: counts.first().copied().unwrap_or(0),
-        median: counts.get(counts.len().saturating_sub(1) / 2).copied().unwrap_or(0),
+        median: counts
+            .get(counts.len().saturating_sub(1) / 2)
+            .copied()
+            .unwrap_or(0),
         max: counts.last().copied().unwrap_or(0),
     };
     let inclination = (total > 0).then(|| Inclination {
@@ -232,7 +241,10 @@ pub fn collect(ds: &Dataset, load: LoadOptions, progress: &(dyn Fn() + Sync)) ->
         *sequences.entry(s.sequence.clone()).or_insert(0) += 1;
         *subsets.entry(s.subset.name().to_string()).or_insert(0) += 1;
     }
-    let label_names = labels.keys().map(|&k| (k, ds.label_map.raw_name(k))).collect();
+    let label_names = labels
+        .keys()
+        .map(|&k| (k, ds.label_map.raw_name(k)))
+        .collect();
     Info {
         kind: ds.kind.name().into(),
         root: ds.root.display().to_string(),

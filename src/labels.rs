@@ -68,7 +68,9 @@ const SEMANTIC_KITTI: &[(u32, &str, u8, [u8; 3])] = &[
     (258, "moving-truck", 4, [180, 30, 80]),
     (259, "moving-other-vehicle", 5, [255, 0, 0]),
 ];
-const SEMANTIC_KITTI_CLASSES: [u32; 20] = [0, 10, 11, 15, 18, 20, 30, 31, 32, 40, 44, 48, 49, 50, 51, 70, 71, 72, 80, 81];
+const SEMANTIC_KITTI_CLASSES: [u32; 20] = [
+    0, 10, 11, 15, 18, 20, 30, 31, 32, 40, 44, 48, 49, 50, 51, 70, 71, 72, 80, 81,
+];
 
 /// nuScenes-lidarseg: fine index (category.json `index`), name, challenge class (devkit mapping).
 pub const NUSCENES_FINE: &[(u32, &str, u8)] = &[
@@ -106,15 +108,43 @@ pub const NUSCENES_FINE: &[(u32, &str, u8)] = &[
     (31, "vehicle.ego", 0),
 ];
 const NUSCENES_CLASSES: [&str; 17] = [
-    "ignore", "barrier", "bicycle", "bus", "car", "construction_vehicle", "motorcycle", "pedestrian",
-    "traffic_cone", "trailer", "truck", "driveable_surface", "other_flat", "sidewalk", "terrain", "manmade",
+    "ignore",
+    "barrier",
+    "bicycle",
+    "bus",
+    "car",
+    "construction_vehicle",
+    "motorcycle",
+    "pedestrian",
+    "traffic_cone",
+    "trailer",
+    "truck",
+    "driveable_surface",
+    "other_flat",
+    "sidewalk",
+    "terrain",
+    "manmade",
     "vegetation",
 ];
 /// RGB colour per nuScenes challenge class (lasermix's own palette, close to the KITTI one).
 const NUSCENES_CLASS_RGB: [[u8; 3]; 17] = [
-    [0, 0, 0], [255, 120, 50], [255, 192, 203], [255, 255, 0], [0, 150, 245], [0, 255, 255], [200, 180, 0],
-    [255, 0, 0], [255, 240, 150], [135, 60, 0], [160, 32, 240], [255, 0, 255], [139, 137, 137], [75, 0, 75],
-    [150, 240, 80], [230, 230, 250], [0, 175, 0],
+    [0, 0, 0],
+    [255, 120, 50],
+    [255, 192, 203],
+    [255, 255, 0],
+    [0, 150, 245],
+    [0, 255, 255],
+    [200, 180, 0],
+    [255, 0, 0],
+    [255, 240, 150],
+    [135, 60, 0],
+    [160, 32, 240],
+    [255, 0, 255],
+    [139, 137, 137],
+    [75, 0, 75],
+    [150, 240, 80],
+    [230, 230, 250],
+    [0, 175, 0],
 ];
 
 impl LabelMap {
@@ -131,7 +161,15 @@ impl LabelMap {
         for (&raw, &c) in &learning_map {
             lut[raw as usize] = c as i16;
         }
-        LabelMap { name: name.into(), learning_map, learning_map_inv, class_names, raw_names, raw_colors, lut }
+        LabelMap {
+            name: name.into(),
+            learning_map,
+            learning_map_inv,
+            class_names,
+            raw_names,
+            raw_colors,
+            lut,
+        }
     }
 
     /// The built-in SemanticKITTI map (also used by ScribbleKITTI, whose 0 means "no scribble").
@@ -144,8 +182,18 @@ impl LabelMap {
             names.insert(raw, name.to_string());
             colors.insert(raw, [bgr[2], bgr[1], bgr[0]]);
         }
-        let class_names = SEMANTIC_KITTI_CLASSES.iter().map(|r| names[r].clone()).collect();
-        Self::build("semantickitti", lm, SEMANTIC_KITTI_CLASSES.to_vec(), class_names, names, colors)
+        let class_names = SEMANTIC_KITTI_CLASSES
+            .iter()
+            .map(|r| names[r].clone())
+            .collect();
+        Self::build(
+            "semantickitti",
+            lm,
+            SEMANTIC_KITTI_CLASSES.to_vec(),
+            class_names,
+            names,
+            colors,
+        )
     }
 
     /// The built-in nuScenes-lidarseg map: 32 fine classes to the devkit's 16 challenge classes.
@@ -171,9 +219,15 @@ impl LabelMap {
     pub fn from_yaml(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
         let doc = crate::yaml::parse(&text).map_err(|m| Error::invalid(path, m))?;
-        let num = |s: &str| s.trim().parse::<u32>().map_err(|_| Error::invalid(path, format!("not a number: {s:?}")));
+        let num = |s: &str| {
+            s.trim()
+                .parse::<u32>()
+                .map_err(|_| Error::invalid(path, format!("not a number: {s:?}")))
+        };
         let section = |name: &str| {
-            doc.maps.get(name).ok_or_else(|| Error::invalid(path, format!("no `{name}` section")))
+            doc.maps
+                .get(name)
+                .ok_or_else(|| Error::invalid(path, format!("no `{name}` section")))
         };
         let scalar = |v: &crate::yaml::Value| match v {
             crate::yaml::Value::Scalar(s) => Ok(s.clone()),
@@ -182,7 +236,10 @@ impl LabelMap {
         let mut lm = BTreeMap::new();
         for (k, v) in section("learning_map")? {
             let class = num(&scalar(v)?)?;
-            lm.insert(num(k)?, u8::try_from(class).map_err(|_| Error::invalid(path, "class above 255"))?);
+            lm.insert(
+                num(k)?,
+                u8::try_from(class).map_err(|_| Error::invalid(path, "class above 255"))?,
+            );
         }
         let mut inv_pairs = BTreeMap::new();
         for (k, v) in section("learning_map_inv")? {
@@ -210,8 +267,18 @@ impl LabelMap {
                 }
             }
         }
-        let class_names = inv.iter().map(|r| names.get(r).cloned().unwrap_or_else(|| format!("class-{r}"))).collect();
-        let name = path.file_stem().map_or("custom".into(), |s| s.to_string_lossy().into_owned());
+        let class_names = inv
+            .iter()
+            .map(|r| {
+                names
+                    .get(r)
+                    .cloned()
+                    .unwrap_or_else(|| format!("class-{r}"))
+            })
+            .collect();
+        let name = path
+            .file_stem()
+            .map_or("custom".into(), |s| s.to_string_lossy().into_owned());
         Ok(Self::build(&name, lm, inv, class_names, names, colors))
     }
 
@@ -237,15 +304,27 @@ impl LabelMap {
                 let id = crate::scan::semantic(r);
                 self.class_of(id)
                     .map(|c| self.index(c, indexing))
-                    .ok_or_else(|| Error::UnknownLabel { path: path.to_path_buf(), id, map: self.name.clone() })
+                    .ok_or_else(|| Error::UnknownLabel {
+                        path: path.to_path_buf(),
+                        id,
+                        map: self.name.clone(),
+                    })
             })
             .collect()
     }
 
     /// Checks that every raw id is known.
     pub fn check(&self, raw: &[u32], path: &Path) -> Result<()> {
-        match raw.iter().map(|&r| crate::scan::semantic(r)).find(|&id| self.class_of(id).is_none()) {
-            Some(id) => Err(Error::UnknownLabel { path: path.to_path_buf(), id, map: self.name.clone() }),
+        match raw
+            .iter()
+            .map(|&r| crate::scan::semantic(r))
+            .find(|&id| self.class_of(id).is_none())
+        {
+            Some(id) => Err(Error::UnknownLabel {
+                path: path.to_path_buf(),
+                id,
+                map: self.name.clone(),
+            }),
             None => Ok(()),
         }
     }
@@ -270,7 +349,10 @@ impl LabelMap {
     }
 
     pub fn raw_name(&self, raw: u32) -> String {
-        self.raw_names.get(&raw).cloned().unwrap_or_else(|| "?".into())
+        self.raw_names
+            .get(&raw)
+            .cloned()
+            .unwrap_or_else(|| "?".into())
     }
 }
 
@@ -286,8 +368,13 @@ mod tests {
         assert_eq!(k.class_of(2), None);
         assert_eq!(k.index(0, ClassIndexing::Mmdet3d), 19);
         assert_eq!(k.index(1, ClassIndexing::Mmdet3d), 0);
-        let err = k.map_labels(&[10, 7], Path::new("a.label"), ClassIndexing::Ignore0).unwrap_err();
-        assert!(err.to_string().contains("unknown raw label id 7") && err.to_string().contains("a.label"));
+        let err = k
+            .map_labels(&[10, 7], Path::new("a.label"), ClassIndexing::Ignore0)
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("unknown raw label id 7")
+                && err.to_string().contains("a.label")
+        );
         let n = LabelMap::nuscenes();
         assert_eq!(n.num_classes(), 16);
         assert_eq!(n.class_of(17), Some(4));

@@ -6,17 +6,22 @@
 //! LaserMix pairs and its baselines; [`synth`] generates realistic scenes for tests and demos.
 
 pub mod atomic;
+pub mod cli;
+pub mod convert;
 pub mod dataset;
 pub mod error;
 pub mod formats;
 pub mod info;
 pub mod labels;
+pub mod lists;
 pub mod npy;
+pub mod preview;
+pub mod project;
 pub mod rng;
 pub mod scan;
 pub mod subsets;
 pub mod synth;
+pub mod voxel;
 pub mod yaml;
-pub mod cli;
 
 pub use error::{Error, Result};

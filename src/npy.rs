@@ -29,7 +29,14 @@ element!(u32, "<u4");
 pub fn header(descr: &str, shape: &[usize]) -> Vec<u8> {
     let dims = match shape.len() {
         1 => format!("({},)", shape[0]),
-        _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+        _ => format!(
+            "({})",
+            shape
+                .iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
     };
     let dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {dims}, }}");
     let unpadded = 10 + dict.len() + 1;
@@ -47,7 +54,7 @@ pub fn header(descr: &str, shape: &[usize]) -> Vec<u8> {
 pub fn encode<T: Element>(shape: &[usize], data: &[T]) -> Vec<u8> {
     debug_assert_eq!(shape.iter().product::<usize>(), data.len());
     let mut out = header(T::DESCR, shape);
-    out.reserve(data.len() * std::mem::size_of::<T>());
+    out.reserve(std::mem::size_of_val(data));
     for &v in data {
         v.put(&mut out);
     }
@@ -75,10 +82,15 @@ pub fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
     }
     let (len, start) = match bytes[6] {
         1 => (u16::from_le_bytes([bytes[8], bytes[9]]) as usize, 10),
-        _ if bytes.len() >= 12 => (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12),
+        _ if bytes.len() >= 12 => (
+            u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize,
+            12,
+        ),
         _ => return Err(bad("short header")),
     };
-    let text = bytes.get(start..start + len).ok_or_else(|| bad("short header"))?;
+    let text = bytes
+        .get(start..start + len)
+        .ok_or_else(|| bad("short header"))?;
     let text = std::str::from_utf8(text).map_err(|_| bad("header is not text"))?;
     let descr = text
         .split("'descr':")
@@ -98,7 +110,11 @@ pub fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
         .filter(|s| !s.is_empty())
         .map(|s| s.parse::<usize>().map_err(|_| bad("bad shape")))
         .collect::<Result<Vec<_>>>()?;
-    Ok(Header { descr, shape, data_offset: start + len })
+    Ok(Header {
+        descr,
+        shape,
+        data_offset: start + len,
+    })
 }
 
 /// Reads a whole little-endian `.npy` file of 4-byte or 1-byte elements as raw data bytes.
@@ -121,6 +137,9 @@ mod tests {
         assert_eq!(h.shape, vec![5, 64, 2048]);
         assert_eq!(bytes.len() - h.data_offset, 5 * 64 * 2048 * 4);
         let one = encode(&[3], &[1u8, 2, 3]);
-        assert_eq!(parse_header(Path::new("y.npy"), &one).unwrap().shape, vec![3]);
+        assert_eq!(
+            parse_header(Path::new("y.npy"), &one).unwrap().shape,
+            vec![3]
+        );
     }
 }

@@ -17,11 +17,20 @@ fn splitmix(state: &mut u64) -> u64 {
 impl Rng {
     pub fn new(seed: u64) -> Self {
         let mut st = seed;
-        Rng { s: [splitmix(&mut st), splitmix(&mut st), splitmix(&mut st), splitmix(&mut st)] }
+        Rng {
+            s: [
+                splitmix(&mut st),
+                splitmix(&mut st),
+                splitmix(&mut st),
+                splitmix(&mut st),
+            ],
+        }
     }
     /// A generator for one item of a seeded stream (a scan, a pair), independent of the others.
     pub fn derive(seed: u64, stream: u64, item: u64) -> Self {
-        let mut st = seed ^ stream.wrapping_mul(0xA24B_AED4_963E_E407) ^ item.wrapping_mul(0x9FB2_1C65_1E98_DF25);
+        let mut st = seed
+            ^ stream.wrapping_mul(0xA24B_AED4_963E_E407)
+            ^ item.wrapping_mul(0x9FB2_1C65_1E98_DF25);
         splitmix(&mut st);
         Rng::new(splitmix(&mut st))
     }

@@ -55,7 +55,10 @@ impl Scan {
     /// Index of the first point with a non-finite coordinate or intensity.
     pub fn first_non_finite(&self) -> Option<usize> {
         (0..self.len()).find(|&i| {
-            !(self.x[i].is_finite() && self.y[i].is_finite() && self.z[i].is_finite() && self.intensity[i].is_finite())
+            !(self.x[i].is_finite()
+                && self.y[i].is_finite()
+                && self.z[i].is_finite()
+                && self.intensity[i].is_finite())
         })
     }
     /// Keeps only the points for which `keep` is true, in order, in every column.
@@ -81,7 +84,12 @@ impl Scan {
     /// Drops the points with a non-finite value; returns how many were dropped.
     pub fn drop_non_finite(&mut self) -> usize {
         let keep: Vec<bool> = (0..self.len())
-            .map(|i| self.x[i].is_finite() && self.y[i].is_finite() && self.z[i].is_finite() && self.intensity[i].is_finite())
+            .map(|i| {
+                self.x[i].is_finite()
+                    && self.y[i].is_finite()
+                    && self.z[i].is_finite()
+                    && self.intensity[i].is_finite()
+            })
             .collect();
         let dropped = keep.iter().filter(|k| !**k).count();
         if dropped > 0 {

@@ -41,7 +41,9 @@ const NUSCENES_MINI_VAL: &str = "103,916";
 
 fn in_ranges(ranges: &str, n: u32) -> bool {
     ranges.split(',').any(|r| match r.split_once('-') {
-        Some((a, b)) => a.parse::<u32>().is_ok_and(|a| a <= n) && b.parse::<u32>().is_ok_and(|b| n <= b),
+        Some((a, b)) => {
+            a.parse::<u32>().is_ok_and(|a| a <= n) && b.parse::<u32>().is_ok_and(|b| n <= b)
+        }
         None => r.parse::<u32>() == Ok(n),
     })
 }
@@ -51,7 +53,9 @@ pub fn expand(ranges: &str) -> Vec<u32> {
     let mut out = Vec::new();
     for r in ranges.split(',') {
         match r.split_once('-') {
-            Some((a, b)) => out.extend(a.parse::<u32>().unwrap_or(1)..=b.parse::<u32>().unwrap_or(0)),
+            Some((a, b)) => {
+                out.extend(a.parse::<u32>().unwrap_or(1)..=b.parse::<u32>().unwrap_or(0))
+            }
             None => out.extend(r.parse::<u32>()),
         }
     }
@@ -69,7 +73,10 @@ pub fn nuscenes_val_scenes() -> Vec<u32> {
 
 /// The subset of a nuScenes scene name (`scene-0001`); `mini` selects the mini splits.
 pub fn nuscenes_subset(scene_name: &str, mini: bool) -> Subset {
-    let Some(n) = scene_name.strip_prefix("scene-").and_then(|s| s.parse::<u32>().ok()) else {
+    let Some(n) = scene_name
+        .strip_prefix("scene-")
+        .and_then(|s| s.parse::<u32>().ok())
+    else {
         return Subset::Other;
     };
     let (train, val, test) = if mini {

@@ -33,7 +33,9 @@ fn strip_comment(line: &str) -> &str {
 
 fn unquote(s: &str) -> String {
     let s = s.trim();
-    if s.len() >= 2 && ((s.starts_with('"') && s.ends_with('"')) || (s.starts_with('\'') && s.ends_with('\''))) {
+    if s.len() >= 2
+        && ((s.starts_with('"') && s.ends_with('"')) || (s.starts_with('\'') && s.ends_with('\'')))
+    {
         s[1..s.len() - 1].to_string()
     } else {
         s.to_string()
@@ -43,7 +45,13 @@ fn unquote(s: &str) -> String {
 fn value(s: &str) -> Value {
     let s = s.trim();
     if s.starts_with('[') && s.ends_with(']') {
-        Value::List(s[1..s.len() - 1].split(',').map(unquote).filter(|x| !x.is_empty()).collect())
+        Value::List(
+            s[1..s.len() - 1]
+                .split(',')
+                .map(unquote)
+                .filter(|x| !x.is_empty())
+                .collect(),
+        )
     } else {
         Value::Scalar(unquote(s))
     }
@@ -74,17 +82,36 @@ pub fn parse(text: &str) -> Result<Doc, String> {
                 section = None;
             }
         } else {
-            let sec = section.clone().ok_or_else(|| err("indented line outside a section"))?;
-            if let Some(item) = body.strip_prefix("- ").or_else(|| (body == "-").then_some("")) {
+            let sec = section
+                .clone()
+                .ok_or_else(|| err("indented line outside a section"))?;
+            if let Some(item) = body
+                .strip_prefix("- ")
+                .or_else(|| (body == "-").then_some(""))
+            {
                 let sub = sublist.clone().unwrap_or_default();
-                doc.lists.entry(sec).or_default().entry(sub).or_default().push(unquote(item));
+                doc.lists
+                    .entry(sec)
+                    .or_default()
+                    .entry(sub)
+                    .or_default()
+                    .push(unquote(item));
             } else {
-                let (k, v) = body.split_once(':').ok_or_else(|| err("expected `key: value`"))?;
+                let (k, v) = body
+                    .split_once(':')
+                    .ok_or_else(|| err("expected `key: value`"))?;
                 if v.trim().is_empty() {
                     sublist = Some(unquote(k));
-                    doc.lists.entry(sec).or_default().entry(unquote(k)).or_default();
+                    doc.lists
+                        .entry(sec)
+                        .or_default()
+                        .entry(unquote(k))
+                        .or_default();
                 } else {
-                    doc.maps.entry(sec).or_default().push((unquote(k), value(v)));
+                    doc.maps
+                        .entry(sec)
+                        .or_default()
+                        .push((unquote(k), value(v)));
                 }
             }
         }
@@ -98,13 +125,23 @@ mod tests {
     #[test]
     fn reads_maps_lists_and_comments() {
         let d = parse("name: \"kitti\"\nlabels:\n  0 : \"unlabeled\"  # c\n  10: \"car\"\ncolor_map: # bgr\n  10: [245, 150, 100]\nsplit:\n  train:\n    - 0\n    - 1\n  valid:\n    - 8\n").unwrap();
-        assert_eq!(doc_get(&d, "labels", "10"), Some(Value::Scalar("car".into())));
-        assert_eq!(doc_get(&d, "color_map", "10"), Some(Value::List(vec!["245".into(), "150".into(), "100".into()])));
+        assert_eq!(
+            doc_get(&d, "labels", "10"),
+            Some(Value::Scalar("car".into()))
+        );
+        assert_eq!(
+            doc_get(&d, "color_map", "10"),
+            Some(Value::List(vec!["245".into(), "150".into(), "100".into()]))
+        );
         assert_eq!(d.lists["split"]["train"], vec!["0", "1"]);
         assert_eq!(d.scalars["name"], "kitti");
         assert!(parse("  orphan: 1\n").is_err());
     }
     fn doc_get(d: &Doc, s: &str, k: &str) -> Option<Value> {
-        d.maps.get(s)?.iter().find(|(kk, _)| kk == k).map(|(_, v)| v.clone())
+        d.maps
+            .get(s)?
+            .iter()
+            .find(|(kk, _)| kk == k)
+            .map(|(_, v)| v.clone())
     }
 }

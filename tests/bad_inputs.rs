@@ -25,8 +25,17 @@ fn truncated_bin() {
     let d = kitti_copy();
     let bin = d.path().join("sequences/00/velodyne/000001.bin");
     let len = std::fs::metadata(&bin).unwrap().len();
-    std::fs::OpenOptions::new().write(true).open(&bin).unwrap().set_len(len - 5).unwrap();
-    assert_fails(&["info", s(d.path())], "000001.bin", "not a multiple of the 16-byte point record");
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&bin)
+        .unwrap()
+        .set_len(len - 5)
+        .unwrap();
+    assert_fails(
+        &["info", s(d.path())],
+        "000001.bin",
+        "not a multiple of the 16-byte point record",
+    );
 }
 
 #[test]
@@ -34,8 +43,17 @@ fn label_count_mismatch() {
     let d = kitti_copy();
     let label = d.path().join("sequences/01/labels/000002.label");
     let len = std::fs::metadata(&label).unwrap().len();
-    std::fs::OpenOptions::new().write(true).open(&label).unwrap().set_len(len - 8).unwrap();
-    assert_fails(&["info", s(d.path())], "000002.label", "labels but its scan has");
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&label)
+        .unwrap()
+        .set_len(len - 8)
+        .unwrap();
+    assert_fails(
+        &["info", s(d.path())],
+        "000002.label",
+        "labels but its scan has",
+    );
 }
 
 #[test]
@@ -45,7 +63,11 @@ fn unknown_raw_label_id() {
     let mut bytes = std::fs::read(&label).unwrap();
     bytes[40..44].copy_from_slice(&(7u32 | 3 << 16).to_le_bytes());
     std::fs::write(&label, bytes).unwrap();
-    assert_fails(&["info", s(d.path())], "000000.label", "unknown raw label id 7");
+    assert_fails(
+        &["info", s(d.path())],
+        "000000.label",
+        "unknown raw label id 7",
+    );
 }
 
 #[test]
@@ -55,7 +77,11 @@ fn non_finite_points_fail_or_are_dropped_with_the_flag() {
     let mut bytes = std::fs::read(&bin).unwrap();
     bytes[16 * 3..16 * 3 + 4].copy_from_slice(&f32::NAN.to_le_bytes());
     std::fs::write(&bin, bytes).unwrap();
-    assert_fails(&["info", s(d.path())], "000000.bin", "point 3 has a non-finite coordinate");
+    assert_fails(
+        &["info", s(d.path())],
+        "000000.bin",
+        "point 3 has a non-finite coordinate",
+    );
     let v = common::json(&["info", s(d.path()), "--drop-invalid", "--json"]);
     assert_eq!(v["dropped_points"], 1);
 }
@@ -74,10 +100,21 @@ fn truncated_mcap() {
     let bytes = match shared {
         Some(p) => std::fs::read(p).unwrap(),
         None => {
-            let scan = lasermix::scan::Scan { x: vec![1.0; 5000], y: vec![2.0; 5000], z: vec![0.5; 5000], intensity: vec![0.1; 5000], ..Default::default() };
+            let scan = lasermix::scan::Scan {
+                x: vec![1.0; 5000],
+                y: vec![2.0; 5000],
+                z: vec![0.5; 5000],
+                intensity: vec![0.1; 5000],
+                ..Default::default()
+            };
             let d = tempfile::tempdir().unwrap();
             let p = d.path().join("m.mcap");
-            mcap::write(&p, Encoding::Cdr, &[("/p".into(), 1, from_scan_xyzi(&scan, "v", 1))]).unwrap();
+            mcap::write(
+                &p,
+                Encoding::Cdr,
+                &[("/p".into(), 1, from_scan_xyzi(&scan, "v", 1))],
+            )
+            .unwrap();
             std::fs::read(p).unwrap()
         }
     };
@@ -89,14 +126,22 @@ fn truncated_mcap() {
 
 #[test]
 fn missing_directory() {
-    assert_fails(&["info", "/nonexistent/lasermix/dataset"], "/nonexistent/lasermix/dataset", "no such file or directory");
+    assert_fails(
+        &["info", "/nonexistent/lasermix/dataset"],
+        "/nonexistent/lasermix/dataset",
+        "no such file or directory",
+    );
 }
 
 #[test]
 fn not_a_dataset() {
     let d = tempfile::tempdir().unwrap();
     std::fs::write(d.path().join("readme.txt"), "hello").unwrap();
-    assert_fails(&["info", s(d.path())], s(d.path()), "not a dataset lasermix reads");
+    assert_fails(
+        &["info", s(d.path())],
+        s(d.path()),
+        "not a dataset lasermix reads",
+    );
 }
 
 #[test]
@@ -104,7 +149,11 @@ fn corrupt_nuscenes_table() {
     let d = tempfile::tempdir().unwrap();
     copy_tree(&fixture("nuscenes-tiny"), d.path());
     std::fs::write(d.path().join("v1.0-trainval/sample.json"), "[{\"token\": 1").unwrap();
-    assert_fails(&["info", s(d.path())], "sample.json", "expected a string at line 1");
+    assert_fails(
+        &["info", s(d.path())],
+        "sample.json",
+        "expected a string at line 1",
+    );
 }
 
 proptest! {

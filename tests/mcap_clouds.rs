@@ -7,10 +7,22 @@ use lasermix::formats::mcap;
 use lasermix::formats::pointcloud2::*;
 
 fn field(name: &str, offset: u32, datatype: u8) -> PointField {
-    PointField { name: name.into(), offset, datatype, count: 1 }
+    PointField {
+        name: name.into(),
+        offset,
+        datatype,
+        count: 1,
+    }
 }
 
-fn cloud(height: u32, width: u32, point_step: u32, fields: Vec<PointField>, data: Vec<u8>, big: bool) -> PointCloud2 {
+fn cloud(
+    height: u32,
+    width: u32,
+    point_step: u32,
+    fields: Vec<PointField>,
+    data: Vec<u8>,
+    big: bool,
+) -> PointCloud2 {
     PointCloud2 {
         stamp_sec: 1,
         stamp_nsec: 0,
@@ -31,22 +43,40 @@ fn ros1_flat_cloud_decodes() {
     let n = 1000u32;
     let mut data = Vec::new();
     for i in 0..n {
-        for v in [i as f32, -(i as f32), 0.5 * i as f32, (i % 100) as f32 / 100.0] {
+        for v in [
+            i as f32,
+            -(i as f32),
+            0.5 * i as f32,
+            (i % 100) as f32 / 100.0,
+        ] {
             data.extend_from_slice(&v.to_le_bytes());
         }
     }
-    let fields = vec![field("x", 0, FLOAT32), field("y", 4, FLOAT32), field("z", 8, FLOAT32), field("intensity", 12, FLOAT32)];
+    let fields = vec![
+        field("x", 0, FLOAT32),
+        field("y", 4, FLOAT32),
+        field("z", 8, FLOAT32),
+        field("intensity", 12, FLOAT32),
+    ];
     let msg = cloud(1, n, 16, fields, data, false);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("flat.mcap");
-    mcap::write(&path, Encoding::Ros1, &[("/velodyne_points".into(), 5, msg)]).unwrap();
+    mcap::write(
+        &path,
+        Encoding::Ros1,
+        &[("/velodyne_points".into(), 5, msg)],
+    )
+    .unwrap();
     let ds = Dataset::open(&path, &OpenOptions::default()).unwrap();
     assert_eq!(ds.scans.len(), 1);
     assert_eq!(ds.scans[0].id, "/velodyne_points/0");
     assert_eq!(ds.scans[0].log_time, Some(5));
     let scan = ds.load(&ds.scans[0], Default::default()).unwrap().scan;
     assert_eq!(scan.len(), 1000);
-    assert_eq!((scan.x[7], scan.y[7], scan.z[7], scan.intensity[7]), (7.0, -7.0, 3.5, 0.07));
+    assert_eq!(
+        (scan.x[7], scan.y[7], scan.z[7], scan.intensity[7]),
+        (7.0, -7.0, 3.5, 0.07)
+    );
 }
 
 /// An organised 64×2048 cloud, 48-byte points: x, y, z (f32) at 0/4/8, padding, intensity f32 at 16,
@@ -62,8 +92,17 @@ fn organised() -> (PointCloud2, Vec<[f32; 4]>, Vec<u16>) {
             let i = (r * w + c) as usize;
             let b = &mut data[i * 48..i * 48 + 48];
             let nan = i % 7 == 3;
-            let p = [c as f32 * 0.01, r as f32, -1.5 + c as f32 * 1e-3, (c % 256) as f32];
-            let xyz = if nan { [f32::NAN; 3] } else { [p[0], p[1], p[2]] };
+            let p = [
+                c as f32 * 0.01,
+                r as f32,
+                -1.5 + c as f32 * 1e-3,
+                (c % 256) as f32,
+            ];
+            let xyz = if nan {
+                [f32::NAN; 3]
+            } else {
+                [p[0], p[1], p[2]]
+            };
             b[0..4].copy_from_slice(&xyz[0].to_le_bytes());
             b[4..8].copy_from_slice(&xyz[1].to_le_bytes());
             b[8..12].copy_from_slice(&xyz[2].to_le_bytes());
@@ -96,7 +135,15 @@ fn ros1_organised_cloud_with_nan_points_and_extra_fields_decodes() {
     let (msg, expect, rings) = organised();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("organised.mcap");
-    mcap::write(&path, Encoding::Ros1, &[("/os_cloud".into(), 1, msg.clone()), ("/os_cloud".into(), 2, msg)]).unwrap();
+    mcap::write(
+        &path,
+        Encoding::Ros1,
+        &[
+            ("/os_cloud".into(), 1, msg.clone()),
+            ("/os_cloud".into(), 2, msg),
+        ],
+    )
+    .unwrap();
     let ds = Dataset::open(&path, &OpenOptions::default()).unwrap();
     assert_eq!(ds.scans.len(), 2);
     assert_eq!(ds.scans[1].id, "/os_cloud/1");
@@ -106,11 +153,18 @@ fn ros1_organised_cloud_with_nan_points_and_extra_fields_decodes() {
     let scan = loaded.scan;
     assert_eq!(scan.len(), expect.len());
     for (i, p) in expect.iter().enumerate().step_by(997) {
-        assert_eq!([scan.x[i], scan.y[i], scan.z[i], scan.intensity[i]], *p, "point {i}");
+        assert_eq!(
+            [scan.x[i], scan.y[i], scan.z[i], scan.intensity[i]],
+            *p,
+            "point {i}"
+        );
     }
     assert_eq!(scan.ring.as_ref().unwrap(), &rings);
     let t = scan.time.as_ref().unwrap();
-    assert!((t[1] - 48_828e-9).abs() < 1e-9, "t is nanoseconds, stored as seconds");
+    assert!(
+        (t[1] - 48_828e-9).abs() < 1e-9,
+        "t is nanoseconds, stored as seconds"
+    );
     let v = common::json(&["info", path.to_str().unwrap(), "--json"]);
     assert_eq!(v["scans"], 2);
     assert_eq!(v["skipped_nan_points"], 2 * nan);
@@ -139,7 +193,10 @@ fn big_endian_cdr_cloud_with_every_datatype_decodes() {
     let back = PointCloud2::decode(&msg.encode(Encoding::Cdr), Encoding::Cdr).unwrap();
     let (scan, skipped) = back.to_scan().unwrap();
     assert_eq!(skipped, 0);
-    assert_eq!((scan.x[0], scan.y[0], scan.z[0], scan.intensity[0]), (-3.0, 200.0, -1234.0, 60000.0));
+    assert_eq!(
+        (scan.x[0], scan.y[0], scan.z[0], scan.intensity[0]),
+        (-3.0, 200.0, -1234.0, 60000.0)
+    );
     assert_eq!(scan.ring.unwrap()[0], 17);
     assert_eq!(scan.time.unwrap()[0], 0.25);
     // UINT32 and FLOAT32 big-endian too
@@ -147,7 +204,18 @@ fn big_endian_cdr_cloud_with_every_datatype_decodes() {
     b[0..4].copy_from_slice(&1.5f32.to_be_bytes());
     b[4..8].copy_from_slice(&7u32.to_be_bytes());
     b[8..12].copy_from_slice(&(-2.5f32).to_be_bytes());
-    let msg = cloud(1, 1, 12, vec![field("x", 0, FLOAT32), field("y", 4, UINT32), field("z", 8, FLOAT32)], b, true);
+    let msg = cloud(
+        1,
+        1,
+        12,
+        vec![
+            field("x", 0, FLOAT32),
+            field("y", 4, UINT32),
+            field("z", 8, FLOAT32),
+        ],
+        b,
+        true,
+    );
     let (scan, _) = msg.to_scan().unwrap();
     assert_eq!((scan.x[0], scan.y[0], scan.z[0]), (1.5, 7.0, -2.5));
 }
@@ -155,37 +223,88 @@ fn big_endian_cdr_cloud_with_every_datatype_decodes() {
 #[test]
 fn layout_errors_name_the_problem() {
     let fields = vec![field("x", 0, FLOAT32), field("y", 4, FLOAT32)];
-    let err = cloud(1, 1, 8, fields, vec![0; 8], false).to_scan().unwrap_err();
+    let err = cloud(1, 1, 8, fields, vec![0; 8], false)
+        .to_scan()
+        .unwrap_err();
     assert!(err.contains("no `z` field"), "{err}");
-    let fields = vec![field("x", 0, FLOAT32), field("y", 4, FLOAT32), field("z", 8, FLOAT32)];
-    let err = cloud(2, 4, 12, fields.clone(), vec![0; 50], false).to_scan().unwrap_err();
+    let fields = vec![
+        field("x", 0, FLOAT32),
+        field("y", 4, FLOAT32),
+        field("z", 8, FLOAT32),
+    ];
+    let err = cloud(2, 4, 12, fields.clone(), vec![0; 50], false)
+        .to_scan()
+        .unwrap_err();
     assert!(err.contains("data holds 50 bytes"), "{err}");
-    let err = cloud(1, 1, 10, fields, vec![0; 12], false).to_scan().unwrap_err();
+    let err = cloud(1, 1, 10, fields, vec![0; 12], false)
+        .to_scan()
+        .unwrap_err();
     assert!(err.contains("does not fit in point_step"), "{err}");
 }
 
 #[test]
 fn cdr_recording_with_two_topics_selects_by_topic() {
-    let scan = lasermix::scan::Scan { x: vec![1.0; 10], y: vec![2.0; 10], z: vec![0.5; 10], intensity: vec![0.1; 10], ..Default::default() };
+    let scan = lasermix::scan::Scan {
+        x: vec![1.0; 10],
+        y: vec![2.0; 10],
+        z: vec![0.5; 10],
+        intensity: vec![0.1; 10],
+        ..Default::default()
+    };
     let msg = from_scan_xyzi(&scan, "velo", 1);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("two.mcap");
-    mcap::write(&path, Encoding::Cdr, &[("/a".into(), 1, msg.clone()), ("/b".into(), 2, msg.clone()), ("/a".into(), 3, msg)]).unwrap();
-    assert_eq!(Dataset::open(&path, &OpenOptions::default()).unwrap().scans.len(), 3);
-    let only_a = OpenOptions { topics: vec!["/a".into()], ..Default::default() };
+    mcap::write(
+        &path,
+        Encoding::Cdr,
+        &[
+            ("/a".into(), 1, msg.clone()),
+            ("/b".into(), 2, msg.clone()),
+            ("/a".into(), 3, msg),
+        ],
+    )
+    .unwrap();
+    assert_eq!(
+        Dataset::open(&path, &OpenOptions::default())
+            .unwrap()
+            .scans
+            .len(),
+        3
+    );
+    let only_a = OpenOptions {
+        topics: vec!["/a".into()],
+        ..Default::default()
+    };
     let ds = Dataset::open(&path, &only_a).unwrap();
-    assert_eq!(ds.scans.iter().map(|s| s.id.as_str()).collect::<Vec<_>>(), vec!["/a/0", "/a/1"]);
+    assert_eq!(
+        ds.scans.iter().map(|s| s.id.as_str()).collect::<Vec<_>>(),
+        vec!["/a/0", "/a/1"]
+    );
 }
 
 #[test]
 fn lz4_zstd_and_plain_chunks_read_alike() {
-    let scan = lasermix::scan::Scan { x: vec![1.0, 2.0], y: vec![2.0, 3.0], z: vec![0.5, 0.0], intensity: vec![0.1, 0.2], ..Default::default() };
+    let scan = lasermix::scan::Scan {
+        x: vec![1.0, 2.0],
+        y: vec![2.0, 3.0],
+        z: vec![0.5, 0.0],
+        intensity: vec![0.1, 0.2],
+        ..Default::default()
+    };
     let msg = from_scan_xyzi(&scan, "velo", 1);
     let dir = tempfile::tempdir().unwrap();
-    for (name, c) in [("lz4", Some(::mcap::Compression::Lz4)), ("zstd", Some(::mcap::Compression::Zstd)), ("plain", None)] {
+    for (name, c) in [
+        ("lz4", Some(::mcap::Compression::Lz4)),
+        ("zstd", Some(::mcap::Compression::Zstd)),
+        ("plain", None),
+    ] {
         let path = dir.path().join(format!("{name}.mcap"));
         mcap::write_compressed(&path, Encoding::Cdr, c, &[("/p".into(), 1, msg.clone())]).unwrap();
         let ds = Dataset::open(&path, &OpenOptions::default()).unwrap();
-        assert_eq!(ds.load(&ds.scans[0], Default::default()).unwrap().scan, scan, "{name}");
+        assert_eq!(
+            ds.load(&ds.scans[0], Default::default()).unwrap().scan,
+            scan,
+            "{name}"
+        );
     }
 }

@@ -39,6 +39,8 @@ impl DatasetArgs {
         Ok(Dataset::open(&self.root, &opts)?)
     }
     pub fn load_options(&self) -> LoadOptions {
-        LoadOptions { drop_invalid: self.drop_invalid }
+        LoadOptions {
+            drop_invalid: self.drop_invalid,
+        }
     }
 }

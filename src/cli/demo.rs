@@ -11,7 +11,10 @@ pub struct DemoArgs {
 }
 
 pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
-    let p = Printer { json: false, quiet: false };
+    let p = Printer {
+        json: false,
+        quiet: false,
+    };
     let data = a.out.join("semantickitti");
     let opts = crate::synth::SynthOptions {
         kind: crate::dataset::Kind::SemanticKitti,
@@ -22,7 +25,13 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     };
     let t = std::time::Instant::now();
     let s = crate::synth::write::generate(&data, &opts, &|| {})?;
-    p.line(format!("1. synth: {} scans, {} points -> {} ({:.1} s)", s.scans, s.points, data.display(), t.elapsed().as_secs_f64()));
+    p.line(format!(
+        "1. synth: {} scans, {} points -> {} ({:.1} s)",
+        s.scans,
+        s.points,
+        data.display(),
+        t.elapsed().as_secs_f64()
+    ));
     let ds = crate::dataset::Dataset::open(&data, &Default::default())?;
     let info = crate::info::collect(&ds, Default::default(), &|| {});
     p.line(format!(

@@ -15,29 +15,51 @@ pub struct InfoArgs {
 }
 
 pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
-    let p = Printer { json: a.json, quiet: false };
+    let p = Printer {
+        json: a.json,
+        quiet: false,
+    };
     let ds = a.dataset.open()?;
     let pb = p.progress(ds.scans.len(), "reading");
-    let info = super::pool(a.jobs)?.install(|| crate::info::collect(&ds, a.dataset.load_options(), &|| pb.inc(1)));
+    let info = super::pool(a.jobs)?
+        .install(|| crate::info::collect(&ds, a.dataset.load_options(), &|| pb.inc(1)));
     pb.finish_and_clear();
     p.emit_json(&info)?;
     p.line(format!("{} dataset at {}", info.kind, info.root));
-    p.line(format!("scans: {} in {} sequences/scenes ({} labeled)", info.scans, info.sequences.len(), info.labeled_scans));
+    p.line(format!(
+        "scans: {} in {} sequences/scenes ({} labeled)",
+        info.scans,
+        info.sequences.len(),
+        info.labeled_scans
+    ));
     for (seq, n) in &info.sequences {
-        p.line(format!("  {:<34} {n}", if seq.is_empty() { "(single file)" } else { seq }));
+        p.line(format!(
+            "  {:<34} {n}",
+            if seq.is_empty() { "(single file)" } else { seq }
+        ));
     }
     if info.subsets.len() > 1 || !info.subsets.contains_key("other") {
-        let s: Vec<String> = info.subsets.iter().map(|(k, v)| format!("{k} {v}")).collect();
+        let s: Vec<String> = info
+            .subsets
+            .iter()
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect();
         p.line(format!("subsets: {}", s.join(", ")));
     }
     let pt = &info.points;
-    p.line(format!("points: {} total; per scan min {}, median {}, max {}", pt.total, pt.min, pt.median, pt.max));
+    p.line(format!(
+        "points: {} total; per scan min {}, median {}, max {}",
+        pt.total, pt.min, pt.median, pt.max
+    ));
     if !info.labels.is_empty() {
         p.line(format!("labels ({} instances):", info.instances));
         let total: u64 = info.labels.values().sum();
         for (id, n) in &info.labels {
             let name = &info.label_names[id];
-            p.line(format!("  {id:>4} {name:<36} {n:>10}  {:5.2}%", 100.0 * *n as f64 / total.max(1) as f64));
+            p.line(format!(
+                "  {id:>4} {name:<36} {n:>10}  {:5.2}%",
+                100.0 * *n as f64 / total.max(1) as f64
+            ));
         }
     }
     if let Some(inc) = &info.inclination {
@@ -47,17 +69,28 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         ));
     }
     if let Some(b) = &info.beams {
-        let count = b.count.map_or("unknown".to_string(), |c| format!("{c} (from {})", b.source));
-        p.line(format!("beams: {count}; vertical FOV about +{:.1}° / {:.1}°", b.fov_up_deg, b.fov_down_deg));
+        let count = b.count.map_or("unknown".to_string(), |c| {
+            format!("{c} (from {})", b.source)
+        });
+        p.line(format!(
+            "beams: {count}; vertical FOV about +{:.1}° / {:.1}°",
+            b.fov_up_deg, b.fov_down_deg
+        ));
     }
     if info.skipped_nan_points > 0 {
-        p.line(format!("skipped {} NaN points of non-dense clouds", info.skipped_nan_points));
+        p.line(format!(
+            "skipped {} NaN points of non-dense clouds",
+            info.skipped_nan_points
+        ));
     }
     for prob in &info.problems {
         p.warn(prob);
     }
     if info.failed > 0 {
-        p.warn(format!("{} of {} scans could not be read", info.failed, info.scans));
+        p.warn(format!(
+            "{} of {} scans could not be read",
+            info.failed, info.scans
+        ));
         return Ok(Outcome::Partial);
     }
     Ok(Outcome::Ok)

@@ -3,6 +3,7 @@
 //! command could not run at all.
 
 mod args;
+mod convert;
 mod demo;
 mod info;
 mod synth;
@@ -14,7 +15,11 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::io::IsTerminal;
 
 #[derive(Parser, Debug)]
-#[command(name = "lasermix", version, about = "Prepare LiDAR segmentation datasets for semi-supervised training (LaserMix)")]
+#[command(
+    name = "lasermix",
+    version,
+    about = "Prepare LiDAR segmentation datasets for semi-supervised training (LaserMix)"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -24,6 +29,10 @@ pub struct Cli {
 pub enum Command {
     /// Describe a dataset: scans, points, labels, inclination, beams, problems
     Info(info::InfoArgs),
+    /// Cache range images and cylindrical voxel grids as .npy files
+    Convert(convert::ConvertArgs),
+    /// Join the manifests of sharded conversions into one
+    Merge(convert::MergeArgs),
     /// Generate a synthetic dataset in the layout of SemanticKITTI, ScribbleKITTI or nuScenes
     Synth(synth::SynthArgs),
     /// Generate a small dataset and run the pipeline on it
@@ -41,6 +50,8 @@ pub fn main() -> i32 {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(a) => info::run(a),
+        Command::Convert(a) => convert::run(a),
+        Command::Merge(a) => convert::run_merge(a),
         Command::Synth(a) => synth::run(a),
         Command::Demo(a) => demo::run(a),
     };

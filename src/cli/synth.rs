@@ -34,8 +34,17 @@ pub struct SynthArgs {
 }
 
 pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
-    let p = Printer { json: a.json, quiet: a.quiet };
-    let opts = SynthOptions { kind: a.kind, sequences: a.sequences, scans_per_sequence: a.scans_per_sequence, seed: a.seed, columns: a.columns };
+    let p = Printer {
+        json: a.json,
+        quiet: a.quiet,
+    };
+    let opts = SynthOptions {
+        kind: a.kind,
+        sequences: a.sequences,
+        scans_per_sequence: a.scans_per_sequence,
+        seed: a.seed,
+        columns: a.columns,
+    };
     let pb = p.progress(a.sequences * a.scans_per_sequence, "synth");
     let start = std::time::Instant::now();
     let summary = super::pool(a.jobs)?.install(|| generate(&a.out, &opts, &|| pb.inc(1)))?;

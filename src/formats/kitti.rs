@@ -9,19 +9,36 @@ use std::path::Path;
 pub fn read_bin(path: &Path) -> Result<Scan> {
     let mut cols = super::read_f32_records(path, 4)?.into_iter();
     let mut next = || cols.next().unwrap_or_default();
-    Ok(Scan { x: next(), y: next(), z: next(), intensity: next(), ..Default::default() })
+    Ok(Scan {
+        x: next(),
+        y: next(),
+        z: next(),
+        intensity: next(),
+        ..Default::default()
+    })
 }
 
 /// Reads a `.label` file; its count must equal `points`.
 pub fn read_label(path: &Path, points: usize) -> Result<Vec<u32>> {
     let bytes = super::map_file(path)?;
     if bytes.len() % 4 != 0 {
-        return Err(Error::BadSize { path: path.to_path_buf(), size: bytes.len() as u64, record: 4 });
+        return Err(Error::BadSize {
+            path: path.to_path_buf(),
+            size: bytes.len() as u64,
+            record: 4,
+        });
     }
     if bytes.len() / 4 != points {
-        return Err(Error::CountMismatch { path: path.to_path_buf(), points, labels: bytes.len() / 4 });
+        return Err(Error::CountMismatch {
+            path: path.to_path_buf(),
+            points,
+            labels: bytes.len() / 4,
+        });
     }
-    Ok(bytes.chunks_exact(4).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
+    Ok(bytes
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect())
 }
 
 /// The bytes of a KITTI `.bin` for `scan`.

@@ -29,7 +29,10 @@ fn encoding_of(ch: &::mcap::Channel) -> Option<Encoding> {
 }
 
 fn corrupt(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::Mcap { path: path.to_path_buf(), message: e.to_string() }
+    Error::Mcap {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
 }
 
 /// Visits every PointCloud2 message on `topics` (all PointCloud2 topics when empty), in file order.
@@ -44,12 +47,18 @@ fn for_each_cloud(
         let mut counts: std::collections::HashMap<String, usize> = Default::default();
         for msg in stream {
             let msg = msg.map_err(|e| corrupt(path, e))?;
-            let Some(enc) = encoding_of(&msg.channel) else { continue };
+            let Some(enc) = encoding_of(&msg.channel) else {
+                continue;
+            };
             if !topics.is_empty() && !topics.iter().any(|t| *t == msg.channel.topic) {
                 continue;
             }
             let n = counts.entry(msg.channel.topic.clone()).or_default();
-            let meta = CloudMessage { topic: msg.channel.topic.clone(), index: *n, log_time: msg.log_time };
+            let meta = CloudMessage {
+                topic: msg.channel.topic.clone(),
+                index: *n,
+                log_time: msg.log_time,
+            };
             *n += 1;
             if !visit(meta, enc, &msg.data)? {
                 break;
@@ -76,12 +85,14 @@ pub fn list(path: &Path, topics: &[String]) -> Result<Vec<CloudMessage>> {
 }
 
 fn decode(path: &Path, meta: &CloudMessage, enc: Encoding, data: &[u8]) -> Result<(Scan, usize)> {
-    PointCloud2::decode(data, enc).and_then(|m| m.to_scan()).map_err(|message| Error::PointCloud {
-        path: PathBuf::from(path),
-        topic: meta.topic.clone(),
-        index: meta.index,
-        message,
-    })
+    PointCloud2::decode(data, enc)
+        .and_then(|m| m.to_scan())
+        .map_err(|message| Error::PointCloud {
+            path: PathBuf::from(path),
+            topic: meta.topic.clone(),
+            index: meta.index,
+            message,
+        })
 }
 
 /// Reads message `index` of `topic` as a scan; the second value counts skipped non-finite points.
@@ -109,7 +120,11 @@ pub fn read_all(path: &Path, topics: &[String]) -> Result<Vec<(CloudMessage, Sca
 }
 
 /// Writes PointCloud2 messages to a new MCAP file (zstd chunks), one channel per topic.
-pub fn write(path: &Path, encoding: Encoding, messages: &[(String, u64, PointCloud2)]) -> Result<()> {
+pub fn write(
+    path: &Path,
+    encoding: Encoding,
+    messages: &[(String, u64, PointCloud2)],
+) -> Result<()> {
     write_compressed(path, encoding, Some(::mcap::Compression::Zstd), messages)
 }
 
@@ -127,14 +142,19 @@ pub fn write_compressed(
     let mut buf = std::io::Cursor::new(Vec::new());
     let err = |e: ::mcap::McapError| corrupt(path, e);
     {
-        let mut w = ::mcap::WriteOptions::new().compression(compression).create(&mut buf).map_err(err)?;
+        let mut w = ::mcap::WriteOptions::new()
+            .compression(compression)
+            .create(&mut buf)
+            .map_err(err)?;
         let schema = w.add_schema(schema_name, schema_enc, b"").map_err(err)?;
         let mut channels = std::collections::BTreeMap::new();
         for (seq, (topic, log_time, msg)) in messages.iter().enumerate() {
             let id = match channels.get(topic) {
                 Some(id) => *id,
                 None => {
-                    let id = w.add_channel(schema, topic, msg_enc, &Default::default()).map_err(err)?;
+                    let id = w
+                        .add_channel(schema, topic, msg_enc, &Default::default())
+                        .map_err(err)?;
                     channels.insert(topic.clone(), id);
                     id
                 }
@@ -145,7 +165,8 @@ pub fn write_compressed(
                 log_time: *log_time,
                 publish_time: *log_time,
             };
-            w.write_to_known_channel(&header, &msg.encode(encoding)).map_err(err)?;
+            w.write_to_known_channel(&header, &msg.encode(encoding))
+                .map_err(err)?;
         }
         w.finish().map_err(err)?;
     }

@@ -41,7 +41,11 @@ pub(crate) fn read_f32_records(path: &Path, fields: usize) -> Result<Vec<Vec<f32
     let bytes = map_file(path)?;
     let record = fields * 4;
     if bytes.len() % record != 0 {
-        return Err(Error::BadSize { path: path.to_path_buf(), size: bytes.len() as u64, record });
+        return Err(Error::BadSize {
+            path: path.to_path_buf(),
+            size: bytes.len() as u64,
+            record,
+        });
     }
     let n = bytes.len() / record;
     let mut cols = vec![Vec::with_capacity(n); fields];

@@ -15,18 +15,32 @@ pub fn read_pcd_bin(path: &Path) -> Result<Scan> {
     let mut ring = Vec::with_capacity(ring_f.len());
     for (i, r) in ring_f.iter().enumerate() {
         if !(r.is_finite() && *r >= 0.0 && *r <= u16::MAX as f32) {
-            return Err(Error::invalid(path, format!("point {i} has ring {r}, not a laser index")));
+            return Err(Error::invalid(
+                path,
+                format!("point {i} has ring {r}, not a laser index"),
+            ));
         }
         ring.push(*r as u16);
     }
-    Ok(Scan { x, y, z, intensity, ring: Some(ring), ..Default::default() })
+    Ok(Scan {
+        x,
+        y,
+        z,
+        intensity,
+        ring: Some(ring),
+        ..Default::default()
+    })
 }
 
 /// Reads a `_lidarseg.bin`; its count must equal `points`.
 pub fn read_lidarseg(path: &Path, points: usize) -> Result<Vec<u32>> {
     let bytes = super::map_file(path)?;
     if bytes.len() != points {
-        return Err(Error::CountMismatch { path: path.to_path_buf(), points, labels: bytes.len() });
+        return Err(Error::CountMismatch {
+            path: path.to_path_buf(),
+            points,
+            labels: bytes.len(),
+        });
     }
     Ok(bytes.iter().map(|&b| b as u32).collect())
 }
@@ -47,7 +61,11 @@ pub fn encode_pcd_bin(scan: &Scan) -> Vec<u8> {
 pub fn write_lidarseg(path: &Path, labels: &[u32]) -> Result<()> {
     let bytes = labels
         .iter()
-        .map(|&l| u8::try_from(l).map_err(|_| Error::invalid(path, format!("label {l} does not fit a lidarseg byte"))))
+        .map(|&l| {
+            u8::try_from(l).map_err(|_| {
+                Error::invalid(path, format!("label {l} does not fit a lidarseg byte"))
+            })
+        })
         .collect::<Result<Vec<u8>>>()?;
     crate::atomic::write(path, &bytes)
 }
@@ -104,5 +122,8 @@ pub struct CategoryRec {
 pub fn read_table<T: for<'de> Deserialize<'de>>(dir: &Path, name: &str) -> Result<Vec<T>> {
     let path = dir.join(format!("{name}.json"));
     let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-    serde_json::from_slice(&bytes).map_err(|e| Error::Json { path, message: e.to_string() })
+    serde_json::from_slice(&bytes).map_err(|e| Error::Json {
+        path,
+        message: e.to_string(),
+    })
 }

@@ -73,7 +73,11 @@ impl<'a> Cursor<'a> {
                 self.pos = end;
                 Ok(s)
             }
-            None => Err(format!("message ends early (needs {n} bytes at offset {}, has {})", self.pos, self.buf.len())),
+            None => Err(format!(
+                "message ends early (needs {n} bytes at offset {}, has {})",
+                self.pos,
+                self.buf.len()
+            )),
         }
     }
     fn align(&mut self, n: usize) {
@@ -88,12 +92,20 @@ impl<'a> Cursor<'a> {
     fn u32(&mut self) -> Result<u32, String> {
         self.align(4);
         let b: [u8; 4] = self.take(4)?.try_into().map_err(|_| "short")?;
-        Ok(if self.big { u32::from_be_bytes(b) } else { u32::from_le_bytes(b) })
+        Ok(if self.big {
+            u32::from_be_bytes(b)
+        } else {
+            u32::from_le_bytes(b)
+        })
     }
     fn string(&mut self) -> Result<String, String> {
         let len = self.u32()? as usize;
         let bytes = self.take(len)?;
-        let bytes = if self.aligned { bytes.strip_suffix(&[0]).unwrap_or(bytes) } else { bytes };
+        let bytes = if self.aligned {
+            bytes.strip_suffix(&[0]).unwrap_or(bytes)
+        } else {
+            bytes
+        };
         String::from_utf8(bytes.to_vec()).map_err(|_| "a string field is not UTF-8".to_string())
     }
 }
@@ -111,9 +123,21 @@ impl PointCloud2 {
                     (0, 1) => false,
                     (a, b) => return Err(format!("unsupported CDR encapsulation {a:#04x}{b:02x}")),
                 };
-                Cursor { buf: bytes, pos: 4, origin: 4, big, aligned: true }
+                Cursor {
+                    buf: bytes,
+                    pos: 4,
+                    origin: 4,
+                    big,
+                    aligned: true,
+                }
             }
-            Encoding::Ros1 => Cursor { buf: bytes, pos: 0, origin: 0, big: false, aligned: false },
+            Encoding::Ros1 => Cursor {
+                buf: bytes,
+                pos: 0,
+                origin: 0,
+                big: false,
+                aligned: false,
+            },
         };
         let (stamp_sec, stamp_nsec) = match encoding {
             Encoding::Cdr => (c.u32()? as i32 as i64, c.u32()?),
@@ -135,7 +159,12 @@ impl PointCloud2 {
             let offset = c.u32()?;
             let datatype = c.u8()?;
             let count = c.u32()?;
-            fields.push(PointField { name, offset, datatype, count });
+            fields.push(PointField {
+                name,
+                offset,
+                datatype,
+                count,
+            });
         }
         let is_bigendian = c.u8()? != 0;
         let point_step = c.u32()?;
@@ -214,10 +243,15 @@ impl PointCloud2 {
     }
 
     fn field(&self, names: &[&str]) -> Result<Option<(usize, u8)>, String> {
-        let Some(f) = self.fields.iter().find(|f| names.contains(&f.name.as_str())) else {
+        let Some(f) = self
+            .fields
+            .iter()
+            .find(|f| names.contains(&f.name.as_str()))
+        else {
             return Ok(None);
         };
-        let size = size_of(f.datatype).ok_or_else(|| format!("field {} has unknown datatype {}", f.name, f.datatype))?;
+        let size = size_of(f.datatype)
+            .ok_or_else(|| format!("field {} has unknown datatype {}", f.name, f.datatype))?;
         if f.offset as usize + size > self.point_step as usize {
             return Err(format!(
                 "field {} (offset {}, {size} bytes) does not fit in point_step {}",
@@ -231,7 +265,8 @@ impl PointCloud2 {
     /// non-finite coordinate are skipped; the second value counts them.
     pub fn to_scan(&self) -> Result<(Scan, usize), String> {
         let need = |names: &[&str], what: &str| {
-            self.field(names)?.ok_or_else(|| format!("no `{what}` field (fields: {})", self.field_names()))
+            self.field(names)?
+                .ok_or_else(|| format!("no `{what}` field (fields: {})", self.field_names()))
         };
         let fx = need(&["x"], "x")?;
         let fy = need(&["y"], "y")?;
@@ -239,13 +274,23 @@ impl PointCloud2 {
         let fi = self.field(&["intensity", "i", "remission", "reflectivity"])?;
         let fr = self.field(&["ring", "laser_id", "channel"])?;
         let ft = self.field(&["t", "time", "timestamp", "time_offset"])?;
-        let (h, w, ps, rs) = (self.height as usize, self.width as usize, self.point_step as usize, self.row_step as usize);
+        let (h, w, ps, rs) = (
+            self.height as usize,
+            self.width as usize,
+            self.point_step as usize,
+            self.row_step as usize,
+        );
         let row_bytes = w.checked_mul(ps).ok_or("width × point_step overflows")?;
         if h > 0 && w > 0 {
             if rs < row_bytes {
-                return Err(format!("row_step {rs} is less than width {w} × point_step {ps}"));
+                return Err(format!(
+                    "row_step {rs} is less than width {w} × point_step {ps}"
+                ));
             }
-            let need_bytes = (h - 1).checked_mul(rs).and_then(|v| v.checked_add(row_bytes)).ok_or("size overflows")?;
+            let need_bytes = (h - 1)
+                .checked_mul(rs)
+                .and_then(|v| v.checked_add(row_bytes))
+                .ok_or("size overflows")?;
             if self.data.len() < need_bytes {
                 return Err(format!(
                     "data holds {} bytes but {h}×{w} points with row_step {rs} need {need_bytes}",
@@ -263,7 +308,11 @@ impl PointCloud2 {
             for col in 0..w {
                 let base = r * rs + col * ps;
                 let p = &self.data[base..base + ps];
-                let (x, y, z) = (read(p, fx, big) as f32, read(p, fy, big) as f32, read(p, fz, big) as f32);
+                let (x, y, z) = (
+                    read(p, fx, big) as f32,
+                    read(p, fy, big) as f32,
+                    read(p, fz, big) as f32,
+                );
                 if !(x.is_finite() && y.is_finite() && z.is_finite()) {
                     skipped += 1;
                     continue;
@@ -271,14 +320,19 @@ impl PointCloud2 {
                 scan.x.push(x);
                 scan.y.push(y);
                 scan.z.push(z);
-                scan.intensity.push(fi.map_or(0.0, |f| read(p, f, big) as f32));
+                scan.intensity
+                    .push(fi.map_or(0.0, |f| read(p, f, big) as f32));
                 if let (Some(ring), Some(f)) = (&mut ring, fr) {
                     ring.push(read(p, f, big).clamp(0.0, u16::MAX as f64) as u16);
                 }
                 if let (Some(time), Some(f)) = (&mut time, ft) {
                     let v = read(p, f, big);
                     // integer time fields are nanoseconds (Ouster `t`), float ones seconds (Velodyne `time`)
-                    time.push(if matches!(f.1, FLOAT32 | FLOAT64) { v as f32 } else { (v * 1e-9) as f32 });
+                    time.push(if matches!(f.1, FLOAT32 | FLOAT64) {
+                        v as f32
+                    } else {
+                        (v * 1e-9) as f32
+                    });
                 }
             }
         }
@@ -288,7 +342,11 @@ impl PointCloud2 {
     }
 
     fn field_names(&self) -> String {
-        self.fields.iter().map(|f| f.name.as_str()).collect::<Vec<_>>().join(", ")
+        self.fields
+            .iter()
+            .map(|f| f.name.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
@@ -297,7 +355,11 @@ fn read(p: &[u8], (offset, datatype): (usize, u8), big: bool) -> f64 {
     macro_rules! get {
         ($t:ty, $n:expr) => {{
             let b: [u8; $n] = p[offset..offset + $n].try_into().unwrap_or([0; $n]);
-            (if big { <$t>::from_be_bytes(b) } else { <$t>::from_le_bytes(b) }) as f64
+            (if big {
+                <$t>::from_be_bytes(b)
+            } else {
+                <$t>::from_le_bytes(b)
+            }) as f64
         }};
     }
     match datatype {
@@ -317,7 +379,12 @@ pub fn from_scan_xyzi(scan: &Scan, frame_id: &str, stamp_sec: i64) -> PointCloud
     let fields = ["x", "y", "z", "intensity"]
         .iter()
         .enumerate()
-        .map(|(i, n)| PointField { name: n.to_string(), offset: 4 * i as u32, datatype: FLOAT32, count: 1 })
+        .map(|(i, n)| PointField {
+            name: n.to_string(),
+            offset: 4 * i as u32,
+            datatype: FLOAT32,
+            count: 1,
+        })
         .collect();
     PointCloud2 {
         stamp_sec,
@@ -339,7 +406,13 @@ mod tests {
     use super::*;
     #[test]
     fn cdr_and_ros1_round_trip() {
-        let scan = Scan { x: vec![1.0, 2.0], y: vec![3.0, 4.0], z: vec![5.0, 6.0], intensity: vec![0.5, 0.25], ..Default::default() };
+        let scan = Scan {
+            x: vec![1.0, 2.0],
+            y: vec![3.0, 4.0],
+            z: vec![5.0, 6.0],
+            intensity: vec![0.5, 0.25],
+            ..Default::default()
+        };
         let msg = from_scan_xyzi(&scan, "velo", 7);
         for enc in [Encoding::Cdr, Encoding::Ros1] {
             let back = PointCloud2::decode(&msg.encode(enc), enc).unwrap();
@@ -349,7 +422,13 @@ mod tests {
     }
     #[test]
     fn truncated_messages_are_errors() {
-        let scan = Scan { x: vec![1.0], y: vec![3.0], z: vec![5.0], intensity: vec![0.5], ..Default::default() };
+        let scan = Scan {
+            x: vec![1.0],
+            y: vec![3.0],
+            z: vec![5.0],
+            intensity: vec![0.5],
+            ..Default::default()
+        };
         let bytes = from_scan_xyzi(&scan, "velo", 7).encode(Encoding::Cdr);
         for cut in 0..bytes.len() - 1 {
             let r = PointCloud2::decode(&bytes[..cut], Encoding::Cdr).and_then(|m| m.to_scan());

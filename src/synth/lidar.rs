@@ -156,7 +156,8 @@ pub fn scan(sensor: &Sensor, scene: &Scene, ego_x: f32, t: f32, rng: &mut Rng) -
                     }
                 }
             }
-            if best > sensor.max_range || rng.chance(sensor.drop_rate * (1.0 + best as f64 / 40.0)) {
+            if best > sensor.max_range || rng.chance(sensor.drop_rate * (1.0 + best as f64 / 40.0))
+            {
                 continue;
             }
             let (material, instance) = match what {

@@ -40,9 +40,18 @@ pub fn sequence_scene(opts: &SynthOptions, sequence: usize) -> scene::Scene {
 
 /// Scans frame `frame` of a sequence: the point cloud and its raw labels (KITTI ids with instance
 /// ids in the high 16 bits, or nuScenes fine ids), in sensor order.
-pub fn synth_scan(opts: &SynthOptions, scene: &scene::Scene, sequence: usize, frame: usize) -> Scan {
+pub fn synth_scan(
+    opts: &SynthOptions,
+    scene: &scene::Scene,
+    sequence: usize,
+    frame: usize,
+) -> Scan {
     let nuscenes = opts.kind == Kind::NuScenes;
-    let mut sensor = if nuscenes { lidar::Sensor::hdl32() } else { lidar::Sensor::hdl64() };
+    let mut sensor = if nuscenes {
+        lidar::Sensor::hdl32()
+    } else {
+        lidar::Sensor::hdl64()
+    };
     if let Some(c) = opts.columns {
         sensor.columns = c.max(8);
     }

@@ -81,10 +81,21 @@ impl Material {
 #[derive(Clone, Copy, Debug)]
 pub enum Shape {
     /// axis-aligned box
-    Box { min: [f32; 3], max: [f32; 3] },
+    Box {
+        min: [f32; 3],
+        max: [f32; 3],
+    },
     /// vertical cylinder
-    Cylinder { c: [f32; 2], r: f32, z0: f32, z1: f32 },
-    Sphere { c: [f32; 3], r: f32 },
+    Cylinder {
+        c: [f32; 2],
+        r: f32,
+        z0: f32,
+        z1: f32,
+    },
+    Sphere {
+        c: [f32; 3],
+        r: f32,
+    },
 }
 
 impl Shape {
@@ -101,11 +112,20 @@ impl Shape {
     }
     pub fn shifted(&self, dx: f32, dy: f32) -> Shape {
         match *self {
-            Shape::Box { min, max } => {
-                Shape::Box { min: [min[0] + dx, min[1] + dy, min[2]], max: [max[0] + dx, max[1] + dy, max[2]] }
-            }
-            Shape::Cylinder { c, r, z0, z1 } => Shape::Cylinder { c: [c[0] + dx, c[1] + dy], r, z0, z1 },
-            Shape::Sphere { c, r } => Shape::Sphere { c: [c[0] + dx, c[1] + dy, c[2]], r },
+            Shape::Box { min, max } => Shape::Box {
+                min: [min[0] + dx, min[1] + dy, min[2]],
+                max: [max[0] + dx, max[1] + dy, max[2]],
+            },
+            Shape::Cylinder { c, r, z0, z1 } => Shape::Cylinder {
+                c: [c[0] + dx, c[1] + dy],
+                r,
+                z0,
+                z1,
+            },
+            Shape::Sphere { c, r } => Shape::Sphere {
+                c: [c[0] + dx, c[1] + dy, c[2]],
+                r,
+            },
         }
     }
 }
@@ -147,22 +167,36 @@ pub struct Scene {
 }
 
 fn bx(x0: f32, x1: f32, y0: f32, y1: f32, z0: f32, z1: f32) -> Shape {
-    Shape::Box { min: [x0.min(x1), y0.min(y1), z0], max: [x0.max(x1), y0.max(y1), z1] }
+    Shape::Box {
+        min: [x0.min(x1), y0.min(y1), z0],
+        max: [x0.max(x1), y0.max(y1), z1],
+    }
 }
 
 /// Generates the street of one sequence, covering world x in [x_min, x_max].
 pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
     let mut objects = Vec::new();
     let mut next_instance = 1u16;
-    let mut thing = |objects: &mut Vec<Object>, shapes: &[Shape], material: Material, speed: f32| {
-        let instance = next_instance;
-        next_instance = next_instance.wrapping_add(1).max(1);
-        for &shape in shapes {
-            objects.push(Object { shape, material, instance, speed });
-        }
-    };
+    let mut thing =
+        |objects: &mut Vec<Object>, shapes: &[Shape], material: Material, speed: f32| {
+            let instance = next_instance;
+            next_instance = next_instance.wrapping_add(1).max(1);
+            for &shape in shapes {
+                objects.push(Object {
+                    shape,
+                    material,
+                    instance,
+                    speed,
+                });
+            }
+        };
     let stuff = |objects: &mut Vec<Object>, shape: Shape, material: Material| {
-        objects.push(Object { shape, material, instance: 0, speed: 0.0 });
+        objects.push(Object {
+            shape,
+            material,
+            instance: 0,
+            speed: 0.0,
+        });
     };
     let ego_speed = rng.range(7.0, 11.0) as f32;
     for side in [-1.0f32, 1.0] {
@@ -174,17 +208,41 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
                 let near = 11.0 + rng.range(0.0, 4.0) as f32;
                 let depth = rng.range(8.0, 16.0) as f32;
                 let h = rng.range(6.0, 20.0) as f32;
-                stuff(&mut objects, bx(x, x + len, side * near, side * (near + depth), 0.0, h), Material::Building);
+                stuff(
+                    &mut objects,
+                    bx(x, x + len, side * near, side * (near + depth), 0.0, h),
+                    Material::Building,
+                );
             } else {
                 let h = rng.range(1.2, 3.0) as f32;
-                stuff(&mut objects, bx(x, x + len, side * 10.6, side * 13.5, 0.0, h), Material::Vegetation);
+                stuff(
+                    &mut objects,
+                    bx(x, x + len, side * 10.6, side * 13.5, 0.0, h),
+                    Material::Vegetation,
+                );
                 let mut tx = x + 2.0;
                 while tx < x + len {
                     let r = rng.range(2.0, 4.0) as f32;
                     let ty = side * rng.range(15.0, 20.0) as f32;
                     let th = rng.range(2.5, 5.0) as f32;
-                    stuff(&mut objects, Shape::Cylinder { c: [tx, ty], r: 0.3, z0: 0.0, z1: th + 0.5 }, Material::Trunk);
-                    stuff(&mut objects, Shape::Sphere { c: [tx, ty, th + r * 0.8], r }, Material::Vegetation);
+                    stuff(
+                        &mut objects,
+                        Shape::Cylinder {
+                            c: [tx, ty],
+                            r: 0.3,
+                            z0: 0.0,
+                            z1: th + 0.5,
+                        },
+                        Material::Trunk,
+                    );
+                    stuff(
+                        &mut objects,
+                        Shape::Sphere {
+                            c: [tx, ty, th + r * 0.8],
+                            r,
+                        },
+                        Material::Vegetation,
+                    );
                     tx += rng.range(4.0, 9.0) as f32;
                 }
             }
@@ -192,7 +250,11 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
             let gap = rng.range(2.0, 12.0) as f32;
             if rng.chance(0.6) {
                 let h = rng.range(1.0, 1.8) as f32;
-                stuff(&mut objects, bx(x, x + gap, side * 10.2, side * 10.35, 0.0, h), Material::Fence);
+                stuff(
+                    &mut objects,
+                    bx(x, x + gap, side * 10.2, side * 10.35, 0.0, h),
+                    Material::Fence,
+                );
             }
             x += gap;
         }
@@ -203,8 +265,24 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
                 let th = rng.range(2.2, 3.8) as f32;
                 let r = rng.range(1.8, 3.2) as f32;
                 let y = side * 9.4;
-                stuff(&mut objects, Shape::Cylinder { c: [x, y], r: 0.18, z0: 0.0, z1: th + 0.3 }, Material::Trunk);
-                stuff(&mut objects, Shape::Sphere { c: [x, y, th + r * 0.75], r }, Material::Vegetation);
+                stuff(
+                    &mut objects,
+                    Shape::Cylinder {
+                        c: [x, y],
+                        r: 0.18,
+                        z0: 0.0,
+                        z1: th + 0.3,
+                    },
+                    Material::Trunk,
+                );
+                stuff(
+                    &mut objects,
+                    Shape::Sphere {
+                        c: [x, y, th + r * 0.75],
+                        r,
+                    },
+                    Material::Vegetation,
+                );
             }
             x += rng.range(7.0, 14.0) as f32;
         }
@@ -212,9 +290,22 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
         let mut x = x_min + rng.range(0.0, 20.0) as f32;
         while x < x_max {
             let y = side * 7.3;
-            stuff(&mut objects, Shape::Cylinder { c: [x, y], r: 0.1, z0: 0.0, z1: 6.5 }, Material::Pole);
+            stuff(
+                &mut objects,
+                Shape::Cylinder {
+                    c: [x, y],
+                    r: 0.1,
+                    z0: 0.0,
+                    z1: 6.5,
+                },
+                Material::Pole,
+            );
             if rng.chance(0.45) {
-                stuff(&mut objects, bx(x - 0.04, x + 0.04, y - 0.4, y + 0.4, 2.2, 2.9), Material::TrafficSign);
+                stuff(
+                    &mut objects,
+                    bx(x - 0.04, x + 0.04, y - 0.4, y + 0.4, 2.2, 2.9),
+                    Material::TrafficSign,
+                );
             }
             x += rng.range(16.0, 34.0) as f32;
         }
@@ -224,7 +315,17 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
             if rng.chance(0.55) {
                 let y = side * rng.range(7.6, 9.6) as f32;
                 let speed = if rng.chance(0.5) { 1.3 } else { -1.3 } * rng.range(0.0, 1.0) as f32;
-                thing(&mut objects, &[Shape::Cylinder { c: [x, y], r: 0.25, z0: 0.0, z1: 1.75 }], Material::Person, speed);
+                thing(
+                    &mut objects,
+                    &[Shape::Cylinder {
+                        c: [x, y],
+                        r: 0.25,
+                        z0: 0.0,
+                        z1: 1.75,
+                    }],
+                    Material::Person,
+                    speed,
+                );
             }
             x += rng.range(8.0, 30.0) as f32;
         }
@@ -242,14 +343,32 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
     for (lane_y, spacing) in [(EGO_Y, (14.0, 45.0)), (2.2, (15.0, 50.0))] {
         let mut x = x_min + rng.range(0.0, 20.0) as f32;
         while x < x_max {
-            let speed = if lane_y == EGO_Y { ego_speed } else { -rng.range(8.0, 13.0) as f32 };
+            let speed = if lane_y == EGO_Y {
+                ego_speed
+            } else {
+                -rng.range(8.0, 13.0) as f32
+            };
             let clear = lane_y != EGO_Y || !(-12.0..12.0).contains(&(x - x_min - 100.0));
             if clear {
                 if rng.chance(0.15) {
                     let l = rng.range(6.5, 9.0) as f32;
                     let shapes = [
-                        bx(x - l / 2.0, x + l / 2.0 - 2.0, lane_y - 1.25, lane_y + 1.25, 0.35, 3.4),
-                        bx(x + l / 2.0 - 1.9, x + l / 2.0, lane_y - 1.2, lane_y + 1.2, 0.35, 2.7),
+                        bx(
+                            x - l / 2.0,
+                            x + l / 2.0 - 2.0,
+                            lane_y - 1.25,
+                            lane_y + 1.25,
+                            0.35,
+                            3.4,
+                        ),
+                        bx(
+                            x + l / 2.0 - 1.9,
+                            x + l / 2.0,
+                            lane_y - 1.2,
+                            lane_y + 1.2,
+                            0.35,
+                            2.7,
+                        ),
                     ];
                     thing(&mut objects, &shapes, Material::Truck, speed);
                 } else {
@@ -264,7 +383,12 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
     let mut x = x_min + rng.range(0.0, 40.0) as f32;
     while x < x_max {
         let shape = bx(x - 0.85, x + 0.85, -4.0, -3.5, 0.0, 1.75);
-        thing(&mut objects, &[shape], Material::Bicyclist, rng.range(3.0, 6.0) as f32);
+        thing(
+            &mut objects,
+            &[shape],
+            Material::Bicyclist,
+            rng.range(3.0, 6.0) as f32,
+        );
         x += rng.range(30.0, 90.0) as f32;
     }
     Scene { objects, ego_speed }
@@ -272,7 +396,21 @@ pub fn generate(rng: &mut Rng, x_min: f32, x_max: f32) -> Scene {
 
 fn car(x: f32, y: f32, l: f32, w: f32) -> [Shape; 2] {
     [
-        bx(x - l / 2.0, x + l / 2.0, y - w / 2.0, y + w / 2.0, 0.25, 1.0),
-        bx(x - l / 2.0 + 0.7, x + l / 2.0 - 1.0, y - w / 2.0 + 0.1, y + w / 2.0 - 0.1, 1.0, 1.48),
+        bx(
+            x - l / 2.0,
+            x + l / 2.0,
+            y - w / 2.0,
+            y + w / 2.0,
+            0.25,
+            1.0,
+        ),
+        bx(
+            x - l / 2.0 + 0.7,
+            x + l / 2.0 - 1.0,
+            y - w / 2.0 + 0.1,
+            y + w / 2.0 - 0.1,
+            1.0,
+            1.48,
+        ),
     ]
 }

@@ -24,7 +24,9 @@ pub fn generate(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync)) -
     match opts.kind {
         Kind::NuScenes => write_nuscenes(out, opts, progress),
         Kind::SemanticKitti | Kind::ScribbleKitti => write_kitti(out, opts, progress),
-        Kind::Mcap => Err(Error::Usage("synth writes semantickitti, scribblekitti or nuscenes layouts".into())),
+        Kind::Mcap => Err(Error::Usage(
+            "synth writes semantickitti, scribblekitti or nuscenes layouts".into(),
+        )),
     }
 }
 
@@ -41,9 +43,15 @@ fn write_kitti(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync)) ->
                 let labels = scan.labels.as_deref().unwrap_or_default();
                 if opts.kind == Kind::ScribbleKitti {
                     // scribbles: short strokes along the beams; everything else is 0 ("no scribble")
-                    let sparse: Vec<u32> =
-                        labels.iter().enumerate().map(|(i, &l)| if (i / 24) % 9 == 0 { l & 0xFFFF } else { 0 }).collect();
-                    kitti::write_label(&dir.join("scribbles").join(format!("{f:06}.label")), &sparse)?;
+                    let sparse: Vec<u32> = labels
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &l)| if (i / 24) % 9 == 0 { l & 0xFFFF } else { 0 })
+                        .collect();
+                    kitti::write_label(
+                        &dir.join("scribbles").join(format!("{f:06}.label")),
+                        &sparse,
+                    )?;
                 } else {
                     kitti::write_label(&dir.join("labels").join(format!("{f:06}.label")), labels)?;
                 }
@@ -60,14 +68,25 @@ fn write_kitti(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync)) ->
         for f in 0..opts.scans_per_sequence {
             let t = f as f32 * dt;
             // camera frame: z forward; the ego drives straight along the street
-            poses.push_str(&format!("1 0 0 0 0 1 0 0 0 0 1 {:.6}\n", scene.ego_speed * t));
+            poses.push_str(&format!(
+                "1 0 0 0 0 1 0 0 0 0 1 {:.6}\n",
+                scene.ego_speed * t
+            ));
             times.push_str(&format!("{:e}\n", t));
         }
         crate::atomic::write(&dir.join("poses.txt"), poses.as_bytes())?;
         crate::atomic::write(&dir.join("times.txt"), times.as_bytes())?;
         let p = "7.188560e+02 0.000000e+00 6.071928e+02 {tx} 0.000000e+00 7.188560e+02 1.852157e+02 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00";
         let mut calib = String::new();
-        for (i, tx) in ["0.000000e+00", "-3.861448e+02", "4.538225e+01", "-3.372877e+02"].iter().enumerate() {
+        for (i, tx) in [
+            "0.000000e+00",
+            "-3.861448e+02",
+            "4.538225e+01",
+            "-3.372877e+02",
+        ]
+        .iter()
+        .enumerate()
+        {
             calib.push_str(&format!("P{i}: {}\n", p.replace("{tx}", tx)));
         }
         calib.push_str("Tr: 0 -1 0 0 0 0 -1 0 1 0 0 0\n");
@@ -79,7 +98,10 @@ fn write_kitti(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync)) ->
 /// The scene names a synthetic nuScenes dataset uses: mostly devkit train scenes, every fifth a
 /// val scene, so that both standard subsets are present.
 pub fn nuscenes_scene_names(n: usize) -> Vec<String> {
-    let (train, val) = (subsets::nuscenes_train_scenes(), subsets::nuscenes_val_scenes());
+    let (train, val) = (
+        subsets::nuscenes_train_scenes(),
+        subsets::nuscenes_val_scenes(),
+    );
     let (mut ti, mut vi) = (0, 0);
     (0..n)
         .map(|i| {
@@ -95,7 +117,11 @@ pub fn nuscenes_scene_names(n: usize) -> Vec<String> {
         .collect()
 }
 
-fn write_nuscenes(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync)) -> Result<Summary> {
+fn write_nuscenes(
+    out: &Path,
+    opts: &SynthOptions,
+    progress: &(dyn Fn() + Sync),
+) -> Result<Summary> {
     let version = "v1.0-trainval";
     let mut rng = Rng::derive(opts.seed, 99, 0);
     let sensor_token = rng.token();
@@ -112,14 +138,19 @@ fn write_nuscenes(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync))
         let sd_tokens: Vec<String> = (0..m).map(|_| rng.token()).collect();
         let base = 1_533_201_470_000_000i64 + si as i64 * 100_000_000;
         let stamps: Vec<i64> = (0..m).map(|f| base + f as i64 * 500_000).collect();
-        let files: Vec<String> =
-            stamps.iter().map(|ts| format!("samples/LIDAR_TOP/{logfile}__LIDAR_TOP__{ts}.pcd.bin")).collect();
+        let files: Vec<String> = stamps
+            .iter()
+            .map(|ts| format!("samples/LIDAR_TOP/{logfile}__LIDAR_TOP__{ts}.pcd.bin"))
+            .collect();
         let points: Result<Vec<usize>> = (0..m)
             .into_par_iter()
             .map(|f| {
                 let scan = synth_scan(opts, &scene, si, f);
                 crate::atomic::write(&out.join(&files[f]), &nuscenes::encode_pcd_bin(&scan))?;
-                let seg = out.join("lidarseg").join(version).join(format!("{}_lidarseg.bin", sd_tokens[f]));
+                let seg = out
+                    .join("lidarseg")
+                    .join(version)
+                    .join(format!("{}_lidarseg.bin", sd_tokens[f]));
                 nuscenes::write_lidarseg(&seg, scan.labels.as_deref().unwrap_or_default())?;
                 progress();
                 Ok(scan.len())
@@ -174,11 +205,20 @@ fn write_nuscenes(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync))
         ("category", json!(categories)),
         ("ego_pose", json!(ego_poses)),
         ("log", json!(logs)),
-        ("sensor", json!([{"token": sensor_token, "channel": "LIDAR_TOP", "modality": "lidar"}])),
-        ("calibrated_sensor", json!([{"token": calib_token, "sensor_token": sensor_token, "translation": [0.985, 0.0, 1.84], "rotation": [0.7071, 0.0, 0.0, -0.7071], "camera_intrinsic": []}])),
+        (
+            "sensor",
+            json!([{"token": sensor_token, "channel": "LIDAR_TOP", "modality": "lidar"}]),
+        ),
+        (
+            "calibrated_sensor",
+            json!([{"token": calib_token, "sensor_token": sensor_token, "translation": [0.985, 0.0, 1.84], "rotation": [std::f64::consts::FRAC_1_SQRT_2, 0.0, 0.0, -std::f64::consts::FRAC_1_SQRT_2], "camera_intrinsic": []}]),
+        ),
     ];
     for (name, value) in tables {
-        let bytes = serde_json::to_vec_pretty(&value).map_err(|e| Error::Json { path: vdir.join(name), message: e.to_string() })?;
+        let bytes = serde_json::to_vec_pretty(&value).map_err(|e| Error::Json {
+            path: vdir.join(name),
+            message: e.to_string(),
+        })?;
         crate::atomic::write(&vdir.join(format!("{name}.json")), &bytes)?;
     }
     Ok(summary)

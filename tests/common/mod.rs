@@ -5,11 +5,16 @@ use std::path::{Path, PathBuf};
 
 /// `../shared/data` next to the repository, or None (the caller skips with a message).
 pub fn shared(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data").join(rel);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(rel);
     if p.exists() {
         Some(p)
     } else {
-        eprintln!("SKIP: {} is absent (real sample data not available here)", p.display());
+        eprintln!(
+            "SKIP: {} is absent (real sample data not available here)",
+            p.display()
+        );
         None
     }
 }
@@ -25,7 +30,9 @@ macro_rules! shared_or_skip {
 }
 
 pub fn fixture(rel: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(rel)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(rel)
 }
 
 pub fn lasermix() -> assert_cmd::Command {
@@ -49,9 +56,21 @@ pub fn json(args: &[&str]) -> serde_json::Value {
 }
 
 /// Generates a synthetic dataset into a fresh temporary directory.
-pub fn synth(kind: lasermix::dataset::Kind, sequences: usize, scans: usize, columns: Option<usize>, seed: u64) -> tempfile::TempDir {
+pub fn synth(
+    kind: lasermix::dataset::Kind,
+    sequences: usize,
+    scans: usize,
+    columns: Option<usize>,
+    seed: u64,
+) -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
-    let opts = lasermix::synth::SynthOptions { kind, sequences, scans_per_sequence: scans, seed, columns };
+    let opts = lasermix::synth::SynthOptions {
+        kind,
+        sequences,
+        scans_per_sequence: scans,
+        seed,
+        columns,
+    };
     lasermix::synth::write::generate(dir.path(), &opts, &|| {}).unwrap();
     dir
 }
@@ -79,7 +98,10 @@ pub fn tree_bytes(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
             if p.is_dir() {
                 walk(base, &p, out);
             } else {
-                out.insert(p.strip_prefix(base).unwrap().display().to_string(), std::fs::read(&p).unwrap());
+                out.insert(
+                    p.strip_prefix(base).unwrap().display().to_string(),
+                    std::fs::read(&p).unwrap(),
+                );
             }
         }
     }

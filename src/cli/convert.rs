@@ -1,0 +1,228 @@
+//! `lasermix convert` and `lasermix merge`: cache range images and voxel grids; join shard manifests.
+
+use super::{DatasetArgs, Outcome, Printer};
+use crate::convert::{self, ConvertSpec};
+use crate::labels::ClassIndexing;
+use crate::project::Rows;
+use anyhow::{bail, Context};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct ConvertArgs {
+    #[command(flatten)]
+    pub dataset: DatasetArgs,
+    /// Cache directory
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Range image size HxW (preset: 64x2048, nuScenes 32x1920)
+    #[arg(long, value_name = "HxW")]
+    pub range: Option<String>,
+    /// Vertical field of view in degrees, UP,DOWN (preset: 3,-25; nuScenes 10,-30)
+    #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
+    pub fov: Option<String>,
+    /// How rows are chosen (preset: inclination; nuScenes ring)
+    #[arg(long, value_enum)]
+    pub rows: Option<Rows>,
+    /// Voxel grid R,A,Z (preset: 240,180,20; Cylinder3D's own is 480,360,32)
+    #[arg(long, value_name = "R,A,Z")]
+    pub voxel: Option<String>,
+    /// Voxel bounds RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX (angles in radians; preset 0,50,-pi,pi,-4,2)
+    #[arg(
+        long,
+        value_name = "RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX",
+        allow_hyphen_values = true
+    )]
+    pub voxel_bounds: Option<String>,
+    /// Cylinder3D's vote: the ignore class votes like a class and wins its ties
+    #[arg(long)]
+    pub vote_ignore: bool,
+    /// Write mmdet3d-style class indices (0..C-1, ignore = C) instead of 0 = ignore, 1..C
+    #[arg(long)]
+    pub mmdet3d_labels: bool,
+    #[arg(long)]
+    pub no_range: bool,
+    #[arg(long)]
+    pub no_voxel: bool,
+    /// Only these sequences or scenes (comma-separated)
+    #[arg(long, value_delimiter = ',')]
+    pub sequences: Vec<String>,
+    /// Only the scans of this list (ids, LaserMix paths or nuScenes tokens)
+    #[arg(long)]
+    pub list: Option<PathBuf>,
+    /// Worker threads (0 = one per core)
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// Take every N-th scan starting at I (0-based); merge the shards with `lasermix merge`
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Write PNG pictures of the first N scans under CACHE/preview
+    #[arg(long, default_value_t = 0)]
+    pub preview: usize,
+    #[arg(long)]
+    pub quiet: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// Cache directory holding manifest.shard-I-of-N.json files
+    pub cache: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn numbers(s: &str, n: usize, what: &str) -> anyhow::Result<Vec<f64>> {
+    let v: Vec<f64> = s
+        .split([',', 'x', 'X'])
+        .map(|t| match t.trim() {
+            "pi" => Ok(std::f64::consts::PI),
+            "-pi" => Ok(-std::f64::consts::PI),
+            t => t.parse::<f64>(),
+        })
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{what}: {s:?} is not {n} numbers"))?;
+    if v.len() != n {
+        bail!("{what}: {s:?} needs {n} numbers");
+    }
+    Ok(v)
+}
+
+/// Resolves the arguments against the dataset's presets.
+fn resolve(a: &ConvertArgs, kind: crate::dataset::Kind) -> anyhow::Result<ConvertSpec> {
+    let (mut rs, mut vs) = convert::presets(kind);
+    if let Some(r) = &a.range {
+        let v = numbers(r, 2, "--range")?;
+        if v[0] < 1.0 || v[1] < 1.0 {
+            bail!("--range: sizes must be positive");
+        }
+        (rs.height, rs.width) = (v[0] as usize, v[1] as usize);
+    }
+    if let Some(f) = &a.fov {
+        let v = numbers(f, 2, "--fov")?;
+        if v[0] <= v[1] {
+            bail!("--fov: UP must be above DOWN");
+        }
+        (rs.fov_up, rs.fov_down) = (v[0], v[1]);
+    }
+    if let Some(r) = a.rows {
+        rs.rows = r;
+    }
+    if let Some(g) = &a.voxel {
+        let v = numbers(g, 3, "--voxel")?;
+        if v.iter().any(|&x| x < 2.0) {
+            bail!("--voxel: every axis needs at least 2 cells");
+        }
+        vs.grid = [v[0] as usize, v[1] as usize, v[2] as usize];
+    }
+    if let Some(b) = &a.voxel_bounds {
+        let v = numbers(b, 6, "--voxel-bounds")?;
+        vs.min = [v[0], v[2], v[4]];
+        vs.max = [v[1], v[3], v[5]];
+        if (0..3).any(|i| vs.min[i] >= vs.max[i]) {
+            bail!("--voxel-bounds: every MIN must be below its MAX");
+        }
+    }
+    vs.vote_ignore = a.vote_ignore;
+    Ok(ConvertSpec {
+        range: (!a.no_range).then_some(rs),
+        voxel: (!a.no_voxel).then_some(vs),
+        indexing: if a.mmdet3d_labels {
+            ClassIndexing::Mmdet3d
+        } else {
+            ClassIndexing::Ignore0
+        },
+        load: a.dataset.load_options(),
+    })
+}
+
+fn shard(s: &str) -> anyhow::Result<(usize, usize)> {
+    let (i, n) = s.split_once('/').context("--shard takes I/N")?;
+    let (i, n): (usize, usize) = (i.parse()?, n.parse()?);
+    if n == 0 || i >= n {
+        bail!("--shard {s}: I must be below N");
+    }
+    Ok((i, n))
+}
+
+pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
+    let p = Printer {
+        json: a.json,
+        quiet: a.quiet,
+    };
+    let ds = a.dataset.open()?;
+    let spec = resolve(&a, ds.kind)?;
+    let mut indices: Vec<usize> = (0..ds.scans.len()).collect();
+    if !a.sequences.is_empty() {
+        indices.retain(|&i| a.sequences.contains(&ds.scans[i].sequence));
+    }
+    if let Some(list) = &a.list {
+        let resolved = crate::lists::resolve(&ds, &crate::lists::read(list)?);
+        for m in &resolved.missing {
+            p.warn(format!(
+                "{}: {m} is not in {}",
+                list.display(),
+                ds.root.display()
+            ));
+        }
+        let keep: std::collections::HashSet<usize> = resolved.indices.into_iter().collect();
+        indices.retain(|i| keep.contains(i));
+    }
+    let shard = a.shard.as_deref().map(shard).transpose()?;
+    if let Some((i, n)) = shard {
+        indices = indices.into_iter().skip(i).step_by(n).collect();
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    convert::clean_stale(&a.out);
+    let start = std::time::Instant::now();
+    let pb = p.progress(indices.len(), "convert");
+    let report = super::pool(a.jobs)?.install(|| {
+        convert::run(&ds, &indices, &spec, &a.out, &|r, res| {
+            if let Err(e) = res {
+                pb.suspend(|| p.warn(format!("scan {}: {e}", r.id)));
+            }
+            pb.inc(1);
+        })
+    });
+    pb.finish_and_clear();
+    let manifest = convert::manifest(&ds, &spec, &report);
+    convert::write_manifest(&convert::manifest_path(&a.out, shard), &manifest)?;
+    for &i in indices.iter().take(a.preview) {
+        if let Err(e) = convert::write_preview(&ds, &ds.scans[i], &spec, &a.out) {
+            p.warn(format!("preview of {}: {e}", ds.scans[i].id));
+        }
+    }
+    let secs = start.elapsed().as_secs_f64();
+    p.emit_json(&serde_json::json!({
+        "done": report.done, "skipped": report.skipped, "failed": report.failed, "seconds": secs,
+        "cache": a.out, "manifest": convert::manifest_path(&a.out, shard),
+    }))?;
+    p.line(format!(
+        "converted {} scans, skipped {} already complete, {} failed, in {secs:.2} s -> {}",
+        report.done,
+        report.skipped,
+        report.failed,
+        a.out.display()
+    ));
+    Ok(if report.failed > 0 {
+        Outcome::Partial
+    } else {
+        Outcome::Ok
+    })
+}
+
+pub fn run_merge(a: MergeArgs) -> anyhow::Result<Outcome> {
+    let p = Printer {
+        json: a.json,
+        quiet: false,
+    };
+    let m = convert::merge(&a.cache)?;
+    p.emit_json(&serde_json::json!({"scans": m.scans.len(), "failed": m.failed.len()}))?;
+    p.line(format!(
+        "merged {} scans ({} failed) into {}",
+        m.scans.len(),
+        m.failed.len(),
+        a.cache.join("manifest.json").display()
+    ));
+    Ok(Outcome::Ok)
+}

@@ -1,0 +1,108 @@
+//! Scan lists: one scan per line in any of the formats users have — lasermix ids (`SS/FFFFFF`,
+//! sample_data tokens, `<topic>/<index>`), LaserMix's KITTI paths
+//! (`…/sequences/train/SS/velodyne/FFFFFF.bin`) or nuScenes sample tokens — resolved against a dataset.
+
+use crate::dataset::Dataset;
+use crate::error::{Error, Result};
+use std::collections::HashMap;
+use std::path::Path;
+
+/// One line of a list, as written.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Entry {
+    /// a lasermix scan id
+    Id(String),
+    /// a KITTI path naming sequence and frame
+    KittiPath { sequence: String, frame: String },
+    /// a 32-hex token: a nuScenes sample or sample_data token
+    Token(String),
+}
+
+/// Parses one non-empty line.
+pub fn parse_line(line: &str) -> Entry {
+    let line = line.trim();
+    if line.ends_with(".bin") {
+        let parts: Vec<&str> = line.split('/').filter(|p| !p.is_empty()).collect();
+        if parts.len() >= 3 && parts[parts.len() - 2] == "velodyne" {
+            let frame = parts[parts.len() - 1].trim_end_matches(".bin").to_string();
+            return Entry::KittiPath {
+                sequence: parts[parts.len() - 3].to_string(),
+                frame,
+            };
+        }
+    }
+    if line.len() == 32 && line.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Entry::Token(line.to_ascii_lowercase());
+    }
+    Entry::Id(line.to_string())
+}
+
+/// Reads a list file.
+pub fn read(path: &Path) -> Result<Vec<Entry>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    Ok(text
+        .lines()
+        .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
+        .map(parse_line)
+        .collect())
+}
+
+/// Entries resolved to dataset scan indices, plus those not found (as written).
+pub struct Resolved {
+    pub indices: Vec<usize>,
+    pub missing: Vec<String>,
+}
+
+/// Resolves entries against `ds`: ids and KITTI paths by scan id, tokens by sample_data token
+/// or by sample token.
+pub fn resolve(ds: &Dataset, entries: &[Entry]) -> Resolved {
+    let by_id = ds.index_by_id();
+    let by_sample: HashMap<&str, usize> = ds
+        .scans
+        .iter()
+        .enumerate()
+        .filter_map(|(i, s)| s.sample_token.as_deref().map(|t| (t, i)))
+        .collect();
+    let mut indices = Vec::new();
+    let mut missing = Vec::new();
+    for e in entries {
+        let found = match e {
+            Entry::Id(id) => by_id.get(id.as_str()).copied(),
+            Entry::KittiPath { sequence, frame } => {
+                by_id.get(format!("{sequence}/{frame}").as_str()).copied()
+            }
+            Entry::Token(t) => by_id
+                .get(t.as_str())
+                .or_else(|| by_sample.get(t.as_str()))
+                .copied(),
+        };
+        match found {
+            Some(i) => indices.push(i),
+            None => missing.push(match e {
+                Entry::Id(s) | Entry::Token(s) => s.clone(),
+                Entry::KittiPath { sequence, frame } => format!("{sequence}/{frame}"),
+            }),
+        }
+    }
+    Resolved { indices, missing }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn parses_every_format() {
+        assert_eq!(
+            parse_line("/data_odometry_velodyne/dataset/sequences/train/01/velodyne/000876.bin"),
+            Entry::KittiPath {
+                sequence: "01".into(),
+                frame: "000876".into()
+            }
+        );
+        assert_eq!(
+            parse_line("ae3d7a4d63d44736b635af04efea9730"),
+            Entry::Token("ae3d7a4d63d44736b635af04efea9730".into())
+        );
+        assert_eq!(parse_line("07/001059"), Entry::Id("07/001059".into()));
+    }
+}

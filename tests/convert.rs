@@ -1,0 +1,456 @@
+//! `lasermix convert`: conformance with semantic-kitti-api's range projection and Cylinder3D's
+//! voxelisation on the real scan, the cache contract, and resumable, deterministic, sharded runs.
+
+mod common;
+use common::{run, s};
+use lasermix::dataset::Kind;
+use lasermix::npy;
+use std::path::Path;
+use std::process::Command;
+
+fn read_i32(path: &Path) -> (Vec<usize>, Vec<i32>) {
+    let (h, data) = npy::read(path).unwrap();
+    assert_eq!(h.descr, "<i4", "{}", path.display());
+    (
+        h.shape,
+        data.chunks_exact(4)
+            .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect(),
+    )
+}
+fn read_f32(path: &Path) -> (Vec<usize>, Vec<f32>) {
+    let (h, data) = npy::read(path).unwrap();
+    assert_eq!(h.descr, "<f4", "{}", path.display());
+    (
+        h.shape,
+        data.chunks_exact(4)
+            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .collect(),
+    )
+}
+
+/// semantic-kitti-api `LaserScan.do_range_projection` (auxiliary/laserscan.py), written out again
+/// here in numpy's f32 arithmetic: depth = norm, yaw = -arctan2(y, x), pitch = arcsin(z / depth),
+/// proj_x = 0.5 * (yaw / pi + 1) * W, proj_y = (1 - (pitch + |fov_down|) / fov) * H, floor, clamp.
+/// arctan2 and arcsin are taken correctly rounded to f32 (f64, rounded once), which is what numpy's
+/// float32 loops give at pixel level on this scan (checked below with numpy itself).
+#[allow(clippy::manual_clamp)] // spelled as numpy's np.minimum / np.maximum on purpose
+fn reference_pixel(x: f32, y: f32, z: f32) -> (i32, i32, f32) {
+    let fov_up = 3.0f64 / 180.0 * std::f64::consts::PI;
+    let fov_down = -25.0f64 / 180.0 * std::f64::consts::PI;
+    let fov = fov_down.abs() + fov_up.abs();
+    let depth = (x * x + y * y + z * z).sqrt();
+    let yaw = -((y as f64).atan2(x as f64) as f32);
+    let pitch = ((z / depth) as f64).asin() as f32;
+    let mut px = 0.5f32 * (yaw / std::f32::consts::PI + 1.0);
+    let mut py = 1.0f32 - (pitch + fov_down.abs() as f32) / fov as f32;
+    px *= 2048.0;
+    py *= 64.0;
+    let col = px.floor().min(2047.0).max(0.0) as i32;
+    let row = py.floor().min(63.0).max(0.0) as i32;
+    (row, col, depth)
+}
+
+fn python_with_numpy() -> bool {
+    let ok = Command::new("python3")
+        .args(["-c", "import numpy"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !ok {
+        eprintln!("SKIP: python3 with numpy is absent; the numpy cross-check does not run");
+    }
+    ok
+}
+
+#[test]
+fn real_scan_agrees_with_semantic_kitti_api_and_cylinder3d() {
+    let root = shared_or_skip!("semantickitti");
+    let bin = root.join("sequences/00/velodyne/000000.bin");
+    let cache = tempfile::tempdir().unwrap();
+    let (code, _, err) = run(&["convert", s(&root), "--out", s(cache.path()), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let dir = cache.path().join("scans/00/000000");
+    let scan = lasermix::formats::kitti::read_bin(&bin).unwrap();
+    let n = scan.len();
+    let (shape, pp) = read_i32(&dir.join("point_pixel.npy"));
+    assert_eq!(shape, vec![n, 2]);
+    let mut owner_depth = vec![f32::INFINITY; 64 * 2048];
+    for i in 0..n {
+        let (row, col, depth) = reference_pixel(scan.x[i], scan.y[i], scan.z[i]);
+        assert_eq!((pp[2 * i], pp[2 * i + 1]), (row, col), "point {i}");
+        let slot = &mut owner_depth[row as usize * 2048 + col as usize];
+        *slot = slot.min(depth);
+    }
+    // the range channel holds the closest point's depth; empty pixels -1
+    let (shape, range) = read_f32(&dir.join("range.npy"));
+    assert_eq!(shape, vec![5, 64, 2048]);
+    for p in 0..64 * 2048 {
+        let want = if owner_depth[p].is_finite() {
+            owner_depth[p]
+        } else {
+            -1.0
+        };
+        assert_eq!(range[p], want, "pixel {p}");
+    }
+    let (_, index) = read_i32(&dir.join("range_index.npy"));
+    for p in 0..64 * 2048 {
+        if index[p] >= 0 {
+            let i = index[p] as usize;
+            assert_eq!(range[64 * 2048 + p], scan.x[i]);
+            assert_eq!(range[4 * 64 * 2048 + p], scan.intensity[i]);
+        }
+    }
+    // Cylinder3D: rho = sqrt(x**2 + y**2), phi = arctan2(y, x) in f32; clip and divide in f64
+    let (shape, vc) = read_i32(&dir.join("voxel_coord.npy"));
+    assert_eq!(shape, vec![n, 3]);
+    let (min, max, grid) = (
+        [0.0, -std::f64::consts::PI, -4.0],
+        [50.0, std::f64::consts::PI, 2.0],
+        [240.0, 180.0, 20.0],
+    );
+    for i in (0..n).step_by(7) {
+        let pol = [
+            (scan.x[i] * scan.x[i] + scan.y[i] * scan.y[i]).sqrt() as f64,
+            (scan.y[i] as f64).atan2(scan.x[i] as f64) as f32 as f64,
+            scan.z[i] as f64,
+        ];
+        for a in 0..3 {
+            let interval = (max[a] - min[a]) / (grid[a] - 1.0);
+            let want = ((pol[a].clamp(min[a], max[a]) - min[a]) / interval).floor() as i32;
+            assert_eq!(vc[3 * i + a], want, "point {i} axis {a}");
+        }
+    }
+    if !python_with_numpy() {
+        return;
+    }
+    // The same formulas run by numpy itself on the same file.
+    let script = r#"
+import sys, numpy as np
+bin_path, cache = sys.argv[1], sys.argv[2]
+scan = np.fromfile(bin_path, dtype=np.float32).reshape(-1, 4)
+points = scan[:, 0:3]
+fov_up = 3.0 / 180.0 * np.pi; fov_down = -25.0 / 180.0 * np.pi; fov = abs(fov_down) + abs(fov_up)
+depth = np.linalg.norm(points, 2, axis=1)
+scan_x, scan_y, scan_z = points[:, 0], points[:, 1], points[:, 2]
+yaw = -np.arctan2(scan_y, scan_x); pitch = np.arcsin(scan_z / depth)
+proj_x = 0.5 * (yaw / np.pi + 1.0); proj_y = 1.0 - (pitch + abs(fov_down)) / fov
+proj_x *= 2048; proj_y *= 64
+proj_x = np.maximum(0, np.minimum(2048 - 1, np.floor(proj_x))).astype(np.int32)
+proj_y = np.maximum(0, np.minimum(64 - 1, np.floor(proj_y))).astype(np.int32)
+pp = np.load(cache + "/point_pixel.npy", mmap_mode="r")
+bad = int(np.sum((pp[:, 0] != proj_y) | (pp[:, 1] != proj_x)))
+order = np.argsort(depth)[::-1]
+proj_range = np.full((64, 2048), -1, dtype=np.float32)
+proj_range[proj_y[order], proj_x[order]] = depth[order]
+rng = np.load(cache + "/range.npy", mmap_mode="r")
+bad_range = int(np.sum(rng[0] != proj_range))
+xyz_pol = np.stack((np.sqrt(points[:, 0] ** 2 + points[:, 1] ** 2), np.arctan2(points[:, 1], points[:, 0]), points[:, 2]), axis=1)
+max_bound = np.asarray([50, np.pi, 2]); min_bound = np.asarray([0, -np.pi, -4]); grid = np.asarray([240, 180, 20])
+intervals = (max_bound - min_bound) / (grid - 1)
+grid_ind = np.floor((np.clip(xyz_pol, min_bound, max_bound) - min_bound) / intervals).astype(int)
+vc = np.load(cache + "/voxel_coord.npy", mmap_mode="r")
+bad_vox = int(np.sum(np.any(vc != grid_ind, axis=1)))
+print(bad, bad_range, bad_vox, proj_x.dtype, rng.dtype, rng.shape, vc.dtype)
+"#;
+    let out = Command::new("python3")
+        .args(["-c", script, s(&bin), s(&dir)])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        text.trim(),
+        "0 0 0 int32 float32 (5, 64, 2048) int32",
+        "mismatching points, pixels, voxels"
+    );
+}
+
+#[test]
+fn golden_points_through_the_cli() {
+    let d = tempfile::tempdir().unwrap();
+    let scan = lasermix::scan::Scan {
+        x: vec![10.0, 0.0, -10.0, 10.0, -10.0],
+        y: vec![0.0, 10.0, -0.0, 10.0, 0.0],
+        z: vec![0.0; 5],
+        intensity: vec![0.5; 5],
+        ..Default::default()
+    };
+    let bin = d.path().join("golden.bin");
+    lasermix::formats::kitti::write_bin(&bin, &scan).unwrap();
+    let cache = d.path().join("cache");
+    let (code, _, err) = run(&["convert", s(&bin), "--out", s(&cache), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let dir = cache.join("scans/golden");
+    let (_, pp) = read_i32(&dir.join("point_pixel.npy"));
+    assert_eq!(&pp[0..2], &[6, 1024]);
+    assert_eq!(pp[3], 512);
+    assert_eq!(pp[5], 2047, "(-10, -0.0, 0) lands in the last column");
+    assert_eq!(pp[9], 0, "(-10, +0.0, 0) lands in the first column");
+    let (_, vc) = read_i32(&dir.join("voxel_coord.npy"));
+    assert_eq!(&vc[9..12], &[67, 111, 12]);
+    assert!(
+        !dir.join("point_label.npy").exists(),
+        "no labels, no label arrays"
+    );
+}
+
+#[test]
+fn cache_headers_are_what_numpy_expects() {
+    let root = common::fixture("semantickitti-tiny");
+    let cache = tempfile::tempdir().unwrap();
+    let (code, _, err) = run(&["convert", s(&root), "--out", s(cache.path()), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cache.path().join("manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(m["scans"].as_array().unwrap().len(), 6);
+    let e = &m["scans"][0];
+    let n = e["points"].as_u64().unwrap() as usize;
+    let v = e["occupied_voxels"].as_u64().unwrap() as usize;
+    let dir = cache.path().join(e["dir"].as_str().unwrap());
+    let expect: [(&str, &str, Vec<usize>); 8] = [
+        ("range.npy", "<f4", vec![5, 64, 2048]),
+        ("range_index.npy", "<i4", vec![64, 2048]),
+        ("point_pixel.npy", "<i4", vec![n, 2]),
+        ("voxel_coord.npy", "<i4", vec![n, 3]),
+        ("voxel_cells.npy", "<i4", vec![v, 3]),
+        ("voxel_label.npy", "|u1", vec![v]),
+        ("point_label.npy", "|u1", vec![n]),
+        ("range_label.npy", "|u1", vec![64, 2048]),
+    ];
+    for (file, descr, shape) in &expect {
+        let (h, data) = npy::read(&dir.join(file)).unwrap();
+        assert_eq!((&h.descr[..], &h.shape), (*descr, shape), "{file}");
+        assert_eq!(h.data_offset % 64, 0);
+        let item = if *descr == "|u1" { 1 } else { 4 };
+        assert_eq!(data.len(), shape.iter().product::<usize>() * item, "{file}");
+    }
+    let (_, labels) = npy::read(&dir.join("point_label.npy")).unwrap();
+    assert!(labels.iter().all(|&l| l <= 19));
+    let (_, cells) = read_i32(&dir.join("voxel_cells.npy"));
+    let cells: Vec<&[i32]> = cells.chunks(3).collect();
+    assert!(
+        cells.windows(2).all(|w| w[0] < w[1]),
+        "cells sorted lexicographically and unique"
+    );
+    if python_with_numpy() {
+        let script = "import sys, numpy as np\nfor f in sys.argv[2:]:\n    a = np.load(sys.argv[1] + '/' + f, mmap_mode='r')\n    print(f, a.dtype, a.shape)";
+        let mut args = vec!["-c", script, s(&dir)];
+        args.extend(expect.iter().map(|e| e.0));
+        let out = Command::new("python3").args(&args).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.contains("range.npy float32 (5, 64, 2048)"), "{text}");
+        assert!(
+            text.contains(&format!("voxel_label.npy uint8 ({v},)")),
+            "{text}"
+        );
+        assert!(
+            text.contains(&format!("point_pixel.npy int32 ({n}, 2)")),
+            "{text}"
+        );
+    }
+}
+
+#[test]
+fn jobs_1_and_2_give_identical_bytes_and_shards_merge_to_one_run() {
+    let root = common::fixture("semantickitti-tiny");
+    let d = tempfile::tempdir().unwrap();
+    let (one, two, sharded) = (
+        d.path().join("one"),
+        d.path().join("two"),
+        d.path().join("sharded"),
+    );
+    for (out, jobs) in [(&one, "1"), (&two, "2")] {
+        let (code, _, err) = run(&[
+            "convert",
+            s(&root),
+            "--out",
+            s(out),
+            "--jobs",
+            jobs,
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    assert_eq!(common::tree_bytes(&one), common::tree_bytes(&two));
+    for shard in ["0/2", "1/2"] {
+        let (code, _, err) = run(&[
+            "convert",
+            s(&root),
+            "--out",
+            s(&sharded),
+            "--shard",
+            shard,
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let (code, _, err) = run(&["merge", s(&sharded)]);
+    assert_eq!(code, 0, "{err}");
+    let mut merged = common::tree_bytes(&sharded);
+    merged.retain(|k, _| !k.starts_with("manifest.shard-"));
+    assert_eq!(merged, common::tree_bytes(&one));
+}
+
+#[test]
+fn a_killed_conversion_resumes_to_identical_bytes() {
+    let data = common::synth(Kind::SemanticKitti, 1, 40, None, 21);
+    let d = tempfile::tempdir().unwrap();
+    let (whole, killed) = (d.path().join("whole"), d.path().join("killed"));
+    let (code, _, err) = run(&[
+        "convert",
+        s(data.path()),
+        "--out",
+        s(&whole),
+        "--jobs",
+        "1",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let bin = assert_cmd::cargo::cargo_bin("lasermix");
+    let mut child = Command::new(&bin)
+        .args([
+            "convert",
+            s(data.path()),
+            "--out",
+            s(&killed),
+            "--jobs",
+            "1",
+            "--quiet",
+        ])
+        .spawn()
+        .unwrap();
+    let done = |dir: &Path| {
+        (0..40)
+            .filter(|f| dir.join(format!("scans/00/{f:06}/meta.json")).exists())
+            .count()
+    };
+    let start = std::time::Instant::now();
+    while done(&killed) < 5 && start.elapsed().as_secs() < 60 {
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before = done(&killed);
+    assert!(before < 40, "the run finished before it could be killed");
+    assert!(!killed.join("manifest.json").exists());
+    let (code, out, err) = run(&[
+        "convert",
+        s(data.path()),
+        "--out",
+        s(&killed),
+        "--jobs",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["skipped"].as_u64().unwrap() as usize, before);
+    assert_eq!(v["done"].as_u64().unwrap() as usize, 40 - before);
+    assert_eq!(common::tree_bytes(&killed), common::tree_bytes(&whole));
+}
+
+#[test]
+fn bad_scans_are_reported_and_skipped_with_a_non_zero_exit() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("data");
+    common::copy_tree(&common::fixture("semantickitti-tiny"), &root);
+    let bin = root.join("sequences/00/velodyne/000001.bin");
+    let len = std::fs::metadata(&bin).unwrap().len();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&bin)
+        .unwrap()
+        .set_len(len - 3)
+        .unwrap();
+    let label = root.join("sequences/01/labels/000000.label");
+    let mut bytes = std::fs::read(&label).unwrap();
+    bytes[0..4].copy_from_slice(&300u32.to_le_bytes());
+    std::fs::write(&label, bytes).unwrap();
+    let cache = d.path().join("cache");
+    let (code, out, err) = run(&["convert", s(&root), "--out", s(&cache), "--json"]);
+    assert_eq!(code, 1, "some scans failed: exit 1");
+    assert!(
+        err.contains("000001.bin") && err.contains("not a multiple"),
+        "{err}"
+    );
+    assert!(
+        err.contains("000000.label") && err.contains("unknown raw label id 300"),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        (v["done"].as_u64(), v["failed"].as_u64()),
+        (Some(4), Some(2))
+    );
+    assert!(!cache.join("scans/00/000001").exists());
+    assert!(cache.join("scans/00/000002/meta.json").exists());
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cache.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["failed"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn nuscenes_rows_come_from_the_ring() {
+    let root = common::fixture("nuscenes-tiny");
+    let cache = tempfile::tempdir().unwrap();
+    let (code, _, err) = run(&[
+        "convert",
+        s(&root),
+        "--out",
+        s(cache.path()),
+        "--quiet",
+        "--mmdet3d-labels",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let ds = lasermix::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let r = &ds.scans[0];
+    let scan = ds.load(r, Default::default()).unwrap().scan;
+    let dir = cache.path().join("scans").join(&r.id);
+    let (shape, pp) = read_i32(&dir.join("point_pixel.npy"));
+    assert_eq!(shape, vec![scan.len(), 2]);
+    let n = scan.len();
+    let ring = scan.ring.unwrap();
+    assert!((0..n).all(|i| pp[2 * i] == 31 - ring[i] as i32));
+    let (h, _) = npy::read(&dir.join("range.npy")).unwrap();
+    assert_eq!(h.shape, vec![5, 32, 1920]);
+    // mmdet3d indexing: classes 0..15, ignore = 16 (empty pixels too)
+    let (_, rl) = npy::read(&dir.join("range_label.npy")).unwrap();
+    assert!(rl.iter().all(|&l| l <= 16) && rl.contains(&16));
+    let (_, pl) = npy::read(&dir.join("point_label.npy")).unwrap();
+    let map = lasermix::labels::LabelMap::nuscenes();
+    let labels = scan.labels.unwrap();
+    assert!((0..labels.len()).all(|i| pl[i]
+        == map.index(
+            map.class_of(labels[i]).unwrap(),
+            lasermix::labels::ClassIndexing::Mmdet3d
+        )));
+}
+
+#[test]
+fn vote_ignore_reproduces_cylinder3d() {
+    let root = common::fixture("semantickitti-tiny");
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("a"), d.path().join("b"));
+    run(&["convert", s(&root), "--out", s(&a), "--no-range", "--quiet"]);
+    run(&[
+        "convert",
+        s(&root),
+        "--out",
+        s(&b),
+        "--no-range",
+        "--vote-ignore",
+        "--quiet",
+    ]);
+    let (_, la) = npy::read(&a.join("scans/00/000000/voxel_label.npy")).unwrap();
+    let (_, lb) = npy::read(&b.join("scans/00/000000/voxel_label.npy")).unwrap();
+    assert_eq!(la.len(), lb.len());
+    // voting ignore can only turn cells to ignore, never to another class
+    assert!(la.iter().zip(&lb).all(|(x, y)| x == y || *y == 0));
+    assert!(!a.join("scans/00/000000/range.npy").exists());
+}

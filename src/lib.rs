@@ -19,6 +19,7 @@ pub mod preview;
 pub mod project;
 pub mod rng;
 pub mod scan;
+pub mod split;
 pub mod subsets;
 pub mod synth;
 pub mod voxel;

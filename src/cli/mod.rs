@@ -6,6 +6,7 @@ mod args;
 mod convert;
 mod demo;
 mod info;
+mod split;
 mod synth;
 
 pub use args::DatasetArgs;
@@ -33,6 +34,9 @@ pub enum Command {
     Convert(convert::ConvertArgs),
     /// Join the manifests of sharded conversions into one
     Merge(convert::MergeArgs),
+    /// Semi-supervised splits: uniform, sequential, check, import
+    #[command(subcommand)]
+    Split(split::SplitCommand),
     /// Generate a synthetic dataset in the layout of SemanticKITTI, ScribbleKITTI or nuScenes
     Synth(synth::SynthArgs),
     /// Generate a small dataset and run the pipeline on it
@@ -52,6 +56,7 @@ pub fn main() -> i32 {
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Merge(a) => convert::run_merge(a),
+        Command::Split(a) => split::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Demo(a) => demo::run(a),
     };

@@ -1,0 +1,247 @@
+//! `lasermix split uniform|sequential|check|import`: semi-supervised splits.
+
+use super::{DatasetArgs, Outcome, Printer};
+use crate::split::files::{self, Format};
+use crate::split::{self, Ratio, Track};
+use crate::subsets::Subset;
+use anyhow::bail;
+use std::path::PathBuf;
+
+#[derive(clap::Subcommand, Debug)]
+pub enum SplitCommand {
+    /// Uniform splits: one seeded permutation, nested ratios
+    Uniform(MakeArgs),
+    /// Sequential splits: contiguous blocks in every sequence or scene, nested ratios
+    Sequential(SequentialArgs),
+    /// Verify a split directory against a dataset
+    Check(CheckArgs),
+    /// Rewrite existing lists (ids, LaserMix lists, nuScenes tokens) in another format
+    Import(ImportArgs),
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum SubsetArg {
+    Train,
+    Val,
+    All,
+}
+
+impl SubsetArg {
+    fn resolve(self) -> Option<Subset> {
+        match self {
+            SubsetArg::Train => Some(Subset::Train),
+            SubsetArg::Val => Some(Subset::Val),
+            SubsetArg::All => None,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            SubsetArg::Train => "train",
+            SubsetArg::Val => "val",
+            SubsetArg::All => "all",
+        }
+    }
+}
+
+#[derive(clap::Args, Debug)]
+pub struct MakeArgs {
+    #[command(flatten)]
+    pub dataset: DatasetArgs,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Labeled percentages
+    #[arg(long, value_delimiter = ',', default_value = "1,10,20,50")]
+    pub ratios: Vec<String>,
+    #[arg(long, default_value_t = 1205)]
+    pub seed: u64,
+    /// Which scans are split (default: the training set)
+    #[arg(long, value_enum, default_value = "train")]
+    pub subset: SubsetArg,
+    #[arg(long, value_enum, default_value = "ids")]
+    pub format: Format,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct SequentialArgs {
+    #[command(flatten)]
+    pub make: MakeArgs,
+    /// Contiguous labeled blocks per sequence or scene
+    #[arg(long, default_value_t = 1)]
+    pub blocks: usize,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct CheckArgs {
+    #[command(flatten)]
+    pub dataset: DatasetArgs,
+    /// The split directory
+    pub dir: PathBuf,
+    /// Override the subset recorded in split.json
+    #[arg(long, value_enum)]
+    pub subset: Option<SubsetArg>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ImportArgs {
+    #[command(flatten)]
+    pub dataset: DatasetArgs,
+    /// The lists to import
+    #[arg(required = true, num_args = 1..)]
+    pub files: Vec<PathBuf>,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, value_enum, default_value = "ids")]
+    pub format: Format,
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(cmd: SplitCommand) -> anyhow::Result<Outcome> {
+    match cmd {
+        SplitCommand::Uniform(a) => make(a, Track::Uniform, 1),
+        SplitCommand::Sequential(a) => {
+            if a.blocks == 0 {
+                bail!("--blocks must be at least 1");
+            }
+            make(a.make, Track::Sequential, a.blocks)
+        }
+        SplitCommand::Check(a) => check(a),
+        SplitCommand::Import(a) => import(a),
+    }
+}
+
+fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
+    let p = Printer {
+        json: a.json,
+        quiet: false,
+    };
+    let ds = a.dataset.open()?;
+    let mut ratios = a
+        .ratios
+        .iter()
+        .map(|r| Ratio::parse(r))
+        .collect::<Result<Vec<_>, _>>()?;
+    ratios.sort();
+    ratios.dedup();
+    let subset: Vec<usize> = (0..ds.scans.len())
+        .filter(|&i| a.subset.resolve().is_none_or(|s| ds.scans[i].subset == s))
+        .collect();
+    if subset.is_empty() {
+        bail!(
+            "{} has no scans in the {} subset (try --subset all)",
+            ds.root.display(),
+            a.subset.name()
+        );
+    }
+    let splits = match track {
+        Track::Uniform => split::uniform(&subset, &ratios, a.seed),
+        Track::Sequential => split::sequential(&ds, &subset, &ratios, a.seed, blocks),
+    };
+    let blocks = (track == Track::Sequential).then_some(blocks);
+    let json = files::write(
+        &ds,
+        &splits,
+        &a.out,
+        a.format,
+        a.subset.name(),
+        subset.len(),
+        track,
+        a.seed,
+        blocks,
+    )?;
+    p.emit_json(&json)?;
+    p.line(format!(
+        "{:?} split of {} {} scans (seed {}) -> {}",
+        track,
+        subset.len(),
+        a.subset.name(),
+        a.seed,
+        a.out.display()
+    ));
+    for s in &splits {
+        p.line(format!(
+            "  {:>5}%  labeled {:>7}  unlabeled {:>7}",
+            s.ratio.label(),
+            s.labeled.len(),
+            s.unlabeled.len()
+        ));
+    }
+    Ok(Outcome::Ok)
+}
+
+fn check(a: CheckArgs) -> anyhow::Result<Outcome> {
+    let p = Printer {
+        json: a.json,
+        quiet: false,
+    };
+    let ds = a.dataset.open()?;
+    let report = files::check(&ds, &a.dir, a.subset.map(|s| s.name()))?;
+    p.emit_json(&report)?;
+    p.line(format!(
+        "{} ({} scans in the {} subset)",
+        a.dir.display(),
+        report.scans_in_subset,
+        report.subset
+    ));
+    for r in &report.ratios {
+        let status = if r.problems.is_empty() { "ok" } else { "FAIL" };
+        p.line(format!(
+            "  {:>5}%  labeled {:>7} (expected {})  unlabeled {:>7}  {status}",
+            r.ratio, r.labeled, r.expected_labeled, r.unlabeled
+        ));
+        for prob in &r.problems {
+            p.line(format!("          {prob}"));
+        }
+    }
+    for prob in &report.problems {
+        p.line(format!("  {prob}"));
+    }
+    p.line(if report.ok {
+        "all checks passed"
+    } else {
+        "checks FAILED"
+    });
+    Ok(if report.ok {
+        Outcome::Ok
+    } else {
+        Outcome::Partial
+    })
+}
+
+fn import(a: ImportArgs) -> anyhow::Result<Outcome> {
+    let p = Printer {
+        json: a.json,
+        quiet: false,
+    };
+    let ds = a.dataset.open()?;
+    let report = files::import(&ds, &a.files, &a.out, a.format)?;
+    p.emit_json(&report)?;
+    let mut missing = 0;
+    for r in &report {
+        p.line(format!(
+            "{} -> {} ({} scans)",
+            r.file,
+            a.out.join(&r.written).display(),
+            r.scans
+        ));
+        if !r.missing.is_empty() {
+            missing += r.missing.len();
+            p.warn(format!(
+                "{}: {} scans are not in {} (first: {})",
+                r.file,
+                r.missing.len(),
+                ds.root.display(),
+                r.missing[0]
+            ));
+        }
+    }
+    Ok(if missing > 0 {
+        Outcome::Partial
+    } else {
+        Outcome::Ok
+    })
+}

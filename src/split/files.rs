@@ -1,0 +1,470 @@
+//! Split files: lists in lasermix ids, LaserMix's own list format, or mmdet3d info pickles, plus
+//! `split.json`; `check` verifies a split directory and `import` rewrites existing lists.
+
+use super::pickle::{dumps, Py};
+use super::{Ratio, Split, Track};
+use crate::dataset::{Dataset, Kind, ScanRef};
+use crate::error::{Error, Result};
+use crate::lists;
+use serde::{Deserialize, Serialize};
+use sha2::Digest;
+use std::collections::{BTreeMap, HashSet};
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Format {
+    /// one lasermix scan id per line
+    Ids,
+    /// LaserMix's lists: KITTI velodyne paths, nuScenes sample tokens
+    Lasermix,
+    /// mmdet3d info pickles (what the current LaserMix code loads)
+    Mmdet3d,
+}
+
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    sha2::Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// One scan as a line of `format`.
+pub fn line(ds: &Dataset, r: &ScanRef, format: Format) -> Result<String> {
+    match (format, ds.kind) {
+        (Format::Lasermix, Kind::SemanticKitti | Kind::ScribbleKitti) => {
+            let frame = r.id.rsplit('/').next().unwrap_or_default();
+            Ok(format!(
+                "/data_odometry_velodyne/dataset/sequences/train/{}/velodyne/{frame}.bin",
+                r.sequence
+            ))
+        }
+        (Format::Lasermix, Kind::NuScenes) => r.sample_token.clone().ok_or_else(|| {
+            Error::invalid(
+                r.points_path(),
+                "a nuScenes scan without a sample token (no tables?)",
+            )
+        }),
+        (Format::Lasermix, Kind::Mcap) => Err(Error::Usage(
+            "LaserMix lists exist for SemanticKITTI, ScribbleKITTI and nuScenes only".into(),
+        )),
+        _ => Ok(r.id.clone()),
+    }
+}
+
+fn rel(ds: &Dataset, p: &Path) -> String {
+    p.strip_prefix(&ds.root).unwrap_or(p).display().to_string()
+}
+
+/// One mmdet3d `data_list` entry.
+fn info_entry(ds: &Dataset, i: usize) -> Py {
+    let r = &ds.scans[i];
+    match ds.kind {
+        Kind::NuScenes => {
+            let mut items = vec![
+                ("sample_idx", Py::Int(i as i64)),
+                ("token", Py::s(r.sample_token.clone().unwrap_or_default())),
+                ("timestamp", Py::Float(r.log_time.unwrap_or(0) as f64 / 1e9)),
+                (
+                    "lidar_points",
+                    Py::dict(vec![
+                        ("num_pts_feats", Py::Int(5)),
+                        (
+                            "lidar_path",
+                            Py::s(
+                                r.points_path()
+                                    .file_name()
+                                    .map_or(String::new(), |f| f.to_string_lossy().into_owned()),
+                            ),
+                        ),
+                    ]),
+                ),
+            ];
+            if let Some(l) = &r.labels {
+                items.push(("pts_semantic_mask_path", Py::s(rel(ds, l))));
+            }
+            Py::dict(items)
+        }
+        _ => {
+            let frame = r.id.rsplit('/').next().unwrap_or_default();
+            let label_dir = if ds.kind == Kind::ScribbleKitti {
+                "scribbles"
+            } else {
+                "labels"
+            };
+            let mask = r.labels.as_ref().map_or(
+                format!("sequences/{}/{label_dir}/{frame}.label", r.sequence),
+                |l| rel(ds, l),
+            );
+            let num = |s: &str| s.parse::<u64>().map_or(s.to_string(), |v| v.to_string());
+            Py::dict(vec![
+                (
+                    "lidar_points",
+                    Py::dict(vec![
+                        ("lidar_path", Py::s(rel(ds, r.points_path()))),
+                        ("num_pts_feats", Py::Int(4)),
+                    ]),
+                ),
+                ("pts_semantic_mask_path", Py::s(mask)),
+                (
+                    "sample_id",
+                    Py::s(format!("{}{}", num(&r.sequence), num(frame))),
+                ),
+            ])
+        }
+    }
+}
+
+/// The bytes of an mmdet3d info pickle over scans `idx`.
+pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Vec<u8> {
+    let meta = match ds.kind {
+        Kind::NuScenes => Py::dict(vec![
+            ("dataset", Py::s("nuscenes")),
+            ("version", Py::s("v1.0-trainval")),
+            ("info_version", Py::s("1.1")),
+        ]),
+        Kind::ScribbleKitti => Py::dict(vec![("DATASET", Py::s("ScribbleKITTI"))]),
+        _ => Py::dict(vec![("DATASET", Py::s("SemanticKITTI"))]),
+    };
+    let list = Py::List(idx.iter().map(|&i| info_entry(ds, i)).collect());
+    dumps(&Py::dict(vec![("metainfo", meta), ("data_list", list)]))
+}
+
+/// The file names of one ratio's labeled and unlabeled lists.
+pub fn file_names(dataset: &str, ratio: &Ratio, format: Format) -> (String, String) {
+    let p = ratio.label();
+    match format {
+        Format::Mmdet3d => (
+            format!("{dataset}_infos_train.{p}.pkl"),
+            format!("{dataset}_infos_train.{p}-unlabeled.pkl"),
+        ),
+        _ => (
+            format!("{dataset}_{p}pct.txt"),
+            format!("{dataset}_{p}pct_unlabeled.txt"),
+        ),
+    }
+}
+
+/// The bytes of a list of scans in `format`.
+pub fn list_bytes(ds: &Dataset, idx: &[usize], format: Format) -> Result<Vec<u8>> {
+    if format == Format::Mmdet3d {
+        return Ok(mmdet3d_pickle(ds, idx));
+    }
+    let mut out = String::new();
+    for &i in idx {
+        out.push_str(&line(ds, &ds.scans[i], format)?);
+        out.push('\n');
+    }
+    Ok(out.into_bytes())
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RatioCounts {
+    pub labeled: usize,
+    pub unlabeled: usize,
+    pub labeled_per_sequence: BTreeMap<String, usize>,
+}
+
+/// `split.json`: how a split directory was made, and the sha256 of each list.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SplitJson {
+    pub tool: String,
+    pub dataset: String,
+    pub subset: String,
+    pub track: Track,
+    pub seed: u64,
+    pub blocks: Option<usize>,
+    pub format: Format,
+    pub ratios: Vec<String>,
+    pub scans_in_subset: usize,
+    pub counts: BTreeMap<String, RatioCounts>,
+    pub files: BTreeMap<String, String>,
+}
+
+/// Writes every ratio's lists and `split.json` into `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn write(
+    ds: &Dataset,
+    splits: &[Split],
+    out: &Path,
+    format: Format,
+    subset: &str,
+    subset_len: usize,
+    track: Track,
+    seed: u64,
+    blocks: Option<usize>,
+) -> Result<SplitJson> {
+    let mut files = BTreeMap::new();
+    let mut counts = BTreeMap::new();
+    for s in splits {
+        let (lab, unl) = file_names(ds.kind.name(), &s.ratio, format);
+        for (name, idx) in [(lab, &s.labeled), (unl, &s.unlabeled)] {
+            let bytes = list_bytes(ds, idx, format)?;
+            files.insert(name.clone(), sha256_hex(&bytes));
+            crate::atomic::write(&out.join(&name), &bytes)?;
+        }
+        counts.insert(
+            s.ratio.label(),
+            RatioCounts {
+                labeled: s.labeled.len(),
+                unlabeled: s.unlabeled.len(),
+                labeled_per_sequence: super::per_sequence(&ds.scans, &s.labeled),
+            },
+        );
+    }
+    let json = SplitJson {
+        tool: format!("lasermix {}", env!("CARGO_PKG_VERSION")),
+        dataset: ds.kind.name().into(),
+        subset: subset.into(),
+        track,
+        seed,
+        blocks,
+        format,
+        ratios: splits.iter().map(|s| s.ratio.label()).collect(),
+        scans_in_subset: subset_len,
+        counts,
+        files,
+    };
+    let mut bytes =
+        serde_json::to_vec_pretty(&json).map_err(|e| Error::invalid(out, e.to_string()))?;
+    bytes.push(b'\n');
+    crate::atomic::write(&out.join("split.json"), &bytes)?;
+    Ok(json)
+}
+
+/// The report of `split check`.
+#[derive(Clone, Debug, Serialize)]
+pub struct CheckReport {
+    pub ok: bool,
+    pub subset: String,
+    pub scans_in_subset: usize,
+    pub ratios: Vec<RatioCheck>,
+    pub problems: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RatioCheck {
+    pub ratio: String,
+    pub labeled: usize,
+    pub unlabeled: usize,
+    pub expected_labeled: usize,
+    pub problems: Vec<String>,
+}
+
+fn read_list(ds: &Dataset, path: &Path, problems: &mut Vec<String>) -> Result<Vec<usize>> {
+    let entries = lists::read(path)?;
+    let resolved = lists::resolve(ds, &entries);
+    if !resolved.missing.is_empty() {
+        problems.push(format!(
+            "{}: {} scans not in the dataset (first: {})",
+            file_name(path),
+            resolved.missing.len(),
+            resolved.missing[0]
+        ));
+    }
+    let mut seen = HashSet::new();
+    let dups = resolved
+        .indices
+        .iter()
+        .filter(|i| !seen.insert(**i))
+        .count();
+    if dups > 0 {
+        problems.push(format!("{}: {dups} duplicate lines", file_name(path)));
+    }
+    Ok(resolved.indices)
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map_or(String::new(), |f| f.to_string_lossy().into_owned())
+}
+
+/// Verifies a split directory against `ds`: existence, duplicates, disjointness, coverage,
+/// counts, nesting and checksums; `subset_override` (train, val, all) replaces split.json's subset.
+pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<CheckReport> {
+    let json_path = dir.join("split.json");
+    let json: Option<SplitJson> = if json_path.is_file() {
+        let b = std::fs::read(&json_path).map_err(|e| Error::io(&json_path, e))?;
+        Some(serde_json::from_slice(&b).map_err(|e| Error::Json {
+            path: json_path.clone(),
+            message: e.to_string(),
+        })?)
+    } else {
+        None
+    };
+    if json.as_ref().is_some_and(|j| j.format == Format::Mmdet3d) {
+        return Err(Error::invalid(
+            dir,
+            "split check reads ids or lasermix lists; this directory holds mmdet3d pickles",
+        ));
+    }
+    let mut problems = Vec::new();
+    let ratios: Vec<(Ratio, PathBuf, PathBuf)> = match &json {
+        Some(j) => j
+            .ratios
+            .iter()
+            .map(|r| {
+                let ratio = Ratio::parse(r)?;
+                let (a, b) = file_names(&j.dataset, &ratio, j.format);
+                Ok((ratio, dir.join(a), dir.join(b)))
+            })
+            .collect::<Result<_>>()?,
+        None => {
+            let mut found = Vec::new();
+            for e in std::fs::read_dir(dir)
+                .map_err(|e| Error::io(dir, e))?
+                .flatten()
+            {
+                let name = e.file_name().to_string_lossy().into_owned();
+                if let Some(stem) = name.strip_suffix("pct.txt") {
+                    if let Some((prefix, p)) = stem.rsplit_once('_') {
+                        if let Ok(r) = Ratio::parse(p) {
+                            found.push((
+                                r,
+                                e.path(),
+                                dir.join(format!("{prefix}_{p}pct_unlabeled.txt")),
+                            ));
+                        }
+                    }
+                }
+            }
+            found.sort_by(|a, b| a.0.cmp(&b.0));
+            found
+        }
+    };
+    if ratios.is_empty() {
+        return Err(Error::invalid(
+            dir,
+            "no split lists (<dataset>_<p>pct.txt) found",
+        ));
+    }
+    let subset_name = subset_override
+        .map(str::to_string)
+        .or_else(|| json.as_ref().map(|j| j.subset.clone()))
+        .unwrap_or_else(|| "train".into());
+    let subset = match subset_name.as_str() {
+        "all" => None,
+        "val" => Some(crate::subsets::Subset::Val),
+        "test" => Some(crate::subsets::Subset::Test),
+        _ => Some(crate::subsets::Subset::Train),
+    };
+    let universe: HashSet<usize> = (0..ds.scans.len())
+        .filter(|&i| subset.is_none_or(|s| ds.scans[i].subset == s))
+        .collect();
+    if let Some(j) = &json {
+        for (name, sum) in &j.files {
+            match std::fs::read(dir.join(name)) {
+                Ok(b) if sha256_hex(&b) == *sum => {}
+                Ok(_) => problems.push(format!("{name}: sha256 differs from split.json")),
+                Err(_) => problems.push(format!("{name}: listed in split.json but missing")),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    let mut previous: Option<(String, HashSet<usize>)> = None;
+    for (ratio, lab_path, unl_path) in &ratios {
+        let mut rp = Vec::new();
+        let lab = read_list(ds, lab_path, &mut rp)?;
+        let unl = if unl_path.is_file() {
+            read_list(ds, unl_path, &mut rp)?
+        } else {
+            rp.push(format!("{} is missing", file_name(unl_path)));
+            Vec::new()
+        };
+        let (ls, us): (HashSet<usize>, HashSet<usize>) =
+            (lab.iter().copied().collect(), unl.iter().copied().collect());
+        let both = ls.intersection(&us).count();
+        if both > 0 {
+            rp.push(format!("{both} scans are both labeled and unlabeled"));
+        }
+        let outside = ls.union(&us).filter(|i| !universe.contains(i)).count();
+        if outside > 0 {
+            rp.push(format!(
+                "{outside} listed scans are outside the {subset_name} subset"
+            ));
+        }
+        let uncovered = universe
+            .iter()
+            .filter(|i| !ls.contains(i) && !us.contains(i))
+            .count();
+        if uncovered > 0 {
+            rp.push(format!(
+                "{uncovered} scans of the {subset_name} subset are in neither list"
+            ));
+        }
+        let expected = ratio.count(universe.len());
+        if lab.len() != expected {
+            rp.push(format!(
+                "{} labeled scans, floor(N·p/100) = {expected}",
+                lab.len()
+            ));
+        }
+        if let Some((pr, prev)) = &previous {
+            let lost = prev.iter().filter(|i| !ls.contains(i)).count();
+            if lost > 0 {
+                rp.push(format!(
+                    "not nested: {lost} labeled scans of {pr}% are not labeled at {}%",
+                    ratio.label()
+                ));
+            }
+        }
+        previous = Some((ratio.label(), ls));
+        out.push(RatioCheck {
+            ratio: ratio.label(),
+            labeled: lab.len(),
+            unlabeled: unl.len(),
+            expected_labeled: expected,
+            problems: rp,
+        });
+    }
+    let ok = problems.is_empty() && out.iter().all(|r| r.problems.is_empty());
+    Ok(CheckReport {
+        ok,
+        subset: subset_name,
+        scans_in_subset: universe.len(),
+        ratios: out,
+        problems,
+    })
+}
+
+/// What `import` did with one file.
+#[derive(Clone, Debug, Serialize)]
+pub struct Imported {
+    pub file: String,
+    pub written: String,
+    pub scans: usize,
+    pub missing: Vec<String>,
+}
+
+/// Rewrites existing lists (any format) as `out/<same name>` in `format`, in their order.
+pub fn import(
+    ds: &Dataset,
+    files: &[PathBuf],
+    out: &Path,
+    format: Format,
+) -> Result<Vec<Imported>> {
+    let mut report = Vec::new();
+    for f in files {
+        let resolved = lists::resolve(ds, &lists::read(f)?);
+        let name = file_name(f);
+        let name = if format == Format::Mmdet3d {
+            format!(
+                "{}.pkl",
+                name.trim_end_matches(".txt").trim_end_matches(".pkl")
+            )
+        } else {
+            name
+        };
+        crate::atomic::write(
+            &out.join(&name),
+            &list_bytes(ds, &resolved.indices, format)?,
+        )?;
+        report.push(Imported {
+            file: f.display().to_string(),
+            written: name,
+            scans: resolved.indices.len(),
+            missing: resolved.missing,
+        });
+    }
+    Ok(report)
+}

@@ -1,0 +1,400 @@
+//! `lasermix split`: exact counts, nesting, disjointness and coverage, contiguous sequential blocks,
+//! the formats the training code reads, and the original LaserMix lists.
+
+mod common;
+use common::{json, run, s};
+use std::collections::{BTreeMap, HashSet};
+use std::path::Path;
+
+/// SemanticKITTI's frame counts for sequences 00–10 (semantic-kitti-api / mmdet3d `total_num`).
+const FRAMES: [usize; 11] = [
+    4541, 1101, 4661, 801, 271, 2761, 1101, 1101, 4071, 1591, 1201,
+];
+
+/// A SemanticKITTI-layout tree of empty scan files: 19130 training scans plus 4071 in sequence 08.
+fn kitti_layout() -> tempfile::TempDir {
+    let d = tempfile::tempdir().unwrap();
+    for (seq, &n) in FRAMES.iter().enumerate() {
+        let dir = d.path().join(format!("sequences/{seq:02}/velodyne"));
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in 0..n {
+            std::fs::File::create(dir.join(format!("{f:06}.bin"))).unwrap();
+        }
+    }
+    d
+}
+
+fn lines(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn uniform_splits_have_the_lasermix_counts_and_nest() {
+    let root = kitti_layout();
+    let d = tempfile::tempdir().unwrap();
+    let (a, b, c) = (d.path().join("a"), d.path().join("b"), d.path().join("c"));
+    let v = json(&["split", "uniform", s(root.path()), "--out", s(&a), "--json"]);
+    assert_eq!(v["scans_in_subset"], 19130);
+    let mut previous: HashSet<String> = HashSet::new();
+    for (p, want) in [("1", 191), ("10", 1913), ("20", 3826), ("50", 9565)] {
+        let lab = lines(&a.join(format!("semantickitti_{p}pct.txt")));
+        let unl = lines(&a.join(format!("semantickitti_{p}pct_unlabeled.txt")));
+        assert_eq!(lab.len(), want, "{p}%");
+        assert_eq!(unl.len(), 19130 - want);
+        let (ls, us): (HashSet<String>, HashSet<String>) =
+            (lab.iter().cloned().collect(), unl.iter().cloned().collect());
+        assert_eq!(ls.len(), lab.len(), "no duplicates");
+        assert!(ls.is_disjoint(&us));
+        assert_eq!(ls.union(&us).count(), 19130);
+        assert!(
+            ls.union(&us).all(|id| !id.starts_with("08/")),
+            "val sequence 08 stays out"
+        );
+        assert!(previous.is_subset(&ls), "{p}% contains the smaller ratio");
+        previous = ls;
+    }
+    json(&["split", "uniform", s(root.path()), "--out", s(&b), "--json"]);
+    json(&[
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(&c),
+        "--seed",
+        "7",
+        "--json",
+    ]);
+    assert_eq!(
+        common::tree_bytes(&a),
+        common::tree_bytes(&b),
+        "same seed, same bytes"
+    );
+    assert_ne!(
+        lines(&a.join("semantickitti_10pct.txt")),
+        lines(&c.join("semantickitti_10pct.txt"))
+    );
+    // split check passes, and fails once a list is tampered with
+    let (code, out, _) = run(&["split", "check", s(root.path()), s(&a)]);
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("all checks passed"));
+    let f = a.join("semantickitti_20pct.txt");
+    let mut l = lines(&f);
+    let moved = l.pop().unwrap();
+    std::fs::write(&f, l.join("\n") + "\n").unwrap();
+    let (code, out, _) = run(&["split", "check", s(root.path()), s(&a), "--json"]);
+    assert_eq!(code, 1);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["ok"], false);
+    let r20 = &v["ratios"][2];
+    let text = r20["problems"].to_string();
+    assert!(
+        text.contains("3825 labeled scans, floor(N·p/100) = 3826"),
+        "{text}"
+    );
+    assert!(text.contains("in neither list"), "{text}");
+    assert!(
+        v["ratios"][3]["problems"].to_string().is_empty()
+            || !v["ratios"][3]["problems"].to_string().contains(&moved)
+    );
+    assert!(v["problems"].to_string().contains("sha256 differs"));
+}
+
+fn runs_per_sequence(ids: &[String]) -> BTreeMap<String, usize> {
+    let mut frames: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for id in ids {
+        let (seq, f) = id.split_once('/').unwrap();
+        frames
+            .entry(seq.to_string())
+            .or_default()
+            .push(f.parse().unwrap());
+    }
+    frames
+        .into_iter()
+        .map(|(k, mut v)| {
+            v.sort_unstable();
+            (k, 1 + v.windows(2).filter(|w| w[1] != w[0] + 1).count())
+        })
+        .collect()
+}
+
+#[test]
+fn sequential_splits_are_contiguous_nested_and_exact() {
+    let root = kitti_layout();
+    let d = tempfile::tempdir().unwrap();
+    for blocks in [1usize, 3] {
+        let out = d.path().join(format!("b{blocks}"));
+        let (code, _, err) = run(&[
+            "split",
+            "sequential",
+            s(root.path()),
+            "--out",
+            s(&out),
+            "--blocks",
+            &blocks.to_string(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let mut previous: HashSet<String> = HashSet::new();
+        for (p, want) in [("1", 191), ("10", 1913), ("20", 3826), ("50", 9565)] {
+            let lab = lines(&out.join(format!("semantickitti_{p}pct.txt")));
+            assert_eq!(lab.len(), want, "{p}% with {blocks} blocks");
+            let runs = runs_per_sequence(&lab);
+            assert_eq!(
+                runs.len(),
+                10,
+                "every training sequence gets labels at {p}%"
+            );
+            assert!(runs.values().all(|&r| r <= blocks), "{p}%: {runs:?}");
+            let ls: HashSet<String> = lab.into_iter().collect();
+            assert!(previous.is_subset(&ls), "nested at {p}%");
+            previous = ls;
+        }
+        // per-sequence counts are proportional to the sequence length, within one scan
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("split.json")).unwrap()).unwrap();
+        for (p, total) in [("1", 191.0), ("10", 1913.0), ("20", 3826.0), ("50", 9565.0)] {
+            let per = &v["counts"][p]["labeled_per_sequence"];
+            for (seq, &n) in FRAMES.iter().enumerate().filter(|(s, _)| *s != 8) {
+                let got = per[format!("{seq:02}")].as_u64().unwrap() as f64;
+                let ideal = total * n as f64 / 19130.0;
+                assert!(
+                    (got - ideal).abs() <= 1.0,
+                    "{p}% sequence {seq:02}: {got} vs {ideal:.2}"
+                );
+            }
+        }
+        let (code, out_text, _) = run(&["split", "check", s(root.path()), s(&out)]);
+        assert_eq!(code, 0, "{out_text}");
+    }
+}
+
+#[test]
+fn lasermix_format_round_trips_through_import() {
+    let root = kitti_layout();
+    let d = tempfile::tempdir().unwrap();
+    let (ids, lm, back) = (
+        d.path().join("ids"),
+        d.path().join("lm"),
+        d.path().join("back"),
+    );
+    run(&["split", "uniform", s(root.path()), "--out", s(&ids)]);
+    run(&[
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(&lm),
+        "--format",
+        "lasermix",
+    ]);
+    let first = lines(&lm.join("semantickitti_1pct.txt"));
+    assert!(
+        first[0].starts_with("/data_odometry_velodyne/dataset/sequences/train/")
+            && first[0].ends_with(".bin"),
+        "{}",
+        first[0]
+    );
+    let files: Vec<String> = ["1", "10", "20", "50"]
+        .iter()
+        .map(|p| s(&lm.join(format!("semantickitti_{p}pct.txt"))).to_string())
+        .collect();
+    let mut args = vec!["split", "import", s(root.path())];
+    args.extend(files.iter().map(String::as_str));
+    args.extend(["--out", s(&back)]);
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    for p in ["1", "10", "20", "50"] {
+        let name = format!("semantickitti_{p}pct.txt");
+        assert_eq!(lines(&back.join(&name)), lines(&ids.join(&name)), "{name}");
+    }
+}
+
+#[test]
+fn the_original_lasermix_lists_import() {
+    let list = shared_or_skip!("splits/semantickitti/semantickitti_10pct.txt");
+    let root = kitti_layout();
+    let out = tempfile::tempdir().unwrap();
+    let v = json(&[
+        "split",
+        "import",
+        s(root.path()),
+        s(&list),
+        "--out",
+        s(out.path()),
+        "--json",
+    ]);
+    assert_eq!(v[0]["scans"], 1913);
+    assert_eq!(v[0]["missing"].as_array().unwrap().len(), 0);
+    let ids = lines(&out.path().join("semantickitti_10pct.txt"));
+    assert_eq!(ids.len(), 1913);
+    let seqs: std::collections::BTreeSet<&str> = ids.iter().map(|i| &i[..2]).collect();
+    assert_eq!(
+        seqs.into_iter().collect::<Vec<_>>(),
+        vec!["00", "01", "02", "03", "04", "05", "06", "07", "09", "10"]
+    );
+    // README: the published lists are only partly nested (50% misses 44 of the 10% scans)
+    let all = tempfile::tempdir().unwrap();
+    for p in ["10", "50"] {
+        let f = shared_or_skip!(&format!("splits/semantickitti/semantickitti_{p}pct.txt"));
+        std::fs::copy(&f, all.path().join(format!("semantickitti_{p}pct.txt"))).unwrap();
+    }
+    let (code, out, _) = run(&["split", "check", s(root.path()), s(all.path()), "--json"]);
+    assert_eq!(code, 1);
+    assert!(
+        out.contains("not nested: 44 labeled scans of 10% are not labeled at 50%"),
+        "{out}"
+    );
+}
+
+#[test]
+fn nuscenes_token_lists_parse_and_resolve() {
+    for (p, want) in [("1", 281), ("10", 2813), ("20", 5626), ("50", 14065)] {
+        let Some(list) = common::shared(&format!("splits/nuscenes/nuscenes_{p}pct.txt")) else {
+            return;
+        };
+        let entries = lasermix::lists::read(&list).unwrap();
+        assert_eq!(entries.len(), want);
+        assert!(entries
+            .iter()
+            .all(|e| matches!(e, lasermix::lists::Entry::Token(t) if t.len() == 32)));
+    }
+    // against a synthetic nuScenes dataroot, sample tokens resolve to their LIDAR_TOP scans
+    let root = common::fixture("nuscenes-tiny");
+    let d = tempfile::tempdir().unwrap();
+    let lm = d.path().join("lm");
+    let v = json(&[
+        "split",
+        "uniform",
+        s(&root),
+        "--out",
+        s(&lm),
+        "--format",
+        "lasermix",
+        "--ratios",
+        "50",
+        "--json",
+    ]);
+    assert_eq!(
+        v["scans_in_subset"], 8,
+        "nuscenes-tiny: 4 train scenes × 2 key frames"
+    );
+    let tokens = lines(&lm.join("nuscenes_50pct.txt"));
+    assert_eq!(tokens.len(), 4);
+    let ds = lasermix::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    assert!(tokens.iter().all(|t| ds
+        .scans
+        .iter()
+        .any(|r| r.sample_token.as_deref() == Some(t))));
+    let back = d.path().join("back");
+    let v = json(&[
+        "split",
+        "import",
+        s(&root),
+        s(&lm.join("nuscenes_50pct.txt")),
+        "--out",
+        s(&back),
+        "--json",
+    ]);
+    assert_eq!(v[0]["scans"], 4);
+    let ids = lines(&back.join("nuscenes_50pct.txt"));
+    assert!(
+        ids.iter().all(|id| ds.scans.iter().any(|r| r.id == *id)),
+        "ids are sample_data tokens"
+    );
+    let (code, out, _) = run(&["split", "check", s(&root), s(&lm)]);
+    assert_eq!(code, 0, "{out}");
+}
+
+#[test]
+fn sequential_nuscenes_blocks_stay_inside_scenes() {
+    let root = common::synth(lasermix::dataset::Kind::NuScenes, 5, 10, Some(64), 2);
+    let d = tempfile::tempdir().unwrap();
+    let v = json(&[
+        "split",
+        "sequential",
+        s(root.path()),
+        "--out",
+        s(d.path()),
+        "--ratios",
+        "10,50",
+        "--json",
+    ]);
+    assert_eq!(v["scans_in_subset"], 40);
+    let ds = lasermix::dataset::Dataset::open(root.path(), &Default::default()).unwrap();
+    let by_id = ds.index_by_id();
+    let lab = lines(&d.path().join("nuscenes_50pct.txt"));
+    assert_eq!(lab.len(), 20);
+    let mut frames: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+    for id in &lab {
+        let r = &ds.scans[by_id[id.as_str()]];
+        frames.entry(r.sequence.clone()).or_default().push(r.frame);
+    }
+    for (scene, mut f) in frames {
+        f.sort_unstable();
+        assert!(
+            f.windows(2).all(|w| w[1] == w[0] + 1),
+            "{scene}: {f:?} is one contiguous run"
+        );
+    }
+}
+
+#[test]
+fn mmdet3d_pickles_load_in_python() {
+    let root = kitti_layout();
+    let d = tempfile::tempdir().unwrap();
+    let (code, _, err) = run(&[
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(d.path()),
+        "--format",
+        "mmdet3d",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lab = d.path().join("semantickitti_infos_train.10.pkl");
+    let unl = d.path().join("semantickitti_infos_train.10-unlabeled.pkl");
+    assert!(lab.is_file() && unl.is_file());
+    if std::process::Command::new("python3")
+        .arg("-V")
+        .output()
+        .is_err()
+    {
+        eprintln!("SKIP: python3 is absent; the pickles are not loaded");
+        return;
+    }
+    let script = r#"
+import pickle, sys
+lab = pickle.load(open(sys.argv[1], 'rb')); unl = pickle.load(open(sys.argv[2], 'rb'))
+assert set(lab) == {'metainfo', 'data_list'} and lab['metainfo'] == {'DATASET': 'SemanticKITTI'}, lab.keys()
+e = lab['data_list'][0]
+assert set(e) == {'lidar_points', 'pts_semantic_mask_path', 'sample_id'}, e
+assert e['lidar_points']['num_pts_feats'] == 4
+seq, frame = e['lidar_points']['lidar_path'].split('/')[1], e['lidar_points']['lidar_path'].split('/')[3][:6]
+assert e['lidar_points']['lidar_path'] == 'sequences/%s/velodyne/%s.bin' % (seq, frame)
+assert e['pts_semantic_mask_path'] == 'sequences/%s/labels/%s.label' % (seq, frame)
+assert e['sample_id'] == str(int(seq)) + str(int(frame))
+a = {x['sample_id'] for x in lab['data_list']}; b = {x['sample_id'] for x in unl['data_list']}
+print(len(lab['data_list']), len(unl['data_list']), len(a & b))
+"#;
+    let out = std::process::Command::new("python3")
+        .args(["-c", script, s(&lab), s(&unl)])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // sample ids like str(0)+str(11) and str(1)+str(1) collide by mmdet3d's own construction; the
+    // lists themselves are disjoint, so the overlap of ids is only those collisions
+    let text = String::from_utf8_lossy(&out.stdout);
+    let nums: Vec<usize> = text
+        .split_whitespace()
+        .map(|t| t.parse().unwrap())
+        .collect();
+    assert_eq!((nums[0], nums[1]), (1913, 19130 - 1913));
+}

@@ -265,7 +265,12 @@ pub fn detect(root: &Path) -> Result<Kind> {
 }
 
 fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
-    let label_map = LabelMap::semantickitti();
+    let own = root.join(crate::labels::OWN_CONFIG);
+    let label_map = if root.is_dir() && own.is_file() {
+        LabelMap::from_yaml(&own)?
+    } else {
+        LabelMap::semantickitti()
+    };
     let mut problems = Vec::new();
     let mut scans = Vec::new();
     if root.is_file() {

@@ -16,6 +16,10 @@ pub enum ClassIndexing {
     Mmdet3d,
 }
 
+/// The file in which a KITTI-layout root may carry its own label map (lasermix writes one next to
+/// mixed scans, so that nuScenes fine ids read back under their own names).
+pub const OWN_CONFIG: &str = "lasermix-labels.yaml";
+
 #[derive(Clone, Debug)]
 pub struct LabelMap {
     pub name: String,
@@ -348,6 +352,27 @@ impl LabelMap {
             .unwrap_or([0, 0, 0])
     }
 
+    /// The map in the format of `semantic-kitti.yaml` (colours as BGR), readable by [`Self::from_yaml`].
+    pub fn to_yaml(&self) -> String {
+        let mut y = format!("# label map {}, written by lasermix\nlabels:\n", self.name);
+        for (id, n) in &self.raw_names {
+            y.push_str(&format!("  {id}: \"{n}\"\n"));
+        }
+        y.push_str("color_map: # bgr\n");
+        for (id, c) in &self.raw_colors {
+            y.push_str(&format!("  {id}: [{}, {}, {}]\n", c[2], c[1], c[0]));
+        }
+        y.push_str("learning_map:\n");
+        for (id, c) in &self.learning_map {
+            y.push_str(&format!("  {id}: {c}\n"));
+        }
+        y.push_str("learning_map_inv:\n");
+        for (c, id) in self.learning_map_inv.iter().enumerate() {
+            y.push_str(&format!("  {c}: {id}\n"));
+        }
+        y
+    }
+
     pub fn raw_name(&self, raw: u32) -> String {
         self.raw_names
             .get(&raw)
@@ -381,5 +406,20 @@ mod tests {
         assert_eq!(n.class_of(31), Some(0));
         assert_eq!(n.class_of(32), None);
         assert_eq!(n.class_names[16], "vegetation");
+    }
+    #[test]
+    fn yaml_round_trip() {
+        let dir = std::env::temp_dir().join(format!("lasermix-yaml-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for m in [LabelMap::semantickitti(), LabelMap::nuscenes()] {
+            let p = dir.join(format!("{}.yaml", m.name));
+            std::fs::write(&p, m.to_yaml()).unwrap();
+            let back = LabelMap::from_yaml(&p).unwrap();
+            assert_eq!(back.learning_map, m.learning_map);
+            assert_eq!(back.learning_map_inv, m.learning_map_inv);
+            assert_eq!(back.raw_names, m.raw_names);
+            assert_eq!(back.raw_colors, m.raw_colors);
+        }
+        std::fs::remove_dir_all(dir).unwrap();
     }
 }

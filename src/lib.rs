@@ -14,6 +14,7 @@ pub mod formats;
 pub mod info;
 pub mod labels;
 pub mod lists;
+pub mod mix;
 pub mod npy;
 pub mod preview;
 pub mod project;

@@ -7,6 +7,13 @@ use std::path::PathBuf;
 pub struct DatasetArgs {
     /// Dataset root (SemanticKITTI/ScribbleKITTI root with sequences/, nuScenes dataroot, .mcap, or one .bin/.pcd.bin)
     pub root: PathBuf,
+    #[command(flatten)]
+    pub opts: DatasetOpts,
+}
+
+/// How to read a dataset, apart from where it is.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DatasetOpts {
     /// Dataset kind (detected from the layout when omitted)
     #[arg(long = "dataset", value_enum)]
     pub kind: Option<Kind>,
@@ -29,6 +36,15 @@ pub struct DatasetArgs {
 
 impl DatasetArgs {
     pub fn open(&self) -> anyhow::Result<Dataset> {
+        self.opts.open(&self.root)
+    }
+    pub fn load_options(&self) -> LoadOptions {
+        self.opts.load_options()
+    }
+}
+
+impl DatasetOpts {
+    pub fn open(&self, root: &std::path::Path) -> anyhow::Result<Dataset> {
         let opts = OpenOptions {
             kind: self.kind,
             label_dir: self.label_dir.clone(),
@@ -36,7 +52,7 @@ impl DatasetArgs {
             topics: self.topics.clone(),
             label_config: self.label_config.clone(),
         };
-        Ok(Dataset::open(&self.root, &opts)?)
+        Ok(Dataset::open(root, &opts)?)
     }
     pub fn load_options(&self) -> LoadOptions {
         LoadOptions {

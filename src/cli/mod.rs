@@ -6,6 +6,7 @@ mod args;
 mod convert;
 mod demo;
 mod info;
+mod mix;
 mod split;
 mod synth;
 
@@ -34,6 +35,8 @@ pub enum Command {
     Convert(convert::ConvertArgs),
     /// Join the manifests of sharded conversions into one
     Merge(convert::MergeArgs),
+    /// Materialise LaserMix pairs and the mixing baselines
+    Mix(mix::MixArgs),
     /// Semi-supervised splits: uniform, sequential, check, import
     #[command(subcommand)]
     Split(split::SplitCommand),
@@ -56,6 +59,7 @@ pub fn main() -> i32 {
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Merge(a) => convert::run_merge(a),
+        Command::Mix(a) => mix::run(a),
         Command::Split(a) => split::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Demo(a) => demo::run(a),

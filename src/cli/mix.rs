@@ -1,0 +1,330 @@
+//! `lasermix mix`: materialise LaserMix pairs and the baselines, from scans or from a convert cache.
+
+use super::args::DatasetOpts;
+use super::{Outcome, Printer};
+use crate::lists::{self, Entry};
+use crate::mix::{self, MixSpec, Pair, Strategy};
+use crate::rng::Rng;
+use anyhow::{bail, Context};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct MixArgs {
+    /// Dataset root (not needed with --cache)
+    #[arg(required_unless_present = "cache")]
+    pub root: Option<PathBuf>,
+    #[command(flatten)]
+    pub dataset: DatasetOpts,
+    /// Mix cached range images (a `lasermix convert` cache) by row bands instead of points
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Pairs, one per line: `A_ID B_ID [N]` (N fixes the number of areas)
+    #[arg(long, conflicts_with_all = ["labeled", "unlabeled"])]
+    pub pairs: Option<PathBuf>,
+    /// Labeled split list; each unlabeled scan is paired with a seeded random labeled one
+    #[arg(long, requires = "unlabeled")]
+    pub labeled: Option<PathBuf>,
+    #[arg(long, requires = "labeled")]
+    pub unlabeled: Option<PathBuf>,
+    #[arg(long, value_enum, default_value = "lasermix")]
+    pub strategy: Strategy,
+    /// Numbers of inclination areas to draw from (the paper's main text: 2–6; configs use 3–6 or 4–8)
+    #[arg(long, value_delimiter = ',', default_value = "2,3,4,5,6")]
+    pub areas: Vec<usize>,
+    /// Inclination range DOWN,UP in degrees (preset: -25,3; nuScenes -30,10)
+    #[arg(long, value_name = "DOWN,UP", allow_hyphen_values = true)]
+    pub pitch: Option<String>,
+    /// Azimuth sectors of lasermix-grid
+    #[arg(long, default_value_t = 2)]
+    pub azimuth_areas: usize,
+    /// PolarMix: class indices (1..C) that are rotate-pasted (default: the vehicle and human classes)
+    #[arg(long, value_delimiter = ',')]
+    pub polarmix_classes: Vec<u8>,
+    #[arg(long, default_value_t = 1205)]
+    pub seed: u64,
+    /// Labels of the unlabeled scans (prediction .label files); without it they are the ignore class
+    #[arg(long)]
+    pub pseudo_labels: Option<PathBuf>,
+    /// Write output 1 of each pair only
+    #[arg(long)]
+    pub first_only: bool,
+    /// Worker threads (0 = one per core)
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// PNGs of the first N pairs (range view by source and by label)
+    #[arg(long, default_value_t = 0)]
+    pub preview: usize,
+    #[arg(long)]
+    pub quiet: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn entry_id(e: &Entry) -> String {
+    match e {
+        Entry::Id(s) | Entry::Token(s) => s.clone(),
+        Entry::KittiPath { sequence, frame } => format!("{sequence}/{frame}"),
+    }
+}
+
+/// A pair as written: scan A, scan B, a fixed number of areas, and whether B is an unlabeled scan.
+type PairEntry = (Entry, Entry, Option<usize>, bool);
+
+/// Pairs as scan ids: from a pairs file, or from labeled/unlabeled lists.
+fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
+    if let Some(path) = &a.pairs {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut out = Vec::new();
+        for (n, line) in text.lines().enumerate() {
+            let t: Vec<&str> = line.split_whitespace().collect();
+            if t.is_empty() || t[0].starts_with('#') {
+                continue;
+            }
+            let areas = match t.len() {
+                2 => None,
+                3 => Some(
+                    t[2].parse::<usize>()
+                        .ok()
+                        .filter(|&v| v >= 1)
+                        .with_context(|| {
+                            format!("{}:{}: N must be a positive number", path.display(), n + 1)
+                        })?,
+                ),
+                _ => bail!("{}:{}: expected `A_ID B_ID [N]`", path.display(), n + 1),
+            };
+            out.push((
+                lists::parse_line(t[0]),
+                lists::parse_line(t[1]),
+                areas,
+                false,
+            ));
+        }
+        return Ok(out);
+    }
+    let (Some(l), Some(u)) = (&a.labeled, &a.unlabeled) else {
+        bail!("give --pairs FILE or --labeled L.txt --unlabeled U.txt")
+    };
+    let labeled = lists::read(l)?;
+    let unlabeled = lists::read(u)?;
+    if labeled.is_empty() {
+        bail!("{} lists no scans", l.display());
+    }
+    Ok(unlabeled
+        .into_iter()
+        .enumerate()
+        .map(|(k, b)| {
+            let pick = Rng::derive(a.seed, 3, k as u64).below(labeled.len() as u64) as usize;
+            (labeled[pick].clone(), b, None, true)
+        })
+        .collect())
+}
+
+fn pitch(a: &MixArgs, kind: crate::dataset::Kind) -> anyhow::Result<(f64, f64)> {
+    match &a.pitch {
+        None => Ok(mix::pitch_preset(kind)),
+        Some(s) => {
+            let v: Vec<f64> = s
+                .split(',')
+                .map(|t| t.trim().parse())
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("--pitch {s:?}"))?;
+            if v.len() != 2 || v[0] >= v[1] || v[0] <= -90.0 || v[1] >= 90.0 {
+                bail!("--pitch takes DOWN,UP in degrees with -90 < DOWN < UP < 90");
+            }
+            Ok((v[0], v[1]))
+        }
+    }
+}
+
+pub fn run(a: MixArgs) -> anyhow::Result<Outcome> {
+    if a.areas.is_empty() || a.areas.iter().any(|&n| n == 0 || n > 64) {
+        bail!("--areas takes numbers from 1 to 64");
+    }
+    if a.azimuth_areas == 0 {
+        bail!("--azimuth-areas must be at least 1");
+    }
+    match &a.cache {
+        Some(cache) => run_cache(&a, cache),
+        None => run_points(&a),
+    }
+}
+
+fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
+    let p = Printer {
+        json: a.json,
+        quiet: a.quiet,
+    };
+    let root = a
+        .root
+        .as_ref()
+        .context("ROOT is required without --cache")?;
+    let ds = a.dataset.open(root)?;
+    let ids = pair_ids(a)?;
+    let resolve = |e: &Entry| -> Option<usize> {
+        lists::resolve(&ds, std::slice::from_ref(e))
+            .indices
+            .first()
+            .copied()
+    };
+    let mut pairs = Vec::new();
+    let mut missing = 0;
+    for (ea, eb, n, unl) in &ids {
+        match (resolve(ea), resolve(eb)) {
+            (Some(ia), Some(ib)) => pairs.push(Pair {
+                a: ia,
+                b: ib,
+                n: *n,
+                b_unlabeled: *unl,
+            }),
+            _ => {
+                missing += 1;
+                p.warn(format!(
+                    "pair {} {}: scan not in {}",
+                    entry_id(ea),
+                    entry_id(eb),
+                    root.display()
+                ));
+            }
+        }
+    }
+    let (down, up) = pitch(a, ds.kind)?;
+    let classes = if a.polarmix_classes.is_empty() {
+        // vehicles and humans: SemanticKITTI classes 1–8; nuScenes bicycle, bus, car, construction
+        // vehicle, motorcycle, pedestrian, trailer, truck
+        if ds.kind == crate::dataset::Kind::NuScenes {
+            vec![2, 3, 4, 5, 6, 7, 9, 10]
+        } else {
+            (1..=8).collect()
+        }
+    } else {
+        a.polarmix_classes.clone()
+    };
+    let spec = MixSpec {
+        strategy: a.strategy,
+        areas: a.areas.clone(),
+        pitch_down: down,
+        pitch_up: up,
+        azimuth_areas: a.azimuth_areas,
+        range: crate::convert::presets(ds.kind).0,
+        polarmix_classes: classes,
+        seed: a.seed,
+    };
+    let opts = mix::RunOptions {
+        out: &a.out,
+        load: a.dataset.load_options(),
+        pseudo_labels: a.pseudo_labels.as_deref(),
+        first_only: a.first_only,
+        preview: a.preview,
+    };
+    let start = std::time::Instant::now();
+    let pb = p.progress(pairs.len(), "mix");
+    let (records, errors) =
+        super::pool(a.jobs)?.install(|| mix::run(&ds, &pairs, &spec, &opts, &|| pb.inc(1)));
+    pb.finish_and_clear();
+    for (k, e) in &errors {
+        p.warn(format!("pair {k}: {e}"));
+    }
+    mix::write_index(&ds, &a.out, &records)?;
+    finish(
+        &p,
+        &a.out,
+        records.len(),
+        pairs.len(),
+        errors.len() + missing,
+        start,
+    )
+}
+
+fn finish(
+    p: &Printer,
+    out: &Path,
+    outputs: usize,
+    pairs: usize,
+    failed: usize,
+    start: std::time::Instant,
+) -> anyhow::Result<Outcome> {
+    let secs = start.elapsed().as_secs_f64();
+    p.emit_json(&serde_json::json!({"pairs": pairs, "outputs": outputs, "failed": failed, "seconds": secs, "out": out}))?;
+    p.line(format!(
+        "{outputs} outputs from {pairs} pairs ({failed} failed) in {secs:.2} s -> {}",
+        out.display()
+    ));
+    Ok(if failed > 0 {
+        Outcome::Partial
+    } else {
+        Outcome::Ok
+    })
+}
+
+fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
+    let p = Printer {
+        json: a.json,
+        quiet: a.quiet,
+    };
+    let manifest = crate::convert::read_manifest(&cache.join("manifest.json"))?;
+    if manifest.params.range.is_none() {
+        bail!(
+            "{} holds no range images (converted with --no-range)",
+            cache.display()
+        );
+    }
+    let dirs: std::collections::HashMap<&str, &str> = manifest
+        .scans
+        .iter()
+        .map(|e| (e.id.as_str(), e.dir.as_str()))
+        .collect();
+    let ignore = match (
+        manifest.params.class_indexing.as_str(),
+        manifest.params.dataset.as_str(),
+    ) {
+        ("mmdet3d", "nuscenes") => 16,
+        ("mmdet3d", _) => 19,
+        _ => 0,
+    };
+    let ids = pair_ids(a)?;
+    let start = std::time::Instant::now();
+    let mut records = Vec::new();
+    let mut failed = 0;
+    for (k, (ea, eb, n, unl)) in ids.iter().enumerate() {
+        let (ia, ib) = (entry_id(ea), entry_id(eb));
+        let res = (|| -> anyhow::Result<()> {
+            let da = dirs
+                .get(ia.as_str())
+                .with_context(|| format!("{ia} is not in {}", cache.display()))?;
+            let db = dirs
+                .get(ib.as_str())
+                .with_context(|| format!("{ib} is not in {}", cache.display()))?;
+            let ra = mix::range::read(&cache.join(da))?;
+            let mut rb = mix::range::read(&cache.join(db))?;
+            if *unl {
+                rb.label = None;
+            }
+            let mut rng = Rng::derive(a.seed, 5, k as u64);
+            let n = n.unwrap_or_else(|| a.areas[rng.below(a.areas.len() as u64) as usize]);
+            let (o1, o2) = mix::range::mix_rows(&ra, &rb, n, ignore)?;
+            for (o, img) in [o1, o2]
+                .iter()
+                .enumerate()
+                .take(if a.first_only { 1 } else { 2 })
+            {
+                let id = format!("{:06}", 2 * k + o);
+                mix::range::write(&a.out.join("scans").join(&id), img)?;
+                records.push(serde_json::json!({
+                    "output": id, "pair": k, "a": ia, "b": ib, "strategy": "lasermix-range", "n": n,
+                    "band_edges": mix::range::band_edges(img.height, n), "seed": a.seed,
+                }));
+            }
+            Ok(())
+        })();
+        if let Err(e) = res {
+            failed += 1;
+            p.warn(format!("pair {k}: {e:#}"));
+        }
+    }
+    let text: String = records.iter().map(|r| format!("{r}\n")).collect();
+    crate::atomic::write(&a.out.join("mix.jsonl"), text.as_bytes())?;
+    finish(&p, &a.out, records.len(), ids.len(), failed, start)
+}

@@ -1,0 +1,173 @@
+//! The mixing baselines LaserMix is compared with, on the same pairs: CutMix and Cutout (a box in
+//! the range view), Mixup (a random point partition), Mix3D (the union) and PolarMix (an azimuth
+//! sector swap plus rotate-pasted instances).
+
+use super::Picks;
+use crate::project::{self, RangeSpec};
+use crate::rng::Rng;
+use crate::scan::Scan;
+
+/// A range-view box: rows [r0, r1), columns [c0, c1).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct RangeBox {
+    pub r0: usize,
+    pub r1: usize,
+    pub c0: usize,
+    pub c1: usize,
+}
+
+impl RangeBox {
+    /// CutMix's box: area fraction 1 − λ with λ ~ U(0, 1), centre uniform, clipped to the image.
+    pub fn random(spec: &RangeSpec, rng: &mut Rng) -> RangeBox {
+        let cut = (1.0 - rng.f64()).sqrt();
+        let (h, w) = (spec.height as f64, spec.width as f64);
+        let (bh, bw) = ((h * cut).floor(), (w * cut).floor());
+        let (cy, cx) = (rng.range(0.0, h), rng.range(0.0, w));
+        let clip = |v: f64, n: f64| v.clamp(0.0, n) as usize;
+        RangeBox {
+            r0: clip(cy - bh / 2.0, h),
+            r1: clip(cy + bh / 2.0, h),
+            c0: clip(cx - bw / 2.0, w),
+            c1: clip(cx + bw / 2.0, w),
+        }
+    }
+    pub fn contains(&self, px: [i32; 2]) -> bool {
+        let (r, c) = (px[0] as usize, px[1] as usize);
+        r >= self.r0 && r < self.r1 && c >= self.c0 && c < self.c1
+    }
+}
+
+/// Whether each point's range-view pixel lies in the box.
+pub fn in_box(scan: &Scan, spec: &RangeSpec, bx: &RangeBox) -> Vec<bool> {
+    project::project(scan, spec)
+        .point_pixel
+        .iter()
+        .map(|&p| bx.contains(p))
+        .collect()
+}
+
+/// CutMix: output 1 = A outside the box, then B inside it; output 2 = B outside, then A inside.
+pub fn cutmix(a: &Scan, b: &Scan, spec: &RangeSpec, bx: &RangeBox) -> (Picks, Picks) {
+    let (ina, inb) = (in_box(a, spec, bx), in_box(b, spec, bx));
+    let mut o1 = Picks::default();
+    let mut o2 = Picks::default();
+    (0..a.len()).filter(|&i| !ina[i]).for_each(|i| o1.push_a(i));
+    (0..b.len()).filter(|&i| inb[i]).for_each(|i| o1.push_b(i));
+    (0..b.len()).filter(|&i| !inb[i]).for_each(|i| o2.push_b(i));
+    (0..a.len()).filter(|&i| ina[i]).for_each(|i| o2.push_a(i));
+    (o1, o2)
+}
+
+/// Cutout: output 1 = A with the box emptied; output 2 = B with the same box emptied.
+pub fn cutout(a: &Scan, b: &Scan, spec: &RangeSpec, bx: &RangeBox) -> (Picks, Picks) {
+    let (ina, inb) = (in_box(a, spec, bx), in_box(b, spec, bx));
+    let mut o1 = Picks::default();
+    let mut o2 = Picks::default();
+    (0..a.len()).filter(|&i| !ina[i]).for_each(|i| o1.push_a(i));
+    (0..b.len()).filter(|&i| !inb[i]).for_each(|i| o2.push_b(i));
+    (o1, o2)
+}
+
+/// Mixup as a random point partition: every point of A, then of B, goes to output 1 or 2 with p = 0.5.
+pub fn mixup(a: &Scan, b: &Scan, rng: &mut Rng) -> (Picks, Picks) {
+    let mut o1 = Picks::default();
+    let mut o2 = Picks::default();
+    for i in 0..a.len() {
+        if rng.next_u64() >> 63 == 0 {
+            o1.push_a(i)
+        } else {
+            o2.push_a(i)
+        }
+    }
+    for i in 0..b.len() {
+        if rng.next_u64() >> 63 == 0 {
+            o1.push_b(i)
+        } else {
+            o2.push_b(i)
+        }
+    }
+    (o1, o2)
+}
+
+/// Mix3D: output 1 = A then B; output 2 = B then A.
+pub fn mix3d(a: &Scan, b: &Scan) -> (Picks, Picks) {
+    let mut o1 = Picks::default();
+    let mut o2 = Picks::default();
+    (0..a.len()).for_each(|i| o1.push_a(i));
+    (0..b.len()).for_each(|i| o1.push_b(i));
+    (0..b.len()).for_each(|i| o2.push_b(i));
+    (0..a.len()).for_each(|i| o2.push_a(i));
+    (o1, o2)
+}
+
+/// PolarMix's parameters for one pair: the swapped sector [start, start + π) and the rotations of
+/// the pasted instances (PolarMix: start ~ U(−π, 0), Ω = {U·2π/3, (U + 1)·2π/3}).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PolarParams {
+    pub sector_rad: [f64; 2],
+    pub rotations_rad: Vec<f64>,
+}
+
+impl PolarParams {
+    pub fn random(rng: &mut Rng) -> PolarParams {
+        let start = (rng.f64() - 1.0) * std::f64::consts::PI;
+        let u = rng.f64();
+        let third = std::f64::consts::TAU / 3.0;
+        PolarParams {
+            sector_rad: [start, start + std::f64::consts::PI],
+            rotations_rad: vec![u * third, (u + 1.0) * third],
+        }
+    }
+    pub fn in_sector(&self, x: f32, y: f32) -> bool {
+        let yaw = project::atan2_f32(y, x) as f64;
+        yaw >= self.sector_rad[0] && yaw < self.sector_rad[1]
+    }
+}
+
+/// PolarMix of `dst` with `src`: `dst` outside the sector, `src` inside it, then copies of `src`'s
+/// instance points (`is_instance`) rotated about z by each angle. Returns the scan and its
+/// provenance for the unrotated part (rotated copies count as coming from `src`).
+pub fn polarmix_one(
+    dst: &Scan,
+    src: &Scan,
+    p: &PolarParams,
+    is_instance: &dyn Fn(u32) -> bool,
+    dst_is_a: bool,
+) -> (Scan, Picks) {
+    let mut picks = Picks::default();
+    let push = |picks: &mut Picks, from_dst: bool, i: usize| {
+        if from_dst == dst_is_a {
+            picks.push_a(i)
+        } else {
+            picks.push_b(i)
+        }
+    };
+    (0..dst.len())
+        .filter(|&i| !p.in_sector(dst.x[i], dst.y[i]))
+        .for_each(|i| push(&mut picks, true, i));
+    (0..src.len())
+        .filter(|&i| p.in_sector(src.x[i], src.y[i]))
+        .for_each(|i| push(&mut picks, false, i));
+    let (a, b) = if dst_is_a { (dst, src) } else { (src, dst) };
+    let mut out = picks.gather(a, b);
+    let labels = src.labels.as_deref().unwrap_or(&[]);
+    let inst: Vec<usize> = (0..labels.len())
+        .filter(|&i| is_instance(labels[i]))
+        .collect();
+    for &theta in &p.rotations_rad {
+        let (s, c) = (theta.sin() as f32, theta.cos() as f32);
+        for &i in &inst {
+            out.push_from(src, i);
+            let k = out.len() - 1;
+            let (x, y) = (src.x[i], src.y[i]);
+            out.x[k] = x * c - y * s;
+            out.y[k] = x * s + y * c;
+            if dst_is_a {
+                picks.push_b(i)
+            } else {
+                picks.push_a(i)
+            }
+        }
+    }
+    (out, picks)
+}

@@ -1,0 +1,218 @@
+//! LaserMix as the paper and mmdet3d's transform define it: pitch = atan2(z, hypot(x, y)) in f32,
+//! clamped into [down + 1e-5, up − 1e-5] rad; n + 1 bounds evenly spaced from up to down (numpy's
+//! linspace); area i = (b[i+1], b[i]]. Output 1 takes the even areas from A and the odd ones from B,
+//! output 2 the complement; points keep their order inside an area.
+//!
+//! The area of a point is decided by comparing z with tan(b)·ρ, and only points within a hair of a
+//! bound go through the exact f32 atan2: the result is the reference's, at a fraction of its cost.
+
+use super::Picks;
+use crate::project::atan2_f32;
+use crate::scan::Scan;
+
+/// numpy's `linspace(up, down, n + 1)`, in degrees.
+pub fn bounds_deg(n: usize, down: f64, up: f64) -> Vec<f64> {
+    let step = (down - up) / n as f64;
+    let mut b: Vec<f64> = (0..=n).map(|i| i as f64 * step + up).collect();
+    b[n] = down;
+    b
+}
+
+/// The bounds in radians as the reference compares them (f32).
+fn bounds_rad(bounds_deg: &[f64]) -> Vec<f32> {
+    bounds_deg
+        .iter()
+        .map(|b| (b / 180.0 * std::f64::consts::PI) as f32)
+        .collect()
+}
+
+/// The exact pitch of the reference: f32 hypot as sqrt(x² + y²), f32 atan2, clamped.
+#[inline]
+pub fn pitch_f32(x: f32, y: f32, z: f32, lo: f32, hi: f32) -> f32 {
+    let rho = (x * x + y * y).sqrt();
+    atan2_f32(z, rho).clamp(lo, hi)
+}
+
+/// Area index (0 = top) of every point for `n` areas between `down` and `up` degrees.
+pub fn areas(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
+    let b = bounds_deg(n, down, up);
+    let rad = bounds_rad(&b);
+    let lo = (down / 180.0 * std::f64::consts::PI + 1e-5) as f32;
+    let hi = (up / 180.0 * std::f64::consts::PI - 1e-5) as f32;
+    // interior bounds b[1..n]: a point is below bound i when pitch <= b[i]
+    let interior: Vec<(f32, f32)> = rad[1..n]
+        .iter()
+        .map(|&r| (r, (r as f64).tan() as f32))
+        .collect();
+    const MARGIN: f32 = 1e-5;
+    let mut out = vec![0u8; scan.len()];
+    for (i, o) in out.iter_mut().enumerate() {
+        let (x, y, z) = (scan.x[i], scan.y[i], scan.z[i]);
+        let rho = (x * x + y * y).sqrt();
+        let mut area = 0u8;
+        let mut unsure = false;
+        for &(_, t) in &interior {
+            let d = z - t * rho;
+            let m = MARGIN * (z.abs() + (t * rho).abs()) + 1e-30;
+            area += (d <= -m) as u8;
+            unsure |= d > -m && d < m;
+        }
+        if unsure {
+            let p = pitch_f32(x, y, z, lo, hi);
+            area = interior.iter().filter(|(r, _)| p <= *r).count() as u8;
+        }
+        *o = area;
+    }
+    out
+}
+
+/// Sorts point indices by area (stable), returning per-area ranges into the index array.
+pub fn bucket(areas: &[u8], n: usize) -> (Vec<u32>, Vec<usize>) {
+    let mut starts = vec![0usize; n + 1];
+    for &a in areas {
+        starts[a as usize + 1] += 1;
+    }
+    for i in 0..n {
+        starts[i + 1] += starts[i];
+    }
+    let mut fill = starts.clone();
+    let mut idx = vec![0u32; areas.len()];
+    for (i, &a) in areas.iter().enumerate() {
+        idx[fill[a as usize]] = i as u32;
+        fill[a as usize] += 1;
+    }
+    (idx, starts)
+}
+
+/// LaserMix of A and B with `n` areas: the picks of output 1 and output 2.
+pub fn lasermix(a: &Scan, b: &Scan, n: usize, down: f64, up: f64) -> (Picks, Picks) {
+    let (ia, sa) = bucket(&areas(a, n, down, up), n);
+    let (ib, sb) = bucket(&areas(b, n, down, up), n);
+    let mut out1 = Picks::with_capacity(a.len().max(b.len()));
+    let mut out2 = Picks::with_capacity(a.len().max(b.len()));
+    for area in 0..n {
+        let from_a = &ia[sa[area]..sa[area + 1]];
+        let from_b = &ib[sb[area]..sb[area + 1]];
+        if area % 2 == 0 {
+            out1.extend_a(from_a);
+            out2.extend_b(from_b);
+        } else {
+            out1.extend_b(from_b);
+            out2.extend_a(from_a);
+        }
+    }
+    (out1, out2)
+}
+
+/// The azimuth sector (0..sectors) of every point: yaw = atan2(y, x) from −π, equal sectors.
+pub fn sectors(scan: &Scan, sectors: usize) -> Vec<u16> {
+    let w = std::f64::consts::TAU / sectors as f64;
+    (0..scan.len())
+        .map(|i| {
+            let yaw = atan2_f32(scan.y[i], scan.x[i]) as f64;
+            (((yaw + std::f64::consts::PI) / w).floor() as i64).clamp(0, sectors as i64 - 1) as u16
+        })
+        .collect()
+}
+
+/// LaserMix on a grid of `sectors` azimuth × `n` inclination cells, alternating like a
+/// checkerboard: cell (i, j) of output 1 comes from A when i + j is even. Cells in order of
+/// inclination area, then sector.
+pub fn lasermix_grid(
+    a: &Scan,
+    b: &Scan,
+    n: usize,
+    sector_count: usize,
+    down: f64,
+    up: f64,
+) -> (Picks, Picks) {
+    let cells = |s: &Scan| -> Vec<u32> {
+        let ar = areas(s, n, down, up);
+        let se = sectors(s, sector_count);
+        ar.iter()
+            .zip(&se)
+            .map(|(&a, &s)| a as u32 * sector_count as u32 + s as u32)
+            .collect()
+    };
+    let total = n * sector_count;
+    let order = |c: &[u32]| {
+        let mut starts = vec![0usize; total + 1];
+        c.iter().for_each(|&v| starts[v as usize + 1] += 1);
+        (0..total).for_each(|i| starts[i + 1] += starts[i]);
+        let mut fill = starts.clone();
+        let mut idx = vec![0u32; c.len()];
+        for (i, &v) in c.iter().enumerate() {
+            idx[fill[v as usize]] = i as u32;
+            fill[v as usize] += 1;
+        }
+        (idx, starts)
+    };
+    let (ia, sa) = order(&cells(a));
+    let (ib, sb) = order(&cells(b));
+    let mut out1 = Picks::default();
+    let mut out2 = Picks::default();
+    for cell in 0..total {
+        let (j, i) = (cell / sector_count, cell % sector_count);
+        let from_a = &ia[sa[cell]..sa[cell + 1]];
+        let from_b = &ib[sb[cell]..sb[cell + 1]];
+        if (i + j) % 2 == 0 {
+            out1.extend_a(from_a);
+            out2.extend_b(from_b);
+        } else {
+            out1.extend_b(from_b);
+            out2.extend_a(from_a);
+        }
+    }
+    (out1, out2)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn bounds_for_four_areas() {
+        assert_eq!(
+            bounds_deg(4, -25.0, 3.0),
+            vec![3.0, -4.0, -11.0, -18.0, -25.0]
+        );
+    }
+    #[test]
+    fn fast_areas_equal_the_exact_rule_near_every_bound() {
+        // points placed on, just above and just below each bound, and far outside the range
+        let b = bounds_deg(5, -25.0, 3.0);
+        let mut scan = Scan::default();
+        for &deg in &b {
+            for d in [-1e-4, -1e-6, 0.0, 1e-6, 1e-4] {
+                let r = (deg + d).to_radians();
+                for rho in [0.5f64, 10.0, 70.0] {
+                    scan.x.push((rho * 0.6) as f32);
+                    scan.y.push((rho * 0.8) as f32);
+                    scan.z.push((rho * r.tan()) as f32);
+                    scan.intensity.push(0.0);
+                }
+            }
+        }
+        for (x, y, z) in [
+            (1.0, 0.0, 5.0),
+            (1.0, 0.0, -5.0),
+            (0.0, 0.0, 0.0),
+            (0.0, 0.0, 1.0),
+        ] {
+            scan.x.push(x);
+            scan.y.push(y);
+            scan.z.push(z);
+            scan.intensity.push(0.0);
+        }
+        let fast = areas(&scan, 5, -25.0, 3.0);
+        let rad = bounds_rad(&b);
+        let (lo, hi) = (
+            (-25f64.to_radians() + 1e-5) as f32,
+            (3f64.to_radians() - 1e-5) as f32,
+        );
+        for (i, &f) in fast.iter().enumerate() {
+            let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
+            let exact = (0..5).find(|&k| p > rad[k + 1] && p <= rad[k]).unwrap() as u8;
+            assert_eq!(f, exact, "point {i}");
+        }
+    }
+}

@@ -1,0 +1,371 @@
+//! `mix`: materialised LaserMix pairs and the baselines, written as a SemanticKITTI-layout dataset
+//! (`sequences/00/velodyne/{2k:06}.bin` + `labels/`, output 2 at 2k + 1) with one `mix.jsonl` line
+//! per output. Every pair draws its randomness from (seed, pair index), so bytes do not depend on
+//! the thread count.
+
+pub mod baselines;
+pub mod lasermix;
+mod picks;
+pub mod range;
+
+pub use picks::Picks;
+
+use crate::dataset::{Dataset, Kind, LoadOptions};
+use crate::error::{Error, Result};
+use crate::formats::kitti;
+use crate::project::RangeSpec;
+use crate::rng::Rng;
+use crate::scan::Scan;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum Strategy {
+    Lasermix,
+    LasermixGrid,
+    Cutmix,
+    Cutout,
+    Mixup,
+    Mix3d,
+    Polarmix,
+}
+
+impl Strategy {
+    pub fn name(self) -> &'static str {
+        match self {
+            Strategy::Lasermix => "lasermix",
+            Strategy::LasermixGrid => "lasermix-grid",
+            Strategy::Cutmix => "cutmix",
+            Strategy::Cutout => "cutout",
+            Strategy::Mixup => "mixup",
+            Strategy::Mix3d => "mix3d",
+            Strategy::Polarmix => "polarmix",
+        }
+    }
+    /// Whether the strategy draws a number of inclination areas.
+    pub fn uses_areas(self) -> bool {
+        matches!(self, Strategy::Lasermix | Strategy::LasermixGrid)
+    }
+}
+
+/// Everything that decides a mix, resolved from the command line.
+#[derive(Clone, Debug)]
+pub struct MixSpec {
+    pub strategy: Strategy,
+    /// numbers of areas to draw from
+    pub areas: Vec<usize>,
+    /// inclination range, degrees
+    pub pitch_down: f64,
+    pub pitch_up: f64,
+    pub azimuth_areas: usize,
+    /// range view used by CutMix/Cutout boxes and previews
+    pub range: RangeSpec,
+    /// PolarMix: class indices (0 = ignore, 1..C) whose points are rotate-pasted
+    pub polarmix_classes: Vec<u8>,
+    pub seed: u64,
+}
+
+/// LaserMix presets: SemanticKITTI pitch −25…3°, nuScenes −30…10°.
+pub fn pitch_preset(kind: Kind) -> (f64, f64) {
+    if kind == Kind::NuScenes {
+        (-30.0, 10.0)
+    } else {
+        (-25.0, 3.0)
+    }
+}
+
+/// One pair of scans (dataset indices) and an optional fixed number of areas.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Pair {
+    pub a: usize,
+    pub b: usize,
+    pub n: Option<usize>,
+    /// B's labels come from pseudo-labels (or are ignore) rather than its own
+    pub b_unlabeled: bool,
+}
+
+/// What one mix did, for `mix.jsonl`.
+#[derive(Clone, Debug, Serialize)]
+pub struct MixRecord {
+    pub output: String,
+    pub pair: usize,
+    pub a: String,
+    pub b: String,
+    pub strategy: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub bounds_deg: Option<Vec<f64>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub azimuth_areas: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub range_box: Option<baselines::RangeBox>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub polarmix: Option<baselines::PolarParams>,
+    pub points: usize,
+    pub from_a: usize,
+    pub from_b: usize,
+    pub seed: u64,
+}
+
+/// The two outputs of a pair, with their provenance.
+pub struct Mixed {
+    pub outputs: Vec<(Scan, Picks)>,
+    pub n: Option<usize>,
+    pub bounds_deg: Option<Vec<f64>>,
+    pub range_box: Option<baselines::RangeBox>,
+    pub polarmix: Option<baselines::PolarParams>,
+}
+
+/// Mixes A and B under `spec`; `n` fixes the number of areas, else it is drawn from `spec.areas`.
+pub fn mix_scans(
+    a: &Scan,
+    b: &Scan,
+    spec: &MixSpec,
+    n: Option<usize>,
+    rng: &mut Rng,
+    is_instance: &dyn Fn(u32) -> bool,
+) -> Mixed {
+    let n = spec
+        .strategy
+        .uses_areas()
+        .then(|| n.unwrap_or_else(|| spec.areas[rng.below(spec.areas.len() as u64) as usize]));
+    let mut m = Mixed {
+        outputs: Vec::new(),
+        n,
+        bounds_deg: n.map(|n| lasermix::bounds_deg(n, spec.pitch_down, spec.pitch_up)),
+        range_box: None,
+        polarmix: None,
+    };
+    let pair = match spec.strategy {
+        Strategy::Lasermix => {
+            lasermix::lasermix(a, b, n.unwrap_or(2), spec.pitch_down, spec.pitch_up)
+        }
+        Strategy::LasermixGrid => lasermix::lasermix_grid(
+            a,
+            b,
+            n.unwrap_or(2),
+            spec.azimuth_areas,
+            spec.pitch_down,
+            spec.pitch_up,
+        ),
+        Strategy::Cutmix | Strategy::Cutout => {
+            let bx = baselines::RangeBox::random(&spec.range, rng);
+            m.range_box = Some(bx);
+            if spec.strategy == Strategy::Cutmix {
+                baselines::cutmix(a, b, &spec.range, &bx)
+            } else {
+                baselines::cutout(a, b, &spec.range, &bx)
+            }
+        }
+        Strategy::Mixup => baselines::mixup(a, b, rng),
+        Strategy::Mix3d => baselines::mix3d(a, b),
+        Strategy::Polarmix => {
+            let p = baselines::PolarParams::random(rng);
+            let o1 = baselines::polarmix_one(a, b, &p, is_instance, true);
+            let o2 = baselines::polarmix_one(b, a, &p, is_instance, false);
+            m.polarmix = Some(p);
+            m.outputs = vec![o1, o2];
+            return m;
+        }
+    };
+    m.outputs = vec![(pair.0.gather(a, b), pair.0), (pair.1.gather(a, b), pair.1)];
+    m
+}
+
+/// Where a scan's pseudo-labels are: `DIR/sequences/SS/predictions/FFFFFF.label` (semantic-kitti-api's
+/// layout), `DIR/<id>.label`, or `DIR/<id>_lidarseg.bin`.
+pub fn pseudo_label_path(dir: &Path, id: &str) -> Option<PathBuf> {
+    let mut candidates = vec![
+        dir.join(format!("{id}.label")),
+        dir.join(format!("{id}_lidarseg.bin")),
+    ];
+    if let Some((seq, frame)) = id.split_once('/') {
+        candidates.insert(
+            0,
+            dir.join("sequences")
+                .join(seq)
+                .join("predictions")
+                .join(format!("{frame}.label")),
+        );
+    }
+    candidates.into_iter().find(|p| p.is_file())
+}
+
+/// Options of a mixing run.
+pub struct RunOptions<'a> {
+    pub out: &'a Path,
+    pub load: LoadOptions,
+    pub pseudo_labels: Option<&'a Path>,
+    pub first_only: bool,
+    pub preview: usize,
+}
+
+fn load_pair_scan(ds: &Dataset, i: usize, unlabeled: bool, opts: &RunOptions) -> Result<Scan> {
+    let r = &ds.scans[i];
+    let mut scan = ds.load(r, opts.load)?.scan;
+    if unlabeled {
+        scan.labels = Some(match opts.pseudo_labels {
+            Some(dir) => {
+                let path = pseudo_label_path(dir, &r.id).ok_or_else(|| {
+                    Error::invalid(dir, format!("no pseudo-labels for scan {}", r.id))
+                })?;
+                let labels = if path.to_string_lossy().ends_with("_lidarseg.bin") {
+                    crate::formats::nuscenes::read_lidarseg(&path, scan.len())?
+                } else {
+                    kitti::read_label(&path, scan.len())?
+                };
+                ds.label_map.check(&labels, &path)?;
+                labels
+            }
+            None => vec![0; scan.len()],
+        });
+    }
+    Ok(scan)
+}
+
+/// Mixes every pair and writes the outputs; returns the records (in order) and per-pair errors.
+pub fn run(
+    ds: &Dataset,
+    pairs: &[Pair],
+    spec: &MixSpec,
+    opts: &RunOptions,
+    progress: &(dyn Fn() + Sync),
+) -> (Vec<MixRecord>, Vec<(usize, Error)>) {
+    let seq = opts.out.join("sequences").join("00");
+    let classes = spec.polarmix_classes.clone();
+    let map = ds.label_map.clone();
+    let is_instance = move |raw: u32| {
+        map.class_of(crate::scan::semantic(raw))
+            .is_some_and(|c| classes.contains(&c))
+    };
+    let results: Vec<Result<Vec<MixRecord>>> = pairs
+        .par_iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let res = (|| {
+                let a = load_pair_scan(ds, p.a, false, opts)?;
+                let b = load_pair_scan(ds, p.b, p.b_unlabeled, opts)?;
+                let mut rng = Rng::derive(spec.seed, 5, k as u64);
+                let mixed = mix_scans(&a, &b, spec, p.n, &mut rng, &is_instance);
+                let mut records = Vec::new();
+                for (o, (scan, picks)) in mixed
+                    .outputs
+                    .iter()
+                    .enumerate()
+                    .take(if opts.first_only { 1 } else { 2 })
+                {
+                    let id = format!("{:06}", 2 * k + o);
+                    kitti::write_bin(&seq.join("velodyne").join(format!("{id}.bin")), scan)?;
+                    kitti::write_label(
+                        &seq.join("labels").join(format!("{id}.label")),
+                        scan.labels.as_deref().unwrap_or(&vec![0; scan.len()]),
+                    )?;
+                    if let Some(ring) = &scan.ring {
+                        let bytes: Vec<u8> = ring.iter().flat_map(|r| r.to_le_bytes()).collect();
+                        crate::atomic::write(&seq.join("ring").join(format!("{id}.ring")), &bytes)?;
+                    }
+                    if k < opts.preview {
+                        write_preview(ds, &opts.out.join("preview"), &id, scan, picks, spec)?;
+                    }
+                    let (from_a, from_b) = picks.counts();
+                    records.push(MixRecord {
+                        output: id,
+                        pair: k,
+                        a: ds.scans[p.a].id.clone(),
+                        b: ds.scans[p.b].id.clone(),
+                        strategy: spec.strategy.name().into(),
+                        n: mixed.n,
+                        bounds_deg: mixed.bounds_deg.clone(),
+                        azimuth_areas: (spec.strategy == Strategy::LasermixGrid)
+                            .then_some(spec.azimuth_areas),
+                        range_box: mixed.range_box,
+                        polarmix: mixed.polarmix.clone(),
+                        points: scan.len(),
+                        from_a,
+                        from_b,
+                        seed: spec.seed,
+                    });
+                }
+                Ok(records)
+            })();
+            progress();
+            res
+        })
+        .collect();
+    let mut records = Vec::new();
+    let mut errors = Vec::new();
+    for (k, r) in results.into_iter().enumerate() {
+        match r {
+            Ok(v) => records.extend(v),
+            Err(e) => errors.push((k, e)),
+        }
+    }
+    (records, errors)
+}
+
+/// Writes `mix.jsonl` and the label configuration of the source dataset (`lasermix-labels.yaml`,
+/// which lasermix's KITTI reader picks up, so nuScenes fine ids read back correctly).
+pub fn write_index(ds: &Dataset, out: &Path, records: &[MixRecord]) -> Result<()> {
+    let mut text = String::new();
+    for r in records {
+        text.push_str(&serde_json::to_string(r).map_err(|e| Error::invalid(out, e.to_string()))?);
+        text.push('\n');
+    }
+    crate::atomic::write(&out.join("mix.jsonl"), text.as_bytes())?;
+    crate::atomic::write(
+        &out.join(crate::labels::OWN_CONFIG),
+        ds.label_map.to_yaml().as_bytes(),
+    )
+}
+
+/// PNGs of an output's range view: coloured by source (A orange, B blue) and by label.
+fn write_preview(
+    ds: &Dataset,
+    dir: &Path,
+    id: &str,
+    scan: &Scan,
+    picks: &Picks,
+    spec: &MixSpec,
+) -> Result<()> {
+    let mut rs = spec.range;
+    if rs.rows == crate::project::Rows::Ring && scan.ring.is_none() {
+        rs.rows = crate::project::Rows::Inclination;
+    }
+    let img = crate::project::project(scan, &rs);
+    let from_b: Vec<u8> = picks.iter().map(|(b, _)| b as u8).collect();
+    let src = img.gather(&from_b, 0);
+    let rows = (256 / rs.height).max(1);
+    let colour = |v: u8| {
+        if v == 1 {
+            [60, 120, 255]
+        } else {
+            [255, 150, 40]
+        }
+    };
+    let rgb = crate::preview::label_rgb(&src, &img.index, colour);
+    let h = rs.height * rows;
+    crate::preview::write_rgb(
+        &dir.join(format!("{id}_source.png")),
+        rs.width,
+        h,
+        &crate::preview::repeat_rows(&rgb, rs.width, rows),
+    )?;
+    if let Some(l) = &scan.labels {
+        let classes: Vec<u8> = l
+            .iter()
+            .map(|&r| ds.label_map.class_of(crate::scan::semantic(r)).unwrap_or(0))
+            .collect();
+        let per = img.gather(&classes, 0);
+        let rgb = crate::preview::label_rgb(&per, &img.index, |c| ds.label_map.class_color(c));
+        crate::preview::write_rgb(
+            &dir.join(format!("{id}_label.png")),
+            rs.width,
+            h,
+            &crate::preview::repeat_rows(&rgb, rs.width, rows),
+        )?;
+    }
+    Ok(())
+}

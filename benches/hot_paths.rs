@@ -1,1 +1,96 @@
-fn main() {}
+//! Hot paths on one full-resolution scan (the real SemanticKITTI scan when ../shared/data is there,
+//! else a synthetic 64-beam scan), single-threaded:
+//! range projection, cylindrical voxelisation, and LaserMix of a pair (both outputs).
+//! Run: `cargo bench --bench hot_paths`; compare with `scripts/bench-reference`.
+
+use lasermix::dataset::Kind;
+use lasermix::scan::Scan;
+// the allocator the binary uses (see src/main.rs)
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
+use std::sync::OnceLock;
+
+fn main() {
+    divan::main();
+}
+
+fn scan_a() -> &'static Scan {
+    static S: OnceLock<Scan> = OnceLock::new();
+    S.get_or_init(|| {
+        let real = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/data/semantickitti/sequences/00");
+        if real.is_dir() {
+            let mut s =
+                lasermix::formats::kitti::read_bin(&real.join("velodyne/000000.bin")).unwrap();
+            s.labels = Some(
+                lasermix::formats::kitti::read_label(&real.join("labels/000000.label"), s.len())
+                    .unwrap(),
+            );
+            s
+        } else {
+            let opts = lasermix::synth::SynthOptions {
+                kind: Kind::SemanticKitti,
+                sequences: 1,
+                scans_per_sequence: 1,
+                seed: 1,
+                columns: None,
+            };
+            let scene = lasermix::synth::sequence_scene(&opts, 0);
+            lasermix::synth::synth_scan(&opts, &scene, 0, 0)
+        }
+    })
+}
+
+/// The same scan turned 90° about z, as in scripts/bench-reference.
+fn scan_b() -> &'static Scan {
+    static S: OnceLock<Scan> = OnceLock::new();
+    S.get_or_init(|| {
+        let a = scan_a();
+        let mut b = a.clone();
+        b.x = a.y.iter().map(|v| -v).collect();
+        b.y = a.x.clone();
+        b
+    })
+}
+
+#[divan::bench]
+fn range_projection(bencher: divan::Bencher) {
+    let spec = lasermix::convert::presets(Kind::SemanticKitti).0;
+    let scan = scan_a();
+    bencher.bench(|| {
+        let img = lasermix::project::project(divan::black_box(scan), &spec);
+        divan::black_box(img.channels(scan))
+    });
+}
+
+#[divan::bench]
+fn cylindrical_voxels(bencher: divan::Bencher) {
+    let spec = lasermix::convert::presets(Kind::SemanticKitti).1;
+    let scan = scan_a();
+    let labels: Vec<u8> = vec![1; scan.len()];
+    bencher.bench(|| {
+        lasermix::voxel::voxelize(
+            &scan.x,
+            &scan.y,
+            &scan.z,
+            Some(&labels),
+            divan::black_box(&spec),
+        )
+    });
+}
+
+#[divan::bench(args = [4, 6])]
+fn lasermix_pair(bencher: divan::Bencher, n: usize) {
+    let (a, b) = (scan_a(), scan_b());
+    bencher.bench(|| {
+        let (p1, p2) = lasermix::mix::lasermix::lasermix(
+            divan::black_box(a),
+            divan::black_box(b),
+            n,
+            -25.0,
+            3.0,
+        );
+        (p1.gather(a, b), p2.gather(a, b))
+    });
+}

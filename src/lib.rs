@@ -10,6 +10,7 @@ pub mod cli;
 pub mod convert;
 pub mod dataset;
 pub mod error;
+pub mod fastmath;
 pub mod formats;
 pub mod info;
 pub mod labels;

@@ -8,8 +8,10 @@
 //!
 //! atan2 and asin are evaluated correctly rounded to f32 (in f64, rounded once), as numpy's own
 //! float32 loops give them at pixel level; a platform's `atan2f` may be an ulp off, enough to move a
-//! boundary point one column (glibc's does on one point of the real SemanticKITTI scan).
+//! boundary point one column (glibc's does on one point of the real SemanticKITTI scan). Only points
+//! near a pixel boundary need that exact evaluation; the others are placed by a bounded estimate.
 
+use crate::fastmath::{fast_atan2, floor_f32, floor_or_exact, ATAN2_MAX_ERR};
 use crate::scan::Scan;
 
 /// How rows are chosen.
@@ -47,17 +49,34 @@ pub struct RangeImage {
     pub index: Vec<i32>,
 }
 
-/// Pixel of one point under semantic-kitti-api's f32 formulas (rows by inclination).
+/// Pixel of one point under semantic-kitti-api's f32 formulas (rows by inclination). The angles
+/// are estimated with [`fast_atan2`] and evaluated exactly only when the estimate falls within a
+/// safe margin of a pixel boundary, so the result equals the exact formula's.
 #[inline]
 pub fn pixel(x: f32, y: f32, z: f32, spec: &RangeSpec, consts: &Consts) -> ([i32; 2], f32) {
-    let depth = ((x * x + y * y) + z * z).sqrt();
-    let yaw = -atan2_f32(y, x);
-    let pitch = asin_f32(z / (depth + 1e-8f32));
-    let proj_x = 0.5f32 * (yaw / std::f32::consts::PI + 1.0f32) * consts.w;
-    let proj_y = (1.0f32 - (pitch + consts.fov_down_abs) / consts.fov) * consts.h;
-    let col = clamp_floor(proj_x, spec.width);
-    let row = clamp_floor(proj_y, spec.height);
-    ([row, col], depth)
+    use std::f32::consts::PI;
+    let rho2 = x * x + y * y;
+    let depth = (rho2 + z * z).sqrt();
+    let col_fast = 0.5f32 * (-fast_atan2(y, x) / PI + 1.0f32) * consts.w;
+    let col = floor_or_exact(col_fast, consts.col_margin, || {
+        0.5f32 * (-atan2_f32(y, x) / PI + 1.0f32) * consts.w
+    });
+    let row_fast =
+        (1.0f32 - (fast_atan2(z, rho2.sqrt()) + consts.fov_down_abs) / consts.fov) * consts.h;
+    let row = floor_or_exact(row_fast, consts.row_margin, || {
+        let pitch = asin_f32(z / (depth + 1e-8f32));
+        (1.0f32 - (pitch + consts.fov_down_abs) / consts.fov) * consts.h
+    });
+    (
+        [clamp_index(row, spec.height), clamp_index(col, spec.width)],
+        depth,
+    )
+}
+
+#[inline]
+fn clamp_index(f: f32, n: usize) -> i32 {
+    // numpy: minimum(n - 1), maximum(0) after the floor
+    f.clamp(0.0, (n - 1) as f32) as i32
 }
 
 /// atan2 correctly rounded to f32.
@@ -72,17 +91,6 @@ pub fn asin_f32(v: f32) -> f32 {
     (v as f64).asin() as f32
 }
 
-#[inline]
-fn clamp_floor(v: f32, n: usize) -> i32 {
-    // numpy: floor, minimum(n - 1), maximum(0); NaN (impossible for finite points) maps to 0
-    let f = v.floor();
-    if f.is_nan() {
-        0
-    } else {
-        f.clamp(0.0, (n - 1) as f32) as i32
-    }
-}
-
 /// Constants of the formulas, rounded to f32 where numpy rounds them.
 #[derive(Clone, Copy, Debug)]
 pub struct Consts {
@@ -90,6 +98,9 @@ pub struct Consts {
     pub h: f32,
     pub fov_down_abs: f32,
     pub fov: f32,
+    /// how close to a column/row boundary the fast estimate must not come
+    pub col_margin: f32,
+    pub row_margin: f32,
 }
 
 impl Consts {
@@ -99,30 +110,75 @@ impl Consts {
         let up = spec.fov_up / 180.0 * std::f64::consts::PI;
         let down = spec.fov_down / 180.0 * std::f64::consts::PI;
         let fov = down.abs() + up.abs();
+        let (w, h) = (spec.width as f32, spec.height as f32);
+        // estimate error (ATAN2_MAX_ERR, scaled to pixels) plus f32 rounding of either evaluation
+        let slack = 8.0 * f32::EPSILON;
         Consts {
-            w: spec.width as f32,
-            h: spec.height as f32,
+            w,
+            h,
             fov_down_abs: down.abs() as f32,
             fov: fov as f32,
+            col_margin: w * (ATAN2_MAX_ERR / std::f32::consts::TAU + slack),
+            row_margin: h * (ATAN2_MAX_ERR / fov as f32 + slack),
         }
     }
 }
 
-/// Projects a scan into a range image.
+/// Projects a scan into a range image. Pass 1 estimates every point's column and row with
+/// branch-free arithmetic (vectorised by the compiler); pass 2 re-evaluates exactly the few points
+/// whose estimate lies near a pixel boundary; pass 3 lets the closest point own each pixel.
 pub fn project(scan: &Scan, spec: &RangeSpec) -> RangeImage {
-    let consts = Consts::new(spec);
+    use std::f32::consts::PI;
+    let c = Consts::new(spec);
     let n = scan.len();
     let (h, w) = (spec.height, spec.width);
-    let mut point_pixel = Vec::with_capacity(n);
-    let mut depth = Vec::with_capacity(n);
-    for i in 0..n {
-        let (mut px, d) = pixel(scan.x[i], scan.y[i], scan.z[i], spec, &consts);
-        if spec.rows == Rows::Ring {
-            let ring = scan.ring.as_ref().map_or(0, |r| r[i] as i64);
-            px[0] = (h as i64 - 1 - ring).clamp(0, h as i64 - 1) as i32;
+    let mut depth = vec![0f32; n];
+    let mut colf = vec![0f32; n];
+    let mut rowf = vec![0f32; n];
+    let points = scan.x.iter().zip(&scan.y).zip(&scan.z);
+    for ((((x, y), z), d), (cf, rf)) in points
+        .zip(depth.iter_mut())
+        .zip(colf.iter_mut().zip(rowf.iter_mut()))
+    {
+        let rho2 = x * x + y * y;
+        *d = (rho2 + z * z).sqrt();
+        *cf = 0.5f32 * (-fast_atan2(*y, *x) / PI + 1.0f32) * c.w;
+        *rf = (1.0f32 - (fast_atan2(*z, rho2.sqrt()) + c.fov_down_abs) / c.fov) * c.h;
+    }
+    // pass 2, branch-free: floor, clamp, and a flag for estimates near a pixel boundary
+    let ring_rows = spec.rows == Rows::Ring;
+    let (wmax, hmax) = ((w - 1) as f32, (h - 1) as f32);
+    let mut point_pixel = vec![[0i32; 2]; n];
+    let mut flag = vec![false; n];
+    let floor_near = |v: f32, m: f32| {
+        let t = (v as i32) as f32;
+        let f = t - (t > v) as i32 as f32;
+        (f, !(v - f > m && f + 1.0 - v > m))
+    };
+    for (((px, fl), &cf), &rf) in point_pixel
+        .iter_mut()
+        .zip(flag.iter_mut())
+        .zip(&colf)
+        .zip(&rowf)
+    {
+        let (fc, nc) = floor_near(cf, c.col_margin);
+        let (fr, nr) = floor_near(rf, c.row_margin);
+        *px = [fr.clamp(0.0, hmax) as i32, fc.clamp(0.0, wmax) as i32];
+        *fl = nc | (nr & !ring_rows);
+    }
+    // pass 2b: the exact formulas for the flagged points
+    for i in (0..n).filter(|&i| flag[i]) {
+        let cf = 0.5f32 * (-atan2_f32(scan.y[i], scan.x[i]) / PI + 1.0f32) * c.w;
+        let pitch = asin_f32(scan.z[i] / (depth[i] + 1e-8f32));
+        let rf = (1.0f32 - (pitch + c.fov_down_abs) / c.fov) * c.h;
+        point_pixel[i] = [clamp_index(floor_f32(rf), h), clamp_index(floor_f32(cf), w)];
+    }
+    if ring_rows {
+        let ring = scan.ring.as_deref();
+        for (i, px) in point_pixel.iter_mut().enumerate() {
+            let r = ring.map_or(0, |r| r[i] as i64);
+            px[0] = (h as i64 - 1 - r).clamp(0, h as i64 - 1) as i32;
         }
-        point_pixel.push(px);
-        depth.push(d);
     }
     let mut index = vec![-1i32; h * w];
     for (i, px) in point_pixel.iter().enumerate() {
@@ -144,16 +200,14 @@ impl RangeImage {
     /// The [5, H, W] image: range, x, y, z, intensity; −1 where empty.
     pub fn channels(&self, scan: &Scan) -> Vec<f32> {
         let hw = self.height * self.width;
-        let mut out = vec![-1f32; 5 * hw];
-        for (p, &owner) in self.index.iter().enumerate() {
-            if owner >= 0 {
-                let i = owner as usize;
-                out[p] = self.depth[i];
-                out[hw + p] = scan.x[i];
-                out[2 * hw + p] = scan.y[i];
-                out[3 * hw + p] = scan.z[i];
-                out[4 * hw + p] = scan.intensity[i];
-            }
+        let mut out = Vec::with_capacity(5 * hw);
+        // one plane at a time: sequential writes, one source column per pass
+        for col in [&self.depth, &scan.x, &scan.y, &scan.z, &scan.intensity] {
+            out.extend(
+                self.index
+                    .iter()
+                    .map(|&o| if o >= 0 { col[o as usize] } else { -1.0 }),
+            );
         }
         out
     }

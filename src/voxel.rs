@@ -3,6 +3,8 @@
 //! f64 bounds), floored. Each occupied cell takes the majority class of its points, ties to the
 //! lowest class; by default the ignore class only wins a cell none of whose points is labeled.
 
+use crate::fastmath::{fast_atan2, floor_f32, floor_f64, ATAN2_MAX_ERR};
+
 /// Grid size and bounds.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct VoxelSpec {
@@ -25,19 +27,96 @@ pub struct Voxels {
     pub labels: Vec<u8>,
 }
 
+/// Per-spec constants of [`cell`]: the intervals (max − min)/(grid − 1) and the phi margin.
+#[derive(Clone, Copy, Debug)]
+pub struct CellConsts {
+    interval: [f64; 3],
+    phi_interval: f32,
+    phi_margin: f32,
+}
+
+impl CellConsts {
+    pub fn new(spec: &VoxelSpec) -> Self {
+        let interval = [0, 1, 2].map(|a| (spec.max[a] - spec.min[a]) / (spec.grid[a] as f64 - 1.0));
+        let phi_interval = interval[1] as f32;
+        CellConsts {
+            interval,
+            phi_interval,
+            phi_margin: ATAN2_MAX_ERR / phi_interval + 8.0 * f32::EPSILON * spec.grid[1] as f32,
+        }
+    }
+}
+
 /// The (rho, phi, z) cell of a point.
 #[inline]
-pub fn cell(x: f32, y: f32, z: f32, spec: &VoxelSpec) -> [i32; 3] {
+pub fn cell(x: f32, y: f32, z: f32, spec: &VoxelSpec, k: &CellConsts) -> [i32; 3] {
     let rho = (x * x + y * y).sqrt();
-    let phi = crate::project::atan2_f32(y, x);
-    let pol = [rho as f64, phi as f64, z as f64];
-    let mut out = [0i32; 3];
-    for a in 0..3 {
-        let interval = (spec.max[a] - spec.min[a]) / (spec.grid[a] as f64 - 1.0);
-        let v = ((pol[a].clamp(spec.min[a], spec.max[a]) - spec.min[a]) / interval).floor();
-        out[a] = v as i32;
+    let index = |a: usize, v: f64| {
+        floor_f64((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / k.interval[a]) as i32
+    };
+    // phi by the fast estimate unless it falls near a cell boundary (then exactly, in f32 as numpy)
+    let fast = (fast_atan2(y, x).clamp(spec.min[1] as f32, spec.max[1] as f32)
+        - spec.min[1] as f32)
+        / k.phi_interval;
+    let f = floor_f32(fast);
+    let phi_cell = if fast - f > k.phi_margin && f + 1.0 - fast > k.phi_margin {
+        f as i32
+    } else {
+        index(1, crate::project::atan2_f32(y, x) as f64)
+    };
+    [index(0, rho as f64), phi_cell, index(2, z as f64)]
+}
+
+/// The cell of every point: a branch-free pass with the phi estimate, then the exact evaluation
+/// for the few points whose estimate lies near a phi cell boundary.
+pub fn cells(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]> {
+    let k = CellConsts::new(spec);
+    let n = x.len();
+    let (pmin, pmax) = (spec.min[1] as f32, spec.max[1] as f32);
+    let index = |a: usize, v: f64| {
+        floor_f64((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / k.interval[a]) as i32
+    };
+    // pass 1, branch-free: rho and z cells in f64 as numpy, the phi cell from the estimate
+    let mut phi = vec![0f32; n];
+    for ((p, x), y) in phi.iter_mut().zip(x).zip(y) {
+        *p = (fast_atan2(*y, *x).clamp(pmin, pmax) - pmin) / k.phi_interval;
+    }
+    let mut out: Vec<[i32; 3]> = Vec::with_capacity(n);
+    let mut unsure = Vec::new();
+    for (i, (((x, y), z), &fast)) in x.iter().zip(y).zip(z).zip(&phi).enumerate() {
+        let rho = (x * x + y * y).sqrt();
+        let f = (fast as i32) as f32;
+        if !(fast - f > k.phi_margin && f + 1.0 - fast > k.phi_margin) {
+            unsure.push(i);
+        }
+        out.push([index(0, rho as f64), f as i32, index(2, *z as f64)]);
+    }
+    for i in unsure {
+        out[i][1] = index(1, crate::project::atan2_f32(y[i], x[i]) as f64);
     }
     out
+}
+
+/// LSD radix sort of packed (cell key << 8 | label) values whose keys use `key_bits` bits.
+fn radix_sort(v: &mut Vec<u64>, key_bits: u32) {
+    let mut tmp = vec![0u64; v.len()];
+    let mut shift = 8;
+    while shift < 8 + key_bits {
+        let mut count = [0usize; 257];
+        for &x in v.iter() {
+            count[((x >> shift) & 0xFF) as usize + 1] += 1;
+        }
+        for i in 0..256 {
+            count[i + 1] += count[i];
+        }
+        for &x in v.iter() {
+            let d = ((x >> shift) & 0xFF) as usize;
+            tmp[count[d]] = x;
+            count[d] += 1;
+        }
+        std::mem::swap(v, &mut tmp);
+        shift += 8;
+    }
 }
 
 /// Voxelises a scan; `labels` are class indices (0 = ignore) or None for unlabeled scans.
@@ -48,16 +127,17 @@ pub fn voxelize(
     labels: Option<&[u8]>,
     spec: &VoxelSpec,
 ) -> Voxels {
-    let n = x.len();
-    let point_cell: Vec<[i32; 3]> = (0..n).map(|i| cell(x[i], y[i], z[i], spec)).collect();
+    let point_cell = cells(x, y, z, spec);
     let [_, ga, gz] = spec.grid.map(|g| g as u64);
     let key = |c: &[i32; 3]| (c[0] as u64 * ga + c[1] as u64) * gz + c[2] as u64;
-    let mut keyed: Vec<(u64, u8)> = point_cell
+    let mut packed: Vec<u64> = point_cell
         .iter()
         .enumerate()
-        .map(|(i, c)| (key(c), labels.map_or(0, |l| l[i])))
+        .map(|(i, c)| key(c) << 8 | labels.map_or(0, |l| l[i]) as u64)
         .collect();
-    keyed.sort_unstable();
+    let cells_total = spec.grid.iter().map(|&g| g as u64).product::<u64>().max(2);
+    radix_sort(&mut packed, 64 - (cells_total - 1).leading_zeros());
+    let keyed: Vec<(u64, u8)> = packed.iter().map(|&p| (p >> 8, (p & 0xFF) as u8)).collect();
     let mut cells = Vec::new();
     let mut out_labels = Vec::new();
     let mut counts = [0u32; 256];
@@ -69,13 +149,15 @@ pub fn voxelize(
             counts[keyed[j].1 as usize] += 1;
             j += 1;
         }
-        let first = if spec.vote_ignore { 0 } else { 1 };
+        // majority among the labels present in the cell; ties to the lowest class; ignore (0)
+        // votes only under vote_ignore, and otherwise wins only an all-ignore cell
         let mut best = 0u8;
         let mut best_n = 0;
-        for (c, &cnt) in counts.iter().enumerate().skip(first) {
-            if cnt > best_n {
+        for e in &keyed[i..j] {
+            let (c, cnt) = (e.1, counts[e.1 as usize]);
+            if (c != 0 || spec.vote_ignore) && (cnt > best_n || (cnt == best_n && c < best)) {
                 best_n = cnt;
-                best = c as u8;
+                best = c;
             }
         }
         for e in &keyed[i..j] {
@@ -109,10 +191,31 @@ mod tests {
     #[test]
     fn golden_cell_and_border_cells() {
         // issue #3: (10, 10, 0) -> (67, 111, 12) on [240, 180, 20]
-        assert_eq!(cell(10.0, 10.0, 0.0, &spec(false)), [67, 111, 12]);
+        assert_eq!(
+            cell(
+                10.0,
+                10.0,
+                0.0,
+                &spec(false),
+                &CellConsts::new(&spec(false))
+            ),
+            [67, 111, 12]
+        );
         // outside the bounds: clipped into the border cells
-        assert_eq!(cell(100.0, 0.0, 9.0, &spec(false)), [239, 89, 19]);
-        assert_eq!(cell(0.0, 0.0, -9.0, &spec(false))[2], 0);
+        assert_eq!(
+            cell(
+                100.0,
+                0.0,
+                9.0,
+                &spec(false),
+                &CellConsts::new(&spec(false))
+            ),
+            [239, 89, 19]
+        );
+        assert_eq!(
+            cell(0.0, 0.0, -9.0, &spec(false), &CellConsts::new(&spec(false)))[2],
+            0
+        );
     }
     #[test]
     fn majority_vote_with_and_without_ignore() {

@@ -39,66 +39,58 @@ pub fn areas(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
     let rad = bounds_rad(&b);
     let lo = (down / 180.0 * std::f64::consts::PI + 1e-5) as f32;
     let hi = (up / 180.0 * std::f64::consts::PI - 1e-5) as f32;
-    // interior bounds b[1..n]: a point is below bound i when pitch <= b[i]
-    let interior: Vec<(f32, f32)> = rad[1..n]
-        .iter()
-        .map(|&r| (r, (r as f64).tan() as f32))
+    // pitch <= b  <=>  z / rho <= tan(b): one division per point, one comparison per interior bound;
+    // a point closer than MARGIN (relative) to a bound is decided by the exact rule instead
+    const MARGIN: f32 = 1e-4;
+    let ratio: Vec<f32> = (0..scan.len())
+        .map(|i| scan.z[i] / (scan.x[i] * scan.x[i] + scan.y[i] * scan.y[i]).sqrt())
         .collect();
-    const MARGIN: f32 = 1e-5;
     let mut out = vec![0u8; scan.len()];
-    for (i, o) in out.iter_mut().enumerate() {
-        let (x, y, z) = (scan.x[i], scan.y[i], scan.z[i]);
-        let rho = (x * x + y * y).sqrt();
-        let mut area = 0u8;
-        let mut unsure = false;
-        for &(_, t) in &interior {
-            let d = z - t * rho;
-            let m = MARGIN * (z.abs() + (t * rho).abs()) + 1e-30;
-            area += (d <= -m) as u8;
-            unsure |= d > -m && d < m;
+    let mut unsure = vec![false; scan.len()];
+    for r in &rad[1..n] {
+        let t = (*r as f64).tan() as f32;
+        for ((o, u), &q) in out.iter_mut().zip(unsure.iter_mut()).zip(&ratio) {
+            let d = q - t;
+            let thr = MARGIN * (q.abs() + t.abs());
+            *o += (d <= -thr) as u8;
+            // `partial_cmp` keeps NaN ratios (0 / 0) unsure, for the exact rule to decide
+            *u |= d.abs().partial_cmp(&thr).is_none_or(|o| o.is_lt());
         }
-        if unsure {
-            let p = pitch_f32(x, y, z, lo, hi);
-            area = interior.iter().filter(|(r, _)| p <= *r).count() as u8;
-        }
-        *o = area;
+    }
+    for (i, _) in unsure.iter().enumerate().filter(|(_, u)| **u) {
+        let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
+        out[i] = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
     }
     out
 }
 
-/// Sorts point indices by area (stable), returning per-area ranges into the index array.
-pub fn bucket(areas: &[u8], n: usize) -> (Vec<u32>, Vec<usize>) {
-    let mut starts = vec![0usize; n + 1];
-    for &a in areas {
-        starts[a as usize + 1] += 1;
+/// The points of each of `k` groups as segments of consecutive indices, in input order.
+pub fn group_runs(groups: &[u32], k: usize, from_b: bool) -> Vec<Picks> {
+    let mut out = vec![Picks::default(); k];
+    let mut start = 0;
+    for i in 1..=groups.len() {
+        if i == groups.len() || groups[i] != groups[start] {
+            out[groups[start] as usize].push_run(from_b, start, i - start);
+            start = i;
+        }
     }
-    for i in 0..n {
-        starts[i + 1] += starts[i];
-    }
-    let mut fill = starts.clone();
-    let mut idx = vec![0u32; areas.len()];
-    for (i, &a) in areas.iter().enumerate() {
-        idx[fill[a as usize]] = i as u32;
-        fill[a as usize] += 1;
-    }
-    (idx, starts)
+    out
 }
 
 /// LaserMix of A and B with `n` areas: the picks of output 1 and output 2.
 pub fn lasermix(a: &Scan, b: &Scan, n: usize, down: f64, up: f64) -> (Picks, Picks) {
-    let (ia, sa) = bucket(&areas(a, n, down, up), n);
-    let (ib, sb) = bucket(&areas(b, n, down, up), n);
-    let mut out1 = Picks::with_capacity(a.len().max(b.len()));
-    let mut out2 = Picks::with_capacity(a.len().max(b.len()));
+    let to_u32 = |v: Vec<u8>| v.into_iter().map(u32::from).collect::<Vec<u32>>();
+    let ga = group_runs(&to_u32(areas(a, n, down, up)), n, false);
+    let gb = group_runs(&to_u32(areas(b, n, down, up)), n, true);
+    let mut out1 = Picks::default();
+    let mut out2 = Picks::default();
     for area in 0..n {
-        let from_a = &ia[sa[area]..sa[area + 1]];
-        let from_b = &ib[sb[area]..sb[area + 1]];
         if area % 2 == 0 {
-            out1.extend_a(from_a);
-            out2.extend_b(from_b);
+            out1.append(&ga[area]);
+            out2.append(&gb[area]);
         } else {
-            out1.extend_b(from_b);
-            out2.extend_a(from_a);
+            out1.append(&gb[area]);
+            out2.append(&ga[area]);
         }
     }
     (out1, out2)
@@ -135,32 +127,18 @@ pub fn lasermix_grid(
             .collect()
     };
     let total = n * sector_count;
-    let order = |c: &[u32]| {
-        let mut starts = vec![0usize; total + 1];
-        c.iter().for_each(|&v| starts[v as usize + 1] += 1);
-        (0..total).for_each(|i| starts[i + 1] += starts[i]);
-        let mut fill = starts.clone();
-        let mut idx = vec![0u32; c.len()];
-        for (i, &v) in c.iter().enumerate() {
-            idx[fill[v as usize]] = i as u32;
-            fill[v as usize] += 1;
-        }
-        (idx, starts)
-    };
-    let (ia, sa) = order(&cells(a));
-    let (ib, sb) = order(&cells(b));
+    let ga = group_runs(&cells(a), total, false);
+    let gb = group_runs(&cells(b), total, true);
     let mut out1 = Picks::default();
     let mut out2 = Picks::default();
     for cell in 0..total {
         let (j, i) = (cell / sector_count, cell % sector_count);
-        let from_a = &ia[sa[cell]..sa[cell + 1]];
-        let from_b = &ib[sb[cell]..sb[cell + 1]];
         if (i + j) % 2 == 0 {
-            out1.extend_a(from_a);
-            out2.extend_b(from_b);
+            out1.append(&ga[cell]);
+            out2.append(&gb[cell]);
         } else {
-            out1.extend_b(from_b);
-            out2.extend_a(from_a);
+            out1.append(&gb[cell]);
+            out2.append(&ga[cell]);
         }
     }
     (out1, out2)

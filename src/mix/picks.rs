@@ -1,83 +1,109 @@
-//! Which input point each output point is: a compact provenance list (bit 31 set = from B),
-//! turned into a scan by one gather over every column.
+//! Which input point each output point is, as segments of consecutive input points from one source.
+//! Sensor-ordered scans keep each beam contiguous, so a LaserMix output is a few thousand segments
+//! copied with `memcpy`, not a per-point gather.
 
 use crate::scan::Scan;
 
-const FROM_B: u32 = 1 << 31;
-
-/// The provenance of an output scan.
+/// The provenance of an output scan: (from B, first input index, length) segments, in output order.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Picks(pub Vec<u32>);
+pub struct Picks {
+    segs: Vec<(bool, u32, u32)>,
+    len: usize,
+}
 
 impl Picks {
-    pub fn with_capacity(n: usize) -> Self {
-        Picks(Vec::with_capacity(n))
+    pub fn with_capacity(_n: usize) -> Self {
+        Picks::default()
     }
-    pub fn extend_a(&mut self, idx: &[u32]) {
-        self.0.extend_from_slice(idx);
-    }
-    pub fn extend_b(&mut self, idx: &[u32]) {
-        self.0.extend(idx.iter().map(|i| i | FROM_B));
+    #[inline]
+    fn push(&mut self, from_b: bool, i: u32, n: u32) {
+        if n == 0 {
+            return;
+        }
+        self.len += n as usize;
+        if let Some(last) = self.segs.last_mut() {
+            if last.0 == from_b && last.1 + last.2 == i {
+                last.2 += n;
+                return;
+            }
+        }
+        self.segs.push((from_b, i, n));
     }
     pub fn push_a(&mut self, i: usize) {
-        self.0.push(i as u32);
+        self.push(false, i as u32, 1);
     }
     pub fn push_b(&mut self, i: usize) {
-        self.0.push(i as u32 | FROM_B);
+        self.push(true, i as u32, 1);
+    }
+    /// Appends a run of input points `start..start + n` of A (or B).
+    pub fn push_run(&mut self, from_b: bool, start: usize, n: usize) {
+        self.push(from_b, start as u32, n as u32);
+    }
+    /// Appends the segments of another list.
+    pub fn append(&mut self, other: &Picks) {
+        for &(b, i, n) in &other.segs {
+            self.push(b, i, n);
+        }
     }
     pub fn len(&self) -> usize {
-        self.0.len()
+        self.len
     }
     pub fn is_empty(&self) -> bool {
-        self.0.is_empty()
+        self.len == 0
+    }
+    pub fn segments(&self) -> usize {
+        self.segs.len()
     }
     /// (from A, from B) counts.
     pub fn counts(&self) -> (usize, usize) {
-        let b = self.0.iter().filter(|&&p| p & FROM_B != 0).count();
-        (self.0.len() - b, b)
+        let b: usize = self.segs.iter().filter(|s| s.0).map(|s| s.2 as usize).sum();
+        (self.len - b, b)
     }
-    /// Decoded: (from_b, index).
+    /// Every output point as (from_b, input index).
     pub fn iter(&self) -> impl Iterator<Item = (bool, usize)> + '_ {
-        self.0
+        self.segs
             .iter()
-            .map(|&p| (p & FROM_B != 0, (p & !FROM_B) as usize))
+            .flat_map(|&(b, i, n)| (i..i + n).map(move |k| (b, k as usize)))
     }
     /// Materialises the output: every column of A and B, in pick order.
     pub fn gather(&self, a: &Scan, b: &Scan) -> Scan {
-        fn col<T: Copy>(picks: &[u32], a: &[T], b: &[T]) -> Vec<T> {
-            picks
-                .iter()
-                .map(|&p| {
-                    if p & FROM_B == 0 {
-                        a[p as usize]
-                    } else {
-                        b[(p & !FROM_B) as usize]
-                    }
-                })
-                .collect()
-        }
-        fn opt<T: Copy + Default>(
-            picks: &[u32],
-            a: &Option<Vec<T>>,
-            b: &Option<Vec<T>>,
-            na: usize,
-            nb: usize,
-        ) -> Option<Vec<T>> {
-            if a.is_none() && b.is_none() {
-                return None;
-            }
-            let fill = |v: &Option<Vec<T>>, n| v.clone().unwrap_or_else(|| vec![T::default(); n]);
-            Some(col(picks, &fill(a, na), &fill(b, nb)))
-        }
-        let p = &self.0;
+        let col = |ca: Option<&[f32]>, cb: Option<&[f32]>| gather_col(&self.segs, self.len, ca, cb);
+        let either = |x: bool, y: bool| x || y;
         Scan {
-            x: col(p, &a.x, &b.x),
-            y: col(p, &a.y, &b.y),
-            z: col(p, &a.z, &b.z),
-            intensity: col(p, &a.intensity, &b.intensity),
-            ring: opt(p, &a.ring, &b.ring, a.len(), b.len()),
-            time: opt(p, &a.time, &b.time, a.len(), b.len()),
-            labels: opt(p, &a.labels, &b.labels, a.len(), b.len()),
+            x: col(Some(&a.x), Some(&b.x)),
+            y: col(Some(&a.y), Some(&b.y)),
+            z: col(Some(&a.z), Some(&b.z)),
+            intensity: col(Some(&a.intensity), Some(&b.intensity)),
+            ring: either(a.ring.is_some(), b.ring.is_some())
+                .then(|| gather_col(&self.segs, self.len, a.ring.as_deref(), b.ring.as_deref())),
+            time: either(a.time.is_some(), b.time.is_some())
+                .then(|| gather_col(&self.segs, self.len, a.time.as_deref(), b.time.as_deref())),
+            labels: either(a.labels.is_some(), b.labels.is_some()).then(|| {
+                gather_col(
+                    &self.segs,
+                    self.len,
+                    a.labels.as_deref(),
+                    b.labels.as_deref(),
+                )
+            }),
         }
     }
+}
+
+/// One column, segment by segment; a side without the column gives defaults.
+fn gather_col<T: Copy + Default>(
+    segs: &[(bool, u32, u32)],
+    len: usize,
+    a: Option<&[T]>,
+    b: Option<&[T]>,
+) -> Vec<T> {
+    let mut out = Vec::with_capacity(len);
+    for &(from_b, i, n) in segs {
+        let (i, n) = (i as usize, n as usize);
+        match if from_b { b } else { a } {
+            Some(src) => out.extend_from_slice(&src[i..i + n]),
+            None => out.resize(out.len() + n, T::default()),
+        }
+    }
+    out
 }

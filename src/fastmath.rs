@@ -1,0 +1,119 @@
+//! Fast angle evaluation that keeps exact results: a polynomial atan2 whose error is bounded, and
+//! a floor that falls back to the exact (correctly rounded) evaluation whenever the fast value is
+//! within a safe margin of an integer. Pixels, cells and areas are therefore bit-identical to the
+//! exact formulas while most points never call libm.
+
+/// Upper bound of |fast_atan2 − atan2| in radians (the measured maximum is below 2e-6; see tests).
+pub const ATAN2_MAX_ERR: f32 = 1e-5;
+
+/// atan2 by a degree-11 odd minimax polynomial on [0, 1] plus octant reduction.
+#[inline]
+pub fn fast_atan2(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let swap = ay > ax;
+    let (num, den) = (ax.min(ay), ax.max(ay));
+    // den = 0 only when num = 0 too: 0 / MIN_POSITIVE = 0, no branch
+    let t = num / den.max(f32::MIN_POSITIVE);
+    let t2 = t * t;
+    let p = t
+        * (0.999_977_26
+            + t2 * (-0.332_623_47
+                + t2 * (0.193_543_46
+                    + t2 * (-0.116_432_87 + t2 * (0.052_653_32 + t2 * -0.011_721_2)))));
+    let r = if swap {
+        std::f32::consts::FRAC_PI_2 - p
+    } else {
+        p
+    };
+    let r = if x < 0.0 { std::f32::consts::PI - r } else { r };
+    f32::copysign(r, y)
+}
+
+/// floor without a libm call (baseline x86-64 has no SSE4.1 `roundss`); exact for every f32.
+#[inline]
+pub fn floor_f32(v: f32) -> f32 {
+    if v.abs() < 8_388_608.0 {
+        let t = v as i32 as f32;
+        if t > v {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        v // already an integer, or NaN
+    }
+}
+
+/// floor without a libm call; exact for every f64.
+#[inline]
+pub fn floor_f64(v: f64) -> f64 {
+    if v.abs() < 4_503_599_627_370_496.0 {
+        let t = v as i64 as f64;
+        if t > v {
+            t - 1.0
+        } else {
+            t
+        }
+    } else {
+        v
+    }
+}
+
+/// floor(v) computed from an estimate `fast` within `margin` of v: the estimate's floor when it is
+/// safely inside an integer interval, else `exact()`'s floor.
+#[inline]
+pub fn floor_or_exact(fast: f32, margin: f32, exact: impl FnOnce() -> f32) -> f32 {
+    let f = floor_f32(fast);
+    if fast - f > margin && f + 1.0 - fast > margin {
+        f
+    } else {
+        floor_f32(exact())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn fast_atan2_error_is_bounded() {
+        let mut max = 0f64;
+        let mut rng = crate::rng::Rng::new(1);
+        for k in 0..400_000 {
+            let (y, x) = if k < 1000 {
+                let a = k as f64 / 1000.0 * std::f64::consts::TAU;
+                (a.sin() as f32, a.cos() as f32)
+            } else {
+                (
+                    rng.range(-100.0, 100.0) as f32,
+                    rng.range(-100.0, 100.0) as f32,
+                )
+            };
+            let e = (fast_atan2(y, x) as f64 - (y as f64).atan2(x as f64)).abs();
+            max = max.max(e);
+        }
+        assert!(max < 2e-6, "max error {max}");
+        assert!((max as f32) < ATAN2_MAX_ERR / 4.0);
+        assert_eq!(fast_atan2(-0.0, -10.0), -std::f32::consts::PI);
+        assert_eq!(fast_atan2(0.0, -10.0), std::f32::consts::PI);
+        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
+    }
+    #[test]
+    fn floors_match_std() {
+        let mut rng = crate::rng::Rng::new(2);
+        for k in 0..100_000 {
+            let v = match k % 4 {
+                0 => rng.range(-5.0, 5.0),
+                1 => rng.range(-3000.0, 3000.0),
+                2 => (k as f64 / 10.0).round() - 5000.0,
+                _ => rng.range(-1e20, 1e20),
+            };
+            assert_eq!(floor_f64(v), v.floor(), "{v}");
+            assert_eq!(floor_f32(v as f32), (v as f32).floor(), "{v}");
+        }
+        for v in [
+            -0.0f32, 0.0, -1.0, 1.0, -0.5, 8388607.5, -8388607.5, 1e30, -1e30,
+        ] {
+            assert_eq!(floor_f32(v), v.floor());
+        }
+    }
+}

@@ -6,7 +6,13 @@ mod common;
 fn demo_runs_the_pipeline_on_generated_data() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("demo");
-    let (code, stdout, err) = common::run(&["demo", "--out", out.to_str().unwrap(), "--scans-per-sequence", "5"]);
+    let (code, stdout, err) = common::run(&[
+        "demo",
+        "--out",
+        out.to_str().unwrap(),
+        "--scans-per-sequence",
+        "5",
+    ]);
     assert_eq!(code, 0, "{err}");
     for step in ["1. synth", "2. info", "3. convert", "4. split", "5. mix"] {
         assert!(stdout.contains(step), "{stdout}");

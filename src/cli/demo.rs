@@ -16,49 +16,115 @@ pub struct DemoArgs {
 }
 
 pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
-    let p = Printer { json: false, quiet: false };
+    let p = Printer {
+        json: false,
+        quiet: false,
+    };
     let data = a.out.join("semantickitti");
     let t = std::time::Instant::now();
-    let opts = crate::synth::SynthOptions { kind: Kind::SemanticKitti, sequences: 2, scans_per_sequence: a.scans_per_sequence, seed: 1205, columns: None };
+    let opts = crate::synth::SynthOptions {
+        kind: Kind::SemanticKitti,
+        sequences: 2,
+        scans_per_sequence: a.scans_per_sequence,
+        seed: 1205,
+        columns: None,
+    };
     let s = crate::synth::write::generate(&data, &opts, &|| {})?;
-    p.line(format!("1. synth    {} scans, {} points, SemanticKITTI layout -> {} ({:.1} s)", s.scans, s.points, data.display(), t.elapsed().as_secs_f64()));
+    p.line(format!(
+        "1. synth    {} scans, {} points, SemanticKITTI layout -> {} ({:.1} s)",
+        s.scans,
+        s.points,
+        data.display(),
+        t.elapsed().as_secs_f64()
+    ));
 
     let ds = Dataset::open(&data, &Default::default())?;
     let info = crate::info::collect(&ds, Default::default(), &|| {});
-    let beams = info.beams.as_ref().and_then(|b| b.count).map_or("?".into(), |b| b.to_string());
+    let beams = info
+        .beams
+        .as_ref()
+        .and_then(|b| b.count)
+        .map_or("?".into(), |b| b.to_string());
     p.line(format!("2. info     median {} points per scan, {beams} beams, {} label ids, inclination {:.1}° to {:.1}°", info.points.median, info.labels.len(),
         info.inclination.as_ref().map_or(0.0, |i| i.min_deg), info.inclination.as_ref().map_or(0.0, |i| i.max_deg)));
 
     let t = std::time::Instant::now();
     let cache = a.out.join("cache");
     let (range, voxel) = crate::convert::presets(ds.kind);
-    let spec = crate::convert::ConvertSpec { range: Some(range), voxel: Some(voxel), indexing: Default::default(), load: Default::default() };
+    let spec = crate::convert::ConvertSpec {
+        range: Some(range),
+        voxel: Some(voxel),
+        indexing: Default::default(),
+        load: Default::default(),
+    };
     let all: Vec<usize> = (0..ds.scans.len()).collect();
     let report = crate::convert::run(&ds, &all, &spec, &cache, &|_, _| {});
-    crate::convert::write_manifest(&cache.join("manifest.json"), &crate::convert::manifest(&ds, &spec, &report))?;
+    crate::convert::write_manifest(
+        &cache.join("manifest.json"),
+        &crate::convert::manifest(&ds, &spec, &report),
+    )?;
     crate::convert::write_preview(&ds, &ds.scans[0], &spec, &cache)?;
     p.line(format!("3. convert  {} scans -> {} (range images 64x2048, voxels 240x180x20; {:.1} s); pictures in {}", report.done + report.skipped, cache.display(), t.elapsed().as_secs_f64(), cache.join("preview").display()));
 
     let splits_dir = a.out.join("splits");
     let subset: Vec<usize> = all.clone();
-    let ratios: Vec<crate::split::Ratio> = ["10", "50"].iter().map(|r| crate::split::Ratio::parse(r)).collect::<Result<_, _>>()?;
+    let ratios: Vec<crate::split::Ratio> = ["10", "50"]
+        .iter()
+        .map(|r| crate::split::Ratio::parse(r))
+        .collect::<Result<_, _>>()?;
     let splits = crate::split::uniform(&subset, &ratios, 1205);
-    crate::split::files::write(&ds, &splits, &splits_dir, crate::split::files::Format::Ids, "train", subset.len(), crate::split::Track::Uniform, 1205, None)?;
-    p.line(format!("4. split    uniform 10% / 50%: {} / {} labeled scans -> {}", splits[0].labeled.len(), splits[1].labeled.len(), splits_dir.display()));
+    crate::split::files::write(
+        &ds,
+        &splits,
+        &splits_dir,
+        crate::split::files::Format::Ids,
+        "train",
+        subset.len(),
+        crate::split::Track::Uniform,
+        1205,
+        None,
+    )?;
+    p.line(format!(
+        "4. split    uniform 10% / 50%: {} / {} labeled scans -> {}",
+        splits[0].labeled.len(),
+        splits[1].labeled.len(),
+        splits_dir.display()
+    ));
 
     let t = std::time::Instant::now();
     let mixes = a.out.join("mix");
     let (down, up) = crate::mix::pitch_preset(ds.kind);
-    let mspec = crate::mix::MixSpec { strategy: crate::mix::Strategy::Lasermix, areas: vec![2, 3, 4, 5, 6], pitch_down: down, pitch_up: up, azimuth_areas: 2, range, polarmix_classes: (1..=8).collect(), seed: 1205 };
+    let mspec = crate::mix::MixSpec {
+        strategy: crate::mix::Strategy::Lasermix,
+        areas: vec![2, 3, 4, 5, 6],
+        pitch_down: down,
+        pitch_up: up,
+        azimuth_areas: 2,
+        range,
+        polarmix_classes: (1..=8).collect(),
+        seed: 1205,
+    };
     let labeled = &splits[0].labeled;
     let pairs: Vec<crate::mix::Pair> = splits[0]
         .unlabeled
         .iter()
         .take(8)
         .enumerate()
-        .map(|(k, &b)| crate::mix::Pair { a: labeled[crate::rng::Rng::derive(1205, 3, k as u64).below(labeled.len() as u64) as usize], b, n: None, b_unlabeled: true })
+        .map(|(k, &b)| crate::mix::Pair {
+            a: labeled
+                [crate::rng::Rng::derive(1205, 3, k as u64).below(labeled.len() as u64) as usize],
+            b,
+            n: None,
+            b_unlabeled: true,
+        })
         .collect();
-    let ropts = crate::mix::RunOptions { out: &mixes, load: Default::default(), pseudo_labels: None, first_only: false, preview: 2 };
+    let ropts = crate::mix::RunOptions {
+        out: &mixes,
+        load: Default::default(),
+        pseudo_labels: None,
+        first_only: false,
+        preview: 2,
+    };
     let (records, errors) = crate::mix::run(&ds, &pairs, &mspec, &ropts, &|| {});
     crate::mix::write_index(&ds, &mixes, &records)?;
     if let Some((k, e)) = errors.first() {

@@ -39,27 +39,34 @@ pub fn areas(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
     let rad = bounds_rad(&b);
     let lo = (down / 180.0 * std::f64::consts::PI + 1e-5) as f32;
     let hi = (up / 180.0 * std::f64::consts::PI - 1e-5) as f32;
-    // pitch <= b  <=>  z / rho <= tan(b): one division per point, one comparison per interior bound;
-    // a point closer than MARGIN (relative) to a bound is decided by the exact rule instead
-    const MARGIN: f32 = 1e-4;
-    let ratio: Vec<f32> = (0..scan.len())
-        .map(|i| scan.z[i] / (scan.x[i] * scan.x[i] + scan.y[i] * scan.y[i]).sqrt())
-        .collect();
+    // pitch <= b  <=>  z <= tan(b)·rho. With t = tan(b), squared and sign-aware (no sqrt, no
+    // division): t >= 0: z <= 0 or z² <= t²ρ²;  t < 0: z < 0 and z² >= t²ρ². A point whose z² and t²ρ²
+    // differ by less than MARGIN (relative) is decided by the exact rule instead (bit 7 marks it).
+    const MARGIN: f32 = 2e-4;
+    const UNSURE: u8 = 0x80;
     let mut out = vec![0u8; scan.len()];
-    let mut unsure = vec![false; scan.len()];
     for r in &rad[1..n] {
         let t = (*r as f64).tan() as f32;
-        for ((o, u), &q) in out.iter_mut().zip(unsure.iter_mut()).zip(&ratio) {
-            let d = q - t;
-            let thr = MARGIN * (q.abs() + t.abs());
-            *o += (d <= -thr) as u8;
-            // `partial_cmp` keeps NaN ratios (0 / 0) unsure, for the exact rule to decide
-            *u |= d.abs().partial_cmp(&thr).is_none_or(|o| o.is_lt());
+        let t2 = t * t;
+        let points = scan.x.iter().zip(&scan.y).zip(&scan.z);
+        for (o, ((x, y), z)) in out.iter_mut().zip(points) {
+            let z2 = z * z;
+            let tr2 = t2 * (x * x + y * y);
+            let below = if t >= 0.0 {
+                *z <= 0.0 || z2 <= tr2
+            } else {
+                *z < 0.0 && z2 >= tr2
+            };
+            let close = (z2 - tr2).abs() < MARGIN * (z2 + tr2) || z2 + tr2 == 0.0;
+            *o += below as u8;
+            *o |= (close as u8) << 7;
         }
     }
-    for (i, _) in unsure.iter().enumerate().filter(|(_, u)| **u) {
-        let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
-        out[i] = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
+    for (i, o) in out.iter_mut().enumerate() {
+        if *o & UNSURE != 0 {
+            let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
+            *o = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
+        }
     }
     out
 }

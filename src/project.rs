@@ -227,13 +227,7 @@ impl RangeImage {
 mod tests {
     use super::*;
     fn kitti() -> RangeSpec {
-        RangeSpec {
-            height: 64,
-            width: 2048,
-            fov_up: 3.0,
-            fov_down: -25.0,
-            rows: Rows::Inclination,
-        }
+        crate::convert::presets(crate::dataset::Kind::SemanticKitti).0
     }
     fn px(x: f32, y: f32, z: f32) -> [i32; 2] {
         pixel(x, y, z, &kitti(), &Consts::new(&kitti())).0

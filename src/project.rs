@@ -147,13 +147,14 @@ pub fn project(scan: &Scan, spec: &RangeSpec) -> RangeImage {
     }
     // pass 2, branch-free: floor, clamp, and a flag for estimates near a pixel boundary
     let ring_rows = spec.rows == Rows::Ring;
-    let (wmax, hmax) = ((w - 1) as f32, (h - 1) as f32);
+    let (wmax, hmax) = ((w - 1) as i32, (h - 1) as i32);
     let mut point_pixel = vec![[0i32; 2]; n];
     let mut flag = vec![false; n];
     let floor_near = |v: f32, m: f32| {
-        let t = (v as i32) as f32;
-        let f = t - (t > v) as i32 as f32;
-        (f, !(v - f > m && f + 1.0 - v > m))
+        let t = v as i32;
+        let f = t - ((t as f32) > v) as i32;
+        let ff = f as f32;
+        (f, !(v - ff > m && ff + 1.0 - v > m))
     };
     for (((px, fl), &cf), &rf) in point_pixel
         .iter_mut()
@@ -163,7 +164,7 @@ pub fn project(scan: &Scan, spec: &RangeSpec) -> RangeImage {
     {
         let (fc, nc) = floor_near(cf, c.col_margin);
         let (fr, nr) = floor_near(rf, c.row_margin);
-        *px = [fr.clamp(0.0, hmax) as i32, fc.clamp(0.0, wmax) as i32];
+        *px = [fr.clamp(0, hmax), fc.clamp(0, wmax)];
         *fl = nc | (nr & !ring_rows);
     }
     // pass 2b: the exact formulas for the flagged points

@@ -38,7 +38,8 @@ impl std::ops::Deref for Mapped {
 
 /// Decodes little-endian f32 records of `fields` floats into columns; `size` is validated first.
 pub(crate) fn read_f32_records(path: &Path, fields: usize) -> Result<Vec<Vec<f32>>> {
-    let bytes = map_file(path)?;
+    // one read() beats page-faulting a map for files of a few MB
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let record = fields * 4;
     if bytes.len() % record != 0 {
         return Err(Error::BadSize {

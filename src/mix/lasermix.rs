@@ -72,12 +72,16 @@ pub fn areas(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
 }
 
 /// The points of each of `k` groups as segments of consecutive indices, in input order.
-pub fn group_runs(groups: &[u32], k: usize, from_b: bool) -> Vec<Picks> {
+pub fn group_runs<G: Copy + PartialEq + Into<u32>>(
+    groups: &[G],
+    k: usize,
+    from_b: bool,
+) -> Vec<Picks> {
     let mut out = vec![Picks::default(); k];
     let mut start = 0;
     for i in 1..=groups.len() {
         if i == groups.len() || groups[i] != groups[start] {
-            out[groups[start] as usize].push_run(from_b, start, i - start);
+            out[groups[start].into() as usize].push_run(from_b, start, i - start);
             start = i;
         }
     }
@@ -86,9 +90,8 @@ pub fn group_runs(groups: &[u32], k: usize, from_b: bool) -> Vec<Picks> {
 
 /// LaserMix of A and B with `n` areas: the picks of output 1 and output 2.
 pub fn lasermix(a: &Scan, b: &Scan, n: usize, down: f64, up: f64) -> (Picks, Picks) {
-    let to_u32 = |v: Vec<u8>| v.into_iter().map(u32::from).collect::<Vec<u32>>();
-    let ga = group_runs(&to_u32(areas(a, n, down, up)), n, false);
-    let gb = group_runs(&to_u32(areas(b, n, down, up)), n, true);
+    let ga = group_runs(&areas(a, n, down, up), n, false);
+    let gb = group_runs(&areas(b, n, down, up), n, true);
     let mut out1 = Picks::default();
     let mut out2 = Picks::default();
     for area in 0..n {

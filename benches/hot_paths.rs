@@ -54,6 +54,33 @@ fn scan_b() -> &'static Scan {
     })
 }
 
+/// The file the scans come from (the real scan, or the synthetic one written to a temporary file).
+fn scan_file() -> &'static std::path::Path {
+    static P: OnceLock<std::path::PathBuf> = OnceLock::new();
+    P.get_or_init(|| {
+        let real = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/semantickitti/sequences/00/velodyne/000000.bin");
+        if real.is_file() {
+            return real;
+        }
+        let p = std::env::temp_dir().join(format!("lasermix-bench-{}.bin", std::process::id()));
+        lasermix::formats::kitti::write_bin(&p, scan_a()).unwrap();
+        p
+    })
+}
+
+/// What semantic-kitti-api's `open_scan` + `do_range_projection` do: read the `.bin`, project,
+/// and fill the range, xyz and remission images.
+#[divan::bench]
+fn read_and_range_image(bencher: divan::Bencher) {
+    let spec = lasermix::convert::presets(Kind::SemanticKitti).0;
+    let path = scan_file();
+    bencher.bench(|| {
+        let scan = lasermix::formats::kitti::read_bin(divan::black_box(path)).unwrap();
+        let img = lasermix::project::project(&scan, &spec);
+        divan::black_box(img.channels(&scan))
+    });
+}
+
 #[divan::bench]
 fn range_projection(bencher: divan::Bencher) {
     let spec = lasermix::convert::presets(Kind::SemanticKitti).0;

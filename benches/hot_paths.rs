@@ -58,7 +58,8 @@ fn scan_b() -> &'static Scan {
 fn scan_file() -> &'static std::path::Path {
     static P: OnceLock<std::path::PathBuf> = OnceLock::new();
     P.get_or_init(|| {
-        let real = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/semantickitti/sequences/00/velodyne/000000.bin");
+        let real = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../shared/data/semantickitti/sequences/00/velodyne/000000.bin");
         if real.is_file() {
             return real;
         }

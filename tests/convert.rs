@@ -454,3 +454,31 @@ fn vote_ignore_reproduces_cylinder3d() {
     assert!(la.iter().zip(&lb).all(|(x, y)| x == y || *y == 0));
     assert!(!a.join("scans/00/000000/range.npy").exists());
 }
+
+#[test]
+fn an_mcap_recording_converts_like_its_bin() {
+    let mcap = shared_or_skip!("mcap/kitti-000000-ros2.mcap");
+    let root = shared_or_skip!("semantickitti");
+    let d = tempfile::tempdir().unwrap();
+    let (a, b) = (d.path().join("mcap"), d.path().join("bin"));
+    for (src, out) in [(&mcap, &a), (&root, &b)] {
+        let (code, _, err) = run(&["convert", s(src), "--out", s(out), "--quiet"]);
+        assert_eq!(code, 0, "{err}");
+    }
+    // the topic is made path-safe; the recording has no labels, so no label arrays
+    let dm = a.join("scans/kitti_velodyne_points/0");
+    assert!(!dm.join("point_label.npy").exists());
+    for f in [
+        "range.npy",
+        "range_index.npy",
+        "point_pixel.npy",
+        "voxel_coord.npy",
+        "voxel_cells.npy",
+    ] {
+        assert_eq!(
+            std::fs::read(dm.join(f)).unwrap(),
+            std::fs::read(b.join("scans/00/000000").join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}

@@ -172,7 +172,7 @@ proptest! {
 
     #[test]
     fn random_bytes_never_panic_the_pointcloud2_decoder(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
-        for enc in [Encoding::Cdr, Encoding::Ros1] {
+        for enc in [Encoding::Cdr, Encoding::Ros1, Encoding::FoxgloveProtobuf] {
             if let Ok(m) = PointCloud2::decode(&bytes, enc) {
                 let _ = m.to_scan();
             }
@@ -182,7 +182,7 @@ proptest! {
     #[test]
     fn mutated_valid_messages_never_panic(pos in 0usize..200, val in any::<u8>(), cut in 0usize..220) {
         let scan = lasermix::scan::Scan { x: vec![1.0; 3], y: vec![2.0; 3], z: vec![0.5; 3], intensity: vec![0.1; 3], ..Default::default() };
-        for enc in [Encoding::Cdr, Encoding::Ros1] {
+        for enc in [Encoding::Cdr, Encoding::Ros1, Encoding::FoxgloveProtobuf] {
             let mut b = from_scan_xyzi(&scan, "velodyne", 1).encode(enc);
             if pos < b.len() { b[pos] = val; }
             b.truncate(cut.min(b.len()));

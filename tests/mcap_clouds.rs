@@ -308,3 +308,41 @@ fn lz4_zstd_and_plain_chunks_read_alike() {
         );
     }
 }
+
+#[test]
+fn foxglove_point_cloud_messages_decode() {
+    // x, y, z float32 at 0/4/8, intensity uint8 at 12, 16-byte stride
+    let n = 500u32;
+    let mut data = Vec::new();
+    for i in 0..n {
+        for v in [i as f32 * 0.1, 2.0, -1.0] {
+            data.extend_from_slice(&v.to_le_bytes());
+        }
+        data.extend_from_slice(&[(i % 200) as u8, 0, 0, 0]);
+    }
+    let fields = vec![
+        field("x", 0, FLOAT32),
+        field("y", 4, FLOAT32),
+        field("z", 8, FLOAT32),
+        field("intensity", 12, UINT8),
+    ];
+    let msg = cloud(1, n, 16, fields, data, false);
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("foxglove.mcap");
+    mcap::write(
+        &path,
+        Encoding::FoxgloveProtobuf,
+        &[("/lidar".into(), 9, msg)],
+    )
+    .unwrap();
+    let ds = Dataset::open(&path, &OpenOptions::default()).unwrap();
+    assert_eq!(ds.scans.len(), 1);
+    let scan = ds.load(&ds.scans[0], Default::default()).unwrap().scan;
+    assert_eq!(scan.len(), 500);
+    assert_eq!(
+        (scan.x[10], scan.y[10], scan.z[10], scan.intensity[10]),
+        (1.0, 2.0, -1.0, 10.0)
+    );
+    let v = common::json(&["info", path.to_str().unwrap(), "--json"]);
+    assert_eq!(v["points"]["total"], 500);
+}

@@ -1,5 +1,6 @@
-//! MCAP recordings: PointCloud2 messages (`cdr` or `ros1` encoded) on chosen topics, one scan per
-//! message, in compressed (zstd, lz4) or plain chunks. Corruption is an error naming the file.
+//! MCAP recordings: PointCloud2 messages (`cdr` or `ros1` encoded) and `foxglove.PointCloud`
+//! (protobuf) on chosen topics, one scan per message, in compressed (zstd, lz4) or plain chunks.
+//! Corruption is an error naming the file.
 
 use super::pointcloud2::{Encoding, PointCloud2};
 use crate::error::{Error, Result};
@@ -18,12 +19,10 @@ pub struct CloudMessage {
 
 fn encoding_of(ch: &::mcap::Channel) -> Option<Encoding> {
     let schema = ch.schema.as_ref()?;
-    if !schema.name.ends_with("PointCloud2") {
-        return None;
-    }
-    match ch.message_encoding.as_str() {
-        "cdr" => Some(Encoding::Cdr),
-        "ros1" => Some(Encoding::Ros1),
+    match (schema.name.as_str(), ch.message_encoding.as_str()) {
+        ("foxglove.PointCloud", "protobuf") => Some(Encoding::FoxgloveProtobuf),
+        (name, "cdr") if name.ends_with("PointCloud2") => Some(Encoding::Cdr),
+        (name, "ros1") if name.ends_with("PointCloud2") => Some(Encoding::Ros1),
         _ => None,
     }
 }
@@ -138,6 +137,7 @@ pub fn write_compressed(
     let (schema_name, schema_enc, msg_enc) = match encoding {
         Encoding::Cdr => ("sensor_msgs/msg/PointCloud2", "ros2msg", "cdr"),
         Encoding::Ros1 => ("sensor_msgs/PointCloud2", "ros1msg", "ros1"),
+        Encoding::FoxgloveProtobuf => ("foxglove.PointCloud", "protobuf", "protobuf"),
     };
     let mut buf = std::io::Cursor::new(Vec::new());
     let err = |e: ::mcap::McapError| corrupt(path, e);

@@ -1,6 +1,7 @@
 //! Spec-exact readers and writers, one module per on-disk format. Each decodes bytes into a
 //! [`Scan`](crate::scan::Scan) or raw records and validates sizes; dataset layout lives in `dataset`.
 
+pub mod foxglove;
 pub mod kitti;
 pub mod mcap;
 pub mod nuscenes;

@@ -44,6 +44,8 @@ pub struct PointCloud2 {
 pub enum Encoding {
     Cdr,
     Ros1,
+    /// `foxglove.PointCloud` in protobuf (see [`crate::formats::foxglove`])
+    FoxgloveProtobuf,
 }
 
 fn size_of(datatype: u8) -> Option<usize> {
@@ -113,6 +115,9 @@ impl<'a> Cursor<'a> {
 impl PointCloud2 {
     /// Decodes a message payload.
     pub fn decode(bytes: &[u8], encoding: Encoding) -> Result<PointCloud2, String> {
+        if encoding == Encoding::FoxgloveProtobuf {
+            return crate::formats::foxglove::decode(bytes);
+        }
         let mut c = match encoding {
             Encoding::Cdr => {
                 if bytes.len() < 4 {
@@ -131,7 +136,7 @@ impl PointCloud2 {
                     aligned: true,
                 }
             }
-            Encoding::Ros1 => Cursor {
+            _ => Cursor {
                 buf: bytes,
                 pos: 0,
                 origin: 0,
@@ -141,7 +146,7 @@ impl PointCloud2 {
         };
         let (stamp_sec, stamp_nsec) = match encoding {
             Encoding::Cdr => (c.u32()? as i32 as i64, c.u32()?),
-            Encoding::Ros1 => {
+            _ => {
                 let _seq = c.u32()?;
                 (c.u32()? as i64, c.u32()?)
             }
@@ -189,6 +194,9 @@ impl PointCloud2 {
 
     /// Encodes the message in `encoding` (little-endian CDR for ROS 2).
     pub fn encode(&self, encoding: Encoding) -> Vec<u8> {
+        if encoding == Encoding::FoxgloveProtobuf {
+            return crate::formats::foxglove::encode(self);
+        }
         let mut out = Vec::new();
         let origin = if encoding == Encoding::Cdr {
             out.extend_from_slice(&[0, 1, 0, 0]);

@@ -482,3 +482,45 @@ fn an_mcap_recording_converts_like_its_bin() {
         );
     }
 }
+
+#[test]
+fn list_and_sequences_choose_the_scans() {
+    let root = common::fixture("semantickitti-tiny");
+    let d = tempfile::tempdir().unwrap();
+    let list = d.path().join("list.txt");
+    std::fs::write(&list, "/data_odometry_velodyne/dataset/sequences/train/01/velodyne/000002.bin\n00/000001\n99/000000\n").unwrap();
+    let out = d.path().join("by-list");
+    let (code, out_json, err) = run(&[
+        "convert",
+        s(&root),
+        "--out",
+        s(&out),
+        "--list",
+        s(&list),
+        "--no-voxel",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("99/000000 is not in"), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out_json).unwrap();
+    assert_eq!(v["done"], 2);
+    assert!(
+        out.join("scans/01/000002/range.npy").is_file()
+            && out.join("scans/00/000001/range.npy").is_file()
+    );
+    let out = d.path().join("by-seq");
+    let (code, out_json, _) = run(&[
+        "convert",
+        s(&root),
+        "--out",
+        s(&out),
+        "--sequences",
+        "01",
+        "--no-range",
+        "--json",
+    ]);
+    assert_eq!(code, 0);
+    let v: serde_json::Value = serde_json::from_str(&out_json).unwrap();
+    assert_eq!(v["done"], 3);
+    assert!(!out.join("scans/00").exists());
+}

@@ -8,25 +8,22 @@ use lasermix::npy;
 use std::path::Path;
 use std::process::Command;
 
-fn read_i32(path: &Path) -> (Vec<usize>, Vec<i32>) {
+/// A 4-byte little-endian `.npy` array: its shape and values (the dtype is checked).
+fn read_4<T>(path: &Path, descr: &str, from: fn([u8; 4]) -> T) -> (Vec<usize>, Vec<T>) {
     let (h, data) = npy::read(path).unwrap();
-    assert_eq!(h.descr, "<i4", "{}", path.display());
+    assert_eq!(h.descr, descr, "{}", path.display());
     (
         h.shape,
         data.chunks_exact(4)
-            .map(|b| i32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+            .map(|b| from([b[0], b[1], b[2], b[3]]))
             .collect(),
     )
 }
+fn read_i32(path: &Path) -> (Vec<usize>, Vec<i32>) {
+    read_4(path, "<i4", i32::from_le_bytes)
+}
 fn read_f32(path: &Path) -> (Vec<usize>, Vec<f32>) {
-    let (h, data) = npy::read(path).unwrap();
-    assert_eq!(h.descr, "<f4", "{}", path.display());
-    (
-        h.shape,
-        data.chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect(),
-    )
+    read_4(path, "<f4", f32::from_le_bytes)
 }
 
 /// semantic-kitti-api `LaserScan.do_range_projection` (auxiliary/laserscan.py), written out again

@@ -6,6 +6,16 @@ use common::s;
 use lasermix::dataset::{Dataset, Kind, OpenOptions};
 use lasermix::formats::{kitti, nuscenes};
 
+/// The one file of a sample-data folder.
+fn first_file(dir: &std::path::Path) -> std::path::PathBuf {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+}
+
 #[test]
 fn semantickitti_scan_info_matches_the_readme() {
     let root = shared_or_skip!("semantickitti");
@@ -80,12 +90,7 @@ fn mcap_copy_equals_the_bin_bit_for_bit() {
 #[test]
 fn nuscenes_keyframe_has_34688_points_and_rings_0_to_31() {
     let dir = shared_or_skip!("nuscenes/samples/LIDAR_TOP");
-    let file = std::fs::read_dir(dir)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let file = first_file(&dir);
     let scan = nuscenes::read_pcd_bin(&file).unwrap();
     assert_eq!(scan.len(), 34688);
     let ring = scan.ring.as_ref().unwrap();
@@ -106,12 +111,7 @@ fn nuscenes_mini_lidarseg_labels_match_the_readme() {
         "nuscenes-mini/lidarseg/v1.0-trainval/5f6c1e0a0c3b444b97e78d2aa3fa34d2_lidarseg.bin"
     );
     let dir = shared_or_skip!("nuscenes-mini/samples/LIDAR_TOP");
-    let file = std::fs::read_dir(dir)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let file = first_file(&dir);
     let scan = nuscenes::read_pcd_bin(&file).unwrap();
     assert_eq!(scan.len(), 40);
     let labels = nuscenes::read_lidarseg(&seg, scan.len()).unwrap();

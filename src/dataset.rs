@@ -381,6 +381,13 @@ fn version_dir(root: &Path, version: Option<&str>) -> Option<PathBuf> {
 fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     let label_map = LabelMap::nuscenes();
     let mut problems = Vec::new();
+    let listed = |scans, label_map, problems| Dataset {
+        kind: Kind::NuScenes,
+        root: root.into(),
+        scans,
+        label_map,
+        problems,
+    };
     let plain = |p: PathBuf| {
         let id = file_name(&p).trim_end_matches(".pcd.bin").to_string();
         ScanRef {
@@ -395,14 +402,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         }
     };
     if root.is_file() {
-        let scans = vec![plain(root.to_path_buf())];
-        return Ok(Dataset {
-            kind: Kind::NuScenes,
-            root: root.into(),
-            scans,
-            label_map,
-            problems,
-        });
+        return Ok(listed(vec![plain(root.to_path_buf())], label_map, problems));
     }
     let Some(vdir) = version_dir(root, opts.version.as_deref()) else {
         let dir = root.join("samples").join("LIDAR_TOP");
@@ -418,13 +418,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             .filter(|p| file_name(p).ends_with(".pcd.bin"))
             .map(plain)
             .collect();
-        return Ok(Dataset {
-            kind: Kind::NuScenes,
-            root: root.into(),
-            scans,
-            label_map,
-            problems,
-        });
+        return Ok(listed(scans, label_map, problems));
     };
     let mini = file_name(&vdir).contains("mini");
     let scenes: Vec<nuscenes::SceneRec> = nuscenes::read_table(&vdir, "scene")?;
@@ -492,13 +486,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             token = sample.next.as_str();
         }
     }
-    Ok(Dataset {
-        kind: Kind::NuScenes,
-        root: root.into(),
-        scans,
-        label_map,
-        problems,
-    })
+    Ok(listed(scans, label_map, problems))
 }
 
 fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {

@@ -299,27 +299,25 @@ fn a_killed_conversion_resumes_to_identical_bytes() {
     let data = common::synth(Kind::SemanticKitti, 1, 40, None, 21);
     let d = tempfile::tempdir().unwrap();
     let (whole, killed) = (d.path().join("whole"), d.path().join("killed"));
-    let (code, _, err) = run(&[
-        "convert",
-        s(data.path()),
-        "--out",
-        s(&whole),
-        "--jobs",
-        "1",
-        "--quiet",
-    ]);
+    let args = |out: &Path, last: &'static str| {
+        vec![
+            "convert".to_string(),
+            s(data.path()).into(),
+            "--out".into(),
+            s(out).into(),
+            "--jobs".into(),
+            "1".into(),
+            last.into(),
+        ]
+    };
+    let (code, _, err) = run(&args(&whole, "--quiet")
+        .iter()
+        .map(String::as_str)
+        .collect::<Vec<_>>());
     assert_eq!(code, 0, "{err}");
     let bin = assert_cmd::cargo::cargo_bin("lasermix");
     let mut child = Command::new(&bin)
-        .args([
-            "convert",
-            s(data.path()),
-            "--out",
-            s(&killed),
-            "--jobs",
-            "1",
-            "--quiet",
-        ])
+        .args(args(&killed, "--quiet"))
         .spawn()
         .unwrap();
     let done = |dir: &Path| {
@@ -336,15 +334,10 @@ fn a_killed_conversion_resumes_to_identical_bytes() {
     let before = done(&killed);
     assert!(before < 40, "the run finished before it could be killed");
     assert!(!killed.join("manifest.json").exists());
-    let (code, out, err) = run(&[
-        "convert",
-        s(data.path()),
-        "--out",
-        s(&killed),
-        "--jobs",
-        "1",
-        "--json",
-    ]);
+    let (code, out, err) = run(&args(&killed, "--json")
+        .iter()
+        .map(String::as_str)
+        .collect::<Vec<_>>());
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["skipped"].as_u64().unwrap() as usize, before);

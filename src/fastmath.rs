@@ -71,6 +71,40 @@ pub fn floor_or_exact(fast: f32, margin: f32, exact: impl FnOnce() -> f32) -> f3
     }
 }
 
+/// Runs `f` compiled for AVX2 + FMA when the CPU has them, else as built (baseline x86-64: SSE2).
+/// `f` and what it calls must be `#[inline(always)]`/`#[inline]` to be compiled for the wider
+/// vectors. No result changes: Rust never contracts `a * b + c` into an FMA on its own, so every
+/// operation rounds as in the baseline build.
+#[inline(always)]
+pub fn vectorised<R>(f: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,fma")]
+        fn avx2<R>(f: impl FnOnce() -> R) -> R {
+            f()
+        }
+        let wide = std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+        if wide && !BASELINE.get() {
+            // SAFETY: the CPU has the features `avx2` is compiled for
+            return unsafe { avx2(f) };
+        }
+    }
+    f()
+}
+
+thread_local! {
+    static BASELINE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` with [`vectorised`] kept to the baseline build on this thread (tests compare both).
+#[doc(hidden)]
+pub fn with_baseline<R>(f: impl FnOnce() -> R) -> R {
+    BASELINE.set(true);
+    let r = f();
+    BASELINE.set(false);
+    r
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -124,51 +124,74 @@ impl Consts {
     }
 }
 
-/// Projects a scan into a range image. Pass 1 estimates every point's column and row with
-/// branch-free arithmetic (vectorised by the compiler); pass 2 re-evaluates exactly the few points
-/// whose estimate lies near a pixel boundary; pass 3 lets the closest point own each pixel.
+/// Projects a scan into a range image. Block by block, one loop estimates every point's depth,
+/// column and row with branch-free arithmetic and the next floors them and flags estimates near a
+/// pixel boundary (both vectorised, AVX2 where the CPU has it); the flagged points (well under
+/// 1 %) are then evaluated exactly, and the closest point takes each pixel.
 pub fn project(scan: &Scan, spec: &RangeSpec) -> RangeImage {
+    crate::fastmath::vectorised(
+        #[inline(always)]
+        || project_impl(scan, spec),
+    )
+}
+
+#[inline(always)]
+fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
     use std::f32::consts::PI;
+    const BLOCK: usize = 256;
     let c = Consts::new(spec);
     let n = scan.len();
     let (h, w) = (spec.height, spec.width);
-    let mut depth = vec![0f32; n];
-    let mut colf = vec![0f32; n];
-    let mut rowf = vec![0f32; n];
-    let points = scan.x.iter().zip(&scan.y).zip(&scan.z);
-    for ((((x, y), z), d), (cf, rf)) in points
-        .zip(depth.iter_mut())
-        .zip(colf.iter_mut().zip(rowf.iter_mut()))
-    {
-        let rho2 = x * x + y * y;
-        *d = (rho2 + z * z).sqrt();
-        *cf = 0.5f32 * (-fast_atan2(*y, *x) / PI + 1.0f32) * c.w;
-        *rf = (1.0f32 - (fast_atan2(*z, rho2.sqrt()) + c.fov_down_abs) / c.fov) * c.h;
-    }
-    // pass 2, branch-free: floor, clamp, and a flag for estimates near a pixel boundary
     let ring_rows = spec.rows == Rows::Ring;
     let (wmax, hmax) = ((w - 1) as i32, (h - 1) as i32);
+    let mut depth = vec![0f32; n];
     let mut point_pixel = vec![[0i32; 2]; n];
-    let mut flag = vec![false; n];
+    let mut flagged: Vec<u32> = Vec::new();
+    let (inv_pi, inv_fov) = (1.0 / PI, 1.0 / c.fov);
+    let (mut colf, mut rowf) = ([0f32; BLOCK], [0f32; BLOCK]);
+    let (mut rows, mut cols, mut near) = ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
     let floor_near = |v: f32, m: f32| {
         let t = v as i32;
         let f = t - ((t as f32) > v) as i32;
         let ff = f as f32;
         (f, !(v - ff > m && ff + 1.0 - v > m))
     };
-    for (((px, fl), &cf), &rf) in point_pixel
-        .iter_mut()
-        .zip(flag.iter_mut())
-        .zip(&colf)
-        .zip(&rowf)
-    {
-        let (fc, nc) = floor_near(cf, c.col_margin);
-        let (fr, nr) = floor_near(rf, c.row_margin);
-        *px = [fr.clamp(0, hmax), fc.clamp(0, wmax)];
-        *fl = nc | (nr & !ring_rows);
+    let blocks = depth.chunks_mut(BLOCK).zip(point_pixel.chunks_mut(BLOCK));
+    for (k, (depth, pixels)) in blocks.enumerate() {
+        let base = k * BLOCK;
+        let m = depth.len();
+        let points = scan.x[base..base + m]
+            .iter()
+            .zip(&scan.y[base..base + m])
+            .zip(&scan.z[base..base + m]);
+        for ((((x, y), z), d), (cf, rf)) in points
+            .zip(depth.iter_mut())
+            .zip(colf.iter_mut().zip(rowf.iter_mut()))
+        {
+            let rho2 = x * x + y * y;
+            *d = (rho2 + z * z).sqrt();
+            // an estimate: products with reciprocals (≤ 1 ulp more) are covered by the margins
+            *cf = 0.5f32 * (-fast_atan2(*y, *x) * inv_pi + 1.0f32) * c.w;
+            *rf = (1.0f32 - (fast_atan2(*z, rho2.sqrt()) + c.fov_down_abs) * inv_fov) * c.h;
+        }
+        // whole blocks, one plain array per value: the loop vectorises (lanes past `m` are unused)
+        for j in 0..BLOCK {
+            let (fc, nc) = floor_near(colf[j], c.col_margin);
+            let (fr, nr) = floor_near(rowf[j], c.row_margin);
+            cols[j] = fc.clamp(0, wmax);
+            rows[j] = fr.clamp(0, hmax);
+            near[j] = (nc | (nr & !ring_rows)) as i32;
+        }
+        for (px, (&r, &c)) in pixels.iter_mut().zip(rows.iter().zip(&cols)) {
+            *px = [r, c];
+        }
+        if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
+            let close = (0..m).filter(|&j| near[j] != 0).map(|j| (base + j) as u32);
+            flagged.extend(close);
+        }
     }
-    // pass 2b: the exact formulas for the flagged points
-    for i in (0..n).filter(|&i| flag[i]) {
+    // the exact formulas for the flagged points
+    for i in flagged.into_iter().map(|i| i as usize) {
         let cf = 0.5f32 * (-atan2_f32(scan.y[i], scan.x[i]) / PI + 1.0f32) * c.w;
         let pitch = asin_f32(scan.z[i] / (depth[i] + 1e-8f32));
         let rf = (1.0f32 - (pitch + c.fov_down_abs) / c.fov) * c.h;
@@ -181,12 +204,16 @@ pub fn project(scan: &Scan, spec: &RangeSpec) -> RangeImage {
             px[0] = (h as i64 - 1 - r).clamp(0, h as i64 - 1) as i32;
         }
     }
+    // branch-free: the pixel's best depth sits beside its index, so no load through the index;
+    // strictly closer wins, so at equal depth the lowest index stays
     let mut index = vec![-1i32; h * w];
-    for (i, px) in point_pixel.iter().enumerate() {
-        let slot = &mut index[px[0] as usize * w + px[1] as usize];
-        if *slot < 0 || depth[i] < depth[*slot as usize] {
-            *slot = i as i32;
-        }
+    let mut best = vec![0f32; h * w];
+    for (i, (px, &d)) in point_pixel.iter().zip(&depth).enumerate() {
+        let p = px[0] as usize * w + px[1] as usize;
+        let (slot, b) = (index[p], best[p]);
+        let take = (slot < 0) | (d < b);
+        index[p] = if take { i as i32 } else { slot };
+        best[p] = if take { d } else { b };
     }
     RangeImage {
         height: h,
@@ -200,24 +227,28 @@ pub fn project(scan: &Scan, spec: &RangeSpec) -> RangeImage {
 impl RangeImage {
     /// The [5, H, W] image: range, x, y, z, intensity; −1 where empty.
     pub fn channels(&self, scan: &Scan) -> Vec<f32> {
+        crate::fastmath::vectorised(
+            #[inline(always)]
+            || self.channels_impl(scan),
+        )
+    }
+    #[inline(always)]
+    fn channels_impl(&self, scan: &Scan) -> Vec<f32> {
         let hw = self.height * self.width;
         let mut out = Vec::with_capacity(5 * hw);
-        // one plane at a time: sequential writes, one source column per pass
+        // one plane at a time: sequential writes, one source column per pass; an empty pixel's
+        // index (−1) is out of every column's bounds
         for col in [&self.depth, &scan.x, &scan.y, &scan.z, &scan.intensity] {
-            out.extend(
-                self.index
-                    .iter()
-                    .map(|&o| if o >= 0 { col[o as usize] } else { -1.0 }),
-            );
+            let value = |&o: &i32| col.get(o as usize).copied().unwrap_or(-1.0);
+            out.extend(self.index.iter().map(value));
         }
         out
     }
     /// Per-pixel values of a per-point array; `empty` where no point.
     pub fn gather<T: Copy>(&self, per_point: &[T], empty: T) -> Vec<T> {
-        self.index
-            .iter()
-            .map(|&o| if o >= 0 { per_point[o as usize] } else { empty })
-            .collect()
+        // an empty pixel's index (−1) is out of bounds
+        let value = |&o: &i32| per_point.get(o as usize).copied().unwrap_or(empty);
+        self.index.iter().map(value).collect()
     }
     pub fn filled(&self) -> usize {
         self.index.iter().filter(|&&o| o >= 0).count()
@@ -243,6 +274,28 @@ mod tests {
         // far above and below the FOV: clamped, not dropped
         assert_eq!(px(1.0, 0.0, 10.0)[0], 0);
         assert_eq!(px(1.0, 0.0, -10.0)[0], 63);
+    }
+    #[test]
+    fn wide_and_baseline_builds_agree() {
+        let opts = crate::synth::SynthOptions {
+            kind: crate::dataset::Kind::SemanticKitti,
+            sequences: 1,
+            scans_per_sequence: 1,
+            seed: 3,
+            columns: None,
+        };
+        let scan = crate::synth::synth_scan(&opts, &crate::synth::sequence_scene(&opts, 0), 0, 0);
+        let wide = project(&scan, &kitti());
+        let base = crate::fastmath::with_baseline(|| project(&scan, &kitti()));
+        assert!(wide.filled() > 50_000);
+        assert_eq!(wide, base);
+        let base_channels = crate::fastmath::with_baseline(|| base.channels(&scan));
+        assert_eq!(wide.channels(&scan), base_channels);
+        let areas = |s: &Scan| crate::mix::lasermix::areas(s, 5, -25.0, 3.0);
+        assert_eq!(
+            areas(&scan),
+            crate::fastmath::with_baseline(|| areas(&scan))
+        );
     }
     #[test]
     fn closest_point_wins_and_ties_go_to_the_lowest_index() {

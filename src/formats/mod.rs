@@ -18,7 +18,9 @@ pub(crate) fn map_file(path: &Path) -> Result<Mapped> {
         return Ok(Mapped::Empty);
     }
     // SAFETY: the map is read-only; datasets are not modified while lasermix reads them.
-    let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
+    // Populated up front: faulting a few MB in 4 KiB at a time costs more than reading them.
+    let map = unsafe { memmap2::MmapOptions::new().populate().map(&file) }
+        .map_err(|e| Error::io(path, e))?;
     Ok(Mapped::Map(map))
 }
 
@@ -39,8 +41,7 @@ impl std::ops::Deref for Mapped {
 
 /// Decodes little-endian f32 records of `fields` floats into columns; `size` is validated first.
 pub(crate) fn read_f32_records(path: &Path, fields: usize) -> Result<Vec<Vec<f32>>> {
-    // one read() beats page-faulting a map for files of a few MB
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let bytes = map_file(path)?;
     let record = fields * 4;
     if bytes.len() % record != 0 {
         return Err(Error::BadSize {
@@ -50,12 +51,29 @@ pub(crate) fn read_f32_records(path: &Path, fields: usize) -> Result<Vec<Vec<f32
         });
     }
     let n = bytes.len() / record;
-    let mut cols = vec![Vec::with_capacity(n); fields];
-    for rec in bytes.chunks_exact(record) {
-        for (f, col) in cols.iter_mut().enumerate() {
-            let b = &rec[f * 4..f * 4 + 4];
-            col.push(f32::from_le_bytes([b[0], b[1], b[2], b[3]]));
+    let cols = match fields {
+        4 => crate::fastmath::vectorised(|| deinterleave::<4>(&bytes, n)).into(),
+        5 => crate::fastmath::vectorised(|| deinterleave::<5>(&bytes, n)).into(),
+        _ => (0..fields)
+            .map(|f| {
+                let field =
+                    |rec: &[u8]| f32::from_le_bytes(rec[f * 4..f * 4 + 4].try_into().unwrap());
+                bytes.chunks_exact(record).map(field).collect()
+            })
+            .collect(),
+    };
+    Ok(cols)
+}
+
+/// Splits `n` records of `F` little-endian f32 into `F` columns in one pass.
+#[inline(always)]
+fn deinterleave<const F: usize>(bytes: &[u8], n: usize) -> [Vec<f32>; F] {
+    let mut cols: [Vec<f32>; F] = std::array::from_fn(|_| vec![0f32; n]);
+    let mut outs = cols.each_mut().map(|c| &mut c[..n]);
+    for (i, rec) in bytes[..n * F * 4].chunks_exact(F * 4).enumerate() {
+        for (f, out) in outs.iter_mut().enumerate() {
+            out[i] = f32::from_le_bytes(rec[f * 4..f * 4 + 4].try_into().unwrap());
         }
     }
-    Ok(cols)
+    cols
 }

@@ -33,42 +33,88 @@ pub fn pitch_f32(x: f32, y: f32, z: f32, lo: f32, hi: f32) -> f32 {
     atan2_f32(z, rho).clamp(lo, hi)
 }
 
-/// Area index (0 = top) of every point for `n` areas between `down` and `up` degrees.
+/// Area index (0 = top) of every point for `n` areas between `down` and `up` degrees (n < 128).
 pub fn areas(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
+    crate::fastmath::vectorised(
+        #[inline(always)]
+        || areas_impl(scan, n, down, up),
+    )
+}
+
+#[inline(always)]
+fn areas_impl(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
+    assert!((1..128).contains(&n), "1 to 127 areas");
     let b = bounds_deg(n, down, up);
     let rad = bounds_rad(&b);
     let lo = (down / 180.0 * std::f64::consts::PI + 1e-5) as f32;
     let hi = (up / 180.0 * std::f64::consts::PI - 1e-5) as f32;
-    // pitch <= b  <=>  z <= tan(b)·rho. With t = tan(b), squared and sign-aware (no sqrt, no
-    // division): t >= 0: z <= 0 or z² <= t²ρ²;  t < 0: z < 0 and z² >= t²ρ². A point whose z² and t²ρ²
-    // differ by less than MARGIN (relative) is decided by the exact rule instead (bit 7 marks it).
-    const MARGIN: f32 = 2e-4;
+    // pitch <= b  <=>  z/ρ <= tan(b), since atan2(z, ρ) rises with z/ρ for ρ >= 0; the clamp into
+    // [lo, hi] moves no point across an interior bound. A point whose z/ρ lies within a relative
+    // MARGIN of tan(b) (f32 rounding of the quotient, of tan(b) and of atan2 are ~1e-7) is decided
+    // by the exact rule instead (bit 7 marks it), as is z/ρ = NaN (ρ = z = 0).
+    const MARGIN: f32 = 1e-5;
     const UNSURE: u8 = 0x80;
+    const BLOCK: usize = 512;
+    let tans: Vec<(f32, f32)> = rad[1..n]
+        .iter()
+        .map(|r| {
+            let t = (*r as f64).tan() as f32;
+            (t, MARGIN * t.abs() + 1e-30)
+        })
+        .collect();
     let mut out = vec![0u8; scan.len()];
-    for r in &rad[1..n] {
-        let t = (*r as f64).tan() as f32;
-        let t2 = t * t;
-        let points = scan.x.iter().zip(&scan.y).zip(&scan.z);
-        for (o, ((x, y), z)) in out.iter_mut().zip(points) {
-            let z2 = z * z;
-            let tr2 = t2 * (x * x + y * y);
-            let below = if t >= 0.0 {
-                *z <= 0.0 || z2 <= tr2
-            } else {
-                *z < 0.0 && z2 >= tr2
-            };
-            let close = (z2 - tr2).abs() < MARGIN * (z2 + tr2) || z2 + tr2 == 0.0;
-            *o += below as u8;
-            *o |= (close as u8) << 7;
+    let mut slope = [0f32; BLOCK];
+    for (k, block) in out.chunks_mut(BLOCK).enumerate() {
+        let base = k * BLOCK;
+        let m = block.len();
+        let (xs, ys, zs) = (
+            &scan.x[base..base + m],
+            &scan.y[base..base + m],
+            &scan.z[base..base + m],
+        );
+        for (((s, x), y), z) in slope.iter_mut().zip(xs).zip(ys).zip(zs) {
+            *s = z / (x * x + y * y).sqrt();
         }
-    }
-    for (i, o) in out.iter_mut().enumerate() {
-        if *o & UNSURE != 0 {
-            let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
-            *o = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
+        let mut unsure = 0u8;
+        for &(t, margin) in &tans {
+            for (o, &s) in block.iter_mut().zip(&slope[..m]) {
+                let d = (s - t).abs();
+                let close = d < margin || d.is_nan();
+                *o = (*o + (s <= t) as u8) | ((close as u8) << 7);
+            }
+        }
+        for &o in block.iter() {
+            unsure |= o;
+        }
+        if unsure & UNSURE == 0 {
+            continue;
+        }
+        for (j, o) in block.iter_mut().enumerate() {
+            if *o & UNSURE != 0 {
+                let i = base + j;
+                let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
+                *o = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
+            }
         }
     }
     out
+}
+
+/// The end of the run of equal groups that starts at `start`: whole 16-group chunks are compared
+/// branch-free (the compiler vectorises it), the last one group by group.
+fn run_end<G: Copy + PartialEq>(groups: &[G], start: usize) -> usize {
+    let g = groups[start];
+    let mut i = start + 1;
+    for chunk in groups[i..].chunks_exact(16) {
+        if chunk.iter().fold(false, |any, &v| any | (v != g)) {
+            break;
+        }
+        i += 16;
+    }
+    while i < groups.len() && groups[i] == g {
+        i += 1;
+    }
+    i
 }
 
 /// The points of each of `k` groups as segments of consecutive indices, in input order.
@@ -79,11 +125,10 @@ pub fn group_runs<G: Copy + PartialEq + Into<u32>>(
 ) -> Vec<Picks> {
     let mut out = vec![Picks::default(); k];
     let mut start = 0;
-    for i in 1..=groups.len() {
-        if i == groups.len() || groups[i] != groups[start] {
-            out[groups[start].into() as usize].push_run(from_b, start, i - start);
-            start = i;
-        }
+    while start < groups.len() {
+        let end = run_end(groups, start);
+        out[groups[start].into() as usize].push_run(from_b, start, end - start);
+        start = end;
     }
     out
 }
@@ -163,6 +208,40 @@ mod tests {
             bounds_deg(4, -25.0, 3.0),
             vec![3.0, -4.0, -11.0, -18.0, -25.0]
         );
+    }
+    #[test]
+    fn fast_areas_equal_the_exact_rule_on_random_points() {
+        // both presets (nuScenes' n = 4 has a bound at exactly 0°), every n the CLI offers by default
+        let mut rng = crate::rng::Rng::new(7);
+        let mut scan = Scan::default();
+        for k in 0..200_000 {
+            let rho = rng.range(0.0, 80.0) as f32;
+            let a = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+            scan.x.push(rho * a.cos() as f32);
+            scan.y.push(rho * a.sin() as f32);
+            let z = match k % 3 {
+                0 => rng.range(-40.0, 20.0) as f32,
+                1 => (rho as f64 * rng.range(-0.6, 0.3)) as f32,
+                _ => 0.0,
+            };
+            scan.z.push(z);
+            scan.intensity.push(0.0);
+        }
+        for (down, up) in [(-25.0, 3.0), (-30.0, 10.0)] {
+            let (lo, hi) = (
+                (f64::to_radians(down) + 1e-5) as f32,
+                (f64::to_radians(up) - 1e-5) as f32,
+            );
+            for n in 2..=8 {
+                let rad = bounds_rad(&bounds_deg(n, down, up));
+                let fast = areas(&scan, n, down, up);
+                for (i, &f) in fast.iter().enumerate() {
+                    let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
+                    let exact = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
+                    assert_eq!(f, exact, "n = {n}, point {i}");
+                }
+            }
+        }
     }
     #[test]
     fn fast_areas_equal_the_exact_rule_near_every_bound() {

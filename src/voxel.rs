@@ -70,26 +70,54 @@ pub fn cell(x: f32, y: f32, z: f32, spec: &VoxelSpec, k: &CellConsts) -> [i32; 3
 /// The cell of every point: a branch-free pass with the phi estimate, then the exact evaluation
 /// for the few points whose estimate lies near a phi cell boundary.
 pub fn cells(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]> {
+    crate::fastmath::vectorised(
+        #[inline(always)]
+        || cells_impl(x, y, z, spec),
+    )
+}
+
+#[inline(always)]
+fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]> {
+    const BLOCK: usize = 256;
     let k = CellConsts::new(spec);
     let n = x.len();
     let (pmin, pmax) = (spec.min[1] as f32, spec.max[1] as f32);
+    // the quotient is >= 0 (or NaN, which both give 0), so the floor is a truncation
     let index = |a: usize, v: f64| {
-        floor_f64((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / k.interval[a]) as i32
+        ((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / k.interval[a]) as i32
     };
-    // pass 1, branch-free: rho and z cells in f64 as numpy, the phi cell from the estimate
-    let mut phi = vec![0f32; n];
-    for ((p, x), y) in phi.iter_mut().zip(x).zip(y) {
-        *p = (fast_atan2(*y, *x).clamp(pmin, pmax) - pmin) / k.phi_interval;
-    }
-    let mut out: Vec<[i32; 3]> = Vec::with_capacity(n);
+    let mut out = vec![[0i32; 3]; n];
     let mut unsure = Vec::new();
-    for (i, (((x, y), z), &fast)) in x.iter().zip(y).zip(z).zip(&phi).enumerate() {
-        let rho = (x * x + y * y).sqrt();
-        let f = (fast as i32) as f32;
-        if !(fast - f > k.phi_margin && f + 1.0 - fast > k.phi_margin) {
-            unsure.push(i);
+    let (mut rc, mut pc, mut zc, mut near) =
+        ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
+    for (b, block) in out.chunks_mut(BLOCK).enumerate() {
+        let base = b * BLOCK;
+        let m = block.len();
+        // branch-free, one plain array per value: rho and z cells in f64 as numpy, the phi cell
+        // from the estimate, and a flag where the estimate lies near a phi cell boundary
+        let phi = pc.iter_mut().zip(&mut near);
+        for ((x, y), (p, nr)) in x[base..base + m].iter().zip(&y[base..base + m]).zip(phi) {
+            let fast = (fast_atan2(*y, *x).clamp(pmin, pmax) - pmin) / k.phi_interval;
+            let f = (fast as i32) as f32;
+            *nr = !(fast - f > k.phi_margin && f + 1.0 - fast > k.phi_margin) as i32;
+            *p = f as i32;
         }
-        out.push([index(0, rho as f64), f as i32, index(2, *z as f64)]);
+        for ((x, y), r) in x[base..base + m]
+            .iter()
+            .zip(&y[base..base + m])
+            .zip(&mut rc)
+        {
+            *r = index(0, (x * x + y * y).sqrt() as f64);
+        }
+        for (z, zv) in z[base..base + m].iter().zip(&mut zc) {
+            *zv = index(2, *z as f64);
+        }
+        for (j, o) in block.iter_mut().enumerate() {
+            *o = [rc[j], pc[j], zc[j]];
+        }
+        if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
+            unsure.extend((0..m).filter(|&j| near[j] != 0).map(|j| base + j));
+        }
     }
     for i in unsure {
         out[i][1] = index(1, crate::project::atan2_f32(y[i], x[i]) as f64);

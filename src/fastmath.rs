@@ -59,6 +59,28 @@ pub fn floor_f64(v: f64) -> f64 {
     }
 }
 
+/// floor(v) as i32 for |v| < 2^22, by float arithmetic only (rounding with the 1.5·2^23 magic
+/// number, whose bits then hold the integer), so that it vectorises where a saturating `as i32`
+/// does not. Larger values are clamped to ±2^22 first; NaN gives −2^22.
+#[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min, unlike clamp, turn NaN into a number
+pub fn floor_i32(v: f32) -> i32 {
+    const MAGIC: f32 = 12_582_912.0; // 1.5 · 2^23
+    let v = v.max(-4_194_304.0).min(4_194_304.0);
+    let r = ((v + MAGIC).to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32);
+    r - ((r as f32) > v) as i32
+}
+
+/// floor(q) as i32 for 0 <= q < 2^31 (NaN gives 0), vectorisable like [`floor_i32`].
+#[inline(always)]
+#[allow(clippy::manual_clamp)] // max/min, unlike clamp, turn NaN into a number
+pub fn floor_nonneg_f64(q: f64) -> i32 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+    let q = q.max(0.0).min(2_147_483_647.0);
+    let r = (q + MAGIC).to_bits() as i32;
+    r - ((r as f64) > q) as i32
+}
+
 /// floor(v) computed from an estimate `fast` within `margin` of v: the estimate's floor when it is
 /// safely inside an integer interval, else `exact()`'s floor.
 #[inline]
@@ -149,5 +171,20 @@ mod tests {
         ] {
             assert_eq!(floor_f32(v), v.floor());
         }
+        for k in 0..200_000 {
+            let v = match k % 3 {
+                0 => rng.range(-3000.0, 3000.0) as f32,
+                1 => (k as f32 / 8.0) - 10_000.0,
+                _ => rng.range(-4e6, 4e6) as f32,
+            };
+            assert_eq!(floor_i32(v), v.floor() as i32, "{v}");
+            let q = rng.range(0.0, 1000.0) * (k % 7) as f64;
+            let q = if k % 5 == 0 { q.round() } else { q };
+            assert_eq!(floor_nonneg_f64(q), q.floor() as i32, "{q}");
+        }
+        assert_eq!(floor_i32(f32::NAN), -4_194_304);
+        assert_eq!(floor_i32(1e30), 4_194_304);
+        assert_eq!(floor_nonneg_f64(f64::NAN), 0);
+        assert_eq!(floor_nonneg_f64(-1.0), 0);
     }
 }

@@ -11,7 +11,7 @@
 //! boundary point one column (glibc's does on one point of the real SemanticKITTI scan). Only points
 //! near a pixel boundary need that exact evaluation; the others are placed by a bounded estimate.
 
-use crate::fastmath::{fast_atan2, floor_f32, floor_or_exact, ATAN2_MAX_ERR};
+use crate::fastmath::{fast_atan2, floor_f32, floor_i32, floor_or_exact, ATAN2_MAX_ERR};
 use crate::scan::Scan;
 
 /// How rows are chosen.
@@ -146,13 +146,13 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
     let (wmax, hmax) = ((w - 1) as i32, (h - 1) as i32);
     let mut depth = vec![0f32; n];
     let mut point_pixel = vec![[0i32; 2]; n];
-    let mut flagged: Vec<u32> = Vec::new();
+    let mut owner = vec![u64::MAX; h * w];
     let (inv_pi, inv_fov) = (1.0 / PI, 1.0 / c.fov);
     let (mut colf, mut rowf) = ([0f32; BLOCK], [0f32; BLOCK]);
     let (mut rows, mut cols, mut near) = ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
+    // the floor, and whether v lies within m of an integer (or is NaN)
     let floor_near = |v: f32, m: f32| {
-        let t = v as i32;
-        let f = t - ((t as f32) > v) as i32;
+        let f = floor_i32(v);
         let ff = f as f32;
         (f, !(v - ff > m && ff + 1.0 - v > m))
     };
@@ -182,39 +182,39 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
             rows[j] = fr.clamp(0, hmax);
             near[j] = (nc | (nr & !ring_rows)) as i32;
         }
-        for (px, (&r, &c)) in pixels.iter_mut().zip(rows.iter().zip(&cols)) {
-            *px = [r, c];
-        }
+        // the exact formulas for the flagged points (well under 1 %)
         if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
-            let close = (0..m).filter(|&j| near[j] != 0).map(|j| (base + j) as u32);
-            flagged.extend(close);
+            for j in (0..m).filter(|&j| near[j] != 0) {
+                let i = base + j;
+                let cf = 0.5f32 * (-atan2_f32(scan.y[i], scan.x[i]) / PI + 1.0f32) * c.w;
+                let pitch = asin_f32(scan.z[i] / (depth[j] + 1e-8f32));
+                let rf = (1.0f32 - (pitch + c.fov_down_abs) / c.fov) * c.h;
+                rows[j] = clamp_index(floor_f32(rf), h);
+                cols[j] = clamp_index(floor_f32(cf), w);
+            }
+        }
+        if ring_rows {
+            let ring = scan.ring.as_deref().map(|r| &r[base..base + m]);
+            for (j, row) in rows[..m].iter_mut().enumerate() {
+                let r = ring.map_or(0, |r| r[j] as i64);
+                *row = (h as i64 - 1 - r).clamp(0, h as i64 - 1) as i32;
+            }
+        }
+        // the block's points claim their pixels while they are in cache. A pixel keeps the least
+        // (depth bits, index) key: depths are >= 0, so their bits order like the depths, and at
+        // equal depth the lowest index wins
+        for (j, (px, &d)) in pixels.iter_mut().zip(depth.iter()).enumerate() {
+            let (r, col) = (rows[j], cols[j]);
+            *px = [r, col];
+            let key = (d.to_bits() as u64) << 32 | (base + j) as u64;
+            let slot = &mut owner[r as usize * w + col as usize];
+            *slot = (*slot).min(key);
         }
     }
-    // the exact formulas for the flagged points
-    for i in flagged.into_iter().map(|i| i as usize) {
-        let cf = 0.5f32 * (-atan2_f32(scan.y[i], scan.x[i]) / PI + 1.0f32) * c.w;
-        let pitch = asin_f32(scan.z[i] / (depth[i] + 1e-8f32));
-        let rf = (1.0f32 - (pitch + c.fov_down_abs) / c.fov) * c.h;
-        point_pixel[i] = [clamp_index(floor_f32(rf), h), clamp_index(floor_f32(cf), w)];
-    }
-    if ring_rows {
-        let ring = scan.ring.as_deref();
-        for (i, px) in point_pixel.iter_mut().enumerate() {
-            let r = ring.map_or(0, |r| r[i] as i64);
-            px[0] = (h as i64 - 1 - r).clamp(0, h as i64 - 1) as i32;
-        }
-    }
-    // branch-free: the pixel's best depth sits beside its index, so no load through the index;
-    // strictly closer wins, so at equal depth the lowest index stays
-    let mut index = vec![-1i32; h * w];
-    let mut best = vec![0f32; h * w];
-    for (i, (px, &d)) in point_pixel.iter().zip(&depth).enumerate() {
-        let p = px[0] as usize * w + px[1] as usize;
-        let (slot, b) = (index[p], best[p]);
-        let take = (slot < 0) | (d < b);
-        index[p] = if take { i as i32 } else { slot };
-        best[p] = if take { d } else { b };
-    }
+    let index = owner
+        .iter()
+        .map(|&k| if k == u64::MAX { -1 } else { k as u32 as i32 })
+        .collect();
     RangeImage {
         height: h,
         width: w,
@@ -235,12 +235,23 @@ impl RangeImage {
     #[inline(always)]
     fn channels_impl(&self, scan: &Scan) -> Vec<f32> {
         let hw = self.height * self.width;
-        let mut out = Vec::with_capacity(5 * hw);
-        // one plane at a time: sequential writes, one source column per pass; an empty pixel's
-        // index (−1) is out of every column's bounds
-        for col in [&self.depth, &scan.x, &scan.y, &scan.z, &scan.intensity] {
-            let value = |&o: &i32| col.get(o as usize).copied().unwrap_or(-1.0);
-            out.extend(self.index.iter().map(value));
+        let mut out = vec![0f32; 5 * hw];
+        let (r, rest) = out.split_at_mut(hw);
+        let (x, rest) = rest.split_at_mut(hw);
+        let (y, rest) = rest.split_at_mut(hw);
+        let (z, i) = rest.split_at_mut(hw);
+        let planes = r
+            .iter_mut()
+            .zip(x.iter_mut())
+            .zip(y.iter_mut().zip(z.iter_mut()))
+            .zip(i.iter_mut());
+        for ((((r, x), (y, z)), i), &o) in planes.zip(&self.index) {
+            let o = o as usize;
+            *r = self.depth.get(o).copied().unwrap_or(-1.0);
+            *x = scan.x.get(o).copied().unwrap_or(-1.0);
+            *y = scan.y.get(o).copied().unwrap_or(-1.0);
+            *z = scan.z.get(o).copied().unwrap_or(-1.0);
+            *i = scan.intensity.get(o).copied().unwrap_or(-1.0);
         }
         out
     }

@@ -3,7 +3,9 @@
 //! f64 bounds), floored. Each occupied cell takes the majority class of its points, ties to the
 //! lowest class; by default the ignore class only wins a cell none of whose points is labeled.
 
-use crate::fastmath::{fast_atan2, floor_f32, floor_f64, ATAN2_MAX_ERR};
+use crate::fastmath::{
+    fast_atan2, floor_f32, floor_f64, floor_i32, floor_nonneg_f64, ATAN2_MAX_ERR,
+};
 
 /// Grid size and bounds.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -82,9 +84,9 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
     let k = CellConsts::new(spec);
     let n = x.len();
     let (pmin, pmax) = (spec.min[1] as f32, spec.max[1] as f32);
-    // the quotient is >= 0 (or NaN, which both give 0), so the floor is a truncation
+    // the quotient is >= 0 (NaN gives 0, as `floor(NaN) as i32` does)
     let index = |a: usize, v: f64| {
-        ((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / k.interval[a]) as i32
+        floor_nonneg_f64((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / k.interval[a])
     };
     let mut out = vec![[0i32; 3]; n];
     let mut unsure = Vec::new();
@@ -98,9 +100,10 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
         let phi = pc.iter_mut().zip(&mut near);
         for ((x, y), (p, nr)) in x[base..base + m].iter().zip(&y[base..base + m]).zip(phi) {
             let fast = (fast_atan2(*y, *x).clamp(pmin, pmax) - pmin) / k.phi_interval;
-            let f = (fast as i32) as f32;
+            let fi = floor_i32(fast);
+            let f = fi as f32;
             *nr = !(fast - f > k.phi_margin && f + 1.0 - fast > k.phi_margin) as i32;
-            *p = f as i32;
+            *p = fi;
         }
         for ((x, y), r) in x[base..base + m]
             .iter()
@@ -125,25 +128,33 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
     out
 }
 
-/// LSD radix sort of packed (cell key << 8 | label) values whose keys use `key_bits` bits.
+/// LSD radix sort of packed (cell key << 8 | label) values whose keys use `key_bits` bits, by
+/// 11-bit digits (two passes for the LaserMix grid's 20-bit keys), all histograms counted in one
+/// pass first.
 fn radix_sort(v: &mut Vec<u64>, key_bits: u32) {
+    const DIGIT: u32 = 11;
+    const RADIX: usize = 1 << DIGIT;
+    let passes = key_bits.div_ceil(DIGIT).max(1) as usize;
+    let digit = |x: u64, p: usize| ((x >> (8 + DIGIT as usize * p)) as usize) & (RADIX - 1);
+    let mut counts = vec![[0usize; RADIX]; passes];
+    for &x in v.iter() {
+        for (p, c) in counts.iter_mut().enumerate() {
+            c[digit(x, p)] += 1;
+        }
+    }
     let mut tmp = vec![0u64; v.len()];
-    let mut shift = 8;
-    while shift < 8 + key_bits {
-        let mut count = [0usize; 257];
-        for &x in v.iter() {
-            count[((x >> shift) & 0xFF) as usize + 1] += 1;
-        }
-        for i in 0..256 {
-            count[i + 1] += count[i];
+    for (p, count) in counts.iter_mut().enumerate() {
+        // exclusive prefix sums: where each digit's values start
+        let mut sum = 0;
+        for c in count.iter_mut() {
+            (*c, sum) = (sum, sum + *c);
         }
         for &x in v.iter() {
-            let d = ((x >> shift) & 0xFF) as usize;
+            let d = digit(x, p);
             tmp[count[d]] = x;
             count[d] += 1;
         }
         std::mem::swap(v, &mut tmp);
-        shift += 8;
     }
 }
 
@@ -165,32 +176,39 @@ pub fn voxelize(
         .collect();
     let cells_total = spec.grid.iter().map(|&g| g as u64).product::<u64>().max(2);
     radix_sort(&mut packed, 64 - (cells_total - 1).leading_zeros());
-    let keyed: Vec<(u64, u8)> = packed.iter().map(|&p| (p >> 8, (p & 0xFF) as u8)).collect();
     let mut cells = Vec::new();
     let mut out_labels = Vec::new();
     let mut counts = [0u32; 256];
     let mut i = 0;
-    while i < keyed.len() {
-        let k = keyed[i].0;
-        let mut j = i;
-        while j < keyed.len() && keyed[j].0 == k {
-            counts[keyed[j].1 as usize] += 1;
-            j += 1;
-        }
-        // majority among the labels present in the cell; ties to the lowest class; ignore (0)
-        // votes only under vote_ignore, and otherwise wins only an all-ignore cell
-        let mut best = 0u8;
-        let mut best_n = 0;
-        for e in &keyed[i..j] {
-            let (c, cnt) = (e.1, counts[e.1 as usize]);
-            if (c != 0 || spec.vote_ignore) && (cnt > best_n || (cnt == best_n && c < best)) {
-                best_n = cnt;
-                best = c;
+    while i < packed.len() {
+        let k = packed[i] >> 8;
+        let run = packed[i..].iter().position(|&p| p >> 8 != k);
+        let j = run.map_or(packed.len(), |r| i + r);
+        let cell = &packed[i..j];
+        let first = cell[0] as u8;
+        // one label (the common case) wins its cell, whatever it is
+        let best = if cell.iter().all(|&p| p as u8 == first) {
+            first
+        } else {
+            // majority among the labels present; ties to the lowest class; ignore (0) votes
+            // only under vote_ignore, and otherwise wins only an all-ignore cell
+            for &p in cell {
+                counts[p as u8 as usize] += 1;
             }
-        }
-        for e in &keyed[i..j] {
-            counts[e.1 as usize] = 0;
-        }
+            let mut best = 0u8;
+            let mut best_n = 0;
+            for &p in cell {
+                let (c, cnt) = (p as u8, counts[p as u8 as usize]);
+                if (c != 0 || spec.vote_ignore) && (cnt > best_n || (cnt == best_n && c < best)) {
+                    best_n = cnt;
+                    best = c;
+                }
+            }
+            for &p in cell {
+                counts[p as u8 as usize] = 0;
+            }
+            best
+        };
         let zc = (k % gz) as i32;
         let ac = ((k / gz) % ga) as i32;
         let rc = (k / gz / ga) as i32;
@@ -273,6 +291,41 @@ mod tests {
             voxelize(&x[..2], &y[..2], &z[..2], Some(&[0, 0]), &spec(false)).labels,
             vec![0]
         );
+    }
+    #[test]
+    fn votes_equal_a_naive_count_on_random_points() {
+        let mut rng = crate::rng::Rng::new(11);
+        let n = 50_000;
+        let mut pts = [vec![], vec![], vec![]];
+        let mut labels = vec![];
+        for _ in 0..n {
+            // few distinct cells, so that most cells get several points and mixed labels
+            pts[0].push(rng.range(2.0, 4.0) as f32);
+            pts[1].push(rng.range(2.0, 4.0) as f32);
+            pts[2].push(rng.range(-1.0, 1.0) as f32);
+            labels.push((rng.range(0.0, 4.0) as u8).min(3));
+        }
+        for vote_ignore in [false, true] {
+            let v = voxelize(&pts[0], &pts[1], &pts[2], Some(&labels), &spec(vote_ignore));
+            let mut naive = std::collections::BTreeMap::<[i32; 3], [u32; 4]>::new();
+            for (c, &l) in v.point_cell.iter().zip(&labels) {
+                naive.entry(*c).or_default()[l as usize] += 1;
+            }
+            assert_eq!(v.cells, naive.keys().copied().collect::<Vec<_>>());
+            let want: Vec<u8> = naive
+                .values()
+                .map(|counts| {
+                    let voters = if vote_ignore { 0 } else { 1 };
+                    // the lowest class among the most voted, else ignore
+                    (voters..4)
+                        .filter(|&c| counts[c] > 0)
+                        .max_by_key(|&c| (counts[c], std::cmp::Reverse(c)))
+                        .unwrap_or(0) as u8
+                })
+                .collect();
+            assert_eq!(v.labels, want, "vote_ignore = {vote_ignore}");
+            assert!(v.cells.len() > 100 && v.cells.len() < n / 5);
+        }
     }
     #[test]
     fn cells_are_sorted_and_unique() {

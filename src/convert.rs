@@ -236,8 +236,11 @@ pub fn convert_scan(
         let (h, w) = (rs.height, rs.width);
         npy::write(&dir.join("range.npy"), &[5, h, w], &img.channels(scan))?;
         npy::write(&dir.join("range_index.npy"), &[h, w], &img.index)?;
-        let flat: Vec<i32> = img.point_pixel.iter().flatten().copied().collect();
-        npy::write(&dir.join("point_pixel.npy"), &[n, 2], &flat)?;
+        npy::write(
+            &dir.join("point_pixel.npy"),
+            &[n, 2],
+            img.point_pixel.as_flattened(),
+        )?;
         if let Some(c) = &classes {
             let out: Vec<u8> = c.iter().map(|&c| out_index(c)).collect();
             npy::write(
@@ -250,10 +253,10 @@ pub fn convert_scan(
     }
     if let Some(vs) = &spec.voxel {
         let vox = voxelize(&scan.x, &scan.y, &scan.z, classes.as_deref(), vs);
-        let flat: Vec<i32> = vox.point_cell.iter().flatten().copied().collect();
-        npy::write(&dir.join("voxel_coord.npy"), &[n, 3], &flat)?;
-        let cells: Vec<i32> = vox.cells.iter().flatten().copied().collect();
-        npy::write(&dir.join("voxel_cells.npy"), &[vox.cells.len(), 3], &cells)?;
+        let coord = vox.point_cell.as_flattened();
+        npy::write(&dir.join("voxel_coord.npy"), &[n, 3], coord)?;
+        let cells = vox.cells.as_flattened();
+        npy::write(&dir.join("voxel_cells.npy"), &[vox.cells.len(), 3], cells)?;
         if classes.is_some() {
             let labels: Vec<u8> = vox.labels.iter().map(|&c| out_index(c)).collect();
             npy::write(&dir.join("voxel_label.npy"), &[labels.len()], &labels)?;

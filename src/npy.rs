@@ -4,13 +4,19 @@
 use crate::error::{Error, Result};
 use std::path::Path;
 
-/// An element type lasermix writes.
-pub trait Element: Copy {
+mod sealed {
+    /// Only the primitive numbers below are elements (`write` relies on it).
+    pub trait Sealed {}
+}
+
+/// An element type lasermix writes: a primitive number (see [`write`]).
+pub trait Element: Copy + sealed::Sealed {
     const DESCR: &'static str;
     fn put(self, out: &mut Vec<u8>);
 }
 macro_rules! element {
     ($t:ty, $d:expr) => {
+        impl sealed::Sealed for $t {}
         impl Element for $t {
             const DESCR: &'static str = $d;
             fn put(self, out: &mut Vec<u8>) {
@@ -61,9 +67,22 @@ pub fn encode<T: Element>(shape: &[usize], data: &[T]) -> Vec<u8> {
     out
 }
 
-/// Writes `data` as a `.npy` file atomically.
+/// Writes `data` as a `.npy` file atomically, straight from memory on little-endian machines.
 pub fn write<T: Element>(path: &Path, shape: &[usize], data: &[T]) -> Result<()> {
-    crate::atomic::write(path, &encode(shape, data))
+    if cfg!(target_endian = "big") {
+        return crate::atomic::write(path, &encode(shape, data));
+    }
+    // SAFETY: every `Element` is a primitive number (no padding, every byte initialised); its
+    // in-memory bytes on a little-endian machine are exactly the `.npy` data.
+    let bytes = unsafe {
+        std::slice::from_raw_parts(data.as_ptr().cast::<u8>(), std::mem::size_of_val(data))
+    };
+    debug_assert_eq!(shape.iter().product::<usize>(), data.len());
+    let head = header(T::DESCR, shape);
+    crate::atomic::write_with(path, |w| {
+        w.write_all(&head)?;
+        w.write_all(bytes)
+    })
 }
 
 /// A parsed `.npy` header: dtype descriptor, shape and where the data start.
@@ -128,6 +147,25 @@ pub fn read(path: &Path) -> Result<(Header, Vec<u8>)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[test]
+    fn written_files_equal_the_encoded_bytes() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("a.npy");
+        write(&p, &[2, 2], &[1.5f32, -1.0, 3.25, 1e-30]).unwrap();
+        assert_eq!(
+            std::fs::read(&p).unwrap(),
+            encode(&[2, 2], &[1.5f32, -1.0, 3.25, 1e-30])
+        );
+        write(&p, &[3], &[-7i32, 0, 1 << 30]).unwrap();
+        assert_eq!(
+            std::fs::read(&p).unwrap(),
+            encode(&[3], &[-7i32, 0, 1 << 30])
+        );
+        write(&p, &[2], &[65535u16, 258]).unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), encode(&[2], &[65535u16, 258]));
+        write(&p, &[2], &[9u8, 255]).unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), encode(&[2], &[9u8, 255]));
+    }
     #[test]
     fn header_is_64_aligned_and_parses_back() {
         let bytes = encode(&[5, 64, 2048], &vec![0f32; 5 * 64 * 2048]);

@@ -286,26 +286,79 @@ mod tests {
         assert_eq!(px(1.0, 0.0, 10.0)[0], 0);
         assert_eq!(px(1.0, 0.0, -10.0)[0], 63);
     }
-    #[test]
-    fn wide_and_baseline_builds_agree() {
+    fn synth(kind: crate::dataset::Kind) -> Scan {
         let opts = crate::synth::SynthOptions {
-            kind: crate::dataset::Kind::SemanticKitti,
+            kind,
             sequences: 1,
             scans_per_sequence: 1,
             seed: 3,
             columns: None,
         };
-        let scan = crate::synth::synth_scan(&opts, &crate::synth::sequence_scene(&opts, 0), 0, 0);
-        let wide = project(&scan, &kitti());
-        let base = crate::fastmath::with_baseline(|| project(&scan, &kitti()));
-        assert!(wide.filled() > 50_000);
-        assert_eq!(wide, base);
-        let base_channels = crate::fastmath::with_baseline(|| base.channels(&scan));
-        assert_eq!(wide.channels(&scan), base_channels);
+        crate::synth::synth_scan(&opts, &crate::synth::sequence_scene(&opts, 0), 0, 0)
+    }
+    /// The reference formulas for every point, then the closest point per pixel (lowest index at
+    /// equal depth), without estimates, blocks or keys.
+    fn naive(scan: &Scan, spec: &RangeSpec) -> RangeImage {
+        use std::f32::consts::PI;
+        let c = Consts::new(spec);
+        let (h, w) = (spec.height, spec.width);
+        let mut img = RangeImage {
+            height: h,
+            width: w,
+            point_pixel: vec![],
+            depth: vec![],
+            index: vec![-1; h * w],
+        };
+        for i in 0..scan.len() {
+            let (x, y, z) = (scan.x[i], scan.y[i], scan.z[i]);
+            let depth = (x * x + y * y + z * z).sqrt();
+            let col = (0.5f32 * (-atan2_f32(y, x) / PI + 1.0f32) * c.w).floor();
+            let pitch = asin_f32(z / (depth + 1e-8f32));
+            let row = match spec.rows {
+                Rows::Inclination => clamp_index(
+                    ((1.0f32 - (pitch + c.fov_down_abs) / c.fov) * c.h).floor(),
+                    h,
+                ),
+                Rows::Ring => (h as i64 - 1 - scan.ring.as_ref().unwrap()[i] as i64)
+                    .clamp(0, h as i64 - 1) as i32,
+            };
+            img.point_pixel.push([row, clamp_index(col, w)]);
+            img.depth.push(depth);
+        }
+        for (i, px) in img.point_pixel.iter().enumerate() {
+            let slot = &mut img.index[px[0] as usize * w + px[1] as usize];
+            if *slot < 0 || img.depth[i] < img.depth[*slot as usize] {
+                *slot = i as i32;
+            }
+        }
+        img
+    }
+    #[test]
+    fn projection_equals_the_reference_formulas_in_wide_and_baseline_builds() {
+        use crate::dataset::Kind;
+        for kind in [Kind::SemanticKitti, Kind::NuScenes] {
+            let scan = synth(kind);
+            let spec = crate::convert::presets(kind).0;
+            let want = naive(&scan, &spec);
+            let wide = project(&scan, &spec);
+            let base = crate::fastmath::with_baseline(|| project(&scan, &spec));
+            assert!(wide.filled() > scan.len() / 4, "{kind:?}");
+            assert_eq!(wide, want, "{kind:?}");
+            assert_eq!(base, want, "{kind:?}");
+            let base_channels = crate::fastmath::with_baseline(|| base.channels(&scan));
+            assert_eq!(wide.channels(&scan), base_channels);
+        }
+        let scan = synth(Kind::SemanticKitti);
         let areas = |s: &Scan| crate::mix::lasermix::areas(s, 5, -25.0, 3.0);
         assert_eq!(
             areas(&scan),
             crate::fastmath::with_baseline(|| areas(&scan))
+        );
+        let vs = crate::convert::presets(Kind::SemanticKitti).1;
+        let cells = |s: &Scan| crate::voxel::cells(&s.x, &s.y, &s.z, &vs);
+        assert_eq!(
+            cells(&scan),
+            crate::fastmath::with_baseline(|| cells(&scan))
         );
     }
     #[test]

@@ -20,7 +20,7 @@ pub fn read_bin(path: &Path) -> Result<Scan> {
 
 /// Reads a `.label` file; its count must equal `points`.
 pub fn read_label(path: &Path, points: usize) -> Result<Vec<u32>> {
-    let bytes = super::map_file(path)?;
+    let bytes = super::map_whole_file(path)?;
     if bytes.len() % 4 != 0 {
         return Err(Error::BadSize {
             path: path.to_path_buf(),

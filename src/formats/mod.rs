@@ -10,17 +10,30 @@ pub mod pointcloud2;
 use crate::error::{Error, Result};
 use std::path::Path;
 
-/// Maps a file read-only (empty files give an empty slice).
+/// Maps a file read-only (empty files give an empty slice). Pages are faulted in as they are read:
+/// right for recordings of many gigabytes, of which a reader may want one topic.
 pub(crate) fn map_file(path: &Path) -> Result<Mapped> {
+    map(path, false)
+}
+
+/// Maps a small file (a scan's points or labels) read-only with every page faulted in at once:
+/// faulting a few MB in 4 KiB at a time costs more than reading them.
+pub(crate) fn map_whole_file(path: &Path) -> Result<Mapped> {
+    map(path, true)
+}
+
+fn map(path: &Path, populate: bool) -> Result<Mapped> {
     let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
     if len == 0 {
         return Ok(Mapped::Empty);
     }
+    let mut options = memmap2::MmapOptions::new();
+    if populate {
+        options.populate();
+    }
     // SAFETY: the map is read-only; datasets are not modified while lasermix reads them.
-    // Populated up front: faulting a few MB in 4 KiB at a time costs more than reading them.
-    let map = unsafe { memmap2::MmapOptions::new().populate().map(&file) }
-        .map_err(|e| Error::io(path, e))?;
+    let map = unsafe { options.map(&file) }.map_err(|e| Error::io(path, e))?;
     Ok(Mapped::Map(map))
 }
 
@@ -41,7 +54,7 @@ impl std::ops::Deref for Mapped {
 
 /// Decodes little-endian f32 records of `fields` floats into columns; `size` is validated first.
 pub(crate) fn read_f32_records(path: &Path, fields: usize) -> Result<Vec<Vec<f32>>> {
-    let bytes = map_file(path)?;
+    let bytes = map_whole_file(path)?;
     let record = fields * 4;
     if bytes.len() % record != 0 {
         return Err(Error::BadSize {

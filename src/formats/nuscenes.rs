@@ -34,7 +34,7 @@ pub fn read_pcd_bin(path: &Path) -> Result<Scan> {
 
 /// Reads a `_lidarseg.bin`; its count must equal `points`.
 pub fn read_lidarseg(path: &Path, points: usize) -> Result<Vec<u32>> {
-    let bytes = super::map_file(path)?;
+    let bytes = super::map_whole_file(path)?;
     if bytes.len() != points {
         return Err(Error::CountMismatch {
             path: path.to_path_buf(),

@@ -55,7 +55,7 @@ fn python_with_numpy() -> bool {
         .map(|o| o.status.success())
         .unwrap_or(false);
     if !ok {
-        eprintln!("SKIP: python3 with numpy is absent; the numpy cross-check does not run");
+        common::skip("python3 with numpy is absent; the numpy cross-check does not run");
     }
     ok
 }

@@ -363,7 +363,7 @@ fn mmdet3d_pickles_load_in_python() {
         .output()
         .is_err()
     {
-        eprintln!("SKIP: python3 is absent; the pickles are not loaded");
+        common::skip("python3 is absent; the pickles are not loaded");
         return;
     }
     let script = r#"

@@ -11,12 +11,19 @@ pub fn shared(rel: &str) -> Option<PathBuf> {
     if p.exists() {
         Some(p)
     } else {
-        eprintln!(
-            "SKIP: {} is absent (real sample data not available here)",
+        skip(&format!(
+            "{} is absent (real sample data not available here)",
             p.display()
-        );
+        ));
         None
     }
+}
+
+/// Says why a test skips, on the real stderr: libtest captures `eprintln!` of passing tests, but
+/// not writes to the stderr handle, so the message shows in CI logs.
+pub fn skip(why: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIP: {why}");
 }
 
 #[macro_export]

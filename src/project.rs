@@ -235,8 +235,10 @@ impl RangeImage {
     #[inline(always)]
     fn channels_impl(&self, scan: &Scan) -> Vec<f32> {
         let hw = self.height * self.width;
-        let mut out = vec![0f32; 5 * hw];
-        let (r, rest) = out.split_at_mut(hw);
+        assert_eq!(self.index.len(), hw);
+        let mut out: Vec<f32> = Vec::with_capacity(5 * hw);
+        let spare = &mut out.spare_capacity_mut()[..5 * hw];
+        let (r, rest) = spare.split_at_mut(hw);
         let (x, rest) = rest.split_at_mut(hw);
         let (y, rest) = rest.split_at_mut(hw);
         let (z, i) = rest.split_at_mut(hw);
@@ -245,14 +247,17 @@ impl RangeImage {
             .zip(x.iter_mut())
             .zip(y.iter_mut().zip(z.iter_mut()))
             .zip(i.iter_mut());
+        // one pass over the pixels, five planes; an empty pixel's index (−1) is out of bounds
         for ((((r, x), (y, z)), i), &o) in planes.zip(&self.index) {
             let o = o as usize;
-            *r = self.depth.get(o).copied().unwrap_or(-1.0);
-            *x = scan.x.get(o).copied().unwrap_or(-1.0);
-            *y = scan.y.get(o).copied().unwrap_or(-1.0);
-            *z = scan.z.get(o).copied().unwrap_or(-1.0);
-            *i = scan.intensity.get(o).copied().unwrap_or(-1.0);
+            r.write(self.depth.get(o).copied().unwrap_or(-1.0));
+            x.write(scan.x.get(o).copied().unwrap_or(-1.0));
+            y.write(scan.y.get(o).copied().unwrap_or(-1.0));
+            z.write(scan.z.get(o).copied().unwrap_or(-1.0));
+            i.write(scan.intensity.get(o).copied().unwrap_or(-1.0));
         }
+        // SAFETY: the loop wrote all 5·hw elements: five planes of hw, zipped with the hw pixels
+        unsafe { out.set_len(5 * hw) };
         out
     }
     /// Per-pixel values of a per-point array; `empty` where no point.
@@ -346,7 +351,17 @@ mod tests {
             assert_eq!(wide, want, "{kind:?}");
             assert_eq!(base, want, "{kind:?}");
             let base_channels = crate::fastmath::with_baseline(|| base.channels(&scan));
-            assert_eq!(wide.channels(&scan), base_channels);
+            let channels = wide.channels(&scan);
+            assert_eq!(channels, base_channels);
+            let cols = [&want.depth, &scan.x, &scan.y, &scan.z, &scan.intensity];
+            let plain: Vec<f32> = cols
+                .iter()
+                .flat_map(|col| {
+                    let value = |&o: &i32| if o < 0 { -1.0 } else { col[o as usize] };
+                    want.index.iter().map(value)
+                })
+                .collect();
+            assert_eq!(channels, plain);
         }
         let scan = synth(Kind::SemanticKitti);
         let areas = |s: &Scan| crate::mix::lasermix::areas(s, 5, -25.0, 3.0);

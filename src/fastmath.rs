@@ -115,6 +115,7 @@ pub fn vectorised<R>(f: impl FnOnce() -> R) -> R {
 }
 
 thread_local! {
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     static BASELINE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
 }
 

@@ -128,21 +128,49 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
     out
 }
 
-/// LSD radix sort of packed (cell key << 8 | label) values whose keys use `key_bits` bits, by
-/// 11-bit digits (two passes for the LaserMix grid's 20-bit keys), all histograms counted in one
-/// pass first.
-fn radix_sort(v: &mut Vec<u64>, key_bits: u32) {
+/// A packed (cell key << 8 | label) value: u32 when the grid's keys fit in 24 bits (the LaserMix
+/// and Cylinder3D grids), else u64. Half the bytes to sort where it fits.
+trait Packed: Copy + Default {
+    fn pack(key: u64, label: u8) -> Self;
+    fn bits(self) -> u64;
+    fn key(self) -> u64 {
+        self.bits() >> 8
+    }
+    fn label(self) -> u8 {
+        self.bits() as u8
+    }
+}
+impl Packed for u32 {
+    fn pack(key: u64, label: u8) -> Self {
+        (key as u32) << 8 | label as u32
+    }
+    fn bits(self) -> u64 {
+        self as u64
+    }
+}
+impl Packed for u64 {
+    fn pack(key: u64, label: u8) -> Self {
+        key << 8 | label as u64
+    }
+    fn bits(self) -> u64 {
+        self
+    }
+}
+
+/// LSD radix sort of packed values by their keys of `key_bits` bits, by 11-bit digits (two passes
+/// for the LaserMix grid's 20-bit keys), all histograms counted in one pass first.
+fn radix_sort<T: Packed>(v: &mut Vec<T>, key_bits: u32) {
     const DIGIT: u32 = 11;
     const RADIX: usize = 1 << DIGIT;
     let passes = key_bits.div_ceil(DIGIT).max(1) as usize;
-    let digit = |x: u64, p: usize| ((x >> (8 + DIGIT as usize * p)) as usize) & (RADIX - 1);
+    let digit = |x: T, p: usize| ((x.bits() >> (8 + DIGIT as usize * p)) as usize) & (RADIX - 1);
     let mut counts = vec![[0usize; RADIX]; passes];
     for &x in v.iter() {
         for (p, c) in counts.iter_mut().enumerate() {
             c[digit(x, p)] += 1;
         }
     }
-    let mut tmp = vec![0u64; v.len()];
+    let mut tmp = vec![T::default(); v.len()];
     for (p, count) in counts.iter_mut().enumerate() {
         // exclusive prefix sums: where each digit's values start
         let mut sum = 0;
@@ -167,45 +195,68 @@ pub fn voxelize(
     spec: &VoxelSpec,
 ) -> Voxels {
     let point_cell = cells(x, y, z, spec);
+    let cells_total = spec.grid.iter().map(|&g| g as u64).product::<u64>().max(2);
+    let key_bits = 64 - (cells_total - 1).leading_zeros();
+    let (cells, labels) = if key_bits <= 24 {
+        occupied::<u32>(&point_cell, labels, spec, key_bits)
+    } else {
+        occupied::<u64>(&point_cell, labels, spec, key_bits)
+    };
+    Voxels {
+        point_cell,
+        cells,
+        labels,
+    }
+}
+
+/// The occupied cells, sorted, and the label each one wins.
+fn occupied<T: Packed>(
+    point_cell: &[[i32; 3]],
+    labels: Option<&[u8]>,
+    spec: &VoxelSpec,
+    key_bits: u32,
+) -> (Vec<[i32; 3]>, Vec<u8>) {
     let [_, ga, gz] = spec.grid.map(|g| g as u64);
     let key = |c: &[i32; 3]| (c[0] as u64 * ga + c[1] as u64) * gz + c[2] as u64;
-    let mut packed: Vec<u64> = point_cell
-        .iter()
-        .enumerate()
-        .map(|(i, c)| key(c) << 8 | labels.map_or(0, |l| l[i]) as u64)
-        .collect();
-    let cells_total = spec.grid.iter().map(|&g| g as u64).product::<u64>().max(2);
-    radix_sort(&mut packed, 64 - (cells_total - 1).leading_zeros());
+    let mut packed: Vec<T> = match labels {
+        Some(l) => point_cell
+            .iter()
+            .zip(l)
+            .map(|(c, &l)| T::pack(key(c), l))
+            .collect(),
+        None => point_cell.iter().map(|c| T::pack(key(c), 0)).collect(),
+    };
+    radix_sort(&mut packed, key_bits);
     let mut cells = Vec::new();
     let mut out_labels = Vec::new();
     let mut counts = [0u32; 256];
     let mut i = 0;
     while i < packed.len() {
-        let k = packed[i] >> 8;
-        let run = packed[i..].iter().position(|&p| p >> 8 != k);
+        let k = packed[i].key();
+        let run = packed[i..].iter().position(|p| p.key() != k);
         let j = run.map_or(packed.len(), |r| i + r);
         let cell = &packed[i..j];
-        let first = cell[0] as u8;
+        let first = cell[0].label();
         // one label (the common case) wins its cell, whatever it is
-        let best = if cell.iter().all(|&p| p as u8 == first) {
+        let best = if cell.iter().all(|p| p.label() == first) {
             first
         } else {
             // majority among the labels present; ties to the lowest class; ignore (0) votes
             // only under vote_ignore, and otherwise wins only an all-ignore cell
-            for &p in cell {
-                counts[p as u8 as usize] += 1;
+            for p in cell {
+                counts[p.label() as usize] += 1;
             }
             let mut best = 0u8;
             let mut best_n = 0;
-            for &p in cell {
-                let (c, cnt) = (p as u8, counts[p as u8 as usize]);
+            for p in cell {
+                let (c, cnt) = (p.label(), counts[p.label() as usize]);
                 if (c != 0 || spec.vote_ignore) && (cnt > best_n || (cnt == best_n && c < best)) {
                     best_n = cnt;
                     best = c;
                 }
             }
-            for &p in cell {
-                counts[p as u8 as usize] = 0;
+            for p in cell {
+                counts[p.label() as usize] = 0;
             }
             best
         };
@@ -216,11 +267,7 @@ pub fn voxelize(
         out_labels.push(best);
         i = j;
     }
-    Voxels {
-        point_cell,
-        cells,
-        labels: out_labels,
-    }
+    (cells, out_labels)
 }
 
 #[cfg(test)]
@@ -294,37 +341,49 @@ mod tests {
     }
     #[test]
     fn votes_equal_a_naive_count_on_random_points() {
+        // the LaserMix grid (keys packed in u32) and a finer one of 2^25 cells (u64), each with
+        // points in a region of few cells, so that most cells get several points and mixed labels
+        let fine = VoxelSpec {
+            grid: [1024, 1024, 32],
+            ..spec(false)
+        };
         let mut rng = crate::rng::Rng::new(11);
-        let n = 50_000;
-        let mut pts = [vec![], vec![], vec![]];
-        let mut labels = vec![];
-        for _ in 0..n {
-            // few distinct cells, so that most cells get several points and mixed labels
-            pts[0].push(rng.range(2.0, 4.0) as f32);
-            pts[1].push(rng.range(2.0, 4.0) as f32);
-            pts[2].push(rng.range(-1.0, 1.0) as f32);
-            labels.push((rng.range(0.0, 4.0) as u8).min(3));
-        }
-        for vote_ignore in [false, true] {
-            let v = voxelize(&pts[0], &pts[1], &pts[2], Some(&labels), &spec(vote_ignore));
-            let mut naive = std::collections::BTreeMap::<[i32; 3], [u32; 4]>::new();
-            for (c, &l) in v.point_cell.iter().zip(&labels) {
-                naive.entry(*c).or_default()[l as usize] += 1;
+        for (grid, size) in [(spec(false), 2.0), (fine, 0.2)] {
+            let n = 50_000;
+            let mut pts = [vec![], vec![], vec![]];
+            let mut labels = vec![];
+            for _ in 0..n {
+                pts[0].push(rng.range(2.0, 2.0 + size) as f32);
+                pts[1].push(rng.range(2.0, 2.0 + size) as f32);
+                pts[2].push(rng.range(0.0, size) as f32);
+                labels.push((rng.range(0.0, 4.0) as u8).min(3));
             }
-            assert_eq!(v.cells, naive.keys().copied().collect::<Vec<_>>());
-            let want: Vec<u8> = naive
-                .values()
-                .map(|counts| {
-                    let voters = if vote_ignore { 0 } else { 1 };
-                    // the lowest class among the most voted, else ignore
-                    (voters..4)
-                        .filter(|&c| counts[c] > 0)
-                        .max_by_key(|&c| (counts[c], std::cmp::Reverse(c)))
-                        .unwrap_or(0) as u8
-                })
-                .collect();
-            assert_eq!(v.labels, want, "vote_ignore = {vote_ignore}");
-            assert!(v.cells.len() > 100 && v.cells.len() < n / 5);
+            for vote_ignore in [false, true] {
+                let spec = VoxelSpec {
+                    vote_ignore,
+                    ..grid
+                };
+                let v = voxelize(&pts[0], &pts[1], &pts[2], Some(&labels), &spec);
+                let mut naive = std::collections::BTreeMap::<[i32; 3], [u32; 4]>::new();
+                for (c, &l) in v.point_cell.iter().zip(&labels) {
+                    naive.entry(*c).or_default()[l as usize] += 1;
+                }
+                assert_eq!(v.cells, naive.keys().copied().collect::<Vec<_>>());
+                let want: Vec<u8> = naive
+                    .values()
+                    .map(|counts| {
+                        let voters = if vote_ignore { 0 } else { 1 };
+                        // the lowest class among the most voted, else ignore
+                        (voters..4)
+                            .filter(|&c| counts[c] > 0)
+                            .max_by_key(|&c| (counts[c], std::cmp::Reverse(c)))
+                            .unwrap_or(0) as u8
+                    })
+                    .collect();
+                assert_eq!(v.labels, want, "{spec:?}");
+                let cells = v.cells.len();
+                assert!(cells > 20 && cells < n / 20, "{cells} cells");
+            }
         }
     }
     #[test]

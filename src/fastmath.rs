@@ -44,21 +44,6 @@ pub fn floor_f32(v: f32) -> f32 {
     }
 }
 
-/// floor without a libm call; exact for every f64.
-#[inline]
-pub fn floor_f64(v: f64) -> f64 {
-    if v.abs() < 4_503_599_627_370_496.0 {
-        let t = v as i64 as f64;
-        if t > v {
-            t - 1.0
-        } else {
-            t
-        }
-    } else {
-        v
-    }
-}
-
 /// floor(v) as i32 for |v| < 2^22, by float arithmetic only (rounding with the 1.5·2^23 magic
 /// number, whose bits then hold the integer), so that it vectorises where a saturating `as i32`
 /// does not. Larger values are clamped to ±2^22 first; NaN gives −2^22.
@@ -81,16 +66,13 @@ pub fn floor_nonneg_f64(q: f64) -> i32 {
     r - ((r as f64) > q) as i32
 }
 
-/// floor(v) computed from an estimate `fast` within `margin` of v: the estimate's floor when it is
-/// safely inside an integer interval, else `exact()`'s floor.
-#[inline]
-pub fn floor_or_exact(fast: f32, margin: f32, exact: impl FnOnce() -> f32) -> f32 {
-    let f = floor_f32(fast);
-    if fast - f > margin && f + 1.0 - fast > margin {
-        f
-    } else {
-        floor_f32(exact())
-    }
+/// The floor of an estimate `v`, and whether `v` lies within `margin` of an integer (or is NaN):
+/// then the floor of the exact value may differ and must be evaluated.
+#[inline(always)]
+pub fn floor_near(v: f32, margin: f32) -> (i32, bool) {
+    let f = floor_i32(v);
+    let ff = f as f32;
+    (f, !(v - ff > margin && ff + 1.0 - v > margin))
 }
 
 /// Runs `f` compiled for AVX2 + FMA when the CPU has them, else as built (baseline x86-64: SSE2).
@@ -164,7 +146,6 @@ mod tests {
                 2 => (k as f64 / 10.0).round() - 5000.0,
                 _ => rng.range(-1e20, 1e20),
             };
-            assert_eq!(floor_f64(v), v.floor(), "{v}");
             assert_eq!(floor_f32(v as f32), (v as f32).floor(), "{v}");
         }
         for v in [

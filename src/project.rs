@@ -11,7 +11,7 @@
 //! boundary point one column (glibc's does on one point of the real SemanticKITTI scan). Only points
 //! near a pixel boundary need that exact evaluation; the others are placed by a bounded estimate.
 
-use crate::fastmath::{fast_atan2, floor_f32, floor_i32, floor_or_exact, ATAN2_MAX_ERR};
+use crate::fastmath::{fast_atan2, floor_f32, floor_near, ATAN2_MAX_ERR};
 use crate::scan::Scan;
 
 /// How rows are chosen.
@@ -54,23 +54,21 @@ pub struct RangeImage {
 /// safe margin of a pixel boundary, so the result equals the exact formula's.
 #[inline]
 pub fn pixel(x: f32, y: f32, z: f32, spec: &RangeSpec, consts: &Consts) -> ([i32; 2], f32) {
-    use std::f32::consts::PI;
     let rho2 = x * x + y * y;
     let depth = (rho2 + z * z).sqrt();
-    let col_fast = 0.5f32 * (-fast_atan2(y, x) / PI + 1.0f32) * consts.w;
-    let col = floor_or_exact(col_fast, consts.col_margin, || {
-        0.5f32 * (-atan2_f32(y, x) / PI + 1.0f32) * consts.w
-    });
-    let row_fast =
-        (1.0f32 - (fast_atan2(z, rho2.sqrt()) + consts.fov_down_abs) / consts.fov) * consts.h;
-    let row = floor_or_exact(row_fast, consts.row_margin, || {
-        let pitch = asin_f32(z / (depth + 1e-8f32));
-        (1.0f32 - (pitch + consts.fov_down_abs) / consts.fov) * consts.h
-    });
-    (
-        [clamp_index(row, spec.height), clamp_index(col, spec.width)],
-        depth,
-    )
+    let (col, near) = floor_near(consts.col_estimate(x, y), consts.col_margin);
+    let col = if near {
+        clamp_index(floor_f32(consts.col_exact(x, y)), spec.width)
+    } else {
+        col.clamp(0, spec.width as i32 - 1)
+    };
+    let (row, near) = floor_near(consts.row_estimate(z, rho2.sqrt()), consts.row_margin);
+    let row = if near {
+        clamp_index(floor_f32(consts.row_exact(z, depth)), spec.height)
+    } else {
+        row.clamp(0, spec.height as i32 - 1)
+    };
+    ([row, col], depth)
 }
 
 #[inline]
@@ -122,6 +120,28 @@ impl Consts {
             row_margin: h * (ATAN2_MAX_ERR / fov as f32 + slack),
         }
     }
+    /// The column before the floor, estimated: within `col_margin` of the exact value (products
+    /// with reciprocals, ≤ 1 ulp more than the divisions, are covered by the margin).
+    #[inline(always)]
+    pub fn col_estimate(&self, x: f32, y: f32) -> f32 {
+        0.5f32 * (-fast_atan2(y, x) * (1.0 / std::f32::consts::PI) + 1.0f32) * self.w
+    }
+    /// The row before the floor, estimated from the inclination atan2(z, ρ).
+    #[inline(always)]
+    pub fn row_estimate(&self, z: f32, rho: f32) -> f32 {
+        (1.0f32 - (fast_atan2(z, rho) + self.fov_down_abs) * (1.0 / self.fov)) * self.h
+    }
+    /// The column before the floor, as the reference computes it.
+    #[inline(always)]
+    pub fn col_exact(&self, x: f32, y: f32) -> f32 {
+        0.5f32 * (-atan2_f32(y, x) / std::f32::consts::PI + 1.0f32) * self.w
+    }
+    /// The row before the floor, as the reference computes it (its `+ 1e-8` kept, lost in f32).
+    #[inline(always)]
+    pub fn row_exact(&self, z: f32, depth: f32) -> f32 {
+        let pitch = asin_f32(z / (depth + 1e-8f32));
+        (1.0f32 - (pitch + self.fov_down_abs) / self.fov) * self.h
+    }
 }
 
 /// Projects a scan into a range image. Block by block, one loop estimates every point's depth,
@@ -137,7 +157,6 @@ pub fn project(scan: &Scan, spec: &RangeSpec) -> RangeImage {
 
 #[inline(always)]
 fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
-    use std::f32::consts::PI;
     const BLOCK: usize = 256;
     let c = Consts::new(spec);
     let n = scan.len();
@@ -147,15 +166,8 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
     let mut depth = vec![0f32; n];
     let mut point_pixel = vec![[0i32; 2]; n];
     let mut owner = vec![u64::MAX; h * w];
-    let (inv_pi, inv_fov) = (1.0 / PI, 1.0 / c.fov);
     let (mut colf, mut rowf) = ([0f32; BLOCK], [0f32; BLOCK]);
     let (mut rows, mut cols, mut near) = ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
-    // the floor, and whether v lies within m of an integer (or is NaN)
-    let floor_near = |v: f32, m: f32| {
-        let f = floor_i32(v);
-        let ff = f as f32;
-        (f, !(v - ff > m && ff + 1.0 - v > m))
-    };
     let blocks = depth.chunks_mut(BLOCK).zip(point_pixel.chunks_mut(BLOCK));
     for (k, (depth, pixels)) in blocks.enumerate() {
         let base = k * BLOCK;
@@ -170,9 +182,8 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
         {
             let rho2 = x * x + y * y;
             *d = (rho2 + z * z).sqrt();
-            // an estimate: products with reciprocals (≤ 1 ulp more) are covered by the margins
-            *cf = 0.5f32 * (-fast_atan2(*y, *x) * inv_pi + 1.0f32) * c.w;
-            *rf = (1.0f32 - (fast_atan2(*z, rho2.sqrt()) + c.fov_down_abs) * inv_fov) * c.h;
+            *cf = c.col_estimate(*x, *y);
+            *rf = c.row_estimate(*z, rho2.sqrt());
         }
         // whole blocks, one plain array per value: the loop vectorises (lanes past `m` are unused)
         for j in 0..BLOCK {
@@ -186,11 +197,8 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
         if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
             for j in (0..m).filter(|&j| near[j] != 0) {
                 let i = base + j;
-                let cf = 0.5f32 * (-atan2_f32(scan.y[i], scan.x[i]) / PI + 1.0f32) * c.w;
-                let pitch = asin_f32(scan.z[i] / (depth[j] + 1e-8f32));
-                let rf = (1.0f32 - (pitch + c.fov_down_abs) / c.fov) * c.h;
-                rows[j] = clamp_index(floor_f32(rf), h);
-                cols[j] = clamp_index(floor_f32(cf), w);
+                rows[j] = clamp_index(floor_f32(c.row_exact(scan.z[i], depth[j])), h);
+                cols[j] = clamp_index(floor_f32(c.col_exact(scan.x[i], scan.y[i])), w);
             }
         }
         if ring_rows {

@@ -3,9 +3,7 @@
 //! f64 bounds), floored. Each occupied cell takes the majority class of its points, ties to the
 //! lowest class; by default the ignore class only wins a cell none of whose points is labeled.
 
-use crate::fastmath::{
-    fast_atan2, floor_f32, floor_f64, floor_i32, floor_nonneg_f64, ATAN2_MAX_ERR,
-};
+use crate::fastmath::{fast_atan2, floor_near, floor_nonneg_f64, ATAN2_MAX_ERR};
 
 /// Grid size and bounds.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -47,26 +45,37 @@ impl CellConsts {
             phi_margin: ATAN2_MAX_ERR / phi_interval + 8.0 * f32::EPSILON * spec.grid[1] as f32,
         }
     }
+    /// Cylinder3D's cell along axis `a` of the value `v`, clipped into the bounds and divided in f64
+    /// (the quotient is >= 0; NaN gives 0, as `floor(NaN) as i32` does).
+    #[inline(always)]
+    fn index(&self, spec: &VoxelSpec, a: usize, v: f64) -> i32 {
+        floor_nonneg_f64((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / self.interval[a])
+    }
+    /// The phi cell before the floor, estimated: within `phi_margin` of the exact value.
+    #[inline(always)]
+    fn phi_estimate(&self, spec: &VoxelSpec, x: f32, y: f32) -> f32 {
+        let (pmin, pmax) = (spec.min[1] as f32, spec.max[1] as f32);
+        (fast_atan2(y, x).clamp(pmin, pmax) - pmin) / self.phi_interval
+    }
+    /// The phi cell as numpy computes it: atan2 in f32, the rest in f64.
+    #[inline(always)]
+    fn phi_exact(&self, spec: &VoxelSpec, x: f32, y: f32) -> i32 {
+        self.index(spec, 1, crate::project::atan2_f32(y, x) as f64)
+    }
 }
 
-/// The (rho, phi, z) cell of a point.
+/// The (rho, phi, z) cell of a point: phi by the fast estimate unless it falls near a cell
+/// boundary, then exactly.
 #[inline]
 pub fn cell(x: f32, y: f32, z: f32, spec: &VoxelSpec, k: &CellConsts) -> [i32; 3] {
     let rho = (x * x + y * y).sqrt();
-    let index = |a: usize, v: f64| {
-        floor_f64((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / k.interval[a]) as i32
-    };
-    // phi by the fast estimate unless it falls near a cell boundary (then exactly, in f32 as numpy)
-    let fast = (fast_atan2(y, x).clamp(spec.min[1] as f32, spec.max[1] as f32)
-        - spec.min[1] as f32)
-        / k.phi_interval;
-    let f = floor_f32(fast);
-    let phi_cell = if fast - f > k.phi_margin && f + 1.0 - fast > k.phi_margin {
-        f as i32
-    } else {
-        index(1, crate::project::atan2_f32(y, x) as f64)
-    };
-    [index(0, rho as f64), phi_cell, index(2, z as f64)]
+    let (phi, near) = floor_near(k.phi_estimate(spec, x, y), k.phi_margin);
+    let phi = if near { k.phi_exact(spec, x, y) } else { phi };
+    [
+        k.index(spec, 0, rho as f64),
+        phi,
+        k.index(spec, 2, z as f64),
+    ]
 }
 
 /// The cell of every point: a branch-free pass with the phi estimate, then the exact evaluation
@@ -83,11 +92,6 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
     const BLOCK: usize = 256;
     let k = CellConsts::new(spec);
     let n = x.len();
-    let (pmin, pmax) = (spec.min[1] as f32, spec.max[1] as f32);
-    // the quotient is >= 0 (NaN gives 0, as `floor(NaN) as i32` does)
-    let index = |a: usize, v: f64| {
-        floor_nonneg_f64((v.clamp(spec.min[a], spec.max[a]) - spec.min[a]) / k.interval[a])
-    };
     let mut out = vec![[0i32; 3]; n];
     let mut unsure = Vec::new();
     let (mut rc, mut pc, mut zc, mut near) =
@@ -99,21 +103,18 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
         // from the estimate, and a flag where the estimate lies near a phi cell boundary
         let phi = pc.iter_mut().zip(&mut near);
         for ((x, y), (p, nr)) in x[base..base + m].iter().zip(&y[base..base + m]).zip(phi) {
-            let fast = (fast_atan2(*y, *x).clamp(pmin, pmax) - pmin) / k.phi_interval;
-            let fi = floor_i32(fast);
-            let f = fi as f32;
-            *nr = !(fast - f > k.phi_margin && f + 1.0 - fast > k.phi_margin) as i32;
-            *p = fi;
+            let (phi, close) = floor_near(k.phi_estimate(spec, *x, *y), k.phi_margin);
+            (*p, *nr) = (phi, close as i32);
         }
         for ((x, y), r) in x[base..base + m]
             .iter()
             .zip(&y[base..base + m])
             .zip(&mut rc)
         {
-            *r = index(0, (x * x + y * y).sqrt() as f64);
+            *r = k.index(spec, 0, (x * x + y * y).sqrt() as f64);
         }
         for (z, zv) in z[base..base + m].iter().zip(&mut zc) {
-            *zv = index(2, *z as f64);
+            *zv = k.index(spec, 2, *z as f64);
         }
         for (j, o) in block.iter_mut().enumerate() {
             *o = [rc[j], pc[j], zc[j]];
@@ -123,7 +124,7 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
         }
     }
     for i in unsure {
-        out[i][1] = index(1, crate::project::atan2_f32(y[i], x[i]) as f64);
+        out[i][1] = k.phi_exact(spec, x[i], y[i]);
     }
     out
 }

@@ -7,13 +7,12 @@ use std::path::Path;
 
 /// Reads a KITTI `.bin`. A size that is not a multiple of 16 bytes is an error.
 pub fn read_bin(path: &Path) -> Result<Scan> {
-    let mut cols = super::read_f32_records(path, 4)?.into_iter();
-    let mut next = || cols.next().unwrap_or_default();
+    let [x, y, z, intensity] = super::read_f32_records::<4>(path)?;
     Ok(Scan {
-        x: next(),
-        y: next(),
-        z: next(),
-        intensity: next(),
+        x,
+        y,
+        z,
+        intensity,
         ..Default::default()
     })
 }

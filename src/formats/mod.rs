@@ -52,10 +52,11 @@ impl std::ops::Deref for Mapped {
     }
 }
 
-/// Decodes little-endian f32 records of `fields` floats into columns; `size` is validated first.
-pub(crate) fn read_f32_records(path: &Path, fields: usize) -> Result<Vec<Vec<f32>>> {
+/// Decodes little-endian records of `F` f32 into `F` columns, in one pass; the size is validated
+/// first.
+pub(crate) fn read_f32_records<const F: usize>(path: &Path) -> Result<[Vec<f32>; F]> {
     let bytes = map_whole_file(path)?;
-    let record = fields * 4;
+    let record = F * 4;
     if bytes.len() % record != 0 {
         return Err(Error::BadSize {
             path: path.to_path_buf(),
@@ -64,18 +65,7 @@ pub(crate) fn read_f32_records(path: &Path, fields: usize) -> Result<Vec<Vec<f32
         });
     }
     let n = bytes.len() / record;
-    let cols = match fields {
-        4 => crate::fastmath::vectorised(|| deinterleave::<4>(&bytes, n)).into(),
-        5 => crate::fastmath::vectorised(|| deinterleave::<5>(&bytes, n)).into(),
-        _ => (0..fields)
-            .map(|f| {
-                let field =
-                    |rec: &[u8]| f32::from_le_bytes(rec[f * 4..f * 4 + 4].try_into().unwrap());
-                bytes.chunks_exact(record).map(field).collect()
-            })
-            .collect(),
-    };
-    Ok(cols)
+    Ok(crate::fastmath::vectorised(|| deinterleave::<F>(&bytes, n)))
 }
 
 /// Splits `n` records of `F` little-endian f32 into `F` columns in one pass.

@@ -9,9 +9,7 @@ use std::path::Path;
 
 /// Reads a nuScenes `.pcd.bin`; ring is stored as a float and kept as u16.
 pub fn read_pcd_bin(path: &Path) -> Result<Scan> {
-    let mut cols = super::read_f32_records(path, 5)?.into_iter();
-    let mut next = || cols.next().unwrap_or_default();
-    let (x, y, z, intensity, ring_f) = (next(), next(), next(), next(), next());
+    let [x, y, z, intensity, ring_f] = super::read_f32_records::<5>(path)?;
     let mut ring = Vec::with_capacity(ring_f.len());
     for (i, r) in ring_f.iter().enumerate() {
         if !(r.is_finite() && *r >= 0.0 && *r <= u16::MAX as f32) {

@@ -163,21 +163,20 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
     let (h, w) = (spec.height, spec.width);
     let ring_rows = spec.rows == Rows::Ring;
     let (wmax, hmax) = ((w - 1) as i32, (h - 1) as i32);
-    let mut depth = vec![0f32; n];
-    let mut point_pixel = vec![[0i32; 2]; n];
+    // filled block by block, never zeroed
+    let mut depth: Vec<f32> = Vec::with_capacity(n);
+    let mut point_pixel: Vec<[i32; 2]> = Vec::with_capacity(n);
     let mut owner = vec![u64::MAX; h * w];
-    let (mut colf, mut rowf) = ([0f32; BLOCK], [0f32; BLOCK]);
+    let (mut d, mut colf, mut rowf) = ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
     let (mut rows, mut cols, mut near) = ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
-    let blocks = depth.chunks_mut(BLOCK).zip(point_pixel.chunks_mut(BLOCK));
-    for (k, (depth, pixels)) in blocks.enumerate() {
-        let base = k * BLOCK;
-        let m = depth.len();
+    for base in (0..n).step_by(BLOCK) {
+        let m = BLOCK.min(n - base);
         let points = scan.x[base..base + m]
             .iter()
             .zip(&scan.y[base..base + m])
             .zip(&scan.z[base..base + m]);
         for ((((x, y), z), d), (cf, rf)) in points
-            .zip(depth.iter_mut())
+            .zip(d.iter_mut())
             .zip(colf.iter_mut().zip(rowf.iter_mut()))
         {
             let rho2 = x * x + y * y;
@@ -197,7 +196,7 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
         if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
             for j in (0..m).filter(|&j| near[j] != 0) {
                 let i = base + j;
-                rows[j] = clamp_index(floor_f32(c.row_exact(scan.z[i], depth[j])), h);
+                rows[j] = clamp_index(floor_f32(c.row_exact(scan.z[i], d[j])), h);
                 cols[j] = clamp_index(floor_f32(c.col_exact(scan.x[i], scan.y[i])), w);
             }
         }
@@ -208,14 +207,14 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
                 *row = (h as i64 - 1 - r).clamp(0, h as i64 - 1) as i32;
             }
         }
+        depth.extend_from_slice(&d[..m]);
+        point_pixel.extend(rows[..m].iter().zip(&cols[..m]).map(|(&r, &col)| [r, col]));
         // the block's points claim their pixels while they are in cache. A pixel keeps the least
         // (depth bits, index) key: depths are >= 0, so their bits order like the depths, and at
         // equal depth the lowest index wins
-        for (j, (px, &d)) in pixels.iter_mut().zip(depth.iter()).enumerate() {
-            let (r, col) = (rows[j], cols[j]);
-            *px = [r, col];
-            let key = (d.to_bits() as u64) << 32 | (base + j) as u64;
-            let slot = &mut owner[r as usize * w + col as usize];
+        for j in 0..m {
+            let key = (d[j].to_bits() as u64) << 32 | (base + j) as u64;
+            let slot = &mut owner[rows[j] as usize * w + cols[j] as usize];
             *slot = (*slot).min(key);
         }
     }

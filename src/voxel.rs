@@ -92,13 +92,13 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
     const BLOCK: usize = 256;
     let k = CellConsts::new(spec);
     let n = x.len();
-    let mut out = vec![[0i32; 3]; n];
+    // filled block by block, never zeroed
+    let mut out: Vec<[i32; 3]> = Vec::with_capacity(n);
     let mut unsure = Vec::new();
     let (mut rc, mut pc, mut zc, mut near) =
         ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
-    for (b, block) in out.chunks_mut(BLOCK).enumerate() {
-        let base = b * BLOCK;
-        let m = block.len();
+    for base in (0..n).step_by(BLOCK) {
+        let m = BLOCK.min(n - base);
         // branch-free, one plain array per value: rho and z cells in f64 as numpy, the phi cell
         // from the estimate, and a flag where the estimate lies near a phi cell boundary
         let phi = pc.iter_mut().zip(&mut near);
@@ -116,9 +116,7 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
         for (z, zv) in z[base..base + m].iter().zip(&mut zc) {
             *zv = k.index(spec, 2, *z as f64);
         }
-        for (j, o) in block.iter_mut().enumerate() {
-            *o = [rc[j], pc[j], zc[j]];
-        }
+        out.extend((0..m).map(|j| [rc[j], pc[j], zc[j]]));
         if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
             unsure.extend((0..m).filter(|&j| near[j] != 0).map(|j| base + j));
         }

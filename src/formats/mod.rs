@@ -71,12 +71,19 @@ pub(crate) fn read_f32_records<const F: usize>(path: &Path) -> Result<[Vec<f32>;
 /// Splits `n` records of `F` little-endian f32 into `F` columns in one pass.
 #[inline(always)]
 fn deinterleave<const F: usize>(bytes: &[u8], n: usize) -> [Vec<f32>; F] {
-    let mut cols: [Vec<f32>; F] = std::array::from_fn(|_| vec![0f32; n]);
-    let mut outs = cols.each_mut().map(|c| &mut c[..n]);
+    // written once, not zeroed first: the columns are filled through their spare capacity
+    let mut cols: [Vec<f32>; F] = std::array::from_fn(|_| Vec::with_capacity(n));
+    let mut outs = cols.each_mut().map(|c| &mut c.spare_capacity_mut()[..n]);
     for (i, rec) in bytes[..n * F * 4].chunks_exact(F * 4).enumerate() {
         for (f, out) in outs.iter_mut().enumerate() {
-            out[i] = f32::from_le_bytes(rec[f * 4..f * 4 + 4].try_into().unwrap());
+            out[i].write(f32::from_le_bytes(
+                rec[f * 4..f * 4 + 4].try_into().unwrap(),
+            ));
         }
+    }
+    for col in &mut cols {
+        // SAFETY: the loop wrote elements 0..n of every column (n records, F fields each)
+        unsafe { col.set_len(n) };
     }
     cols
 }

@@ -39,8 +39,10 @@ pub struct ConvertArgs {
     /// Write mmdet3d-style class indices (0..C-1, ignore = C) instead of 0 = ignore, 1..C
     #[arg(long)]
     pub mmdet3d_labels: bool,
+    /// Skip the range image files (range, range_index, point_pixel, range_label)
     #[arg(long)]
     pub no_range: bool,
+    /// Skip the voxel files (voxel_coord, voxel_cells, voxel_label)
     #[arg(long)]
     pub no_voxel: bool,
     /// Only these sequences or scenes (comma-separated)
@@ -58,8 +60,10 @@ pub struct ConvertArgs {
     /// Write PNG pictures of the first N scans under CACHE/preview
     #[arg(long, default_value_t = 0)]
     pub preview: usize,
+    /// No progress bar and no text summary
     #[arg(long)]
     pub quiet: bool,
+    /// Print a JSON summary (scans done, skipped, failed, seconds)
     #[arg(long)]
     pub json: bool,
 }
@@ -68,6 +72,7 @@ pub struct ConvertArgs {
 pub struct MergeArgs {
     /// Cache directory holding manifest.shard-I-of-N.json files
     pub cache: PathBuf,
+    /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
 }

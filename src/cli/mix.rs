@@ -18,6 +18,7 @@ pub struct MixArgs {
     /// Mix cached range images (a `lasermix convert` cache) by row bands instead of points
     #[arg(long)]
     pub cache: Option<PathBuf>,
+    /// Output directory (SemanticKITTI layout, or a cache layout with --cache)
     #[arg(long)]
     pub out: PathBuf,
     /// Pairs, one per line: `A_ID B_ID [N]` (N fixes the number of areas)
@@ -26,6 +27,7 @@ pub struct MixArgs {
     /// Labeled split list; each unlabeled scan is paired with a seeded random labeled one
     #[arg(long, requires = "unlabeled")]
     pub labeled: Option<PathBuf>,
+    /// Unlabeled split list; each of its scans gives one pair
     #[arg(long, requires = "labeled")]
     pub unlabeled: Option<PathBuf>,
     #[arg(long, value_enum, default_value = "lasermix")]
@@ -56,8 +58,10 @@ pub struct MixArgs {
     /// PNGs of the first N pairs (range view by source and by label)
     #[arg(long, default_value_t = 0)]
     pub preview: usize,
+    /// No progress bar and no text summary
     #[arg(long)]
     pub quiet: bool,
+    /// Print a JSON summary (pairs done, failed, outputs, seconds)
     #[arg(long)]
     pub json: bool,
 }

@@ -47,18 +47,22 @@ impl SubsetArg {
 pub struct MakeArgs {
     #[command(flatten)]
     pub dataset: DatasetArgs,
+    /// Directory for the split lists and split.json
     #[arg(long)]
     pub out: PathBuf,
     /// Labeled percentages
     #[arg(long, value_delimiter = ',', default_value = "1,10,20,50")]
     pub ratios: Vec<String>,
+    /// Seed of the permutation (uniform) or of the block anchors (sequential)
     #[arg(long, default_value_t = 1205)]
     pub seed: u64,
     /// Which scans are split (default: the training set)
     #[arg(long, value_enum, default_value = "train")]
     pub subset: SubsetArg,
+    /// Format of the written lists
     #[arg(long, value_enum, default_value = "ids")]
     pub format: Format,
+    /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
 }
@@ -81,6 +85,7 @@ pub struct CheckArgs {
     /// Override the subset recorded in split.json
     #[arg(long, value_enum)]
     pub subset: Option<SubsetArg>,
+    /// Print the findings as JSON
     #[arg(long)]
     pub json: bool,
 }
@@ -92,10 +97,13 @@ pub struct ImportArgs {
     /// The lists to import
     #[arg(required = true, num_args = 1..)]
     pub files: Vec<PathBuf>,
+    /// Directory for the rewritten lists
     #[arg(long)]
     pub out: PathBuf,
+    /// Format of the written lists
     #[arg(long, value_enum, default_value = "ids")]
     pub format: Format,
+    /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
 }

@@ -19,6 +19,7 @@ pub struct SynthArgs {
     /// Scans per sequence or scene
     #[arg(long, default_value_t = 10)]
     pub scans_per_sequence: usize,
+    /// Seed of the scenes and of the sensor noise (same seed, same bytes)
     #[arg(long, default_value_t = 1205)]
     pub seed: u64,
     /// Azimuth columns per revolution (default: 2048 for 64 beams, 1084 for 32); fewer make tiny files
@@ -27,8 +28,10 @@ pub struct SynthArgs {
     /// Worker threads (0 = one per core)
     #[arg(long, default_value_t = 0)]
     pub jobs: usize,
+    /// No progress bar and no text summary
     #[arg(long)]
     pub quiet: bool,
+    /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
 }

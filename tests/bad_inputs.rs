@@ -134,6 +134,47 @@ fn missing_directory() {
 }
 
 #[test]
+fn a_missing_split_list_is_named_once_with_its_cause() {
+    let d = kitti_copy();
+    let out = tempfile::tempdir().unwrap();
+    let missing = d.path().join("no-such-list.txt");
+    let (code, _, err) = run(&[
+        "mix",
+        s(d.path()),
+        "--out",
+        s(out.path()),
+        "--labeled",
+        s(&missing),
+        "--unlabeled",
+        s(&missing),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no-such-list.txt"), "{err}");
+    // the cause once: the library error already carries it, the report must not repeat it
+    assert_eq!(err.matches("os error 2").count(), 1, "{err}");
+}
+
+#[test]
+fn json_into_a_closed_pipe_ends_quietly() {
+    // `lasermix … --json | head -1`: the reader is gone before the summary is written
+    let d = kitti_copy();
+    let out = tempfile::tempdir().unwrap();
+    // the pipe is made by bash, so no other test's child can hold its read end open
+    let done = std::process::Command::new("bash")
+        .args(["-c", "set -o pipefail; \"$@\" | true", "lasermix"])
+        .arg(env!("CARGO_BIN_EXE_lasermix"))
+        .args(["split", "uniform", s(d.path()), "--subset", "all"])
+        .args(["--out", s(out.path()), "--json"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&done.stderr);
+    assert!(!err.contains("panicked"), "panic: {err}");
+    assert_eq!(done.status.code(), Some(0), "{err}");
+    // the work itself was done and written whole
+    assert!(out.path().join("split.json").is_file());
+}
+
+#[test]
 fn not_a_dataset() {
     let d = tempfile::tempdir().unwrap();
     std::fs::write(d.path().join("readme.txt"), "hello").unwrap();

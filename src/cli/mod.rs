@@ -68,9 +68,40 @@ pub fn main() -> i32 {
         Ok(Outcome::Ok) => 0,
         Ok(Outcome::Partial) => 1,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", report(&e));
             2
         }
+    }
+}
+
+/// An error and its causes on one line, each cause once: a library error already names its
+/// source (`path: No such file or directory`), which anyhow's chain would repeat.
+fn report(e: &anyhow::Error) -> String {
+    let mut msg = String::new();
+    for cause in e.chain().map(|c| c.to_string()) {
+        if msg.contains(&cause) {
+            continue;
+        }
+        if !msg.is_empty() {
+            msg.push_str(": ");
+        }
+        msg.push_str(&cause);
+    }
+    msg
+}
+
+/// Writes one line to stdout. When the reader has gone (`lasermix … --json | head`), the process
+/// ends quietly, as a Unix tool does on SIGPIPE; every file written so far is complete, since
+/// writes are atomic.
+fn out_line(s: &str) {
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    if let Err(e) = writeln!(stdout, "{s}").and_then(|_| stdout.flush()) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("error: cannot write to stdout: {e}");
+        std::process::exit(2);
     }
 }
 
@@ -83,12 +114,12 @@ pub struct Printer {
 impl Printer {
     pub fn line(&self, s: impl AsRef<str>) {
         if !self.json && !self.quiet {
-            println!("{}", s.as_ref());
+            out_line(s.as_ref());
         }
     }
     pub fn emit_json(&self, v: &impl serde::Serialize) -> anyhow::Result<()> {
         if self.json {
-            println!("{}", serde_json::to_string_pretty(v)?);
+            out_line(&serde_json::to_string_pretty(v)?);
         }
         Ok(())
     }

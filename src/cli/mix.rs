@@ -30,6 +30,7 @@ pub struct MixArgs {
     /// Unlabeled split list; each of its scans gives one pair
     #[arg(long, requires = "labeled")]
     pub unlabeled: Option<PathBuf>,
+    /// How the two scans of a pair are mixed (docs/mixing.md)
     #[arg(long, value_enum, default_value = "lasermix")]
     pub strategy: Strategy,
     /// Numbers of inclination areas to draw from (the paper's main text: 2–6; configs use 3–6 or 4–8)
@@ -44,6 +45,7 @@ pub struct MixArgs {
     /// PolarMix: class indices (1..C) that are rotate-pasted (default: the vehicle and human classes)
     #[arg(long, value_delimiter = ',')]
     pub polarmix_classes: Vec<u8>,
+    /// Seed of the pairing, the numbers of areas and the random baselines (same seed, same bytes)
     #[arg(long, default_value_t = 1205)]
     pub seed: u64,
     /// Labels of the unlabeled scans (prediction .label files); without it they are the ignore class

@@ -23,12 +23,19 @@ use std::path::{Path, PathBuf};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
 pub enum Strategy {
+    /// alternating inclination areas of A and B
     Lasermix,
+    /// azimuth × inclination cells, alternating like a checkerboard
     LasermixGrid,
+    /// a random range-view box of B pasted into A
     Cutmix,
+    /// that box emptied in A
     Cutout,
+    /// every point to output 1 or 2 with p = 0.5
     Mixup,
+    /// the union of both scans
     Mix3d,
+    /// an azimuth sector swap plus rotate-pasted instances
     Polarmix,
 }
 

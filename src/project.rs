@@ -58,13 +58,13 @@ pub fn pixel(x: f32, y: f32, z: f32, spec: &RangeSpec, consts: &Consts) -> ([i32
     let depth = (rho2 + z * z).sqrt();
     let (col, near) = floor_near(consts.col_estimate(x, y), consts.col_margin);
     let col = if near {
-        clamp_index(floor_f32(consts.col_exact(x, y)), spec.width)
+        consts.col_exact_index(x, y)
     } else {
         col.clamp(0, spec.width as i32 - 1)
     };
     let (row, near) = floor_near(consts.row_estimate(z, rho2.sqrt()), consts.row_margin);
     let row = if near {
-        clamp_index(floor_f32(consts.row_exact(z, depth)), spec.height)
+        consts.row_exact_index(z, depth)
     } else {
         row.clamp(0, spec.height as i32 - 1)
     };
@@ -92,8 +92,11 @@ pub fn asin_f32(v: f32) -> f32 {
 /// Constants of the formulas, rounded to f32 where numpy rounds them.
 #[derive(Clone, Copy, Debug)]
 pub struct Consts {
+    /// the image's width and height, as the f32 factors of the formulas and as sizes
     pub w: f32,
     pub h: f32,
+    pub width: usize,
+    pub height: usize,
     pub fov_down_abs: f32,
     pub fov: f32,
     /// how close to a column/row boundary the fast estimate must not come
@@ -114,6 +117,8 @@ impl Consts {
         Consts {
             w,
             h,
+            width: spec.width,
+            height: spec.height,
             fov_down_abs: down.abs() as f32,
             fov: fov as f32,
             col_margin: w * (ATAN2_MAX_ERR / std::f32::consts::TAU + slack),
@@ -141,6 +146,16 @@ impl Consts {
     pub fn row_exact(&self, z: f32, depth: f32) -> f32 {
         let pitch = asin_f32(z / (depth + 1e-8f32));
         (1.0f32 - (pitch + self.fov_down_abs) / self.fov) * self.h
+    }
+    /// The column of the reference: [`Consts::col_exact`] floored and clamped into the image.
+    #[inline]
+    pub fn col_exact_index(&self, x: f32, y: f32) -> i32 {
+        clamp_index(floor_f32(self.col_exact(x, y)), self.width)
+    }
+    /// The row of the reference: [`Consts::row_exact`] floored and clamped into the image.
+    #[inline]
+    pub fn row_exact_index(&self, z: f32, depth: f32) -> i32 {
+        clamp_index(floor_f32(self.row_exact(z, depth)), self.height)
     }
 }
 
@@ -196,8 +211,8 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
         if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
             for j in (0..m).filter(|&j| near[j] != 0) {
                 let i = base + j;
-                rows[j] = clamp_index(floor_f32(c.row_exact(scan.z[i], d[j])), h);
-                cols[j] = clamp_index(floor_f32(c.col_exact(scan.x[i], scan.y[i])), w);
+                rows[j] = c.row_exact_index(scan.z[i], d[j]);
+                cols[j] = c.col_exact_index(scan.x[i], scan.y[i]);
             }
         }
         if ring_rows {

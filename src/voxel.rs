@@ -94,7 +94,6 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
     let n = x.len();
     // filled block by block, never zeroed
     let mut out: Vec<[i32; 3]> = Vec::with_capacity(n);
-    let mut unsure = Vec::new();
     let (mut rc, mut pc, mut zc, mut near) =
         ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
     for base in (0..n).step_by(BLOCK) {
@@ -116,13 +115,13 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
         for (z, zv) in z[base..base + m].iter().zip(&mut zc) {
             *zv = k.index(spec, 2, *z as f64);
         }
-        out.extend((0..m).map(|j| [rc[j], pc[j], zc[j]]));
+        // the exact phi for the flagged points, as in the projection
         if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
-            unsure.extend((0..m).filter(|&j| near[j] != 0).map(|j| base + j));
+            for j in (0..m).filter(|&j| near[j] != 0) {
+                pc[j] = k.phi_exact(spec, x[base + j], y[base + j]);
+            }
         }
-    }
-    for i in unsure {
-        out[i][1] = k.phi_exact(spec, x[i], y[i]);
+        out.extend((0..m).map(|j| [rc[j], pc[j], zc[j]]));
     }
     out
 }

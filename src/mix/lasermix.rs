@@ -75,7 +75,6 @@ fn areas_impl(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
         for (((s, x), y), z) in slope.iter_mut().zip(xs).zip(ys).zip(zs) {
             *s = z / (x * x + y * y).sqrt();
         }
-        let mut unsure = 0u8;
         for &(t, margin) in &tans {
             for (o, &s) in block.iter_mut().zip(&slope[..m]) {
                 let d = (s - t).abs();
@@ -83,10 +82,7 @@ fn areas_impl(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
                 *o = (*o + (s <= t) as u8) | ((close as u8) << 7);
             }
         }
-        for &o in block.iter() {
-            unsure |= o;
-        }
-        if unsure & UNSURE == 0 {
+        if block.iter().fold(0, |any, &o| any | o) & UNSURE == 0 {
             continue;
         }
         for (j, o) in block.iter_mut().enumerate() {

@@ -82,6 +82,28 @@ fn read_and_range_image(bencher: divan::Bencher) {
     });
 }
 
+/// The memory floor of `read_and_range_image`: the same file decoded into the same four columns,
+/// then the same arrays written (five planes, index image, per-point pixels and depths), each
+/// byte once, by plain copies and fills: no angle, no depth, no closest point.
+#[divan::bench]
+fn range_image_bytes_only(bencher: divan::Bencher) {
+    let spec = lasermix::convert::presets(Kind::SemanticKitti).0;
+    let hw = spec.height * spec.width;
+    let path = scan_file();
+    bencher.bench(|| {
+        let scan = lasermix::formats::kitti::read_bin(divan::black_box(path)).unwrap();
+        let mut planes: Vec<f32> = Vec::with_capacity(5 * hw);
+        for col in [&scan.x, &scan.y, &scan.z, &scan.intensity] {
+            planes.extend_from_slice(&col[..col.len().min(5 * hw - planes.len())]);
+        }
+        planes.resize(5 * hw, -1.0);
+        let index: Vec<i32> = (0..hw as i32).collect();
+        let pixels: Vec<[i32; 2]> = scan.x.iter().map(|v| [v.to_bits() as i32, 0]).collect();
+        let depth = scan.z.clone();
+        divan::black_box((planes, index, pixels, depth))
+    });
+}
+
 #[divan::bench]
 fn range_projection(bencher: divan::Bencher) {
     let spec = lasermix::convert::presets(Kind::SemanticKitti).0;
@@ -106,6 +128,33 @@ fn cylindrical_voxels(bencher: divan::Bencher) {
             divan::black_box(&spec),
         )
     });
+}
+
+/// The memory floor of `lasermix_pair`: two outputs of the pair's size (x, y, z, intensity and the
+/// label of every point, half from each scan) written by plain copies, knowing no point's area.
+#[divan::bench]
+fn lasermix_pair_bytes_only(bencher: divan::Bencher) {
+    let (a, b) = (scan_a(), scan_b());
+    let (la, lb) = (labels_of(a), labels_of(b));
+    let half = a.len() / 2;
+    bencher.bench(|| {
+        let output = |first: &Scan, la: &[u32], second: &Scan, lb: &[u32]| {
+            let col = |p: &[f32], q: &[f32]| [&p[..half], &q[half..]].concat();
+            (
+                col(&first.x, &second.x),
+                col(&first.y, &second.y),
+                col(&first.z, &second.z),
+                col(&first.intensity, &second.intensity),
+                [&la[..half], &lb[half..]].concat(),
+            )
+        };
+        let (a, b) = (divan::black_box(a), divan::black_box(b));
+        (output(a, &la, b, &lb), output(b, &lb, a, &la))
+    });
+}
+
+fn labels_of(s: &Scan) -> Vec<u32> {
+    s.labels.clone().unwrap_or_else(|| vec![0; s.len()])
 }
 
 #[divan::bench(args = [4, 6])]

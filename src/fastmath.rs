@@ -75,6 +75,16 @@ pub fn floor_near(v: f32, margin: f32) -> (i32, bool) {
     (f, !(v - ff > margin && ff + 1.0 - v > margin))
 }
 
+/// Whether any of `values` has a bit of `mask` set, by one branch-free pass (it vectorises): the
+/// blocks of the point loops rarely flag a point, and skip their exact fix-up when none is.
+#[inline(always)]
+pub fn any_flagged<T>(values: &[T], mask: T) -> bool
+where
+    T: Copy + Default + PartialEq + std::ops::BitOr<Output = T> + std::ops::BitAnd<Output = T>,
+{
+    values.iter().fold(T::default(), |any, &v| any | v) & mask != T::default()
+}
+
 /// Runs `f` compiled for AVX2 + FMA when the CPU has them, else as built (baseline x86-64: SSE2).
 /// `f` and what it calls must be `#[inline(always)]`/`#[inline]` to be compiled for the wider
 /// vectors. No result changes: Rust never contracts `a * b + c` into an FMA on its own, so every

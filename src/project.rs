@@ -11,7 +11,7 @@
 //! boundary point one column (glibc's does on one point of the real SemanticKITTI scan). Only points
 //! near a pixel boundary need that exact evaluation; the others are placed by a bounded estimate.
 
-use crate::fastmath::{fast_atan2, floor_f32, floor_near, ATAN2_MAX_ERR};
+use crate::fastmath::{any_flagged, fast_atan2, floor_f32, floor_near, ATAN2_MAX_ERR};
 use crate::scan::Scan;
 
 /// How rows are chosen.
@@ -208,7 +208,7 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
             near[j] = (nc | (nr & !ring_rows)) as i32;
         }
         // the exact formulas for the flagged points (well under 1 %)
-        if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
+        if any_flagged(&near[..m], 1) {
             for j in (0..m).filter(|&j| near[j] != 0) {
                 let i = base + j;
                 rows[j] = c.row_exact_index(scan.z[i], d[j]);

@@ -3,7 +3,7 @@
 //! f64 bounds), floored. Each occupied cell takes the majority class of its points, ties to the
 //! lowest class; by default the ignore class only wins a cell none of whose points is labeled.
 
-use crate::fastmath::{fast_atan2, floor_near, floor_nonneg_f64, ATAN2_MAX_ERR};
+use crate::fastmath::{any_flagged, fast_atan2, floor_near, floor_nonneg_f64, ATAN2_MAX_ERR};
 
 /// Grid size and bounds.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -116,7 +116,7 @@ fn cells_impl(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]
             *zv = k.index(spec, 2, *z as f64);
         }
         // the exact phi for the flagged points, as in the projection
-        if near[..m].iter().fold(0, |any, &f| any | f) != 0 {
+        if any_flagged(&near[..m], 1) {
             for j in (0..m).filter(|&j| near[j] != 0) {
                 pc[j] = k.phi_exact(spec, x[base + j], y[base + j]);
             }

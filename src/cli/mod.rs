@@ -74,12 +74,12 @@ pub fn main() -> i32 {
     }
 }
 
-/// An error and its causes on one line, each cause once: a library error already names its
+/// An error and its causes on one line, each cause once: a library error already ends with its
 /// source (`path: No such file or directory`), which anyhow's chain would repeat.
 fn report(e: &anyhow::Error) -> String {
     let mut msg = String::new();
     for cause in e.chain().map(|c| c.to_string()) {
-        if msg.contains(&cause) {
+        if msg.ends_with(&cause) {
             continue;
         }
         if !msg.is_empty() {

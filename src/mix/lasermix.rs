@@ -82,7 +82,7 @@ fn areas_impl(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
                 *o = (*o + (s <= t) as u8) | ((close as u8) << 7);
             }
         }
-        if block.iter().fold(0, |any, &o| any | o) & UNSURE == 0 {
+        if !crate::fastmath::any_flagged(block, UNSURE) {
             continue;
         }
         for (j, o) in block.iter_mut().enumerate() {

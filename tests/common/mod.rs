@@ -119,3 +119,59 @@ pub fn tree_bytes(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
+
+/// What a run under limits ended with.
+#[derive(Debug)]
+pub struct Limited {
+    /// exit code; None when the process was killed (by the timeout or a signal)
+    pub code: Option<i32>,
+    pub stdout: String,
+    pub stderr: String,
+    pub seconds: f64,
+}
+
+/// The memory limit of crafted-input tests: 512 MiB of address space (`ulimit -v`).
+pub const LIMIT_KIB: u64 = 512 * 1024;
+/// The time limit of crafted-input tests.
+pub const LIMIT_SECONDS: u64 = 5;
+
+/// Runs the binary on crafted input under its own limits: `ulimit -v` of [`LIMIT_KIB`] (an
+/// allocation past it fails, and the process aborts) and a wall-clock timeout of
+/// [`LIMIT_SECONDS`] (then it is killed). Asserts that it ended by itself, in time, without a
+/// signal (no abort, no panic exit 101), and returns what it printed.
+pub fn run_limited(args: &[&str]) -> Limited {
+    let bin = assert_cmd::cargo::cargo_bin("lasermix");
+    let start = std::time::Instant::now();
+    let out = assert_cmd::Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {LIMIT_KIB} && exec \"$0\" \"$@\""))
+        .arg(&bin)
+        .args(args)
+        .timeout(std::time::Duration::from_secs(LIMIT_SECONDS))
+        .output()
+        .expect("runs");
+    let l = Limited {
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    assert!(
+        l.code.is_some() && l.seconds < LIMIT_SECONDS as f64,
+        "lasermix {args:?} did not end by itself within {LIMIT_SECONDS} s and {LIMIT_KIB} KiB: {l:?}"
+    );
+    assert_ne!(l.code, Some(101), "lasermix {args:?} panicked: {}", l.stderr);
+    l
+}
+
+/// [`run_limited`], asserting a clean failure with `code` whose message contains `needle`.
+pub fn fails_limited(args: &[&str], code: i32, needle: &str) -> Limited {
+    let l = run_limited(args);
+    assert_eq!(l.code, Some(code), "lasermix {args:?}: {l:?}");
+    assert!(
+        l.stderr.contains(needle),
+        "lasermix {args:?}: stderr does not say {needle:?}: {}",
+        l.stderr
+    );
+    l
+}

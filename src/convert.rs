@@ -167,31 +167,6 @@ struct Meta {
     entry: ScanEntry,
 }
 
-/// The folder of a scan under `scans/`: the id, with MCAP topics made path-safe
-/// (`/kitti/velodyne_points/3` → `kitti_velodyne_points/3`).
-pub fn scan_dir(kind: Kind, id: &str) -> String {
-    let safe = |s: &str| {
-        s.chars()
-            .map(|c| {
-                if c.is_ascii_alphanumeric() || "._-".contains(c) {
-                    c
-                } else {
-                    '_'
-                }
-            })
-            .collect::<String>()
-    };
-    match kind {
-        Kind::Mcap => match id.rsplit_once('/') {
-            Some((topic, index)) => {
-                format!("{}/{}", safe(topic.trim_start_matches('/')), safe(index))
-            }
-            None => safe(id),
-        },
-        _ => id.split('/').map(safe).collect::<Vec<_>>().join("/"),
-    }
-}
-
 /// Converts one scan into `dir` (all files atomic, `meta.json` last).
 pub fn convert_scan(
     ds: &Dataset,
@@ -200,12 +175,11 @@ pub fn convert_scan(
     cache: &Path,
     fp: &str,
 ) -> Result<ScanEntry> {
-    let rel = format!("scans/{}", scan_dir(ds.kind, &r.id));
+    let rel = format!("scans/{}", crate::paths::scan_dir(ds.kind, &r.id));
     let dir = cache.join(&rel);
-    if dir.exists() {
-        std::fs::remove_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-    }
+    crate::paths::remove_scan_dir(cache, &dir)?;
     let loaded = ds.load(r, spec.load)?;
+    crate::paths::create_scan_dir(cache, &dir)?;
     let scan = &loaded.scan;
     let n = scan.len();
     let classes = match (&scan.labels, &r.labels) {
@@ -281,7 +255,7 @@ pub fn convert_scan(
 pub fn completed(cache: &Path, kind: Kind, id: &str, fp: &str) -> Option<ScanEntry> {
     let path = cache
         .join("scans")
-        .join(scan_dir(kind, id))
+        .join(crate::paths::scan_dir(kind, id))
         .join("meta.json");
     let meta: Meta = serde_json::from_slice(&std::fs::read(path).ok()?).ok()?;
     (meta.fingerprint == fp).then_some(meta.entry)
@@ -320,7 +294,11 @@ pub fn run(
             }
             let res = convert_scan(ds, r, spec, cache, &fp);
             if res.is_err() {
-                let _ = std::fs::remove_dir_all(cache.join("scans").join(scan_dir(ds.kind, &r.id)));
+                // only a folder this run marked as its own; anything else stays
+                let dir = cache
+                    .join("scans")
+                    .join(crate::paths::scan_dir(ds.kind, &r.id));
+                let _ = crate::paths::remove_scan_dir(cache, &dir);
             }
             on_scan(r, &res);
             (false, res)
@@ -386,12 +364,30 @@ pub fn write_manifest(path: &Path, m: &Manifest) -> Result<()> {
     crate::atomic::write(path, &bytes)
 }
 
+/// The largest manifest read: 1 GiB (SemanticKITTI's 43k scans take about 20 MB).
+pub const MAX_MANIFEST_BYTES: u64 = 1 << 30;
+
+/// Reads a manifest, refusing any scan folder that is not a safe relative path under `scans/`
+/// (a manifest is data: a crafted `dir` must not make a reader leave the cache).
 pub fn read_manifest(path: &Path) -> Result<Manifest> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    serde_json::from_slice(&bytes).map_err(|e| Error::Json {
+    let bytes = crate::paths::read_regular(path, MAX_MANIFEST_BYTES)?;
+    let m: Manifest = serde_json::from_slice(&bytes).map_err(|e| Error::Json {
         path: path.into(),
         message: e.to_string(),
-    })
+    })?;
+    for e in &m.scans {
+        let rel = crate::paths::relative(path, &e.dir)?;
+        if !rel.starts_with("scans") || rel.components().count() < 2 {
+            return Err(Error::invalid(
+                path,
+                format!(
+                    "scan {:?} has dir {:?}, not a folder under scans/",
+                    e.id, e.dir
+                ),
+            ));
+        }
+    }
+    Ok(m)
 }
 
 /// Joins the shard manifests of `cache` into `manifest.json`: all N shards must be there and agree
@@ -422,12 +418,18 @@ pub fn merge(cache: &Path) -> Result<Manifest> {
         ));
     }
     shards.sort();
+    // N comes from file names: compared with the files found, never allocated from
     let n = shards[0].1;
-    let have: Vec<usize> = shards.iter().filter(|s| s.1 == n).map(|s| s.0).collect();
-    if shards.iter().any(|s| s.1 != n) || have != (0..n).collect::<Vec<_>>() {
+    let complete =
+        shards.len() == n && shards.iter().enumerate().all(|(k, s)| s.0 == k && s.1 == n);
+    if !complete {
+        let found: Vec<String> = shards.iter().map(|s| format!("{}/{}", s.0, s.1)).collect();
         return Err(Error::invalid(
             cache,
-            format!("shards of {n} expected, found {have:?} (and any of another count)"),
+            format!(
+                "the shard manifests do not make one complete set of {n} (found {})",
+                found.join(", ")
+            ),
         ));
     }
     let mut merged: Option<Manifest> = None;
@@ -453,18 +455,25 @@ pub fn merge(cache: &Path) -> Result<Manifest> {
     Ok(m)
 }
 
-/// Removes temporary files an interrupted run left at the top of the cache.
-pub fn clean_stale(cache: &Path) {
-    for dir in [cache.to_path_buf(), cache.join("preview")] {
-        if let Ok(rd) = std::fs::read_dir(&dir) {
-            for e in rd.flatten() {
-                let name = e.file_name().to_string_lossy().into_owned();
-                if name.starts_with('.') && name.ends_with(".tmp") {
-                    let _ = std::fs::remove_file(e.path());
-                }
+/// Removes the temporary files that an interrupted run left for the files `targets` (names of
+/// files in `dir` that this run is about to write): lasermix's own temporary names for those
+/// files only, so that other programs' files and other shards' files are never touched.
+pub fn clean_stale(dir: &Path, targets: &[String]) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let is_file = e.file_type().is_ok_and(|t| t.is_file());
+            if is_file && targets.iter().any(|t| crate::atomic::is_temp_for(&name, t)) {
+                let _ = std::fs::remove_file(e.path());
             }
         }
     }
+}
+
+/// The file names of the previews of scan `r` (in `CACHE/preview`).
+pub fn preview_names(kind: Kind, r: &ScanRef) -> [String; 2] {
+    let name = crate::paths::scan_dir(kind, &r.id).replace('/', "_");
+    [format!("{name}_range.png"), format!("{name}_label.png")]
 }
 
 /// PNG previews of one converted scan: `preview/<dir>_range.png` and, when labeled, `_label.png`.
@@ -472,14 +481,16 @@ pub fn write_preview(ds: &Dataset, r: &ScanRef, spec: &ConvertSpec, cache: &Path
     let Some(rs) = &spec.range else { return Ok(()) };
     let loaded = ds.load(r, spec.load)?;
     let img = project(&loaded.scan, rs);
-    let name = scan_dir(ds.kind, &r.id).replace('/', "_");
+    let [range_name, label_name] = preview_names(ds.kind, r);
     let range = img.gather(&img.depth, -1.0);
     let out = cache.join("preview");
+    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
+    crate::paths::inside(cache, &out, "the cache")?;
     let rows = (256 / rs.height).max(1);
     let tall = |rgb: Vec<u8>| crate::preview::repeat_rows(&rgb, rs.width, rows);
     let h = rs.height * rows;
     crate::preview::write_rgb(
-        &out.join(format!("{name}_range.png")),
+        &out.join(range_name),
         rs.width,
         h,
         &tall(crate::preview::range_rgb(&range, 50.0)),
@@ -489,12 +500,7 @@ pub fn write_preview(ds: &Dataset, r: &ScanRef, spec: &ConvertSpec, cache: &Path
         let per_pixel = img.gather(&classes, 0);
         let rgb =
             crate::preview::label_rgb(&per_pixel, &img.index, |c| ds.label_map.class_color(c));
-        crate::preview::write_rgb(
-            &out.join(format!("{name}_label.png")),
-            rs.width,
-            h,
-            &tall(rgb),
-        )?;
+        crate::preview::write_rgb(&out.join(label_name), rs.width, h, &tall(rgb))?;
     }
     Ok(())
 }

@@ -168,6 +168,7 @@ impl Dataset {
         if let Some(cfg) = &opts.label_config {
             ds.label_map = LabelMap::from_yaml(cfg)?;
         }
+        ds.check_unique_ids()?;
         Ok(ds)
     }
 
@@ -201,6 +202,25 @@ impl Dataset {
             dropped,
             skipped_nan,
         })
+    }
+
+    /// Scan ids name outputs and cache folders: two scans with one id (a crafted table, or MCAP
+    /// recordings whose names and topics run together) would overwrite each other.
+    fn check_unique_ids(&self) -> Result<()> {
+        let mut seen: HashMap<&str, &ScanRef> = HashMap::with_capacity(self.scans.len());
+        for s in &self.scans {
+            if let Some(first) = seen.insert(s.id.as_str(), s) {
+                return Err(Error::invalid(
+                    s.points_path(),
+                    format!(
+                        "two scans have the id {:?} (the other is in {}); ids must be unique",
+                        crate::paths::printable(&s.id, false),
+                        first.points_path().display()
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Scans of one standard subset (`None`: all).

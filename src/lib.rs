@@ -35,6 +35,7 @@ pub mod labels;
 pub mod lists;
 pub mod mix;
 pub mod npy;
+pub mod paths;
 pub mod preview;
 pub mod project;
 pub mod rng;

@@ -37,9 +37,18 @@ pub fn parse_line(line: &str) -> Entry {
     Entry::Id(line.to_string())
 }
 
+/// The largest list or pairs file read: 256 MiB (a list of all 43k SemanticKITTI scans takes 0.4 MB).
+pub const MAX_LIST_BYTES: u64 = 256 << 20;
+
+/// The text of a list or pairs file: a regular UTF-8 file of at most [`MAX_LIST_BYTES`].
+pub fn read_text(path: &Path) -> Result<String> {
+    let bytes = crate::paths::read_regular(path, MAX_LIST_BYTES)?;
+    String::from_utf8(bytes).map_err(|_| Error::invalid(path, "not UTF-8 text"))
+}
+
 /// Reads a list file.
 pub fn read(path: &Path) -> Result<Vec<Entry>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = read_text(path)?;
     Ok(text
         .lines()
         .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'))

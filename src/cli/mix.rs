@@ -79,10 +79,12 @@ fn entry_id(e: &Entry) -> String {
 type PairEntry = (Entry, Entry, Option<usize>, bool);
 
 /// Pairs as scan ids: from a pairs file, or from labeled/unlabeled lists.
+/// The most areas a pair may be split into, by `--areas` or a pairs file's N.
+const MAX_AREAS: usize = 64;
+
 fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
     if let Some(path) = &a.pairs {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let text = lists::read_text(path)?;
         let mut out = Vec::new();
         for (n, line) in text.lines().enumerate() {
             let t: Vec<&str> = line.split_whitespace().collect();
@@ -94,9 +96,14 @@ fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
                 3 => Some(
                     t[2].parse::<usize>()
                         .ok()
-                        .filter(|&v| v >= 1)
+                        .filter(|v| (1..=MAX_AREAS).contains(v))
                         .with_context(|| {
-                            format!("{}:{}: N must be a positive number", path.display(), n + 1)
+                            format!(
+                                "{}:{}: N = {:?}: the number of areas must be from 1 to {MAX_AREAS}",
+                                path.display(),
+                                n + 1,
+                                t[2]
+                            )
                         })?,
                 ),
                 _ => bail!("{}:{}: expected `A_ID B_ID [N]`", path.display(), n + 1),
@@ -146,8 +153,8 @@ fn pitch(a: &MixArgs, kind: crate::dataset::Kind) -> anyhow::Result<(f64, f64)> 
 }
 
 pub fn run(a: MixArgs) -> anyhow::Result<Outcome> {
-    if a.areas.is_empty() || a.areas.iter().any(|&n| n == 0 || n > 64) {
-        bail!("--areas takes numbers from 1 to 64");
+    if a.areas.is_empty() || a.areas.iter().any(|&n| n == 0 || n > MAX_AREAS) {
+        bail!("--areas takes numbers from 1 to {MAX_AREAS}");
     }
     if a.azimuth_areas == 0 {
         bail!("--azimuth-areas must be at least 1");
@@ -303,8 +310,13 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             let db = dirs
                 .get(ib.as_str())
                 .with_context(|| format!("{ib} is not in {}", cache.display()))?;
-            let ra = mix::range::read(&cache.join(da))?;
-            let mut rb = mix::range::read(&cache.join(db))?;
+            let manifest_path = cache.join("manifest.json");
+            let inside = |d: &str| -> anyhow::Result<std::path::PathBuf> {
+                let dir = cache.join(crate::paths::relative(&manifest_path, d)?);
+                Ok(crate::paths::inside(cache, &dir, "the cache")?)
+            };
+            let ra = mix::range::read(&inside(da)?)?;
+            let mut rb = mix::range::read(&inside(db)?)?;
             if *unl {
                 rb.label = None;
             }

@@ -183,13 +183,16 @@ pub fn mix_scans(
 }
 
 /// Where a scan's pseudo-labels are: `DIR/sequences/SS/predictions/FFFFFF.label` (semantic-kitti-api's
-/// layout), `DIR/<id>.label`, or `DIR/<id>_lidarseg.bin`.
-pub fn pseudo_label_path(dir: &Path, id: &str) -> Option<PathBuf> {
+/// layout), `DIR/<folder>.label`, or `DIR/<folder>_lidarseg.bin`, where `<folder>` is the scan's
+/// cache folder ([`crate::paths::scan_dir`]: the id with each part made a safe path component).
+/// The file found must lie inside DIR once symlinks are resolved.
+pub fn pseudo_label_path(dir: &Path, kind: Kind, id: &str) -> Result<Option<PathBuf>> {
+    let rel = crate::paths::scan_dir(kind, id);
     let mut candidates = vec![
-        dir.join(format!("{id}.label")),
-        dir.join(format!("{id}_lidarseg.bin")),
+        dir.join(format!("{rel}.label")),
+        dir.join(format!("{rel}_lidarseg.bin")),
     ];
-    if let Some((seq, frame)) = id.split_once('/') {
+    if let Some((seq, frame)) = rel.split_once('/') {
         candidates.insert(
             0,
             dir.join("sequences")
@@ -198,7 +201,14 @@ pub fn pseudo_label_path(dir: &Path, id: &str) -> Option<PathBuf> {
                 .join(format!("{frame}.label")),
         );
     }
-    candidates.into_iter().find(|p| p.is_file())
+    match candidates.into_iter().find(|p| p.is_file()) {
+        Some(p) => Ok(Some(crate::paths::inside(
+            dir,
+            &p,
+            "the pseudo-label folder",
+        )?)),
+        None => Ok(None),
+    }
 }
 
 /// Options of a mixing run.
@@ -216,7 +226,7 @@ fn load_pair_scan(ds: &Dataset, i: usize, unlabeled: bool, opts: &RunOptions) ->
     if unlabeled {
         scan.labels = Some(match opts.pseudo_labels {
             Some(dir) => {
-                let path = pseudo_label_path(dir, &r.id).ok_or_else(|| {
+                let path = pseudo_label_path(dir, ds.kind, &r.id)?.ok_or_else(|| {
                     Error::invalid(dir, format!("no pseudo-labels for scan {}", r.id))
                 })?;
                 let labels = if path.to_string_lossy().ends_with("_lidarseg.bin") {

@@ -35,13 +35,8 @@ pub fn read(dir: &Path) -> Result<CachedRange> {
             ),
         ));
     }
+    // npy::read checked the data size against the shape without overflow
     let (height, width) = (h.shape[1], h.shape[2]);
-    if data.len() != 5 * height * width * 4 {
-        return Err(Error::invalid(
-            &path,
-            "data shorter than the header's shape",
-        ));
-    }
     let range = data
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
@@ -49,10 +44,13 @@ pub fn read(dir: &Path) -> Result<CachedRange> {
     let lpath = dir.join("range_label.npy");
     let label = if lpath.is_file() {
         let (lh, l) = npy::read(&lpath)?;
-        if lh.shape != vec![height, width] || l.len() != height * width {
+        if lh.descr != "|u1" || lh.shape != vec![height, width] {
             return Err(Error::invalid(
                 &lpath,
-                format!("expected uint8 [{height}, {width}], found {:?}", lh.shape),
+                format!(
+                    "expected uint8 [{height}, {width}], found {} {:?}",
+                    lh.descr, lh.shape
+                ),
             ));
         }
         Some(l)

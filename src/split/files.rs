@@ -274,6 +274,21 @@ fn read_list(ds: &Dataset, path: &Path, problems: &mut Vec<String>) -> Result<Ve
     Ok(resolved.indices)
 }
 
+/// `dir/name` for a file `name` that `split.json` (at `from`) names: a plain file name only
+/// ([`crate::paths::is_plain`]), so that a crafted split.json cannot make `check` read elsewhere.
+fn in_dir(from: &Path, dir: &Path, name: &str) -> Result<PathBuf> {
+    if !crate::paths::is_plain(name) {
+        return Err(Error::invalid(
+            from,
+            format!(
+                "{:?} is not a plain file name of this directory",
+                crate::paths::printable(name, false)
+            ),
+        ));
+    }
+    Ok(dir.join(name))
+}
+
 fn file_name(p: &Path) -> String {
     p.file_name()
         .map_or(String::new(), |f| f.to_string_lossy().into_owned())
@@ -284,7 +299,7 @@ fn file_name(p: &Path) -> String {
 pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<CheckReport> {
     let json_path = dir.join("split.json");
     let json: Option<SplitJson> = if json_path.is_file() {
-        let b = std::fs::read(&json_path).map_err(|e| Error::io(&json_path, e))?;
+        let b = crate::paths::read_regular(&json_path, lists::MAX_LIST_BYTES)?;
         Some(serde_json::from_slice(&b).map_err(|e| Error::Json {
             path: json_path.clone(),
             message: e.to_string(),
@@ -306,7 +321,11 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
             .map(|r| {
                 let ratio = Ratio::parse(r)?;
                 let (a, b) = file_names(&j.dataset, &ratio, j.format);
-                Ok((ratio, dir.join(a), dir.join(b)))
+                Ok((
+                    ratio,
+                    in_dir(&json_path, dir, &a)?,
+                    in_dir(&json_path, dir, &b)?,
+                ))
             })
             .collect::<Result<_>>()?,
         None => {
@@ -353,10 +372,21 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
         .collect();
     if let Some(j) = &json {
         for (name, sum) in &j.files {
-            match std::fs::read(dir.join(name)) {
+            let Ok(path) = in_dir(&json_path, dir, name) else {
+                let name = crate::paths::printable(name, false);
+                problems.push(format!(
+                    "split.json lists {name:?}, which is not a file name of this directory (not read)"
+                ));
+                continue;
+            };
+            if !path.exists() {
+                problems.push(format!("{name}: listed in split.json but missing"));
+                continue;
+            }
+            match crate::paths::read_regular(&path, lists::MAX_LIST_BYTES) {
                 Ok(b) if sha256_hex(&b) == *sum => {}
                 Ok(_) => problems.push(format!("{name}: sha256 differs from split.json")),
-                Err(_) => problems.push(format!("{name}: listed in split.json but missing")),
+                Err(e) => problems.push(format!("{name}: {e}")),
             }
         }
     }

@@ -160,7 +160,12 @@ pub fn run_limited(args: &[&str]) -> Limited {
         l.code.is_some() && l.seconds < LIMIT_SECONDS as f64,
         "lasermix {args:?} did not end by itself within {LIMIT_SECONDS} s and {LIMIT_KIB} KiB: {l:?}"
     );
-    assert_ne!(l.code, Some(101), "lasermix {args:?} panicked: {}", l.stderr);
+    assert_ne!(
+        l.code,
+        Some(101),
+        "lasermix {args:?} panicked: {}",
+        l.stderr
+    );
     l
 }
 

@@ -455,8 +455,9 @@ fn an_mcap_recording_converts_like_its_bin() {
         let (code, _, err) = run(&["convert", s(src), "--out", s(out), "--quiet"]);
         assert_eq!(code, 0, "{err}");
     }
-    // the topic is made path-safe; the recording has no labels, so no label arrays
-    let dm = a.join("scans/kitti_velodyne_points/0");
+    // the topic is one percent-encoded folder (docs/cache-format.md); the recording has no labels,
+    // so no label arrays
+    let dm = a.join("scans/%2Fkitti%2Fvelodyne_points/0");
     assert!(!dm.join("point_label.npy").exists());
     for f in [
         "range.npy",

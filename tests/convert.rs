@@ -49,7 +49,7 @@ fn reference_pixel(x: f32, y: f32, z: f32) -> (i32, i32, f32) {
 }
 
 fn python_with_numpy() -> bool {
-    let ok = Command::new("python3")
+    let ok = Command::new(common::python())
         .args(["-c", "import numpy"])
         .output()
         .map(|o| o.status.success())
@@ -150,7 +150,7 @@ vc = np.load(cache + "/voxel_coord.npy", mmap_mode="r")
 bad_vox = int(np.sum(np.any(vc != grid_ind, axis=1)))
 print(bad, bad_range, bad_vox, proj_x.dtype, rng.dtype, rng.shape, vc.dtype)
 "#;
-    let out = Command::new("python3")
+    let out = Command::new(common::python())
         .args(["-c", script, s(&bin), s(&dir)])
         .output()
         .unwrap();
@@ -239,7 +239,7 @@ fn cache_headers_are_what_numpy_expects() {
         let script = "import sys, numpy as np\nfor f in sys.argv[2:]:\n    a = np.load(sys.argv[1] + '/' + f, mmap_mode='r')\n    print(f, a.dtype, a.shape)";
         let mut args = vec!["-c", script, s(&dir)];
         args.extend(expect.iter().map(|e| e.0));
-        let out = Command::new("python3").args(&args).output().unwrap();
+        let out = Command::new(common::python()).args(&args).output().unwrap();
         let text = String::from_utf8_lossy(&out.stdout);
         assert!(text.contains("range.npy float32 (5, 64, 2048)"), "{text}");
         assert!(

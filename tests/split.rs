@@ -358,7 +358,7 @@ fn mmdet3d_pickles_load_in_python() {
     let lab = d.path().join("semantickitti_infos_train.10.pkl");
     let unl = d.path().join("semantickitti_infos_train.10-unlabeled.pkl");
     assert!(lab.is_file() && unl.is_file());
-    if std::process::Command::new("python3")
+    if std::process::Command::new(common::python())
         .arg("-V")
         .output()
         .is_err()
@@ -380,7 +380,7 @@ assert e['sample_id'] == str(int(seq)) + str(int(frame))
 a = {x['sample_id'] for x in lab['data_list']}; b = {x['sample_id'] for x in unl['data_list']}
 print(len(lab['data_list']), len(unl['data_list']), len(a & b))
 "#;
-    let out = std::process::Command::new("python3")
+    let out = std::process::Command::new(common::python())
         .args(["-c", script, s(&lab), s(&unl)])
         .output()
         .unwrap();

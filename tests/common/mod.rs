@@ -36,6 +36,17 @@ macro_rules! shared_or_skip {
     };
 }
 
+/// The Python the tests cross-check with: the project's virtual environment (`.venv`, which
+/// `scripts/test` makes and fills with numpy), else `python3` on the PATH.
+pub fn python() -> PathBuf {
+    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python3");
+    if venv.is_file() {
+        venv
+    } else {
+        PathBuf::from("python3")
+    }
+}
+
 pub fn fixture(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("fixtures")

@@ -96,6 +96,9 @@ pub struct OpenOptions {
     pub topics: Vec<String>,
     /// a `semantic-kitti.yaml`-style label configuration replacing the built-in map
     pub label_config: Option<PathBuf>,
+    /// the largest MCAP record (message, chunk) read while listing; None:
+    /// [`mcap::DEFAULT_MAX_RECORD_BYTES`]
+    pub max_record_bytes: Option<u64>,
 }
 
 /// How to load a scan.
@@ -103,6 +106,9 @@ pub struct OpenOptions {
 pub struct LoadOptions {
     /// drop points with non-finite values instead of failing
     pub drop_invalid: bool,
+    /// the largest MCAP record read, and decoded scan, while loading; None:
+    /// [`mcap::DEFAULT_MAX_RECORD_BYTES`]
+    pub max_record_bytes: Option<u64>,
 }
 
 /// A loaded scan and what was dropped on the way.
@@ -176,7 +182,9 @@ impl Dataset {
         let (mut scan, skipped_nan) = match &r.points {
             Points::KittiBin(p) => (kitti::read_bin(p)?, 0),
             Points::PcdBin(p) => (nuscenes::read_pcd_bin(p)?, 0),
-            Points::Mcap { file, topic, index } => mcap::read_scan(file, topic, *index)?,
+            Points::Mcap { file, topic, index } => {
+                mcap::read_scan_within(file, topic, *index, opts.max_record_bytes)?
+            }
         };
         if let Some(lp) = &r.labels {
             let labels = match self.kind {
@@ -502,7 +510,7 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     let mut scans = Vec::new();
     let mut problems = Vec::new();
     for file in files {
-        let msgs = mcap::list(&file, &opts.topics)?;
+        let msgs = mcap::list_within(&file, &opts.topics, opts.max_record_bytes)?;
         if msgs.is_empty() {
             problems.push(format!(
                 "{}: no PointCloud2 messages on the chosen topics",

@@ -32,6 +32,10 @@ pub struct DatasetOpts {
     /// Drop points with non-finite values (counted and reported) instead of failing the scan
     #[arg(long)]
     pub drop_invalid: bool,
+    /// The largest MCAP record (message or chunk, compressed or not) and decoded scan accepted, in
+    /// bytes; a recording declaring more is refused [default: 536870912, i.e. 512 MiB]
+    #[arg(long, value_name = "N")]
+    pub max_record_bytes: Option<u64>,
 }
 
 impl DatasetArgs {
@@ -51,12 +55,14 @@ impl DatasetOpts {
             version: self.version.clone(),
             topics: self.topics.clone(),
             label_config: self.label_config.clone(),
+            max_record_bytes: self.max_record_bytes,
         };
         Ok(Dataset::open(root, &opts)?)
     }
     pub fn load_options(&self) -> LoadOptions {
         LoadOptions {
             drop_invalid: self.drop_invalid,
+            max_record_bytes: self.max_record_bytes,
         }
     }
 }

@@ -2,6 +2,8 @@
 //! header and alignment) and ROS 1 serialisation (packed little-endian). Any field layout,
 //! every PointField datatype, point_step/row_step, organised clouds and big-endian data decode;
 //! non-finite points are skipped and counted. Encoders exist for tests and recording writers.
+//! A decoded scan is bounded by its message (x, y, z may not overlap, so a point takes at least
+//! 3 bytes of data) and by the record budget ([`crate::formats::mcap::DEFAULT_MAX_RECORD_BYTES`]).
 
 use crate::scan::Scan;
 
@@ -270,8 +272,15 @@ impl PointCloud2 {
     }
 
     /// Converts to a scan: x, y, z required; intensity, ring and time used when present. Points with a
-    /// non-finite coordinate are skipped; the second value counts them.
+    /// non-finite coordinate are skipped; the second value counts them. The decoded scan may take
+    /// at most [`crate::formats::mcap::DEFAULT_MAX_RECORD_BYTES`].
     pub fn to_scan(&self) -> Result<(Scan, usize), String> {
+        self.to_scan_within(crate::formats::mcap::DEFAULT_MAX_RECORD_BYTES)
+    }
+
+    /// [`Self::to_scan`] where the decoded scan (points × its bytes per point: 16 for x, y, z and
+    /// intensity, 2 for a ring, 4 for a time) may take at most `max_bytes`.
+    pub fn to_scan_within(&self, max_bytes: u64) -> Result<(Scan, usize), String> {
         let need = |names: &[&str], what: &str| {
             self.field(names)?
                 .ok_or_else(|| format!("no `{what}` field (fields: {})", self.field_names()))
@@ -282,6 +291,15 @@ impl PointCloud2 {
         let fi = self.field(&["intensity", "i", "remission", "reflectivity"])?;
         let fr = self.field(&["ring", "laser_id", "channel"])?;
         let ft = self.field(&["t", "time", "timestamp", "time_offset"])?;
+        for (a, b, na, nb) in [(fx, fy, "x", "y"), (fx, fz, "x", "z"), (fy, fz, "y", "z")] {
+            let (ea, eb) = (a.0 + width_of(a.1), b.0 + width_of(b.1));
+            if a.0 < eb && b.0 < ea {
+                return Err(format!(
+                    "fields {na} (offset {}) and {nb} (offset {}) overlap",
+                    a.0, b.0
+                ));
+            }
+        }
         let (h, w, ps, rs) = (
             self.height as usize,
             self.width as usize,
@@ -308,6 +326,13 @@ impl PointCloud2 {
         }
         let big = self.is_bigendian;
         let n = h * w;
+        let per_point = 16 + if fr.is_some() { 2 } else { 0 } + if ft.is_some() { 4 } else { 0 };
+        let decoded = (n as u64).saturating_mul(per_point);
+        if decoded > max_bytes {
+            return Err(format!(
+                "{n} points would decode to {decoded} bytes, over the --max-record-bytes budget of {max_bytes}"
+            ));
+        }
         let mut scan = Scan::with_capacity(n);
         let mut ring = fr.map(|_| Vec::with_capacity(n));
         let mut time = ft.map(|_| Vec::with_capacity(n));
@@ -356,6 +381,10 @@ impl PointCloud2 {
             .collect::<Vec<_>>()
             .join(", ")
     }
+}
+
+fn width_of(datatype: u8) -> usize {
+    size_of(datatype).unwrap_or(8)
 }
 
 #[inline]

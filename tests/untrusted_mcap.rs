@@ -55,13 +55,17 @@ fn empty_compressed_chunk(compression: &str) -> Vec<u8> {
     recording_with_chunk(&chunk_body(64, compression, &[]))
 }
 
-/// Case 8: an uncompressed chunk whose Message record claims `len` bytes.
-fn record_length_bomb(len: u64) -> Vec<u8> {
+/// Case 8: a chunk (uncompressed, or zstd) whose Message record claims `len` bytes.
+fn record_length_bomb(len: u64, compression: &str) -> Vec<u8> {
     let mut records = vec![0x05];
     records.extend_from_slice(&len.to_le_bytes());
     records.extend_from_slice(&[1, 0, 0, 0, 0, 0]); // channel id, sequence
     records.extend_from_slice(&[0; 16]); // log and publish time
-    recording_with_chunk(&chunk_body(records.len() as u64, "", &records))
+    let n = records.len() as u64;
+    if compression == "zstd" {
+        records = zstd_frame(&records, 0);
+    }
+    recording_with_chunk(&chunk_body(n, compression, &records))
 }
 
 /// A zstd frame (hand-written: a raw block, then RLE blocks of 128 KiB) whose content is
@@ -161,8 +165,12 @@ fn empty_compressed_chunks_are_refused_not_spun_on() {
 #[test]
 fn a_record_claiming_gigabytes_inside_a_chunk_is_refused() {
     let d = tempfile::tempdir().unwrap();
-    for len in [3_000_000_000u64, 5_000_000_000] {
-        let f = write(d.path(), "len.mcap", &record_length_bomb(len));
+    for (len, comp) in [
+        (3_000_000_000u64, "zstd"),
+        (5_000_000_000, "zstd"),
+        (3_000_000_000, ""),
+    ] {
+        let f = write(d.path(), "len.mcap", &record_length_bomb(len, comp));
         fails_limited(
             &["info", &f],
             2,
@@ -172,7 +180,7 @@ fn a_record_claiming_gigabytes_inside_a_chunk_is_refused() {
         );
     }
     // under the budget, a claim past the chunk's bytes is refused all the same
-    let f = write(d.path(), "len.mcap", &record_length_bomb(400 << 20));
+    let f = write(d.path(), "len.mcap", &record_length_bomb(400 << 20, ""));
     fails_limited(&["info", &f], 2, "more than the chunk holds");
 }
 
@@ -307,8 +315,9 @@ fn seeds() -> Vec<Vec<u8>> {
     let mut v = vec![
         empty_compressed_chunk("zstd"),
         empty_compressed_chunk("lz4"),
-        record_length_bomb(3_000_000_000),
-        record_length_bomb(100),
+        record_length_bomb(3_000_000_000, ""),
+        record_length_bomb(3_000_000_000, "zstd"),
+        record_length_bomb(100, "zstd"),
         zstd_zero_bomb(2_000_000_000, 2_000_000_009),
         zstd_zero_bomb(4000, 4009),
         recording_with_chunk(&chunk_body(64, "zstd", &zstd_frame(&[5; 20], 100))),

@@ -17,23 +17,25 @@ pub fn read_bin(path: &Path) -> Result<Scan> {
     })
 }
 
-/// Reads a `.label` file; its count must equal `points`.
+/// Reads a `.label` file; its count must equal `points`. The size is compared with the expected
+/// `points` × 4 bytes from the file's metadata, before anything is mapped.
 pub fn read_label(path: &Path, points: usize) -> Result<Vec<u32>> {
-    let bytes = super::map_whole_file(path)?;
-    if bytes.len() % 4 != 0 {
+    let (file, len) = super::open_regular(path)?;
+    if len % 4 != 0 {
         return Err(Error::BadSize {
             path: path.to_path_buf(),
-            size: bytes.len() as u64,
+            size: len,
             record: 4,
         });
     }
-    if bytes.len() / 4 != points {
+    if len / 4 != points as u64 {
         return Err(Error::CountMismatch {
             path: path.to_path_buf(),
             points,
-            labels: bytes.len() / 4,
+            labels: (len / 4) as usize,
         });
     }
+    let bytes = super::map_whole_file(path, &file, len)?;
     Ok(bytes
         .chunks_exact(4)
         .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))

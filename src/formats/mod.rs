@@ -1,5 +1,8 @@
 //! Spec-exact readers and writers, one module per on-disk format. Each decodes bytes into a
 //! [`Scan`](crate::scan::Scan) or raw records and validates sizes; dataset layout lives in `dataset`.
+//! Every file lasermix reads is opened here: only regular files, never blocking on a FIFO, and
+//! never more bytes than the limit of its kind (the `MAX_*` constants below, the one place they are
+//! stated).
 
 pub mod foxglove;
 pub mod kitti;
@@ -10,31 +13,221 @@ pub mod pointcloud2;
 use crate::error::{Error, Result};
 use std::path::Path;
 
-/// Maps a file read-only (empty files give an empty slice). Pages are faulted in as they are read:
-/// right for recordings of many gigabytes, of which a reader may want one topic.
+/// The largest JSON table (`v1.0-*/*.json`) read: 4 GiB. Real nuScenes v1.0-trainval tables are far
+/// below it (its largest read table, `sample_data.json`, is around 1 GB, 2.6 million records).
+pub const MAX_TABLE_BYTES: u64 = 4 << 30;
+/// The largest label configuration (`semantic-kitti.yaml`, `lasermix-labels.yaml`) read: 1 MiB.
+/// semantic-kitti.yaml is about 6 KB.
+pub const MAX_LABEL_CONFIG_BYTES: u64 = 1 << 20;
+/// The largest point file (`.bin`, `.pcd.bin`) read: 512 MiB. A full HDL-64E scan is about 2 MB
+/// (123,389 points of 16 bytes), a nuScenes keyframe about 0.7 MB.
+pub const MAX_POINT_FILE_BYTES: u64 = 512 << 20;
+
+/// `O_NONBLOCK` where its value is known (libc is not a direct dependency): opening a FIFO for
+/// reading then returns at once instead of waiting for a writer. It has no effect on regular files.
+#[cfg(all(
+    any(target_os = "linux", target_os = "android"),
+    any(
+        target_arch = "x86",
+        target_arch = "x86_64",
+        target_arch = "arm",
+        target_arch = "aarch64",
+        target_arch = "riscv64",
+        target_arch = "powerpc64",
+        target_arch = "s390x",
+        target_arch = "loongarch64"
+    )
+))]
+const O_NONBLOCK: i32 = 0o4000;
+#[cfg(any(target_os = "macos", target_os = "ios", target_os = "freebsd"))]
+const O_NONBLOCK: i32 = 0x4;
+#[cfg(not(any(
+    all(
+        any(target_os = "linux", target_os = "android"),
+        any(
+            target_arch = "x86",
+            target_arch = "x86_64",
+            target_arch = "arm",
+            target_arch = "aarch64",
+            target_arch = "riscv64",
+            target_arch = "powerpc64",
+            target_arch = "s390x",
+            target_arch = "loongarch64"
+        )
+    ),
+    target_os = "macos",
+    target_os = "ios",
+    target_os = "freebsd"
+)))]
+const O_NONBLOCK: i32 = 0;
+
+fn not_regular(path: &Path, ft: std::fs::FileType) -> Error {
+    let what = if ft.is_dir() {
+        "a directory"
+    } else if ft.is_symlink() {
+        "a symbolic link"
+    } else {
+        "a FIFO, socket or device"
+    };
+    Error::invalid(
+        path,
+        format!("not a regular file ({what}); refusing to read it"),
+    )
+}
+
+/// Opens a regular file for reading and returns it with its length. Anything else (a FIFO, a
+/// device such as `/dev/zero`, a directory) is refused from its metadata before it is opened, and
+/// the opened file's metadata is checked again; the open itself never blocks.
+pub(crate) fn open_regular(path: &Path) -> Result<(std::fs::File, u64)> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(not_regular(path, meta.file_type()));
+    }
+    #[cfg(unix)]
+    let file = {
+        use std::os::unix::fs::OpenOptionsExt;
+        std::fs::OpenOptions::new()
+            .read(true)
+            .custom_flags(O_NONBLOCK)
+            .open(path)
+    };
+    #[cfg(not(unix))]
+    let file = std::fs::File::open(path);
+    let file = file.map_err(|e| Error::io(path, e))?;
+    let meta = file.metadata().map_err(|e| Error::io(path, e))?;
+    if !meta.is_file() {
+        return Err(not_regular(path, meta.file_type()));
+    }
+    Ok((file, meta.len()))
+}
+
+/// The error for a file above its kind's limit.
+pub(crate) fn too_large(path: &Path, len: u64, kind: &str, max: u64) -> Error {
+    Error::invalid(
+        path,
+        format!("{len} bytes, above the {max}-byte limit for {kind}; refusing to read it"),
+    )
+}
+
+/// Reads a whole regular file of at most `max` bytes (`kind` names it in the error): JSON tables,
+/// label configurations. A file that grows while it is read still yields at most `max` bytes.
+pub(crate) fn read_regular(path: &Path, max: u64, kind: &str) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let (file, len) = open_regular(path)?;
+    if len > max {
+        return Err(too_large(path, len, kind, max));
+    }
+    let mut bytes = Vec::new();
+    bytes
+        .try_reserve_exact(len as usize)
+        .map_err(|_| Error::invalid(path, format!("{len} bytes: no memory to read it")))?;
+    file.take(max + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(path, e))?;
+    if bytes.len() as u64 > max {
+        return Err(too_large(path, bytes.len() as u64, kind, max));
+    }
+    Ok(bytes)
+}
+
+/// Maps a regular file read-only (empty files give an empty slice). Pages are faulted in as they
+/// are read: right for recordings of many gigabytes, of which a reader may want one topic.
 pub(crate) fn map_file(path: &Path) -> Result<Mapped> {
-    map(path, false)
+    let (file, len) = open_regular(path)?;
+    map(path, &file, len, false)
 }
 
-/// Maps a small file (a scan's points or labels) read-only with every page faulted in at once:
-/// faulting a few MB in 4 KiB at a time costs more than reading them.
-pub(crate) fn map_whole_file(path: &Path) -> Result<Mapped> {
-    map(path, true)
+/// Maps a small file (a scan's points or labels), already opened with [`open_regular`] and its
+/// length checked by the caller, read-only with every page faulted in at once: faulting a few MB
+/// in 4 KiB at a time costs more than reading them.
+pub(crate) fn map_whole_file(path: &Path, file: &std::fs::File, len: u64) -> Result<Mapped> {
+    map(path, file, len, true)
 }
 
-fn map(path: &Path, populate: bool) -> Result<Mapped> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+fn map(path: &Path, file: &std::fs::File, len: u64, populate: bool) -> Result<Mapped> {
     if len == 0 {
         return Ok(Mapped::Empty);
     }
     let mut options = memmap2::MmapOptions::new();
+    options.len(len as usize);
     if populate {
         options.populate();
     }
     // SAFETY: the map is read-only; datasets are not modified while lasermix reads them.
-    let map = unsafe { options.map(&file) }.map_err(|e| Error::io(path, e))?;
+    let map = unsafe { options.map(file) }.map_err(|e| Error::io(path, e))?;
     Ok(Mapped::Map(map))
+}
+
+/// Resolves paths taken from a dataset's own files (nuScenes `filename` fields) against its root,
+/// refusing any that could lead outside it: the path must be relative, of normal components only
+/// (no `..`, no root, no empty or `.` components), and, with its parent directories resolved
+/// (symbolic links followed) and a final symbolic link resolved, still inside the canonical root.
+pub(crate) struct InsideRoot {
+    root: std::path::PathBuf,
+    canonical: std::path::PathBuf,
+    /// canonical parent directories already resolved (most files share a few folders)
+    parents: std::collections::HashMap<std::path::PathBuf, Option<std::path::PathBuf>>,
+}
+
+impl InsideRoot {
+    pub(crate) fn new(root: &Path) -> Result<Self> {
+        let canonical = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
+        Ok(InsideRoot {
+            root: root.to_path_buf(),
+            canonical,
+            parents: Default::default(),
+        })
+    }
+
+    /// `root/rel`, or an error naming `table`, its `field` and the value. A path whose folder does
+    /// not exist is returned as is: reading it fails as a missing file.
+    pub(crate) fn resolve(
+        &mut self,
+        table: &Path,
+        field: &str,
+        rel: &str,
+    ) -> Result<std::path::PathBuf> {
+        let bad =
+            |why: String| Error::invalid(table, format!("{field} {} {why}", nuscenes::quoted(rel)));
+        if rel
+            .split('/')
+            .any(|c| c.is_empty() || c == "." || c == ".." || c.contains('\0'))
+        {
+            return Err(bad(
+                "is not a relative path of plain components inside the dataroot".into(),
+            ));
+        }
+        let full = self.root.join(rel);
+        let parent = full.parent().unwrap_or(&self.root).to_path_buf();
+        let canonical_parent = self
+            .parents
+            .entry(parent.clone())
+            .or_insert_with(|| std::fs::canonicalize(&parent).ok())
+            .clone();
+        let outside = |p: &Path| !p.starts_with(&self.canonical);
+        if let Some(cp) = canonical_parent {
+            if outside(&cp) {
+                return Err(bad(format!(
+                    "leads outside the dataroot {} (its folder is {})",
+                    self.canonical.display(),
+                    cp.display()
+                )));
+            }
+        }
+        let is_link = std::fs::symlink_metadata(&full).is_ok_and(|m| m.file_type().is_symlink());
+        if is_link {
+            if let Ok(target) = std::fs::canonicalize(&full) {
+                if outside(&target) {
+                    return Err(bad(format!(
+                        "leads outside the dataroot {} (a symbolic link to {})",
+                        self.canonical.display(),
+                        target.display()
+                    )));
+                }
+            }
+        }
+        Ok(full)
+    }
 }
 
 pub(crate) enum Mapped {
@@ -52,18 +245,22 @@ impl std::ops::Deref for Mapped {
     }
 }
 
-/// Decodes little-endian records of `F` f32 into `F` columns, in one pass; the size is validated
-/// first.
+/// Decodes little-endian records of `F` f32 into `F` columns, in one pass; the size (at most
+/// [`MAX_POINT_FILE_BYTES`], a whole number of records) is validated from the metadata first.
 pub(crate) fn read_f32_records<const F: usize>(path: &Path) -> Result<[Vec<f32>; F]> {
-    let bytes = map_whole_file(path)?;
+    let (file, len) = open_regular(path)?;
     let record = F * 4;
-    if bytes.len() % record != 0 {
+    if len > MAX_POINT_FILE_BYTES {
+        return Err(too_large(path, len, "a point file", MAX_POINT_FILE_BYTES));
+    }
+    if len % record as u64 != 0 {
         return Err(Error::BadSize {
             path: path.to_path_buf(),
-            size: bytes.len() as u64,
+            size: len,
             record,
         });
     }
+    let bytes = map_whole_file(path, &file, len)?;
     let n = bytes.len() / record;
     Ok(crate::fastmath::vectorised(|| deinterleave::<F>(&bytes, n)))
 }

@@ -20,6 +20,13 @@ pub enum ClassIndexing {
 /// mixed scans, so that nuScenes fine ids read back under their own names).
 pub const OWN_CONFIG: &str = "lasermix-labels.yaml";
 
+/// The largest raw semantic id a label configuration may name: 65535. Both datasets' label files
+/// hold 16-bit semantic ids (the low half of a SemanticKITTI `.label` word, a byte in nuScenes),
+/// so a larger id can never occur; refusing it bounds the lookup table at 64 Ki entries.
+pub const MAX_RAW_ID: u32 = u16::MAX as u32;
+/// The largest class index: 255 (classes are stored as bytes).
+pub const MAX_CLASS: u32 = u8::MAX as u32;
+
 #[derive(Clone, Debug)]
 pub struct LabelMap {
     pub name: String,
@@ -219,15 +226,32 @@ impl LabelMap {
     }
 
     /// Reads a label configuration in the format of semantic-kitti-api's `semantic-kitti.yaml`
-    /// (sections `labels`, `color_map` in BGR, `learning_map`, `learning_map_inv`).
+    /// (sections `labels`, `color_map` in BGR, `learning_map`, `learning_map_inv`): a regular file
+    /// of at most [`MAX_LABEL_CONFIG_BYTES`](crate::formats::MAX_LABEL_CONFIG_BYTES), raw ids at
+    /// most [`MAX_RAW_ID`], classes at most [`MAX_CLASS`].
     pub fn from_yaml(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let bytes = crate::formats::read_regular(
+            path,
+            crate::formats::MAX_LABEL_CONFIG_BYTES,
+            "a label configuration",
+        )?;
+        let text = String::from_utf8(bytes).map_err(|_| Error::invalid(path, "not UTF-8 text"))?;
         let doc = crate::yaml::parse(&text).map_err(|m| Error::invalid(path, m))?;
-        let num = |s: &str| {
-            s.trim()
+        let num = |s: &str, what: &str, max: u32| {
+            let n = s
+                .trim()
                 .parse::<u32>()
-                .map_err(|_| Error::invalid(path, format!("not a number: {s:?}")))
+                .map_err(|_| Error::invalid(path, format!("not a number: {s:?}")))?;
+            if n > max {
+                return Err(Error::invalid(
+                    path,
+                    format!("{what} {n} is above {max}, the largest there can be"),
+                ));
+            }
+            Ok(n)
         };
+        let raw_id = |s: &str| num(s, "raw label id", MAX_RAW_ID);
+        let class_id = |s: &str| num(s, "class", MAX_CLASS);
         let section = |name: &str| {
             doc.maps
                 .get(name)
@@ -239,15 +263,11 @@ impl LabelMap {
         };
         let mut lm = BTreeMap::new();
         for (k, v) in section("learning_map")? {
-            let class = num(&scalar(v)?)?;
-            lm.insert(
-                num(k)?,
-                u8::try_from(class).map_err(|_| Error::invalid(path, "class above 255"))?,
-            );
+            lm.insert(raw_id(k)?, class_id(&scalar(v)?)? as u8);
         }
         let mut inv_pairs = BTreeMap::new();
         for (k, v) in section("learning_map_inv")? {
-            inv_pairs.insert(num(k)?, num(&scalar(v)?)?);
+            inv_pairs.insert(class_id(k)?, raw_id(&scalar(v)?)?);
         }
         let classes = inv_pairs.keys().max().map_or(0, |m| *m as usize + 1);
         let mut inv = vec![0u32; classes];
@@ -257,7 +277,7 @@ impl LabelMap {
         let mut names = BTreeMap::new();
         if let Some(sec) = doc.maps.get("labels") {
             for (k, v) in sec {
-                names.insert(num(k)?, scalar(v)?);
+                names.insert(raw_id(k)?, scalar(v)?);
             }
         }
         let mut colors = BTreeMap::new();
@@ -266,7 +286,7 @@ impl LabelMap {
                 if let crate::yaml::Value::List(l) = v {
                     if l.len() == 3 {
                         let c: Vec<u8> = l.iter().map(|s| s.trim().parse().unwrap_or(0)).collect();
-                        colors.insert(num(k)?, [c[2], c[1], c[0]]);
+                        colors.insert(raw_id(k)?, [c[2], c[1], c[0]]);
                     }
                 }
             }

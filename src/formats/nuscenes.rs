@@ -30,16 +30,18 @@ pub fn read_pcd_bin(path: &Path) -> Result<Scan> {
     })
 }
 
-/// Reads a `_lidarseg.bin`; its count must equal `points`.
+/// Reads a `_lidarseg.bin`; its count must equal `points`. The size is compared with the expected
+/// `points` bytes from the file's metadata, before anything is mapped.
 pub fn read_lidarseg(path: &Path, points: usize) -> Result<Vec<u32>> {
-    let bytes = super::map_whole_file(path)?;
-    if bytes.len() != points {
+    let (file, len) = super::open_regular(path)?;
+    if len != points as u64 {
         return Err(Error::CountMismatch {
             path: path.to_path_buf(),
             points,
-            labels: bytes.len(),
+            labels: len as usize,
         });
     }
+    let bytes = super::map_whole_file(path, &file, len)?;
     Ok(bytes.iter().map(|&b| b as u32).collect())
 }
 
@@ -116,12 +118,48 @@ pub struct CategoryRec {
     pub index: Option<u32>,
 }
 
-/// Reads one JSON table of a dataroot version folder.
+/// The path of one JSON table of a dataroot version folder.
+pub fn table_path(dir: &Path, name: &str) -> std::path::PathBuf {
+    dir.join(format!("{name}.json"))
+}
+
+/// Reads one JSON table of a dataroot version folder (a regular file of at most
+/// [`MAX_TABLE_BYTES`](super::MAX_TABLE_BYTES)).
 pub fn read_table<T: for<'de> Deserialize<'de>>(dir: &Path, name: &str) -> Result<Vec<T>> {
-    let path = dir.join(format!("{name}.json"));
-    let bytes = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+    let path = table_path(dir, name);
+    let bytes = super::read_regular(&path, super::MAX_TABLE_BYTES, "a JSON table")?;
     serde_json::from_slice(&bytes).map_err(|e| Error::Json {
         path,
         message: e.to_string(),
     })
+}
+
+/// Whether `s` is a nuScenes token: 32 lowercase hex digits, as every token of the real tables is.
+pub fn is_token(s: &str) -> bool {
+    s.len() == 32 && s.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'))
+}
+
+/// A value from a table, quoted and cut to 200 characters for an error message.
+pub(crate) fn quoted(value: &str) -> String {
+    if value.chars().count() > 200 {
+        format!("{:?}…", value.chars().take(200).collect::<String>())
+    } else {
+        format!("{value:?}")
+    }
+}
+
+/// Checks a token field of a record of `table` (`empty_ok` for the links `next`/`prev`, empty at
+/// a chain's end). The error names the table, the field and the value.
+pub fn check_token(table: &Path, field: &str, value: &str, empty_ok: bool) -> Result<()> {
+    if is_token(value) || (empty_ok && value.is_empty()) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            table,
+            format!(
+                "{field} {} is not a token (32 lowercase hex digits)",
+                quoted(value)
+            ),
+        ))
+    }
 }

@@ -429,6 +429,37 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     } else {
         Vec::new()
     };
+    // every token used as an id, a key or (through the cache) a folder name is checked at the source
+    let [scene_json, sample_json, sample_data_json, lidarseg_json] =
+        ["scene", "sample", "sample_data", "lidarseg"].map(|t| nuscenes::table_path(&vdir, t));
+    let token = nuscenes::check_token;
+    for s in &scenes {
+        token(&scene_json, "token", &s.token, false)?;
+        token(
+            &scene_json,
+            "first_sample_token",
+            &s.first_sample_token,
+            true,
+        )?;
+    }
+    for s in &samples {
+        token(&sample_json, "token", &s.token, false)?;
+        token(&sample_json, "scene_token", &s.scene_token, false)?;
+        token(&sample_json, "next", &s.next, true)?;
+    }
+    for sd in &sample_data {
+        token(&sample_data_json, "token", &sd.token, false)?;
+        token(&sample_data_json, "sample_token", &sd.sample_token, false)?;
+    }
+    for l in &lidarseg {
+        token(
+            &lidarseg_json,
+            "sample_data_token",
+            &l.sample_data_token,
+            false,
+        )?;
+    }
+    let mut inside = crate::formats::InsideRoot::new(root)?;
     let sample_by_token: HashMap<&str, &nuscenes::SampleRec> =
         samples.iter().map(|s| (s.token.as_str(), s)).collect();
     let lidar_by_sample: HashMap<&str, &nuscenes::SampleDataRec> = sample_data
@@ -443,11 +474,12 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     let mut scans = Vec::new();
     let mut scenes_sorted: Vec<&nuscenes::SceneRec> = scenes.iter().collect();
     scenes_sorted.sort_by(|a, b| a.name.cmp(&b.name));
+    // a sample belongs to one scene: each is visited at most once over all scenes' chains
+    let mut scene_of: HashMap<&str, &str> = HashMap::new();
     for scene in scenes_sorted {
         let subset = subsets::nuscenes_subset(&scene.name, mini);
         let mut token = scene.first_sample_token.as_str();
         let mut frame = 0;
-        let mut seen = 0;
         while !token.is_empty() {
             let Some(sample) = sample_by_token.get(token) else {
                 problems.push(format!(
@@ -456,14 +488,32 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
                 ));
                 break;
             };
-            seen += 1;
-            if seen > samples.len() {
-                problems.push(format!("scene {}: the sample chain loops", scene.name));
-                break;
+            let chain_error = |why: String| {
+                Error::invalid(
+                    &sample_json,
+                    format!("scene {} (token {}): {why}", scene.name, scene.token),
+                )
+            };
+            if let Some(other) = scene_of.insert(token, &scene.name) {
+                return Err(chain_error(if other == scene.name {
+                    format!("the sample chain loops (sample {token} comes twice)")
+                } else {
+                    format!("the sample chain reaches sample {token}, already in scene {other}")
+                }));
+            }
+            if sample.scene_token != scene.token {
+                return Err(chain_error(format!(
+                    "the sample chain reaches sample {token}, whose scene_token is {}",
+                    sample.scene_token
+                )));
             }
             match lidar_by_sample.get(token) {
                 Some(sd) => {
-                    let labels = seg_by_sd.get(sd.token.as_str()).map(|f| root.join(f));
+                    let points = inside.resolve(&sample_data_json, "filename", &sd.filename)?;
+                    let labels = match seg_by_sd.get(sd.token.as_str()) {
+                        Some(f) => Some(inside.resolve(&lidarseg_json, "filename", f)?),
+                        None => None,
+                    };
                     if let Some(l) = &labels {
                         if !l.is_file() {
                             problems.push(format!("lidarseg file {} is missing", l.display()));
@@ -473,7 +523,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
                         id: sd.token.clone(),
                         sequence: scene.name.clone(),
                         frame,
-                        points: Points::PcdBin(root.join(&sd.filename)),
+                        points: Points::PcdBin(points),
                         labels: labels.filter(|l| l.is_file()),
                         sample_token: Some(sample.token.clone()),
                         log_time: Some(sd.timestamp.max(0) as u64 * 1000),

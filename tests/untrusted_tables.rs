@@ -544,6 +544,10 @@ fn apply(c: &Crafted, table: &str, m: &Mutation) {
     }
 }
 
+fn is_token(s: &str) -> bool {
+    s.len() == 32 && s.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'))
+}
+
 fn parses(bytes: &[u8]) -> bool {
     serde_json::from_slice::<Vec<Value>>(bytes)
         .is_ok_and(|v| !v.is_empty() && v.iter().all(Value::is_object))
@@ -577,7 +581,7 @@ proptest! {
                         prop_assert!(cp.starts_with(&canonical), "{} is outside", cp.display());
                     }
                 }
-                prop_assert!(lasermix::formats::nuscenes::is_token(&r.id), "id {:?}", r.id);
+                prop_assert!(is_token(&r.id), "id {:?}", r.id);
                 let _ = ds.load(r, LoadOptions::default());
             }
         }

@@ -266,7 +266,7 @@ pub fn detect(root: &Path) -> Result<Kind> {
 
 fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
     let own = root.join(crate::labels::OWN_CONFIG);
-    let label_map = if root.is_dir() && own.is_file() {
+    let label_map = if root.is_dir() && own.exists() {
         LabelMap::from_yaml(&own)?
     } else {
         LabelMap::semantickitti()

@@ -370,6 +370,20 @@ fn a_table_that_is_a_device_or_a_fifo_is_refused() {
 }
 
 #[test]
+fn a_label_configuration_that_is_a_device_or_a_fifo_is_refused() {
+    for special in ["zero", "fifo"] {
+        let c = Crafted::new("semantickitti-tiny");
+        let own = c.root().join("lasermix-labels.yaml");
+        if special == "zero" {
+            std::os::unix::fs::symlink("/dev/zero", &own).unwrap();
+        } else {
+            mkfifo(&own);
+        }
+        c.all_commands_fail(2, "lasermix-labels.yaml: not a regular file");
+    }
+}
+
+#[test]
 fn oversized_sparse_files_are_refused_from_their_size_before_reading() {
     // a 1.5 GB .label: its length is compared with the scan's from the metadata
     let c = Crafted::new("semantickitti-tiny");

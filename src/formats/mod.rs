@@ -13,8 +13,9 @@ pub mod pointcloud2;
 use crate::error::{Error, Result};
 use std::path::Path;
 
-/// The largest JSON table (`v1.0-*/*.json`) read: 4 GiB. Real nuScenes v1.0-trainval tables are far
-/// below it (its largest read table, `sample_data.json`, is around 1 GB, 2.6 million records).
+/// The largest JSON table (`v1.0-*/*.json`) read: 4 GiB. Real nuScenes v1.0-trainval tables are
+/// well below it: its largest table lasermix reads, `sample_data.json`, holds some 2.6 million
+/// records of about 500 bytes each (an estimate from the schema, not a measurement).
 pub const MAX_TABLE_BYTES: u64 = 4 << 30;
 /// The largest label configuration (`semantic-kitti.yaml`, `lasermix-labels.yaml`) read: 1 MiB.
 /// semantic-kitti.yaml is about 6 KB.

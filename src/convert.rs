@@ -370,7 +370,7 @@ pub const MAX_MANIFEST_BYTES: u64 = 1 << 30;
 /// Reads a manifest, refusing any scan folder that is not a safe relative path under `scans/`
 /// (a manifest is data: a crafted `dir` must not make a reader leave the cache).
 pub fn read_manifest(path: &Path) -> Result<Manifest> {
-    let bytes = crate::paths::read_regular(path, MAX_MANIFEST_BYTES)?;
+    let bytes = crate::formats::read_regular(path, MAX_MANIFEST_BYTES, "a cache manifest")?;
     let m: Manifest = serde_json::from_slice(&bytes).map_err(|e| Error::Json {
         path: path.into(),
         message: e.to_string(),

@@ -99,6 +99,9 @@ pub struct OpenOptions {
     /// the largest MCAP record (message, chunk) read while listing; None:
     /// [`mcap::DEFAULT_MAX_RECORD_BYTES`]
     pub max_record_bytes: Option<u64>,
+    /// follow symbolic links that lead out of a nuScenes dataroot (refused by default: a crafted
+    /// dataset could read any file of the machine into the outputs)
+    pub follow_symlinks: bool,
 }
 
 /// How to load a scan.
@@ -487,7 +490,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             false,
         )?;
     }
-    let mut inside = crate::formats::InsideRoot::new(root)?;
+    let mut inside = crate::formats::InsideRoot::new(root, opts.follow_symlinks)?;
     let sample_by_token: HashMap<&str, &nuscenes::SampleRec> =
         samples.iter().map(|s| (s.token.as_str(), s)).collect();
     let lidar_by_sample: HashMap<&str, &nuscenes::SampleDataRec> = sample_data

@@ -42,7 +42,7 @@ pub const MAX_LIST_BYTES: u64 = 256 << 20;
 
 /// The text of a list or pairs file: a regular UTF-8 file of at most [`MAX_LIST_BYTES`].
 pub fn read_text(path: &Path) -> Result<String> {
-    let bytes = crate::paths::read_regular(path, MAX_LIST_BYTES)?;
+    let bytes = crate::formats::read_regular(path, MAX_LIST_BYTES, "a list")?;
     String::from_utf8(bytes).map_err(|_| Error::invalid(path, "not UTF-8 text"))
 }
 

@@ -176,7 +176,7 @@ impl Header {
 /// order, whose dtype lasermix knows and whose data size is exactly what its shape declares
 /// (checked without overflow).
 pub fn read(path: &Path) -> Result<(Header, Vec<u8>)> {
-    let mut bytes = crate::paths::read_regular(path, MAX_NPY_BYTES)?;
+    let mut bytes = crate::formats::read_regular(path, MAX_NPY_BYTES, "an .npy array")?;
     let h = parse_header(path, &bytes)?;
     let have = bytes.len() - h.data_offset.min(bytes.len());
     match h.data_bytes() {

@@ -158,37 +158,6 @@ pub fn remove_scan_dir(root: &Path, dir: &Path) -> Result<()> {
     std::fs::remove_dir_all(dir).map_err(|e| Error::io(dir, e))
 }
 
-/// Reads a regular file of at most `max` bytes: a FIFO, a device or a larger file is refused before
-/// anything is read, and a file that grows while it is read is cut off at `max + 1` bytes and refused.
-pub fn read_regular(path: &Path, max: u64) -> Result<Vec<u8>> {
-    use std::io::Read;
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    if !meta.is_file() {
-        return Err(Error::invalid(path, "not a regular file"));
-    }
-    if meta.len() > max {
-        return Err(Error::invalid(
-            path,
-            format!(
-                "{} bytes, over the limit of {max} bytes for this file",
-                meta.len()
-            ),
-        ));
-    }
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut bytes = Vec::with_capacity(meta.len() as usize);
-    file.take(max + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| Error::io(path, e))?;
-    if bytes.len() as u64 > max {
-        return Err(Error::invalid(
-            path,
-            format!("grew past the limit of {max} bytes while read"),
-        ));
-    }
-    Ok(bytes)
-}
-
 /// `s` with every control character (terminal escape sequences included) written as `\u{..}`, for
 /// printing names taken from a dataset; newlines are kept when `keep_newlines`.
 pub fn printable(s: &str, keep_newlines: bool) -> Cow<'_, str> {

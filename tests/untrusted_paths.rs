@@ -78,11 +78,16 @@ fn a_nuscenes_token_cannot_write_or_delete_outside_the_cache() {
         .collect();
     assert!(outside.is_empty(), "written outside the cache: {outside:?}");
     for run in [&first, &second] {
+        assert_eq!(run.code, Some(2), "{run:?}");
         assert!(
-            run.stderr.contains(bad) || files(&out).keys().any(|k| k.contains("%2E.%2F")),
-            "the bad token is reported, or its scan kept inside the cache under an encoded name: {run:?}"
+            run.stderr.contains(&format!("token \"{bad}\" is not a token")),
+            "the bad token is reported: {run:?}"
         );
     }
+    // and were such an id ever listed, its folder would stay inside scans/
+    let rel = lasermix::paths::scan_dir(lasermix::dataset::Kind::NuScenes, bad);
+    assert_eq!(rel, "%2E.%2F..%2F..%2F..%2FVICTIM");
+    assert_eq!(Path::new(&rel).components().count(), 1);
 }
 
 /// Case 2: `...bin` gives the scan id `00/..`; in a nuScenes dataroot without tables,

@@ -197,6 +197,15 @@ fn filenames_leading_outside_the_dataroot_are_refused() {
         let needle = format!("{table}.json: filename \"{value}\"");
         c.all_commands_fail(2, &needle);
     }
+    // a dataroot assembled from symbolic links the user trusts opens with --follow-symlinks
+    let c = Crafted::new("nuscenes-tiny");
+    let dir = c.root().join("samples/LIDAR_TOP");
+    std::fs::rename(&dir, c.path("outside/LIDAR_TOP")).unwrap();
+    std::os::unix::fs::symlink(c.path("outside/LIDAR_TOP"), &dir).unwrap();
+    let r = fails_limited(&["info", s(&c.root())], 2, "pass --follow-symlinks");
+    assert!(r.stderr.contains("leads outside the dataroot"), "{r:?}");
+    let r = run_limited(&["info", s(&c.root()), "--follow-symlinks", "--json"]);
+    assert_eq!(r.code, Some(0), "{r:?}");
 }
 
 // ---- case 9: label-map bombs ---------------------------------------------------------------

@@ -36,6 +36,10 @@ pub struct DatasetOpts {
     /// bytes; a recording declaring more is refused [default: 536870912, i.e. 512 MiB]
     #[arg(long, value_name = "N")]
     pub max_record_bytes: Option<u64>,
+    /// Follow symbolic links in a nuScenes dataroot that lead outside it (e.g. a samples/ folder
+    /// linked from another disk); refused by default, as a downloaded dataset is untrusted
+    #[arg(long)]
+    pub follow_symlinks: bool,
 }
 
 impl DatasetArgs {
@@ -56,6 +60,7 @@ impl DatasetOpts {
             topics: self.topics.clone(),
             label_config: self.label_config.clone(),
             max_record_bytes: self.max_record_bytes,
+            follow_symlinks: self.follow_symlinks,
         };
         Ok(Dataset::open(root, &opts)?)
     }

@@ -24,44 +24,6 @@ pub const MAX_LABEL_CONFIG_BYTES: u64 = 1 << 20;
 /// (123,389 points of 16 bytes), a nuScenes keyframe about 0.7 MB.
 pub const MAX_POINT_FILE_BYTES: u64 = 512 << 20;
 
-/// `O_NONBLOCK` where its value is known (libc is not a direct dependency): opening a FIFO for
-/// reading then returns at once instead of waiting for a writer. It has no effect on regular files.
-#[cfg(all(
-    any(target_os = "linux", target_os = "android"),
-    any(
-        target_arch = "x86",
-        target_arch = "x86_64",
-        target_arch = "arm",
-        target_arch = "aarch64",
-        target_arch = "riscv64",
-        target_arch = "powerpc64",
-        target_arch = "s390x",
-        target_arch = "loongarch64"
-    )
-))]
-const O_NONBLOCK: i32 = 0o4000;
-#[cfg(any(target_os = "macos", target_os = "ios", target_os = "freebsd"))]
-const O_NONBLOCK: i32 = 0x4;
-#[cfg(not(any(
-    all(
-        any(target_os = "linux", target_os = "android"),
-        any(
-            target_arch = "x86",
-            target_arch = "x86_64",
-            target_arch = "arm",
-            target_arch = "aarch64",
-            target_arch = "riscv64",
-            target_arch = "powerpc64",
-            target_arch = "s390x",
-            target_arch = "loongarch64"
-        )
-    ),
-    target_os = "macos",
-    target_os = "ios",
-    target_os = "freebsd"
-)))]
-const O_NONBLOCK: i32 = 0;
-
 fn not_regular(path: &Path, ft: std::fs::FileType) -> Error {
     let what = if ft.is_dir() {
         "a directory"
@@ -89,7 +51,8 @@ pub(crate) fn open_regular(path: &Path) -> Result<(std::fs::File, u64)> {
         use std::os::unix::fs::OpenOptionsExt;
         std::fs::OpenOptions::new()
             .read(true)
-            .custom_flags(O_NONBLOCK)
+            // opening a FIFO for reading then returns at once instead of waiting for a writer
+            .custom_flags(libc::O_NONBLOCK)
             .open(path)
     };
     #[cfg(not(unix))]
@@ -168,15 +131,18 @@ pub(crate) struct InsideRoot {
     canonical: std::path::PathBuf,
     /// canonical parent directories already resolved (most files share a few folders)
     parents: std::collections::HashMap<std::path::PathBuf, Option<std::path::PathBuf>>,
+    /// symbolic links leading out of the root are followed (`--follow-symlinks`)
+    follow_symlinks: bool,
 }
 
 impl InsideRoot {
-    pub(crate) fn new(root: &Path) -> Result<Self> {
+    pub(crate) fn new(root: &Path, follow_symlinks: bool) -> Result<Self> {
         let canonical = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
         Ok(InsideRoot {
             root: root.to_path_buf(),
             canonical,
             parents: Default::default(),
+            follow_symlinks,
         })
     }
 
@@ -199,6 +165,9 @@ impl InsideRoot {
             ));
         }
         let full = self.root.join(rel);
+        if self.follow_symlinks {
+            return Ok(full);
+        }
         let parent = full.parent().unwrap_or(&self.root).to_path_buf();
         let canonical_parent = self
             .parents
@@ -209,7 +178,7 @@ impl InsideRoot {
         if let Some(cp) = canonical_parent {
             if outside(&cp) {
                 return Err(bad(format!(
-                    "leads outside the dataroot {} (its folder is {})",
+                    "leads outside the dataroot {} (its folder is {}; pass --follow-symlinks to follow links you trust)",
                     self.canonical.display(),
                     cp.display()
                 )));
@@ -220,7 +189,7 @@ impl InsideRoot {
             if let Ok(target) = std::fs::canonicalize(&full) {
                 if outside(&target) {
                     return Err(bad(format!(
-                        "leads outside the dataroot {} (a symbolic link to {})",
+                        "leads outside the dataroot {} (a symbolic link to {}; pass --follow-symlinks to follow links you trust)",
                         self.canonical.display(),
                         target.display()
                     )));

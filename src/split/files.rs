@@ -299,7 +299,7 @@ fn file_name(p: &Path) -> String {
 pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<CheckReport> {
     let json_path = dir.join("split.json");
     let json: Option<SplitJson> = if json_path.is_file() {
-        let b = crate::paths::read_regular(&json_path, lists::MAX_LIST_BYTES)?;
+        let b = crate::formats::read_regular(&json_path, lists::MAX_LIST_BYTES, "a split.json")?;
         Some(serde_json::from_slice(&b).map_err(|e| Error::Json {
             path: json_path.clone(),
             message: e.to_string(),
@@ -383,7 +383,7 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
                 problems.push(format!("{name}: listed in split.json but missing"));
                 continue;
             }
-            match crate::paths::read_regular(&path, lists::MAX_LIST_BYTES) {
+            match crate::formats::read_regular(&path, lists::MAX_LIST_BYTES, "a list") {
                 Ok(b) if sha256_hex(&b) == *sum => {}
                 Ok(_) => problems.push(format!("{name}: sha256 differs from split.json")),
                 Err(e) => problems.push(format!("{name}: {e}")),

@@ -24,6 +24,7 @@
 //! ```
 
 pub mod atomic;
+pub mod cache;
 pub mod cli;
 pub mod convert;
 pub mod dataset;

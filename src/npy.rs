@@ -1,5 +1,6 @@
-//! NumPy `.npy` (format 1.0) writing and header reading: the arrays of the cache open with
-//! `np.load(path, mmap_mode="r")`. Data are little-endian and C-ordered.
+//! NumPy `.npy` (format 1.0) writing, straight from memory: the arrays of the cache open with
+//! `np.load(path, mmap_mode="r")`. Data are little-endian and C-ordered. [`parse_header`] checks
+//! that a header lies within its file (reading arrays back is [`crate::cache::reader`]'s job).
 
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -129,82 +130,11 @@ pub fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header> {
         .filter(|s| !s.is_empty())
         .map(|s| s.parse::<usize>().map_err(|_| bad("bad shape")))
         .collect::<Result<Vec<_>>>()?;
-    let fortran = text
-        .split("'fortran_order':")
-        .nth(1)
-        .map(str::trim_start)
-        .ok_or_else(|| bad("no fortran_order"))?;
-    if fortran.starts_with("True") {
-        return Err(Error::invalid(
-            path,
-            "fortran_order is True (column-major); lasermix reads C-order arrays only",
-        ));
-    }
-    if !fortran.starts_with("False") {
-        return Err(bad("fortran_order is neither True nor False"));
-    }
     Ok(Header {
         descr,
         shape,
         data_offset: start + len,
     })
-}
-
-/// The largest `.npy` file read: 4 GiB (a 64×2048 range image takes 2.6 MB).
-pub const MAX_NPY_BYTES: u64 = 4 << 30;
-
-impl Header {
-    /// Bytes per element of the little-endian or byte dtypes lasermix writes.
-    pub fn item_size(&self) -> Option<usize> {
-        match self.descr.as_str() {
-            "|u1" | "|i1" | "|b1" => Some(1),
-            "<u2" | "<i2" | "<f2" => Some(2),
-            "<u4" | "<i4" | "<f4" => Some(4),
-            "<u8" | "<i8" | "<f8" => Some(8),
-            _ => None,
-        }
-    }
-    /// The data size the header declares, or None when the product of the shape overflows.
-    pub fn data_bytes(&self) -> Option<usize> {
-        self.shape
-            .iter()
-            .try_fold(self.item_size()?, |acc, &d| acc.checked_mul(d))
-    }
-}
-
-/// Reads a whole `.npy` file as raw data bytes: a regular file of at most [`MAX_NPY_BYTES`], in C
-/// order, whose dtype lasermix knows and whose data size is exactly what its shape declares
-/// (checked without overflow).
-pub fn read(path: &Path) -> Result<(Header, Vec<u8>)> {
-    let mut bytes = crate::formats::read_regular(path, MAX_NPY_BYTES, "an .npy array")?;
-    let h = parse_header(path, &bytes)?;
-    let have = bytes.len() - h.data_offset.min(bytes.len());
-    match h.data_bytes() {
-        Some(want) if want == have => {}
-        Some(want) => {
-            return Err(Error::invalid(
-                path,
-                format!(
-                    "shape {:?} of {} declares {want} data bytes, the file holds {have}",
-                    h.shape, h.descr
-                ),
-            ))
-        }
-        None if h.item_size().is_none() => {
-            return Err(Error::invalid(
-                path,
-                format!("unsupported dtype {:?}", h.descr),
-            ))
-        }
-        None => {
-            return Err(Error::invalid(
-                path,
-                format!("shape {:?} is too large (its size overflows)", h.shape),
-            ))
-        }
-    }
-    bytes.drain(..h.data_offset);
-    Ok((h, bytes))
 }
 
 #[cfg(test)]

@@ -4,13 +4,12 @@
 mod common;
 use common::{run, s};
 use lasermix::dataset::Kind;
-use lasermix::npy;
 use std::path::Path;
 use std::process::Command;
 
 /// A 4-byte little-endian `.npy` array: its shape and values (the dtype is checked).
 fn read_4<T>(path: &Path, descr: &str, from: fn([u8; 4]) -> T) -> (Vec<usize>, Vec<T>) {
-    let (h, data) = npy::read(path).unwrap();
+    let (h, data) = common::npy_raw(path);
     assert_eq!(h.descr, descr, "{}", path.display());
     (
         h.shape,
@@ -221,13 +220,13 @@ fn cache_headers_are_what_numpy_expects() {
         ("range_label.npy", "|u1", vec![64, 2048]),
     ];
     for (file, descr, shape) in &expect {
-        let (h, data) = npy::read(&dir.join(file)).unwrap();
+        let (h, data) = common::npy_raw(&dir.join(file));
         assert_eq!((&h.descr[..], &h.shape), (*descr, shape), "{file}");
         assert_eq!(h.data_offset % 64, 0);
         let item = if *descr == "|u1" { 1 } else { 4 };
         assert_eq!(data.len(), shape.iter().product::<usize>() * item, "{file}");
     }
-    let (_, labels) = npy::read(&dir.join("point_label.npy")).unwrap();
+    let (_, labels) = common::npy_raw(&dir.join("point_label.npy"));
     assert!(labels.iter().all(|&l| l <= 19));
     let (_, cells) = read_i32(&dir.join("voxel_cells.npy"));
     let cells: Vec<&[i32]> = cells.chunks(3).collect();
@@ -407,12 +406,12 @@ fn nuscenes_rows_come_from_the_ring() {
     let n = scan.len();
     let ring = scan.ring.unwrap();
     assert!((0..n).all(|i| pp[2 * i] == 31 - ring[i] as i32));
-    let (h, _) = npy::read(&dir.join("range.npy")).unwrap();
+    let (h, _) = common::npy_raw(&dir.join("range.npy"));
     assert_eq!(h.shape, vec![5, 32, 1920]);
     // mmdet3d indexing: classes 0..15, ignore = 16 (empty pixels too)
-    let (_, rl) = npy::read(&dir.join("range_label.npy")).unwrap();
+    let (_, rl) = common::npy_raw(&dir.join("range_label.npy"));
     assert!(rl.iter().all(|&l| l <= 16) && rl.contains(&16));
-    let (_, pl) = npy::read(&dir.join("point_label.npy")).unwrap();
+    let (_, pl) = common::npy_raw(&dir.join("point_label.npy"));
     let map = lasermix::labels::LabelMap::nuscenes();
     let labels = scan.labels.unwrap();
     assert!((0..labels.len()).all(|i| pl[i]
@@ -437,8 +436,8 @@ fn vote_ignore_reproduces_cylinder3d() {
         "--vote-ignore",
         "--quiet",
     ]);
-    let (_, la) = npy::read(&a.join("scans/00/000000/voxel_label.npy")).unwrap();
-    let (_, lb) = npy::read(&b.join("scans/00/000000/voxel_label.npy")).unwrap();
+    let (_, la) = common::npy_raw(&a.join("scans/00/000000/voxel_label.npy"));
+    let (_, lb) = common::npy_raw(&b.join("scans/00/000000/voxel_label.npy"));
     assert_eq!(la.len(), lb.len());
     // voting ignore can only turn cells to ignore, never to another class
     assert!(la.iter().zip(&lb).all(|(x, y)| x == y || *y == 0));

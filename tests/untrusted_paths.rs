@@ -80,7 +80,8 @@ fn a_nuscenes_token_cannot_write_or_delete_outside_the_cache() {
     for run in [&first, &second] {
         assert_eq!(run.code, Some(2), "{run:?}");
         assert!(
-            run.stderr.contains(&format!("token \"{bad}\" is not a token")),
+            run.stderr
+                .contains(&format!("token \"{bad}\" is not a token")),
             "the bad token is reported: {run:?}"
         );
     }
@@ -533,7 +534,7 @@ fn counts_from_names_and_headers_are_checked_before_allocation() {
     std::fs::write(&pairs, "00/000000 00/000001 2\n").unwrap();
     let npy = cache.join("scans/00/000001/range.npy");
     let good = std::fs::read(&npy).unwrap();
-    let header = |dict: &str| {
+    let header = |dict: &str, data: &[u8]| {
         let mut h = format!("{{'descr': '<f4', 'fortran_order': {dict}, }}");
         while (10 + h.len() + 1) % 64 != 0 {
             h.push(' ');
@@ -542,34 +543,60 @@ fn counts_from_names_and_headers_are_checked_before_allocation() {
         let mut b = b"\x93NUMPY\x01\x00".to_vec();
         b.extend_from_slice(&(h.len() as u16).to_le_bytes());
         b.extend_from_slice(h.as_bytes());
-        b.extend_from_slice(&good[128..]);
+        b.extend_from_slice(data);
         b
     };
-    for (dict, says) in [
-        ("False, 'shape': (5, 4294967296, 4294967296)", "too large"),
-        ("False, 'shape': (5, 4611686018427387904, 1)", "too large"),
-        ("False, 'shape': (5, 64, 4096)", "declares"),
-        ("True, 'shape': (5, 64, 2048)", "fortran_order"),
-    ] {
-        std::fs::write(&npy, header(dict)).unwrap();
-        let out = t.path().join("mixed");
-        let _ = std::fs::remove_dir_all(&out);
-        let r = run_limited(&[
+    let mix_cache = |out: &Path| {
+        let _ = std::fs::remove_dir_all(out);
+        run_limited(&[
             "mix",
             "--cache",
             s(&cache),
             "--out",
-            s(&out),
+            s(out),
             "--pairs",
             s(&pairs),
-        ]);
+        ])
+    };
+    for dict in [
+        "False, 'shape': (5, 4294967296, 4294967296)",
+        "False, 'shape': (5, 4611686018427387904, 1)",
+        "False, 'shape': (5, 64, 4096)",
+        "False, 'shape': (5, 64, 1024)",
+    ] {
+        std::fs::write(&npy, header(dict, &good[128..])).unwrap();
+        let r = mix_cache(&t.path().join("mixed"));
         assert_eq!(r.code, Some(1), "{dict}: {r:?}");
         assert!(
-            r.stderr.contains(says) && r.stderr.contains("range.npy"),
+            r.stderr
+                .contains("range.npy: not a 3-dimensional array of f32"),
             "{dict}: {}",
             r.stderr
         );
     }
+    // fortran_order is honoured: the same array stored column-major mixes to the same bytes
+    let (c, h, w) = (5, 64, 2048);
+    let mut fdata = vec![0u8; good.len() - 128];
+    for ci in 0..c {
+        for r in 0..h {
+            for x in 0..w {
+                let src = 128 + ((ci * h + r) * w + x) * 4;
+                let dst = (ci + c * (r + h * x)) * 4;
+                fdata[dst..dst + 4].copy_from_slice(&good[src..src + 4]);
+            }
+        }
+    }
+    std::fs::write(&npy, header("True, 'shape': (5, 64, 2048)", &fdata)).unwrap();
+    let r = mix_cache(&t.path().join("mixed-f"));
+    assert_eq!(r.code, Some(0), "{r:?}");
+    std::fs::write(&npy, &good).unwrap();
+    let r = mix_cache(&t.path().join("mixed-c"));
+    assert_eq!(r.code, Some(0), "{r:?}");
+    assert_eq!(
+        files(&t.path().join("mixed-f")),
+        files(&t.path().join("mixed-c")),
+        "a Fortran-ordered range.npy is read in its logical order"
+    );
     std::fs::write(&npy, &good).unwrap();
     for n in ["65", "200", "1000000000000"] {
         std::fs::write(&pairs, format!("00/000000 00/000001 {n}\n")).unwrap();

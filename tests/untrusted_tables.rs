@@ -536,6 +536,7 @@ fn apply(c: &Crafted, table: &str, m: &Mutation) {
     let path = c.table(table);
     let mut bytes = std::fs::read(&path).unwrap();
     match m {
+        Mutation::Byte { .. } | Mutation::Cut { .. } if bytes.is_empty() => {}
         Mutation::Byte { pos, val } => {
             let n = bytes.len();
             bytes[pos % n] = *val;
@@ -549,12 +550,18 @@ fn apply(c: &Crafted, table: &str, m: &Mutation) {
         Mutation::Field { rec, field, value } => {
             let mut recs = c.read_table(table);
             let n = recs.len();
+            if n == 0 {
+                return;
+            }
             recs[rec % n][*field] = value.clone();
             c.write_table(table, &recs);
         }
         Mutation::Link { rec, to } => {
             let mut recs = c.read_table(table);
             let n = recs.len();
+            if n == 0 {
+                return;
+            }
             let target = recs[to % n]["token"].clone();
             let field = if table == "scene" {
                 "first_sample_token"

@@ -178,15 +178,15 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         indices = indices.into_iter().skip(i).step_by(n).collect();
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let manifest_path = convert::manifest_path(&a.out, shard);
+    let manifest_path = crate::cache::manifest::manifest_path(&a.out, shard);
     let own = |p: &std::path::Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
-    convert::clean_stale(&a.out, &own(&manifest_path).into_iter().collect::<Vec<_>>());
+    crate::cache::writer::clean_stale(&a.out, &own(&manifest_path).into_iter().collect::<Vec<_>>());
     let previews: Vec<String> = indices
         .iter()
         .take(a.preview)
-        .flat_map(|&i| convert::preview_names(ds.kind, &ds.scans[i]))
+        .flat_map(|&i| crate::cache::writer::preview_names(ds.kind, &ds.scans[i]))
         .collect();
-    convert::clean_stale(&a.out.join("preview"), &previews);
+    crate::cache::writer::clean_stale(&a.out.join("preview"), &previews);
     let start = std::time::Instant::now();
     let pb = p.progress(indices.len(), "convert");
     let report = super::pool(a.jobs)?.install(|| {
@@ -199,7 +199,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     });
     pb.finish_and_clear();
     let manifest = convert::manifest(&ds, &spec, &report);
-    convert::write_manifest(&manifest_path, &manifest)?;
+    crate::cache::manifest::write_manifest(&manifest_path, &manifest)?;
     for &i in indices.iter().take(a.preview) {
         if let Err(e) = convert::write_preview(&ds, &ds.scans[i], &spec, &a.out) {
             p.warn(format!("preview of {}: {e}", ds.scans[i].id));
@@ -229,7 +229,7 @@ pub fn run_merge(a: MergeArgs) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: false,
     };
-    let m = convert::merge(&a.cache)?;
+    let m = crate::cache::manifest::merge(&a.cache)?;
     p.emit_json(&serde_json::json!({"scans": m.scans.len(), "failed": m.failed.len()}))?;
     p.line(format!(
         "merged {} scans ({} failed) into {}",

@@ -59,7 +59,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     };
     let all: Vec<usize> = (0..ds.scans.len()).collect();
     let report = crate::convert::run(&ds, &all, &spec, &cache, &|_, _| {});
-    crate::convert::write_manifest(
+    crate::cache::manifest::write_manifest(
         &cache.join("manifest.json"),
         &crate::convert::manifest(&ds, &spec, &report),
     )?;

@@ -277,26 +277,14 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: a.quiet,
     };
-    let manifest = crate::convert::read_manifest(&cache.join("manifest.json"))?;
-    if manifest.params.range.is_none() {
+    let cache_r = crate::cache::reader::Cache::open(cache)?;
+    if cache_r.params().range.is_none() {
         bail!(
             "{} holds no range images (converted with --no-range)",
             cache.display()
         );
     }
-    let dirs: std::collections::HashMap<&str, &str> = manifest
-        .scans
-        .iter()
-        .map(|e| (e.id.as_str(), e.dir.as_str()))
-        .collect();
-    let ignore = match (
-        manifest.params.class_indexing.as_str(),
-        manifest.params.dataset.as_str(),
-    ) {
-        ("mmdet3d", "nuscenes") => 16,
-        ("mmdet3d", _) => 19,
-        _ => 0,
-    };
+    let ignore = cache_r.ignore_index();
     let ids = pair_ids(a)?;
     let start = std::time::Instant::now();
     let mut records = Vec::new();
@@ -304,19 +292,8 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     for (k, (ea, eb, n, unl)) in ids.iter().enumerate() {
         let (ia, ib) = (entry_id(ea), entry_id(eb));
         let res = (|| -> anyhow::Result<()> {
-            let da = dirs
-                .get(ia.as_str())
-                .with_context(|| format!("{ia} is not in {}", cache.display()))?;
-            let db = dirs
-                .get(ib.as_str())
-                .with_context(|| format!("{ib} is not in {}", cache.display()))?;
-            let manifest_path = cache.join("manifest.json");
-            let inside = |d: &str| -> anyhow::Result<std::path::PathBuf> {
-                let dir = cache.join(crate::paths::relative(&manifest_path, d)?);
-                Ok(crate::paths::inside(cache, &dir, "the cache")?)
-            };
-            let ra = mix::range::read(&inside(da)?)?;
-            let mut rb = mix::range::read(&inside(db)?)?;
+            let ra = mix::range::read(&cache_r.scan(&ia)?)?;
+            let mut rb = mix::range::read(&cache_r.scan(&ib)?)?;
             if *unl {
                 rb.label = None;
             }

@@ -1,6 +1,7 @@
 //! The range-view variant: LaserMix on cached range images (convert's cache), by row bands with
 //! edges linspace(0, H, n + 1) truncated, as range-view LaserMix code does it.
 
+use crate::cache::reader::CachedScan;
 use crate::error::{Error, Result};
 use crate::npy;
 use std::path::Path;
@@ -22,45 +23,30 @@ pub struct CachedRange {
     pub label: Option<Vec<u8>>,
 }
 
-/// Reads `range.npy` (and `range_label.npy` when present) of a cached scan folder.
-pub fn read(dir: &Path) -> Result<CachedRange> {
-    let path = dir.join("range.npy");
-    let (h, data) = npy::read(&path)?;
-    if h.descr != "<f4" || h.shape.len() != 3 || h.shape[0] != 5 {
+/// Reads `range.npy` (and `range_label.npy` when present) of a cached scan.
+pub fn read(scan: &CachedScan) -> Result<CachedRange> {
+    let range = scan.range()?;
+    let (c, height, width) = range.dim();
+    if c != 5 {
         return Err(Error::invalid(
-            &path,
-            format!(
-                "expected float32 [5, H, W], found {} {:?}",
-                h.descr, h.shape
-            ),
+            scan.dir.join("range.npy"),
+            format!("expected float32 [5, H, W], found {:?}", range.shape()),
         ));
     }
-    // npy::read checked the data size against the shape without overflow
-    let (height, width) = (h.shape[1], h.shape[2]);
-    let range = data
-        .chunks_exact(4)
-        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-        .collect();
-    let lpath = dir.join("range_label.npy");
-    let label = if lpath.is_file() {
-        let (lh, l) = npy::read(&lpath)?;
-        if lh.descr != "|u1" || lh.shape != vec![height, width] {
+    let label = match scan.range_label()? {
+        Some(l) if l.dim() != (height, width) => {
             return Err(Error::invalid(
-                &lpath,
-                format!(
-                    "expected uint8 [{height}, {width}], found {} {:?}",
-                    lh.descr, lh.shape
-                ),
-            ));
+                scan.dir.join("range_label.npy"),
+                format!("expected uint8 [{height}, {width}], found {:?}", l.shape()),
+            ))
         }
-        Some(l)
-    } else {
-        None
+        Some(l) => Some(l.into_raw_vec_and_offset().0),
+        None => None,
     };
     Ok(CachedRange {
         height,
         width,
-        range,
+        range: range.into_raw_vec_and_offset().0,
         label,
     })
 }

@@ -191,3 +191,12 @@ pub fn fails_limited(args: &[&str], code: i32, needle: &str) -> Limited {
     );
     l
 }
+
+/// The raw header and data bytes of an `.npy` file, to inspect exactly what the writer wrote (the
+/// library reads arrays back through `cache::reader`).
+pub fn npy_raw(path: &Path) -> (lasermix::npy::Header, Vec<u8>) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let h = lasermix::npy::parse_header(path, &bytes).unwrap();
+    let data = bytes[h.data_offset..].to_vec();
+    (h, data)
+}

@@ -73,11 +73,11 @@ fn scan_file() -> &'static std::path::Path {
 /// and fill the range, xyz and remission images.
 #[divan::bench]
 fn read_and_range_image(bencher: divan::Bencher) {
-    let spec = lasermix::convert::presets(Kind::SemanticKitti).0;
+    let spec = lasermix::presets::range(Kind::SemanticKitti);
     let path = scan_file();
     bencher.bench(|| {
         let scan = lasermix::formats::kitti::read_bin(divan::black_box(path)).unwrap();
-        let img = lasermix::project::project(&scan, &spec);
+        let img = lasermix::geometry::range_image::project(&scan, &spec);
         divan::black_box(img.channels(&scan))
     });
 }
@@ -87,7 +87,7 @@ fn read_and_range_image(bencher: divan::Bencher) {
 /// byte once, by plain copies and fills: no angle, no depth, no closest point.
 #[divan::bench]
 fn range_image_bytes_only(bencher: divan::Bencher) {
-    let spec = lasermix::convert::presets(Kind::SemanticKitti).0;
+    let spec = lasermix::presets::range(Kind::SemanticKitti);
     let hw = spec.height * spec.width;
     let path = scan_file();
     bencher.bench(|| {
@@ -106,21 +106,21 @@ fn range_image_bytes_only(bencher: divan::Bencher) {
 
 #[divan::bench]
 fn range_projection(bencher: divan::Bencher) {
-    let spec = lasermix::convert::presets(Kind::SemanticKitti).0;
+    let spec = lasermix::presets::range(Kind::SemanticKitti);
     let scan = scan_a();
     bencher.bench(|| {
-        let img = lasermix::project::project(divan::black_box(scan), &spec);
+        let img = lasermix::geometry::range_image::project(divan::black_box(scan), &spec);
         divan::black_box(img.channels(scan))
     });
 }
 
 #[divan::bench]
 fn cylindrical_voxels(bencher: divan::Bencher) {
-    let spec = lasermix::convert::presets(Kind::SemanticKitti).1;
+    let spec = lasermix::presets::voxel(Kind::SemanticKitti);
     let scan = scan_a();
     let labels: Vec<u8> = vec![1; scan.len()];
     bencher.bench(|| {
-        lasermix::voxel::voxelize(
+        lasermix::geometry::voxel::voxelize(
             &scan.x,
             &scan.y,
             &scan.z,

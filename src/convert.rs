@@ -5,53 +5,14 @@
 
 use crate::dataset::{Dataset, Kind, LoadOptions, ScanRef};
 use crate::error::{Error, Result};
+use crate::geometry::range_image::{project, RangeSpec, Rows};
+use crate::geometry::voxel::{voxelize, VoxelSpec};
 use crate::labels::ClassIndexing;
 use crate::npy;
-use crate::project::{project, RangeSpec, Rows};
-use crate::voxel::{voxelize, VoxelSpec};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sha2::Digest;
 use std::path::{Path, PathBuf};
-
-/// The presets of a dataset kind: LaserMix's configs (range 64×2048 at +3°/−25° for KITTI
-/// layouts, 32×1920 by ring for nuScenes; voxels [240, 180, 20] over rho 0…50 m, phi −π…π,
-/// z −4…2 m, or −5…3 m for nuScenes).
-pub fn presets(kind: Kind) -> (RangeSpec, VoxelSpec) {
-    let pi = std::f64::consts::PI;
-    match kind {
-        Kind::NuScenes => (
-            RangeSpec {
-                height: 32,
-                width: 1920,
-                fov_up: 10.0,
-                fov_down: -30.0,
-                rows: Rows::Ring,
-            },
-            VoxelSpec {
-                grid: [240, 180, 20],
-                min: [0.0, -pi, -5.0],
-                max: [50.0, pi, 3.0],
-                vote_ignore: false,
-            },
-        ),
-        _ => (
-            RangeSpec {
-                height: 64,
-                width: 2048,
-                fov_up: 3.0,
-                fov_down: -25.0,
-                rows: Rows::Inclination,
-            },
-            VoxelSpec {
-                grid: [240, 180, 20],
-                min: [0.0, -pi, -4.0],
-                max: [50.0, pi, 2.0],
-                vote_ignore: false,
-            },
-        ),
-    }
-}
 
 /// Everything that decides a cache's bytes; recorded in the manifest and fingerprinted.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -474,33 +435,4 @@ pub fn clean_stale(dir: &Path, targets: &[String]) {
 pub fn preview_names(kind: Kind, r: &ScanRef) -> [String; 2] {
     let name = crate::paths::scan_dir(kind, &r.id).replace('/', "_");
     [format!("{name}_range.png"), format!("{name}_label.png")]
-}
-
-/// PNG previews of one converted scan: `preview/<dir>_range.png` and, when labeled, `_label.png`.
-pub fn write_preview(ds: &Dataset, r: &ScanRef, spec: &ConvertSpec, cache: &Path) -> Result<()> {
-    let Some(rs) = &spec.range else { return Ok(()) };
-    let loaded = ds.load(r, spec.load)?;
-    let img = project(&loaded.scan, rs);
-    let [range_name, label_name] = preview_names(ds.kind, r);
-    let range = img.gather(&img.depth, -1.0);
-    let out = cache.join("preview");
-    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-    crate::paths::inside(cache, &out, "the cache")?;
-    let rows = (256 / rs.height).max(1);
-    let tall = |rgb: Vec<u8>| crate::preview::repeat_rows(&rgb, rs.width, rows);
-    let h = rs.height * rows;
-    crate::preview::write_rgb(
-        &out.join(range_name),
-        rs.width,
-        h,
-        &tall(crate::preview::range_rgb(&range, 50.0)),
-    )?;
-    if let (Some(l), Some(path)) = (&loaded.scan.labels, &r.labels) {
-        let classes = ds.label_map.map_labels(l, path, ClassIndexing::Ignore0)?;
-        let per_pixel = img.gather(&classes, 0);
-        let rgb =
-            crate::preview::label_rgb(&per_pixel, &img.index, |c| ds.label_map.class_color(c));
-        crate::preview::write_rgb(&out.join(label_name), rs.width, h, &tall(rgb))?;
-    }
-    Ok(())
 }

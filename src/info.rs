@@ -2,7 +2,8 @@
 //! histogram, the inclination range, and an estimate of the beam count and vertical FOV.
 
 use crate::dataset::{Dataset, LoadOptions};
-use crate::scan::{inclination, Scan};
+use crate::geometry::angles::inclination;
+use crate::scan::Scan;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;

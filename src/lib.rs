@@ -1,9 +1,11 @@
 //! lasermix: prepares LiDAR segmentation datasets for semi-supervised training.
 //!
 //! The pipeline reads top to bottom as data flows: [`dataset`] lists and loads scans through the
-//! readers in [`formats`]; [`project`] and [`voxel`] turn one scan into a range image and a
-//! cylindrical voxel grid, which [`convert`] caches; [`split`] chooses labeled scans; [`mix`] makes
-//! LaserMix pairs and its baselines; [`synth`] generates realistic scenes for tests and demos.
+//! readers in [`formats`]; [`geometry`] holds every per-point rule (angles, LaserMix's areas, the
+//! range image, the cylindrical voxels) under the defaults of [`presets`]; [`convert`] caches range
+//! images and voxels; [`split`] chooses labeled scans; [`mix`] makes LaserMix pairs and its
+//! baselines; [`render`] draws range-view pictures; [`synth`] generates realistic scenes for tests
+//! and demos.
 //!
 //! ```
 //! use lasermix::dataset::Kind;
@@ -12,15 +14,16 @@
 //! // a scan of two points: straight ahead, and 45° down
 //! let scan = Scan { x: vec![10.0, 10.0], y: vec![0.0, 0.0], z: vec![0.0, -10.0], intensity: vec![0.5, 0.5], ..Default::default() };
 //! // semantic-kitti-api's projection with SemanticKITTI's preset (64×2048, +3°/−25°)
-//! let (range, voxels) = lasermix::convert::presets(Kind::SemanticKitti);
-//! let image = lasermix::project::project(&scan, &range);
+//! let range = lasermix::presets::range(Kind::SemanticKitti);
+//! let image = lasermix::geometry::range_image::project(&scan, &range);
 //! assert_eq!(image.point_pixel[0], [6, 1024]);
 //! assert_eq!(image.point_pixel[1][0], 63, "below the FOV: clamped into the last row");
 //! // Cylinder3D's cell of each point on [240, 180, 20]
-//! let cells = lasermix::voxel::voxelize(&scan.x, &scan.y, &scan.z, None, &voxels);
+//! let voxels = lasermix::presets::voxel(Kind::SemanticKitti);
+//! let cells = lasermix::geometry::voxel::voxelize(&scan.x, &scan.y, &scan.z, None, &voxels);
 //! assert_eq!(cells.point_cell[0], [47, 89, 12]);
 //! // LaserMix with 4 areas, bounds [3, -4, -11, -18, -25]°: 0° is in the top area, -45° in the bottom one
-//! assert_eq!(lasermix::mix::lasermix::areas(&scan, 4, -25.0, 3.0), vec![0, 3]);
+//! assert_eq!(lasermix::geometry::areas::areas(&scan, 4, -25.0, 3.0), vec![0, 3]);
 //! ```
 
 pub mod atomic;
@@ -28,22 +31,21 @@ pub mod cli;
 pub mod convert;
 pub mod dataset;
 pub mod error;
-pub mod fastmath;
 pub mod formats;
+pub mod geometry;
 pub mod info;
 pub mod labels;
 pub mod lists;
 pub mod mix;
 pub mod npy;
 pub mod paths;
-pub mod preview;
-pub mod project;
+pub mod presets;
+pub mod render;
 pub mod rng;
 pub mod scan;
 pub mod split;
 pub mod subsets;
 pub mod synth;
-pub mod voxel;
 pub mod yaml;
 
 pub use error::{Error, Result};

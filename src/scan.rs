@@ -30,12 +30,6 @@ pub fn instance(raw: u32) -> u32 {
     raw >> 16
 }
 
-/// Inclination (pitch) of a point in radians: atan2(z, hypot(x, y)), as LaserMix defines it.
-#[inline]
-pub fn inclination(x: f32, y: f32, z: f32) -> f32 {
-    z.atan2(x.hypot(y))
-}
-
 impl Scan {
     pub fn len(&self) -> usize {
         self.x.len()

@@ -4,6 +4,7 @@
 mod common;
 use common::{run, s};
 use lasermix::formats::kitti;
+use lasermix::geometry::areas;
 use lasermix::mix::{baselines, lasermix as lm};
 use lasermix::scan::Scan;
 use std::collections::HashMap;
@@ -76,7 +77,7 @@ fn exact_area(x: f32, y: f32, z: f32, bounds_deg: &[f64]) -> usize {
         (-25f64 / 180.0 * std::f64::consts::PI + 1e-5) as f32,
         (3f64 / 180.0 * std::f64::consts::PI - 1e-5) as f32,
     );
-    let p = lm::pitch_f32(x, y, z, lo, hi);
+    let p = areas::pitch_f32(x, y, z, lo, hi);
     (0..bounds_deg.len() - 1)
         .find(|&i| p > rad[i + 1] && p <= rad[i])
         .expect("every point in an area")
@@ -156,7 +157,7 @@ fn a_point_at_minus_45_degrees_lands_in_the_bottom_area_from_b_in_output_1() {
     let mut b = a.clone();
     b.intensity = vec![0.9, 0.9];
     b.labels = Some(vec![48, 48]);
-    assert_eq!(lm::areas(&a, 4, -25.0, 3.0), vec![3, 0]);
+    assert_eq!(areas::areas(&a, 4, -25.0, 3.0), vec![3, 0]);
     let (p1, p2) = lm::lasermix(&a, &b, 4, -25.0, 3.0);
     let o1 = p1.gather(&a, &b);
     let o2 = p2.gather(&a, &b);
@@ -172,12 +173,12 @@ fn a_point_at_minus_45_degrees_lands_in_the_bottom_area_from_b_in_output_1() {
     a.z[0] = -1000.0;
     b.z[0] = 1000.0;
     assert_eq!(
-        lm::areas(&a, 4, -25.0, 3.0)[0],
+        areas::areas(&a, 4, -25.0, 3.0)[0],
         3,
         "beyond the range: joins the bottom area"
     );
     assert_eq!(
-        lm::areas(&b, 4, -25.0, 3.0)[0],
+        areas::areas(&b, 4, -25.0, 3.0)[0],
         0,
         "beyond the range: joins the top area"
     );
@@ -199,8 +200,11 @@ fn lasermix_grid_alternates_like_a_checkerboard() {
     let (a, b) = tiny_pair();
     let (n, sectors) = (3, 4);
     let (p1, p2) = lm::lasermix_grid(&a, &b, n, sectors, -25.0, 3.0);
-    let (aa, ab) = (lm::areas(&a, n, -25.0, 3.0), lm::areas(&b, n, -25.0, 3.0));
-    let (sa, sb) = (lm::sectors(&a, sectors), lm::sectors(&b, sectors));
+    let (aa, ab) = (
+        areas::areas(&a, n, -25.0, 3.0),
+        areas::areas(&b, n, -25.0, 3.0),
+    );
+    let (sa, sb) = (areas::sectors(&a, sectors), areas::sectors(&b, sectors));
     for (p, first_from_a) in [(&p1, true), (&p2, false)] {
         for (from_b, i) in p.iter() {
             let (area, sector) = if from_b {
@@ -221,7 +225,7 @@ fn lasermix_grid_alternates_like_a_checkerboard() {
 #[test]
 fn cutmix_pastes_the_box_of_b_and_cutout_empties_it() {
     let (a, b) = tiny_pair();
-    let spec = lasermix::convert::presets(lasermix::dataset::Kind::SemanticKitti).0;
+    let spec = lasermix::presets::range(lasermix::dataset::Kind::SemanticKitti);
     let bx = baselines::RangeBox {
         r0: 10,
         r1: 40,

@@ -4,7 +4,8 @@
 mod common;
 use common::s;
 use lasermix::dataset::{Dataset, Kind, OpenOptions};
-use lasermix::scan::{inclination, semantic};
+use lasermix::geometry::angles::inclination;
+use lasermix::scan::semantic;
 use std::collections::BTreeMap;
 
 /// Per class (raw id): the share of its points on each quarter of the 64 beams, lowest quarter first.

@@ -2,8 +2,8 @@
 
 use super::{DatasetArgs, Outcome, Printer};
 use crate::convert::{self, ConvertSpec};
+use crate::geometry::range_image::Rows;
 use crate::labels::ClassIndexing;
-use crate::project::Rows;
 use anyhow::{bail, Context};
 use std::path::PathBuf;
 
@@ -95,7 +95,7 @@ fn numbers(s: &str, n: usize, what: &str) -> anyhow::Result<Vec<f64>> {
 
 /// Resolves the arguments against the dataset's presets.
 fn resolve(a: &ConvertArgs, kind: crate::dataset::Kind) -> anyhow::Result<ConvertSpec> {
-    let (mut rs, mut vs) = convert::presets(kind);
+    let (mut rs, mut vs) = (crate::presets::range(kind), crate::presets::voxel(kind));
     if let Some(r) = &a.range {
         let v = numbers(r, 2, "--range")?;
         if v[0] < 1.0 || v[1] < 1.0 {
@@ -201,7 +201,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     let manifest = convert::manifest(&ds, &spec, &report);
     convert::write_manifest(&manifest_path, &manifest)?;
     for &i in indices.iter().take(a.preview) {
-        if let Err(e) = convert::write_preview(&ds, &ds.scans[i], &spec, &a.out) {
+        if let Err(e) = crate::render::range_view::write_preview(&ds, &ds.scans[i], &spec, &a.out) {
             p.warn(format!("preview of {}: {e}", ds.scans[i].id));
         }
     }

@@ -50,7 +50,10 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
 
     let t = std::time::Instant::now();
     let cache = a.out.join("cache");
-    let (range, voxel) = crate::convert::presets(ds.kind);
+    let (range, voxel) = (
+        crate::presets::range(ds.kind),
+        crate::presets::voxel(ds.kind),
+    );
     let spec = crate::convert::ConvertSpec {
         range: Some(range),
         voxel: Some(voxel),
@@ -63,7 +66,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         &cache.join("manifest.json"),
         &crate::convert::manifest(&ds, &spec, &report),
     )?;
-    crate::convert::write_preview(&ds, &ds.scans[0], &spec, &cache)?;
+    crate::render::range_view::write_preview(&ds, &ds.scans[0], &spec, &cache)?;
     p.line(format!("3. convert  {} scans -> {} (range images 64x2048, voxels 240x180x20; {:.1} s); pictures in {}", report.done + report.skipped, cache.display(), t.elapsed().as_secs_f64(), cache.join("preview").display()));
 
     let splits_dir = a.out.join("splits");
@@ -93,15 +96,15 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
 
     let t = std::time::Instant::now();
     let mixes = a.out.join("mix");
-    let (down, up) = crate::mix::pitch_preset(ds.kind);
+    let (down, up) = crate::presets::pitch(ds.kind);
     let mspec = crate::mix::MixSpec {
         strategy: crate::mix::Strategy::Lasermix,
-        areas: vec![2, 3, 4, 5, 6],
+        areas: crate::presets::AREAS.to_vec(),
         pitch_down: down,
         pitch_up: up,
         azimuth_areas: 2,
         range,
-        polarmix_classes: (1..=8).collect(),
+        polarmix_classes: crate::presets::polarmix_classes(ds.kind),
         seed: 1205,
     };
     let labeled = &splits[0].labeled;

@@ -137,7 +137,7 @@ fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
 
 fn pitch(a: &MixArgs, kind: crate::dataset::Kind) -> anyhow::Result<(f64, f64)> {
     match &a.pitch {
-        None => Ok(mix::pitch_preset(kind)),
+        None => Ok(crate::presets::pitch(kind)),
         Some(s) => {
             let v: Vec<f64> = s
                 .split(',')
@@ -205,13 +205,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     }
     let (down, up) = pitch(a, ds.kind)?;
     let classes = if a.polarmix_classes.is_empty() {
-        // vehicles and humans: SemanticKITTI classes 1–8; nuScenes bicycle, bus, car, construction
-        // vehicle, motorcycle, pedestrian, trailer, truck
-        if ds.kind == crate::dataset::Kind::NuScenes {
-            vec![2, 3, 4, 5, 6, 7, 9, 10]
-        } else {
-            (1..=8).collect()
-        }
+        crate::presets::polarmix_classes(ds.kind)
     } else {
         a.polarmix_classes.clone()
     };
@@ -221,7 +215,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         pitch_down: down,
         pitch_up: up,
         azimuth_areas: a.azimuth_areas,
-        range: crate::convert::presets(ds.kind).0,
+        range: crate::presets::range(ds.kind),
         polarmix_classes: classes,
         seed: a.seed,
     };

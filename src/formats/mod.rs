@@ -232,7 +232,9 @@ pub(crate) fn read_f32_records<const F: usize>(path: &Path) -> Result<[Vec<f32>;
     }
     let bytes = map_whole_file(path, &file, len)?;
     let n = bytes.len() / record;
-    Ok(crate::fastmath::vectorised(|| deinterleave::<F>(&bytes, n)))
+    Ok(crate::geometry::fastmath::vectorised(|| {
+        deinterleave::<F>(&bytes, n)
+    }))
 }
 
 /// Splits `n` records of `F` little-endian f32 into `F` columns in one pass.

@@ -3,7 +3,8 @@
 //! sector swap plus rotate-pasted instances).
 
 use super::Picks;
-use crate::project::{self, RangeSpec};
+use crate::geometry::angles::azimuth;
+use crate::geometry::range_image::{project, RangeSpec};
 use crate::rng::Rng;
 use crate::scan::Scan;
 
@@ -39,7 +40,7 @@ impl RangeBox {
 
 /// Whether each point's range-view pixel lies in the box.
 pub fn in_box(scan: &Scan, spec: &RangeSpec, bx: &RangeBox) -> Vec<bool> {
-    project::project(scan, spec)
+    project(scan, spec)
         .point_pixel
         .iter()
         .map(|&p| bx.contains(p))
@@ -119,7 +120,7 @@ impl PolarParams {
         }
     }
     pub fn in_sector(&self, x: f32, y: f32) -> bool {
-        let yaw = project::atan2_f32(y, x) as f64;
+        let yaw = azimuth(x, y) as f64;
         yaw >= self.sector_rad[0] && yaw < self.sector_rad[1]
     }
 }

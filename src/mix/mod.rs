@@ -13,7 +13,7 @@ pub use picks::Picks;
 use crate::dataset::{Dataset, Kind, LoadOptions};
 use crate::error::{Error, Result};
 use crate::formats::kitti;
-use crate::project::RangeSpec;
+use crate::geometry::range_image::{project, RangeSpec, Rows};
 use crate::rng::Rng;
 use crate::scan::Scan;
 use rayon::prelude::*;
@@ -72,15 +72,6 @@ pub struct MixSpec {
     /// PolarMix: class indices (0 = ignore, 1..C) whose points are rotate-pasted
     pub polarmix_classes: Vec<u8>,
     pub seed: u64,
-}
-
-/// LaserMix presets: SemanticKITTI pitch −25…3°, nuScenes −30…10°.
-pub fn pitch_preset(kind: Kind) -> (f64, f64) {
-    if kind == Kind::NuScenes {
-        (-30.0, 10.0)
-    } else {
-        (-25.0, 3.0)
-    }
 }
 
 /// One pair of scans (dataset indices) and an optional fixed number of areas.
@@ -142,7 +133,8 @@ pub fn mix_scans(
     let mut m = Mixed {
         outputs: Vec::new(),
         n,
-        bounds_deg: n.map(|n| lasermix::bounds_deg(n, spec.pitch_down, spec.pitch_up)),
+        bounds_deg: n
+            .map(|n| crate::geometry::areas::bounds_deg(n, spec.pitch_down, spec.pitch_up)),
         range_box: None,
         polarmix: None,
     };
@@ -347,14 +339,13 @@ fn write_preview(
     picks: &Picks,
     spec: &MixSpec,
 ) -> Result<()> {
+    use crate::render::range_view::write_per_point;
     let mut rs = spec.range;
-    if rs.rows == crate::project::Rows::Ring && scan.ring.is_none() {
-        rs.rows = crate::project::Rows::Inclination;
+    if rs.rows == Rows::Ring && scan.ring.is_none() {
+        rs.rows = Rows::Inclination;
     }
-    let img = crate::project::project(scan, &rs);
+    let img = project(scan, &rs);
     let from_b: Vec<u8> = picks.iter().map(|(b, _)| b as u8).collect();
-    let src = img.gather(&from_b, 0);
-    let rows = (256 / rs.height).max(1);
     let colour = |v: u8| {
         if v == 1 {
             [60, 120, 255]
@@ -362,27 +353,15 @@ fn write_preview(
             [255, 150, 40]
         }
     };
-    let rgb = crate::preview::label_rgb(&src, &img.index, colour);
-    let h = rs.height * rows;
-    crate::preview::write_rgb(
-        &dir.join(format!("{id}_source.png")),
-        rs.width,
-        h,
-        &crate::preview::repeat_rows(&rgb, rs.width, rows),
-    )?;
+    write_per_point(&dir.join(format!("{id}_source.png")), &img, &from_b, colour)?;
     if let Some(l) = &scan.labels {
         let classes: Vec<u8> = l
             .iter()
             .map(|&r| ds.label_map.class_of(crate::scan::semantic(r)).unwrap_or(0))
             .collect();
-        let per = img.gather(&classes, 0);
-        let rgb = crate::preview::label_rgb(&per, &img.index, |c| ds.label_map.class_color(c));
-        crate::preview::write_rgb(
-            &dir.join(format!("{id}_label.png")),
-            rs.width,
-            h,
-            &crate::preview::repeat_rows(&rgb, rs.width, rows),
-        )?;
+        write_per_point(&dir.join(format!("{id}_label.png")), &img, &classes, |c| {
+            ds.label_map.class_color(c)
+        })?;
     }
     Ok(())
 }

@@ -3,7 +3,7 @@
 //! f64 bounds), floored. Each occupied cell takes the majority class of its points, ties to the
 //! lowest class; by default the ignore class only wins a cell none of whose points is labeled.
 
-use crate::fastmath::{any_flagged, fast_atan2, floor_near, floor_nonneg_f64, ATAN2_MAX_ERR};
+use super::fastmath::{any_flagged, fast_atan2, floor_near, floor_nonneg_f64, ATAN2_MAX_ERR};
 
 /// Grid size and bounds.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
@@ -60,7 +60,7 @@ impl CellConsts {
     /// The phi cell as numpy computes it: atan2 in f32, the rest in f64.
     #[inline(always)]
     fn phi_exact(&self, spec: &VoxelSpec, x: f32, y: f32) -> i32 {
-        self.index(spec, 1, crate::project::atan2_f32(y, x) as f64)
+        self.index(spec, 1, super::angles::atan2_f32(y, x) as f64)
     }
 }
 
@@ -81,7 +81,7 @@ pub fn cell(x: f32, y: f32, z: f32, spec: &VoxelSpec, k: &CellConsts) -> [i32; 3
 /// The cell of every point: a branch-free pass with the phi estimate, then the exact evaluation
 /// for the few points whose estimate lies near a phi cell boundary.
 pub fn cells(x: &[f32], y: &[f32], z: &[f32], spec: &VoxelSpec) -> Vec<[i32; 3]> {
-    crate::fastmath::vectorised(
+    super::fastmath::vectorised(
         #[inline(always)]
         || cells_impl(x, y, z, spec),
     )

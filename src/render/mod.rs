@@ -1,5 +1,7 @@
-//! PNG pictures of range images: range in greyscale (near is bright), labels in the dataset's
-//! colours, or any per-pixel colouring.
+//! PNG pictures: the encoder and the per-pixel colourings (range in greyscale, near is bright;
+//! labels in the dataset's colours; any per-pixel colouring) that [`range_view`] draws with.
+
+pub mod range_view;
 
 use crate::error::{Error, Result};
 use std::path::Path;

@@ -6,12 +6,12 @@
 //! The closest point owns its pixel; at equal depth the lowest point index wins. Unlike the
 //! reference, the pixel owned by point 0 is not marked empty (its `proj_mask = proj_idx > 0`).
 //!
-//! atan2 and asin are evaluated correctly rounded to f32 (in f64, rounded once), as numpy's own
-//! float32 loops give them at pixel level; a platform's `atan2f` may be an ulp off, enough to move a
-//! boundary point one column (glibc's does on one point of the real SemanticKITTI scan). Only points
-//! near a pixel boundary need that exact evaluation; the others are placed by a bounded estimate.
+//! atan2 and asin are evaluated correctly rounded to f32 ([`super::angles`]), as numpy's own
+//! float32 loops give them at pixel level. Only points near a pixel boundary need that exact
+//! evaluation; the others are placed by a bounded estimate ([`super::fastmath`]).
 
-use crate::fastmath::{any_flagged, fast_atan2, floor_f32, floor_near, ATAN2_MAX_ERR};
+use super::angles::{asin_f32, atan2_f32};
+use super::fastmath::{any_flagged, fast_atan2, floor_f32, floor_near, ATAN2_MAX_ERR};
 use crate::scan::Scan;
 
 /// How rows are chosen.
@@ -49,44 +49,10 @@ pub struct RangeImage {
     pub index: Vec<i32>,
 }
 
-/// Pixel of one point under semantic-kitti-api's f32 formulas (rows by inclination). The angles
-/// are estimated with [`fast_atan2`] and evaluated exactly only when the estimate falls within a
-/// safe margin of a pixel boundary, so the result equals the exact formula's.
-#[inline]
-pub fn pixel(x: f32, y: f32, z: f32, spec: &RangeSpec, consts: &Consts) -> ([i32; 2], f32) {
-    let rho2 = x * x + y * y;
-    let depth = (rho2 + z * z).sqrt();
-    let (col, near) = floor_near(consts.col_estimate(x, y), consts.col_margin);
-    let col = if near {
-        consts.col_exact_index(x, y)
-    } else {
-        col.clamp(0, spec.width as i32 - 1)
-    };
-    let (row, near) = floor_near(consts.row_estimate(z, rho2.sqrt()), consts.row_margin);
-    let row = if near {
-        consts.row_exact_index(z, depth)
-    } else {
-        row.clamp(0, spec.height as i32 - 1)
-    };
-    ([row, col], depth)
-}
-
 #[inline]
 fn clamp_index(f: f32, n: usize) -> i32 {
     // numpy: minimum(n - 1), maximum(0) after the floor
     f.clamp(0.0, (n - 1) as f32) as i32
-}
-
-/// atan2 correctly rounded to f32.
-#[inline]
-pub fn atan2_f32(y: f32, x: f32) -> f32 {
-    (y as f64).atan2(x as f64) as f32
-}
-
-/// asin correctly rounded to f32.
-#[inline]
-pub fn asin_f32(v: f32) -> f32 {
-    (v as f64).asin() as f32
 }
 
 /// Constants of the formulas, rounded to f32 where numpy rounds them.
@@ -164,7 +130,7 @@ impl Consts {
 /// pixel boundary (both vectorised, AVX2 where the CPU has it); the flagged points (well under
 /// 1 %) are then evaluated exactly, and the closest point takes each pixel.
 pub fn project(scan: &Scan, spec: &RangeSpec) -> RangeImage {
-    crate::fastmath::vectorised(
+    super::fastmath::vectorised(
         #[inline(always)]
         || project_impl(scan, spec),
     )
@@ -249,7 +215,7 @@ fn project_impl(scan: &Scan, spec: &RangeSpec) -> RangeImage {
 impl RangeImage {
     /// The [5, H, W] image: range, x, y, z, intensity; −1 where empty.
     pub fn channels(&self, scan: &Scan) -> Vec<f32> {
-        crate::fastmath::vectorised(
+        super::fastmath::vectorised(
             #[inline(always)]
             || self.channels_impl(scan),
         )
@@ -297,10 +263,17 @@ impl RangeImage {
 mod tests {
     use super::*;
     fn kitti() -> RangeSpec {
-        crate::convert::presets(crate::dataset::Kind::SemanticKitti).0
+        crate::presets::range(crate::dataset::Kind::SemanticKitti)
     }
     fn px(x: f32, y: f32, z: f32) -> [i32; 2] {
-        pixel(x, y, z, &kitti(), &Consts::new(&kitti())).0
+        let scan = Scan {
+            x: vec![x],
+            y: vec![y],
+            z: vec![z],
+            intensity: vec![0.0],
+            ..Default::default()
+        };
+        project(&scan, &kitti()).point_pixel[0]
     }
     #[test]
     fn golden_pixels() {
@@ -365,14 +338,14 @@ mod tests {
         use crate::dataset::Kind;
         for kind in [Kind::SemanticKitti, Kind::NuScenes] {
             let scan = synth(kind);
-            let spec = crate::convert::presets(kind).0;
+            let spec = crate::presets::range(kind);
             let want = naive(&scan, &spec);
             let wide = project(&scan, &spec);
-            let base = crate::fastmath::with_baseline(|| project(&scan, &spec));
+            let base = crate::geometry::fastmath::with_baseline(|| project(&scan, &spec));
             assert!(wide.filled() > scan.len() / 4, "{kind:?}");
             assert_eq!(wide, want, "{kind:?}");
             assert_eq!(base, want, "{kind:?}");
-            let base_channels = crate::fastmath::with_baseline(|| base.channels(&scan));
+            let base_channels = crate::geometry::fastmath::with_baseline(|| base.channels(&scan));
             let channels = wide.channels(&scan);
             assert_eq!(channels, base_channels);
             let cols = [&want.depth, &scan.x, &scan.y, &scan.z, &scan.intensity];
@@ -386,16 +359,16 @@ mod tests {
             assert_eq!(channels, plain);
         }
         let scan = synth(Kind::SemanticKitti);
-        let areas = |s: &Scan| crate::mix::lasermix::areas(s, 5, -25.0, 3.0);
+        let areas = |s: &Scan| crate::geometry::areas::areas(s, 5, -25.0, 3.0);
         assert_eq!(
             areas(&scan),
-            crate::fastmath::with_baseline(|| areas(&scan))
+            crate::geometry::fastmath::with_baseline(|| areas(&scan))
         );
-        let vs = crate::convert::presets(Kind::SemanticKitti).1;
-        let cells = |s: &Scan| crate::voxel::cells(&s.x, &s.y, &s.z, &vs);
+        let vs = crate::presets::voxel(Kind::SemanticKitti);
+        let cells = |s: &Scan| crate::geometry::voxel::cells(&s.x, &s.y, &s.z, &vs);
         assert_eq!(
             cells(&scan),
-            crate::fastmath::with_baseline(|| cells(&scan))
+            crate::geometry::fastmath::with_baseline(|| cells(&scan))
         );
     }
     #[test]

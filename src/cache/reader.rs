@@ -51,16 +51,15 @@ impl Cache {
         if let Some(l) = &self.manifest.labels {
             return l.ignore_index;
         }
-        match self.manifest.params.class_indexing.as_str() {
-            "mmdet3d" => {
-                let map = match self.manifest.params.dataset.as_str() {
-                    "nuscenes" => crate::labels::LabelMap::nuscenes(),
-                    _ => crate::labels::LabelMap::semantickitti(),
-                };
-                map.num_classes() as u8
-            }
-            _ => 0,
-        }
+        let map = match self.manifest.params.dataset.as_str() {
+            "nuscenes" => crate::labels::LabelMap::nuscenes(),
+            _ => crate::labels::LabelMap::semantickitti(),
+        };
+        let indexing = match self.manifest.params.class_indexing.as_str() {
+            "mmdet3d" => crate::labels::ClassIndexing::Mmdet3d,
+            _ => crate::labels::ClassIndexing::Ignore0,
+        };
+        crate::presets::ignore_index(indexing, map.num_classes())
     }
 
     /// The manifest entry of scan `id`.

@@ -24,7 +24,6 @@
 //! ```
 
 pub mod atomic;
-pub mod cli;
 pub mod convert;
 pub mod dataset;
 pub mod error;

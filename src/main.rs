@@ -1,4 +1,7 @@
-//! The `lasermix` binary: parses arguments and dispatches to `lasermix::cli`.
+//! The `lasermix` binary: parses arguments (the [`cli`] module, which alone uses clap) and
+//! dispatches to the `lasermix` library.
+
+mod cli;
 
 // A retaining allocator: the per-scan buffers (hundreds of KiB each) would otherwise be mmap'd and
 // page-faulted afresh for every scan, which costs more than the computation on some machines.
@@ -6,5 +9,5 @@
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
-    std::process::exit(lasermix::cli::main());
+    std::process::exit(cli::main());
 }

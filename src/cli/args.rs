@@ -1,6 +1,6 @@
 //! Arguments shared by the subcommands that read a dataset, and their resolution into library options.
 
-use crate::dataset::{Dataset, Kind, LoadOptions, OpenOptions};
+use lasermix::dataset::{Dataset, Kind, LoadOptions, OpenOptions};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]

@@ -1,10 +1,10 @@
 //! `lasermix convert` and `lasermix merge`: cache range images and voxel grids; join shard manifests.
 
 use super::{DatasetArgs, Outcome, Printer};
-use crate::convert::{self, ConvertSpec};
-use crate::labels::ClassIndexing;
-use crate::project::Rows;
 use anyhow::{bail, Context};
+use lasermix::convert::{self, ConvertSpec};
+use lasermix::labels::ClassIndexing;
+use lasermix::project::Rows;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -94,7 +94,7 @@ fn numbers(s: &str, n: usize, what: &str) -> anyhow::Result<Vec<f64>> {
 }
 
 /// Resolves the arguments against the dataset's presets.
-fn resolve(a: &ConvertArgs, kind: crate::dataset::Kind) -> anyhow::Result<ConvertSpec> {
+fn resolve(a: &ConvertArgs, kind: lasermix::dataset::Kind) -> anyhow::Result<ConvertSpec> {
     let (mut rs, mut vs) = convert::presets(kind);
     if let Some(r) = &a.range {
         let v = numbers(r, 2, "--range")?;
@@ -162,7 +162,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         indices.retain(|&i| a.sequences.contains(&ds.scans[i].sequence));
     }
     if let Some(list) = &a.list {
-        let resolved = crate::lists::resolve(&ds, &crate::lists::read(list)?);
+        let resolved = lasermix::lists::resolve(&ds, &lasermix::lists::read(list)?);
         for m in &resolved.missing {
             p.warn(format!(
                 "{}: {m} is not in {}",

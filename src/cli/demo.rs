@@ -2,7 +2,7 @@
 //! split, mix — with the pictures a person would look at.
 
 use super::{Outcome, Printer};
-use crate::dataset::{Dataset, Kind};
+use lasermix::dataset::{Dataset, Kind};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -22,14 +22,14 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     };
     let data = a.out.join("semantickitti");
     let t = std::time::Instant::now();
-    let opts = crate::synth::SynthOptions {
+    let opts = lasermix::synth::SynthOptions {
         kind: Kind::SemanticKitti,
         sequences: 2,
         scans_per_sequence: a.scans_per_sequence,
         seed: 1205,
         columns: None,
     };
-    let s = crate::synth::write::generate(&data, &opts, &|| {})?;
+    let s = lasermix::synth::write::generate(&data, &opts, &|| {})?;
     p.line(format!(
         "1. synth    {} scans, {} points, SemanticKITTI layout -> {} ({:.1} s)",
         s.scans,
@@ -39,7 +39,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     ));
 
     let ds = Dataset::open(&data, &Default::default())?;
-    let info = crate::info::collect(&ds, Default::default(), &|| {});
+    let info = lasermix::info::collect(&ds, Default::default(), &|| {});
     let beams = info
         .beams
         .as_ref()
@@ -50,37 +50,37 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
 
     let t = std::time::Instant::now();
     let cache = a.out.join("cache");
-    let (range, voxel) = crate::convert::presets(ds.kind);
-    let spec = crate::convert::ConvertSpec {
+    let (range, voxel) = lasermix::convert::presets(ds.kind);
+    let spec = lasermix::convert::ConvertSpec {
         range: Some(range),
         voxel: Some(voxel),
         indexing: Default::default(),
         load: Default::default(),
     };
     let all: Vec<usize> = (0..ds.scans.len()).collect();
-    let report = crate::convert::run(&ds, &all, &spec, &cache, &|_, _| {});
-    crate::convert::write_manifest(
+    let report = lasermix::convert::run(&ds, &all, &spec, &cache, &|_, _| {});
+    lasermix::convert::write_manifest(
         &cache.join("manifest.json"),
-        &crate::convert::manifest(&ds, &spec, &report),
+        &lasermix::convert::manifest(&ds, &spec, &report),
     )?;
-    crate::convert::write_preview(&ds, &ds.scans[0], &spec, &cache)?;
+    lasermix::convert::write_preview(&ds, &ds.scans[0], &spec, &cache)?;
     p.line(format!("3. convert  {} scans -> {} (range images 64x2048, voxels 240x180x20; {:.1} s); pictures in {}", report.done + report.skipped, cache.display(), t.elapsed().as_secs_f64(), cache.join("preview").display()));
 
     let splits_dir = a.out.join("splits");
     let subset: Vec<usize> = all.clone();
-    let ratios: Vec<crate::split::Ratio> = ["10", "50"]
+    let ratios: Vec<lasermix::split::Ratio> = ["10", "50"]
         .iter()
-        .map(|r| crate::split::Ratio::parse(r))
+        .map(|r| lasermix::split::Ratio::parse(r))
         .collect::<Result<_, _>>()?;
-    let splits = crate::split::uniform(&subset, &ratios, 1205);
-    crate::split::files::write(
+    let splits = lasermix::split::uniform(&subset, &ratios, 1205);
+    lasermix::split::files::write(
         &ds,
         &splits,
         &splits_dir,
-        crate::split::files::Format::Ids,
+        lasermix::split::files::Format::Ids,
         "train",
         subset.len(),
-        crate::split::Track::Uniform,
+        lasermix::split::Track::Uniform,
         1205,
         None,
     )?;
@@ -93,9 +93,9 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
 
     let t = std::time::Instant::now();
     let mixes = a.out.join("mix");
-    let (down, up) = crate::mix::pitch_preset(ds.kind);
-    let mspec = crate::mix::MixSpec {
-        strategy: crate::mix::Strategy::Lasermix,
+    let (down, up) = lasermix::mix::pitch_preset(ds.kind);
+    let mspec = lasermix::mix::MixSpec {
+        strategy: lasermix::mix::Strategy::Lasermix,
         areas: vec![2, 3, 4, 5, 6],
         pitch_down: down,
         pitch_up: up,
@@ -105,28 +105,28 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         seed: 1205,
     };
     let labeled = &splits[0].labeled;
-    let pairs: Vec<crate::mix::Pair> = splits[0]
+    let pairs: Vec<lasermix::mix::Pair> = splits[0]
         .unlabeled
         .iter()
         .take(8)
         .enumerate()
-        .map(|(k, &b)| crate::mix::Pair {
-            a: labeled
-                [crate::rng::Rng::derive(1205, 3, k as u64).below(labeled.len() as u64) as usize],
+        .map(|(k, &b)| lasermix::mix::Pair {
+            a: labeled[lasermix::rng::Rng::derive(1205, 3, k as u64).below(labeled.len() as u64)
+                as usize],
             b,
             n: None,
             b_unlabeled: true,
         })
         .collect();
-    let ropts = crate::mix::RunOptions {
+    let ropts = lasermix::mix::RunOptions {
         out: &mixes,
         load: Default::default(),
         pseudo_labels: None,
         first_only: false,
         preview: 2,
     };
-    let (records, errors) = crate::mix::run(&ds, &pairs, &mspec, &ropts, &|| {});
-    crate::mix::write_index(&ds, &mixes, &records)?;
+    let (records, errors) = lasermix::mix::run(&ds, &pairs, &mspec, &ropts, &|| {});
+    lasermix::mix::write_index(&ds, &mixes, &records)?;
     if let Some((k, e)) = errors.first() {
         anyhow::bail!("pair {k}: {e}");
     }

@@ -22,7 +22,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     let ds = a.dataset.open()?;
     let pb = p.progress(ds.scans.len(), "reading");
     let info = super::pool(a.jobs)?
-        .install(|| crate::info::collect(&ds, a.dataset.load_options(), &|| pb.inc(1)));
+        .install(|| lasermix::info::collect(&ds, a.dataset.load_options(), &|| pb.inc(1)));
     pb.finish_and_clear();
     p.emit_json(&info)?;
     p.line(format!("{} dataset at {}", info.kind, info.root));

@@ -2,10 +2,10 @@
 
 use super::args::DatasetOpts;
 use super::{Outcome, Printer};
-use crate::lists::{self, Entry};
-use crate::mix::{self, MixSpec, Pair, Strategy};
-use crate::rng::Rng;
 use anyhow::{bail, Context};
+use lasermix::lists::{self, Entry};
+use lasermix::mix::{self, MixSpec, Pair, Strategy};
+use lasermix::rng::Rng;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -135,7 +135,7 @@ fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
         .collect())
 }
 
-fn pitch(a: &MixArgs, kind: crate::dataset::Kind) -> anyhow::Result<(f64, f64)> {
+fn pitch(a: &MixArgs, kind: lasermix::dataset::Kind) -> anyhow::Result<(f64, f64)> {
     match &a.pitch {
         None => Ok(mix::pitch_preset(kind)),
         Some(s) => {
@@ -207,7 +207,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     let classes = if a.polarmix_classes.is_empty() {
         // vehicles and humans: SemanticKITTI classes 1–8; nuScenes bicycle, bus, car, construction
         // vehicle, motorcycle, pedestrian, trailer, truck
-        if ds.kind == crate::dataset::Kind::NuScenes {
+        if ds.kind == lasermix::dataset::Kind::NuScenes {
             vec![2, 3, 4, 5, 6, 7, 9, 10]
         } else {
             (1..=8).collect()
@@ -221,7 +221,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         pitch_down: down,
         pitch_up: up,
         azimuth_areas: a.azimuth_areas,
-        range: crate::convert::presets(ds.kind).0,
+        range: lasermix::convert::presets(ds.kind).0,
         polarmix_classes: classes,
         seed: a.seed,
     };
@@ -277,7 +277,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: a.quiet,
     };
-    let manifest = crate::convert::read_manifest(&cache.join("manifest.json"))?;
+    let manifest = lasermix::convert::read_manifest(&cache.join("manifest.json"))?;
     if manifest.params.range.is_none() {
         bail!(
             "{} holds no range images (converted with --no-range)",
@@ -312,8 +312,8 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
                 .with_context(|| format!("{ib} is not in {}", cache.display()))?;
             let manifest_path = cache.join("manifest.json");
             let inside = |d: &str| -> anyhow::Result<std::path::PathBuf> {
-                let dir = cache.join(crate::paths::relative(&manifest_path, d)?);
-                Ok(crate::paths::inside(cache, &dir, "the cache")?)
+                let dir = cache.join(lasermix::paths::relative(&manifest_path, d)?);
+                Ok(lasermix::paths::inside(cache, &dir, "the cache")?)
             };
             let ra = mix::range::read(&inside(da)?)?;
             let mut rb = mix::range::read(&inside(db)?)?;
@@ -343,6 +343,6 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         }
     }
     let text: String = records.iter().map(|r| format!("{r}\n")).collect();
-    crate::atomic::write(&a.out.join("mix.jsonl"), text.as_bytes())?;
+    lasermix::atomic::write(&a.out.join("mix.jsonl"), text.as_bytes())?;
     finish(&p, &a.out, records.len(), ids.len(), failed, start)
 }

@@ -68,7 +68,7 @@ pub fn main() -> i32 {
         Ok(Outcome::Ok) => 0,
         Ok(Outcome::Partial) => 1,
         Err(e) => {
-            eprintln!("error: {}", crate::paths::printable(&report(&e), false));
+            eprintln!("error: {}", lasermix::paths::printable(&report(&e), false));
             2
         }
     }
@@ -114,7 +114,7 @@ pub struct Printer {
 impl Printer {
     pub fn line(&self, s: impl AsRef<str>) {
         if !self.json && !self.quiet {
-            out_line(&crate::paths::printable(s.as_ref(), true));
+            out_line(&lasermix::paths::printable(s.as_ref(), true));
         }
     }
     pub fn emit_json(&self, v: &impl serde::Serialize) -> anyhow::Result<()> {
@@ -125,7 +125,7 @@ impl Printer {
     }
     /// A warning or per-item error: always on stderr.
     pub fn warn(&self, s: impl AsRef<str>) {
-        eprintln!("warning: {}", crate::paths::printable(s.as_ref(), false));
+        eprintln!("warning: {}", lasermix::paths::printable(s.as_ref(), false));
     }
     /// A progress bar with rate and ETA on a terminal; hidden otherwise or when quiet.
     pub fn progress(&self, len: usize, what: &str) -> ProgressBar {

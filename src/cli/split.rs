@@ -1,10 +1,10 @@
 //! `lasermix split uniform|sequential|check|import`: semi-supervised splits.
 
 use super::{DatasetArgs, Outcome, Printer};
-use crate::split::files::{self, Format};
-use crate::split::{self, Ratio, Track};
-use crate::subsets::Subset;
 use anyhow::bail;
+use lasermix::split::files::{self, Format};
+use lasermix::split::{self, Ratio, Track};
+use lasermix::subsets::Subset;
 use std::path::PathBuf;
 
 #[derive(clap::Subcommand, Debug)]

@@ -1,8 +1,8 @@
 //! `lasermix synth`: generate a synthetic dataset.
 
 use super::{Outcome, Printer};
-use crate::dataset::Kind;
-use crate::synth::{write::generate, SynthOptions};
+use lasermix::dataset::Kind;
+use lasermix::synth::{write::generate, SynthOptions};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

@@ -10,16 +10,12 @@ use crate::subsets::{self, Subset};
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Kind {
-    #[value(name = "semantickitti")]
     SemanticKitti,
-    #[value(name = "scribblekitti")]
     ScribbleKitti,
-    #[value(name = "nuscenes")]
     NuScenes,
-    #[value(name = "mcap")]
     Mcap,
 }
 

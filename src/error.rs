@@ -1,6 +1,7 @@
 //! The library's one error type: every failure names the file it concerns and what is wrong with it,
 //! so that the binary can report it as is and count it per scan.
 
+use crate::dataset::Kind;
 use std::path::{Path, PathBuf};
 
 /// A failure of lasermix's library code. Every variant that concerns a file carries its path.
@@ -42,8 +43,23 @@ pub enum Error {
     NotADataset { path: PathBuf, why: String },
     #[error("{}: {message}", path.display())]
     Invalid { path: PathBuf, message: String },
-    #[error("{0}")]
-    Usage(String),
+    /// A labeled ratio that is not a percentage in (0, 100] with at most 6 decimals.
+    #[error("ratio {value:?} is not a percentage in (0, 100]")]
+    BadRatio { value: String },
+    /// Two inputs that must agree do not, e.g. the sizes of two range images mixed together.
+    #[error("{what} differ: {left} and {right}")]
+    Mismatch {
+        what: &'static str,
+        left: String,
+        right: String,
+    },
+    /// Something lasermix does for some kinds of dataset only.
+    #[error("{what} exist for {supported} only, not for {}", dataset.name())]
+    Unsupported {
+        what: &'static str,
+        dataset: Kind,
+        supported: &'static str,
+    },
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -15,7 +15,7 @@ use crate::fastmath::{any_flagged, fast_atan2, floor_f32, floor_near, ATAN2_MAX_
 use crate::scan::Scan;
 
 /// How rows are chosen.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Rows {
     /// from the inclination and the vertical FOV (semantic-kitti-api)

@@ -1,6 +1,7 @@
 //! Arguments shared by the subcommands that read a dataset, and their resolution into library options.
 
-use lasermix::dataset::{Dataset, Kind, LoadOptions, OpenOptions};
+use super::values::KindArg;
+use lasermix::dataset::{Dataset, LoadOptions, OpenOptions};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -16,7 +17,7 @@ pub struct DatasetArgs {
 pub struct DatasetOpts {
     /// Dataset kind (detected from the layout when omitted)
     #[arg(long = "dataset", value_enum)]
-    pub kind: Option<Kind>,
+    pub kind: Option<KindArg>,
     /// KITTI label folder inside each sequence (default: labels, or scribbles for ScribbleKITTI)
     #[arg(long)]
     pub label_dir: Option<String>,
@@ -34,7 +35,7 @@ pub struct DatasetOpts {
     pub drop_invalid: bool,
     /// The largest MCAP record (message or chunk, compressed or not) and decoded scan accepted, in
     /// bytes; a recording declaring more is refused [default: 536870912, i.e. 512 MiB]
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     pub max_record_bytes: Option<u64>,
     /// Follow symbolic links in a nuScenes dataroot that lead outside it (e.g. a samples/ folder
     /// linked from another disk); refused by default, as a downloaded dataset is untrusted
@@ -54,7 +55,7 @@ impl DatasetArgs {
 impl DatasetOpts {
     pub fn open(&self, root: &std::path::Path) -> anyhow::Result<Dataset> {
         let opts = OpenOptions {
-            kind: self.kind,
+            kind: self.kind.map(Into::into),
             label_dir: self.label_dir.clone(),
             version: self.version.clone(),
             topics: self.topics.clone(),

@@ -1,10 +1,10 @@
 //! `lasermix convert` and `lasermix merge`: cache range images and voxel grids; join shard manifests.
 
+use super::values::{count, Fov, Grid, RangeSize, RowsArg, Shard, VoxelBounds, MAX_JOBS};
 use super::{DatasetArgs, Outcome, Printer};
-use anyhow::{bail, Context};
+use anyhow::Context;
 use lasermix::convert::{self, ConvertSpec};
 use lasermix::labels::ClassIndexing;
-use lasermix::project::Rows;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -16,23 +16,23 @@ pub struct ConvertArgs {
     pub out: PathBuf,
     /// Range image size HxW (preset: 64x2048, nuScenes 32x1920)
     #[arg(long, value_name = "HxW")]
-    pub range: Option<String>,
+    pub range: Option<RangeSize>,
     /// Vertical field of view in degrees, UP,DOWN (preset: 3,-25; nuScenes 10,-30)
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
-    pub fov: Option<String>,
+    pub fov: Option<Fov>,
     /// How rows are chosen (preset: inclination; nuScenes ring)
     #[arg(long, value_enum)]
-    pub rows: Option<Rows>,
+    pub rows: Option<RowsArg>,
     /// Voxel grid R,A,Z (preset: 240,180,20; Cylinder3D's own is 480,360,32)
     #[arg(long, value_name = "R,A,Z")]
-    pub voxel: Option<String>,
+    pub voxel: Option<Grid>,
     /// Voxel bounds RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX (angles in radians; preset 0,50,-pi,pi,-4,2)
     #[arg(
         long,
         value_name = "RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX",
         allow_hyphen_values = true
     )]
-    pub voxel_bounds: Option<String>,
+    pub voxel_bounds: Option<VoxelBounds>,
     /// Cylinder3D's vote: the ignore class votes like a class and wins its ties
     #[arg(long)]
     pub vote_ignore: bool,
@@ -52,13 +52,13 @@ pub struct ConvertArgs {
     #[arg(long)]
     pub list: Option<PathBuf>,
     /// Worker threads (0 = one per core)
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub jobs: usize,
     /// Take every N-th scan starting at I (0-based); merge the shards with `lasermix merge`
     #[arg(long, value_name = "I/N")]
-    pub shard: Option<String>,
+    pub shard: Option<Shard>,
     /// Write PNG pictures of the first N scans under CACHE/preview
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0)]
     pub preview: usize,
     /// No progress bar and no text summary
     #[arg(long)]
@@ -77,59 +77,26 @@ pub struct MergeArgs {
     pub json: bool,
 }
 
-fn numbers(s: &str, n: usize, what: &str) -> anyhow::Result<Vec<f64>> {
-    let v: Vec<f64> = s
-        .split([',', 'x', 'X'])
-        .map(|t| match t.trim() {
-            "pi" => Ok(std::f64::consts::PI),
-            "-pi" => Ok(-std::f64::consts::PI),
-            t => t.parse::<f64>(),
-        })
-        .collect::<Result<_, _>>()
-        .with_context(|| format!("{what}: {s:?} is not {n} numbers"))?;
-    if v.len() != n {
-        bail!("{what}: {s:?} needs {n} numbers");
-    }
-    Ok(v)
-}
-
 /// Resolves the arguments against the dataset's presets.
-fn resolve(a: &ConvertArgs, kind: lasermix::dataset::Kind) -> anyhow::Result<ConvertSpec> {
+fn resolve(a: &ConvertArgs, kind: lasermix::dataset::Kind) -> ConvertSpec {
     let (mut rs, mut vs) = convert::presets(kind);
-    if let Some(r) = &a.range {
-        let v = numbers(r, 2, "--range")?;
-        if v[0] < 1.0 || v[1] < 1.0 {
-            bail!("--range: sizes must be positive");
-        }
-        (rs.height, rs.width) = (v[0] as usize, v[1] as usize);
+    if let Some(r) = a.range {
+        (rs.height, rs.width) = (r.height, r.width);
     }
-    if let Some(f) = &a.fov {
-        let v = numbers(f, 2, "--fov")?;
-        if v[0] <= v[1] {
-            bail!("--fov: UP must be above DOWN");
-        }
-        (rs.fov_up, rs.fov_down) = (v[0], v[1]);
+    if let Some(f) = a.fov {
+        (rs.fov_up, rs.fov_down) = (f.up, f.down);
     }
     if let Some(r) = a.rows {
-        rs.rows = r;
+        rs.rows = r.into();
     }
-    if let Some(g) = &a.voxel {
-        let v = numbers(g, 3, "--voxel")?;
-        if v.iter().any(|&x| x < 2.0) {
-            bail!("--voxel: every axis needs at least 2 cells");
-        }
-        vs.grid = [v[0] as usize, v[1] as usize, v[2] as usize];
+    if let Some(g) = a.voxel {
+        vs.grid = g.0;
     }
-    if let Some(b) = &a.voxel_bounds {
-        let v = numbers(b, 6, "--voxel-bounds")?;
-        vs.min = [v[0], v[2], v[4]];
-        vs.max = [v[1], v[3], v[5]];
-        if (0..3).any(|i| vs.min[i] >= vs.max[i]) {
-            bail!("--voxel-bounds: every MIN must be below its MAX");
-        }
+    if let Some(b) = a.voxel_bounds {
+        (vs.min, vs.max) = (b.min, b.max);
     }
     vs.vote_ignore = a.vote_ignore;
-    Ok(ConvertSpec {
+    ConvertSpec {
         range: (!a.no_range).then_some(rs),
         voxel: (!a.no_voxel).then_some(vs),
         indexing: if a.mmdet3d_labels {
@@ -138,16 +105,7 @@ fn resolve(a: &ConvertArgs, kind: lasermix::dataset::Kind) -> anyhow::Result<Con
             ClassIndexing::Ignore0
         },
         load: a.dataset.load_options(),
-    })
-}
-
-fn shard(s: &str) -> anyhow::Result<(usize, usize)> {
-    let (i, n) = s.split_once('/').context("--shard takes I/N")?;
-    let (i, n): (usize, usize) = (i.parse()?, n.parse()?);
-    if n == 0 || i >= n {
-        bail!("--shard {s}: I must be below N");
     }
-    Ok((i, n))
 }
 
 pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
@@ -156,7 +114,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         quiet: a.quiet,
     };
     let ds = a.dataset.open()?;
-    let spec = resolve(&a, ds.kind)?;
+    let spec = resolve(&a, ds.kind);
     let mut indices: Vec<usize> = (0..ds.scans.len()).collect();
     if !a.sequences.is_empty() {
         indices.retain(|&i| a.sequences.contains(&ds.scans[i].sequence));
@@ -173,7 +131,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         let keep: std::collections::HashSet<usize> = resolved.indices.into_iter().collect();
         indices.retain(|i| keep.contains(i));
     }
-    let shard = a.shard.as_deref().map(shard).transpose()?;
+    let shard = a.shard.map(|s| (s.index, s.count));
     if let Some((i, n)) = shard {
         indices = indices.into_iter().skip(i).step_by(n).collect();
     }

@@ -10,8 +10,8 @@ pub struct DemoArgs {
     /// Working directory for the generated data and every output
     #[arg(long, default_value = "demo-out")]
     pub out: PathBuf,
-    /// Scans per sequence (two sequences are made)
-    #[arg(long, default_value_t = 20)]
+    /// Scans per sequence (two sequences are made), at least 5 so that the 10% split labels a scan
+    #[arg(long, default_value_t = 20, value_parser = super::values::at_least::<5>)]
     pub scans_per_sequence: usize,
 }
 

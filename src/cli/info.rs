@@ -1,5 +1,6 @@
 //! `lasermix info`: describe a dataset.
 
+use super::values::{count, MAX_JOBS};
 use super::{DatasetArgs, Outcome, Printer};
 
 #[derive(clap::Args, Debug)]
@@ -10,7 +11,7 @@ pub struct InfoArgs {
     #[arg(long)]
     pub json: bool,
     /// Worker threads (0 = one per core)
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub jobs: usize,
 }
 

@@ -1,10 +1,11 @@
 //! `lasermix mix`: materialise LaserMix pairs and the baselines, from scans or from a convert cache.
 
 use super::args::DatasetOpts;
+use super::values::{at_least, count, Pitch, StrategyArg, MAX_JOBS};
 use super::{Outcome, Printer};
 use anyhow::{bail, Context};
 use lasermix::lists::{self, Entry};
-use lasermix::mix::{self, MixSpec, Pair, Strategy};
+use lasermix::mix::{self, MixSpec, Pair};
 use lasermix::rng::Rng;
 use std::path::{Path, PathBuf};
 
@@ -32,18 +33,23 @@ pub struct MixArgs {
     pub unlabeled: Option<PathBuf>,
     /// How the two scans of a pair are mixed (docs/mixing.md)
     #[arg(long, value_enum, default_value = "lasermix")]
-    pub strategy: Strategy,
+    pub strategy: StrategyArg,
     /// Numbers of inclination areas to draw from (the paper's main text: 2–6; configs use 3–6 or 4–8)
-    #[arg(long, value_delimiter = ',', default_value = "2,3,4,5,6")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "2,3,4,5,6",
+        value_parser = count(1..=MAX_AREAS as u64)
+    )]
     pub areas: Vec<usize>,
     /// Inclination range DOWN,UP in degrees (preset: -25,3; nuScenes -30,10)
     #[arg(long, value_name = "DOWN,UP", allow_hyphen_values = true)]
-    pub pitch: Option<String>,
+    pub pitch: Option<Pitch>,
     /// Azimuth sectors of lasermix-grid
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = at_least::<1>)]
     pub azimuth_areas: usize,
     /// PolarMix: class indices (1..C) that are rotate-pasted (default: the vehicle and human classes)
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..))]
     pub polarmix_classes: Vec<u8>,
     /// Seed of the pairing, the numbers of areas and the random baselines (same seed, same bytes)
     #[arg(long, default_value_t = 1205)]
@@ -55,10 +61,10 @@ pub struct MixArgs {
     #[arg(long)]
     pub first_only: bool,
     /// Worker threads (0 = one per core)
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub jobs: usize,
     /// PNGs of the first N pairs (range view by source and by label)
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0)]
     pub preview: usize,
     /// No progress bar and no text summary
     #[arg(long)]
@@ -135,30 +141,12 @@ fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
         .collect())
 }
 
-fn pitch(a: &MixArgs, kind: lasermix::dataset::Kind) -> anyhow::Result<(f64, f64)> {
-    match &a.pitch {
-        None => Ok(mix::pitch_preset(kind)),
-        Some(s) => {
-            let v: Vec<f64> = s
-                .split(',')
-                .map(|t| t.trim().parse())
-                .collect::<Result<_, _>>()
-                .with_context(|| format!("--pitch {s:?}"))?;
-            if v.len() != 2 || v[0] >= v[1] || v[0] <= -90.0 || v[1] >= 90.0 {
-                bail!("--pitch takes DOWN,UP in degrees with -90 < DOWN < UP < 90");
-            }
-            Ok((v[0], v[1]))
-        }
-    }
+fn pitch(a: &MixArgs, kind: lasermix::dataset::Kind) -> (f64, f64) {
+    a.pitch
+        .map_or_else(|| mix::pitch_preset(kind), |p| (p.down, p.up))
 }
 
 pub fn run(a: MixArgs) -> anyhow::Result<Outcome> {
-    if a.areas.is_empty() || a.areas.iter().any(|&n| n == 0 || n > MAX_AREAS) {
-        bail!("--areas takes numbers from 1 to {MAX_AREAS}");
-    }
-    if a.azimuth_areas == 0 {
-        bail!("--azimuth-areas must be at least 1");
-    }
     match &a.cache {
         Some(cache) => run_cache(&a, cache),
         None => run_points(&a),
@@ -203,7 +191,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             }
         }
     }
-    let (down, up) = pitch(a, ds.kind)?;
+    let (down, up) = pitch(a, ds.kind);
     let classes = if a.polarmix_classes.is_empty() {
         // vehicles and humans: SemanticKITTI classes 1–8; nuScenes bicycle, bus, car, construction
         // vehicle, motorcycle, pedestrian, trailer, truck
@@ -216,7 +204,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         a.polarmix_classes.clone()
     };
     let spec = MixSpec {
-        strategy: a.strategy,
+        strategy: a.strategy.into(),
         areas: a.areas.clone(),
         pitch_down: down,
         pitch_up: up,

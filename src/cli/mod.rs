@@ -9,6 +9,7 @@ mod info;
 mod mix;
 mod split;
 mod synth;
+mod values;
 
 pub use args::DatasetArgs;
 

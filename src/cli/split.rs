@@ -1,8 +1,9 @@
 //! `lasermix split uniform|sequential|check|import`: semi-supervised splits.
 
+use super::values::{at_least, FormatArg};
 use super::{DatasetArgs, Outcome, Printer};
 use anyhow::bail;
-use lasermix::split::files::{self, Format};
+use lasermix::split::files;
 use lasermix::split::{self, Ratio, Track};
 use lasermix::subsets::Subset;
 use std::path::PathBuf;
@@ -52,7 +53,7 @@ pub struct MakeArgs {
     pub out: PathBuf,
     /// Labeled percentages
     #[arg(long, value_delimiter = ',', default_value = "1,10,20,50")]
-    pub ratios: Vec<String>,
+    pub ratios: Vec<Ratio>,
     /// Seed of the permutation (uniform) or of the block anchors (sequential)
     #[arg(long, default_value_t = 1205)]
     pub seed: u64,
@@ -61,7 +62,7 @@ pub struct MakeArgs {
     pub subset: SubsetArg,
     /// Format of the written lists
     #[arg(long, value_enum, default_value = "ids")]
-    pub format: Format,
+    pub format: FormatArg,
     /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
@@ -72,7 +73,7 @@ pub struct SequentialArgs {
     #[command(flatten)]
     pub make: MakeArgs,
     /// Contiguous labeled blocks per sequence or scene
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = at_least::<1>)]
     pub blocks: usize,
 }
 
@@ -102,7 +103,7 @@ pub struct ImportArgs {
     pub out: PathBuf,
     /// Format of the written lists
     #[arg(long, value_enum, default_value = "ids")]
-    pub format: Format,
+    pub format: FormatArg,
     /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
@@ -111,12 +112,7 @@ pub struct ImportArgs {
 pub fn run(cmd: SplitCommand) -> anyhow::Result<Outcome> {
     match cmd {
         SplitCommand::Uniform(a) => make(a, Track::Uniform, 1),
-        SplitCommand::Sequential(a) => {
-            if a.blocks == 0 {
-                bail!("--blocks must be at least 1");
-            }
-            make(a.make, Track::Sequential, a.blocks)
-        }
+        SplitCommand::Sequential(a) => make(a.make, Track::Sequential, a.blocks),
         SplitCommand::Check(a) => check(a),
         SplitCommand::Import(a) => import(a),
     }
@@ -128,11 +124,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
         quiet: false,
     };
     let ds = a.dataset.open()?;
-    let mut ratios = a
-        .ratios
-        .iter()
-        .map(|r| Ratio::parse(r))
-        .collect::<Result<Vec<_>, _>>()?;
+    let mut ratios = a.ratios.clone();
     ratios.sort();
     ratios.dedup();
     let subset: Vec<usize> = (0..ds.scans.len())
@@ -154,7 +146,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
         &ds,
         &splits,
         &a.out,
-        a.format,
+        a.format.into(),
         a.subset.name(),
         subset.len(),
         track,
@@ -226,7 +218,7 @@ fn import(a: ImportArgs) -> anyhow::Result<Outcome> {
         quiet: false,
     };
     let ds = a.dataset.open()?;
-    let report = files::import(&ds, &a.files, &a.out, a.format)?;
+    let report = files::import(&ds, &a.files, &a.out, a.format.into())?;
     p.emit_json(&report)?;
     let mut missing = 0;
     for r in &report {

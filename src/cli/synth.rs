@@ -1,5 +1,6 @@
 //! `lasermix synth`: generate a synthetic dataset.
 
+use super::values::{at_least, count, LayoutArg, MAX_JOBS, MAX_SIDE};
 use super::{Outcome, Printer};
 use lasermix::dataset::Kind;
 use lasermix::synth::{write::generate, SynthOptions};
@@ -12,21 +13,22 @@ pub struct SynthArgs {
     pub out: PathBuf,
     /// Layout to write
     #[arg(long = "dataset", value_enum, default_value = "semantickitti")]
-    pub kind: Kind,
+    pub kind: LayoutArg,
     /// Number of sequences (KITTI, numbered 00, 01, …) or scenes (nuScenes)
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = 2, value_parser = at_least::<1>)]
     pub sequences: usize,
     /// Scans per sequence or scene
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 10, value_parser = at_least::<1>)]
     pub scans_per_sequence: usize,
     /// Seed of the scenes and of the sensor noise (same seed, same bytes)
     #[arg(long, default_value_t = 1205)]
     pub seed: u64,
-    /// Azimuth columns per revolution (default: 2048 for 64 beams, 1084 for 32); fewer make tiny files
-    #[arg(long)]
+    /// Azimuth columns per revolution, at least 8 (default: 2048 for 64 beams, 1084 for 32); fewer
+    /// make tiny files
+    #[arg(long, value_parser = count(8..=MAX_SIDE as u64))]
     pub columns: Option<usize>,
     /// Worker threads (0 = one per core)
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub jobs: usize,
     /// No progress bar and no text summary
     #[arg(long)]
@@ -41,8 +43,9 @@ pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: a.quiet,
     };
+    let kind = Kind::from(a.kind);
     let opts = SynthOptions {
-        kind: a.kind,
+        kind,
         sequences: a.sequences,
         scans_per_sequence: a.scans_per_sequence,
         seed: a.seed,
@@ -53,11 +56,11 @@ pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
     let summary = super::pool(a.jobs)?.install(|| generate(&a.out, &opts, &|| pb.inc(1)))?;
     pb.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
-    p.emit_json(&serde_json::json!({"out": a.out, "dataset": a.kind.name(), "scans": summary.scans, "points": summary.points, "seconds": secs}))?;
+    p.emit_json(&serde_json::json!({"out": a.out, "dataset": kind.name(), "scans": summary.scans, "points": summary.points, "seconds": secs}))?;
     p.line(format!(
         "wrote {} {} scans ({} points) to {} in {secs:.1} s",
         summary.scans,
-        a.kind.name(),
+        kind.name(),
         summary.points,
         a.out.display()
     ));

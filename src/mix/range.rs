@@ -74,10 +74,11 @@ pub fn mix_rows(
     ignore: u8,
 ) -> Result<(CachedRange, CachedRange)> {
     if (a.height, a.width) != (b.height, b.width) {
-        return Err(Error::Usage(format!(
-            "range images differ in size: {}x{} and {}x{}",
-            a.height, a.width, b.height, b.width
-        )));
+        return Err(Error::Mismatch {
+            what: "range image sizes",
+            left: format!("{}x{}", a.height, a.width),
+            right: format!("{}x{}", b.height, b.width),
+        });
     }
     let (h, w) = (a.height, a.width);
     let edges = band_edges(h, n);

@@ -11,7 +11,7 @@ use sha2::Digest;
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Format {
     /// one lasermix scan id per line
@@ -45,9 +45,11 @@ pub fn line(ds: &Dataset, r: &ScanRef, format: Format) -> Result<String> {
                 "a nuScenes scan without a sample token (no tables?)",
             )
         }),
-        (Format::Lasermix, Kind::Mcap) => Err(Error::Usage(
-            "LaserMix lists exist for SemanticKITTI, ScribbleKITTI and nuScenes only".into(),
-        )),
+        (Format::Lasermix, Kind::Mcap) => Err(Error::Unsupported {
+            what: "LaserMix lists",
+            dataset: ds.kind,
+            supported: "SemanticKITTI, ScribbleKITTI and nuScenes",
+        }),
         _ => Ok(r.id.clone()),
     }
 }

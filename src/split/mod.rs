@@ -21,7 +21,9 @@ pub struct Ratio {
 
 impl Ratio {
     pub fn parse(s: &str) -> Result<Ratio> {
-        let bad = || Error::Usage(format!("ratio {s:?} is not a percentage in (0, 100]"));
+        let bad = || Error::BadRatio {
+            value: s.to_string(),
+        };
         let s = s.trim().trim_end_matches('%');
         let (int, frac) = s.split_once('.').unwrap_or((s, ""));
         let frac = frac.trim_end_matches('0');
@@ -31,7 +33,7 @@ impl Ratio {
             num,
             scale: frac.len() as u32,
         };
-        if num == 0 || r.count(100) > 100 || frac.len() > 6 {
+        if num == 0 || frac.len() > 6 || num > 100 * 10u64.pow(r.scale) {
             return Err(bad());
         }
         Ok(r)
@@ -56,6 +58,13 @@ impl Ratio {
     }
     pub fn as_f64(&self) -> f64 {
         self.num as f64 / 10f64.powi(self.scale as i32)
+    }
+}
+
+impl std::str::FromStr for Ratio {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Ratio> {
+        Ratio::parse(s)
     }
 }
 

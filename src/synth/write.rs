@@ -24,9 +24,11 @@ pub fn generate(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync)) -
     match opts.kind {
         Kind::NuScenes => write_nuscenes(out, opts, progress),
         Kind::SemanticKitti | Kind::ScribbleKitti => write_kitti(out, opts, progress),
-        Kind::Mcap => Err(Error::Usage(
-            "synth writes semantickitti, scribblekitti or nuscenes layouts".into(),
-        )),
+        Kind::Mcap => Err(Error::Unsupported {
+            what: "synthetic datasets",
+            dataset: opts.kind,
+            supported: "the semantickitti, scribblekitti and nuscenes layouts",
+        }),
     }
 }
 

@@ -1,0 +1,374 @@
+//! The values of the command line's options, parsed and checked by clap before any dataset is
+//! opened: `FromStr` types for sizes, angles, grids and shards, and the CLI's mirrors of the
+//! library's enums (the library does not depend on clap).
+
+use lasermix::dataset::Kind;
+use lasermix::mix::Strategy;
+use lasermix::project::Rows;
+use lasermix::split::files::Format;
+use std::str::FromStr;
+
+/// The largest range image side and voxel grid axis accepted.
+pub const MAX_SIDE: usize = 65536;
+
+/// The most worker threads `--jobs` accepts (0 = one per core).
+pub const MAX_JOBS: u64 = 1024;
+
+/// Numbers separated by `,` (or `x` for sizes); `pi` and `-pi` stand for ±π.
+fn numbers(s: &str, n: usize, what: &str) -> Result<Vec<f64>, String> {
+    let v: Vec<f64> = s
+        .split([',', 'x', 'X'])
+        .map(|t| match t.trim() {
+            "pi" => Ok(std::f64::consts::PI),
+            "-pi" => Ok(-std::f64::consts::PI),
+            t => t.parse::<f64>(),
+        })
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("expected {what}: {n} numbers"))?;
+    if v.len() != n {
+        return Err(format!("expected {what}: {n} numbers, got {}", v.len()));
+    }
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("expected {what}: every number must be finite"));
+    }
+    Ok(v)
+}
+
+/// Whole numbers separated by `,` or `x`, each in `min..=max`.
+fn counts(s: &str, n: usize, what: &str, min: usize, max: usize) -> Result<Vec<usize>, String> {
+    let v: Vec<usize> = s
+        .split([',', 'x', 'X'])
+        .map(|t| t.trim().parse::<usize>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("expected {what}: {n} whole numbers"))?;
+    if v.len() != n {
+        return Err(format!(
+            "expected {what}: {n} whole numbers, got {}",
+            v.len()
+        ));
+    }
+    if v.iter().any(|x| !(min..=max).contains(x)) {
+        return Err(format!("expected {what}: every number from {min} to {max}"));
+    }
+    Ok(v)
+}
+
+/// `--range HxW`: a range image size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RangeSize {
+    pub height: usize,
+    pub width: usize,
+}
+
+impl FromStr for RangeSize {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let v = counts(s, 2, "HxW", 1, MAX_SIDE)?;
+        Ok(RangeSize {
+            height: v[0],
+            width: v[1],
+        })
+    }
+}
+
+/// `--fov UP,DOWN`: a vertical field of view in degrees, −90 ≤ DOWN < UP ≤ 90.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fov {
+    pub up: f64,
+    pub down: f64,
+}
+
+impl FromStr for Fov {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let v = numbers(s, 2, "UP,DOWN in degrees")?;
+        if !(-90.0 <= v[1] && v[1] < v[0] && v[0] <= 90.0) {
+            return Err("expected UP,DOWN in degrees with -90 <= DOWN < UP <= 90".into());
+        }
+        Ok(Fov {
+            up: v[0],
+            down: v[1],
+        })
+    }
+}
+
+/// `--voxel R,A,Z`: a voxel grid, at least 2 cells on every axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid(pub [usize; 3]);
+
+impl FromStr for Grid {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let v = counts(s, 3, "R,A,Z", 2, MAX_SIDE)?;
+        Ok(Grid([v[0], v[1], v[2]]))
+    }
+}
+
+/// `--voxel-bounds RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX`: finite bounds, every MIN below its MAX.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoxelBounds {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl FromStr for VoxelBounds {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let v = numbers(s, 6, "RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX")?;
+        let b = VoxelBounds {
+            min: [v[0], v[2], v[4]],
+            max: [v[1], v[3], v[5]],
+        };
+        if (0..3).any(|i| b.min[i] >= b.max[i]) {
+            return Err("every MIN must be below its MAX".into());
+        }
+        Ok(b)
+    }
+}
+
+/// `--shard I/N`: every N-th scan starting at I, 0 ≤ I < N.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Shard {
+    pub index: usize,
+    pub count: usize,
+}
+
+impl FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || "expected I/N with 0 <= I < N".to_string();
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            i.trim().parse::<usize>().map_err(|_| bad())?,
+            n.trim().parse::<usize>().map_err(|_| bad())?,
+        );
+        if index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// `--pitch DOWN,UP`: an inclination range in degrees, −90 < DOWN < UP < 90.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pitch {
+    pub down: f64,
+    pub up: f64,
+}
+
+impl FromStr for Pitch {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || "expected DOWN,UP in degrees with -90 < DOWN < UP < 90".to_string();
+        let v: Vec<f64> = s
+            .split(',')
+            .map(|t| t.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|_| bad())?;
+        // NaN fails every comparison, so it is refused here too
+        if v.len() != 2 || !(-90.0 < v[0] && v[0] < v[1] && v[1] < 90.0) {
+            return Err(bad());
+        }
+        Ok(Pitch {
+            down: v[0],
+            up: v[1],
+        })
+    }
+}
+
+/// A whole number of at least `MIN`, as a clap value parser for `usize` options.
+pub fn at_least<const MIN: usize>(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(v) if v >= MIN => Ok(v),
+        Ok(_) => Err(format!("must be at least {MIN}")),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
+/// A whole number in `range`, as a clap value parser for `usize` options.
+pub fn count(range: impl std::ops::RangeBounds<u64>) -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::<usize>::new().range(range)
+}
+
+/// `--dataset`: the kinds of dataset lasermix reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum KindArg {
+    #[value(name = "semantickitti")]
+    SemanticKitti,
+    #[value(name = "scribblekitti")]
+    ScribbleKitti,
+    #[value(name = "nuscenes")]
+    NuScenes,
+    #[value(name = "mcap")]
+    Mcap,
+}
+
+impl From<KindArg> for Kind {
+    fn from(k: KindArg) -> Kind {
+        match k {
+            KindArg::SemanticKitti => Kind::SemanticKitti,
+            KindArg::ScribbleKitti => Kind::ScribbleKitti,
+            KindArg::NuScenes => Kind::NuScenes,
+            KindArg::Mcap => Kind::Mcap,
+        }
+    }
+}
+
+/// `synth --dataset`: the layouts synth writes (not MCAP).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum LayoutArg {
+    #[value(name = "semantickitti")]
+    SemanticKitti,
+    #[value(name = "scribblekitti")]
+    ScribbleKitti,
+    #[value(name = "nuscenes")]
+    NuScenes,
+}
+
+impl From<LayoutArg> for Kind {
+    fn from(k: LayoutArg) -> Kind {
+        match k {
+            LayoutArg::SemanticKitti => Kind::SemanticKitti,
+            LayoutArg::ScribbleKitti => Kind::ScribbleKitti,
+            LayoutArg::NuScenes => Kind::NuScenes,
+        }
+    }
+}
+
+/// `convert --rows`: how rows are chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RowsArg {
+    /// from the inclination and the vertical FOV (semantic-kitti-api)
+    Inclination,
+    /// from the ring column: row = H − 1 − ring (nuScenes: 31 − ring)
+    Ring,
+}
+
+impl From<RowsArg> for Rows {
+    fn from(r: RowsArg) -> Rows {
+        match r {
+            RowsArg::Inclination => Rows::Inclination,
+            RowsArg::Ring => Rows::Ring,
+        }
+    }
+}
+
+/// `split --format`: the format of written lists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum FormatArg {
+    /// one lasermix scan id per line
+    Ids,
+    /// LaserMix's lists: KITTI velodyne paths, nuScenes sample tokens
+    Lasermix,
+    /// mmdet3d info pickles (what the current LaserMix code loads)
+    Mmdet3d,
+}
+
+impl From<FormatArg> for Format {
+    fn from(f: FormatArg) -> Format {
+        match f {
+            FormatArg::Ids => Format::Ids,
+            FormatArg::Lasermix => Format::Lasermix,
+            FormatArg::Mmdet3d => Format::Mmdet3d,
+        }
+    }
+}
+
+/// `mix --strategy`: how the two scans of a pair are mixed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum StrategyArg {
+    /// alternating inclination areas of A and B
+    Lasermix,
+    /// azimuth × inclination cells, alternating like a checkerboard
+    LasermixGrid,
+    /// a random range-view box of B pasted into A
+    Cutmix,
+    /// that box emptied in A
+    Cutout,
+    /// every point to output 1 or 2 with p = 0.5
+    Mixup,
+    /// the union of both scans
+    Mix3d,
+    /// an azimuth sector swap plus rotate-pasted instances
+    Polarmix,
+}
+
+impl From<StrategyArg> for Strategy {
+    fn from(s: StrategyArg) -> Strategy {
+        match s {
+            StrategyArg::Lasermix => Strategy::Lasermix,
+            StrategyArg::LasermixGrid => Strategy::LasermixGrid,
+            StrategyArg::Cutmix => Strategy::Cutmix,
+            StrategyArg::Cutout => Strategy::Cutout,
+            StrategyArg::Mixup => Strategy::Mixup,
+            StrategyArg::Mix3d => Strategy::Mix3d,
+            StrategyArg::Polarmix => Strategy::Polarmix,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::ValueEnum;
+
+    #[test]
+    fn values_parse_and_refuse() {
+        assert_eq!(
+            "64x2048".parse::<RangeSize>(),
+            Ok(RangeSize {
+                height: 64,
+                width: 2048
+            })
+        );
+        for bad in ["64.5x2048", "0x2048", "64", "64x2048x3", "x", "99999999x2"] {
+            assert!(bad.parse::<RangeSize>().is_err(), "{bad}");
+        }
+        assert_eq!(
+            "3,-25".parse::<Fov>(),
+            Ok(Fov {
+                up: 3.0,
+                down: -25.0
+            })
+        );
+        for bad in ["nan,3", "3,nan", "-25,3", "inf,-3", "3", "95,0"] {
+            assert!(bad.parse::<Fov>().is_err(), "{bad}");
+        }
+        assert_eq!("480,360,32".parse::<Grid>(), Ok(Grid([480, 360, 32])));
+        assert!("1,360,32".parse::<Grid>().is_err() && "2.5,3,3".parse::<Grid>().is_err());
+        let b: VoxelBounds = "0,50,-pi,pi,-4,2".parse().unwrap();
+        assert_eq!(b.min, [0.0, -std::f64::consts::PI, -4.0]);
+        for bad in ["0,50,nan,3.14,-4,2", "0,50,1,1,-4,2", "0,50,-pi,pi,-4"] {
+            assert!(bad.parse::<VoxelBounds>().is_err(), "{bad}");
+        }
+        assert_eq!("1/2".parse::<Shard>(), Ok(Shard { index: 1, count: 2 }));
+        for bad in ["2/2", "0/0", "1", "a/2", "-1/2"] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+        assert!("-25,3".parse::<Pitch>().is_ok());
+        for bad in ["nan,3", "3,-25", "-90,3", "-25,nan"] {
+            assert!(bad.parse::<Pitch>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn mirrors_name_the_library_values() {
+        for k in KindArg::value_variants() {
+            let name = k.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(Kind::from(*k).name(), name);
+        }
+        for s in StrategyArg::value_variants() {
+            let name = s.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(Strategy::from(*s).name(), name);
+        }
+        for f in FormatArg::value_variants() {
+            let name = f.to_possible_value().unwrap().get_name().to_string();
+            let serde = serde_json::to_value(Format::from(*f)).unwrap();
+            assert_eq!(serde, name);
+        }
+        for r in RowsArg::value_variants() {
+            let name = r.to_possible_value().unwrap().get_name().to_string();
+            assert_eq!(serde_json::to_value(Rows::from(*r)).unwrap(), name);
+        }
+    }
+}

@@ -28,7 +28,6 @@
 
 pub mod atomic;
 pub mod cache;
-pub mod cli;
 pub mod convert;
 pub mod dataset;
 pub mod error;

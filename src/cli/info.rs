@@ -1,5 +1,6 @@
 //! `lasermix info`: describe a dataset.
 
+use super::values::{count, MAX_JOBS};
 use super::{DatasetArgs, Outcome, Printer};
 
 #[derive(clap::Args, Debug)]
@@ -10,7 +11,7 @@ pub struct InfoArgs {
     #[arg(long)]
     pub json: bool,
     /// Worker threads (0 = one per core)
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub jobs: usize,
 }
 
@@ -22,7 +23,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     let ds = a.dataset.open()?;
     let pb = p.progress(ds.scans.len(), "reading");
     let info = super::pool(a.jobs)?
-        .install(|| crate::info::collect(&ds, a.dataset.load_options(), &|| pb.inc(1)));
+        .install(|| lasermix::info::collect(&ds, a.dataset.load_options(), &|| pb.inc(1)));
     pb.finish_and_clear();
     p.emit_json(&info)?;
     p.line(format!("{} dataset at {}", info.kind, info.root));

@@ -54,9 +54,6 @@ impl Ratio {
             )
         }
     }
-    pub fn as_f64(&self) -> f64 {
-        self.num as f64 / 10f64.powi(self.scale as i32)
-    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

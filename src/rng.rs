@@ -1,6 +1,55 @@
 //! A small seeded random generator (SplitMix64 seeding xoshiro256**), so that every seeded result
 //! is the same on every platform and with every thread count, independent of any crate's versioning.
 
+/// The seeded streams of [`Rng::derive`], one per use, so that two uses never draw the same
+/// numbers by sharing a stream id. Each keeps the id it had when it was an integer literal, so
+/// every seeded output is unchanged ([`Stream::id`]).
+///
+/// The ids in use: 1, 3, 5, 7, 98, 99 for the fixed streams and `2 + sequence` for
+/// [`Stream::SynthScans`]. That last formula predates the names and reaches the fixed ids at
+/// sequences 1, 3, 5, 96 and 97 ([`LEGACY_OVERLAPS`]); it is kept because moving it changes every
+/// synthetic sequence but the first. A new fixed stream takes its id at or above
+/// [`NEW_STREAMS_FROM`], out of reach of `2 + sequence` (sequences are below 2^32), so it can
+/// collide with nothing; the tests below enforce both rules.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stream {
+    /// synth: the street scene of each sequence (item: the sequence); id 1
+    SynthScene,
+    /// synth: the scans of one sequence (item: the frame); id `2 + sequence`
+    SynthScans { sequence: u32 },
+    /// mix: the labeled scan drawn for each unlabeled one (item: the pair); id 3
+    MixPick,
+    /// mix: the randomness of mixing each pair (item: the pair); id 5
+    MixPair,
+    /// split: the growth order of each sequence in a sequential split (item: the sequence); id 7
+    SplitGrowth,
+    /// synth: the nuScenes category tokens (item: the category index); id 98
+    SynthCategoryTokens,
+    /// synth: the other nuScenes table tokens (item: 0); id 99
+    SynthTableTokens,
+}
+
+/// The lowest id a fixed stream added from now on may take.
+pub const NEW_STREAMS_FROM: u64 = 1 << 40;
+
+/// The sequences whose [`Stream::SynthScans`] id equals a fixed stream's, kept as they were.
+pub const LEGACY_OVERLAPS: [u32; 5] = [1, 3, 5, 96, 97];
+
+impl Stream {
+    /// The number mixed into the seed.
+    pub const fn id(self) -> u64 {
+        match self {
+            Stream::SynthScene => 1,
+            Stream::SynthScans { sequence } => 2 + sequence as u64,
+            Stream::MixPick => 3,
+            Stream::MixPair => 5,
+            Stream::SplitGrowth => 7,
+            Stream::SynthCategoryTokens => 98,
+            Stream::SynthTableTokens => 99,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Rng {
     s: [u64; 4],
@@ -27,9 +76,9 @@ impl Rng {
         }
     }
     /// A generator for one item of a seeded stream (a scan, a pair), independent of the others.
-    pub fn derive(seed: u64, stream: u64, item: u64) -> Self {
+    pub fn derive(seed: u64, stream: Stream, item: u64) -> Self {
         let mut st = seed
-            ^ stream.wrapping_mul(0xA24B_AED4_963E_E407)
+            ^ stream.id().wrapping_mul(0xA24B_AED4_963E_E407)
             ^ item.wrapping_mul(0x9FB2_1C65_1E98_DF25);
         splitmix(&mut st);
         Rng::new(splitmix(&mut st))
@@ -97,5 +146,123 @@ mod tests {
             assert_eq!(x, b.below(10));
         }
         assert_ne!(Rng::new(1).next_u64(), Rng::new(2).next_u64());
+    }
+
+    /// Every fixed stream; the match in `fixed_index` makes a new variant fail to compile until
+    /// it is listed here too.
+    const FIXED: [Stream; 6] = [
+        Stream::SynthScene,
+        Stream::MixPick,
+        Stream::MixPair,
+        Stream::SplitGrowth,
+        Stream::SynthCategoryTokens,
+        Stream::SynthTableTokens,
+    ];
+    const LEGACY_IDS: [u64; 6] = [1, 3, 5, 7, 98, 99];
+
+    fn fixed_index(s: Stream) -> Option<usize> {
+        match s {
+            Stream::SynthScans { .. } => None,
+            Stream::SynthScene => Some(0),
+            Stream::MixPick => Some(1),
+            Stream::MixPair => Some(2),
+            Stream::SplitGrowth => Some(3),
+            Stream::SynthCategoryTokens => Some(4),
+            Stream::SynthTableTokens => Some(5),
+        }
+    }
+
+    #[test]
+    fn streams_keep_their_ids_and_new_ones_cannot_collide() {
+        for (i, s) in FIXED.iter().enumerate() {
+            assert_eq!(fixed_index(*s), Some(i));
+            let id = s.id();
+            // today's ids, or a new one out of reach of every other stream
+            assert!(LEGACY_IDS.contains(&id) || id >= NEW_STREAMS_FROM, "{s:?}");
+            for t in &FIXED[i + 1..] {
+                assert_ne!(id, t.id(), "{s:?} and {t:?}");
+            }
+        }
+        assert!(Stream::SynthScans { sequence: u32::MAX }.id() < NEW_STREAMS_FROM);
+        // the scans of sequence s use 2 + s; only the listed legacy sequences meet a fixed id
+        for sequence in 0..=200u32 {
+            let id = Stream::SynthScans { sequence }.id();
+            assert_eq!(id, 2 + sequence as u64);
+            let meets = FIXED.iter().any(|f| f.id() == id);
+            assert_eq!(meets, LEGACY_OVERLAPS.contains(&sequence), "{sequence}");
+        }
+    }
+
+    // Known answers, computed with an independent Python transcription of the algorithm.
+    const KAT_NEW_0: [u64; 3] = [0x99ec5f36cb75f2b4, 0xbf6e1f784956452a, 0x1a5f849d4933e6e0];
+    const KAT_NEW_7: [u64; 3] = [0xb358faf74ef9765a, 0x475c3d964f482cd2, 0xd6f1d349952c7996];
+    const KAT_NEW_1205: [u64; 3] = [0x4b2e8d4e7f9d339a, 0xd299548e665848fc, 0x756ef35d804d6996];
+    const KAT_NEW_MAX: [u64; 3] = [0x8f5520d52a7ead08, 0xc476a018caa1802d, 0x81de31c0d260469e];
+    const KAT_DERIVE_7_SCENE_0: [u64; 3] =
+        [0x2c72dbe746c6abbc, 0x5655a07f3696d249, 0x65390ce99292a2c0];
+    const KAT_DERIVE_7_SCANS0_1: [u64; 3] =
+        [0xca76853d901ee953, 0xd2759b5306c639a9, 0x7b464409817b85a6];
+    const KAT_DERIVE_1205_PICK_3: [u64; 3] =
+        [0x96008de12723afbe, 0xf12759dbcdcd89b0, 0xbd2ca3ab14cb5416];
+    const KAT_DERIVE_1205_PAIR_0: [u64; 3] =
+        [0x27d987a46f6cabb2, 0x82322e51e63fe3cc, 0x0cc4afcd28abefcd];
+    const KAT_DERIVE_0_GROWTH_2: [u64; 3] =
+        [0xb2836c29a89672e9, 0xec86e3c288b862f6, 0xffebcd110cbaaab9];
+    const KAT_DERIVE_7_CAT_17: [u64; 3] =
+        [0x91516c61140c5d87, 0x2fe8316253dfa87c, 0x58a6cd74c1c5842b];
+    const KAT_DERIVE_7_TABLES_0: [u64; 3] =
+        [0xe4a7305c9a7f01e7, 0x4c1bb4bf3c5ada10, 0x075335797d305d85];
+    const KAT_BELOW_42: u64 = 83;
+    const KAT_F64_42: u64 = 0x3fd84136619b444e;
+    const KAT_TOKEN_42: &str = "15780b2e0c2ec7166104d9866d113a7e";
+    const KAT_SHUFFLE_42: [u32; 10] = [9, 1, 4, 2, 8, 7, 6, 5, 3, 0];
+
+    /// Known answers: the generator is hand-written so that these never change. A failure here
+    /// means every seeded output (synth, split, mix) has changed.
+    #[test]
+    fn known_answers() {
+        let first = |mut r: Rng| [r.next_u64(), r.next_u64(), r.next_u64()];
+        assert_eq!(first(Rng::new(0)), KAT_NEW_0);
+        assert_eq!(first(Rng::new(7)), KAT_NEW_7);
+        assert_eq!(first(Rng::new(1205)), KAT_NEW_1205);
+        assert_eq!(first(Rng::new(u64::MAX)), KAT_NEW_MAX);
+        assert_eq!(
+            first(Rng::derive(7, Stream::SynthScene, 0)),
+            KAT_DERIVE_7_SCENE_0
+        );
+        assert_eq!(
+            first(Rng::derive(7, Stream::SynthScans { sequence: 0 }, 1)),
+            KAT_DERIVE_7_SCANS0_1
+        );
+        assert_eq!(
+            first(Rng::derive(1205, Stream::MixPick, 3)),
+            KAT_DERIVE_1205_PICK_3
+        );
+        assert_eq!(
+            first(Rng::derive(1205, Stream::MixPair, 0)),
+            KAT_DERIVE_1205_PAIR_0
+        );
+        assert_eq!(
+            first(Rng::derive(0, Stream::SplitGrowth, 2)),
+            KAT_DERIVE_0_GROWTH_2
+        );
+        assert_eq!(
+            first(Rng::derive(7, Stream::SynthCategoryTokens, 17)),
+            KAT_DERIVE_7_CAT_17
+        );
+        assert_eq!(
+            first(Rng::derive(7, Stream::SynthTableTokens, 0)),
+            KAT_DERIVE_7_TABLES_0
+        );
+        // the derived helpers on a pinned generator
+        let mut r = Rng::new(42);
+        assert_eq!(r.below(1000), KAT_BELOW_42);
+        assert_eq!(r.f64().to_bits(), KAT_F64_42);
+        // ln and cos come from the platform's libm: equal to within an ulp or two, not bit for bit
+        assert!((r.normal() - 0.7816920450573489).abs() < 1e-15);
+        assert_eq!(Rng::new(42).token(), KAT_TOKEN_42);
+        let mut v: Vec<u32> = (0..10).collect();
+        Rng::new(42).shuffle(&mut v);
+        assert_eq!(v, KAT_SHUFFLE_42);
     }
 }

@@ -111,8 +111,8 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         .take(8)
         .enumerate()
         .map(|(k, &b)| crate::mix::Pair {
-            a: labeled
-                [crate::rng::Rng::derive(1205, 3, k as u64).below(labeled.len() as u64) as usize],
+            a: labeled[crate::rng::Rng::derive(1205, crate::rng::Stream::MixPick, k as u64)
+                .below(labeled.len() as u64) as usize],
             b,
             n: None,
             b_unlabeled: true,

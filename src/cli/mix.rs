@@ -129,7 +129,8 @@ fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
         .into_iter()
         .enumerate()
         .map(|(k, b)| {
-            let pick = Rng::derive(a.seed, 3, k as u64).below(labeled.len() as u64) as usize;
+            let pick = Rng::derive(a.seed, crate::rng::Stream::MixPick, k as u64)
+                .below(labeled.len() as u64) as usize;
             (labeled[pick].clone(), b, None, true)
         })
         .collect())
@@ -320,7 +321,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             if *unl {
                 rb.label = None;
             }
-            let mut rng = Rng::derive(a.seed, 5, k as u64);
+            let mut rng = Rng::derive(a.seed, crate::rng::Stream::MixPair, k as u64);
             let n = n.unwrap_or_else(|| a.areas[rng.below(a.areas.len() as u64) as usize]);
             let (o1, o2) = mix::range::mix_rows(&ra, &rb, n, ignore)?;
             for (o, img) in [o1, o2]

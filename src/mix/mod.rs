@@ -14,7 +14,7 @@ use crate::dataset::{Dataset, Kind, LoadOptions};
 use crate::error::{Error, Result};
 use crate::formats::kitti;
 use crate::project::RangeSpec;
-use crate::rng::Rng;
+use crate::rng::{Rng, Stream};
 use crate::scan::Scan;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -265,7 +265,7 @@ pub fn run(
             let res = (|| {
                 let a = load_pair_scan(ds, p.a, false, opts)?;
                 let b = load_pair_scan(ds, p.b, p.b_unlabeled, opts)?;
-                let mut rng = Rng::derive(spec.seed, 5, k as u64);
+                let mut rng = Rng::derive(spec.seed, Stream::MixPair, k as u64);
                 let mixed = mix_scans(&a, &b, spec, p.n, &mut rng, &is_instance);
                 let mut records = Vec::new();
                 for (o, (scan, picks)) in mixed

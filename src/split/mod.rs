@@ -8,7 +8,7 @@ pub mod pickle;
 
 use crate::dataset::{Dataset, ScanRef};
 use crate::error::{Error, Result};
-use crate::rng::Rng;
+use crate::rng::{Rng, Stream};
 use std::collections::BTreeMap;
 
 /// A labeled ratio in percent, kept exact as a decimal (e.g. "10", "0.5").
@@ -222,7 +222,11 @@ pub fn sequential(
         .iter()
         .enumerate()
         .map(|(si, (_, frames))| {
-            growth_order(frames.len(), blocks, &mut Rng::derive(seed, 7, si as u64))
+            growth_order(
+                frames.len(),
+                blocks,
+                &mut Rng::derive(seed, Stream::SplitGrowth, si as u64),
+            )
         })
         .collect();
     let mut sets = vec![Vec::new(); ratios.len()];

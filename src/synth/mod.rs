@@ -8,7 +8,7 @@ pub mod scene;
 pub mod write;
 
 use crate::dataset::Kind;
-use crate::rng::Rng;
+use crate::rng::{Rng, Stream};
 use crate::scan::Scan;
 
 /// What to generate.
@@ -33,7 +33,7 @@ pub fn frame_interval(kind: Kind) -> f32 {
 
 /// The scene of one sequence.
 pub fn sequence_scene(opts: &SynthOptions, sequence: usize) -> scene::Scene {
-    let mut rng = Rng::derive(opts.seed, 1, sequence as u64);
+    let mut rng = Rng::derive(opts.seed, Stream::SynthScene, sequence as u64);
     let length = 11.0 * frame_interval(opts.kind) * opts.scans_per_sequence as f32;
     scene::generate(&mut rng, -100.0, length + 150.0)
 }
@@ -56,7 +56,13 @@ pub fn synth_scan(
         sensor.columns = c.max(8);
     }
     let t = frame as f32 * frame_interval(opts.kind);
-    let mut rng = Rng::derive(opts.seed, 2 + sequence as u64, frame as u64);
+    let mut rng = Rng::derive(
+        opts.seed,
+        Stream::SynthScans {
+            sequence: sequence as u32,
+        },
+        frame as u64,
+    );
     let hits = lidar::scan(&sensor, scene, scene.ego_speed * t, t, &mut rng);
     let mut scan = Scan::with_capacity(hits.len());
     let mut labels = Vec::with_capacity(hits.len());

@@ -6,7 +6,7 @@ use super::{frame_interval, sequence_scene, synth_scan, SynthOptions};
 use crate::dataset::Kind;
 use crate::error::{Error, Result};
 use crate::formats::{kitti, nuscenes};
-use crate::rng::Rng;
+use crate::rng::{Rng, Stream};
 use crate::subsets;
 use rayon::prelude::*;
 use serde_json::json;
@@ -123,7 +123,7 @@ fn write_nuscenes(
     progress: &(dyn Fn() + Sync),
 ) -> Result<Summary> {
     let version = "v1.0-trainval";
-    let mut rng = Rng::derive(opts.seed, 99, 0);
+    let mut rng = Rng::derive(opts.seed, Stream::SynthTableTokens, 0);
     let sensor_token = rng.token();
     let calib_token = rng.token();
     let (mut scenes, mut samples, mut sample_data, mut lidarseg, mut ego_poses, mut logs) =
@@ -194,7 +194,7 @@ fn write_nuscenes(
     }
     let categories: Vec<_> = crate::labels::NUSCENES_FINE
         .iter()
-        .map(|(idx, name, _)| json!({"token": Rng::derive(opts.seed, 98, *idx as u64).token(), "name": name, "description": "", "index": idx}))
+        .map(|(idx, name, _)| json!({"token": Rng::derive(opts.seed, Stream::SynthCategoryTokens, *idx as u64).token(), "name": name, "description": "", "index": idx}))
         .collect();
     let vdir = out.join(version);
     let tables = [

@@ -158,6 +158,65 @@ const NUSCENES_CLASS_RGB: [[u8; 3]; 17] = [
     [0, 175, 0],
 ];
 
+/// The sections of a label configuration that lasermix reads (others, like `content` and
+/// `split`, are ignored); a section given as `null` or left empty is an empty map.
+#[derive(serde::Deserialize)]
+struct LabelConfig {
+    #[serde(default, deserialize_with = "present")]
+    labels: Option<Pairs>,
+    #[serde(default, deserialize_with = "present")]
+    color_map: Option<Pairs>,
+    #[serde(default, deserialize_with = "present")]
+    learning_map: Option<Pairs>,
+    #[serde(default, deserialize_with = "present")]
+    learning_map_inv: Option<Pairs>,
+}
+
+fn present<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Option<Pairs>, D::Error> {
+    Ok(Some(
+        <Option<Pairs> as serde::Deserialize>::deserialize(d)?.unwrap_or_default(),
+    ))
+}
+
+/// A map's entries in the order written, repeated keys included (the later one wins when the
+/// table is built, after every entry has been range-checked).
+#[derive(Clone, Default)]
+struct Pairs(Vec<(serde_norway::Value, serde_norway::Value)>);
+
+impl<'de> serde::Deserialize<'de> for Pairs {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Pairs;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a mapping")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut m: A,
+            ) -> std::result::Result<Pairs, A::Error> {
+                let mut v = Vec::new();
+                while let Some(pair) = m.next_entry()? {
+                    v.push(pair);
+                }
+                Ok(Pairs(v))
+            }
+        }
+        d.deserialize_map(V)
+    }
+}
+
+/// A YAML scalar as text: strings as they are, numbers and booleans as written.
+fn yaml_text(v: &serde_norway::Value) -> String {
+    match v {
+        serde_norway::Value::String(s) => s.clone(),
+        serde_norway::Value::Null => String::new(),
+        serde_norway::Value::Bool(b) => b.to_string(),
+        serde_norway::Value::Number(n) => n.to_string(),
+        _ => "(not a scalar)".into(),
+    }
+}
+
 impl LabelMap {
     fn build(
         name: &str,
@@ -236,38 +295,40 @@ impl LabelMap {
             "a label configuration",
         )?;
         let text = String::from_utf8(bytes).map_err(|_| Error::invalid(path, "not UTF-8 text"))?;
-        let doc = crate::yaml::parse(&text).map_err(|m| Error::invalid(path, m))?;
-        let num = |s: &str, what: &str, max: u32| {
-            let n = s
-                .trim()
-                .parse::<u32>()
-                .map_err(|_| Error::invalid(path, format!("not a number: {s:?}")))?;
-            if n > max {
+        let doc: LabelConfig =
+            serde_norway::from_str(&text).map_err(|e| Error::invalid(path, e.to_string()))?;
+        // Keys and numbers are read as written, as u64 at most: a number is range-checked before
+        // anything is sized by it.
+        let num = |v: &serde_norway::Value, what: &str, max: u32| -> Result<u32> {
+            let n = match v {
+                serde_norway::Value::Number(n) => n.as_u64(),
+                serde_norway::Value::String(s) => s.trim().parse::<u64>().ok(),
+                _ => None,
+            }
+            .ok_or_else(|| Error::invalid(path, format!("not a number: {}", yaml_text(v))))?;
+            if n > max as u64 {
                 return Err(Error::invalid(
                     path,
                     format!("{what} {n} is above {max}, the largest there can be"),
                 ));
             }
-            Ok(n)
+            Ok(n as u32)
         };
-        let raw_id = |s: &str| num(s, "raw label id", MAX_RAW_ID);
-        let class_id = |s: &str| num(s, "class", MAX_CLASS);
-        let section = |name: &str| {
-            doc.maps
-                .get(name)
-                .ok_or_else(|| Error::invalid(path, format!("no `{name}` section")))
-        };
-        let scalar = |v: &crate::yaml::Value| match v {
-            crate::yaml::Value::Scalar(s) => Ok(s.clone()),
-            _ => Err(Error::invalid(path, "expected a scalar")),
+        let raw_id = |v: &serde_norway::Value| num(v, "raw label id", MAX_RAW_ID);
+        let class_id = |v: &serde_norway::Value| num(v, "class", MAX_CLASS);
+        let empty = Pairs::default();
+        let section = |sec: &'_ Option<Pairs>, name: &str, required: bool| match sec {
+            Some(p) => Ok(p.0.clone()),
+            None if required => Err(Error::invalid(path, format!("no `{name}` section"))),
+            None => Ok(empty.0.clone()),
         };
         let mut lm = BTreeMap::new();
-        for (k, v) in section("learning_map")? {
-            lm.insert(raw_id(k)?, class_id(&scalar(v)?)? as u8);
+        for (k, v) in &section(&doc.learning_map, "learning_map", true)? {
+            lm.insert(raw_id(k)?, class_id(v)? as u8);
         }
         let mut inv_pairs = BTreeMap::new();
-        for (k, v) in section("learning_map_inv")? {
-            inv_pairs.insert(class_id(k)?, raw_id(&scalar(v)?)?);
+        for (k, v) in &section(&doc.learning_map_inv, "learning_map_inv", true)? {
+            inv_pairs.insert(class_id(k)?, raw_id(v)?);
         }
         let classes = inv_pairs.keys().max().map_or(0, |m| *m as usize + 1);
         let mut inv = vec![0u32; classes];
@@ -275,19 +336,26 @@ impl LabelMap {
             inv[c as usize] = r;
         }
         let mut names = BTreeMap::new();
-        if let Some(sec) = doc.maps.get("labels") {
-            for (k, v) in sec {
-                names.insert(raw_id(k)?, scalar(v)?);
-            }
+        for (k, v) in &section(&doc.labels, "labels", false)? {
+            let name = match v {
+                serde_norway::Value::Mapping(_)
+                | serde_norway::Value::Sequence(_)
+                | serde_norway::Value::Tagged(_) => {
+                    return Err(Error::invalid(path, "expected a scalar"))
+                }
+                v => yaml_text(v),
+            };
+            names.insert(raw_id(k)?, name);
         }
         let mut colors = BTreeMap::new();
-        if let Some(sec) = doc.maps.get("color_map") {
-            for (k, v) in sec {
-                if let crate::yaml::Value::List(l) = v {
-                    if l.len() == 3 {
-                        let c: Vec<u8> = l.iter().map(|s| s.trim().parse().unwrap_or(0)).collect();
-                        colors.insert(raw_id(k)?, [c[2], c[1], c[0]]);
-                    }
+        for (k, v) in &section(&doc.color_map, "color_map", false)? {
+            if let serde_norway::Value::Sequence(l) = v {
+                if l.len() == 3 {
+                    let c: Vec<u8> = l
+                        .iter()
+                        .map(|x| x.as_u64().and_then(|n| u8::try_from(n).ok()).unwrap_or(0))
+                        .collect();
+                    colors.insert(raw_id(k)?, [c[2], c[1], c[0]]);
                 }
             }
         }
@@ -374,9 +442,17 @@ impl LabelMap {
 
     /// The map in the format of `semantic-kitti.yaml` (colours as BGR), readable by [`Self::from_yaml`].
     pub fn to_yaml(&self) -> String {
-        let mut y = format!("# label map {}, written by lasermix\nlabels:\n", self.name);
+        let name: String = self
+            .name
+            .chars()
+            .map(|c| if c.is_control() { '?' } else { c })
+            .collect();
+        let mut y = format!("# label map {name}, written by lasermix\nlabels:\n");
         for (id, n) in &self.raw_names {
-            y.push_str(&format!("  {id}: \"{n}\"\n"));
+            // a JSON string is a YAML double-quoted scalar: quotes, backslashes and control
+            // characters escaped, anything else as it is
+            let quoted = serde_json::to_string(n).expect("a string serializes");
+            y.push_str(&format!("  {id}: {quoted}\n"));
         }
         y.push_str("color_map: # bgr\n");
         for (id, c) in &self.raw_colors {

@@ -44,6 +44,5 @@ pub mod split;
 pub mod subsets;
 pub mod synth;
 pub mod voxel;
-pub mod yaml;
 
 pub use error::{Error, Result};

@@ -398,3 +398,84 @@ print(len(lab['data_list']), len(unl['data_list']), len(a & b))
         .collect();
     assert_eq!((nums[0], nums[1]), (1913, 19130 - 1913));
 }
+
+#[test]
+fn mmdet3d_pickles_read_back_through_check_and_import() {
+    let kitti = kitti_layout();
+    for (root, dataset, ratio) in [
+        (kitti.path().to_path_buf(), "semantickitti", "10"),
+        (common::fixture("nuscenes-tiny"), "nuscenes", "50"),
+    ] {
+        let d = tempfile::tempdir().unwrap();
+        let (pkl, ids, back) = (
+            d.path().join("pkl"),
+            d.path().join("ids"),
+            d.path().join("back"),
+        );
+        for (dir, format) in [(&pkl, "mmdet3d"), (&ids, "ids")] {
+            let (code, _, err) = run(&[
+                "split",
+                "uniform",
+                s(&root),
+                "--out",
+                s(dir),
+                "--format",
+                format,
+                "--ratios",
+                ratio,
+            ]);
+            assert_eq!(code, 0, "{err}");
+        }
+        // split check reads the pickles as it reads lists, with split.json and without it
+        let (code, out, err) = run(&["split", "check", s(&root), s(&pkl)]);
+        assert_eq!(code, 0, "{dataset}: {out}{err}");
+        assert!(out.contains("all checks passed"), "{out}");
+        std::fs::remove_file(pkl.join("split.json")).unwrap();
+        let v = json(&["split", "check", s(&root), s(&pkl), "--json"]);
+        assert_eq!(v["ok"], true, "{dataset}: {v}");
+        assert_eq!(v["ratios"].as_array().unwrap().len(), 1, "{v}");
+        // a pickle missing its last entries is caught like a short list
+        let lab = pkl.join(format!("{dataset}_infos_train.{ratio}.pkl"));
+        let unl = pkl.join(format!("{dataset}_infos_train.{ratio}-unlabeled.pkl"));
+        std::fs::copy(&unl, d.path().join("unl.pkl")).unwrap();
+        std::fs::copy(&lab, &unl).unwrap();
+        let (code, out, _) = run(&["split", "check", s(&root), s(&pkl), "--json"]);
+        assert_eq!(code, 1, "{out}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert!(
+            v["ratios"][0]["problems"]
+                .to_string()
+                .contains("both labeled and unlabeled"),
+            "{v}"
+        );
+        std::fs::copy(d.path().join("unl.pkl"), &unl).unwrap();
+        // split import turns the pickles into the same id lists
+        let v = json(&[
+            "split",
+            "import",
+            s(&root),
+            s(&lab),
+            s(&unl),
+            "--out",
+            s(&back),
+            "--json",
+        ]);
+        assert_eq!(v[0]["missing"].as_array().unwrap().len(), 0, "{v}");
+        let (l, u) = file_names_ids(dataset, ratio);
+        assert_eq!(
+            lines(&back.join(format!("{dataset}_infos_train.{ratio}.pkl"))),
+            lines(&ids.join(&l))
+        );
+        assert_eq!(
+            lines(&back.join(format!("{dataset}_infos_train.{ratio}-unlabeled.pkl"))),
+            lines(&ids.join(&u))
+        );
+    }
+}
+
+fn file_names_ids(dataset: &str, ratio: &str) -> (String, String) {
+    (
+        format!("{dataset}_{ratio}pct.txt"),
+        format!("{dataset}_{ratio}pct_unlabeled.txt"),
+    )
+}

@@ -1,7 +1,7 @@
 //! Split files: lists in lasermix ids, LaserMix's own list format, or mmdet3d info pickles, plus
 //! `split.json`; `check` verifies a split directory and `import` rewrites existing lists.
 
-use super::pickle::{dumps, Py};
+use super::pickle::{self, Infos, PyInt};
 use super::{Ratio, Split, Track};
 use crate::dataset::{Dataset, Kind, ScanRef};
 use crate::error::{Error, Result};
@@ -56,78 +56,86 @@ fn rel(ds: &Dataset, p: &Path) -> String {
     p.strip_prefix(&ds.root).unwrap_or(p).display().to_string()
 }
 
-/// One mmdet3d `data_list` entry.
-fn info_entry(ds: &Dataset, i: usize) -> Py {
+/// One nuScenes `data_list` entry.
+fn nuscenes_entry(ds: &Dataset, i: usize) -> pickle::NuScenesEntry {
     let r = &ds.scans[i];
-    match ds.kind {
-        Kind::NuScenes => {
-            let mut items = vec![
-                ("sample_idx", Py::Int(i as i64)),
-                ("token", Py::s(r.sample_token.clone().unwrap_or_default())),
-                ("timestamp", Py::Float(r.log_time.unwrap_or(0) as f64 / 1e9)),
-                (
-                    "lidar_points",
-                    Py::dict(vec![
-                        ("num_pts_feats", Py::Int(5)),
-                        (
-                            "lidar_path",
-                            Py::s(
-                                r.points_path()
-                                    .file_name()
-                                    .map_or(String::new(), |f| f.to_string_lossy().into_owned()),
-                            ),
-                        ),
-                    ]),
-                ),
-            ];
-            if let Some(l) = &r.labels {
-                items.push(("pts_semantic_mask_path", Py::s(rel(ds, l))));
-            }
-            Py::dict(items)
-        }
-        _ => {
-            let frame = r.id.rsplit('/').next().unwrap_or_default();
-            let label_dir = if ds.kind == Kind::ScribbleKitti {
-                "scribbles"
-            } else {
-                "labels"
-            };
-            let mask = r.labels.as_ref().map_or(
-                format!("sequences/{}/{label_dir}/{frame}.label", r.sequence),
-                |l| rel(ds, l),
-            );
-            let num = |s: &str| s.parse::<u64>().map_or(s.to_string(), |v| v.to_string());
-            Py::dict(vec![
-                (
-                    "lidar_points",
-                    Py::dict(vec![
-                        ("lidar_path", Py::s(rel(ds, r.points_path()))),
-                        ("num_pts_feats", Py::Int(4)),
-                    ]),
-                ),
-                ("pts_semantic_mask_path", Py::s(mask)),
-                (
-                    "sample_id",
-                    Py::s(format!("{}{}", num(&r.sequence), num(frame))),
-                ),
-            ])
-        }
+    pickle::NuScenesEntry {
+        sample_idx: PyInt(i as i64),
+        token: r.sample_token.clone().unwrap_or_default(),
+        timestamp: r.log_time.unwrap_or(0) as f64 / 1e9,
+        lidar_points: pickle::NuScenesPoints {
+            num_pts_feats: PyInt(5),
+            lidar_path: file_name(r.points_path()),
+        },
+        pts_semantic_mask_path: r.labels.as_ref().map(|l| rel(ds, l)),
+    }
+}
+
+/// One SemanticKITTI or ScribbleKITTI `data_list` entry.
+fn kitti_entry(ds: &Dataset, i: usize) -> pickle::KittiEntry {
+    let r = &ds.scans[i];
+    let frame = r.id.rsplit('/').next().unwrap_or_default();
+    let label_dir = if ds.kind == Kind::ScribbleKitti {
+        "scribbles"
+    } else {
+        "labels"
+    };
+    let mask = r.labels.as_ref().map_or(
+        format!("sequences/{}/{label_dir}/{frame}.label", r.sequence),
+        |l| rel(ds, l),
+    );
+    let num = |s: &str| s.parse::<u64>().map_or(s.to_string(), |v| v.to_string());
+    pickle::KittiEntry {
+        lidar_points: pickle::KittiPoints {
+            lidar_path: rel(ds, r.points_path()),
+            num_pts_feats: PyInt(4),
+        },
+        pts_semantic_mask_path: mask,
+        sample_id: format!("{}{}", num(&r.sequence), num(frame)),
     }
 }
 
 /// The bytes of an mmdet3d info pickle over scans `idx`.
 pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Vec<u8> {
-    let meta = match ds.kind {
-        Kind::NuScenes => Py::dict(vec![
-            ("dataset", Py::s("nuscenes")),
-            ("version", Py::s("v1.0-trainval")),
-            ("info_version", Py::s("1.1")),
-        ]),
-        Kind::ScribbleKitti => Py::dict(vec![("DATASET", Py::s("ScribbleKITTI"))]),
-        _ => Py::dict(vec![("DATASET", Py::s("SemanticKITTI"))]),
-    };
-    let list = Py::List(idx.iter().map(|&i| info_entry(ds, i)).collect());
-    dumps(&Py::dict(vec![("metainfo", meta), ("data_list", list)]))
+    match ds.kind {
+        Kind::NuScenes => pickle::dumps(&Infos {
+            metainfo: pickle::NuScenesMeta {
+                dataset: "nuscenes",
+                version: "v1.0-trainval",
+                info_version: "1.1",
+            },
+            data_list: idx.iter().map(|&i| nuscenes_entry(ds, i)).collect(),
+        }),
+        kind => pickle::dumps(&Infos {
+            metainfo: pickle::KittiMeta {
+                dataset: if kind == Kind::ScribbleKitti {
+                    "ScribbleKITTI"
+                } else {
+                    "SemanticKITTI"
+                },
+            },
+            data_list: idx.iter().map(|&i| kitti_entry(ds, i)).collect(),
+        }),
+    }
+}
+
+/// The scans a list file names or, when it holds a pickle, an mmdet3d info pickle: nuScenes
+/// entries by their sample token, others by their `lidar_path` (read like a list line).
+pub fn read_any(path: &Path) -> Result<Vec<lists::Entry>> {
+    let bytes = crate::formats::read_regular(path, lists::MAX_LIST_BYTES, "a list")?;
+    if !pickle::is_pickle(&bytes) {
+        return lists::read(path);
+    }
+    let entries = pickle::loads(&bytes).map_err(|m| Error::invalid(path, m))?;
+    Ok(entries
+        .into_iter()
+        .map(|e| match e.token {
+            Some(t) if t.len() == 32 && t.bytes().all(|b| b.is_ascii_hexdigit()) => {
+                lists::Entry::Token(t.to_ascii_lowercase())
+            }
+            _ => lists::parse_line(&e.lidar_points.lidar_path),
+        })
+        .collect())
 }
 
 /// The file names of one ratio's labeled and unlabeled lists.
@@ -252,7 +260,7 @@ pub struct RatioCheck {
 }
 
 fn read_list(ds: &Dataset, path: &Path, problems: &mut Vec<String>) -> Result<Vec<usize>> {
-    let entries = lists::read(path)?;
+    let entries = read_any(path)?;
     let resolved = lists::resolve(ds, &entries);
     if !resolved.missing.is_empty() {
         problems.push(format!(
@@ -307,12 +315,6 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
     } else {
         None
     };
-    if json.as_ref().is_some_and(|j| j.format == Format::Mmdet3d) {
-        return Err(Error::invalid(
-            dir,
-            "split check reads ids or lasermix lists; this directory holds mmdet3d pickles",
-        ));
-    }
     let mut problems = Vec::new();
     let ratios: Vec<(Ratio, PathBuf, PathBuf)> = match &json {
         Some(j) => j
@@ -335,6 +337,18 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
                 .flatten()
             {
                 let name = e.file_name().to_string_lossy().into_owned();
+                // mmdet3d pickles: <dataset>_infos_train.<p>.pkl and …<p>-unlabeled.pkl
+                if let Some(stem) = name.strip_suffix(".pkl") {
+                    if let Some((prefix, p)) = stem.rsplit_once("_infos_train.") {
+                        if let Ok(r) = Ratio::parse(p) {
+                            found.push((
+                                r,
+                                e.path(),
+                                dir.join(format!("{prefix}_infos_train.{p}-unlabeled.pkl")),
+                            ));
+                        }
+                    }
+                }
                 if let Some(stem) = name.strip_suffix("pct.txt") {
                     if let Some((prefix, p)) = stem.rsplit_once('_') {
                         if let Ok(r) = Ratio::parse(p) {
@@ -354,7 +368,7 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
     if ratios.is_empty() {
         return Err(Error::invalid(
             dir,
-            "no split lists (<dataset>_<p>pct.txt) found",
+            "no split lists (<dataset>_<p>pct.txt or <dataset>_infos_train.<p>.pkl) found",
         ));
     }
     let subset_name = subset_override
@@ -475,7 +489,7 @@ pub fn import(
 ) -> Result<Vec<Imported>> {
     let mut report = Vec::new();
     for f in files {
-        let resolved = lists::resolve(ds, &lists::read(f)?);
+        let resolved = lists::resolve(ds, &read_any(f)?);
         let name = file_name(f);
         let name = if format == Format::Mmdet3d {
             format!(

@@ -46,6 +46,5 @@ pub mod scan;
 pub mod split;
 pub mod subsets;
 pub mod synth;
-pub mod yaml;
 
 pub use error::{Error, Result};

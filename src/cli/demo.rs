@@ -114,8 +114,8 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         .take(8)
         .enumerate()
         .map(|(k, &b)| lasermix::mix::Pair {
-            a: labeled[lasermix::rng::Rng::derive(1205, 3, k as u64).below(labeled.len() as u64)
-                as usize],
+            a: labeled[lasermix::rng::Rng::derive(1205, lasermix::rng::Stream::MixPick, k as u64)
+                .below(labeled.len() as u64) as usize],
             b,
             n: None,
             b_unlabeled: true,

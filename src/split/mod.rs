@@ -8,7 +8,7 @@ pub mod pickle;
 
 use crate::dataset::{Dataset, ScanRef};
 use crate::error::{Error, Result};
-use crate::rng::Rng;
+use crate::rng::{Rng, Stream};
 use std::collections::BTreeMap;
 
 /// A labeled ratio in percent, kept exact as a decimal (e.g. "10", "0.5").
@@ -55,9 +55,6 @@ impl Ratio {
                 w = self.scale as usize
             )
         }
-    }
-    pub fn as_f64(&self) -> f64 {
-        self.num as f64 / 10f64.powi(self.scale as i32)
     }
 }
 
@@ -234,7 +231,11 @@ pub fn sequential(
         .iter()
         .enumerate()
         .map(|(si, (_, frames))| {
-            growth_order(frames.len(), blocks, &mut Rng::derive(seed, 7, si as u64))
+            growth_order(
+                frames.len(),
+                blocks,
+                &mut Rng::derive(seed, Stream::SplitGrowth, si as u64),
+            )
         })
         .collect();
     let mut sets = vec![Vec::new(); ratios.len()];

@@ -32,9 +32,6 @@ impl Kind {
             Kind::Mcap => "mcap",
         }
     }
-    pub fn is_kitti(self) -> bool {
-        matches!(self, Kind::SemanticKitti | Kind::ScribbleKitti)
-    }
 }
 
 /// Where a scan's points are and how they are encoded.

@@ -113,18 +113,4 @@ impl Scan {
             l.push(other.labels.as_ref().map_or(0, |o| o[i]));
         }
     }
-    /// An empty scan with the same optional columns as the union of `a` and `b`.
-    pub fn empty_like(a: &Scan, b: &Scan, capacity: usize) -> Scan {
-        let mut s = Scan::with_capacity(capacity);
-        if a.ring.is_some() || b.ring.is_some() {
-            s.ring = Some(Vec::with_capacity(capacity));
-        }
-        if a.time.is_some() || b.time.is_some() {
-            s.time = Some(Vec::with_capacity(capacity));
-        }
-        if a.labels.is_some() || b.labels.is_some() {
-            s.labels = Some(Vec::with_capacity(capacity));
-        }
-        s
-    }
 }

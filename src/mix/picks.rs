@@ -12,9 +12,6 @@ pub struct Picks {
 }
 
 impl Picks {
-    pub fn with_capacity(_n: usize) -> Self {
-        Picks::default()
-    }
     #[inline]
     fn push(&mut self, from_b: bool, i: u32, n: u32) {
         if n == 0 {
@@ -50,9 +47,6 @@ impl Picks {
     }
     pub fn is_empty(&self) -> bool {
         self.len == 0
-    }
-    pub fn segments(&self) -> usize {
-        self.segs.len()
     }
     /// (from A, from B) counts.
     pub fn counts(&self) -> (usize, usize) {

@@ -27,14 +27,17 @@ pub enum Error {
     NonFinite { path: PathBuf, index: usize },
     #[error("{}: unknown raw label id {id} (not in the {map} label map)", path.display())]
     UnknownLabel { path: PathBuf, id: u32, map: String },
-    #[error("{}: corrupt MCAP: {message}", path.display())]
-    Mcap { path: PathBuf, message: String },
-    #[error("{}: bad PointCloud2 message {index} on {topic}: {message}", path.display())]
+    #[error("{}: corrupt MCAP: {cause}", path.display())]
+    Mcap {
+        path: PathBuf,
+        cause: crate::formats::mcap::McapError,
+    },
+    #[error("{}: bad PointCloud2 message {index} on {topic}: {cause}", path.display())]
     PointCloud {
         path: PathBuf,
         topic: String,
         index: usize,
-        message: String,
+        cause: crate::formats::mcap::MessageError,
     },
     #[error("{}: {message}", path.display())]
     Json { path: PathBuf, message: String },

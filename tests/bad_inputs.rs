@@ -3,8 +3,9 @@
 mod common;
 use common::{copy_tree, fixture, run, s};
 use lasermix::formats::mcap;
-use lasermix::formats::pointcloud2::{from_scan_xyzi, Encoding, PointCloud2};
+use lasermix::formats::pointcloud2::{from_scan_xyzi, Encoding};
 use proptest::prelude::*;
+use std::path::Path;
 
 fn kitti_copy() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
@@ -197,6 +198,15 @@ fn corrupt_nuscenes_table() {
     );
 }
 
+/// Reads every message the recording lists as a scan, under the default budget.
+fn read_every_scan(p: &Path) {
+    if let Ok(messages) = mcap::list(p, &[]) {
+        for m in messages {
+            let _ = mcap::read_scan(p, &m.topic, m.index);
+        }
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
     #[test]
@@ -208,13 +218,13 @@ proptest! {
         std::fs::write(&p, &data).unwrap();
         let _ = mcap::list(&p, &[]);
         std::fs::write(&p, &bytes).unwrap();
-        let _ = mcap::read_all(&p, &[]);
+        read_every_scan(&p);
     }
 
     #[test]
     fn random_bytes_never_panic_the_pointcloud2_decoder(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
         for enc in [Encoding::Cdr, Encoding::Ros1, Encoding::FoxgloveProtobuf] {
-            if let Ok(m) = PointCloud2::decode(&bytes, enc) {
+            if let Ok(m) = mcap::decode_message(&bytes, enc) {
                 let _ = m.to_scan();
             }
         }
@@ -224,10 +234,10 @@ proptest! {
     fn mutated_valid_messages_never_panic(pos in 0usize..200, val in any::<u8>(), cut in 0usize..220) {
         let scan = lasermix::scan::Scan { x: vec![1.0; 3], y: vec![2.0; 3], z: vec![0.5; 3], intensity: vec![0.1; 3], ..Default::default() };
         for enc in [Encoding::Cdr, Encoding::Ros1, Encoding::FoxgloveProtobuf] {
-            let mut b = from_scan_xyzi(&scan, "velodyne", 1).encode(enc);
+            let mut b = mcap::encode_message(&from_scan_xyzi(&scan, "velodyne", 1), enc);
             if pos < b.len() { b[pos] = val; }
             b.truncate(cut.min(b.len()));
-            if let Ok(m) = PointCloud2::decode(&b, enc) {
+            if let Ok(m) = mcap::decode_message(&b, enc) {
                 let _ = m.to_scan();
             }
         }

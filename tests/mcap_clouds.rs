@@ -190,7 +190,8 @@ fn big_endian_cdr_cloud_with_every_datatype_decodes() {
         field("time", 16, FLOAT64),
     ];
     let msg = cloud(1, 1, 24, fields, b, true);
-    let back = PointCloud2::decode(&msg.encode(Encoding::Cdr), Encoding::Cdr).unwrap();
+    let back =
+        mcap::decode_message(&mcap::encode_message(&msg, Encoding::Cdr), Encoding::Cdr).unwrap();
     let (scan, skipped) = back.to_scan().unwrap();
     assert_eq!(skipped, 0);
     assert_eq!(
@@ -225,7 +226,8 @@ fn layout_errors_name_the_problem() {
     let fields = vec![field("x", 0, FLOAT32), field("y", 4, FLOAT32)];
     let err = cloud(1, 1, 8, fields, vec![0; 8], false)
         .to_scan()
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("no `z` field"), "{err}");
     let fields = vec![
         field("x", 0, FLOAT32),
@@ -234,11 +236,13 @@ fn layout_errors_name_the_problem() {
     ];
     let err = cloud(2, 4, 12, fields.clone(), vec![0; 50], false)
         .to_scan()
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("data holds 50 bytes"), "{err}");
     let err = cloud(1, 1, 10, fields, vec![0; 12], false)
         .to_scan()
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("does not fit in point_step"), "{err}");
 }
 

@@ -378,12 +378,21 @@ fn edit() -> impl Strategy<Value = Edit> {
     ]
 }
 
+/// Reads every message the recording lists as a scan, under the default budget.
+fn read_every_scan(p: &Path) {
+    if let Ok(messages) = mcap::list(p, &[]) {
+        for m in messages {
+            let _ = mcap::read_scan(p, &m.topic, m.index);
+        }
+    }
+}
+
 fn fuzz_one(bytes: &[u8]) {
     let d = tempfile::tempdir().unwrap();
     let p = d.path().join("fuzz.mcap");
     std::fs::write(&p, bytes).unwrap();
     let _ = mcap::list_within(&p, &[], Some(16 << 20));
-    let _ = mcap::read_all(&p, &[]);
+    read_every_scan(&p);
     if let Ok(ds) = lasermix::dataset::Dataset::open(&p, &Default::default()) {
         let opts = lasermix::dataset::LoadOptions {
             max_record_bytes: Some(16 << 20),
@@ -425,7 +434,7 @@ proptest! {
         let scan = lasermix::scan::Scan { x: vec![1.0; 3], y: vec![2.0; 3], z: vec![0.5; 3], intensity: vec![0.1; 3], ..Default::default() };
         for base in [from_scan_xyzi(&scan, "velodyne", 1), int8_cloud(5, 3, [0, 1, 2])] {
             for enc in [Encoding::Cdr, Encoding::Ros1, Encoding::FoxgloveProtobuf] {
-                let mut b = base.encode(enc);
+                let mut b = mcap::encode_message(&base, enc);
                 let at = pos % b.len();
                 if small {
                     b[at] = val as u8;
@@ -434,7 +443,7 @@ proptest! {
                     b[at..at + 4].copy_from_slice(&(val as u32).to_le_bytes());
                 }
                 b.truncate(cut % (b.len() + 1));
-                if let Ok(m) = PointCloud2::decode(&b, enc) {
+                if let Ok(m) = mcap::decode_message(&b, enc) {
                     if let Ok((s, skipped)) = m.to_scan() {
                         prop_assert!((s.len() + skipped) * 3 <= m.data.len());
                     }

@@ -1,60 +1,123 @@
-//! `foxglove.PointCloud` (protobuf), decoded into the same [`PointCloud2`] structure so that field
-//! handling is shared: timestamp (1), frame_id (2), pose (3, ignored), point_stride (4), fields (5:
-//! name 1, offset 2, type 3), data (6, little-endian). A small hand-written protobuf reader; every
-//! length is checked, so hostile bytes give an error, never a panic.
+//! `foxglove.PointCloud` (protobuf), decoded into the shared [`PointCloud2`] of
+//! [`crate::formats::fields`] so that field handling is shared: timestamp (1), frame_id (2), pose
+//! (3, ignored), point_stride (4), fields (5: name 1, offset 2, type 3), data (6, little-endian).
+//! A small hand-written protobuf reader; every length is checked, so hostile bytes give an error,
+//! never a panic.
 
-use super::pointcloud2::{PointCloud2, PointField};
+use super::fields::{
+    PointCloud2, PointField, FLOAT32, FLOAT64, INT16, INT32, INT8, UINT16, UINT32, UINT8,
+};
+
+/// Why a `foxglove.PointCloud` message's bytes cannot be decoded. Offsets count from the start of
+/// the message.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum DecodeError {
+    #[error("protobuf varint at offset {offset} runs past the end")]
+    VarintPastEnd { offset: usize },
+    #[error("protobuf varint at offset {offset} longer than 10 bytes")]
+    VarintTooLong { offset: usize },
+    #[error(
+        "protobuf field runs past the end (needs {needs} bytes at offset {offset}, has {len})"
+    )]
+    FieldPastEnd {
+        needs: u64,
+        offset: usize,
+        len: usize,
+    },
+    #[error("unsupported protobuf wire type {wire_type} at offset {offset}")]
+    UnsupportedWireType { wire_type: u64, offset: usize },
+    #[error("unknown foxglove NumericType {0}")]
+    UnknownNumericType(u64),
+    #[error("a string field ({field}) is not UTF-8")]
+    NotUtf8 { field: &'static str },
+    #[error("point_stride {0} too large")]
+    StrideTooLarge(u64),
+    #[error("field offset {0} too large")]
+    OffsetTooLarge(u64),
+    #[error("point_stride is 0")]
+    ZeroStride,
+    #[error("too many points for one message ({0})")]
+    TooManyPoints(usize),
+    #[error("point_stride {stride} × {points} points overflows")]
+    RowOverflow { stride: u32, points: u32 },
+}
 
 struct Reader<'a> {
     buf: &'a [u8],
     pos: usize,
+    /// where `buf` starts in the message
+    base: usize,
 }
 
 impl<'a> Reader<'a> {
-    fn varint(&mut self) -> Result<u64, String> {
+    fn varint(&mut self) -> Result<u64, DecodeError> {
+        let offset = self.base + self.pos;
         let mut v = 0u64;
         for shift in (0..64).step_by(7) {
             let b = *self
                 .buf
                 .get(self.pos)
-                .ok_or("protobuf varint runs past the end")?;
+                .ok_or(DecodeError::VarintPastEnd { offset })?;
             self.pos += 1;
             v |= ((b & 0x7F) as u64) << shift;
             if b & 0x80 == 0 {
                 return Ok(v);
             }
         }
-        Err("protobuf varint longer than 10 bytes".into())
+        Err(DecodeError::VarintTooLong { offset })
     }
-    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-        let end = self
-            .pos
-            .checked_add(n)
+    fn take(&mut self, n: u64) -> Result<&'a [u8], DecodeError> {
+        let past_end = DecodeError::FieldPastEnd {
+            needs: n,
+            offset: self.base + self.pos,
+            len: self.base + self.buf.len(),
+        };
+        let end = usize::try_from(n)
+            .ok()
+            .and_then(|n| self.pos.checked_add(n))
             .filter(|&e| e <= self.buf.len())
-            .ok_or("protobuf field runs past the end")?;
+            .ok_or(past_end)?;
         let s = &self.buf[self.pos..end];
         self.pos = end;
         Ok(s)
     }
+    /// A reader of the embedded message `b`, taken from this one.
+    fn nested(&self, b: &'a [u8]) -> Reader<'a> {
+        Reader {
+            buf: b,
+            pos: 0,
+            base: self.base + self.pos - b.len(),
+        }
+    }
     /// The next (field number, value) pair.
-    fn field(&mut self) -> Result<Option<(u64, Value<'a>)>, String> {
+    fn field(&mut self) -> Result<Option<(u64, Value<'a>)>, DecodeError> {
         if self.pos >= self.buf.len() {
             return Ok(None);
         }
+        let offset = self.base + self.pos;
         let key = self.varint()?;
         let v = match key & 7 {
             0 => Value::Int(self.varint()?),
-            1 => Value::Int(u64::from_le_bytes(
-                self.take(8)?.try_into().map_err(|_| "short")?,
-            )),
+            1 => {
+                let b = self.take(8)?;
+                Value::Int(u64::from_le_bytes([
+                    b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7],
+                ]))
+            }
             2 => {
-                let n = self.varint()? as usize;
+                let n = self.varint()?;
                 Value::Bytes(self.take(n)?)
             }
-            5 => Value::Int(
-                u32::from_le_bytes(self.take(4)?.try_into().map_err(|_| "short")?) as u64,
-            ),
-            w => return Err(format!("unsupported protobuf wire type {w}")),
+            5 => {
+                let b = self.take(4)?;
+                Value::Int(u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as u64)
+            }
+            w => {
+                return Err(DecodeError::UnsupportedWireType {
+                    wire_type: w,
+                    offset,
+                })
+            }
         };
         Ok(Some((key >> 3, v)))
     }
@@ -66,8 +129,7 @@ enum Value<'a> {
 }
 
 /// foxglove NumericType → PointField datatype.
-fn datatype(t: u64) -> Result<u8, String> {
-    use super::pointcloud2::*;
+fn datatype(t: u64) -> Result<u8, DecodeError> {
     Ok(match t {
         1 => UINT8,
         2 => INT8,
@@ -77,23 +139,27 @@ fn datatype(t: u64) -> Result<u8, String> {
         6 => INT32,
         7 => FLOAT32,
         8 => FLOAT64,
-        _ => return Err(format!("unknown foxglove NumericType {t}")),
+        _ => return Err(DecodeError::UnknownNumericType(t)),
     })
 }
 
-fn text(b: &[u8]) -> Result<String, String> {
-    String::from_utf8(b.to_vec()).map_err(|_| "a string field is not UTF-8".to_string())
+fn text(b: &[u8], field: &'static str) -> Result<String, DecodeError> {
+    String::from_utf8(b.to_vec()).map_err(|_| DecodeError::NotUtf8 { field })
 }
 
 /// Decodes a `foxglove.PointCloud` message.
-pub fn decode(bytes: &[u8]) -> Result<PointCloud2, String> {
-    let mut r = Reader { buf: bytes, pos: 0 };
+pub fn decode(bytes: &[u8]) -> Result<PointCloud2, DecodeError> {
+    let mut r = Reader {
+        buf: bytes,
+        pos: 0,
+        base: 0,
+    };
     let (mut sec, mut nsec, mut frame_id, mut stride, mut fields, mut data) =
         (0i64, 0u32, String::new(), 0u32, Vec::new(), Vec::new());
     while let Some((num, v)) = r.field()? {
         match (num, v) {
             (1, Value::Bytes(b)) => {
-                let mut t = Reader { buf: b, pos: 0 };
+                let mut t = r.nested(b);
                 while let Some((n, v)) = t.field()? {
                     match (n, v) {
                         (1, Value::Int(s)) => sec = s as i64,
@@ -102,18 +168,18 @@ pub fn decode(bytes: &[u8]) -> Result<PointCloud2, String> {
                     }
                 }
             }
-            (2, Value::Bytes(b)) => frame_id = text(b)?,
+            (2, Value::Bytes(b)) => frame_id = text(b, "frame_id")?,
             (4, Value::Int(s)) => {
-                stride = u32::try_from(s).map_err(|_| "point_stride too large")?
+                stride = u32::try_from(s).map_err(|_| DecodeError::StrideTooLarge(s))?
             }
             (5, Value::Bytes(b)) => {
-                let mut f = Reader { buf: b, pos: 0 };
+                let mut f = r.nested(b);
                 let (mut name, mut offset, mut dt) = (String::new(), 0u32, 0u8);
                 while let Some((n, v)) = f.field()? {
                     match (n, v) {
-                        (1, Value::Bytes(s)) => name = text(s)?,
+                        (1, Value::Bytes(s)) => name = text(s, "field name")?,
                         (2, Value::Int(o)) => {
-                            offset = u32::try_from(o).map_err(|_| "field offset too large")?
+                            offset = u32::try_from(o).map_err(|_| DecodeError::OffsetTooLarge(o))?
                         }
                         (3, Value::Int(t)) => dt = datatype(t)?,
                         _ => {}
@@ -131,13 +197,14 @@ pub fn decode(bytes: &[u8]) -> Result<PointCloud2, String> {
         }
     }
     if stride == 0 {
-        return Err("point_stride is 0".into());
+        return Err(DecodeError::ZeroStride);
     }
-    let width = u32::try_from(data.len() / stride as usize)
-        .map_err(|_| "too many points for one message")?;
-    let row_step = stride
-        .checked_mul(width)
-        .ok_or("point_stride × points overflows")?;
+    let points = data.len() / stride as usize;
+    let width = u32::try_from(points).map_err(|_| DecodeError::TooManyPoints(points))?;
+    let row_step = stride.checked_mul(width).ok_or(DecodeError::RowOverflow {
+        stride,
+        points: width,
+    })?;
     Ok(PointCloud2 {
         stamp_sec: sec,
         stamp_nsec: nsec,
@@ -212,14 +279,16 @@ mod tests {
             intensity: vec![0.5, 0.25],
             ..Default::default()
         };
-        let mut msg = crate::formats::pointcloud2::from_scan_xyzi(&scan, "lidar", 3);
+        let mut msg = crate::formats::fields::from_scan_xyzi(&scan, "lidar", 3);
         msg.is_dense = false;
         let bytes = encode(&msg);
         let back = decode(&bytes).unwrap();
         assert_eq!(back, msg);
         assert_eq!(back.to_scan().unwrap().0, scan);
         for cut in 0..bytes.len() - 1 {
-            let _ = decode(&bytes[..cut]).and_then(|m| m.to_scan());
+            if let Ok(m) = decode(&bytes[..cut]) {
+                let _ = m.to_scan();
+            }
         }
     }
 }

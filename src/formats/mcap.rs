@@ -3,19 +3,19 @@
 //! Corruption is an error naming the file. Nothing a file declares chooses what is allocated:
 //! its top-level records are walked first (each must fit the file), every chunk's declared sizes
 //! are checked against the file, the record budget and a compression-ratio bound, and records
-//! inside chunks are read under the same budget.
+//! inside chunks are read under the same budget. Messages are decoded by their channel's schema
+//! and encoding ([`decode_message`]): PointCloud2 by [`super::pointcloud2`], foxglove.PointCloud
+//! by [`super::foxglove`], both into the shared cloud of [`super::fields`].
 
-use super::pointcloud2::{Encoding, PointCloud2};
+pub use super::fields::Encoding;
+use super::fields::{LayoutError, PointCloud2};
+use super::pointcloud2::Wire;
+use super::{foxglove, pointcloud2};
 use crate::error::{Error, Result};
 use crate::scan::Scan;
 use std::path::{Path, PathBuf};
 
-/// The default record budget (`--max-record-bytes`): 512 MiB. No record of a recording (a
-/// message, a chunk's compressed or uncompressed bytes) and no scan decoded from a message (its
-/// points × the bytes per decoded point) may be larger; a file that declares more is refused with
-/// an error naming the file and the offset. The largest real LiDAR messages (a 128-beam Ouster
-/// at 2048 columns with every field) are under 20 MiB.
-pub const DEFAULT_MAX_RECORD_BYTES: u64 = 512 << 20;
+pub use super::DEFAULT_MAX_RECORD_BYTES;
 
 /// A compressed (zstd, lz4) chunk may declare at most this many uncompressed bytes per compressed
 /// byte, plus [`CHUNK_RATIO_SLACK`]: real point clouds compress 2-10×, lz4 cannot pass 255×.
@@ -47,10 +47,102 @@ fn encoding_of(ch: &::mcap::Channel) -> Option<Encoding> {
     }
 }
 
-fn corrupt(path: &Path, e: impl std::fmt::Display) -> Error {
+/// Why a message cannot be decoded into a scan: its bytes (by its encoding), or its field layout.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum MessageError {
+    #[error(transparent)]
+    PointCloud2(#[from] pointcloud2::DecodeError),
+    #[error(transparent)]
+    Foxglove(#[from] foxglove::DecodeError),
+    #[error(transparent)]
+    Layout(#[from] LayoutError),
+}
+
+/// Decodes a message payload by its encoding (the channel's schema and `message_encoding`).
+pub fn decode_message(bytes: &[u8], encoding: Encoding) -> Result<PointCloud2, MessageError> {
+    Ok(match encoding {
+        Encoding::Cdr => pointcloud2::decode(bytes, Wire::Cdr)?,
+        Encoding::Ros1 => pointcloud2::decode(bytes, Wire::Ros1)?,
+        Encoding::FoxgloveProtobuf => foxglove::decode(bytes)?,
+    })
+}
+
+/// Encodes a message in `encoding` (little-endian CDR for ROS 2), for writers and tests.
+pub fn encode_message(msg: &PointCloud2, encoding: Encoding) -> Vec<u8> {
+    match encoding {
+        Encoding::Cdr => pointcloud2::encode(msg, Wire::Cdr),
+        Encoding::Ros1 => pointcloud2::encode(msg, Wire::Ros1),
+        Encoding::FoxgloveProtobuf => foxglove::encode(msg),
+    }
+}
+
+/// What is wrong with a recording: its layout (found before anything is decompressed), or what
+/// the MCAP parser met. Offsets are byte offsets in the file.
+#[derive(Debug, thiserror::Error)]
+pub enum McapError {
+    #[error("record at offset {offset} is cut off ({left} bytes left, a record header needs 9)")]
+    RecordCutOff { offset: usize, left: usize },
+    #[error("record at offset {offset} (opcode {opcode:#04x}) claims {len} bytes, but the file has {available} after it")]
+    RecordPastEnd {
+        offset: usize,
+        opcode: u8,
+        len: u64,
+        available: u64,
+    },
+    #[error("record at offset {offset} (opcode {opcode:#04x}) claims {len} bytes, over the --max-record-bytes budget of {budget}")]
+    RecordOverBudget {
+        offset: usize,
+        opcode: u8,
+        len: u64,
+        budget: u64,
+    },
+    #[error("chunk at offset {offset} is {len} bytes, shorter than a chunk header")]
+    ChunkHeaderCutOff { offset: u64, len: usize },
+    #[error("chunk at offset {offset} names a compression of {len} bytes, past its end")]
+    CompressionPastEnd { offset: u64, len: usize },
+    #[error("chunk at offset {offset} ends before its records' length")]
+    NoRecordsLength { offset: u64 },
+    #[error("chunk at offset {offset} claims {len} bytes of records, but holds {room}")]
+    RecordsPastEnd { offset: u64, len: u64, room: u64 },
+    #[error("chunk at offset {offset} declares {uncompressed} uncompressed bytes, over the --max-record-bytes budget of {budget}")]
+    ChunkOverBudget {
+        offset: u64,
+        uncompressed: u64,
+        budget: u64,
+    },
+    #[error("chunk at offset {offset} declares {uncompressed} uncompressed bytes from {compressed} compressed bytes (at most {MAX_CHUNK_RATIO}× + {CHUNK_RATIO_SLACK} is accepted)")]
+    ChunkRatio {
+        offset: u64,
+        uncompressed: u64,
+        compressed: u64,
+    },
+    #[error("a record (opcode {opcode:#04x}) in the chunk at offset {chunk} claims {len} bytes, over the --max-record-bytes budget of {budget}")]
+    ChunkRecordOverBudget {
+        chunk: u64,
+        opcode: u8,
+        len: u64,
+        budget: u64,
+    },
+    #[error("a record (opcode {opcode:#04x}) in the chunk at offset {chunk} claims {len} bytes, more than the chunk holds")]
+    ChunkRecordTooLarge { chunk: u64, opcode: u8, len: u64 },
+    /// the parser's error while it read the chunk at `chunk`
+    #[error("chunk at offset {chunk}: {error}")]
+    InChunk {
+        chunk: u64,
+        error: ::mcap::McapError,
+    },
+    /// the parser's error outside any chunk
+    #[error("{0}")]
+    Parse(::mcap::McapError),
+    /// the writer's error
+    #[error("{0}")]
+    Write(::mcap::McapError),
+}
+
+fn corrupt(path: &Path, cause: McapError) -> Error {
     Error::Mcap {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        cause,
     }
 }
 
@@ -78,13 +170,7 @@ struct Layout {
 /// Walks the top-level records of `bytes` without decompressing anything: every record must fit
 /// the file and the budget, and every chunk's declared sizes must fit its record, the budget and
 /// the compression-ratio bound. A file without the MCAP magic is left to the parser's own error.
-fn validate_layout(path: &Path, bytes: &[u8], budget: u64) -> Result<Layout> {
-    let bad = |m: String| corrupt(path, m);
-    let over = |what: String, n: u64| {
-        bad(format!(
-            "{what} claims {n} bytes, over the --max-record-bytes budget of {budget}"
-        ))
-    };
+fn validate_layout(bytes: &[u8], budget: u64) -> Result<Layout, McapError> {
     let mut layout = Layout {
         chunks: Vec::new(),
         record_limit: 0,
@@ -101,29 +187,33 @@ fn validate_layout(path: &Path, bytes: &[u8], budget: u64) -> Result<Layout> {
             break;
         }
         if rest < 9 {
-            return Err(bad(format!(
-                "record at offset {pos} is cut off ({rest} bytes left, a record header needs 9)"
-            )));
+            return Err(McapError::RecordCutOff {
+                offset: pos,
+                left: rest,
+            });
         }
         let op = bytes[pos];
         let body_len = le_u64(bytes, pos + 1);
         let avail = (rest - 9) as u64;
         if body_len > avail {
-            return Err(bad(format!(
-                "record at offset {pos} (opcode {op:#04x}) claims {body_len} bytes, but the file has {avail} after it"
-            )));
+            return Err(McapError::RecordPastEnd {
+                offset: pos,
+                opcode: op,
+                len: body_len,
+                available: avail,
+            });
         }
         if body_len > budget {
-            return Err(over(
-                format!("record at offset {pos} (opcode {op:#04x})"),
-                body_len,
-            ));
+            return Err(McapError::RecordOverBudget {
+                offset: pos,
+                opcode: op,
+                len: body_len,
+                budget,
+            });
         }
         let body = &bytes[pos + 9..pos + 9 + body_len as usize];
         if op == OP_CHUNK {
-            layout
-                .chunks
-                .push(check_chunk(path, pos as u64, body, budget)?);
+            layout.chunks.push(check_chunk(pos as u64, body, budget)?);
         }
         pos += 9 + body_len as usize;
     }
@@ -136,44 +226,50 @@ fn validate_layout(path: &Path, bytes: &[u8], budget: u64) -> Result<Layout> {
 
 /// Checks one chunk's header (spec: start and end time, uncompressed size and CRC, compression
 /// string, records byte array) against its record, the budget and the ratio bound.
-fn check_chunk(path: &Path, offset: u64, body: &[u8], budget: u64) -> Result<ChunkSpan> {
-    let bad = |m: String| corrupt(path, format!("chunk at offset {offset} {m}"));
+fn check_chunk(offset: u64, body: &[u8], budget: u64) -> Result<ChunkSpan, McapError> {
     if body.len() < 32 {
-        return Err(bad(format!(
-            "is {} bytes, shorter than a chunk header",
-            body.len()
-        )));
+        return Err(McapError::ChunkHeaderCutOff {
+            offset,
+            len: body.len(),
+        });
     }
     let uncompressed = le_u64(body, 16);
     let comp_len = le_u32(body, 28) as usize;
     let Some(comp) = body.get(32..32 + comp_len) else {
-        return Err(bad(format!(
-            "names a compression of {comp_len} bytes, past its end"
-        )));
+        return Err(McapError::CompressionPastEnd {
+            offset,
+            len: comp_len,
+        });
     };
     let at = 32 + comp_len;
     let Some(records_len) = (body.len() >= at + 8).then(|| le_u64(body, at)) else {
-        return Err(bad("ends before its records' length".into()));
+        return Err(McapError::NoRecordsLength { offset });
     };
     let room = (body.len() - at - 8) as u64;
     if records_len > room {
-        return Err(bad(format!(
-            "claims {records_len} bytes of records, but holds {room}"
-        )));
+        return Err(McapError::RecordsPastEnd {
+            offset,
+            len: records_len,
+            room,
+        });
     }
     if uncompressed > budget {
-        return Err(bad(format!(
-            "declares {uncompressed} uncompressed bytes, over the --max-record-bytes budget of {budget}"
-        )));
+        return Err(McapError::ChunkOverBudget {
+            offset,
+            uncompressed,
+            budget,
+        });
     }
     if !comp.is_empty()
         && uncompressed > 0
         && (records_len == 0
             || uncompressed > records_len.saturating_mul(MAX_CHUNK_RATIO) + CHUNK_RATIO_SLACK)
     {
-        return Err(bad(format!(
-            "declares {uncompressed} uncompressed bytes from {records_len} compressed bytes (at most {MAX_CHUNK_RATIO}× + {CHUNK_RATIO_SLACK} is accepted)"
-        )));
+        return Err(McapError::ChunkRatio {
+            offset,
+            uncompressed,
+            compressed: records_len,
+        });
     }
     Ok(ChunkSpan {
         offset,
@@ -203,31 +299,34 @@ impl std::io::Read for Tracked<'_> {
 }
 
 /// The parser's error, with the chunk it was reading when it failed (the last byte read lies in it).
-fn parse_error(
-    path: &Path,
-    e: ::mcap::McapError,
-    layout: &Layout,
-    read: usize,
-    budget: u64,
-) -> Error {
+fn parse_error(e: ::mcap::McapError, layout: &Layout, read: usize, budget: u64) -> McapError {
     let last = read.saturating_sub(1) as u64;
     let chunk = layout
         .chunks
         .iter()
         .find(|c| c.offset <= last && last < c.end);
-    let message = match (chunk, &e) {
-        (Some(c), ::mcap::McapError::RecordTooLarge { opcode, len }) if *len > budget => format!(
-            "a record (opcode {opcode:#04x}) in the chunk at offset {} claims {len} bytes, over the --max-record-bytes budget of {budget}",
-            c.offset
-        ),
-        (Some(c), ::mcap::McapError::RecordTooLarge { opcode, len }) => format!(
-            "a record (opcode {opcode:#04x}) in the chunk at offset {} claims {len} bytes, more than the chunk holds",
-            c.offset
-        ),
-        (Some(c), _) => format!("chunk at offset {}: {e}", c.offset),
-        (None, _) => e.to_string(),
-    };
-    corrupt(path, message)
+    match (chunk, e) {
+        (Some(c), ::mcap::McapError::RecordTooLarge { opcode, len }) if len > budget => {
+            McapError::ChunkRecordOverBudget {
+                chunk: c.offset,
+                opcode,
+                len,
+                budget,
+            }
+        }
+        (Some(c), ::mcap::McapError::RecordTooLarge { opcode, len }) => {
+            McapError::ChunkRecordTooLarge {
+                chunk: c.offset,
+                opcode,
+                len,
+            }
+        }
+        (Some(c), error) => McapError::InChunk {
+            chunk: c.offset,
+            error,
+        },
+        (None, error) => McapError::Parse(error),
+    }
 }
 
 /// Visits every PointCloud2 message on `topics` (all PointCloud2 topics when empty), in file
@@ -239,45 +338,36 @@ fn for_each_cloud(
     mut visit: impl FnMut(CloudMessage, Encoding, &[u8]) -> Result<bool>,
 ) -> Result<()> {
     let bytes = super::map_file(path)?;
-    let run = || -> Result<()> {
-        let layout = validate_layout(path, &bytes, budget)?;
-        let limit = usize::try_from(layout.record_limit).unwrap_or(usize::MAX);
-        let read = std::rc::Rc::new(std::cell::Cell::new(0));
-        let source = Tracked {
-            buf: &bytes,
-            pos: read.clone(),
-        };
-        let options =
-            ::mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(limit);
-        let stream = ::mcap::io::MessageReader::new_with_options(source, options);
-        let mut counts: std::collections::HashMap<String, usize> = Default::default();
-        for msg in stream {
-            let msg = msg.map_err(|e| parse_error(path, e, &layout, read.get(), budget))?;
-            let Some(enc) = encoding_of(&msg.channel) else {
-                continue;
-            };
-            if !topics.is_empty() && !topics.iter().any(|t| *t == msg.channel.topic) {
-                continue;
-            }
-            let n = counts.entry(msg.channel.topic.clone()).or_default();
-            let meta = CloudMessage {
-                topic: msg.channel.topic.clone(),
-                index: *n,
-                log_time: msg.log_time,
-            };
-            *n += 1;
-            if !visit(meta, enc, &msg.data)? {
-                break;
-            }
-        }
-        Ok(())
+    let layout = validate_layout(&bytes, budget).map_err(|e| corrupt(path, e))?;
+    let limit = usize::try_from(layout.record_limit).unwrap_or(usize::MAX);
+    let read = std::rc::Rc::new(std::cell::Cell::new(0));
+    let source = Tracked {
+        buf: &bytes,
+        pos: read.clone(),
     };
-    // The decoder must never take the process down on a hostile file: a panic inside the
-    // third-party parser is reported like any other corruption.
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(run)) {
-        Ok(r) => r,
-        Err(_) => Err(corrupt(path, "the MCAP parser rejected the file")),
+    let options = ::mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(limit);
+    let stream = ::mcap::io::MessageReader::new_with_options(source, options);
+    let mut counts: std::collections::HashMap<String, usize> = Default::default();
+    for msg in stream {
+        let msg = msg.map_err(|e| corrupt(path, parse_error(e, &layout, read.get(), budget)))?;
+        let Some(enc) = encoding_of(&msg.channel) else {
+            continue;
+        };
+        if !topics.is_empty() && !topics.iter().any(|t| *t == msg.channel.topic) {
+            continue;
+        }
+        let n = counts.entry(msg.channel.topic.clone()).or_default();
+        let meta = CloudMessage {
+            topic: msg.channel.topic.clone(),
+            index: *n,
+            log_time: msg.log_time,
+        };
+        *n += 1;
+        if !visit(meta, enc, &msg.data)? {
+            break;
+        }
     }
+    Ok(())
 }
 
 /// Lists the PointCloud2 messages of a recording under the default budget.
@@ -308,13 +398,13 @@ fn decode(
     data: &[u8],
     budget: u64,
 ) -> Result<(Scan, usize)> {
-    PointCloud2::decode(data, enc)
-        .and_then(|m| m.to_scan_within(budget))
-        .map_err(|message| Error::PointCloud {
+    decode_message(data, enc)
+        .and_then(|m| Ok(m.to_scan_within(budget)?))
+        .map_err(|cause| Error::PointCloud {
             path: PathBuf::from(path),
             topic: meta.topic.clone(),
             index: meta.index,
-            message,
+            cause,
         })
 }
 
@@ -344,18 +434,6 @@ pub fn read_scan_within(
     found.ok_or_else(|| Error::invalid(path, format!("no message {index} on topic {topic}")))
 }
 
-/// Reads every PointCloud2 message on `topics` as scans, in file order, under the default budget.
-pub fn read_all(path: &Path, topics: &[String]) -> Result<Vec<(CloudMessage, Scan, usize)>> {
-    let mut out = Vec::new();
-    let budget = DEFAULT_MAX_RECORD_BYTES;
-    for_each_cloud(path, topics, budget, |m, enc, data| {
-        let (scan, skipped) = decode(path, &m, enc, data, budget)?;
-        out.push((m, scan, skipped));
-        Ok(true)
-    })?;
-    Ok(out)
-}
-
 /// Writes PointCloud2 messages to a new MCAP file (zstd chunks), one channel per topic.
 pub fn write(
     path: &Path,
@@ -378,7 +456,7 @@ pub fn write_compressed(
         Encoding::FoxgloveProtobuf => ("foxglove.PointCloud", "protobuf", "protobuf"),
     };
     let mut buf = std::io::Cursor::new(Vec::new());
-    let err = |e: ::mcap::McapError| corrupt(path, e);
+    let err = |e: ::mcap::McapError| corrupt(path, McapError::Write(e));
     {
         let mut w = ::mcap::WriteOptions::new()
             .compression(compression)
@@ -403,7 +481,7 @@ pub fn write_compressed(
                 log_time: *log_time,
                 publish_time: *log_time,
             };
-            w.write_to_known_channel(&header, &msg.encode(encoding))
+            w.write_to_known_channel(&header, &encode_message(msg, encoding))
                 .map_err(err)?;
         }
         w.finish().map_err(err)?;

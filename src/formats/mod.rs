@@ -4,6 +4,7 @@
 //! never more bytes than the limit of its kind (the `MAX_*` constants below, the one place they are
 //! stated).
 
+pub mod fields;
 pub mod foxglove;
 pub mod kitti;
 pub mod mcap;
@@ -23,6 +24,12 @@ pub const MAX_LABEL_CONFIG_BYTES: u64 = 1 << 20;
 /// The largest point file (`.bin`, `.pcd.bin`) read: 512 MiB. A full HDL-64E scan is about 2 MB
 /// (123,389 points of 16 bytes), a nuScenes keyframe about 0.7 MB.
 pub const MAX_POINT_FILE_BYTES: u64 = 512 << 20;
+/// The default record budget (`--max-record-bytes`): 512 MiB. No record of a recording (a
+/// message, a chunk's compressed or uncompressed bytes) and no scan decoded from a message (its
+/// points × the bytes per decoded point) may be larger; a file that declares more is refused with
+/// an error naming the file and the offset. The largest real LiDAR messages (a 128-beam Ouster
+/// at 2048 columns with every field) are under 20 MiB. Also `mcap::DEFAULT_MAX_RECORD_BYTES`.
+pub const DEFAULT_MAX_RECORD_BYTES: u64 = 512 << 20;
 
 fn not_regular(path: &Path, ft: std::fs::FileType) -> Error {
     let what = if ft.is_dir() {

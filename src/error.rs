@@ -6,10 +6,11 @@ use std::path::{Path, PathBuf};
 /// A failure of lasermix's library code. Every variant that concerns a file carries its path.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{}: {source}", path.display())]
+    /// The cause is printed, not exposed as `source`: an error chain prints it once.
+    #[error("{}: {cause}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{}: size {size} bytes is not a multiple of the {record}-byte point record (truncated or not a point file)", path.display())]
     BadSize {
@@ -52,10 +53,10 @@ pub enum Error {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
-    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+    pub fn io(path: impl AsRef<Path>, cause: std::io::Error) -> Self {
         Error::Io {
             path: path.as_ref().to_path_buf(),
-            source,
+            cause,
         }
     }
     pub fn invalid(path: impl AsRef<Path>, message: impl Into<String>) -> Self {

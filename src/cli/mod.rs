@@ -74,20 +74,10 @@ pub fn main() -> i32 {
     }
 }
 
-/// An error and its causes on one line, each cause once: a library error already ends with its
-/// source (`path: No such file or directory`), which anyhow's chain would repeat.
+/// An error and its causes on one line, each once: a library error prints its cause
+/// (`path: No such file or directory`) and does not expose it as a source again.
 fn report(e: &anyhow::Error) -> String {
-    let mut msg = String::new();
-    for cause in e.chain().map(|c| c.to_string()) {
-        if msg.ends_with(&cause) {
-            continue;
-        }
-        if !msg.is_empty() {
-            msg.push_str(": ");
-        }
-        msg.push_str(&cause);
-    }
-    msg
+    format!("{e:#}")
 }
 
 /// Writes one line to stdout. When the reader has gone (`lasermix … --json | head`), the process

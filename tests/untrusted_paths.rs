@@ -80,7 +80,8 @@ fn a_nuscenes_token_cannot_write_or_delete_outside_the_cache() {
     for run in [&first, &second] {
         assert_eq!(run.code, Some(2), "{run:?}");
         assert!(
-            run.stderr.contains(&format!("token \"{bad}\" is not a token")),
+            run.stderr
+                .contains(&format!("token \"{bad}\" is not a token")),
             "the bad token is reported: {run:?}"
         );
     }

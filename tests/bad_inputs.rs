@@ -156,6 +156,19 @@ fn a_missing_split_list_is_named_once_with_its_cause() {
 }
 
 #[test]
+fn an_io_error_prints_its_cause_once_and_exposes_no_source() {
+    let missing = std::path::Path::new("/nonexistent/lasermix/list.txt");
+    let e = lasermix::error::Error::io(missing, std::io::Error::from(std::io::ErrorKind::NotFound));
+    assert!(
+        e.to_string()
+            .starts_with("/nonexistent/lasermix/list.txt: "),
+        "{e}"
+    );
+    assert!(e.to_string().contains("not found"), "{e}");
+    assert!(std::error::Error::source(&e).is_none());
+}
+
+#[test]
 fn json_into_a_closed_pipe_ends_quietly() {
     // `lasermix … --json | head -1`: the reader is gone before the summary is written
     let d = kitti_copy();

@@ -4,6 +4,7 @@
 mod common;
 use lasermix::dataset::{Dataset, OpenOptions};
 use lasermix::formats::mcap;
+use lasermix::formats::pointcloud2::DecodeError;
 use lasermix::formats::pointcloud2::*;
 
 fn field(name: &str, offset: u32, datatype: u8) -> PointField {
@@ -244,6 +245,40 @@ fn layout_errors_name_the_problem() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("does not fit in point_step"), "{err}");
+}
+
+#[test]
+fn layout_and_decode_errors_are_typed() {
+    let fields = vec![
+        field("x", 0, FLOAT32),
+        field("y", 2, FLOAT32),
+        field("z", 8, FLOAT32),
+    ];
+    let err = cloud(1, 1, 12, fields, vec![0; 12], false)
+        .to_scan()
+        .unwrap_err();
+    assert_eq!(
+        err,
+        LayoutError::Overlap {
+            a: "x",
+            a_offset: 0,
+            b: "y",
+            b_offset: 2
+        }
+    );
+    assert!(err.to_string().contains("overlap"), "{err}");
+    let bytes = mcap::encode_message(
+        &cloud(1, 1, 12, vec![field("x", 0, FLOAT32)], vec![0; 12], false),
+        Encoding::Ros1,
+    );
+    let err = mcap::decode_message(&bytes[..10], Encoding::Ros1).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            mcap::MessageError::PointCloud2(DecodeError::Truncated { offset: 8, .. })
+        ),
+        "{err:?}"
+    );
 }
 
 #[test]

@@ -7,10 +7,11 @@ use std::path::{Path, PathBuf};
 /// A failure of lasermix's library code. Every variant that concerns a file carries its path.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{}: {source}", path.display())]
+    /// The cause is printed, not exposed as `source`: an error chain prints it once.
+    #[error("{}: {cause}", path.display())]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     #[error("{}: size {size} bytes is not a multiple of the {record}-byte point record (truncated or not a point file)", path.display())]
     BadSize {
@@ -28,14 +29,17 @@ pub enum Error {
     NonFinite { path: PathBuf, index: usize },
     #[error("{}: unknown raw label id {id} (not in the {map} label map)", path.display())]
     UnknownLabel { path: PathBuf, id: u32, map: String },
-    #[error("{}: corrupt MCAP: {message}", path.display())]
-    Mcap { path: PathBuf, message: String },
-    #[error("{}: bad PointCloud2 message {index} on {topic}: {message}", path.display())]
+    #[error("{}: corrupt MCAP: {cause}", path.display())]
+    Mcap {
+        path: PathBuf,
+        cause: crate::formats::mcap::McapError,
+    },
+    #[error("{}: bad PointCloud2 message {index} on {topic}: {cause}", path.display())]
     PointCloud {
         path: PathBuf,
         topic: String,
         index: usize,
-        message: String,
+        cause: crate::formats::mcap::MessageError,
     },
     #[error("{}: {message}", path.display())]
     Json { path: PathBuf, message: String },
@@ -65,10 +69,10 @@ pub enum Error {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
-    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+    pub fn io(path: impl AsRef<Path>, cause: std::io::Error) -> Self {
         Error::Io {
             path: path.as_ref().to_path_buf(),
-            source,
+            cause,
         }
     }
     pub fn invalid(path: impl AsRef<Path>, message: impl Into<String>) -> Self {

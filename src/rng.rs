@@ -2,20 +2,17 @@
 //! is the same on every platform and with every thread count, independent of any crate's versioning.
 
 /// The seeded streams of [`Rng::derive`], one per use, so that two uses never draw the same
-/// numbers by sharing a stream id. Each keeps the id it had when it was an integer literal, so
-/// every seeded output is unchanged ([`Stream::id`]).
-///
-/// The ids in use: 1, 3, 5, 7, 98, 99 for the fixed streams and `2 + sequence` for
-/// [`Stream::SynthScans`]. That last formula predates the names and reaches the fixed ids at
-/// sequences 1, 3, 5, 96 and 97 ([`LEGACY_OVERLAPS`]); it is kept because moving it changes every
-/// synthetic sequence but the first. A new fixed stream takes its id at or above
-/// [`NEW_STREAMS_FROM`], out of reach of `2 + sequence` (sequences are below 2^32), so it can
-/// collide with nothing; the tests below enforce both rules.
+/// numbers by sharing a stream id ([`Stream::id`]). The fixed streams keep the ids they had as
+/// integer literals (1, 3, 5, 7, 98, 99), so split and mix outputs are unchanged; every fixed id is
+/// below [`SYNTH_SCANS_BASE`]. The per-sequence scan streams of synth take `SYNTH_SCANS_BASE +
+/// sequence`, out of reach of every fixed id. (Until 0.1.0 they took `2 + sequence`, which met
+/// the fixed ids 3, 5, 7, 98 and 99 at sequences 1, 3, 5, 96 and 97; moving them changed the bytes
+/// of every synthetic scan, and `fixtures/` was remade.) The tests below enforce both rules.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Stream {
     /// synth: the street scene of each sequence (item: the sequence); id 1
     SynthScene,
-    /// synth: the scans of one sequence (item: the frame); id `2 + sequence`
+    /// synth: the scans of one sequence (item: the frame); id `SYNTH_SCANS_BASE + sequence`
     SynthScans { sequence: u32 },
     /// mix: the labeled scan drawn for each unlabeled one (item: the pair); id 3
     MixPick,
@@ -29,18 +26,15 @@ pub enum Stream {
     SynthTableTokens,
 }
 
-/// The lowest id a fixed stream added from now on may take.
-pub const NEW_STREAMS_FROM: u64 = 1 << 40;
-
-/// The sequences whose [`Stream::SynthScans`] id equals a fixed stream's, kept as they were.
-pub const LEGACY_OVERLAPS: [u32; 5] = [1, 3, 5, 96, 97];
+/// The first id of synth's per-sequence scan streams; every fixed stream's id is below it.
+pub const SYNTH_SCANS_BASE: u64 = 1 << 40;
 
 impl Stream {
     /// The number mixed into the seed.
     pub const fn id(self) -> u64 {
         match self {
             Stream::SynthScene => 1,
-            Stream::SynthScans { sequence } => 2 + sequence as u64,
+            Stream::SynthScans { sequence } => SYNTH_SCANS_BASE + sequence as u64,
             Stream::MixPick => 3,
             Stream::MixPair => 5,
             Stream::SplitGrowth => 7,
@@ -173,23 +167,21 @@ mod tests {
     }
 
     #[test]
-    fn streams_keep_their_ids_and_new_ones_cannot_collide() {
+    fn streams_keep_their_ids_and_none_can_collide() {
         for (i, s) in FIXED.iter().enumerate() {
             assert_eq!(fixed_index(*s), Some(i));
             let id = s.id();
-            // today's ids, or a new one out of reach of every other stream
-            assert!(LEGACY_IDS.contains(&id) || id >= NEW_STREAMS_FROM, "{s:?}");
+            assert!(id < SYNTH_SCANS_BASE, "{s:?}");
             for t in &FIXED[i + 1..] {
                 assert_ne!(id, t.id(), "{s:?} and {t:?}");
             }
         }
-        assert!(Stream::SynthScans { sequence: u32::MAX }.id() < NEW_STREAMS_FROM);
-        // the scans of sequence s use 2 + s; only the listed legacy sequences meet a fixed id
-        for sequence in 0..=200u32 {
+        // today's ids of the fixed streams: split and mix outputs depend on them
+        let ids: Vec<u64> = FIXED.iter().map(|s| s.id()).collect();
+        assert_eq!(ids, LEGACY_IDS);
+        for sequence in [0, 1, 3, 5, 96, 97, u32::MAX] {
             let id = Stream::SynthScans { sequence }.id();
-            assert_eq!(id, 2 + sequence as u64);
-            let meets = FIXED.iter().any(|f| f.id() == id);
-            assert_eq!(meets, LEGACY_OVERLAPS.contains(&sequence), "{sequence}");
+            assert!(id >= SYNTH_SCANS_BASE && !ids.contains(&id), "{sequence}");
         }
     }
 
@@ -201,7 +193,7 @@ mod tests {
     const KAT_DERIVE_7_SCENE_0: [u64; 3] =
         [0x2c72dbe746c6abbc, 0x5655a07f3696d249, 0x65390ce99292a2c0];
     const KAT_DERIVE_7_SCANS0_1: [u64; 3] =
-        [0xca76853d901ee953, 0xd2759b5306c639a9, 0x7b464409817b85a6];
+        [0x01d276aeee34e4b1, 0xa368e9384630ad32, 0xa65a11fb3910275b];
     const KAT_DERIVE_1205_PICK_3: [u64; 3] =
         [0x96008de12723afbe, 0xf12759dbcdcd89b0, 0xbd2ca3ab14cb5416];
     const KAT_DERIVE_1205_PAIR_0: [u64; 3] =

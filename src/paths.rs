@@ -124,12 +124,31 @@ pub fn inside(root: &Path, path: &Path, what: &str) -> Result<PathBuf> {
 }
 
 /// Makes a scan folder `dir` under `root` (checked with [`inside`]) and marks it as lasermix's.
+/// The folder appears with its marker already in it: it is made under a temporary name beside
+/// `dir`, marked, and renamed into place, so that a run killed at any moment leaves either no
+/// folder or a marked one (which a rerun may delete), never an unmarked one.
 pub fn create_scan_dir(root: &Path, dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    inside(root, dir, "the output")?;
-    let marker = dir.join(MARKER);
+    let parent = dir
+        .parent()
+        .ok_or_else(|| Error::invalid(dir, "a scan folder needs a parent"))?;
+    std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+    inside(root, parent, "the output")?;
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(crate::atomic::TEMP_SUFFIX)
+        .tempdir_in(parent)
+        .map_err(|e| Error::io(parent, e))?;
+    let marker = tmp.path().join(MARKER);
     std::fs::write(&marker, b"a scan folder written by lasermix\n")
-        .map_err(|e| Error::io(&marker, e))
+        .map_err(|e| Error::io(&marker, e))?;
+    std::fs::rename(tmp.path(), dir).map_err(|e| Error::io(dir, e))?;
+    // renamed away: nothing left for the guard to remove
+    let _ = tmp.keep();
+    Ok(())
 }
 
 /// Removes the scan folder `dir` (and all it holds) when it exists: only a real directory (not a

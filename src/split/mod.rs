@@ -11,8 +11,19 @@ use crate::error::{Error, Result};
 use crate::rng::{Rng, Stream};
 use std::collections::BTreeMap;
 
-/// A labeled ratio in percent, kept exact as a decimal (e.g. "10", "0.5").
-#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+impl Ord for Ratio {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.micro().cmp(&other.micro())
+    }
+}
+impl PartialOrd for Ratio {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// A labeled ratio in percent, kept exact as a decimal (e.g. "10", "0.5"). Ordered by value.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Ratio {
     /// numerator over 10^scale percent
     num: u64,
@@ -20,6 +31,10 @@ pub struct Ratio {
 }
 
 impl Ratio {
+    /// The value in millionths of a percent (at most 6 decimals are accepted), for ordering.
+    fn micro(&self) -> u64 {
+        self.num * 10u64.pow(6 - self.scale)
+    }
     pub fn parse(s: &str) -> Result<Ratio> {
         let bad = || Error::BadRatio {
             value: s.to_string(),
@@ -259,6 +274,22 @@ pub fn per_sequence(scans: &[ScanRef], idx: &[usize]) -> BTreeMap<String, usize>
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn ratios_order_by_value_whatever_their_decimals() {
+        let r = |s: &str| Ratio::parse(s).unwrap();
+        let mut v = vec![
+            r("10"),
+            r("0.5"),
+            r("1"),
+            r("33.333333"),
+            r("0.25"),
+            r("100"),
+        ];
+        v.sort();
+        let labels: Vec<String> = v.iter().map(|x| x.label()).collect();
+        assert_eq!(labels, ["0.25", "0.5", "1", "10", "33.333333", "100"]);
+        assert!(r("0.5") < r("1") && r("1.5") > r("1"));
+    }
     use super::*;
     #[test]
     fn ratios_count_exactly() {

@@ -277,7 +277,7 @@ mod tests {
     #[test]
     fn ratios_order_by_value_whatever_their_decimals() {
         let r = |s: &str| Ratio::parse(s).unwrap();
-        let mut v = vec![
+        let mut v = [
             r("10"),
             r("0.5"),
             r("1"),

@@ -192,11 +192,12 @@ impl Dataset {
             scan.labels = Some(labels);
         }
         let mut dropped = 0;
-        if let Some(i) = scan.first_non_finite() {
+        if let Some((i, field)) = scan.first_non_finite() {
             if !opts.drop_invalid {
                 return Err(Error::NonFinite {
                     path: r.points_path().to_path_buf(),
                     index: i,
+                    field,
                 });
             }
             dropped = scan.drop_non_finite();

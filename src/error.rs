@@ -25,8 +25,14 @@ pub enum Error {
         points: usize,
         labels: usize,
     },
-    #[error("{}: point {index} has a non-finite coordinate (pass --drop-invalid to drop such points)", path.display())]
-    NonFinite { path: PathBuf, index: usize },
+    #[error("{}: point {index} has a non-finite {field} (pass --drop-invalid to drop such points)", path.display())]
+    NonFinite {
+        path: PathBuf,
+        /// the point's index in the file
+        index: usize,
+        /// `coordinate` or `intensity`
+        field: &'static str,
+    },
     #[error("{}: unknown raw label id {id} (not in the {map} label map)", path.display())]
     UnknownLabel { path: PathBuf, id: u32, map: String },
     #[error("{}: corrupt MCAP: {cause}", path.display())]
@@ -48,7 +54,7 @@ pub enum Error {
     #[error("{}: {message}", path.display())]
     Invalid { path: PathBuf, message: String },
     /// A labeled ratio that is not a percentage in (0, 100] with at most 6 decimals.
-    #[error("ratio {value:?} is not a percentage in (0, 100]")]
+    #[error("ratio {value:?} is not a percentage in (0, 100] with at most 6 decimals (e.g. 33.333333 for a third; the labeled count is floor(N·p/100))")]
     BadRatio { value: String },
     /// Two inputs that must agree do not, e.g. the sizes of two range images mixed together.
     #[error("{what} differ: {left} and {right}")]

@@ -40,10 +40,16 @@ pub fn parse_line(line: &str) -> Entry {
 /// The largest list or pairs file read: 256 MiB (a list of all 43k SemanticKITTI scans takes 0.4 MB).
 pub const MAX_LIST_BYTES: u64 = 256 << 20;
 
-/// The text of a list or pairs file: a regular UTF-8 file of at most [`MAX_LIST_BYTES`].
+/// The text of a list or pairs file: a regular UTF-8 file of at most [`MAX_LIST_BYTES`]; a leading
+/// UTF-8 byte-order mark is dropped.
 pub fn read_text(path: &Path) -> Result<String> {
     let bytes = crate::formats::read_regular(path, MAX_LIST_BYTES, "a list")?;
-    String::from_utf8(bytes).map_err(|_| Error::invalid(path, "not UTF-8 text"))
+    let text = String::from_utf8(bytes).map_err(|_| Error::invalid(path, "not UTF-8 text"))?;
+    // a UTF-8 byte-order mark (as Windows editors write) is not part of the first line
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_string(),
+        None => text,
+    })
 }
 
 /// Reads a list file.
@@ -62,30 +68,52 @@ pub struct Resolved {
     pub missing: Vec<String>,
 }
 
+/// Resolves entries one by one against a dataset: its maps are built once (by [`Resolver::new`])
+/// and shared by every look-up.
+pub struct Resolver<'a> {
+    by_id: HashMap<&'a str, usize>,
+    by_sample: HashMap<&'a str, usize>,
+}
+
+impl<'a> Resolver<'a> {
+    /// Builds the id and sample-token maps of `ds`.
+    pub fn new(ds: &'a Dataset) -> Self {
+        Resolver {
+            by_id: ds.index_by_id(),
+            by_sample: ds
+                .scans
+                .iter()
+                .enumerate()
+                .filter_map(|(i, s)| s.sample_token.as_deref().map(|t| (t, i)))
+                .collect(),
+        }
+    }
+    /// The scan index of one entry: ids and KITTI paths by scan id, tokens by sample_data token
+    /// or by sample token.
+    pub fn find(&self, e: &Entry) -> Option<usize> {
+        match e {
+            Entry::Id(id) => self.by_id.get(id.as_str()).copied(),
+            Entry::KittiPath { sequence, frame } => self
+                .by_id
+                .get(format!("{sequence}/{frame}").as_str())
+                .copied(),
+            Entry::Token(t) => self
+                .by_id
+                .get(t.as_str())
+                .or_else(|| self.by_sample.get(t.as_str()))
+                .copied(),
+        }
+    }
+}
+
 /// Resolves entries against `ds`: ids and KITTI paths by scan id, tokens by sample_data token
 /// or by sample token.
 pub fn resolve(ds: &Dataset, entries: &[Entry]) -> Resolved {
-    let by_id = ds.index_by_id();
-    let by_sample: HashMap<&str, usize> = ds
-        .scans
-        .iter()
-        .enumerate()
-        .filter_map(|(i, s)| s.sample_token.as_deref().map(|t| (t, i)))
-        .collect();
+    let r = Resolver::new(ds);
     let mut indices = Vec::new();
     let mut missing = Vec::new();
     for e in entries {
-        let found = match e {
-            Entry::Id(id) => by_id.get(id.as_str()).copied(),
-            Entry::KittiPath { sequence, frame } => {
-                by_id.get(format!("{sequence}/{frame}").as_str()).copied()
-            }
-            Entry::Token(t) => by_id
-                .get(t.as_str())
-                .or_else(|| by_sample.get(t.as_str()))
-                .copied(),
-        };
-        match found {
+        match r.find(e) {
             Some(i) => indices.push(i),
             None => missing.push(match e {
                 Entry::Id(s) | Entry::Token(s) => s.clone(),

@@ -46,13 +46,17 @@ impl Scan {
             ..Default::default()
         }
     }
-    /// Index of the first point with a non-finite coordinate or intensity.
-    pub fn first_non_finite(&self) -> Option<usize> {
-        (0..self.len()).find(|&i| {
-            !(self.x[i].is_finite()
-                && self.y[i].is_finite()
-                && self.z[i].is_finite()
-                && self.intensity[i].is_finite())
+    /// Index of the first point with a non-finite coordinate or intensity, and which of the two
+    /// it is (`"coordinate"` or `"intensity"`).
+    pub fn first_non_finite(&self) -> Option<(usize, &'static str)> {
+        (0..self.len()).find_map(|i| {
+            if !(self.x[i].is_finite() && self.y[i].is_finite() && self.z[i].is_finite()) {
+                Some((i, "coordinate"))
+            } else if !self.intensity[i].is_finite() {
+                Some((i, "intensity"))
+            } else {
+                None
+            }
         })
     }
     /// Keeps only the points for which `keep` is true, in order, in every column.

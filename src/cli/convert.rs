@@ -1,6 +1,9 @@
 //! `lasermix convert` and `lasermix merge`: cache range images and voxel grids; join shard manifests.
 
-use super::values::{count, Fov, Grid, RangeSize, RowsArg, Shard, VoxelBounds, MAX_JOBS};
+use super::values::{
+    byte_size, check_range_budget, count, Fov, Grid, RangeSize, RowsArg, Shard, VoxelBounds,
+    MAX_JOBS,
+};
 use super::{DatasetArgs, Outcome, Printer};
 use anyhow::Context;
 use lasermix::convert::{self, ConvertSpec};
@@ -17,6 +20,9 @@ pub struct ConvertArgs {
     /// Range image size HxW (preset: 64x2048, nuScenes 32x1920)
     #[arg(long, value_name = "HxW")]
     pub range: Option<RangeSize>,
+    /// Most bytes one scan's range image may need (33 per pixel); a larger --range is refused
+    #[arg(long, value_name = "BYTES", default_value = "1G", value_parser = byte_size)]
+    pub max_scan_bytes: u64,
     /// Vertical field of view in degrees, UP,DOWN (preset: 3,-25; nuScenes 10,-30)
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
     pub fov: Option<Fov>,
@@ -77,6 +83,16 @@ pub struct MergeArgs {
     pub json: bool,
 }
 
+/// Checks the sizes given before any dataset is opened: a `--range` whose image would need more
+/// than `--max-scan-bytes` per scan is refused. (The voxel grid costs per point, not per cell:
+/// its keys fit 48 bits for any `--voxel` up to 65536 per side.)
+fn check_sizes(a: &ConvertArgs) -> anyhow::Result<()> {
+    if let (Some(r), false) = (a.range, a.no_range) {
+        check_range_budget(r.height, r.width, a.max_scan_bytes).map_err(anyhow::Error::msg)?;
+    }
+    Ok(())
+}
+
 /// Resolves the arguments against the dataset's presets.
 fn resolve(a: &ConvertArgs, kind: lasermix::dataset::Kind) -> ConvertSpec {
     let (mut rs, mut vs) = (
@@ -116,6 +132,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: a.quiet,
     };
+    check_sizes(&a)?;
     let ds = a.dataset.open()?;
     let spec = resolve(&a, ds.kind);
     let mut indices: Vec<usize> = (0..ds.scans.len()).collect();
@@ -174,7 +191,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     let secs = start.elapsed().as_secs_f64();
     p.emit_json(&serde_json::json!({
         "done": report.done, "skipped": report.skipped, "failed": report.failed, "seconds": secs,
-        "cache": a.out, "manifest": manifest_path,
+        "cache": a.out.display().to_string(), "manifest": manifest_path.display().to_string(),
     }))?;
     p.line(format!(
         "converted {} scans, skipped {} already complete, {} failed, in {secs:.2} s -> {}",

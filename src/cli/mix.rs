@@ -165,26 +165,26 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         .context("ROOT is required without --cache")?;
     let ds = a.dataset.open(root)?;
     let ids = pair_ids(a)?;
-    let resolve = |e: &Entry| -> Option<usize> {
-        lists::resolve(&ds, std::slice::from_ref(e))
-            .indices
-            .first()
-            .copied()
-    };
+    // the maps are built once for all pairs; pair k is always the k-th pair written, so a pair
+    // whose scan is missing fails alone and every other pair keeps its number and bytes
+    let resolver = lists::Resolver::new(&ds);
     let mut pairs = Vec::new();
     let mut missing = 0;
-    for (ea, eb, n, unl) in &ids {
-        match (resolve(ea), resolve(eb)) {
-            (Some(ia), Some(ib)) => pairs.push(Pair {
-                a: ia,
-                b: ib,
-                n: *n,
-                b_unlabeled: *unl,
-            }),
+    for (k, (ea, eb, n, unl)) in ids.iter().enumerate() {
+        match (resolver.find(ea), resolver.find(eb)) {
+            (Some(ia), Some(ib)) => pairs.push((
+                k,
+                Pair {
+                    a: ia,
+                    b: ib,
+                    n: *n,
+                    b_unlabeled: *unl,
+                },
+            )),
             _ => {
                 missing += 1;
                 p.warn(format!(
-                    "pair {} {}: scan not in {}",
+                    "pair {k} ({} {}): scan not in {}",
                     entry_id(ea),
                     entry_id(eb),
                     root.display()
@@ -217,8 +217,8 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     };
     let start = std::time::Instant::now();
     let pb = p.progress(pairs.len(), "mix");
-    let (records, errors) =
-        super::pool(a.jobs)?.install(|| mix::run(&ds, &pairs, &spec, &opts, &|| pb.inc(1)));
+    let (records, errors) = super::pool(a.jobs)?
+        .install(|| mix::run_numbered(&ds, &pairs, &spec, &opts, &|| pb.inc(1)));
     pb.finish_and_clear();
     for (k, e) in &errors {
         p.warn(format!("pair {k}: {e}"));
@@ -228,7 +228,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         &p,
         &a.out,
         records.len(),
-        pairs.len(),
+        ids.len(),
         errors.len() + missing,
         start,
     )
@@ -243,7 +243,7 @@ fn finish(
     start: std::time::Instant,
 ) -> anyhow::Result<Outcome> {
     let secs = start.elapsed().as_secs_f64();
-    p.emit_json(&serde_json::json!({"pairs": pairs, "outputs": outputs, "failed": failed, "seconds": secs, "out": out}))?;
+    p.emit_json(&serde_json::json!({"pairs": pairs, "outputs": outputs, "failed": failed, "seconds": secs, "out": out.display().to_string()}))?;
     p.line(format!(
         "{outputs} outputs from {pairs} pairs ({failed} failed) in {secs:.2} s -> {}",
         out.display()

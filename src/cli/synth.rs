@@ -56,7 +56,7 @@ pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
     let summary = super::pool(a.jobs)?.install(|| generate(&a.out, &opts, &|| pb.inc(1)))?;
     pb.finish_and_clear();
     let secs = start.elapsed().as_secs_f64();
-    p.emit_json(&serde_json::json!({"out": a.out, "dataset": kind.name(), "scans": summary.scans, "points": summary.points, "seconds": secs}))?;
+    p.emit_json(&serde_json::json!({"out": a.out.display().to_string(), "dataset": kind.name(), "scans": summary.scans, "points": summary.points, "seconds": secs}))?;
     p.line(format!(
         "wrote {} {} scans ({} points) to {} in {secs:.1} s",
         summary.scans,

@@ -71,6 +71,54 @@ impl FromStr for RangeSize {
     }
 }
 
+/// `--max-scan-bytes`: a byte count, plain or with a binary suffix `K`, `M`, `G`, `T` (KiB…TiB).
+pub fn byte_size(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let (num, shift) = match t.char_indices().last() {
+        Some((i, c)) if c.is_ascii_alphabetic() => {
+            let shift = match c.to_ascii_uppercase() {
+                'K' => 10,
+                'M' => 20,
+                'G' => 30,
+                'T' => 40,
+                _ => {
+                    return Err(format!(
+                        "{s:?}: expected bytes, or a number with K, M, G or T"
+                    ))
+                }
+            };
+            (&t[..i], shift)
+        }
+        _ => (t, 0),
+    };
+    num.parse::<u64>()
+        .ok()
+        .and_then(|v| v.checked_mul(1 << shift))
+        .filter(|&v| v > 0)
+        .ok_or_else(|| format!("{s:?}: expected a positive byte count such as 1073741824 or 1G"))
+}
+
+/// The bytes one scan's range image needs per pixel while it is made: five f32 planes (range,
+/// x, y, z, intensity), the i32 point index, the u8 label and the u64 owner of each pixel.
+pub const RANGE_BYTES_PER_PIXEL: u64 = 5 * 4 + 4 + 1 + 8;
+
+/// The default of `--max-scan-bytes`: 1 GiB per scan.
+pub const DEFAULT_MAX_SCAN_BYTES: u64 = 1 << 30;
+
+/// Refuses a range image of `height`×`width` whose per-scan bytes exceed `budget`, naming the
+/// option and the limit.
+pub fn check_range_budget(height: usize, width: usize, budget: u64) -> Result<(), String> {
+    let bytes = (height as u64 * width as u64).saturating_mul(RANGE_BYTES_PER_PIXEL);
+    if bytes > budget {
+        return Err(format!(
+            "--range {height}x{width} needs {bytes} bytes per scan ({RANGE_BYTES_PER_PIXEL} bytes \
+             per pixel), over the budget of {budget} bytes; give a smaller --range or raise \
+             --max-scan-bytes"
+        ));
+    }
+    Ok(())
+}
+
 /// `--fov UP,DOWN`: a vertical field of view in degrees, −90 ≤ DOWN < UP ≤ 90.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Fov {

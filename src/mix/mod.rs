@@ -236,9 +236,23 @@ fn load_pair_scan(ds: &Dataset, i: usize, unlabeled: bool, opts: &RunOptions) ->
 }
 
 /// Mixes every pair and writes the outputs; returns the records (in order) and per-pair errors.
+/// Pair k is `pairs[k]`: its outputs are 2k and 2k + 1 and its randomness is (seed, k).
 pub fn run(
     ds: &Dataset,
     pairs: &[Pair],
+    spec: &MixSpec,
+    opts: &RunOptions,
+    progress: &(dyn Fn() + Sync),
+) -> (Vec<MixRecord>, Vec<(usize, Error)>) {
+    let numbered: Vec<(usize, Pair)> = pairs.iter().cloned().enumerate().collect();
+    run_numbered(ds, &numbered, spec, opts, progress)
+}
+
+/// [`run`] where each pair carries its own number k (outputs 2k and 2k + 1, randomness
+/// (seed, k)): a pair that could not be made is left out without renumbering the others.
+pub fn run_numbered(
+    ds: &Dataset,
+    pairs: &[(usize, Pair)],
     spec: &MixSpec,
     opts: &RunOptions,
     progress: &(dyn Fn() + Sync),
@@ -252,8 +266,7 @@ pub fn run(
     };
     let results: Vec<Result<Vec<MixRecord>>> = pairs
         .par_iter()
-        .enumerate()
-        .map(|(k, p)| {
+        .map(|&(k, ref p)| {
             let res = (|| {
                 let a = load_pair_scan(ds, p.a, false, opts)?;
                 let b = load_pair_scan(ds, p.b, p.b_unlabeled, opts)?;
@@ -306,7 +319,7 @@ pub fn run(
         .collect();
     let mut records = Vec::new();
     let mut errors = Vec::new();
-    for (k, r) in results.into_iter().enumerate() {
+    for (&(k, _), r) in pairs.iter().zip(results) {
         match r {
             Ok(v) => records.extend(v),
             Err(e) => errors.push((k, e)),

@@ -102,9 +102,6 @@ pub fn byte_size(s: &str) -> Result<u64, String> {
 /// x, y, z, intensity), the i32 point index, the u8 label and the u64 owner of each pixel.
 pub const RANGE_BYTES_PER_PIXEL: u64 = 5 * 4 + 4 + 1 + 8;
 
-/// The default of `--max-scan-bytes`: 1 GiB per scan.
-pub const DEFAULT_MAX_SCAN_BYTES: u64 = 1 << 30;
-
 /// Refuses a range image of `height`×`width` whose per-scan bytes exceed `budget`, naming the
 /// option and the limit.
 pub fn check_range_budget(height: usize, width: usize, budget: u64) -> Result<(), String> {

@@ -330,7 +330,7 @@ fn ratios_above_100_are_refused_by_the_library() {
     }
     assert_eq!(
         Ratio::parse("100.5").unwrap_err().to_string(),
-        "ratio \"100.5\" is not a percentage in (0, 100]"
+        "ratio \"100.5\" is not a percentage in (0, 100] with at most 6 decimals (e.g. 33.333333 for a third; the labeled count is floor(N·p/100))"
     );
 }
 

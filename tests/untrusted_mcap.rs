@@ -232,6 +232,81 @@ fn zstd_zero_bombs_are_refused_before_decompressing() {
     );
 }
 
+/// A Channel record whose topic claims 4 GiB: the `mcap` crate allocates a field's declared
+/// length before it compares it with the record, so a 100-byte file cost 4 GiB (abort).
+fn channel_with_topic_bomb() -> Vec<u8> {
+    let mut ch = vec![1, 0, 1, 0];
+    ch.extend_from_slice(&0xFFFF_FFFFu32.to_le_bytes());
+    ch.extend_from_slice(b"abc");
+    let mut r = Vec::new();
+    record(&mut r, 0x04, &ch);
+    r
+}
+
+#[test]
+fn length_prefixed_fields_cannot_claim_more_than_their_record() {
+    let d = tempfile::tempdir().unwrap();
+    // at the top level: a Header, a Schema, a Channel, Metadata, an Attachment
+    let bomb = 0xFFFF_FFFFu32.to_le_bytes();
+    let cases: Vec<(u8, Vec<u8>, &str)> = vec![
+        (
+            0x01,
+            bomb.to_vec(),
+            "(opcode 0x01): the profile of 4294967295 bytes",
+        ),
+        (
+            0x03,
+            [&[1, 0][..], &bomb, b"xyz"].concat(),
+            "(opcode 0x03): the schema name of 4294967295 bytes",
+        ),
+        (
+            0x0C,
+            [&bomb[..], b"x"].concat(),
+            "(opcode 0x0c): the metadata name of 4294967295 bytes",
+        ),
+        (
+            0x09,
+            [&[0; 16][..], &bomb].concat(),
+            "(opcode 0x09): the attachment name of 4294967295 bytes",
+        ),
+    ];
+    for (k, (op, body, says)) in cases.into_iter().enumerate() {
+        let mut f = MAGIC.to_vec();
+        record(&mut f, op, &body);
+        f.extend_from_slice(MAGIC);
+        let p = write(d.path(), &format!("field{k}.mcap"), &f);
+        fails_limited(&["info", &p], 2, says);
+    }
+    let mut f = MAGIC.to_vec();
+    f.extend_from_slice(&channel_with_topic_bomb());
+    f.extend_from_slice(MAGIC);
+    let p = write(d.path(), "topic.mcap", &f);
+    fails_limited(
+        &["info", &p],
+        2,
+        "(opcode 0x04): the topic of 4294967295 bytes",
+    );
+    // inside a chunk, plain and zstd-compressed
+    let inner = channel_with_topic_bomb();
+    for (name, comp, data) in [
+        ("plain", "", inner.clone()),
+        ("zstd", "zstd", zstd::bulk::compress(&inner, 3).unwrap()),
+    ] {
+        let f = recording_with_chunk(&chunk_body(inner.len() as u64, comp, &data));
+        let p = write(d.path(), &format!("chunk-{name}.mcap"), &f);
+        fails_limited(
+            &[
+                "convert",
+                &p,
+                "--out",
+                &format!("{}/out-{name}", d.path().display()),
+            ],
+            2,
+            "record at byte 0 of its records (opcode 0x04): the topic of 4294967295 bytes",
+        );
+    }
+}
+
 #[test]
 fn top_level_records_must_fit_the_file() {
     let d = tempfile::tempdir().unwrap();
@@ -313,6 +388,7 @@ fn a_valid_recording_still_reads_under_a_tight_budget() {
 /// compression, and the real sample recording when present.
 fn seeds() -> Vec<Vec<u8>> {
     let mut v = vec![
+        [MAGIC, &channel_with_topic_bomb()[..], MAGIC].concat(),
         empty_compressed_chunk("zstd"),
         empty_compressed_chunk("lz4"),
         record_length_bomb(3_000_000_000, ""),

@@ -125,6 +125,23 @@ pub enum McapError {
     },
     #[error("a record (opcode {opcode:#04x}) in the chunk at offset {chunk} claims {len} bytes, more than the chunk holds")]
     ChunkRecordTooLarge { chunk: u64, opcode: u8, len: u64 },
+    /// a length-prefixed field longer than its record (checked before the parser allocates it)
+    #[error("record at offset {offset} (opcode {opcode:#04x}): {error}")]
+    Field {
+        offset: usize,
+        opcode: u8,
+        error: super::mcap_fields::FieldError,
+    },
+    /// the same inside a chunk (`at`: the record's position in the chunk's decompressed records)
+    #[error("chunk at offset {chunk}, record at byte {at} of its records (opcode {opcode:#04x}): {error}")]
+    ChunkField {
+        chunk: u64,
+        at: usize,
+        opcode: u8,
+        error: super::mcap_fields::FieldError,
+    },
+    #[error("chunk at offset {chunk}: {message}")]
+    Decompress { chunk: u64, message: String },
     /// the parser's error while it read the chunk at `chunk`
     #[error("chunk at offset {chunk}: {error}")]
     InChunk {
@@ -213,7 +230,15 @@ fn validate_layout(bytes: &[u8], budget: u64) -> Result<Layout, McapError> {
         }
         let body = &bytes[pos + 9..pos + 9 + body_len as usize];
         if op == OP_CHUNK {
-            layout.chunks.push(check_chunk(pos as u64, body, budget)?);
+            let span = check_chunk(pos as u64, body, budget)?;
+            check_chunk_contents(pos as u64, body, budget)?;
+            layout.chunks.push(span);
+        } else {
+            super::mcap_fields::check_record(op, body).map_err(|error| McapError::Field {
+                offset: pos,
+                opcode: op,
+                error,
+            })?;
         }
         pos += 9 + body_len as usize;
     }
@@ -282,6 +307,69 @@ fn check_chunk(offset: u64, body: &[u8], budget: u64) -> Result<ChunkSpan, McapE
     })
 }
 
+/// Checks the records inside a chunk whose header [`check_chunk`] accepted: decompressed into at
+/// most their declared size, every record and its length-prefixed fields must fit.
+fn check_chunk_contents(offset: u64, body: &[u8], budget: u64) -> Result<(), McapError> {
+    let uncompressed = le_u64(body, 16);
+    let comp_len = le_u32(body, 28) as usize;
+    let comp = &body[32..32 + comp_len];
+    let at = 32 + comp_len;
+    let records_len = le_u64(body, at) as usize;
+    let records = &body[at + 8..at + 8 + records_len];
+    let size = if comp.is_empty() {
+        records_len as u64
+    } else {
+        uncompressed
+    };
+    let plain = super::mcap_fields::decompress(comp, records, size).map_err(|message| {
+        McapError::Decompress {
+            chunk: offset,
+            message,
+        }
+    })?;
+    use super::mcap_fields::ChunkProblem;
+    super::mcap_fields::check_chunk_records(&plain).map_err(|p| match p {
+        ChunkProblem::RecordTooLong { opcode, len, .. } if len > budget => {
+            McapError::ChunkRecordOverBudget {
+                chunk: offset,
+                opcode,
+                len,
+                budget,
+            }
+        }
+        ChunkProblem::RecordTooLong { opcode, len, .. } => McapError::ChunkRecordTooLarge {
+            chunk: offset,
+            opcode,
+            len,
+        },
+        ChunkProblem::Field { at, opcode, error } => McapError::ChunkField {
+            chunk: offset,
+            at,
+            opcode,
+            error,
+        },
+    })
+}
+
+/// [`validate_layout`] once per file, size, modification time and budget in this process:
+/// listing a recording and then reading its scans one by one checks it once.
+fn validated(path: &Path, bytes: &[u8], budget: u64) -> Result<std::sync::Arc<Layout>, McapError> {
+    use std::sync::{Arc, Mutex, OnceLock};
+    type Key = (PathBuf, u64, Option<std::time::SystemTime>, u64);
+    static DONE: OnceLock<Mutex<std::collections::HashMap<Key, Arc<Layout>>>> = OnceLock::new();
+    let mtime = std::fs::metadata(path).and_then(|m| m.modified()).ok();
+    let key = (path.to_path_buf(), bytes.len() as u64, mtime, budget);
+    let done = DONE.get_or_init(Default::default);
+    if let Some(l) = done.lock().ok().and_then(|m| m.get(&key).cloned()) {
+        return Ok(l);
+    }
+    let layout = Arc::new(validate_layout(bytes, budget)?);
+    if let Ok(mut m) = done.lock() {
+        m.insert(key, layout.clone());
+    }
+    Ok(layout)
+}
+
 /// Reads `buf` and counts how far, so that an error of the parser can name the chunk it was in.
 struct Tracked<'a> {
     buf: &'a [u8],
@@ -338,7 +426,7 @@ fn for_each_cloud(
     mut visit: impl FnMut(CloudMessage, Encoding, &[u8]) -> Result<bool>,
 ) -> Result<()> {
     let bytes = super::map_file(path)?;
-    let layout = validate_layout(&bytes, budget).map_err(|e| corrupt(path, e))?;
+    let layout = validated(path, &bytes, budget).map_err(|e| corrupt(path, e))?;
     let limit = usize::try_from(layout.record_limit).unwrap_or(usize::MAX);
     let read = std::rc::Rc::new(std::cell::Cell::new(0));
     let source = Tracked {

@@ -8,6 +8,7 @@ pub mod fields;
 pub mod foxglove;
 pub mod kitti;
 pub mod mcap;
+pub mod mcap_fields;
 pub mod nuscenes;
 pub mod pointcloud2;
 

@@ -1,0 +1,312 @@
+//! The writers' locks of a cache: advisory `flock(2)` locks (through `libc`, as std's
+//! `File::try_lock` needs Rust 1.89 and this crate supports 1.85), released by the kernel when the
+//! process ends however it ends, so a killed run never leaves a cache locked.
+//!
+//! - An unsharded `convert` holds `CACHE/.lasermix.lock` exclusively.
+//! - A `--shard I/N` run holds `CACHE/.lasermix.lock` shared and `CACHE/.lasermix.shard-I-of-N.lock`
+//!   exclusively, so shards of one set share a folder, while an unsharded run and a shard (or the same
+//!   shard twice) exclude each other. A shard also refuses while a shard of another count N is live
+//!   (their scans overlap).
+//!
+//! The holder of an exclusive lock writes `pid P@HOST since TIME` into its lock file after locking
+//! (and empties it when it ends), so that a refused writer can name it. Lock files stay in place:
+//! deleting a lock file would let two writers lock two different files.
+
+use crate::error::{Error, Result};
+use std::fs::File;
+use std::io::{Read, Seek, Write};
+use std::path::{Path, PathBuf};
+
+/// The unsharded lock file's name.
+pub const LOCK_FILE: &str = ".lasermix.lock";
+
+/// The lock file of shard `i` of `n`.
+pub fn shard_lock_file(i: usize, n: usize) -> String {
+    format!(".lasermix.shard-{i}-of-{n}.lock")
+}
+
+/// Whether `name` is one of lasermix's lock files (they hold no output).
+pub fn is_lock_file(name: &str) -> bool {
+    name == LOCK_FILE || parse_shard_lock(name).is_some()
+}
+
+fn parse_shard_lock(name: &str) -> Option<(usize, usize)> {
+    let rest = name
+        .strip_prefix(".lasermix.shard-")?
+        .strip_suffix(".lock")?;
+    let (i, n) = rest.split_once("-of-")?;
+    Some((i.parse().ok()?, n.parse().ok()?))
+}
+
+/// The locks a writer holds; released when dropped (or when the process dies).
+pub struct CacheLock {
+    /// the files locked (the lock lives as long as the open file)
+    files: Vec<File>,
+    /// the exclusively locked file whose content names this process
+    own: Option<File>,
+}
+
+impl Drop for CacheLock {
+    fn drop(&mut self) {
+        if let Some(f) = &self.own {
+            let _ = f.set_len(0);
+        }
+        self.files.clear();
+    }
+}
+
+fn open(path: &Path) -> Result<File> {
+    use std::os::unix::fs::OpenOptionsExt;
+    // never truncated on open (that would erase the holder's name), never through a symlink
+    std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(path)
+        .map_err(|e| Error::io(path, e))
+}
+
+/// Tries an exclusive (`shared == false`) or shared lock: Ok(true) locked, Ok(false) held by another.
+fn try_lock(f: &File, path: &Path, shared: bool) -> Result<bool> {
+    use std::os::unix::io::AsRawFd;
+    let op = if shared { libc::LOCK_SH } else { libc::LOCK_EX } | libc::LOCK_NB;
+    loop {
+        // SAFETY: flock on a file descriptor that `f` owns for the duration of the call
+        if unsafe { libc::flock(f.as_raw_fd(), op) } == 0 {
+            return Ok(true);
+        }
+        let e = std::io::Error::last_os_error();
+        match e.raw_os_error() {
+            Some(libc::EWOULDBLOCK) => return Ok(false),
+            Some(libc::EINTR) => continue,
+            _ => return Err(Error::io(path, e)),
+        }
+    }
+}
+
+/// What a lock file says of its holder.
+fn holder(path: &Path) -> String {
+    let mut s = String::new();
+    if let Ok(f) = File::open(path) {
+        let _ = f.take(512).read_to_string(&mut s);
+    }
+    let s = s.trim();
+    if s.is_empty() {
+        "a process that has not written its name yet".into()
+    } else {
+        crate::paths::printable(s, false).into_owned()
+    }
+}
+
+/// The live shard locks in `cache` (shard, count, holder), except shard `skip`.
+fn live_shards(cache: &Path, skip: Option<(usize, usize)>) -> Vec<(usize, usize, String)> {
+    let mut out = Vec::new();
+    let Ok(rd) = std::fs::read_dir(cache) else {
+        return out;
+    };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(s) = parse_shard_lock(&name) else {
+            continue;
+        };
+        if Some(s) == skip {
+            continue;
+        }
+        let path = e.path();
+        let Ok(f) = open(&path) else { continue };
+        // a lock we get is dropped at once: that shard is not running
+        if let Ok(false) = try_lock(&f, &path, false) {
+            out.push((s.0, s.1, holder(&path)));
+        }
+    }
+    out.sort();
+    out
+}
+
+fn refuse(cache: &Path, what: String) -> Error {
+    Error::invalid(
+        cache,
+        format!("{what}; two writers of one cache would delete each other's scans, so this run stops (wait for it to end, or give each writer its own --shard I/N)"),
+    )
+}
+
+fn name_self(f: &mut File, path: &Path) -> Result<()> {
+    let host = hostname();
+    let since = utc_now();
+    let line = format!("pid {}@{host} since {since}\n", std::process::id());
+    (|| {
+        f.set_len(0)?;
+        f.rewind()?;
+        f.write_all(line.as_bytes())?;
+        f.flush()
+    })()
+    .map_err(|e| Error::io(path, e))
+}
+
+/// Locks `cache` for an unsharded writer (`shard` None) or for shard (I, N); refuses, naming the
+/// holder, when another writer holds a conflicting lock.
+pub fn lock(cache: &Path, shard: Option<(usize, usize)>) -> Result<CacheLock> {
+    let main_path = cache.join(LOCK_FILE);
+    let main = open(&main_path)?;
+    match shard {
+        None => {
+            if !try_lock(&main, &main_path, false)? {
+                let shards = live_shards(cache, None);
+                if shards.is_empty() {
+                    return Err(refuse(
+                        cache,
+                        format!(
+                            "another lasermix convert is writing to this cache: {} (lock {})",
+                            holder(&main_path),
+                            main_path.display()
+                        ),
+                    ));
+                }
+                let list: Vec<String> = shards
+                    .iter()
+                    .map(|(i, n, h)| format!("shard {i}/{n}: {h}"))
+                    .collect();
+                return Err(refuse(
+                    cache,
+                    format!(
+                        "sharded lasermix converts are writing to this cache ({})",
+                        list.join("; ")
+                    ),
+                ));
+            }
+            let mut own = main;
+            name_self(&mut own, &main_path)?;
+            Ok(CacheLock {
+                files: Vec::new(),
+                own: Some(own),
+            })
+        }
+        Some((i, n)) => {
+            if !try_lock(&main, &main_path, true)? {
+                return Err(refuse(
+                    cache,
+                    format!(
+                        "an unsharded lasermix convert is writing to this cache: {} (lock {})",
+                        holder(&main_path),
+                        main_path.display()
+                    ),
+                ));
+            }
+            let shard_path = cache.join(shard_lock_file(i, n));
+            let mut own = open(&shard_path)?;
+            if !try_lock(&own, &shard_path, false)? {
+                return Err(refuse(
+                    cache,
+                    format!(
+                        "shard {i}/{n} is already being converted into this cache: {} (lock {})",
+                        holder(&shard_path),
+                        shard_path.display()
+                    ),
+                ));
+            }
+            let other: Vec<String> = live_shards(cache, Some((i, n)))
+                .into_iter()
+                .filter(|s| s.1 != n)
+                .map(|(j, m, h)| format!("shard {j}/{m}: {h}"))
+                .collect();
+            if !other.is_empty() {
+                return Err(refuse(
+                    cache,
+                    format!(
+                        "shards of another count are writing to this cache, and their scans overlap shard {i}/{n}'s ({})",
+                        other.join("; ")
+                    ),
+                ));
+            }
+            name_self(&mut own, &shard_path)?;
+            Ok(CacheLock {
+                files: vec![main],
+                own: Some(own),
+            })
+        }
+    }
+}
+
+/// The paths of the lock files a writer of `shard` takes.
+pub fn lock_paths(cache: &Path, shard: Option<(usize, usize)>) -> Vec<PathBuf> {
+    let mut v = vec![cache.join(LOCK_FILE)];
+    if let Some((i, n)) = shard {
+        v.push(cache.join(shard_lock_file(i, n)));
+    }
+    v
+}
+
+fn hostname() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: the buffer is valid for its length; gethostname writes at most that many bytes
+    let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+    if r != 0 {
+        return "unknown-host".into();
+    }
+    let end = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+    String::from_utf8_lossy(&buf[..end]).into_owned()
+}
+
+/// The current time, `YYYY-MM-DDTHH:MM:SSZ`.
+fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86400), secs.rem_euclid(86400));
+    // civil from days (Howard Hinnant's algorithm)
+    let z = days + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z.rem_euclid(146097);
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn writers_exclude_each_other_and_shards_share() {
+        let t = tempfile::tempdir().unwrap();
+        let c = t.path();
+        let a = lock(c, None).unwrap();
+        let e = lock(c, None).err().unwrap().to_string();
+        assert!(e.contains(&format!("pid {}@", std::process::id())), "{e}");
+        assert!(lock(c, Some((0, 2))).is_err());
+        drop(a);
+        assert_eq!(std::fs::read(c.join(LOCK_FILE)).unwrap(), b"");
+        let s0 = lock(c, Some((0, 2))).unwrap();
+        let s1 = lock(c, Some((1, 2))).unwrap();
+        let e = lock(c, Some((0, 2))).err().unwrap().to_string();
+        assert!(e.contains("shard 0/2 is already"), "{e}");
+        let e = lock(c, Some((0, 3))).err().unwrap().to_string();
+        assert!(e.contains("another count"), "{e}");
+        let e = lock(c, None).err().unwrap().to_string();
+        assert!(
+            e.contains("shard 0/2: pid") && e.contains("shard 1/2: pid"),
+            "{e}"
+        );
+        drop((s0, s1));
+        lock(c, None).unwrap();
+    }
+
+    #[test]
+    fn utc_now_is_formatted() {
+        let s = utc_now();
+        assert_eq!(s.len(), 20, "{s}");
+        assert!(s.starts_with("20") && s.ends_with('Z'), "{s}");
+    }
+}

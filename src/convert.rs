@@ -7,7 +7,8 @@
 use crate::cache::manifest::{
     fingerprint, Failure, LabelRecord, Manifest, Params, RangeSpecJson, ScanEntry, VoxelSpecJson,
 };
-use crate::cache::writer::{completed, discard, ScanWriter};
+use crate::cache::sources::Stamper;
+use crate::cache::writer::{complete_folder, completed, discard, ScanWriter};
 use crate::dataset::{Dataset, Kind, LoadOptions, ScanRef};
 use crate::error::{Error, Result};
 use crate::geometry::range_image::{project, RangeSpec, Rows};
@@ -63,9 +64,12 @@ pub fn convert_scan(
     spec: &ConvertSpec,
     cache: &Path,
     fp: &str,
+    stamper: &Stamper,
 ) -> Result<ScanEntry> {
+    // stamped before reading: a source replaced while it is read is redone by the next run
+    let stamps = stamper.stamp(&r.sources())?;
     let loaded = ds.load(r, spec.load)?;
-    let folder = ScanWriter::begin(cache, ds.kind, &r.id)?;
+    let mut folder = ScanWriter::begin(cache, ds.kind, &r.id)?;
     let scan = &loaded.scan;
     let n = scan.len();
     let classes = match (&scan.labels, &r.labels) {
@@ -119,7 +123,7 @@ pub fn convert_scan(
         let out: Vec<u8> = c.iter().map(|&c| out_index(c)).collect();
         folder.array("point_label.npy", &[n], &out)?;
     }
-    folder.finish(fp, &entry)?;
+    folder.finish(fp, &entry, &stamps)?;
     Ok(entry)
 }
 
@@ -135,8 +139,9 @@ pub struct Report {
     pub failures: Vec<Failure>,
 }
 
-/// Converts the scans `indices` of `ds` into `cache`, skipping complete ones; `on_scan` is called
-/// after each scan (for progress and per-scan error reporting).
+/// Converts the scans `indices` of `ds` into `cache`, skipping complete ones whose sources are
+/// unchanged by size and modification time; `on_scan` is called after each scan (for progress and
+/// per-scan error reporting).
 pub fn run(
     ds: &Dataset,
     indices: &[usize],
@@ -144,17 +149,32 @@ pub fn run(
     cache: &Path,
     on_scan: &(dyn Fn(&ScanRef, &Result<ScanEntry>) + Sync),
 ) -> Report {
-    let fp = fingerprint(&spec.params(ds.kind));
+    run_with(ds, indices, spec, cache, false, on_scan)
+}
+
+/// [`run`]; with `verify`, the sources of complete scans are checked by sha256 too, and every
+/// scan converted records the sha256 of its sources.
+pub fn run_with(
+    ds: &Dataset,
+    indices: &[usize],
+    spec: &ConvertSpec,
+    cache: &Path,
+    verify: bool,
+    on_scan: &(dyn Fn(&ScanRef, &Result<ScanEntry>) + Sync),
+) -> Report {
+    let params = spec.params(ds.kind);
+    let fp = fingerprint(&params);
+    let stamper = Stamper::new(verify);
     let results: Vec<(bool, Result<ScanEntry>)> = indices
         .par_iter()
         .map(|&i| {
             let r = &ds.scans[i];
-            if let Some(e) = completed(cache, ds.kind, &r.id, &fp) {
+            if let Some(e) = completed(cache, ds.kind, r, &params, &fp, &stamper) {
                 let res = Ok(e);
                 on_scan(r, &res);
                 return (true, res);
             }
-            let res = convert_scan(ds, r, spec, cache, &fp);
+            let res = convert_scan(ds, r, spec, cache, &fp, &stamper);
             if res.is_err() {
                 // only a folder marked as lasermix's; anything else stays
                 discard(cache, ds.kind, &r.id);
@@ -206,4 +226,49 @@ pub fn manifest(ds: &Dataset, spec: &ConvertSpec, report: &Report) -> Manifest {
     };
     crate::cache::manifest::sort(&mut m);
     m
+}
+
+/// Keeps in `m` what the previous manifest at `previous` listed of the scans this run did not
+/// touch (`ran`: the ids of this run), so that a subset run (`--sequences 00` on a cache holding
+/// more) loses none: when it was made from the same root with the same parameters and classes, its
+/// entries for other scans whose folders are still complete stay, and so do its failures of other
+/// scans. Returns how many entries were kept.
+pub fn keep_previous(
+    m: &mut Manifest,
+    previous: &Path,
+    cache: &Path,
+    kind: Kind,
+    ran: &std::collections::HashSet<&str>,
+) -> usize {
+    let Ok(old) = crate::cache::manifest::read_manifest(previous) else {
+        return 0;
+    };
+    if old.fingerprint != m.fingerprint
+        || old.params != m.params
+        || old.root != m.root
+        || old.labels != m.labels
+    {
+        return 0;
+    }
+    let mut kept = 0;
+    let mut have: std::collections::HashSet<String> =
+        m.scans.iter().map(|e| e.id.clone()).collect();
+    for e in old.scans {
+        if ran.contains(e.id.as_str()) || have.contains(&e.id) {
+            continue;
+        }
+        if let Some((_, entry)) = complete_folder(cache, kind, &e.id, &m.params, &m.fingerprint) {
+            have.insert(entry.id.clone());
+            m.scans.push(entry);
+            kept += 1;
+        }
+    }
+    let failed: std::collections::HashSet<String> = m.failed.iter().map(|f| f.id.clone()).collect();
+    for f in old.failed {
+        if !ran.contains(f.id.as_str()) && !have.contains(&f.id) && !failed.contains(&f.id) {
+            m.failed.push(f);
+        }
+    }
+    crate::cache::manifest::sort(m);
+    kept
 }

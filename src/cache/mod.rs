@@ -1,8 +1,11 @@
 //! The cache that `convert` writes and `mix --cache` (and the coming `stats` and `eval`) read:
 //! one folder of `.npy` arrays per scan under `scans/`, a `manifest.json` of the parameters, scans
 //! and classes. The contract (names, dtypes, shapes) is docs/cache-format.md; [`writer`] writes it,
-//! [`reader`] reads it back, [`manifest`] holds what both agree on.
+//! [`reader`] reads it back, [`manifest`] holds what both agree on, [`lock`] keeps two writers
+//! apart, and [`sources`] stamps the inputs so that a rerun redoes the scans whose inputs changed.
 
+pub mod lock;
 pub mod manifest;
 pub mod reader;
+pub mod sources;
 pub mod writer;

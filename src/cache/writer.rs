@@ -1,11 +1,15 @@
-//! Writing a cache: one marked folder per scan ([`ScanWriter`]), arrays written atomically,
-//! `meta.json` last — so a folder is complete exactly when its `meta.json` carries the current
-//! fingerprint ([`completed`]) — and the clean-up of a killed run's temporary files.
+//! Writing a cache: one marked folder per scan ([`ScanWriter`]), arrays written atomically, the
+//! source stamps, then `meta.json` last, recording the size of every array. A folder is complete
+//! ([`completed`]) when its `meta.json` carries the current fingerprint, lists every array the
+//! parameters call for, and every array is a regular file of the size recorded; a rerun also redoes
+//! it when its sources changed ([`super::sources`]). Also the clean-up of a killed run's temporary
+//! files.
 
 use super::manifest::ScanEntry;
 use crate::dataset::{Kind, ScanRef};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// A scan folder being written: `CACHE/scans/<scan_dir>`.
@@ -13,6 +17,8 @@ pub struct ScanWriter {
     /// the folder, relative to the cache (`scans/…`), as the manifest records it
     pub rel: String,
     pub dir: PathBuf,
+    /// the arrays written so far and their sizes in bytes
+    files: BTreeMap<String, u64>,
 }
 
 impl ScanWriter {
@@ -23,24 +29,42 @@ impl ScanWriter {
         let dir = cache.join(&rel);
         crate::paths::remove_scan_dir(cache, &dir)?;
         crate::paths::create_scan_dir(cache, &dir)?;
-        Ok(ScanWriter { rel, dir })
+        Ok(ScanWriter {
+            rel,
+            dir,
+            files: BTreeMap::new(),
+        })
     }
 
     /// Writes one array of the scan (see docs/cache-format.md for the names).
     pub fn array<T: crate::npy::Element>(
-        &self,
+        &mut self,
         name: &str,
         shape: &[usize],
         data: &[T],
     ) -> Result<()> {
-        crate::npy::write(&self.dir.join(name), shape, data)
+        let path = self.dir.join(name);
+        crate::npy::write(&path, shape, data)?;
+        let size = std::fs::symlink_metadata(&path)
+            .map_err(|e| Error::io(&path, e))?
+            .len();
+        self.files.insert(name.to_string(), size);
+        Ok(())
     }
 
-    /// Writes `meta.json` (the scan's entry and the fingerprint): the folder is complete.
-    pub fn finish(self, fingerprint: &str, entry: &ScanEntry) -> Result<()> {
+    /// Writes the source stamps, then `meta.json` (the fingerprint, the scan's entry and the size
+    /// of every array): the folder is complete.
+    pub fn finish(
+        self,
+        fingerprint: &str,
+        entry: &ScanEntry,
+        stamps: &[super::sources::SourceStamp],
+    ) -> Result<()> {
+        super::sources::write(&self.dir, stamps)?;
         let meta = Meta {
             fingerprint: fingerprint.to_string(),
             entry: entry.clone(),
+            files: self.files,
         };
         let bytes = serde_json::to_vec_pretty(&meta)
             .map_err(|e| Error::invalid(&self.dir, e.to_string()))?;
@@ -54,20 +78,76 @@ pub fn discard(cache: &Path, kind: Kind, id: &str) {
     let _ = crate::paths::remove_scan_dir(cache, &dir);
 }
 
+/// A scan folder's `meta.json`.
 #[derive(Serialize, Deserialize)]
 struct Meta {
     fingerprint: String,
     entry: ScanEntry,
+    /// every array of the folder and its size in bytes (a `meta.json` without it, from lasermix
+    /// 0.1.0, does not parse, so its scan is redone)
+    files: BTreeMap<String, u64>,
 }
 
-/// The entry of a scan already converted with fingerprint `fp`, if its folder is complete.
-pub fn completed(cache: &Path, kind: Kind, id: &str, fp: &str) -> Option<ScanEntry> {
-    let path = cache
-        .join("scans")
-        .join(crate::paths::scan_dir(kind, id))
-        .join("meta.json");
-    let meta: Meta = serde_json::from_slice(&std::fs::read(path).ok()?).ok()?;
-    (meta.fingerprint == fp).then_some(meta.entry)
+/// The arrays that a scan converted with `params` must have (`labeled`: it has labels).
+pub fn expected_files(params: &super::manifest::Params, labeled: bool) -> Vec<&'static str> {
+    let mut v = Vec::new();
+    if params.range.is_some() {
+        v.extend(["range.npy", "range_index.npy", "point_pixel.npy"]);
+        if labeled {
+            v.push("range_label.npy");
+        }
+    }
+    if params.voxel.is_some() {
+        v.extend(["voxel_coord.npy", "voxel_cells.npy"]);
+        if labeled {
+            v.push("voxel_label.npy");
+        }
+    }
+    if labeled {
+        v.push("point_label.npy");
+    }
+    v
+}
+
+/// The entry of scan `id` when its folder is complete for `params` (fingerprint `fp`): its
+/// `meta.json` carries `fp` and lists every array `params` call for, and every array listed is a
+/// regular file of the recorded size. The sources are not looked at (see [`completed`]).
+pub fn complete_folder(
+    cache: &Path,
+    kind: Kind,
+    id: &str,
+    params: &super::manifest::Params,
+    fp: &str,
+) -> Option<(PathBuf, ScanEntry)> {
+    let dir = cache.join("scans").join(crate::paths::scan_dir(kind, id));
+    let bytes = crate::formats::read_regular(&dir.join("meta.json"), 1 << 20, "meta.json").ok()?;
+    let meta: Meta = serde_json::from_slice(&bytes).ok()?;
+    if meta.fingerprint != fp || meta.entry.id != id {
+        return None;
+    }
+    let listed = expected_files(params, meta.entry.labeled)
+        .iter()
+        .all(|n| meta.files.contains_key(*n));
+    let present = meta.files.iter().all(|(name, &size)| {
+        std::fs::symlink_metadata(dir.join(name)).is_ok_and(|m| m.is_file() && m.len() == size)
+    });
+    (listed && present).then_some((dir, meta.entry))
+}
+
+/// The entry of scan `r`, already converted with `params` (fingerprint `fp`), when its folder is
+/// complete ([`complete_folder`]) and its sources are unchanged since (size and modification time,
+/// and the sha256 when `stamper` verifies).
+pub fn completed(
+    cache: &Path,
+    kind: Kind,
+    r: &ScanRef,
+    params: &super::manifest::Params,
+    fp: &str,
+    stamper: &super::sources::Stamper,
+) -> Option<ScanEntry> {
+    let (dir, entry) = complete_folder(cache, kind, &r.id, params, fp)?;
+    let recorded = super::sources::read(&dir)?;
+    stamper.unchanged(&recorded, &r.sources()).then_some(entry)
 }
 
 /// Removes the temporary files that an interrupted run left for the files `targets` (names of

@@ -57,6 +57,10 @@ pub struct ConvertArgs {
     /// Take every N-th scan starting at I (0-based); merge the shards with `lasermix merge`
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
+    /// Check the sources of already converted scans by sha256 too (not only size and mtime), and
+    /// record the sha256 of the sources of every scan converted
+    #[arg(long)]
+    pub verify: bool,
     /// Write PNG pictures of the first N scans under CACHE/preview
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub preview: usize,
@@ -139,6 +143,8 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         indices = indices.into_iter().skip(i).step_by(n).collect();
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    // one writer per cache (or per shard), held to the end of the run
+    let _lock = lasermix::cache::lock::lock(&a.out, shard)?;
     let manifest_path = lasermix::cache::manifest::manifest_path(&a.out, shard);
     let own = |p: &std::path::Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
     lasermix::cache::writer::clean_stale(
@@ -154,7 +160,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     let start = std::time::Instant::now();
     let pb = p.progress(indices.len(), "convert");
     let report = super::pool(a.jobs)?.install(|| {
-        convert::run(&ds, &indices, &spec, &a.out, &|r, res| {
+        convert::run_with(&ds, &indices, &spec, &a.out, a.verify, &|r, res| {
             if let Err(e) = res {
                 pb.suspend(|| p.warn(format!("scan {}: {e}", r.id)));
             }
@@ -162,7 +168,10 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         })
     });
     pb.finish_and_clear();
-    let manifest = convert::manifest(&ds, &spec, &report);
+    let mut manifest = convert::manifest(&ds, &spec, &report);
+    let ran: std::collections::HashSet<&str> =
+        indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
+    convert::keep_previous(&mut manifest, &manifest_path, &a.out, ds.kind, &ran);
     lasermix::cache::manifest::write_manifest(&manifest_path, &manifest)?;
     for &i in indices.iter().take(a.preview) {
         if let Err(e) =

@@ -289,7 +289,8 @@ fn jobs_1_and_2_give_identical_bytes_and_shards_merge_to_one_run() {
     let (code, _, err) = run(&["merge", s(&sharded)]);
     assert_eq!(code, 0, "{err}");
     let mut merged = common::tree_bytes(&sharded);
-    merged.retain(|k, _| !k.starts_with("manifest.shard-"));
+    // the shard manifests, and the shards' lock files (empty once they ended)
+    merged.retain(|k, _| !k.starts_with("manifest.shard-") && !k.starts_with(".lasermix.shard-"));
     assert_eq!(merged, common::tree_bytes(&one));
 }
 

@@ -275,8 +275,16 @@ fn outputs() -> BTreeMap<String, String> {
     }
     tree_bytes(&d.join("out"))
         .into_iter()
+        .filter(|(k, _)| !machine_local(k))
         .map(|(k, v)| (k, sha256(&v)))
         .collect()
+}
+
+/// The files of a cache that are no output: the writers' lock files and each scan's source stamps
+/// (modification times, which differ on every fresh copy of the fixtures); docs/cache-format.md.
+fn machine_local(rel: &str) -> bool {
+    let name = rel.rsplit('/').next().unwrap_or(rel);
+    lasermix::cache::lock::is_lock_file(name) || name == lasermix::cache::sources::SOURCES_FILE
 }
 
 #[test]

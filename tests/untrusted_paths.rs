@@ -223,6 +223,7 @@ fn mcap_topics_map_to_distinct_folders_inside_the_cache() {
         .filter(|k| {
             !k.starts_with("x/y/cache/scans/")
                 && !k.starts_with("x/y/cache/manifest")
+                && *k != "x/y/cache/.lasermix.lock"
                 && *k != "rec.mcap"
         })
         .collect();

@@ -26,12 +26,16 @@ fn counts(v: &serde_json::Value) -> (u64, u64, u64) {
 }
 
 /// A copy of the tiny SemanticKITTI fixture (two sequences of 3 scans) and a cache of it.
-fn converted() -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
+fn converted(verify: bool) -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("kitti");
     copy_tree(&fixture("semantickitti-tiny"), &root);
     let cache = t.path().join("cache");
-    let v = convert_json(&[s(&root), "--out", s(&cache), "--verify"]);
+    let mut args = vec![s(&root), "--out", s(&cache)];
+    if verify {
+        args.push("--verify");
+    }
+    let v = convert_json(&args);
     assert_eq!(counts(&v), (6, 0, 0));
     (t, root, cache)
 }
@@ -110,7 +114,7 @@ fn shards_share_a_folder_and_keep_each_others_temporaries() {
 
 #[test]
 fn missing_or_truncated_arrays_are_redone() {
-    let (_t, root, cache) = converted();
+    let (_t, root, cache) = converted(false);
     let range = cache.join("scans/00/000000/range.npy");
     let whole = std::fs::read(&range).unwrap();
     std::fs::OpenOptions::new()
@@ -130,7 +134,7 @@ fn missing_or_truncated_arrays_are_redone() {
 
 #[test]
 fn replaced_sources_are_redone() {
-    let (_t, root, cache) = converted();
+    let (_t, root, cache) = converted(false);
     let bin = root.join("sequences/00/velodyne/000001.bin");
     let range = cache.join("scans/00/000001/range.npy");
     let before = std::fs::read(&range).unwrap();
@@ -154,7 +158,7 @@ fn replaced_sources_are_redone() {
 
 #[test]
 fn verify_finds_changes_that_keep_size_and_mtime() {
-    let (_t, root, cache) = converted();
+    let (_t, root, cache) = converted(true);
     let bin = root.join("sequences/01/velodyne/000002.bin");
     let mtime = std::fs::metadata(&bin).unwrap().modified().unwrap();
     let mut bytes = std::fs::read(&bin).unwrap();

@@ -357,7 +357,9 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_default();
             let label = seq_dir.join(&label_dir).join(format!("{stem}.label"));
-            let labels = label.is_file().then_some(label);
+            // whatever stands there is the label file: a FIFO or a folder fails the scan by name
+            // when it is read, instead of making the scan silently unlabeled
+            let labels = std::fs::symlink_metadata(&label).is_ok().then_some(label);
             unlabeled += labels.is_none() as usize;
             scans.push(ScanRef {
                 id: format!("{seq}/{stem}"),
@@ -428,6 +430,28 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     };
     if root.is_file() {
         return Ok(listed(vec![plain(root.to_path_buf())], label_map, problems));
+    }
+    if let Some(v) = &opts.version {
+        if version_dir(root, Some(v)).is_none() {
+            let found: Vec<String> = ["v1.0-trainval", "v1.0-mini", "v1.0-test"]
+                .iter()
+                .filter(|d| root.join(d).join("sample_data.json").is_file())
+                .map(|d| d.to_string())
+                .collect();
+            return Err(not_dataset(
+                root,
+                format!(
+                    "--version {:?}: no {}/sample_data.json here (found: {})",
+                    crate::paths::printable(v, false),
+                    crate::paths::printable(v, false),
+                    if found.is_empty() {
+                        "none".into()
+                    } else {
+                        found.join(", ")
+                    }
+                ),
+            ));
+        }
     }
     let Some(vdir) = version_dir(root, opts.version.as_deref()) else {
         let dir = root.join("samples").join("LIDAR_TOP");

@@ -118,6 +118,8 @@ fn mix_refuses_bad_values_before_opening_anything() {
             ("--areas", "2.5"),
             ("--azimuth-areas", "0"),
             ("--azimuth-areas", "x"),
+            ("--azimuth-areas", "361"),
+            ("--azimuth-areas", "18446744073709551615"),
             ("--seed", "-1"),
             ("--seed", "x"),
             ("--jobs", "x"),

@@ -360,6 +360,17 @@ fn manifest_dirs_cannot_point_outside_the_cache() {
     assert_eq!(r.code, Some(2), "{r:?}");
     assert!(r.stderr.contains("\"/etc\""), "{}", r.stderr);
     assert!(!shards.join("manifest.json").exists());
+    // nor a set in which a scan is listed twice (one shard claiming another's scan)
+    let m0: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(shards.join("manifest.shard-0-of-2.json")).unwrap())
+            .unwrap();
+    edit_manifest(&shards.join("manifest.shard-1-of-2.json"), |m| {
+        m["scans"][0] = m0["scans"][0].clone()
+    });
+    let r = run_limited(&["merge", s(&shards)]);
+    assert_eq!(r.code, Some(2), "{r:?}");
+    assert!(r.stderr.contains("more than once"), "{}", r.stderr);
+    assert!(!shards.join("manifest.json").exists());
 }
 
 /// Case 5: `split check` reads only the files of the split directory that split.json names by a

@@ -364,6 +364,41 @@ fn a_fifo_as_a_point_file_fails_its_scan_without_waiting() {
 }
 
 #[test]
+fn a_fifo_as_a_label_file_fails_its_scan_instead_of_leaving_it_unlabeled() {
+    let c = Crafted::new("semantickitti-tiny");
+    let label = c.root().join("sequences/00/labels/000001.label");
+    std::fs::remove_file(&label).unwrap();
+    mkfifo(&label);
+    let out = c.path("out");
+    fails_limited(
+        &["convert", s(&c.root()), "--out", s(&out)],
+        1,
+        "000001.label: not a regular file",
+    );
+    let m: Value =
+        serde_json::from_slice(&std::fs::read(out.join("manifest.json")).unwrap()).unwrap();
+    let ids: Vec<&str> = m["scans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["id"].as_str().unwrap())
+        .collect();
+    assert!(
+        !ids.contains(&"00/000001"),
+        "not recorded as an unlabeled scan: {ids:?}"
+    );
+}
+
+#[test]
+fn a_nuscenes_version_that_is_not_there_is_an_error() {
+    let c = Crafted::new("nuscenes-tiny");
+    for v in ["v1.0-mini", "../x"] {
+        let l = fails_limited(&["info", s(&c.root()), "--version", v], 2, "--version");
+        assert!(l.stderr.contains("found: v1.0-trainval"), "{l:?}");
+    }
+}
+
+#[test]
 fn a_table_that_is_a_device_or_a_fifo_is_refused() {
     for special in ["zero", "fifo"] {
         let c = Crafted::new("nuscenes-tiny");

@@ -199,6 +199,16 @@ pub fn merge(cache: &Path) -> Result<Manifest> {
     }
     let mut m = merged.expect("at least one shard");
     sort(&mut m);
+    // a scan listed twice (in one shard, or by two) is a crafted or mixed-up set
+    if let Some(w) = m.scans.windows(2).find(|w| w[0].id == w[1].id) {
+        return Err(Error::invalid(
+            cache,
+            format!(
+                "the shard manifests list scan {:?} more than once; not merging",
+                crate::paths::printable(&w[0].id, false)
+            ),
+        ));
+    }
     write_manifest(&manifest_path(cache, None), &m)?;
     Ok(m)
 }

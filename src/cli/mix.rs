@@ -1,7 +1,7 @@
 //! `lasermix mix`: materialise LaserMix pairs and the baselines, from scans or from a convert cache.
 
 use super::args::DatasetOpts;
-use super::values::{at_least, count, Pitch, StrategyArg, MAX_JOBS};
+use super::values::{count, Pitch, StrategyArg, MAX_JOBS};
 use super::{Outcome, Printer};
 use anyhow::{bail, Context};
 use lasermix::lists::{self, Entry};
@@ -45,8 +45,8 @@ pub struct MixArgs {
     /// Inclination range DOWN,UP in degrees (preset: -25,3; nuScenes -30,10)
     #[arg(long, value_name = "DOWN,UP", allow_hyphen_values = true)]
     pub pitch: Option<Pitch>,
-    /// Azimuth sectors of lasermix-grid
-    #[arg(long, default_value_t = 2, value_parser = at_least::<1>)]
+    /// Azimuth sectors of lasermix-grid (1 to 360)
+    #[arg(long, default_value_t = 2, value_parser = count(1..=360))]
     pub azimuth_areas: usize,
     /// PolarMix: class indices (1..C) that are rotate-pasted (default: the vehicle and human classes)
     #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..))]

@@ -38,6 +38,7 @@ pub mod labels;
 pub mod lists;
 pub mod mix;
 pub mod npy;
+pub mod outputs;
 pub mod paths;
 pub mod presets;
 pub mod render;

@@ -66,6 +66,9 @@ pub struct ConvertArgs {
     /// Print a JSON summary (scans done, skipped, failed, seconds)
     #[arg(long)]
     pub json: bool,
+    /// Replace a cache of other parameters in CACHE (only those; anything else there is refused)
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -118,6 +121,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     };
     let ds = a.dataset.open()?;
     let spec = resolve(&a, ds.kind);
+    guard(&a, &spec, ds.kind)?;
     let mut indices: Vec<usize> = (0..ds.scans.len()).collect();
     if !a.sequences.is_empty() {
         indices.retain(|&i| a.sequences.contains(&ds.scans[i].sequence));
@@ -188,6 +192,14 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     } else {
         Outcome::Ok
     })
+}
+
+/// The output guard: the cache is outside the dataset, and holds no cache of other parameters
+/// (unless `--overwrite`); a cache of the same parameters is resumed.
+fn guard(a: &ConvertArgs, spec: &ConvertSpec, kind: lasermix::dataset::Kind) -> anyhow::Result<()> {
+    lasermix::outputs::check_disjoint(&a.out, &[&a.dataset.root])?;
+    let fp = lasermix::cache::manifest::fingerprint(&spec.params(kind));
+    Ok(lasermix::outputs::check_cache(&a.out, &fp, a.overwrite)?)
 }
 
 pub fn run_merge(a: MergeArgs) -> anyhow::Result<Outcome> {

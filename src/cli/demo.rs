@@ -29,6 +29,8 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         seed: 1205,
         columns: None,
     };
+    // the demo owns its folders: a second run replaces the first one's outputs
+    lasermix::outputs::prepare(&data, true, &lasermix::outputs::SYNTH)?;
     let s = lasermix::synth::write::generate(&data, &opts, &|| {})?;
     p.line(format!(
         "1. synth    {} scans, {} points, SemanticKITTI layout -> {} ({:.1} s)",
@@ -76,6 +78,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         .map(|r| lasermix::split::Ratio::parse(r))
         .collect::<Result<_, _>>()?;
     let splits = lasermix::split::uniform(&subset, &ratios, 1205);
+    lasermix::outputs::prepare(&splits_dir, true, &lasermix::outputs::SPLIT)?;
     lasermix::split::files::write(
         &ds,
         &splits,
@@ -128,6 +131,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         first_only: false,
         preview: 2,
     };
+    lasermix::outputs::prepare(&mixes, true, &lasermix::outputs::MIX)?;
     let (records, errors) = lasermix::mix::run(&ds, &pairs, &mspec, &ropts, &|| {});
     lasermix::mix::write_index(&ds, &mixes, &records)?;
     if let Some((k, e)) = errors.first() {

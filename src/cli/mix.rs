@@ -72,6 +72,9 @@ pub struct MixArgs {
     /// Print a JSON summary (pairs done, failed, outputs, seconds)
     #[arg(long)]
     pub json: bool,
+    /// Replace lasermix's previous outputs in OUT (only those; anything else there is refused)
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 fn entry_id(e: &Entry) -> String {
@@ -148,10 +151,27 @@ fn pitch(a: &MixArgs, kind: lasermix::dataset::Kind) -> (f64, f64) {
 }
 
 pub fn run(a: MixArgs) -> anyhow::Result<Outcome> {
+    guard(&a)?;
     match &a.cache {
         Some(cache) => run_cache(&a, cache),
         None => run_points(&a),
     }
+}
+
+/// The checks that come before anything is read or written: the pseudo-label folder exists, and
+/// OUT is outside every input (ROOT, --cache, --pseudo-labels).
+fn guard(a: &MixArgs) -> anyhow::Result<()> {
+    if let Some(dir) = &a.pseudo_labels {
+        if !dir.is_dir() {
+            bail!("--pseudo-labels {}: no such folder", dir.display());
+        }
+    }
+    let inputs: Vec<&Path> = [&a.root, &a.cache, &a.pseudo_labels]
+        .into_iter()
+        .flatten()
+        .map(PathBuf::as_path)
+        .collect();
+    Ok(lasermix::outputs::check_disjoint(&a.out, &inputs)?)
 }
 
 fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
@@ -165,6 +185,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         .context("ROOT is required without --cache")?;
     let ds = a.dataset.open(root)?;
     let ids = pair_ids(a)?;
+    lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::MIX)?;
     let resolve = |e: &Entry| -> Option<usize> {
         lists::resolve(&ds, std::slice::from_ref(e))
             .indices
@@ -269,6 +290,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     }
     let ignore = cache_r.ignore_index();
     let ids = pair_ids(a)?;
+    lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::MIX)?;
     let start = std::time::Instant::now();
     let mut records = Vec::new();
     let mut failed = 0;

@@ -66,6 +66,9 @@ pub struct MakeArgs {
     /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
+    /// Replace lasermix's previous outputs in OUT (only those; anything else there is refused)
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -137,6 +140,8 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
             a.subset.name()
         );
     }
+    lasermix::outputs::check_disjoint(&a.out, &[&a.dataset.root])?;
+    lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::SPLIT)?;
     let splits = match track {
         Track::Uniform => split::uniform(&subset, &ratios, a.seed),
         Track::Sequential => split::sequential(&ds, &subset, &ratios, a.seed, blocks),

@@ -36,6 +36,9 @@ pub struct SynthArgs {
     /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
+    /// Replace lasermix's previous outputs in OUT (only those; anything else there is refused)
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
@@ -51,6 +54,7 @@ pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
         seed: a.seed,
         columns: a.columns,
     };
+    lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::SYNTH)?;
     let pb = p.progress(a.sequences * a.scans_per_sequence, "synth");
     let start = std::time::Instant::now();
     let summary = super::pool(a.jobs)?.install(|| generate(&a.out, &opts, &|| pb.inc(1)))?;

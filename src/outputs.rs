@@ -1,0 +1,397 @@
+//! Where a command writes: the output guard every writing command calls before it writes anything.
+//!
+//! [`check_disjoint`] refuses an output folder that equals, contains or lies inside one of the
+//! command's inputs (symlinks resolved), so that no input is overwritten. [`prepare`] refuses a
+//! non-empty output unless `overwrite` is given; with it, it removes lasermix's own previous
+//! outputs there — as [`Layout`] defines them for each command — and refuses to remove anything
+//! else, naming it. An empty or missing output is created, and checked once to be writable.
+//! [`check_cache`] is `convert`'s variant: a cache of the same parameters is resumed, one of other
+//! parameters is refused unless `overwrite`.
+
+use crate::error::{Error, Result};
+use std::path::{Component, Path, PathBuf};
+
+/// What a command writes into its output folder: the top-level names it owns, and a test of every
+/// file below (a path relative to the output, `/`-separated).
+pub struct Layout {
+    /// the command, for messages (`mix`, `split`, `synth`, `convert`)
+    pub command: &'static str,
+    /// the entries of the output folder the command writes
+    tops: &'static [&'static str],
+    /// whether a file (relative path, temporary names of [`crate::atomic`] already stripped) is
+    /// one the command writes; top-level entries ending in `*` match by prefix and suffix in `file`
+    file: fn(&[&str]) -> bool,
+}
+
+fn digits(s: &str, ext: &[&str]) -> bool {
+    ext.iter().any(|e| {
+        s.strip_suffix(e)
+            .is_some_and(|d| !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit()))
+    })
+}
+
+fn plain(s: &str) -> bool {
+    crate::paths::is_plain(s)
+}
+
+/// `mix`: `sequences/00/{velodyne,labels,ring}/NNNNNN.*`, `scans/NNNNNN/*.npy` (with `--cache`),
+/// `preview/*.png`, `mix.jsonl` and the label configuration it copies.
+pub const MIX: Layout = Layout {
+    command: "mix",
+    tops: &[
+        "sequences",
+        "scans",
+        "preview",
+        "mix.jsonl",
+        crate::labels::OWN_CONFIG,
+    ],
+    file: |p| match p {
+        ["mix.jsonl"] => true,
+        [n] => *n == crate::labels::OWN_CONFIG,
+        ["preview", n] => n.ends_with(".png"),
+        ["sequences", "00", "velodyne", n] => digits(n, &[".bin"]),
+        ["sequences", "00", "labels", n] => digits(n, &[".label"]),
+        ["sequences", "00", "ring", n] => digits(n, &[".ring"]),
+        ["scans", d, n] => digits(d, &[""]) && n.ends_with(".npy"),
+        _ => false,
+    },
+};
+
+/// `split uniform|sequential`: the lists of each ratio (`*pct.txt`, `*pct_unlabeled.txt`, or
+/// mmdet3d's `*_infos_train.*.pkl`) and `split.json`.
+pub const SPLIT: Layout = Layout {
+    command: "split",
+    tops: &["*"],
+    file: |p| match p {
+        [n] => {
+            *n == "split.json"
+                || (plain(n) && (n.ends_with("pct.txt") || n.ends_with("pct_unlabeled.txt")))
+                || (plain(n) && n.contains("_infos_train.") && n.ends_with(".pkl"))
+        }
+        _ => false,
+    },
+};
+
+/// `synth`: the KITTI layout (`sequences/SS/{velodyne,labels,scribbles}/FFFFFF.*`, `poses.txt`,
+/// `times.txt`, `calib.txt`) or the nuScenes one (`samples/`, `lidarseg/`, `v1.0-trainval/`).
+pub const SYNTH: Layout = Layout {
+    command: "synth",
+    tops: &["sequences", "samples", "lidarseg", "v1.0-trainval"],
+    file: |p| match p {
+        ["sequences", s, rest @ ..] if digits(s, &[""]) => match rest {
+            ["velodyne", n] => digits(n, &[".bin"]),
+            ["labels" | "scribbles", n] => digits(n, &[".label"]),
+            [n] => matches!(*n, "poses.txt" | "times.txt" | "calib.txt"),
+            _ => false,
+        },
+        ["samples", "LIDAR_TOP", n] => plain(n) && n.ends_with(".pcd.bin"),
+        ["lidarseg", "v1.0-trainval", n] => plain(n) && n.ends_with("_lidarseg.bin"),
+        ["v1.0-trainval", n] => plain(n) && n.ends_with(".json"),
+        _ => false,
+    },
+};
+
+/// `convert`: `manifest.json`, the shard manifests, the marked scan folders under `scans/` and
+/// `preview/*.png`. Hidden `.lasermix*` files at the top (locks) are neither counted nor removed.
+pub const CONVERT: Layout = Layout {
+    command: "convert",
+    tops: &["manifest.json", "manifest.shard-*", "scans", "preview"],
+    file: |p| match p {
+        ["manifest.json"] => true,
+        [n] => n.starts_with("manifest.shard-") && n.ends_with(".json"),
+        ["preview", n] => n.ends_with(".png"),
+        _ => false,
+    },
+};
+
+/// `path` with symlinks resolved: its deepest existing ancestor canonicalised, the rest appended
+/// (`.` dropped, `..` taken lexically).
+pub fn resolve(path: &Path) -> Result<PathBuf> {
+    let abs = if path.is_absolute() {
+        path.to_path_buf()
+    } else {
+        std::env::current_dir()
+            .map_err(|e| Error::io(path, e))?
+            .join(path)
+    };
+    let mut probe = abs.as_path();
+    let mut rest = Vec::new();
+    let mut base = loop {
+        match probe.canonicalize() {
+            Ok(c) => break c,
+            Err(_) => match (probe.parent(), probe.components().next_back()) {
+                (Some(parent), Some(last)) => {
+                    rest.push(last.as_os_str().to_owned());
+                    probe = parent;
+                }
+                _ => return Err(Error::invalid(path, "cannot resolve this path")),
+            },
+        }
+    };
+    for part in rest.iter().rev() {
+        match Path::new(part).components().next() {
+            Some(Component::ParentDir) => {
+                base.pop();
+            }
+            Some(Component::CurDir) | None => {}
+            _ => base.push(part),
+        }
+    }
+    Ok(base)
+}
+
+/// Refuses an output `out` that equals, contains or lies inside one of `inputs` (symlinks
+/// resolved); the message names both paths.
+pub fn check_disjoint(out: &Path, inputs: &[&Path]) -> Result<()> {
+    let o = resolve(out)?;
+    for input in inputs {
+        let i = resolve(input)?;
+        let how = if o == i {
+            "is"
+        } else if o.starts_with(&i) {
+            "lies inside"
+        } else if i.starts_with(&o) {
+            "contains"
+        } else {
+            continue;
+        };
+        return Err(Error::invalid(
+            out,
+            format!(
+                "the output {how} the input {}; writing there would overwrite it (choose an --out outside every input)",
+                input.display()
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// `name` with the temporary-file decoration of [`crate::atomic`] (`.NAME.XXXXXX`) removed.
+fn untemp(name: &str) -> &str {
+    name.strip_prefix('.')
+        .and_then(|n| n.rsplit_once('.'))
+        .map_or(name, |(n, _)| n)
+}
+
+fn top_owned(layout: &Layout, name: &str) -> bool {
+    layout.tops.iter().any(|t| match t.strip_suffix('*') {
+        Some(prefix) => name.starts_with(prefix),
+        None => *t == name,
+    })
+}
+
+fn hidden_own(layout: &Layout, name: &str) -> bool {
+    layout.command == "convert" && name.starts_with(".lasermix")
+}
+
+/// Every file under `dir` (relative parts), symlinks counted as files.
+fn files(dir: &Path, rel: &mut Vec<String>, out: &mut Vec<(Vec<String>, bool)>) -> Result<()> {
+    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let e = e.map_err(|e| Error::io(dir, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let ty = e.file_type().map_err(|er| Error::io(e.path(), er))?;
+        rel.push(name);
+        if ty.is_dir() {
+            let marked = std::fs::symlink_metadata(e.path().join(crate::paths::MARKER))
+                .is_ok_and(|m| m.is_file());
+            if marked {
+                out.push((rel.clone(), true));
+            } else {
+                files(&e.path(), rel, out)?;
+            }
+        } else {
+            out.push((rel.clone(), ty.is_symlink()));
+        }
+        rel.pop();
+    }
+    Ok(())
+}
+
+/// Whether `out` holds any file (an empty folder tree counts as empty).
+fn has_files(layout: &Layout, out: &Path) -> Result<bool> {
+    let mut all = Vec::new();
+    files(out, &mut Vec::new(), &mut all)?;
+    Ok(all
+        .iter()
+        .any(|(p, _)| !(p.len() == 1 && hidden_own(layout, &p[0]))))
+}
+
+/// The first file under `out` that is not one of `layout`'s outputs.
+fn foreign(layout: &Layout, out: &Path) -> Result<Option<String>> {
+    let mut all = Vec::new();
+    files(out, &mut Vec::new(), &mut all)?;
+    for (parts, special) in &all {
+        if parts.len() == 1 && hidden_own(layout, &parts[0]) {
+            continue;
+        }
+        let owned = if layout.command == "convert" && parts[0] == "scans" && parts.len() > 1 {
+            // a folder carrying lasermix's scan marker (`special` for folders)
+            *special
+                && std::fs::symlink_metadata(out.join(parts.join("/"))).is_ok_and(|m| m.is_dir())
+        } else {
+            let mut v: Vec<&str> = parts.iter().map(String::as_str).collect();
+            let last = v.len() - 1;
+            v[last] = untemp(v[last]);
+            !special && top_owned(layout, &parts[0]) && (layout.file)(&v)
+        };
+        if !owned {
+            return Ok(Some(parts.join("/")));
+        }
+    }
+    // empty folders at the top that are not the command's
+    for e in std::fs::read_dir(out)
+        .map_err(|e| Error::io(out, e))?
+        .flatten()
+    {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !top_owned(layout, &name) && !hidden_own(layout, &name) {
+            return Ok(Some(name));
+        }
+    }
+    Ok(None)
+}
+
+/// Removes `layout`'s outputs from `out` after [`foreign`] found nothing else there.
+fn remove_own(layout: &Layout, out: &Path) -> Result<()> {
+    for e in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
+        let e = e.map_err(|e| Error::io(out, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if hidden_own(layout, &name) {
+            continue;
+        }
+        let p = e.path();
+        let ty = e.file_type().map_err(|er| Error::io(&p, er))?;
+        if ty.is_dir() {
+            std::fs::remove_dir_all(&p).map_err(|er| Error::io(&p, er))?;
+        } else {
+            std::fs::remove_file(&p).map_err(|er| Error::io(&p, er))?;
+        }
+    }
+    Ok(())
+}
+
+/// Makes `out` (when missing) and checks once that a file can be written in it.
+fn create_writable(out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let probe = out.join(".lasermix-write-test");
+    std::fs::write(&probe, b"").map_err(|e| Error::io(out, e))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Readies `out` for `layout`'s command: a missing or empty folder is created and checked to be
+/// writable; a folder holding files is refused unless `overwrite`, and with it lasermix's previous
+/// outputs of that command are removed — anything else there is refused, named, and left alone.
+pub fn prepare(out: &Path, overwrite: bool, layout: &Layout) -> Result<()> {
+    match std::fs::symlink_metadata(out) {
+        Ok(m) if !m.is_dir() && !out.is_dir() => {
+            return Err(Error::invalid(out, "exists and is not a folder"));
+        }
+        Ok(_) if has_files(layout, out)? => {
+            if !overwrite {
+                return Err(Error::invalid(
+                    out,
+                    format!(
+                        "is not empty; pass --overwrite to replace the previous outputs of lasermix {} there, or choose an empty --out",
+                        layout.command
+                    ),
+                ));
+            }
+            if let Some(f) = foreign(layout, out)? {
+                return Err(Error::invalid(
+                    out,
+                    format!(
+                        "--overwrite: {f} is not an output of lasermix {}; nothing was removed (move it away or choose another --out)",
+                        layout.command
+                    ),
+                ));
+            }
+            remove_own(layout, out)?;
+        }
+        _ => {}
+    }
+    create_writable(out)
+}
+
+/// The fingerprints of the manifests in `cache` (`manifest.json` and the shard manifests), or,
+/// without any, of the finished scan folders an interrupted run left.
+fn cache_fingerprints(cache: &Path) -> Vec<(String, String)> {
+    let mut fps = Vec::new();
+    let Ok(rd) = std::fs::read_dir(cache) else {
+        return fps;
+    };
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name == "manifest.json"
+            || (name.starts_with("manifest.shard-") && name.ends_with(".json"))
+        {
+            if let Ok(m) = crate::cache::manifest::read_manifest(&e.path()) {
+                fps.push((name, m.fingerprint));
+            }
+        }
+    }
+    if fps.is_empty() {
+        let mut all = Vec::new();
+        let _ = files(&cache.join("scans"), &mut Vec::new(), &mut all);
+        for (parts, _) in all.iter().filter(|(_, marked)| *marked) {
+            let meta = cache.join("scans").join(parts.join("/")).join("meta.json");
+            let fp = std::fs::read(&meta)
+                .ok()
+                .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+                .and_then(|v| v.get("fingerprint")?.as_str().map(str::to_owned));
+            if let Some(fp) = fp {
+                fps.push((format!("scans/{}/meta.json", parts.join("/")), fp));
+                break;
+            }
+        }
+    }
+    fps
+}
+
+/// `convert`'s guard for `cache`, whose run has parameter fingerprint `fingerprint`: a cache of
+/// the same parameters (shards included) is resumed as it is; one of other parameters is refused
+/// unless `overwrite`, which removes lasermix's previous cache outputs first (marked scan folders,
+/// manifests, previews) and refuses anything else, as [`prepare`] does.
+pub fn check_cache(cache: &Path, fingerprint: &str, overwrite: bool) -> Result<()> {
+    if !(cache.is_dir() && has_files(&CONVERT, cache)?) {
+        return create_writable(cache);
+    }
+    if let Some(f) = foreign(&CONVERT, cache)? {
+        return Err(Error::invalid(
+            cache,
+            format!(
+                "{f} is not an output of lasermix convert; nothing was written or removed (choose an empty --out or a lasermix cache)"
+            ),
+        ));
+    }
+    let other = cache_fingerprints(cache)
+        .into_iter()
+        .find(|(_, fp)| fp != fingerprint);
+    if let (Some((file, _)), false) = (&other, overwrite) {
+        return Err(Error::invalid(
+            cache,
+            format!(
+                "holds a cache made with other parameters ({file}); pass --overwrite to replace it, or choose another --out"
+            ),
+        ));
+    }
+    if overwrite {
+        remove_own(&CONVERT, cache)?;
+    }
+    create_writable(cache)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layouts_know_their_files() {
+        assert!((MIX.file)(&["sequences", "00", "velodyne", "000001.bin"]));
+        assert!(!(MIX.file)(&["sequences", "01", "velodyne", "000001.bin"]));
+        assert!((SPLIT.file)(&["semantickitti_10pct_unlabeled.txt"]));
+        assert!(!(SPLIT.file)(&["notes.txt"]));
+        assert!((SYNTH.file)(&["sequences", "03", "calib.txt"]));
+        assert_eq!(untemp(".mix.jsonl.AbC123"), "mix.jsonl");
+    }
+}

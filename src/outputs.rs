@@ -91,9 +91,9 @@ pub const SYNTH: Layout = Layout {
     },
 };
 
-/// `convert`: `manifest.json`, the shard manifests, the marked scan folders under `scans/` and
-/// `preview/*.png`. Hidden `.lasermix*` files at the top (locks) are neither counted nor removed.
-pub const CONVERT: Layout = Layout {
+/// `convert`'s manifests (`manifest.json`, the shard manifests) and `preview/*.png`; its scan
+/// folders are those under `scans/` that carry [`crate::paths::MARKER`].
+const CONVERT: Layout = Layout {
     command: "convert",
     tops: &["manifest.json", "manifest.shard-*", "scans", "preview"],
     file: |p| match p {
@@ -166,10 +166,13 @@ pub fn check_disjoint(out: &Path, inputs: &[&Path]) -> Result<()> {
     Ok(())
 }
 
-/// `name` with the temporary-file decoration of [`crate::atomic`] (`.NAME.XXXXXX`) removed.
+/// `name` with the temporary-file decoration of [`crate::atomic`] (`.NAME.XXXXXX.lasermix.tmp`)
+/// removed.
 fn untemp(name: &str) -> &str {
     name.strip_prefix('.')
+        .and_then(|n| n.strip_suffix(crate::atomic::TEMP_SUFFIX))
         .and_then(|n| n.rsplit_once('.'))
+        .filter(|(n, _)| crate::atomic::is_temp_for(name, n))
         .map_or(name, |(n, _)| n)
 }
 
@@ -180,8 +183,8 @@ fn top_owned(layout: &Layout, name: &str) -> bool {
     })
 }
 
-fn hidden_own(layout: &Layout, name: &str) -> bool {
-    layout.command == "convert" && name.starts_with(".lasermix")
+fn hidden_own(_layout: &Layout, name: &str) -> bool {
+    name == ".lasermix-write-test"
 }
 
 /// Every file under `dir` (relative parts), symlinks counted as files.
@@ -351,19 +354,8 @@ fn cache_fingerprints(cache: &Path) -> Vec<(String, String)> {
 /// `convert`'s guard for `cache`, whose run has parameter fingerprint `fingerprint`: a cache of
 /// the same parameters (shards included) is resumed as it is; one of other parameters is refused
 /// unless `overwrite`, which removes lasermix's previous cache outputs first (marked scan folders,
-/// manifests, previews) and refuses anything else, as [`prepare`] does.
+/// manifests, previews) and keeps everything else. Other files may share the folder.
 pub fn check_cache(cache: &Path, fingerprint: &str, overwrite: bool) -> Result<()> {
-    if !(cache.is_dir() && has_files(&CONVERT, cache)?) {
-        return create_writable(cache);
-    }
-    if let Some(f) = foreign(&CONVERT, cache)? {
-        return Err(Error::invalid(
-            cache,
-            format!(
-                "{f} is not an output of lasermix convert; nothing was written or removed (choose an empty --out or a lasermix cache)"
-            ),
-        ));
-    }
     let other = cache_fingerprints(cache)
         .into_iter()
         .find(|(_, fp)| fp != fingerprint);
@@ -375,10 +367,50 @@ pub fn check_cache(cache: &Path, fingerprint: &str, overwrite: bool) -> Result<(
             ),
         ));
     }
-    if overwrite {
-        remove_own(&CONVERT, cache)?;
+    if overwrite && cache.is_dir() {
+        remove_cache(cache)?;
     }
     create_writable(cache)
+}
+
+/// Removes a cache's own outputs: manifests, `preview/*.png`, and the scan folders under `scans/`
+/// that carry lasermix's marker ([`crate::paths::remove_scan_dir`]); everything else is kept.
+fn remove_cache(cache: &Path) -> Result<()> {
+    let rm = |p: &Path| std::fs::remove_file(p).map_err(|e| Error::io(p, e));
+    for e in std::fs::read_dir(cache)
+        .map_err(|e| Error::io(cache, e))?
+        .flatten()
+    {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let is_file = e.file_type().is_ok_and(|t| t.is_file());
+        if is_file && (CONVERT.file)(&[name.as_str()]) {
+            rm(&e.path())?;
+        }
+    }
+    let preview = cache.join("preview");
+    if std::fs::symlink_metadata(&preview).is_ok_and(|m| m.is_dir()) {
+        for e in std::fs::read_dir(&preview)
+            .map_err(|e| Error::io(&preview, e))?
+            .flatten()
+        {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if e.file_type().is_ok_and(|t| t.is_file()) && name.ends_with(".png") {
+                rm(&e.path())?;
+            }
+        }
+    }
+    let scans = cache.join("scans");
+    if std::fs::symlink_metadata(&scans).is_ok_and(|m| m.is_dir()) {
+        let mut all = Vec::new();
+        files(&scans, &mut Vec::new(), &mut all)?;
+        for (parts, _) in all.iter().filter(|(_, marked)| *marked) {
+            let dir = scans.join(parts.join("/"));
+            if std::fs::symlink_metadata(&dir).is_ok_and(|m| m.is_dir()) {
+                crate::paths::remove_scan_dir(cache, &dir)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -392,6 +424,7 @@ mod tests {
         assert!((SPLIT.file)(&["semantickitti_10pct_unlabeled.txt"]));
         assert!(!(SPLIT.file)(&["notes.txt"]));
         assert!((SYNTH.file)(&["sequences", "03", "calib.txt"]));
-        assert_eq!(untemp(".mix.jsonl.AbC123"), "mix.jsonl");
+        assert_eq!(untemp(".mix.jsonl.AbC123.lasermix.tmp"), "mix.jsonl");
+        assert_eq!(untemp(".hidden"), ".hidden");
     }
 }

@@ -86,7 +86,9 @@ fn exact_area(x: f32, y: f32, z: f32, bounds_deg: &[f64]) -> usize {
 #[test]
 fn lasermix_on_the_real_scan_and_its_rotation() {
     let Some((d, a, b)) = real_pair() else { return };
-    let out = d.path().join("out");
+    // the output lies outside the dataset root (one inside it is refused)
+    let o = tempfile::tempdir().unwrap();
+    let out = o.path().join("out");
     let (code, _, err) = run(&[
         "mix",
         s(d.path()),

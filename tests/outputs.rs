@@ -281,13 +281,16 @@ fn convert_resumes_its_own_cache_and_refuses_other_parameters() {
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(cache.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["params"]["range"]["height"], 32);
-    // something that is not the cache's is never removed
+    // what is not the cache's is never removed: files beside it, unmarked folders under scans/
     std::fs::write(cache.join("notes.md"), b"mine").unwrap();
-    refused(
-        &["convert", s(&d), "--out", c, "--no-voxel", "--overwrite"],
-        "notes.md is not an output of lasermix convert",
-    );
-    assert!(cache.join("notes.md").is_file() && cache.join("manifest.json").is_file());
+    std::fs::create_dir_all(cache.join("scans/mine")).unwrap();
+    std::fs::write(cache.join("scans/mine/a.npy"), b"mine").unwrap();
+    let (code, _, err) = run(&["convert", s(&d), "--out", c, "--no-voxel", "--overwrite"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(cache.join("notes.md").is_file() && cache.join("scans/mine/a.npy").is_file());
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cache.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["params"]["range"]["height"], 64);
 }
 
 #[test]

@@ -113,6 +113,8 @@ fn dot_dot_file_stems_cannot_make_a_rerun_delete_the_cache_or_the_output() {
         s(&out),
         "--no-voxel",
         "--quiet",
+        // other parameters: refused without it (issue 11), and it removes only lasermix's outputs
+        "--overwrite",
     ]);
     assert_eq!(second.code, Some(0), "{second:?}");
     assert_eq!(std::fs::read(out.join("notes.txt")).unwrap(), b"mine");
@@ -145,7 +147,15 @@ fn dot_dot_file_stems_cannot_make_a_rerun_delete_the_cache_or_the_output() {
     std::fs::create_dir_all(&nout).unwrap();
     std::fs::write(nout.join("notes.txt"), b"mine").unwrap();
     for extra in [None, Some("--no-voxel"), Some("--no-range")] {
-        let mut args = vec!["convert", s(&nroot), "--out", s(&nout), "--quiet"];
+        // other parameters each time: refused without --overwrite (issue 11)
+        let mut args = vec![
+            "convert",
+            s(&nroot),
+            "--out",
+            s(&nout),
+            "--quiet",
+            "--overwrite",
+        ];
         args.extend(extra);
         let r = run_limited(&args);
         assert_eq!(r.code, Some(0), "{r:?}");

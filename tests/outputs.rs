@@ -44,18 +44,11 @@ fn mix_into_its_own_input_is_refused_and_writes_nothing() {
         t.path().join("link"),
         t.path().join("link/sequences/new"),
     ] {
-        refused(
-            &[
-                "mix",
-                s(&d),
-                "--out",
-                s(&out),
-                "--pairs",
-                s(&p),
-                "--overwrite",
-            ],
-            "input",
-        );
+        for extra in [None, Some("--overwrite")] {
+            let mut args = vec!["mix", s(&d), "--out", s(&out), "--pairs", s(&p)];
+            args.extend(extra);
+            refused(&args, "input");
+        }
         assert_eq!(
             tree_bytes(&d),
             before,

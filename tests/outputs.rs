@@ -330,3 +330,14 @@ fn missing_pseudo_labels_and_a_read_only_out_fail_up_front() {
         "failed per scan, not up front: {err}"
     );
 }
+
+#[test]
+fn demo_runs_twice_into_its_own_folder() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("demo-out");
+    for _ in 0..2 {
+        let (code, _, err) = run(&["demo", "--out", s(&out), "--scans-per-sequence", "5"]);
+        assert_eq!(code, 0, "{err}");
+    }
+    assert!(out.join("mix/mix.jsonl").is_file());
+}

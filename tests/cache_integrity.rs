@@ -206,7 +206,11 @@ fn a_subset_run_keeps_the_other_scans_in_the_manifest() {
         std::fs::read(whole.join("manifest.json")).unwrap(),
         "two subset runs make the manifest of one run"
     );
-    // other parameters start the manifest afresh: it lists only what they made
+    // other parameters are refused into this cache; with --overwrite they start the manifest
+    // afresh: it lists only what they made
+    let (code, _, err) = run(&["convert", s(&root), "--out", s(&parts), "--no-voxel"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("other parameters"), "{err}");
     convert_json(&[
         s(&root),
         "--out",
@@ -214,6 +218,7 @@ fn a_subset_run_keeps_the_other_scans_in_the_manifest() {
         "--sequences",
         "01",
         "--no-voxel",
+        "--overwrite",
     ]);
     assert_eq!(manifest_ids(&parts).len(), 3);
 }

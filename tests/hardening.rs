@@ -238,6 +238,12 @@ fn a_non_utf8_out_works_for_every_command() {
             let mut args = args.clone();
             if json {
                 args.push(a("--json"));
+                // the second run writes into the first one's output: the commands that refuse a
+                // non-empty output (all but demo and split import) are told to replace it
+                let cmd: Vec<&str> = args.iter().take(2).filter_map(|x| x.to_str()).collect();
+                if !matches!(cmd[..], ["demo", ..] | ["split", "import"]) {
+                    args.push(a("--overwrite"));
+                }
             }
             let refs: Vec<&OsStr> = args.iter().map(|x| x.as_os_str()).collect();
             let (code, out, err) = run_os(&refs);

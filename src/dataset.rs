@@ -125,6 +125,12 @@ pub struct Dataset {
     pub label_map: LabelMap,
     /// things found wrong while listing (reported by `info`)
     pub problems: Vec<String>,
+    /// source files that could not be listed at all (their scans are missing; the commands exit
+    /// 1 at the end), each with its error
+    pub failed: Vec<String>,
+    /// source files listed only in part (a truncated recording: the messages before the damage),
+    /// each with its error; every command warns of them
+    pub warnings: Vec<String>,
 }
 
 fn not_dataset(path: &Path, why: impl Into<String>) -> Error {
@@ -323,6 +329,8 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
             scans,
             label_map,
             problems,
+            failed: Vec::new(),
+            warnings: Vec::new(),
         });
     }
     let label_dir = opts.label_dir.clone().unwrap_or_else(|| {
@@ -335,6 +343,9 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
     let seq_root = root.join("sequences");
     if !seq_root.is_dir() {
         return Err(not_dataset(root, "no sequences/ folder"));
+    }
+    if let Some(given) = &opts.label_dir {
+        check_label_dir(&seq_root, given)?;
     }
     for seq_dir in sorted_entries(&seq_root)? {
         if !seq_dir.is_dir() {
@@ -391,7 +402,42 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
         scans,
         label_map,
         problems,
+        failed: Vec::new(),
+        warnings: Vec::new(),
     })
+}
+
+/// A `--label-dir` that no sequence has is a mistake (a typo would convert everything unlabeled):
+/// it is refused, naming the folders the sequences do have.
+fn check_label_dir(seq_root: &Path, given: &str) -> Result<()> {
+    let seqs: Vec<PathBuf> = sorted_entries(seq_root)?
+        .into_iter()
+        .filter(|p| p.is_dir())
+        .collect();
+    if seqs.iter().any(|s| s.join(given).is_dir()) {
+        return Ok(());
+    }
+    let mut found: Vec<String> = seqs
+        .iter()
+        .flat_map(|s| sorted_entries(s).unwrap_or_default())
+        .filter(|p| p.is_dir() && file_name(p) != "velodyne")
+        .map(|p| file_name(&p))
+        .collect();
+    found.sort();
+    found.dedup();
+    Err(not_dataset(
+        seq_root,
+        format!(
+            "--label-dir {:?}: no sequence has a {}/ folder (label folders found: {})",
+            crate::paths::printable(given, false),
+            crate::paths::printable(given, false),
+            if found.is_empty() {
+                "none".into()
+            } else {
+                found.join(", ")
+            }
+        ),
+    ))
 }
 
 fn version_dir(root: &Path, version: Option<&str>) -> Option<PathBuf> {
@@ -414,6 +460,8 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         scans,
         label_map,
         problems,
+        failed: Vec::new(),
+        warnings: Vec::new(),
     };
     let plain = |p: PathBuf| {
         let id = file_name(&p).trim_end_matches(".pcd.bin").to_string();
@@ -597,21 +645,50 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             .filter(|p| file_name(p).ends_with(".mcap"))
             .collect()
     };
+    if files.is_empty() {
+        return Err(not_dataset(root, "--dataset mcap: no .mcap files here"));
+    }
     let many = files.len() > 1;
     let mut scans = Vec::new();
     let mut problems = Vec::new();
-    for file in files {
-        let msgs = mcap::list_within(&file, &opts.topics, opts.max_record_bytes)?;
+    let mut failed = Vec::new();
+    let mut warnings = Vec::new();
+    let mut first_error = None;
+    // every PointCloud2 topic is listed, so that a --topic matching none can name those there are
+    let mut topics_found: BTreeMap<String, usize> = BTreeMap::new();
+    let mut listed_files = 0;
+    for file in &files {
+        let (mut msgs, err) = mcap::list_partial(file, &[], opts.max_record_bytes);
+        if let Some(e) = err {
+            if msgs.is_empty() {
+                // this file fails; the others are listed
+                failed.push(e.to_string());
+                problems.push(e.to_string());
+                first_error.get_or_insert(e);
+                continue;
+            }
+            let w = format!(
+                "{e}; listed the {} complete PointCloud2 messages before the damage",
+                msgs.len()
+            );
+            problems.push(w.clone());
+            warnings.push(w);
+        }
+        listed_files += 1;
+        for m in &msgs {
+            *topics_found.entry(m.topic.clone()).or_default() += 1;
+        }
+        if !opts.topics.is_empty() {
+            msgs.retain(|m| opts.topics.contains(&m.topic));
+        }
         if msgs.is_empty() {
             problems.push(format!(
                 "{}: no PointCloud2 messages on the chosen topics",
                 file.display()
             ));
         }
-        let stem = file_name(&file).trim_end_matches(".mcap").to_string();
-        let mut per_topic: BTreeMap<String, usize> = BTreeMap::new();
+        let stem = file_name(file).trim_end_matches(".mcap").to_string();
         for m in msgs {
-            *per_topic.entry(m.topic.clone()).or_default() += 1;
             let id = if many {
                 format!("{stem}{}/{}", m.topic, m.index)
             } else {
@@ -637,11 +714,42 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             });
         }
     }
+    if listed_files == 0 {
+        if let Some(e) = first_error {
+            return Err(e);
+        }
+    }
+    let missing: Vec<String> = opts
+        .topics
+        .iter()
+        .filter(|t| !topics_found.contains_key(*t))
+        .map(|t| format!("{:?}", crate::paths::printable(t, false)))
+        .collect();
+    if !missing.is_empty() && failed.is_empty() {
+        return Err(not_dataset(
+            root,
+            format!(
+                "--topic {}: no PointCloud2 messages on it (PointCloud2 topics found: {})",
+                missing.join(", "),
+                if topics_found.is_empty() {
+                    "none".into()
+                } else {
+                    topics_found
+                        .keys()
+                        .map(|t| crate::paths::printable(t, false))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                }
+            ),
+        ));
+    }
     Ok(Dataset {
         kind: Kind::Mcap,
         root: root.into(),
         scans,
         label_map: LabelMap::semantickitti(),
         problems,
+        failed,
+        warnings,
     })
 }

@@ -63,7 +63,20 @@ impl DatasetOpts {
             max_record_bytes: self.max_record_bytes,
             follow_symlinks: self.follow_symlinks,
         };
-        Ok(Dataset::open(root, &opts)?)
+        let ds = Dataset::open(root, &opts)?;
+        for w in &ds.warnings {
+            eprintln!("warning: {}", lasermix::paths::printable(w, false));
+        }
+        for f in &ds.failed {
+            eprintln!(
+                "error: {} (its scans are left out)",
+                lasermix::paths::printable(f, false)
+            );
+        }
+        if !ds.failed.is_empty() {
+            super::mark_failed();
+        }
+        Ok(ds)
     }
     pub fn load_options(&self) -> LoadOptions {
         LoadOptions {

@@ -144,11 +144,17 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     let spec = resolve(&a, ds.kind);
     guard(&a, &spec, ds.kind)?;
     let mut indices: Vec<usize> = (0..ds.scans.len()).collect();
+    let mut list_missing = 0;
     if !a.sequences.is_empty() {
-        indices.retain(|&i| a.sequences.contains(&ds.scans[i].sequence));
+        let wanted = check_sequences(&a.sequences, &ds)?;
+        indices.retain(|&i| wanted.contains(&ds.scans[i].sequence));
     }
     if let Some(list) = &a.list {
-        let resolved = lasermix::lists::resolve(&ds, &lasermix::lists::read(list)?);
+        let names = lasermix::lists::read(list)?;
+        if names.is_empty() {
+            anyhow::bail!("--list {}: the list names no scan", list.display());
+        }
+        let resolved = lasermix::lists::resolve(&ds, &names);
         for m in &resolved.missing {
             p.warn(format!(
                 "{}: {m} is not in {}",
@@ -156,8 +162,22 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
                 ds.root.display()
             ));
         }
+        list_missing = resolved.missing.len();
         let keep: std::collections::HashSet<usize> = resolved.indices.into_iter().collect();
         indices.retain(|i| keep.contains(i));
+    }
+    if indices.is_empty() && (!a.sequences.is_empty() || a.list.is_some()) {
+        anyhow::bail!(
+            "{} selects no scan of {} ({} scans in {})",
+            match (&a.list, a.sequences.is_empty()) {
+                (Some(l), true) => format!("--list {}", l.display()),
+                (Some(l), false) => format!("--sequences with --list {}", l.display()),
+                (None, _) => "--sequences".to_string(),
+            },
+            ds.root.display(),
+            ds.scans.len(),
+            found_sequences(&ds)
+        );
     }
     let shard = a.shard.map(|s| (s.index, s.count));
     if let Some((i, n)) = shard {
@@ -213,11 +233,69 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         report.failed,
         a.out.display()
     ));
-    Ok(if report.failed > 0 {
+    if list_missing > 0 {
+        p.warn(format!(
+            "{list_missing} scans of --list are not in {}",
+            ds.root.display()
+        ));
+    }
+    Ok(if report.failed > 0 || list_missing > 0 {
         Outcome::Partial
     } else {
         Outcome::Ok
     })
+}
+
+/// The sequences (or scenes, or MCAP topics) of the dataset, in order: `00, 01`.
+fn found_sequences(ds: &lasermix::dataset::Dataset) -> String {
+    let mut seen: Vec<&str> = Vec::new();
+    for s in &ds.scans {
+        if !seen.contains(&s.sequence.as_str()) {
+            seen.push(&s.sequence);
+        }
+    }
+    if seen.is_empty() {
+        "none".into()
+    } else {
+        seen.iter()
+            .map(|s| lasermix::paths::printable(s, false))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+/// `--sequences`: the names given (empty items, as in `,,`, are no names); every one must be a
+/// sequence of the dataset.
+fn check_sequences(
+    given: &[String],
+    ds: &lasermix::dataset::Dataset,
+) -> anyhow::Result<Vec<String>> {
+    let wanted: Vec<String> = given
+        .iter()
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect();
+    if wanted.is_empty() {
+        anyhow::bail!(
+            "--sequences names no sequence (sequences in {}: {})",
+            ds.root.display(),
+            found_sequences(ds)
+        );
+    }
+    let missing: Vec<String> = wanted
+        .iter()
+        .filter(|w| !ds.scans.iter().any(|s| &s.sequence == *w))
+        .map(|w| lasermix::paths::printable(w, false).into_owned())
+        .collect();
+    if !missing.is_empty() {
+        anyhow::bail!(
+            "--sequences: no sequence {} in {} (sequences found: {})",
+            missing.join(", "),
+            ds.root.display(),
+            found_sequences(ds)
+        );
+    }
+    Ok(wanted)
 }
 
 /// The output guard: the cache is outside the dataset, and holds no cache of other parameters

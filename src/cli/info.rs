@@ -84,7 +84,12 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
             info.skipped_nan_points
         ));
     }
-    for prob in &info.problems {
+    // the files failed or listed in part were reported when the dataset was opened
+    for prob in info
+        .problems
+        .iter()
+        .filter(|q| !ds.failed.contains(q) && !ds.warnings.contains(q))
+    {
         p.warn(prob);
     }
     if info.failed > 0 {

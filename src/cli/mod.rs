@@ -66,13 +66,21 @@ pub fn main() -> i32 {
         Command::Demo(a) => demo::run(a),
     };
     match result {
-        Ok(Outcome::Ok) => 0,
-        Ok(Outcome::Partial) => 1,
+        Ok(Outcome::Ok) if !SOME_FAILED.load(std::sync::atomic::Ordering::Relaxed) => 0,
+        Ok(_) => 1,
         Err(e) => {
             eprintln!("error: {}", lasermix::paths::printable(&report(&e), false));
             2
         }
     }
+}
+
+/// Set when part of the input failed before the command's own work (a recording that could not
+/// be listed): the command runs on the rest and exits 1.
+static SOME_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+pub fn mark_failed() {
+    SOME_FAILED.store(true, std::sync::atomic::Ordering::Relaxed);
 }
 
 /// An error and its causes on one line, each once: a library error prints its cause

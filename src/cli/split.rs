@@ -175,6 +175,16 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
             s.unlabeled.len()
         ));
     }
+    for s in splits.iter().filter(|s| s.labeled.is_empty()) {
+        p.warn(format!(
+            "ratio {}% of the {} {} scans gives 0 labeled scans (floor({} x {} / 100)); use a larger ratio or a larger subset",
+            s.ratio.label(),
+            subset.len(),
+            a.subset.name(),
+            subset.len(),
+            s.ratio.label()
+        ));
+    }
     Ok(Outcome::Ok)
 }
 

@@ -156,6 +156,19 @@ pub enum McapError {
     Write(::mcap::McapError),
 }
 
+impl McapError {
+    /// Where a recording is cut off: the offset of the first top-level record that does not fit
+    /// the file. The complete records before it can still be read.
+    pub fn damage_offset(&self) -> Option<usize> {
+        match self {
+            McapError::RecordCutOff { offset, .. } | McapError::RecordPastEnd { offset, .. } => {
+                Some(*offset)
+            }
+            _ => None,
+        }
+    }
+}
+
 fn corrupt(path: &Path, cause: McapError) -> Error {
     Error::Mcap {
         path: path.to_path_buf(),
@@ -426,18 +439,34 @@ fn for_each_cloud(
     mut visit: impl FnMut(CloudMessage, Encoding, &[u8]) -> Result<bool>,
 ) -> Result<()> {
     let bytes = super::map_file(path)?;
-    let layout = validated(path, &bytes, budget).map_err(|e| corrupt(path, e))?;
+    // a recording cut off (or damaged) at a top-level record is read up to that record: the
+    // complete messages before the damage are visited, then the damage is the error
+    let (layout, end, damage) = match validated(path, &bytes, budget) {
+        Ok(l) => (l, bytes.len(), None),
+        Err(e) => match e.damage_offset() {
+            Some(at) if at > MAGIC.len() && at <= bytes.len() => {
+                let l = validate_layout(&bytes[..at], budget).map_err(|e| corrupt(path, e))?;
+                (std::sync::Arc::new(l), at, Some(e))
+            }
+            _ => return Err(corrupt(path, e)),
+        },
+    };
     let limit = usize::try_from(layout.record_limit).unwrap_or(usize::MAX);
     let read = std::rc::Rc::new(std::cell::Cell::new(0));
     let source = Tracked {
-        buf: &bytes,
+        buf: &bytes[..end],
         pos: read.clone(),
     };
     let options = ::mcap::sans_io::LinearReaderOptions::default().with_record_length_limit(limit);
     let stream = ::mcap::io::MessageReader::new_with_options(source, options);
     let mut counts: std::collections::HashMap<String, usize> = Default::default();
     for msg in stream {
-        let msg = msg.map_err(|e| corrupt(path, parse_error(e, &layout, read.get(), budget)))?;
+        let msg = match msg {
+            Ok(m) => m,
+            // the reader meets the end of the complete records: the damage is the error
+            Err(_) if damage.is_some() => break,
+            Err(e) => return Err(corrupt(path, parse_error(e, &layout, read.get(), budget))),
+        };
         let Some(enc) = encoding_of(&msg.channel) else {
             continue;
         };
@@ -452,10 +481,13 @@ fn for_each_cloud(
         };
         *n += 1;
         if !visit(meta, enc, &msg.data)? {
-            break;
+            return Ok(());
         }
     }
-    Ok(())
+    match damage {
+        Some(e) => Err(corrupt(path, e)),
+        None => Ok(()),
+    }
 }
 
 /// Lists the PointCloud2 messages of a recording under the default budget.
@@ -470,13 +502,26 @@ pub fn list_within(
     topics: &[String],
     max_record_bytes: Option<u64>,
 ) -> Result<Vec<CloudMessage>> {
+    match list_partial(path, topics, max_record_bytes) {
+        (out, None) => Ok(out),
+        (_, Some(e)) => Err(e),
+    }
+}
+
+/// [`list_within`] that keeps what it read: the messages listed before an error (a truncated or
+/// damaged recording), and the error.
+pub fn list_partial(
+    path: &Path,
+    topics: &[String],
+    max_record_bytes: Option<u64>,
+) -> (Vec<CloudMessage>, Option<Error>) {
     let mut out = Vec::new();
     let budget = max_record_bytes.unwrap_or(DEFAULT_MAX_RECORD_BYTES);
-    for_each_cloud(path, topics, budget, |m, _, _| {
+    let r = for_each_cloud(path, topics, budget, |m, _, _| {
         out.push(m);
         Ok(true)
-    })?;
-    Ok(out)
+    });
+    (out, r.err())
 }
 
 fn decode(
@@ -512,14 +557,21 @@ pub fn read_scan_within(
 ) -> Result<(Scan, usize)> {
     let mut found = None;
     let budget = max_record_bytes.unwrap_or(DEFAULT_MAX_RECORD_BYTES);
-    for_each_cloud(path, &[topic.to_string()], budget, |m, enc, data| {
+    let r = for_each_cloud(path, &[topic.to_string()], budget, |m, enc, data| {
         if m.index == index {
             found = Some(decode(path, &m, enc, data, budget)?);
             return Ok(false);
         }
         Ok(true)
-    })?;
-    found.ok_or_else(|| Error::invalid(path, format!("no message {index} on topic {topic}")))
+    });
+    if let Some(f) = found {
+        return Ok(f);
+    }
+    r?;
+    Err(Error::invalid(
+        path,
+        format!("no message {index} on topic {topic}"),
+    ))
 }
 
 /// Writes PointCloud2 messages to a new MCAP file (zstd chunks), one channel per topic.

@@ -1,0 +1,322 @@
+//! Selections and inputs that would give empty or unlabeled results with exit 0 are errors or
+//! loud warnings (issue 11, cases 15 and 17).
+
+mod common;
+use common::{copy_tree, fails_limited, fixture, run, run_limited, s};
+use lasermix::formats::mcap;
+use lasermix::formats::pointcloud2::{from_scan_xyzi, Encoding};
+use std::path::{Path, PathBuf};
+
+fn kitti() -> PathBuf {
+    fixture("semantickitti-tiny")
+}
+
+fn out(d: &tempfile::TempDir) -> String {
+    s(&d.path().join("cache")).to_string()
+}
+
+fn scan(n: usize, z: f32) -> lasermix::scan::Scan {
+    lasermix::scan::Scan {
+        x: (0..n).map(|i| 1.0 + i as f32 * 0.01).collect(),
+        y: vec![2.0; n],
+        z: vec![z; n],
+        intensity: vec![0.1; n],
+        ..Default::default()
+    }
+}
+
+/// An MCAP recording of `count` messages on `topic` (one chunk per message is not promised: the
+/// writer's chunks hold several).
+fn recording(path: &Path, topic: &str, count: usize) {
+    let msgs: Vec<_> = (0..count)
+        .map(|i| {
+            (
+                topic.to_string(),
+                i as u64 + 1,
+                from_scan_xyzi(&scan(200, 0.1 * i as f32), "v", i as i64 + 1),
+            )
+        })
+        .collect();
+    mcap::write(path, Encoding::Cdr, &msgs).unwrap();
+}
+
+#[test]
+fn sequences_that_match_nothing_are_refused_naming_those_found() {
+    let d = tempfile::tempdir().unwrap();
+    let l = fails_limited(
+        &[
+            "convert",
+            s(&kitti()),
+            "--out",
+            &out(&d),
+            "--sequences",
+            "05",
+        ],
+        2,
+        "--sequences: no sequence 05",
+    );
+    assert!(l.stderr.contains("sequences found: 00, 01"), "{}", l.stderr);
+    // some exist, some do not: still refused, naming those that do not
+    fails_limited(
+        &[
+            "convert",
+            s(&kitti()),
+            "--out",
+            &out(&d),
+            "--sequences",
+            "00,07",
+        ],
+        2,
+        "--sequences: no sequence 07",
+    );
+    fails_limited(
+        &[
+            "convert",
+            s(&kitti()),
+            "--out",
+            &out(&d),
+            "--sequences",
+            ",,",
+        ],
+        2,
+        "--sequences names no sequence (sequences in",
+    );
+    // a good selection still works
+    let l = run_limited(&[
+        "convert",
+        s(&kitti()),
+        "--out",
+        &out(&d),
+        "--sequences",
+        "01",
+    ]);
+    assert_eq!(l.code, Some(0), "{l:?}");
+    assert!(l.stdout.contains("converted 3 scans"), "{}", l.stdout);
+}
+
+#[test]
+fn a_list_naming_missing_scans_warns_each_and_exits_1() {
+    let d = tempfile::tempdir().unwrap();
+    let list = d.path().join("l.txt");
+    std::fs::write(&list, "00/000001\n09/000000\n00/000999\n").unwrap();
+    let l = run_limited(&[
+        "convert",
+        s(&kitti()),
+        "--out",
+        &out(&d),
+        "--list",
+        s(&list),
+    ]);
+    assert_eq!(l.code, Some(1), "{l:?}");
+    assert!(l.stderr.contains("09/000000 is not in"), "{}", l.stderr);
+    assert!(l.stderr.contains("00/000999 is not in"), "{}", l.stderr);
+    assert!(
+        l.stderr.contains("2 scans of --list are not in"),
+        "{}",
+        l.stderr
+    );
+    assert!(
+        l.stdout.contains("converted 1 scans"),
+        "the rest is converted: {}",
+        l.stdout
+    );
+}
+
+#[test]
+fn a_list_that_selects_nothing_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let empty = d.path().join("empty.txt");
+    std::fs::write(&empty, "").unwrap();
+    fails_limited(
+        &[
+            "convert",
+            s(&kitti()),
+            "--out",
+            &out(&d),
+            "--list",
+            s(&empty),
+        ],
+        2,
+        "the list names no scan",
+    );
+    let none = d.path().join("none.txt");
+    std::fs::write(&none, "09/000000\n").unwrap();
+    fails_limited(
+        &[
+            "convert",
+            s(&kitti()),
+            "--out",
+            &out(&d),
+            "--list",
+            s(&none),
+        ],
+        2,
+        "selects no scan of",
+    );
+}
+
+#[test]
+fn a_label_dir_no_sequence_has_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    for cmd in [
+        vec![
+            "convert",
+            s(&kitti()),
+            "--out",
+            &out(&d),
+            "--label-dir",
+            "nope",
+        ],
+        vec!["info", s(&kitti()), "--label-dir", "nope"],
+    ] {
+        let l = fails_limited(
+            &cmd,
+            2,
+            "--label-dir \"nope\": no sequence has a nope/ folder",
+        );
+        assert!(
+            l.stderr.contains("label folders found: labels"),
+            "{}",
+            l.stderr
+        );
+    }
+    // a folder that one sequence has is accepted (the others' scans are reported unlabeled)
+    let root = tempfile::tempdir().unwrap();
+    copy_tree(&kitti(), root.path());
+    std::fs::rename(
+        root.path().join("sequences/01/labels"),
+        root.path().join("sequences/01/other"),
+    )
+    .unwrap();
+    let l = run_limited(&["info", s(root.path()), "--label-dir", "other"]);
+    assert_eq!(l.code, Some(0), "{l:?}");
+}
+
+#[test]
+fn dataset_mcap_on_a_folder_without_recordings_is_refused() {
+    fails_limited(
+        &["info", s(&kitti()), "--dataset", "mcap"],
+        2,
+        "--dataset mcap: no .mcap files here",
+    );
+    let d = tempfile::tempdir().unwrap();
+    fails_limited(
+        &[
+            "convert",
+            s(&kitti()),
+            "--dataset",
+            "mcap",
+            "--out",
+            &out(&d),
+        ],
+        2,
+        "no .mcap files here",
+    );
+}
+
+#[test]
+fn a_topic_that_matches_nothing_is_refused_naming_the_topics() {
+    let d = tempfile::tempdir().unwrap();
+    let f = d.path().join("r.mcap");
+    recording(&f, "/lidar", 2);
+    let l = fails_limited(
+        &["convert", s(&f), "--out", &out(&d), "--topic", "/nope"],
+        2,
+        "--topic \"/nope\": no PointCloud2 messages on it",
+    );
+    assert!(
+        l.stderr.contains("PointCloud2 topics found: /lidar"),
+        "{}",
+        l.stderr
+    );
+    let l = run_limited(&["convert", s(&f), "--out", &out(&d), "--topic", "/lidar"]);
+    assert_eq!(l.code, Some(0), "{l:?}");
+    assert!(l.stdout.contains("converted 2 scans"), "{}", l.stdout);
+}
+
+#[test]
+fn a_ratio_giving_no_labeled_scan_warns() {
+    let d = tempfile::tempdir().unwrap();
+    let o = d.path().join("split");
+    let (code, _, err) = run(&[
+        "split",
+        "uniform",
+        s(&kitti()),
+        "--out",
+        s(&o),
+        "--ratios",
+        "1,50",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning: ratio 1% of the 6 train scans gives 0 labeled scans"),
+        "{err}"
+    );
+    assert!(!err.contains("ratio 50%"), "{err}");
+}
+
+#[test]
+fn one_corrupt_recording_in_a_folder_fails_that_file_only() {
+    let d = tempfile::tempdir().unwrap();
+    let folder = d.path().join("rec");
+    std::fs::create_dir(&folder).unwrap();
+    recording(&folder.join("a.mcap"), "/lidar", 2);
+    std::fs::write(folder.join("b.mcap"), b"not an mcap file at all").unwrap();
+    recording(&folder.join("c.mcap"), "/lidar", 1);
+    let l = run_limited(&["info", s(&folder), "--json"]);
+    assert_eq!(l.code, Some(1), "{l:?}");
+    assert!(l.stderr.contains("b.mcap: corrupt MCAP"), "{}", l.stderr);
+    let v: serde_json::Value = serde_json::from_str(&l.stdout).unwrap();
+    assert_eq!(v["scans"], 3, "{v}");
+    let o = d.path().join("cache");
+    let l = run_limited(&["convert", s(&folder), "--out", s(&o)]);
+    assert_eq!(l.code, Some(1), "{l:?}");
+    assert!(l.stderr.contains("b.mcap: corrupt MCAP"), "{}", l.stderr);
+    assert!(l.stdout.contains("converted 3 scans"), "{}", l.stdout);
+}
+
+#[test]
+fn a_truncated_recording_keeps_its_complete_messages_with_a_warning() {
+    let d = tempfile::tempdir().unwrap();
+    let full = d.path().join("full.mcap");
+    // uncompressed chunks of a small size: several chunks, so that a cut leaves complete ones
+    let msgs: Vec<_> = (0..6)
+        .map(|i| {
+            (
+                "/lidar".to_string(),
+                i as u64 + 1,
+                from_scan_xyzi(&scan(20_000, 0.1 * i as f32), "v", i as i64 + 1),
+            )
+        })
+        .collect();
+    mcap::write_compressed(&full, Encoding::Cdr, None, &msgs).unwrap();
+    let all = mcap::list(&full, &[]).unwrap().len();
+    assert_eq!(all, 6);
+    let bytes = std::fs::read(&full).unwrap();
+    let cut = d.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).unwrap();
+    let (kept, err) = mcap::list_partial(&cut, &[], None);
+    let err = err.expect("the damage is reported");
+    assert!(!kept.is_empty() && kept.len() < 6, "kept {}", kept.len());
+    assert!(err.to_string().contains("at offset"), "{err}");
+    let l = run_limited(&["info", s(&cut), "--json"]);
+    assert_eq!(l.code, Some(0), "{l:?}");
+    assert!(l.stderr.contains("warning: "), "{}", l.stderr);
+    assert!(
+        l.stderr
+            .contains("cut.mcap: corrupt MCAP: record at offset"),
+        "{}",
+        l.stderr
+    );
+    assert!(
+        l.stderr.contains(&format!(
+            "listed the {} complete PointCloud2 messages",
+            kept.len()
+        )),
+        "{}",
+        l.stderr
+    );
+    let v: serde_json::Value = serde_json::from_str(&l.stdout).unwrap();
+    assert_eq!(v["scans"], kept.len(), "{v}");
+    assert_eq!(v["failed"], 0, "every kept message reads: {v}");
+}

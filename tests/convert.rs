@@ -491,7 +491,8 @@ fn list_and_sequences_choose_the_scans() {
         "--no-voxel",
         "--json",
     ]);
-    assert_eq!(code, 0, "{err}");
+    // a list naming a scan that is not there: warned of, the rest converted, exit 1 (issue 11)
+    assert_eq!(code, 1, "{err}");
     assert!(err.contains("99/000000 is not in"), "{err}");
     let v: serde_json::Value = serde_json::from_str(&out_json).unwrap();
     assert_eq!(v["done"], 2);

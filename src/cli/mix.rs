@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct MixArgs {
-    /// Dataset root (not needed with --cache)
-    #[arg(required_unless_present = "cache")]
+    /// Dataset root (not given with --cache)
+    #[arg(required_unless_present = "cache", conflicts_with = "cache")]
     pub root: Option<PathBuf>,
     #[command(flatten)]
     pub dataset: DatasetOpts,
@@ -43,19 +43,29 @@ pub struct MixArgs {
     )]
     pub areas: Vec<usize>,
     /// Inclination range DOWN,UP in degrees (preset: -25,3; nuScenes -30,10)
-    #[arg(long, value_name = "DOWN,UP", allow_hyphen_values = true)]
+    #[arg(
+        long,
+        value_name = "DOWN,UP",
+        allow_hyphen_values = true,
+        conflicts_with = "cache"
+    )]
     pub pitch: Option<Pitch>,
     /// Azimuth sectors of lasermix-grid (1 to 360)
     #[arg(long, default_value_t = 2, value_parser = count(1..=360))]
     pub azimuth_areas: usize,
     /// PolarMix: class indices (1..C) that are rotate-pasted (default: the vehicle and human classes)
-    #[arg(long, value_delimiter = ',', value_parser = clap::value_parser!(u8).range(1..))]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_parser = clap::value_parser!(u8).range(1..),
+        conflicts_with = "cache"
+    )]
     pub polarmix_classes: Vec<u8>,
     /// Seed of the pairing, the numbers of areas and the random baselines (same seed, same bytes)
     #[arg(long, default_value_t = 1205)]
     pub seed: u64,
     /// Labels of the unlabeled scans (prediction .label files); without it they are the ignore class
-    #[arg(long)]
+    #[arg(long, conflicts_with = "cache")]
     pub pseudo_labels: Option<PathBuf>,
     /// Write output 1 of each pair only
     #[arg(long)]
@@ -75,6 +85,12 @@ pub struct MixArgs {
     /// Replace lasermix's previous outputs in OUT (only those; anything else there is refused)
     #[arg(long)]
     pub overwrite: bool,
+}
+
+fn strategy_name(s: StrategyArg) -> String {
+    use clap::ValueEnum;
+    s.to_possible_value()
+        .map_or_else(|| format!("{s:?}"), |v| v.get_name().to_string())
 }
 
 fn entry_id(e: &Entry) -> String {
@@ -150,7 +166,21 @@ fn pitch(a: &MixArgs, kind: lasermix::dataset::Kind) -> (f64, f64) {
         .map_or_else(|| lasermix::presets::pitch(kind), |p| (p.down, p.up))
 }
 
+/// The strategies that have a range-view form (`mix --cache`).
+const CACHE_STRATEGIES: [StrategyArg; 4] = [
+    StrategyArg::Lasermix,
+    StrategyArg::LasermixGrid,
+    StrategyArg::Cutmix,
+    StrategyArg::Cutout,
+];
+
 pub fn run(a: MixArgs) -> anyhow::Result<Outcome> {
+    if a.cache.is_some() && !CACHE_STRATEGIES.contains(&a.strategy) {
+        bail!(
+            "--strategy {} has no range-view form: --cache supports lasermix, lasermix-grid, cutmix and cutout",
+            strategy_name(a.strategy)
+        );
+    }
     guard(&a)?;
     match &a.cache {
         Some(cache) => run_cache(&a, cache),

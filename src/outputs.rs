@@ -35,7 +35,8 @@ fn plain(s: &str) -> bool {
 }
 
 /// `mix`: `sequences/00/{velodyne,labels,ring}/NNNNNN.*`, `scans/NNNNNN/*.npy` (with `--cache`),
-/// `preview/*.png`, `mix.jsonl` and the label configuration it copies.
+/// its `manifest.json` and scan folders' `meta.json`, marker and stamps, `preview/*.png`,
+/// `mix.jsonl` and the label configuration it copies.
 pub const MIX: Layout = Layout {
     command: "mix",
     tops: &[
@@ -43,16 +44,24 @@ pub const MIX: Layout = Layout {
         "scans",
         "preview",
         "mix.jsonl",
+        "manifest.json",
         crate::labels::OWN_CONFIG,
     ],
     file: |p| match p {
-        ["mix.jsonl"] => true,
+        ["mix.jsonl" | "manifest.json"] => true,
         [n] => *n == crate::labels::OWN_CONFIG,
         ["preview", n] => n.ends_with(".png"),
         ["sequences", "00", "velodyne", n] => digits(n, &[".bin"]),
         ["sequences", "00", "labels", n] => digits(n, &[".label"]),
         ["sequences", "00", "ring", n] => digits(n, &[".ring"]),
-        ["scans", d, n] => digits(d, &[""]) && n.ends_with(".npy"),
+        ["scans", d, n] => {
+            digits(d, &[""])
+                && (n.ends_with(".npy")
+                    || matches!(
+                        *n,
+                        "meta.json" | crate::paths::MARKER | crate::cache::sources::SOURCES_FILE
+                    ))
+        }
         _ => false,
     },
 };
@@ -227,7 +236,9 @@ fn foreign(layout: &Layout, out: &Path) -> Result<Option<String>> {
         if parts.len() == 1 && hidden_own(layout, &parts[0]) {
             continue;
         }
-        let owned = if layout.command == "convert" && parts[0] == "scans" && parts.len() > 1 {
+        // convert's scan folders, and those of `mix --cache`
+        let marked_scans = matches!(layout.command, "convert" | "mix");
+        let owned = if marked_scans && parts[0] == "scans" && parts.len() > 1 {
             // a folder carrying lasermix's scan marker (`special` for folders)
             *special
                 && std::fs::symlink_metadata(out.join(parts.join("/"))).is_ok_and(|m| m.is_dir())

@@ -307,6 +307,8 @@ fn finish(
 }
 
 fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
+    use lasermix::cache::manifest as mf;
+    use mix::range::{self as rv, Rect};
     let p = Printer {
         json: a.json,
         quiet: a.quiet,
@@ -321,31 +323,86 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     let ignore = cache_r.ignore_index();
     let ids = pair_ids(a)?;
     lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::MIX)?;
+    // the output is a cache of range images only: the input's parameters without the voxels
+    let mut params = cache_r.params().clone();
+    params.voxel = None;
+    let fp = mf::fingerprint(&params);
+    let name = strategy_name(a.strategy);
     let start = std::time::Instant::now();
     let mut records = Vec::new();
+    let mut entries = Vec::new();
     let mut failed = 0;
     for (k, (ea, eb, n, unl)) in ids.iter().enumerate() {
         let (ia, ib) = (entry_id(ea), entry_id(eb));
         let res = (|| -> anyhow::Result<()> {
-            let ra = mix::range::read(&cache_r.scan(&ia)?)?;
-            let mut rb = mix::range::read(&cache_r.scan(&ib)?)?;
+            let ra = rv::read(&cache_r.scan(&ia)?)?;
+            let mut rb = rv::read(&cache_r.scan(&ib)?)?;
             if *unl {
                 rb.label = None;
             }
             let mut rng = Rng::derive(a.seed, lasermix::rng::Stream::MixPair, k as u64);
-            let n = n.unwrap_or_else(|| a.areas[rng.below(a.areas.len() as u64) as usize]);
-            let (o1, o2) = mix::range::mix_rows(&ra, &rb, n, ignore)?;
+            let (h, w) = (ra.height, ra.width);
+            let draw_n = |rng: &mut Rng| {
+                n.unwrap_or_else(|| a.areas[rng.below(a.areas.len() as u64) as usize])
+            };
+            let (o1, o2, extra) = match a.strategy {
+                StrategyArg::Lasermix => {
+                    let n = draw_n(&mut rng);
+                    let (o1, o2) = rv::mix_rows(&ra, &rb, n, ignore)?;
+                    (
+                        o1,
+                        o2,
+                        serde_json::json!({"n": n, "band_edges": rv::band_edges(h, n)}),
+                    )
+                }
+                StrategyArg::LasermixGrid => {
+                    let n = draw_n(&mut rng);
+                    let (o1, o2) = rv::mix_grid(&ra, &rb, n, a.azimuth_areas, ignore)?;
+                    (
+                        o1,
+                        o2,
+                        serde_json::json!({
+                            "n": n, "band_edges": rv::band_edges(h, n),
+                            "azimuth_areas": a.azimuth_areas,
+                            "column_edges": rv::band_edges(w, a.azimuth_areas),
+                        }),
+                    )
+                }
+                StrategyArg::Cutmix | StrategyArg::Cutout => {
+                    if (h, w) != (rb.height, rb.width) {
+                        bail!(
+                            "range image sizes differ: {h}x{w} and {}x{}",
+                            rb.height,
+                            rb.width
+                        );
+                    }
+                    let rect = Rect::draw(h, w, &mut rng);
+                    let (o1, o2) = if a.strategy == StrategyArg::Cutmix {
+                        rv::cutmix(&ra, &rb, rect, ignore)?
+                    } else {
+                        (rv::cutout(&ra, rect, ignore), rv::cutout(&rb, rect, ignore))
+                    };
+                    (o1, o2, serde_json::json!({"box": rect}))
+                }
+                _ => bail!("--strategy {name} has no range-view form"),
+            };
             for (o, img) in [o1, o2]
                 .iter()
                 .enumerate()
                 .take(if a.first_only { 1 } else { 2 })
             {
-                let id = format!("{:06}", 2 * k + o);
-                mix::range::write(&a.out.join("scans").join(&id), img)?;
-                records.push(serde_json::json!({
-                    "output": id, "pair": k, "a": ia, "b": ib, "strategy": "lasermix-range", "n": n,
-                    "band_edges": mix::range::band_edges(img.height, n), "seed": a.seed,
-                }));
+                let index = 2 * k + o;
+                let id = format!("{index:06}");
+                let entry = write_scan(&a.out, &id, index, img, &fp)?;
+                entries.push(entry);
+                let mut r = serde_json::json!({
+                    "output": id, "pair": k, "a": ia, "b": ib,
+                    "strategy": format!("{name}-range"), "seed": a.seed,
+                });
+                if let (Some(r), Some(e)) = (r.as_object_mut(), extra.as_object()) {
+                    r.extend(e.clone());
+                }
+                records.push(r);
             }
             Ok(())
         })();
@@ -354,7 +411,51 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             p.warn(format!("pair {k}: {e:#}"));
         }
     }
+    let manifest = mf::Manifest {
+        tool: "lasermix".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        root: cache.display().to_string(),
+        params,
+        fingerprint: fp,
+        scans: entries,
+        failed: Vec::new(),
+        labels: cache_r.manifest().labels.clone(),
+    };
+    mf::write_manifest(&mf::manifest_path(&a.out, None), &manifest)?;
     let text: String = records.iter().map(|r| format!("{r}\n")).collect();
     lasermix::atomic::write(&a.out.join("mix.jsonl"), text.as_bytes())?;
     finish(&p, &a.out, records.len(), ids.len(), failed, start)
+}
+
+/// Writes output `id` as a cache scan folder `OUT/scans/<id>` (marked, `meta.json` last).
+fn write_scan(
+    out: &Path,
+    id: &str,
+    index: usize,
+    img: &mix::range::CachedRange,
+    fp: &str,
+) -> anyhow::Result<lasermix::cache::manifest::ScanEntry> {
+    use lasermix::cache::writer::ScanWriter;
+    // a one-part id: its folder is `scans/<id>` (the nuScenes rule of `paths::scan_dir`)
+    let mut w = ScanWriter::begin(out, lasermix::dataset::Kind::NuScenes, id)?;
+    let (h, wd) = (img.height, img.width);
+    w.array("range.npy", &[5, h, wd], &img.range)?;
+    if let Some(l) = &img.label {
+        w.array("range_label.npy", &[h, wd], l)?;
+    }
+    let filled = mix::range::filled_pixels(img);
+    let entry = lasermix::cache::manifest::ScanEntry {
+        id: id.to_string(),
+        sequence: "00".into(),
+        frame: index,
+        dir: w.rel.clone(),
+        sources: Vec::new(),
+        points: filled,
+        filled_pixels: Some(filled),
+        occupied_voxels: None,
+        labeled: img.label.is_some(),
+        dropped_points: 0,
+    };
+    w.finish(fp, &entry, &[])?;
+    Ok(entry)
 }

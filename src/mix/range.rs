@@ -92,6 +92,146 @@ pub fn mix_rows(
     Ok((o1, o2))
 }
 
+/// A rectangle of pixels: rows `row0..row0 + rows`, columns `col0..col0 + cols`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Rect {
+    pub row0: usize,
+    pub rows: usize,
+    pub col0: usize,
+    pub cols: usize,
+}
+
+impl Rect {
+    /// The box of range-view CutMix/Cutout on an `h`×`w` image: half the height and half the
+    /// width (at least one pixel each), its top-left corner uniform over the positions that keep
+    /// it inside the image (row first, then column, from `rng`).
+    pub fn draw(h: usize, w: usize, rng: &mut crate::rng::Rng) -> Rect {
+        let rows = (h / 2).max(1).min(h);
+        let cols = (w / 2).max(1).min(w);
+        let row0 = rng.below((h - rows + 1) as u64) as usize;
+        let col0 = rng.below((w - cols + 1) as u64) as usize;
+        Rect {
+            row0,
+            rows,
+            col0,
+            cols,
+        }
+    }
+    pub fn contains(&self, row: usize, col: usize) -> bool {
+        (self.row0..self.row0 + self.rows).contains(&row)
+            && (self.col0..self.col0 + self.cols).contains(&col)
+    }
+}
+
+fn check_sizes(a: &CachedRange, b: &CachedRange) -> Result<()> {
+    if (a.height, a.width) != (b.height, b.width) {
+        return Err(Error::Mismatch {
+            what: "range image sizes",
+            left: format!("{}x{}", a.height, a.width),
+            right: format!("{}x{}", b.height, b.width),
+        });
+    }
+    Ok(())
+}
+
+/// Mixes A and B pixel by pixel: output 1 takes B where `from_b(row, col)`, A elsewhere; output 2
+/// the complement. `ignore` fills the labels of a scan without them.
+pub fn mix_mask(
+    a: &CachedRange,
+    b: &CachedRange,
+    ignore: u8,
+    from_b: impl Fn(usize, usize) -> bool,
+) -> Result<(CachedRange, CachedRange)> {
+    check_sizes(a, b)?;
+    let (h, w) = (a.height, a.width);
+    let mut o1 = a.clone();
+    let mut o2 = b.clone();
+    let la = a.label.clone().unwrap_or_else(|| vec![ignore; h * w]);
+    let lb = b.label.clone().unwrap_or_else(|| vec![ignore; h * w]);
+    let (mut l1, mut l2) = (la.clone(), lb.clone());
+    for row in 0..h {
+        for col in 0..w {
+            if from_b(row, col) {
+                let p = row * w + col;
+                for c in 0..5 {
+                    let s = c * h * w + p;
+                    o1.range[s] = b.range[s];
+                    o2.range[s] = a.range[s];
+                }
+                l1[p] = lb[p];
+                l2[p] = la[p];
+            }
+        }
+    }
+    let any_labels = a.label.is_some() || b.label.is_some();
+    o1.label = any_labels.then_some(l1);
+    o2.label = any_labels.then_some(l2);
+    Ok((o1, o2))
+}
+
+/// The checkerboard of range-view LaserMix-grid: `n` row bands ([`band_edges`]) × `sectors`
+/// column sectors (`band_edges(W, sectors)`); output 1 takes A where band + sector is even, B
+/// where it is odd; output 2 the complement.
+pub fn mix_grid(
+    a: &CachedRange,
+    b: &CachedRange,
+    n: usize,
+    sectors: usize,
+    ignore: u8,
+) -> Result<(CachedRange, CachedRange)> {
+    let band = index_of(&band_edges(a.height, n), a.height);
+    let sector = index_of(&band_edges(a.width, sectors), a.width);
+    mix_mask(a, b, ignore, |r, c| (band[r] + sector[c]) % 2 == 1)
+}
+
+/// Range-view CutMix: output 1 = A with `rect` taken from B, output 2 = B with `rect` from A.
+pub fn cutmix(
+    a: &CachedRange,
+    b: &CachedRange,
+    rect: Rect,
+    ignore: u8,
+) -> Result<(CachedRange, CachedRange)> {
+    mix_mask(a, b, ignore, |r, c| rect.contains(r, c))
+}
+
+/// Range-view Cutout: `img` with `rect` emptied as convert writes empty pixels (every channel −1,
+/// label `ignore`).
+pub fn cutout(img: &CachedRange, rect: Rect, ignore: u8) -> CachedRange {
+    let (h, w) = (img.height, img.width);
+    let mut o = img.clone();
+    for row in rect.row0..(rect.row0 + rect.rows).min(h) {
+        for col in rect.col0..(rect.col0 + rect.cols).min(w) {
+            let p = row * w + col;
+            for c in 0..5 {
+                o.range[c * h * w + p] = -1.0;
+            }
+            if let Some(l) = &mut o.label {
+                l[p] = ignore;
+            }
+        }
+    }
+    o
+}
+
+/// For every index `0..len`, the part of `edges` it falls in.
+fn index_of(edges: &[usize], len: usize) -> Vec<usize> {
+    let mut out = vec![0; len];
+    for (k, w) in edges.windows(2).enumerate() {
+        for v in &mut out[w[0]..w[1]] {
+            *v = k;
+        }
+    }
+    out
+}
+
+/// The pixels of `img` that hold a point (range ≥ 0).
+pub fn filled_pixels(img: &CachedRange) -> usize {
+    img.range[..img.height * img.width]
+        .iter()
+        .filter(|&&r| r >= 0.0)
+        .count()
+}
+
 /// Writes a mixed range image in convert's cache layout.
 pub fn write(dir: &Path, img: &CachedRange) -> Result<()> {
     npy::write(

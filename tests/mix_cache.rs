@@ -1,0 +1,251 @@
+//! `mix --cache`: the range-view forms of lasermix, lasermix-grid, cutmix and cutout, the refusals,
+//! and the output read back as a cache.
+
+mod common;
+use common::{run, s};
+use lasermix::cache::reader::{Cache, CachedScan};
+use lasermix::mix::range::{self as rv, CachedRange};
+use std::path::{Path, PathBuf};
+
+const H: usize = 64;
+const W: usize = 2048;
+
+fn convert(d: &Path) -> PathBuf {
+    let cache = d.join("cache");
+    let (code, _, err) = run(&[
+        "convert",
+        s(&common::fixture("semantickitti-tiny")),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    std::fs::write(d.join("pairs.txt"), "00/000000 01/000001 3\n").unwrap();
+    cache
+}
+
+fn read(dir: PathBuf) -> CachedRange {
+    rv::read(&CachedScan { dir }).unwrap()
+}
+
+/// Mixes the fixture pair with `extra` arguments; returns A, B, outputs 1 and 2, the record of
+/// output 1 and OUT.
+fn mix(
+    extra: &[&str],
+) -> (
+    tempfile::TempDir,
+    [CachedRange; 4],
+    serde_json::Value,
+    PathBuf,
+) {
+    let d = tempfile::tempdir().unwrap();
+    let cache = convert(d.path());
+    let out = d.path().join("out");
+    let pairs = d.path().join("pairs.txt");
+    let mut args = vec![
+        "mix",
+        "--cache",
+        s(&cache),
+        "--pairs",
+        s(&pairs),
+        "--out",
+        s(&out),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let imgs = [
+        read(cache.join("scans/00/000000")),
+        read(cache.join("scans/01/000001")),
+        read(out.join("scans/000000")),
+        read(out.join("scans/000001")),
+    ];
+    let jsonl = std::fs::read_to_string(out.join("mix.jsonl")).unwrap();
+    let rec: serde_json::Value = serde_json::from_str(jsonl.lines().next().unwrap()).unwrap();
+    (d, imgs, rec, out)
+}
+
+/// Pixel (row, col) of `img`: its 5 channels and its label.
+fn px(img: &CachedRange, row: usize, col: usize) -> ([f32; 5], u8) {
+    let p = row * W + col;
+    let ch = std::array::from_fn(|c| img.range[c * H * W + p]);
+    (ch, img.label.as_ref().unwrap()[p])
+}
+
+/// Every pixel of output 1 is B's where `from_b`, A's elsewhere; output 2 the complement.
+fn check(imgs: &[CachedRange; 4], from_b: impl Fn(usize, usize) -> bool) {
+    let [a, b, o1, o2] = imgs;
+    let mut n_b = 0;
+    for row in 0..H {
+        for col in 0..W {
+            let fb = from_b(row, col);
+            n_b += fb as usize;
+            let (s1, s2) = if fb { (b, a) } else { (a, b) };
+            assert_eq!(
+                px(o1, row, col),
+                px(s1, row, col),
+                "output 1 ({row}, {col})"
+            );
+            assert_eq!(
+                px(o2, row, col),
+                px(s2, row, col),
+                "output 2 ({row}, {col})"
+            );
+        }
+    }
+    assert!(n_b > 0 && n_b < H * W, "both scans contribute");
+}
+
+fn rect(rec: &serde_json::Value) -> rv::Rect {
+    let b = &rec["box"];
+    let g = |k: &str| b[k].as_u64().unwrap() as usize;
+    rv::Rect {
+        row0: g("row0"),
+        rows: g("rows"),
+        col0: g("col0"),
+        cols: g("cols"),
+    }
+}
+
+#[test]
+fn lasermix_takes_row_bands() {
+    let (_d, imgs, rec, out) = mix(&[]);
+    assert_eq!(rec["strategy"], "lasermix-range");
+    assert_eq!(rec["band_edges"], serde_json::json!([0, 21, 42, 64]));
+    check(&imgs, |r, _| (21..42).contains(&r));
+    // the output is a cache: the reader opens it and finds both outputs
+    let c = Cache::open(&out).unwrap();
+    let ids: Vec<&str> = c.manifest().scans.iter().map(|e| e.id.as_str()).collect();
+    assert_eq!(ids, ["000000", "000001"]);
+    assert_eq!(c.manifest().scans[1].dir, "scans/000001");
+    assert!(c.params().range.is_some() && c.params().voxel.is_none());
+    let back = rv::read(&c.scan("000001").unwrap()).unwrap();
+    assert_eq!(back, imgs[3]);
+    assert!(out.join("scans/000000/meta.json").is_file());
+    assert!(out.join("scans/000000/.lasermix-scan").is_file());
+}
+
+#[test]
+fn lasermix_grid_is_a_checkerboard() {
+    let (_d, imgs, rec, _out) = mix(&["--strategy", "lasermix-grid", "--azimuth-areas", "4"]);
+    assert_eq!(rec["strategy"], "lasermix-grid-range");
+    assert_eq!(rec["azimuth_areas"], 4);
+    assert_eq!(
+        rec["column_edges"],
+        serde_json::json!([0, 512, 1024, 1536, 2048])
+    );
+    let band = |r: usize| [21, 42, 64].iter().position(|&e| r < e).unwrap();
+    check(&imgs, |r, c| (band(r) + c / 512) % 2 == 1);
+}
+
+#[test]
+fn cutmix_pastes_a_half_box_of_b() {
+    let (_d, imgs, rec, _out) = mix(&["--strategy", "cutmix", "--seed", "7"]);
+    assert_eq!(rec["strategy"], "cutmix-range");
+    let r = rect(&rec);
+    assert_eq!((r.rows, r.cols), (H / 2, W / 2));
+    assert!(r.row0 + r.rows <= H && r.col0 + r.cols <= W);
+    check(&imgs, |row, col| r.contains(row, col));
+}
+
+#[test]
+fn cutout_empties_the_box_in_both() {
+    let (_d, imgs, rec, _out) = mix(&["--strategy", "cutout"]);
+    assert_eq!(rec["strategy"], "cutout-range");
+    let r = rect(&rec);
+    let [a, b, o1, o2] = &imgs;
+    let ignore = 0;
+    for row in 0..H {
+        for col in 0..W {
+            for (src, o) in [(a, o1), (b, o2)] {
+                if r.contains(row, col) {
+                    assert_eq!(px(o, row, col), ([-1.0; 5], ignore), "({row}, {col})");
+                } else {
+                    assert_eq!(px(o, row, col), px(src, row, col), "({row}, {col})");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_box_other_seed_other_box() {
+    let (_d1, _, r1, _) = mix(&["--strategy", "cutmix", "--seed", "3"]);
+    let (_d2, _, r2, _) = mix(&["--strategy", "cutmix", "--seed", "3"]);
+    assert_eq!(r1["box"], r2["box"]);
+    let boxes: std::collections::HashSet<String> = (0..6)
+        .map(|seed| {
+            let (_d, _, r, _) = mix(&["--strategy", "cutout", "--seed", &seed.to_string()]);
+            r["box"].to_string()
+        })
+        .collect();
+    assert!(boxes.len() > 1, "{boxes:?}");
+}
+
+#[test]
+fn overwrite_replaces_a_cache_output() {
+    let (_d, _, _, out) = mix(&[]);
+    let cache = out.parent().unwrap().join("cache");
+    let pairs = out.parent().unwrap().join("pairs.txt");
+    let (code, _, err) = run(&[
+        "mix",
+        "--cache",
+        s(&cache),
+        "--pairs",
+        s(&pairs),
+        "--out",
+        s(&out),
+        "--quiet",
+        "--strategy",
+        "cutmix",
+        "--overwrite",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(Cache::open(&out).is_ok());
+}
+
+#[test]
+fn refusals_exit_2_before_reading() {
+    let d = tempfile::tempdir().unwrap();
+    // the cache does not exist: a refusal must come before it is read
+    let cache = d.path().join("no-cache");
+    let out = d.path().join("out");
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(&pairs, "a b\n").unwrap();
+    let base = [
+        "mix",
+        "--cache",
+        s(&cache),
+        "--pairs",
+        s(&pairs),
+        "--out",
+        s(&out),
+    ];
+    for strategy in ["mixup", "mix3d", "polarmix"] {
+        let mut args = base.to_vec();
+        args.extend(["--strategy", strategy]);
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{strategy}: {err}");
+        assert!(
+            err.contains(strategy) && err.contains("lasermix-grid"),
+            "{err}"
+        );
+        assert!(err.contains("cutmix") && err.contains("cutout"), "{err}");
+    }
+    let root = s(d.path());
+    for extra in [
+        vec!["--pitch", "-25,3"],
+        vec!["--pseudo-labels", root],
+        vec!["--polarmix-classes", "1,2"],
+        vec![root],
+    ] {
+        let mut args = base.to_vec();
+        args.extend(extra.iter().copied());
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains("--cache"), "{extra:?}: {err}");
+    }
+    assert!(!out.exists());
+}

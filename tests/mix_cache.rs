@@ -111,7 +111,10 @@ fn rect(rec: &serde_json::Value) -> rv::Rect {
 
 #[test]
 fn lasermix_takes_row_bands() {
-    let (_d, imgs, rec, out) = mix(&[]);
+    let (_d, imgs, rec, out) = mix(&["--preview", "1"]);
+    for f in ["000000_source.png", "000000_range.png", "000001_source.png"] {
+        assert!(out.join("preview").join(f).is_file(), "{f}");
+    }
     assert_eq!(rec["strategy"], "lasermix-range");
     assert_eq!(rec["band_edges"], serde_json::json!([0, 21, 42, 64]));
     check(&imgs, |r, _| (21..42).contains(&r));

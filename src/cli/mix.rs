@@ -394,6 +394,9 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
                 let index = 2 * k + o;
                 let id = format!("{index:06}");
                 let entry = write_scan(&a.out, &id, index, img, &fp)?;
+                if k < a.preview {
+                    write_cache_preview(&a.out, &id, img, &ra)?;
+                }
                 entries.push(entry);
                 let mut r = serde_json::json!({
                     "output": id, "pair": k, "a": ia, "b": ib,
@@ -458,4 +461,37 @@ fn write_scan(
     };
     w.finish(fp, &entry, &[])?;
     Ok(entry)
+}
+
+/// The previews of a range-view output: `OUT/preview/<id>_source.png` (pixels equal to A's
+/// orange, the others blue, empty black) and `<id>_range.png` (depth, as convert draws it).
+fn write_cache_preview(
+    out: &Path,
+    id: &str,
+    img: &mix::range::CachedRange,
+    a: &mix::range::CachedRange,
+) -> anyhow::Result<()> {
+    use lasermix::render::{range_rgb, repeat_rows, write_rgb};
+    let (h, w) = (img.height, img.width);
+    let dir = out.join("preview");
+    std::fs::create_dir_all(&dir).with_context(|| dir.display().to_string())?;
+    let rows = lasermix::render::range_view::row_repeat(h);
+    let source: Vec<u8> = (0..h * w)
+        .flat_map(|p| {
+            let same = (0..5).all(|c| img.range[c * h * w + p] == a.range[c * h * w + p]);
+            if img.range[p] < 0.0 {
+                [0, 0, 0]
+            } else if same {
+                [255, 150, 40]
+            } else {
+                [60, 120, 255]
+            }
+        })
+        .collect();
+    let depth = range_rgb(&img.range[..h * w], 50.0);
+    for (name, rgb) in [("source", source), ("range", depth)] {
+        let path = dir.join(format!("{id}_{name}.png"));
+        write_rgb(&path, w, h * rows, &repeat_rows(&rgb, w, rows))?;
+    }
+    Ok(())
 }

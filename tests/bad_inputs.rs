@@ -122,7 +122,23 @@ fn truncated_mcap() {
     let d = tempfile::tempdir().unwrap();
     let p = d.path().join("truncated.mcap");
     std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
-    assert_fails(&["info", s(&p)], "truncated.mcap", "corrupt MCAP");
+    // cut inside its only chunk (the real recording) the file fails; cut after the chunk (the small
+    // generated one, whose summary is the second half) its complete message is kept with a warning
+    // (tests/selections.rs pins both rules); either way the file and the damage are named
+    let (code, _, err) = run(&["info", s(&p)]);
+    assert!(
+        err.contains("truncated.mcap") && err.contains("corrupt MCAP"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "panic: {err}");
+    if code == 0 {
+        assert!(
+            err.contains("complete PointCloud2 messages before the damage"),
+            "{err}"
+        );
+    } else {
+        assert_eq!(code, 2, "{err}");
+    }
 }
 
 #[test]

@@ -364,25 +364,6 @@ fn check_chunk_contents(offset: u64, body: &[u8], budget: u64) -> Result<(), Mca
     })
 }
 
-/// [`validate_layout`] once per file, size, modification time and budget in this process:
-/// listing a recording and then reading its scans one by one checks it once.
-fn validated(path: &Path, bytes: &[u8], budget: u64) -> Result<std::sync::Arc<Layout>, McapError> {
-    use std::sync::{Arc, Mutex, OnceLock};
-    type Key = (PathBuf, u64, Option<std::time::SystemTime>, u64);
-    static DONE: OnceLock<Mutex<std::collections::HashMap<Key, Arc<Layout>>>> = OnceLock::new();
-    let mtime = std::fs::metadata(path).and_then(|m| m.modified()).ok();
-    let key = (path.to_path_buf(), bytes.len() as u64, mtime, budget);
-    let done = DONE.get_or_init(Default::default);
-    if let Some(l) = done.lock().ok().and_then(|m| m.get(&key).cloned()) {
-        return Ok(l);
-    }
-    let layout = Arc::new(validate_layout(bytes, budget)?);
-    if let Ok(mut m) = done.lock() {
-        m.insert(key, layout.clone());
-    }
-    Ok(layout)
-}
-
 /// Reads `buf` and counts how far, so that an error of the parser can name the chunk it was in.
 struct Tracked<'a> {
     buf: &'a [u8],
@@ -441,12 +422,13 @@ fn for_each_cloud(
     let bytes = super::map_file(path)?;
     // a recording cut off (or damaged) at a top-level record is read up to that record: the
     // complete messages before the damage are visited, then the damage is the error
-    let (layout, end, damage) = match validated(path, &bytes, budget) {
+    // (checked on every read, never memoised: a file's size and timestamp do not prove its bytes)
+    let (layout, end, damage) = match validate_layout(&bytes, budget) {
         Ok(l) => (l, bytes.len(), None),
         Err(e) => match e.damage_offset() {
             Some(at) if at > MAGIC.len() && at <= bytes.len() => {
                 let l = validate_layout(&bytes[..at], budget).map_err(|e| corrupt(path, e))?;
-                (std::sync::Arc::new(l), at, Some(e))
+                (l, at, Some(e))
             }
             _ => return Err(corrupt(path, e)),
         },

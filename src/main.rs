@@ -1,5 +1,5 @@
-//! The `lasermix` binary: parses arguments (the [`cli`] module, which alone uses clap) and
-//! dispatches to the `lasermix` library.
+//! The `lasermix` binary: parses arguments (the [`cli`] module, the one place that knows the
+//! argument parser) and dispatches to the `lasermix` library.
 
 mod cli;
 

@@ -163,69 +163,10 @@ pub fn read_manifest(path: &Path) -> Result<Manifest> {
 /// Joins the shard manifests of `cache` into `manifest.json`: all N shards must be there and agree
 /// on root and parameters.
 pub fn merge(cache: &Path) -> Result<Manifest> {
-    let mut shards: Vec<(usize, usize, PathBuf)> = Vec::new();
-    for e in std::fs::read_dir(cache).map_err(|e| Error::io(cache, e))? {
-        let p = e.map_err(|e| Error::io(cache, e))?.path();
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        if let Some(rest) = name
-            .strip_prefix("manifest.shard-")
-            .and_then(|r| r.strip_suffix(".json"))
-        {
-            if let Some((i, n)) = rest.split_once("-of-") {
-                if let (Ok(i), Ok(n)) = (i.parse(), n.parse()) {
-                    shards.push((i, n, p));
-                }
-            }
-        }
-    }
-    if shards.is_empty() {
-        return Err(Error::invalid(
-            cache,
-            "no manifest.shard-I-of-N.json files to merge",
-        ));
-    }
-    shards.sort();
-    // N comes from file names: compared with the files found, never allocated from
-    let n = shards[0].1;
-    let complete =
-        shards.len() == n && shards.iter().enumerate().all(|(k, s)| s.0 == k && s.1 == n);
-    if !complete {
-        let found: Vec<String> = shards.iter().map(|s| format!("{}/{}", s.0, s.1)).collect();
-        // N comes from a file name: the missing shards are listed lazily, at most 20 of them
-        let missing: Vec<String> = if shards.iter().all(|s| s.1 == n) {
-            let mut v: Vec<String> = (0..n)
-                .filter(|k| !shards.iter().any(|s| s.0 == *k))
-                .take(21)
-                .map(|k| format!("{k}/{n}"))
-                .collect();
-            if v.len() > 20 {
-                v[20] = "…".into();
-            }
-            v
-        } else {
-            Vec::new()
-        };
-        let missing = if missing.is_empty() {
-            String::new()
-        } else {
-            format!(
-                "; missing: shard {} (manifest.shard-I-of-{n}.json; rerun those shards)",
-                missing.join(", ")
-            )
-        };
-        return Err(Error::invalid(
-            cache,
-            format!(
-                "the shard manifests do not make one complete set of {n} (found shard {}){missing}",
-                found.join(", ")
-            ),
-        ));
-    }
+    let shards = crate::shard::complete_set(cache, "manifest", "json")?;
     let mut merged: Option<Manifest> = None;
-    for (i, _, p) in &shards {
+    for (shard, p) in &shards {
+        let i = shard.index;
         let m = read_manifest(p)?;
         match &mut merged {
             None => merged = Some(m),

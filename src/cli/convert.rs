@@ -1,4 +1,4 @@
-//! `lasermix convert` and `lasermix merge`: cache range images and voxel grids; join shard manifests.
+//! `lasermix convert`: cache range images and voxel grids.
 
 use super::values::{
     byte_size, check_range_budget, count, shard, Fov, Grid, RangeSize, RowsArg, VoxelBounds,
@@ -82,15 +82,6 @@ pub struct ConvertArgs {
     /// Replace a cache of other parameters in CACHE (only those; anything else there is refused)
     #[arg(long)]
     pub overwrite: bool,
-}
-
-#[derive(clap::Args, Debug)]
-pub struct MergeArgs {
-    /// Cache directory holding manifest.shard-I-of-N.json files
-    pub cache: PathBuf,
-    /// Print a JSON summary
-    #[arg(long)]
-    pub json: bool,
 }
 
 /// Checks the sizes given before any dataset is opened: a `--range` whose image would need more
@@ -345,26 +336,4 @@ fn guard(a: &ConvertArgs, spec: &ConvertSpec, kind: lasermix::dataset::Kind) -> 
     lasermix::outputs::check_disjoint(&a.out, &[&a.dataset.root])?;
     let fp = lasermix::cache::manifest::fingerprint(&spec.params(kind));
     Ok(lasermix::outputs::check_cache(&a.out, &fp, a.overwrite)?)
-}
-
-pub fn run_merge(a: MergeArgs) -> anyhow::Result<Outcome> {
-    let p = Printer {
-        json: a.json,
-        quiet: false,
-    };
-    let m = lasermix::cache::manifest::merge(&a.cache)?;
-    // the scans the shards' runs failed, as convert's own summary lists them
-    let failures: Vec<serde_json::Value> = m
-        .failed
-        .iter()
-        .map(|f| serde_json::json!({"item": format!("scan {}", f.id), "error": f.error}))
-        .collect();
-    p.emit_json(&serde_json::json!({"scans": m.scans.len(), "failed": m.failed.len(), "failures": failures}))?;
-    p.line(format!(
-        "merged {} scans ({} failed) into {}",
-        m.scans.len(),
-        m.failed.len(),
-        a.cache.join("manifest.json").display()
-    ));
-    Ok(Outcome::Ok)
 }

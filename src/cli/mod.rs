@@ -9,6 +9,7 @@ mod convert;
 mod demo;
 mod eval;
 mod info;
+mod merge;
 mod mix;
 mod split;
 mod stats;
@@ -38,8 +39,8 @@ pub enum Command {
     Info(info::InfoArgs),
     /// Cache range images and cylindrical voxel grids as .npy files
     Convert(convert::ConvertArgs),
-    /// Join the manifests of sharded conversions into one
-    Merge(convert::MergeArgs),
+    /// Join the outputs of the shards of a job array (found by their file names) into one
+    Merge(merge::MergeArgs),
     /// Materialise LaserMix pairs and the mixing baselines
     Mix(mix::MixArgs),
     /// Semi-supervised splits: uniform, sequential, check, import
@@ -111,7 +112,7 @@ pub fn main() -> i32 {
     let result = match cli.command {
         Command::Info(a) => info::run(a),
         Command::Convert(a) => convert::run(a),
-        Command::Merge(a) => convert::run_merge(a),
+        Command::Merge(a) => merge::run(a),
         Command::Mix(a) => mix::run(a),
         Command::Split(a) => split::run(a),
         Command::Stats(a) => stats::run(a),

@@ -1,0 +1,81 @@
+//! `lasermix merge DIR`: find out what the shards of a job array wrote into DIR and join them
+//! exactly. Each kind of sharded output names its shard files `STEM.shard-I-of-N.EXT`
+//! ([`lasermix::shard::file_name`]); the first kind whose files DIR holds is merged, after
+//! [`lasermix::shard::complete_set`] has checked that all N are there.
+
+use super::{Outcome, Printer};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct MergeArgs {
+    /// The folder the shards wrote into: a convert cache (manifest.shard-I-of-N.json)
+    pub dir: PathBuf,
+    /// Print a JSON summary
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What a folder of shard outputs holds, told by the names of its shard files.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Holds {
+    /// a `convert` cache: `manifest.shard-I-of-N.json`
+    Cache,
+}
+
+/// The kinds of shard output, with the stem and extension of their shard files.
+const KINDS: &[(Holds, &str, &str)] = &[(Holds::Cache, "manifest", "json")];
+
+fn detect(dir: &Path) -> anyhow::Result<Holds> {
+    let names: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| lasermix::error::Error::io(dir, e))?
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    for (holds, stem, ext) in KINDS {
+        let prefix = format!("{stem}.shard-");
+        let suffix = format!(".{ext}");
+        if names
+            .iter()
+            .any(|n| n.starts_with(&prefix) && n.ends_with(&suffix))
+        {
+            return Ok(*holds);
+        }
+    }
+    let looked: Vec<String> = KINDS
+        .iter()
+        .map(|(_, stem, ext)| format!("{stem}.shard-I-of-N.{ext}"))
+        .collect();
+    anyhow::bail!(
+        "{}: no shard outputs to merge (looked for {})",
+        dir.display(),
+        looked.join(", ")
+    )
+}
+
+pub fn run(a: MergeArgs) -> anyhow::Result<Outcome> {
+    let p = Printer {
+        json: a.json,
+        quiet: false,
+    };
+    match detect(&a.dir)? {
+        Holds::Cache => merge_cache(&p, &a.dir),
+    }
+}
+
+fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
+    let m = lasermix::cache::manifest::merge(cache)?;
+    // the scans the shards' runs failed, as convert's own summary lists them
+    let failures: Vec<serde_json::Value> = m
+        .failed
+        .iter()
+        .map(|f| serde_json::json!({"item": format!("scan {}", f.id), "error": f.error}))
+        .collect();
+    p.emit_json(&serde_json::json!({"merged": "cache", "scans": m.scans.len(), "failed": m.failed.len(), "failures": failures}))?;
+    p.line(format!(
+        "merged {} scans ({} failed) into {}",
+        m.scans.len(),
+        m.failed.len(),
+        cache.join("manifest.json").display()
+    ));
+    Ok(Outcome::Ok)
+}

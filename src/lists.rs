@@ -75,9 +75,21 @@ pub struct Resolver<'a> {
     by_sample: HashMap<&'a str, usize>,
 }
 
+thread_local! {
+    static MAPS_BUILT: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
+
+/// How many times this thread has built a dataset's look-up maps ([`Resolver::new`]): a command
+/// resolving K entries should build them once, not K times (a 1 % SemanticKITTI split has ~400
+/// pairs over ~19k scans; maps per pair cost ~10⁹ inserts). Tests read it; nothing else does.
+pub fn maps_built() -> usize {
+    MAPS_BUILT.with(|c| c.get())
+}
+
 impl<'a> Resolver<'a> {
     /// Builds the id and sample-token maps of `ds`.
     pub fn new(ds: &'a Dataset) -> Self {
+        MAPS_BUILT.with(|c| c.set(c.get() + 1));
         Resolver {
             by_id: ds.index_by_id(),
             by_sample: ds
@@ -104,6 +116,19 @@ impl<'a> Resolver<'a> {
                 .copied(),
         }
     }
+}
+
+/// Resolves pairs of entries against `ds` with one [`Resolver`]: the k-th result is the k-th
+/// pair's two scan indices, `None` where either scan is missing (so pair k keeps its number).
+pub fn resolve_pairs<'e>(
+    ds: &Dataset,
+    pairs: impl IntoIterator<Item = (&'e Entry, &'e Entry)>,
+) -> Vec<Option<(usize, usize)>> {
+    let r = Resolver::new(ds);
+    pairs
+        .into_iter()
+        .map(|(a, b)| Some((r.find(a)?, r.find(b)?)))
+        .collect()
 }
 
 /// Resolves entries against `ds`: ids and KITTI paths by scan id, tokens by sample_data token

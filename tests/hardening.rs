@@ -341,3 +341,53 @@ fn a_non_utf8_out_works_for_every_command() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("out-demo-"), "{out}");
 }
+
+/// Case 20: `mix` resolves every pair against maps of the dataset built once, not once per pair
+/// (≈10⁹ inserts for a 1 % SemanticKITTI split). The maps are counted where they are built
+/// (`lists::maps_built`, per thread); resolving 1 pair or 60 pairs builds them once. Before the
+/// fix mix resolved each entry of each pair on its own (`lists::resolve` per entry): 2 builds
+/// per pair, 120 for 60 pairs.
+#[test]
+fn pairs_are_resolved_against_maps_built_once() {
+    use lasermix::lists::{maps_built, resolve_pairs, Entry};
+    let root = fixture("semantickitti-tiny");
+    let ds = lasermix::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let ids: Vec<String> = ds.scans.iter().map(|s| s.id.clone()).collect();
+    assert!(ids.len() >= 2, "the fixture has several scans");
+    let pairs: Vec<(Entry, Entry)> = (0..60)
+        .map(|k| {
+            let a = &ids[k % ids.len()];
+            let b = &ids[(k * 7 + 1) % ids.len()];
+            // both spellings users write: lasermix ids and LaserMix's KITTI paths
+            let (seq, frame) = b.split_once('/').unwrap();
+            (
+                Entry::Id(a.clone()),
+                lasermix::lists::parse_line(&format!(
+                    "/dataset/sequences/train/{seq}/velodyne/{frame}.bin"
+                )),
+            )
+        })
+        .chain(std::iter::once((
+            Entry::Id("99/000000".into()),
+            Entry::Id(ids[0].clone()),
+        )))
+        .collect();
+    for n in [1, pairs.len()] {
+        let before = maps_built();
+        let found = resolve_pairs(&ds, pairs[..n].iter().map(|(a, b)| (a, b)));
+        assert_eq!(maps_built() - before, 1, "{n} pairs built the maps once");
+        assert_eq!(found.len(), n);
+        for (k, f) in found.iter().enumerate() {
+            if k == 60 {
+                assert_eq!(
+                    *f, None,
+                    "a pair with a scan not in the dataset resolves to none"
+                );
+            } else {
+                let (ia, ib) = f.expect("both scans are in the dataset");
+                assert_eq!(ds.scans[ia].id, ids[k % ids.len()]);
+                assert_eq!(ds.scans[ib].id, ids[(k * 7 + 1) % ids.len()]);
+            }
+        }
+    }
+}

@@ -274,14 +274,15 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     let label_space = label_space(a, &ds)?;
     let ids = pair_ids(a)?;
     lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::MIX)?;
-    // the maps are built once for all pairs; pair k is always the k-th pair written, so a pair
-    // whose scan is missing fails alone and every other pair keeps its number and bytes
-    let resolver = lists::Resolver::new(&ds);
+    // the maps are built once for all pairs (`lists::resolve_pairs`); pair k is always the k-th
+    // pair written, so a pair whose scan is missing fails alone and every other pair keeps its
+    // number and bytes
+    let found = lists::resolve_pairs(&ds, ids.iter().map(|(ea, eb, _, _)| (ea, eb)));
     let mut pairs = Vec::new();
     let mut missing = 0;
-    for (k, (ea, eb, n, unl)) in ids.iter().enumerate() {
-        match (resolver.find(ea), resolver.find(eb)) {
-            (Some(ia), Some(ib)) => pairs.push((
+    for (k, ((ea, eb, n, unl), f)) in ids.iter().zip(found).enumerate() {
+        match f {
+            Some((ia, ib)) => pairs.push((
                 k,
                 Pair {
                     a: ia,
@@ -290,7 +291,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
                     b_unlabeled: *unl,
                 },
             )),
-            _ => {
+            None => {
                 missing += 1;
                 p.fail(
                     format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)),

@@ -100,6 +100,24 @@ pub fn convert_scan(
                 "--rows ring needs a ring column, and this scan has none",
             ));
         }
+        if rs.rows == Rows::Ring {
+            // a ring beyond the image's rows would be clamped onto its edge row, silently
+            // stacking beams there: refused instead
+            if let Some(&top) = scan.ring.as_deref().and_then(|r| r.iter().max()) {
+                if usize::from(top) >= rs.height {
+                    return Err(Error::invalid(
+                        r.points_path(),
+                        format!(
+                            "ring {top} does not fit a range image of {} rows (--rows ring needs \
+                             one row per beam: give --range with at least {} rows, or the \
+                             sensor's --sensor preset)",
+                            rs.height,
+                            u32::from(top) + 1
+                        ),
+                    ));
+                }
+            }
+        }
         let img = project(scan, rs);
         let (h, w) = (rs.height, rs.width);
         folder.array("range.npy", &[5, h, w], &img.channels(scan))?;

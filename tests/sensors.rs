@@ -220,6 +220,51 @@ fn ring_rows_follow_each_sensors_ring_order() {
     }
 }
 
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut files = Vec::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            files.extend(walk(&p));
+        } else {
+            files.push(p);
+        }
+    }
+    files
+}
+
+/// `--rows ring` with fewer rows than the recording has beams fails the scan with the ring and
+/// the rows named (exit 1), rather than clamping the rings beyond the image onto its bottom row
+/// (before: 48 of the 64 Ouster beams stacked in row 15, exit 0).
+#[test]
+fn ring_rows_beyond_the_range_image_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let os = recording(d.path(), "os1-64", 1, 3);
+    let out = d.path().join("too-few-rows");
+    let (code, _, err) = run(&[
+        "convert",
+        s(&os),
+        "--out",
+        s(&out),
+        "--rows",
+        "ring",
+        "--sensor",
+        "vlp16",
+        "--no-voxel",
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("ring 63 does not fit a range image of 16 rows") && err.contains("64 rows"),
+        "{err}"
+    );
+    let written: Vec<_> = walk(&out.join("scans"));
+    assert!(
+        written.is_empty(),
+        "no array is written for a failed scan: {written:?}"
+    );
+}
+
 #[test]
 fn info_reports_each_sensor_of_a_folder_of_recordings() {
     let d = tempfile::tempdir().unwrap();

@@ -315,6 +315,8 @@ fn info_reports_each_sensor_of_a_folder_of_recordings() {
         stdout.contains("os1-64/ouster/points") && stdout.contains("matches vlp16"),
         "{stdout}"
     );
+    // the beams of the two sensors are not folded into one line beside the per-sensor list
+    assert!(!stdout.lines().any(|l| l.starts_with("beams:")), "{stdout}");
     let (code, _, err) = run(&["convert", s(&folder), "--out", s(&d.path().join("c"))]);
     assert_eq!(code, 2, "{err}");
     assert!(

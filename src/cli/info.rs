@@ -81,7 +81,8 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
             inc.percentile_resolution_deg / 2.0
         ));
     }
-    if let Some(b) = &info.beams {
+    // beams of several sensors folded together mean nothing: each sensor's are listed below
+    if let Some(b) = info.beams.as_ref().filter(|_| info.sensors.len() <= 1) {
         let count = b.count.map_or("unknown".to_string(), |c| {
             format!("{c} (from {})", b.source)
         });

@@ -9,7 +9,9 @@
 
 use super::fields::Encoding;
 use super::mcap::McapError;
-use super::mcap_layout::{checked_chunk, le_u64, Placed, MAGIC, OP_CHUNK, OP_MESSAGE};
+use super::mcap_layout::{
+    checked_chunk, le_u64, top_level_record, Placed, MAGIC, OP_CHUNK, OP_MESSAGE,
+};
 
 /// Where a message lies in its recording, and what its record said when the recording was listed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -50,36 +52,11 @@ fn top_record(bytes: &[u8], offset: u64, opcode: u8, budget: u64) -> Result<&[u8
         Ok(p) if p >= MAGIC.len() && p <= bytes.len() => p,
         _ => return Err(moved),
     };
-    let rest = bytes.len() - pos;
-    if rest < 9 {
-        return Err(McapError::RecordCutOff {
-            offset: pos,
-            left: rest,
-        });
-    }
-    let op = bytes[pos];
-    let len = le_u64(bytes, pos + 1);
-    let available = (rest - 9) as u64;
-    if len > available {
-        return Err(McapError::RecordPastEnd {
-            offset: pos,
-            opcode: op,
-            len,
-            available,
-        });
-    }
-    if len > budget {
-        return Err(McapError::RecordOverBudget {
-            offset: pos,
-            opcode: op,
-            len,
-            budget,
-        });
-    }
+    let (op, body) = top_level_record(bytes, pos, budget)?;
     if op != opcode {
         return Err(moved);
     }
-    Ok(&bytes[pos + 9..pos + 9 + len as usize])
+    Ok(body)
 }
 
 /// The body of the record starting at byte `at` of a chunk's checked records, None when no record

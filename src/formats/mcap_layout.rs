@@ -93,6 +93,43 @@ fn place_in_chunk(chunk: u64, records: &[u8], out: &mut Vec<Placed>) {
     }
 }
 
+/// The opcode and body of the top-level record at byte `pos` (past the leading magic, before
+/// the end of `bytes`): its 9-byte header must be there, and its body must fit both the file and
+/// `budget`.
+pub(crate) fn top_level_record(
+    bytes: &[u8],
+    pos: usize,
+    budget: u64,
+) -> Result<(u8, &[u8]), McapError> {
+    let rest = bytes.len() - pos;
+    if rest < 9 {
+        return Err(McapError::RecordCutOff {
+            offset: pos,
+            left: rest,
+        });
+    }
+    let op = bytes[pos];
+    let len = le_u64(bytes, pos + 1);
+    let available = (rest - 9) as u64;
+    if len > available {
+        return Err(McapError::RecordPastEnd {
+            offset: pos,
+            opcode: op,
+            len,
+            available,
+        });
+    }
+    if len > budget {
+        return Err(McapError::RecordOverBudget {
+            offset: pos,
+            opcode: op,
+            len,
+            budget,
+        });
+    }
+    Ok((op, &bytes[pos + 9..pos + 9 + len as usize]))
+}
+
 /// Walks the top-level records of `bytes` without decompressing anything: every record must fit
 /// the file and the budget, and every chunk's declared sizes must fit its record, the budget and
 /// the compression-ratio bound. A file without the MCAP magic is left to the parser's own error.
@@ -114,32 +151,7 @@ pub(crate) fn validate_layout(bytes: &[u8], budget: u64) -> Result<Layout, McapE
         if rest == MAGIC.len() && &bytes[pos..] == MAGIC {
             break;
         }
-        if rest < 9 {
-            return Err(McapError::RecordCutOff {
-                offset: pos,
-                left: rest,
-            });
-        }
-        let op = bytes[pos];
-        let body_len = le_u64(bytes, pos + 1);
-        let avail = (rest - 9) as u64;
-        if body_len > avail {
-            return Err(McapError::RecordPastEnd {
-                offset: pos,
-                opcode: op,
-                len: body_len,
-                available: avail,
-            });
-        }
-        if body_len > budget {
-            return Err(McapError::RecordOverBudget {
-                offset: pos,
-                opcode: op,
-                len: body_len,
-                budget,
-            });
-        }
-        let body = &bytes[pos + 9..pos + 9 + body_len as usize];
+        let (op, body) = top_level_record(bytes, pos, budget)?;
         if op == OP_CHUNK {
             let (span, records) = checked_chunk(pos as u64, body, budget)?;
             if data_section {
@@ -157,7 +169,7 @@ pub(crate) fn validate_layout(bytes: &[u8], budget: u64) -> Result<Layout, McapE
             }
             data_section &= op != OP_DATA_END;
         }
-        pos += 9 + body_len as usize;
+        pos += 9 + body.len();
     }
     // A record inside a chunk is no larger than its chunk's uncompressed bytes; any other record
     // no larger than the file.

@@ -497,18 +497,8 @@ impl LabelMap {
     /// RangeNet++-style loaders read for class weights): for every raw id of the learning map,
     /// its share of `counts` (raw semantic id → points), 0 for an id not counted.
     pub fn to_yaml_with_content(&self, counts: &BTreeMap<u32, u64>) -> String {
-        let total: u64 = counts.values().sum();
         let mut y = self.to_yaml();
-        y.push_str("content: # share of the points written, by raw id\n");
-        for id in self.learning_map.keys() {
-            let n = counts.get(id).copied().unwrap_or(0);
-            let share = if total == 0 {
-                0.0
-            } else {
-                n as f64 / total as f64
-            };
-            y.push_str(&format!("  {id}: {share:?}\n"));
-        }
+        y.push_str(&content_yaml(self.learning_map.keys().copied(), counts));
         y
     }
 
@@ -547,6 +537,23 @@ impl LabelMap {
             .cloned()
             .unwrap_or_else(|| "?".into())
     }
+}
+
+/// The `content` section of a label configuration: for each raw id of `ids`, its share of the
+/// points counted in `counts` (exact integer counts, so shards' counts summed give the same text).
+pub fn content_yaml(ids: impl IntoIterator<Item = u32>, counts: &BTreeMap<u32, u64>) -> String {
+    let total: u64 = counts.values().sum();
+    let mut y = String::from("content: # share of the points written, by raw id\n");
+    for id in ids {
+        let n = counts.get(&id).copied().unwrap_or(0);
+        let share = if total == 0 {
+            0.0
+        } else {
+            n as f64 / total as f64
+        };
+        y.push_str(&format!("  {id}: {share:?}\n"));
+    }
+    y
 }
 
 #[cfg(test)]

@@ -5,6 +5,8 @@
 //! non-empty output unless `overwrite` is given; with it, it removes lasermix's own previous
 //! outputs there — as [`Layout`] defines them for each command — and refuses to remove anything
 //! else, naming it. An empty or missing output is created, and checked once to be writable.
+//! [`prepare_shard`] is the same for one shard of a run whose shards share the output: the other
+//! shards' outputs are accepted, and `overwrite` removes only this shard's.
 //! [`check_cache`] is `convert`'s variant: a cache of the same parameters is resumed, one of other
 //! parameters is refused unless `overwrite`; it only checks, and [`ready_cache`] writes. Every
 //! command checks everything it can before it calls [`prepare`] or [`ready_cache`], so a command
@@ -38,7 +40,8 @@ fn plain(s: &str) -> bool {
 
 /// `mix`: `sequences/00/{velodyne,labels,ring}/NNNNNN.*`, `scans/NNNNNN/*.npy` (with `--cache`),
 /// its `manifest.json` and scan folders' `meta.json`, marker and stamps, `preview/*.png`,
-/// `mix.jsonl` and the label configuration it copies.
+/// `mix.jsonl` and the label configuration it copies; a shard's `mix.shard-I-of-N.jsonl`, its
+/// record `mix.shard-I-of-N.json` and (with `--cache`) `manifest.shard-I-of-N.json`.
 pub const MIX: Layout = Layout {
     command: "mix",
     tops: &[
@@ -48,9 +51,13 @@ pub const MIX: Layout = Layout {
         "mix.jsonl",
         "manifest.json",
         crate::labels::OWN_CONFIG,
+        "mix.shard-*",
+        "manifest.shard-*",
     ],
     file: |p| match p {
         ["mix.jsonl" | "manifest.json"] => true,
+        [n] if n.starts_with("mix.shard-") => n.ends_with(".json") || n.ends_with(".jsonl"),
+        [n] if n.starts_with("manifest.shard-") => n.ends_with(".json"),
         [n] => *n == crate::labels::OWN_CONFIG,
         ["preview", n] => n.ends_with(".png"),
         ["sequences", "00", "velodyne", n] => digits(n, &[".bin"]),
@@ -249,8 +256,9 @@ fn top_owned(layout: &Layout, name: &str) -> bool {
     })
 }
 
+/// The write probe, and the writers' lock files ([`crate::cache::lock`]), which stay in place.
 fn hidden_own(_layout: &Layout, name: &str) -> bool {
-    name == ".lasermix-write-test"
+    name == ".lasermix-write-test" || crate::cache::lock::is_lock_file(name)
 }
 
 /// Every file under `dir` (relative parts), symlinks counted as files.
@@ -354,6 +362,16 @@ fn create_writable(out: &Path) -> Result<()> {
 /// writable; a folder holding files is refused unless `overwrite`, and with it lasermix's previous
 /// outputs of that command are removed — anything else there is refused, named, and left alone.
 pub fn prepare(out: &Path, overwrite: bool, layout: &Layout) -> Result<()> {
+    if check(out, overwrite, layout)? {
+        remove_own(layout, out)?;
+    }
+    create_writable(out)
+}
+
+/// [`prepare`]'s refusals, without writing anything: Ok(true) when `overwrite` will remove
+/// lasermix's previous outputs there. A command that locks `out` before it writes calls this
+/// first, then creates the folder, locks it, and calls [`prepare`].
+pub fn check(out: &Path, overwrite: bool, layout: &Layout) -> Result<bool> {
     match std::fs::symlink_metadata(out) {
         Ok(m) if !m.is_dir() && !out.is_dir() => {
             return Err(Error::invalid(out, "exists and is not a folder"));
@@ -377,11 +395,83 @@ pub fn prepare(out: &Path, overwrite: bool, layout: &Layout) -> Result<()> {
                     ),
                 ));
             }
-            remove_own(layout, out)?;
+            Ok(true)
         }
-        _ => {}
+        _ => Ok(false),
+    }
+}
+
+/// [`prepare`] for one shard of a run whose shards share `out` (on one host or many): the other
+/// shards' outputs may be there. `mine` tells the files of this shard (relative parts, temporary
+/// names stripped; a marked scan folder by its folder's parts). A file that is not one of
+/// `layout`'s outputs is refused, named; files of this shard are refused unless `overwrite`, and
+/// with it exactly those are removed — never another shard's.
+pub fn prepare_shard(
+    out: &Path,
+    overwrite: bool,
+    layout: &Layout,
+    mine: &dyn Fn(&[&str]) -> bool,
+) -> Result<()> {
+    for (parts, marked) in check_shard(out, overwrite, layout, mine)? {
+        let path = out.join(parts.join("/"));
+        if marked {
+            crate::paths::remove_scan_dir(out, &path)?;
+        } else {
+            match std::fs::remove_file(&path) {
+                // another shard, rerun at the same time, removed a file of the whole set first
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                r => r.map_err(|e| Error::io(&path, e))?,
+            }
+        }
     }
     create_writable(out)
+}
+
+/// [`prepare_shard`]'s refusals, without writing anything: the files of this shard that
+/// `overwrite` will remove (and whether each is a marked scan folder).
+pub fn check_shard(
+    out: &Path,
+    overwrite: bool,
+    layout: &Layout,
+    mine: &dyn Fn(&[&str]) -> bool,
+) -> Result<Vec<(Vec<String>, bool)>> {
+    match std::fs::symlink_metadata(out) {
+        Ok(m) if !m.is_dir() && !out.is_dir() => {
+            return Err(Error::invalid(out, "exists and is not a folder"))
+        }
+        Ok(_) => {}
+        Err(_) => return Ok(Vec::new()),
+    }
+    if let Some(f) = foreign(layout, out)? {
+        return Err(Error::invalid(
+            out,
+            format!(
+                "{f} is not an output of lasermix {}: shards share their --out only with the other shards of their run (move it away or choose another --out)",
+                layout.command
+            ),
+        ));
+    }
+    let mut all = Vec::new();
+    files(out, &mut Vec::new(), &mut all)?;
+    let own: Vec<(Vec<String>, bool)> = all
+        .into_iter()
+        .filter(|(parts, _)| {
+            let mut v: Vec<&str> = parts.iter().map(String::as_str).collect();
+            let last = v.len() - 1;
+            v[last] = untemp(v[last]);
+            !(v.len() == 1 && hidden_own(layout, v[0])) && mine(&v)
+        })
+        .collect();
+    if let (Some((first, _)), false) = (own.first(), overwrite) {
+        return Err(Error::invalid(
+            out,
+            format!(
+                "holds outputs of this shard from an earlier run ({}); pass --overwrite to replace them (only this shard's), or choose another --out",
+                first.join("/")
+            ),
+        ));
+    }
+    Ok(own)
 }
 
 /// The fingerprints of the manifests in `cache` (`manifest.json` and the shard manifests), or,

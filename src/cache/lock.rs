@@ -1,12 +1,16 @@
-//! The writers' locks of a cache: advisory `flock(2)` locks (through `libc`, as std's
-//! `File::try_lock` needs Rust 1.89 and this crate supports 1.85), released by the kernel when the
-//! process ends however it ends, so a killed run never leaves a cache locked.
+//! The writers' locks of a cache (and of any output folder that shards share, e.g. `mix`'s OUT):
+//! advisory `flock(2)` locks (through `libc`, as std's `File::try_lock` needs Rust 1.89 and this
+//! crate supports 1.85), released by the kernel when the process ends however it ends, so a killed
+//! run never leaves a folder locked.
 //!
-//! - An unsharded `convert` holds `CACHE/.lasermix.lock` exclusively.
-//! - A `--shard I/N` run holds `CACHE/.lasermix.lock` shared and `CACHE/.lasermix.shard-I-of-N.lock`
+//! - An unsharded writer (`convert`, `mix`) holds `DIR/.lasermix.lock` exclusively.
+//! - A `--shard I/N` run holds `DIR/.lasermix.lock` shared and `DIR/.lasermix.shard-I-of-N.lock`
 //!   exclusively, so shards of one set share a folder, while an unsharded run and a shard (or the same
 //!   shard twice) exclude each other. A shard also refuses while a shard of another count N is live
-//!   (their scans overlap).
+//!   (their items overlap).
+//!
+//! [`lock`] is `convert`'s; [`lock_as`] takes the same locks for another command ([`Writers`]
+//! names it in the messages).
 //!
 //! The holder of an exclusive lock writes `pid P@HOST since TIME` into its lock file after locking
 //! (and empties it when it ends), so that a refused writer can name it. Lock files stay in place:
@@ -37,6 +41,31 @@ fn parse_shard_lock(name: &str) -> Option<(usize, usize)> {
     let (i, n) = rest.split_once("-of-")?;
     Some((i.parse().ok()?, n.parse().ok()?))
 }
+
+/// Who takes a folder's locks, as a refused writer's message names them.
+#[derive(Clone, Copy, Debug)]
+pub struct Writers {
+    /// the command (`convert`, `mix`)
+    pub command: &'static str,
+    /// what the folder is (`cache`, `output folder`)
+    pub folder: &'static str,
+    /// what two writers would do to each other
+    pub harm: &'static str,
+}
+
+/// `convert`'s writers of a cache.
+pub const CONVERT: Writers = Writers {
+    command: "convert",
+    folder: "cache",
+    harm: "would delete each other's scans",
+};
+
+/// `mix`'s writers of an output folder (its shards share one).
+pub const MIX: Writers = Writers {
+    command: "mix",
+    folder: "output folder",
+    harm: "would overwrite each other's outputs",
+};
 
 /// The locks a writer holds; released when dropped (or when the process dies).
 pub struct CacheLock {
@@ -125,10 +154,13 @@ fn live_shards(cache: &Path, skip: Option<(usize, usize)>) -> Vec<(usize, usize,
     out
 }
 
-fn refuse(cache: &Path, what: String) -> Error {
+fn refuse(cache: &Path, w: &Writers, what: String) -> Error {
     Error::invalid(
         cache,
-        format!("{what}; two writers of one cache would delete each other's scans, so this run stops (wait for it to end, or give each writer its own --shard I/N)"),
+        format!(
+            "{what}; two writers of one {} {}, so this run stops (wait for it to end, or give each writer its own --shard I/N)",
+            w.folder, w.harm
+        ),
     )
 }
 
@@ -145,9 +177,14 @@ fn name_self(f: &mut File, path: &Path) -> Result<()> {
     .map_err(|e| Error::io(path, e))
 }
 
-/// Locks `cache` for an unsharded writer (`shard` None) or for shard (I, N); refuses, naming the
-/// holder, when another writer holds a conflicting lock.
+/// Locks `cache` for an unsharded `convert` (`shard` None) or for shard (I, N); refuses, naming
+/// the holder, when another writer holds a conflicting lock.
 pub fn lock(cache: &Path, shard: Option<(usize, usize)>) -> Result<CacheLock> {
+    lock_as(cache, shard, &CONVERT)
+}
+
+/// [`lock`] for the writers `w` of folder `dir`.
+pub fn lock_as(cache: &Path, shard: Option<(usize, usize)>, w: &Writers) -> Result<CacheLock> {
     let main_path = cache.join(LOCK_FILE);
     let main = open(&main_path)?;
     match shard {
@@ -157,8 +194,11 @@ pub fn lock(cache: &Path, shard: Option<(usize, usize)>) -> Result<CacheLock> {
                 if shards.is_empty() {
                     return Err(refuse(
                         cache,
+                        w,
                         format!(
-                            "another lasermix convert is writing to this cache: {} (lock {})",
+                            "another lasermix {} is writing to this {}: {} (lock {})",
+                            w.command,
+                            w.folder,
                             holder(&main_path),
                             main_path.display()
                         ),
@@ -170,8 +210,11 @@ pub fn lock(cache: &Path, shard: Option<(usize, usize)>) -> Result<CacheLock> {
                     .collect();
                 return Err(refuse(
                     cache,
+                    w,
                     format!(
-                        "sharded lasermix converts are writing to this cache ({})",
+                        "sharded lasermix {} runs are writing to this {} ({})",
+                        w.command,
+                        w.folder,
                         list.join("; ")
                     ),
                 ));
@@ -187,8 +230,11 @@ pub fn lock(cache: &Path, shard: Option<(usize, usize)>) -> Result<CacheLock> {
             if !try_lock(&main, &main_path, true)? {
                 return Err(refuse(
                     cache,
+                    w,
                     format!(
-                        "an unsharded lasermix convert is writing to this cache: {} (lock {})",
+                        "an unsharded lasermix {} is writing to this {}: {} (lock {})",
+                        w.command,
+                        w.folder,
                         holder(&main_path),
                         main_path.display()
                     ),
@@ -199,8 +245,11 @@ pub fn lock(cache: &Path, shard: Option<(usize, usize)>) -> Result<CacheLock> {
             if !try_lock(&own, &shard_path, false)? {
                 return Err(refuse(
                     cache,
+                    w,
                     format!(
-                        "shard {i}/{n} is already being converted into this cache: {} (lock {})",
+                        "shard {i}/{n} is already being written into this {} by lasermix {}: {} (lock {})",
+                        w.folder,
+                        w.command,
                         holder(&shard_path),
                         shard_path.display()
                     ),
@@ -214,8 +263,10 @@ pub fn lock(cache: &Path, shard: Option<(usize, usize)>) -> Result<CacheLock> {
             if !other.is_empty() {
                 return Err(refuse(
                     cache,
+                    w,
                     format!(
-                        "shards of another count are writing to this cache, and their scans overlap shard {i}/{n}'s ({})",
+                        "shards of another count are writing to this {}, and their items overlap shard {i}/{n}'s ({})",
+                        w.folder,
                         other.join("; ")
                     ),
                 ));

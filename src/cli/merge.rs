@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct MergeArgs {
-    /// The folder the shards wrote into: a convert cache (manifest.shard-I-of-N.json)
+    /// The folder the shards wrote into: a convert cache (manifest.shard-I-of-N.json) or a mix
+    /// OUT (mix.shard-I-of-N.jsonl)
     pub dir: PathBuf,
     /// Print a JSON summary
     #[arg(long)]
@@ -20,10 +21,16 @@ pub struct MergeArgs {
 enum Holds {
     /// a `convert` cache: `manifest.shard-I-of-N.json`
     Cache,
+    /// `mix` outputs: `mix.shard-I-of-N.jsonl` (with `--cache` also the shards' manifests)
+    Mix,
 }
 
 /// The kinds of shard output, with the stem and extension of their shard files.
-const KINDS: &[(Holds, &str, &str)] = &[(Holds::Cache, "manifest", "json")];
+/// `mix --cache` shards also write manifests: mix comes before the cache.
+const KINDS: &[(Holds, &str, &str)] = &[
+    (Holds::Mix, "mix", "jsonl"),
+    (Holds::Cache, "manifest", "json"),
+];
 
 fn detect(dir: &Path) -> anyhow::Result<Holds> {
     let names: Vec<String> = std::fs::read_dir(dir)
@@ -59,7 +66,32 @@ pub fn run(a: MergeArgs) -> anyhow::Result<Outcome> {
     };
     match detect(&a.dir)? {
         Holds::Cache => merge_cache(&p, &a.dir),
+        Holds::Mix => merge_mix(&p, &a.dir),
     }
+}
+
+fn merge_mix(p: &Printer, out: &Path) -> anyhow::Result<Outcome> {
+    let m = lasermix::mix::shards::merge(out)?;
+    // the pairs the shards' runs failed, as mix's own summary lists them
+    let failures: Vec<serde_json::Value> = m
+        .failed
+        .iter()
+        .map(|f| serde_json::json!({"item": f.item, "error": f.error}))
+        .collect();
+    p.emit_json(&serde_json::json!({"merged": "mix", "shards": m.shards, "pairs": m.pairs, "outputs": m.lines, "failed": m.failed.len(), "failures": failures}))?;
+    for f in &m.failed {
+        p.line(format!("failed: {}: {}", f.item, f.error));
+    }
+    p.line(format!(
+        "merged {} shards: {} outputs of {} pairs ({} failed) into {}{}",
+        m.shards,
+        m.lines,
+        m.pairs,
+        m.failed.len(),
+        out.join("mix.jsonl").display(),
+        if m.cache { " and manifest.json" } else { "" }
+    ));
+    Ok(Outcome::Ok)
 }
 
 fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {

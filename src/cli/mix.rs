@@ -1,7 +1,7 @@
 //! `lasermix mix`: materialise LaserMix pairs and the baselines, from scans or from a convert cache.
 
 use super::args::DatasetOpts;
-use super::values::{count, probability, Pitch, StrategyArg, MAX_JOBS};
+use super::values::{count, probability, shard, Pitch, StrategyArg, MAX_JOBS};
 use super::{Outcome, Printer};
 use anyhow::{bail, Context};
 use lasermix::lists::{self, Entry};
@@ -12,6 +12,7 @@ use lasermix::sensor::Decided;
 use std::path::{Path, PathBuf};
 
 mod applies;
+mod sharded;
 
 #[derive(clap::Args, Debug)]
 pub struct MixArgs {
@@ -108,6 +109,12 @@ pub struct MixArgs {
     /// to a SemanticKITTI loader as its config
     #[arg(long, value_enum, value_name = "SPACE")]
     pub label_space: Option<LabelSpaceArg>,
+    /// Mix shard I of N only (0-based; pair k goes to shard k mod N and keeps its number k), or
+    /// `auto` to take I and N from a Slurm job array or a Kubernetes Indexed Job; the shards share
+    /// OUT, each writes its lines to OUT/mix.shard-I-of-N.jsonl, and `lasermix merge OUT` joins
+    /// them into mix.jsonl (docs/mixing.md)
+    #[arg(long, value_name = "I/N|auto", value_parser = shard)]
+    pub shard: Option<lasermix::shard::Shard>,
 }
 
 /// `--label-space`: the label ids written for nuScenes inputs.
@@ -273,13 +280,17 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     let ds = a.dataset.open(root)?;
     let label_space = label_space(a, &ds)?;
     let ids = pair_ids(a)?;
-    lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::MIX)?;
+    let mut ready = sharded::ready(a, &ids)?;
+    let taken = shard_line(&p, a, ids.len());
     // the maps are built once for all pairs; pair k is always the k-th pair written, so a pair
     // whose scan is missing fails alone and every other pair keeps its number and bytes
     let resolver = lists::Resolver::new(&ds);
     let mut pairs = Vec::new();
-    let mut missing = 0;
+    let mut failures = sharded::Failures::default();
     for (k, (ea, eb, n, unl)) in ids.iter().enumerate() {
+        if !sharded::takes(a, k) {
+            continue;
+        }
         match (resolver.find(ea), resolver.find(eb)) {
             (Some(ia), Some(ib)) => pairs.push((
                 k,
@@ -290,13 +301,12 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
                     b_unlabeled: *unl,
                 },
             )),
-            _ => {
-                missing += 1;
-                p.fail(
-                    format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)),
-                    format!("scan not in {}", root.display()),
-                );
-            }
+            _ => failures.add(
+                &p,
+                k,
+                format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)),
+                format!("scan not in {}", root.display()),
+            ),
         }
     }
     // the sensor (`--sensor`, or `auto` on up to 4 scans per recording topic) gives the areas'
@@ -341,10 +351,25 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     let (records, errors) = super::pool(a.jobs.unwrap_or(0))?
         .install(|| mix::run_numbered(&ds, &pairs, &spec, &opts, &|| pb.inc(1)));
     pb.finish_and_clear();
-    for (k, e) in &errors {
-        p.fail(format!("pair {k}"), e);
+    for (k, e) in errors {
+        failures.add(&p, k, format!("pair {k}"), e.to_string());
     }
-    mix::write_index_as(&ds, &a.out, &records, label_space)?;
+    match ready.record.as_mut() {
+        None => mix::write_index_as(&ds, &a.out, &records, label_space)?,
+        Some(r) => {
+            // the label configuration depends on every shard's counts: `merge` writes it
+            let map = label_space.map(&ds);
+            r.labels = Some(mix::shards::LabelsRecord {
+                yaml: map.to_yaml(),
+                ids: map.learning_map.keys().copied().collect(),
+                counts: mix::label_counts(&records),
+            });
+            let s = a.shard.context("a shard record without --shard")?;
+            let text = mix::index_text(&a.out, &records)?;
+            lasermix::atomic::write(&mix::shards::lines_path(&a.out, s), text.as_bytes())?;
+            finish_record(&a.out, r, records.len(), &failures)?;
+        }
+    }
     let origin: std::collections::BTreeMap<usize, usize> =
         records.iter().map(|r| (r.pair, r.origin_points)).collect();
     let origin: usize = origin.values().sum();
@@ -353,14 +378,35 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             "dropped {origin} returns at the origin (x = y = z = 0, no return) from the pairs' scans"
         ));
     }
-    finish(
-        &p,
-        &a.out,
-        records.len(),
-        ids.len(),
-        errors.len() + missing,
-        start,
-    )
+    finish(&p, a, records.len(), taken, failures.0.len(), start)
+}
+
+/// With `--shard`: prints the shard and the share of the pairs it takes; the pairs this run takes.
+fn shard_line(p: &Printer, a: &MixArgs, pairs: usize) -> usize {
+    match a.shard {
+        Some(s) => {
+            let taken = (0..pairs).filter(|&k| s.takes(k)).count();
+            p.line(format!(
+                "shard {s}: {taken} of the {pairs} pairs (pair k goes to shard k mod {})",
+                s.count
+            ));
+            taken
+        }
+        None => pairs,
+    }
+}
+
+/// A shard's record, finished: its outputs and failures.
+fn finish_record(
+    out: &Path,
+    r: &mut mix::shards::ShardRun,
+    outputs: usize,
+    failures: &sharded::Failures,
+) -> anyhow::Result<()> {
+    r.outputs = outputs;
+    r.failed = failures.0.clone();
+    r.finished = true;
+    Ok(mix::shards::write_record(out, r)?)
 }
 
 /// `--label-space` resolved for the dataset: nuScenes inputs default to their own ids; the option
@@ -382,16 +428,19 @@ fn label_space(a: &MixArgs, ds: &lasermix::dataset::Dataset) -> anyhow::Result<m
 
 fn finish(
     p: &Printer,
-    out: &Path,
+    a: &MixArgs,
     outputs: usize,
     pairs: usize,
     failed: usize,
     start: std::time::Instant,
 ) -> anyhow::Result<Outcome> {
+    let out = &a.out;
     let secs = start.elapsed().as_secs_f64();
-    p.emit_json(&serde_json::json!({"pairs": pairs, "outputs": outputs, "failed": failed, "seconds": secs, "out": out.display().to_string()}))?;
+    let shard = a.shard.map(|s| s.to_string());
+    p.emit_json(&serde_json::json!({"pairs": pairs, "outputs": outputs, "failed": failed, "seconds": secs, "out": out.display().to_string(), "shard": shard}))?;
+    let of = shard.map_or(String::new(), |s| format!(" (shard {s})"));
     p.line(format!(
-        "{outputs} outputs from {pairs} pairs ({failed} failed) in {secs:.2} s -> {}",
+        "{outputs} outputs from {pairs} pairs{of} ({failed} failed) in {secs:.2} s -> {}",
         out.display()
     ));
     Ok(if failed > 0 {
@@ -420,7 +469,8 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     }
     let ignore = cache_r.ignore_index();
     let ids = pair_ids(a)?;
-    lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::MIX)?;
+    let mut ready = sharded::ready(a, &ids)?;
+    let taken = shard_line(&p, a, ids.len());
     // the output is a cache of range images only: the input's parameters without the voxels
     let mut params = cache_r.params().clone();
     params.voxel = None;
@@ -429,8 +479,11 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     let start = std::time::Instant::now();
     let mut records = Vec::new();
     let mut entries = Vec::new();
-    let mut failed = 0;
+    let mut failures = sharded::Failures::default();
     for (k, (ea, eb, n, unl)) in ids.iter().enumerate() {
+        if !sharded::takes(a, k) {
+            continue;
+        }
         let (ia, ib) = (entry_id(ea), entry_id(eb));
         let res = (|| -> anyhow::Result<()> {
             let ra = rv::read(&cache_r.scan(&ia)?)?;
@@ -509,8 +562,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             Ok(())
         })();
         if let Err(e) = res {
-            failed += 1;
-            p.fail(format!("pair {k}"), format!("{e:#}"));
+            failures.add(&p, k, format!("pair {k}"), format!("{e:#}"));
         }
     }
     let manifest = mf::Manifest {
@@ -522,12 +574,23 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         scans: entries,
         failed: Vec::new(),
         labels: cache_r.manifest().labels.clone(),
-        shard: None,
+        shard: a.shard.map(|s| mf::ShardRecord {
+            index: s.index,
+            count: s.count,
+        }),
     };
-    mf::write_manifest(&mf::manifest_path(&a.out, None), &manifest)?;
+    let shard = a.shard.map(|s| (s.index, s.count));
+    mf::write_manifest(&mf::manifest_path(&a.out, shard), &manifest)?;
     let text: String = records.iter().map(|r| format!("{r}\n")).collect();
-    lasermix::atomic::write(&a.out.join("mix.jsonl"), text.as_bytes())?;
-    finish(&p, &a.out, records.len(), ids.len(), failed, start)
+    let lines = match a.shard {
+        Some(s) => mix::shards::lines_path(&a.out, s),
+        None => a.out.join("mix.jsonl"),
+    };
+    lasermix::atomic::write(&lines, text.as_bytes())?;
+    if let Some(r) = ready.record.as_mut() {
+        finish_record(&a.out, r, records.len(), &failures)?;
+    }
+    finish(&p, a, records.len(), taken, failures.0.len(), start)
 }
 
 /// Writes output `id` as a cache scan folder `OUT/scans/<id>` (marked, `meta.json` last).

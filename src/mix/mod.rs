@@ -8,6 +8,7 @@ pub mod lasermix;
 mod picks;
 pub mod polarmix;
 pub mod range;
+pub mod shards;
 
 pub use picks::Picks;
 
@@ -426,22 +427,35 @@ pub fn write_index_as(
     records: &[MixRecord],
     space: LabelSpace,
 ) -> Result<()> {
+    crate::atomic::write(&out.join("mix.jsonl"), index_text(out, records)?.as_bytes())?;
+    crate::atomic::write(
+        &out.join(crate::labels::OWN_CONFIG),
+        space
+            .map(ds)
+            .to_yaml_with_content(&label_counts(records))
+            .as_bytes(),
+    )
+}
+
+/// The `mix.jsonl` lines of `records`, in their order (`out` names the file in an error).
+pub fn index_text(out: &Path, records: &[MixRecord]) -> Result<String> {
+    let mut text = String::new();
+    for r in records {
+        text.push_str(&serde_json::to_string(r).map_err(|e| Error::invalid(out, e.to_string()))?);
+        text.push('\n');
+    }
+    Ok(text)
+}
+
+/// The points per raw semantic id written by `records` (the label configuration's `content`).
+pub fn label_counts(records: &[MixRecord]) -> BTreeMap<u32, u64> {
     let mut counts = BTreeMap::new();
     for r in records {
         for (&id, &n) in &r.label_counts {
             *counts.entry(id).or_insert(0u64) += n;
         }
     }
-    let mut text = String::new();
-    for r in records {
-        text.push_str(&serde_json::to_string(r).map_err(|e| Error::invalid(out, e.to_string()))?);
-        text.push('\n');
-    }
-    crate::atomic::write(&out.join("mix.jsonl"), text.as_bytes())?;
-    crate::atomic::write(
-        &out.join(crate::labels::OWN_CONFIG),
-        space.map(ds).to_yaml_with_content(&counts).as_bytes(),
-    )
+    counts
 }
 
 /// PNGs of an output's range view: coloured by source (A orange, B blue) and by label.

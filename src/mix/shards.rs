@@ -1,0 +1,386 @@
+//! `mix --shard I/N`: the shards of one mix run share one output folder, on one host or many.
+//! Pair k goes to shard k mod N ([`Shard::takes`]) and keeps its global number, so its outputs
+//! (`2k`, `2k + 1`) never collide with another shard's. Each shard writes its `mix.jsonl` lines to
+//! `mix.shard-I-of-N.jsonl` and a record `mix.shard-I-of-N.json` (the shard, the fingerprint of
+//! the run's parameters, its failed pairs and the label counts of the label configuration's
+//! `content`); the files every run writes once for the whole set — `mix.jsonl`,
+//! `lasermix-labels.yaml` and, with `--cache`, `manifest.json` — are written by [`merge`] from the
+//! shards' files, byte for byte those of one unsharded run.
+
+use crate::cache::manifest::ShardRecord;
+use crate::error::{Error, Result};
+use crate::shard::{self, Shard};
+use serde::{Deserialize, Serialize};
+use sha2::Digest;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The stem of a shard's files: `mix.shard-I-of-N.jsonl` and `mix.shard-I-of-N.json`.
+pub const STEM: &str = "mix";
+
+/// The largest shard record read: 64 MiB.
+const MAX_RECORD_BYTES: u64 = 64 << 20;
+/// The largest shard jsonl read: 4 GiB.
+const MAX_LINES_BYTES: u64 = 4 << 30;
+
+/// A pair a shard could not make.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PairFailure {
+    pub pair: usize,
+    /// the item as the run reported it (`pair 3 (00/000001 00/000002)`)
+    pub item: String,
+    pub error: String,
+}
+
+/// What the label configuration `lasermix-labels.yaml` is made of: the map (its text without
+/// `content`), the raw ids `content` lists, and the points written per raw id.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LabelsRecord {
+    pub yaml: String,
+    pub ids: Vec<u32>,
+    pub counts: BTreeMap<u32, u64>,
+}
+
+/// A shard's record, `mix.shard-I-of-N.json`: written when the shard starts (`finished` false) and
+/// again when it ends.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ShardRun {
+    pub tool: String,
+    pub version: String,
+    pub shard: ShardRecord,
+    /// sha256 of `params`: shards of one run have the same
+    pub fingerprint: String,
+    /// the inputs and options that decide the outputs (everything but the shard)
+    pub params: serde_json::Value,
+    /// the pairs of the whole run, and those this shard takes
+    pub pairs: usize,
+    pub taken: usize,
+    pub finished: bool,
+    pub outputs: usize,
+    pub failed: Vec<PairFailure>,
+    /// points mode: what `lasermix-labels.yaml` is made of (absent with `--cache`)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub labels: Option<LabelsRecord>,
+    /// with `--cache`: the shard wrote `manifest.shard-I-of-N.json`
+    pub cache: bool,
+}
+
+impl ShardRun {
+    /// The record of a shard starting with `params`.
+    pub fn start(s: Shard, params: serde_json::Value, pairs: usize, cache: bool) -> ShardRun {
+        ShardRun {
+            tool: "lasermix".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            shard: ShardRecord {
+                index: s.index,
+                count: s.count,
+            },
+            fingerprint: fingerprint(&params),
+            params,
+            pairs,
+            taken: (0..pairs).filter(|&k| s.takes(k)).count(),
+            finished: false,
+            outputs: 0,
+            failed: Vec::new(),
+            labels: None,
+            cache,
+        }
+    }
+}
+
+/// sha256 of the JSON of `params`, in hex.
+pub fn fingerprint(params: &serde_json::Value) -> String {
+    let json = serde_json::to_vec(params).unwrap_or_default();
+    sha2::Sha256::digest(&json)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// `OUT/mix.shard-I-of-N.jsonl`.
+pub fn lines_path(out: &Path, s: Shard) -> PathBuf {
+    out.join(shard::file_name(STEM, s, "jsonl"))
+}
+
+/// `OUT/mix.shard-I-of-N.json`.
+pub fn record_path(out: &Path, s: Shard) -> PathBuf {
+    out.join(shard::file_name(STEM, s, "json"))
+}
+
+pub fn write_record(out: &Path, r: &ShardRun) -> Result<()> {
+    let s = Shard {
+        index: r.shard.index,
+        count: r.shard.count,
+    };
+    let path = record_path(out, s);
+    let mut bytes =
+        serde_json::to_vec_pretty(r).map_err(|e| Error::invalid(&path, e.to_string()))?;
+    bytes.push(b'\n');
+    crate::atomic::write(&path, &bytes)
+}
+
+pub fn read_record(path: &Path) -> Result<ShardRun> {
+    let bytes = crate::formats::read_regular(path, MAX_RECORD_BYTES, "a mix shard record")?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::Json {
+        path: path.into(),
+        message: e.to_string(),
+    })
+}
+
+/// `STEM.shard-I-of-N.EXT` → (I, N).
+fn parse_name(name: &str, stem: &str, ext: &str) -> Option<(usize, usize)> {
+    let rest = name
+        .strip_prefix(&format!("{stem}.shard-"))?
+        .strip_suffix(&format!(".{ext}"))?;
+    let (i, n) = rest.split_once("-of-")?;
+    Some((i.parse().ok()?, n.parse().ok()?))
+}
+
+/// The output number of a file name `NNNNNN.EXT` or a preview `NNNNNN_WHAT.png`.
+fn output_number(name: &str) -> Option<usize> {
+    let digits: &str = name.split(['.', '_']).next()?;
+    (!digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()))
+        .then(|| digits.parse().ok())
+        .flatten()
+}
+
+/// Whether a file of OUT (relative parts) is shard `s`'s: its own shard files, the outputs of
+/// the pairs it takes (output o is pair o / 2), and the files [`merge`] writes for the whole set
+/// (a shard that reruns makes them stale).
+pub fn owns(s: Shard, parts: &[&str]) -> bool {
+    let pair_of = |name: &str| output_number(name).is_some_and(|o| s.takes(o / 2));
+    match parts {
+        [n] if matches!(
+            *n,
+            "mix.jsonl" | "manifest.json" | crate::labels::OWN_CONFIG
+        ) =>
+        {
+            true
+        }
+        [n] => {
+            let me = Some((s.index, s.count));
+            parse_name(n, STEM, "jsonl") == me
+                || parse_name(n, STEM, "json") == me
+                || parse_name(n, "manifest", "json") == me
+        }
+        ["sequences", "00", "velodyne" | "labels" | "ring", n] => pair_of(n),
+        ["preview", n] | ["scans", n] => pair_of(n),
+        _ => false,
+    }
+}
+
+/// The checks before a mix run (unsharded when `shard` is None) writes into `out`, whose run has
+/// parameter fingerprint `fp`: an unsharded run refuses a folder holding shard files; a shard
+/// refuses the outputs of an unsharded run and the shards of another count or other parameters.
+pub fn check_out(out: &Path, shard: Option<Shard>, fp: &str) -> Result<()> {
+    let Ok(rd) = std::fs::read_dir(out) else {
+        return Ok(());
+    };
+    let mut names: Vec<String> = rd
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let shard_file = |n: &str| {
+        parse_name(n, STEM, "jsonl")
+            .or_else(|| parse_name(n, STEM, "json"))
+            .or_else(|| parse_name(n, "manifest", "json"))
+    };
+    let Some(s) = shard else {
+        if let Some(n) = names.iter().find(|n| shard_file(n).is_some()) {
+            return Err(Error::invalid(
+                out,
+                format!(
+                    "holds the outputs of a sharded lasermix mix ({n}); a run without --shard would mix its outputs with theirs, and --overwrite never removes shards' outputs: run the shards with --shard I/N, or choose another --out"
+                ),
+            ));
+        }
+        return Ok(());
+    };
+    let mut any_shard = false;
+    for n in &names {
+        let Some((j, m)) = shard_file(n) else {
+            continue;
+        };
+        any_shard = true;
+        if m != s.count {
+            return Err(Error::invalid(
+                out,
+                format!(
+                    "holds shard {j}/{m} of another mix run ({n}); shard {s} of a run into {} shards cannot share its --out (give every shard the same N, or choose another --out)",
+                    s.count
+                ),
+            ));
+        }
+        if j == s.index || parse_name(n, STEM, "json").is_none() {
+            continue;
+        }
+        let r = read_record(&out.join(n))?;
+        if r.fingerprint != fp {
+            return Err(Error::invalid(
+                out,
+                format!(
+                    "shard {j}/{m} there ({n}) was made with other inputs or options; the shards of one run must be given the same ones (or choose another --out)"
+                ),
+            ));
+        }
+    }
+    if !any_shard && names.iter().any(|n| n == "mix.jsonl") {
+        return Err(Error::invalid(
+            out,
+            "holds the outputs of a lasermix mix run without --shard (mix.jsonl and no mix.shard-I-of-N files); a shard would mix its outputs with theirs: choose another --out",
+        ));
+    }
+    Ok(())
+}
+
+/// What [`merge`] joined.
+#[derive(Debug)]
+pub struct Merged {
+    pub shards: usize,
+    pub pairs: usize,
+    pub lines: usize,
+    pub failed: Vec<PairFailure>,
+    /// with `--cache`: the scans the merged manifest lists
+    pub cache: bool,
+}
+
+/// Joins the shards of a mix run in `out`: all N jsonl files and records must be there, finished,
+/// of one N and one fingerprint; writes `mix.jsonl` (the shards' lines in pair order), the label
+/// configuration from the summed label counts, and with `--cache` the merged `manifest.json`.
+pub fn merge(out: &Path) -> Result<Merged> {
+    let lines = shard::complete_set(out, STEM, "jsonl")?;
+    let records = shard::complete_set(out, STEM, "json")?;
+    let n = lines[0].0.count;
+    if records[0].0.count != n {
+        return Err(Error::invalid(
+            out,
+            format!(
+                "the shard lines are of {n} shards (mix.shard-I-of-{n}.jsonl) but the records of {} (mix.shard-I-of-{}.json); not merging",
+                records[0].0.count, records[0].0.count
+            ),
+        ));
+    }
+    let mut runs = Vec::new();
+    for (s, p) in &records {
+        let r = read_record(p)?;
+        if (r.shard.index, r.shard.count) != (s.index, s.count) {
+            return Err(Error::invalid(
+                p,
+                format!(
+                    "records shard {}/{}, not the {s} its name says",
+                    r.shard.index, r.shard.count
+                ),
+            ));
+        }
+        if !r.finished {
+            return Err(Error::invalid(
+                p,
+                format!("shard {s} has not finished (it is running, or it was interrupted: rerun it with --overwrite)"),
+            ));
+        }
+        if let Some(first) = runs.first() {
+            let first: &ShardRun = first;
+            if r.fingerprint != first.fingerprint
+                || r.pairs != first.pairs
+                || r.cache != first.cache
+            {
+                return Err(Error::invalid(
+                    p,
+                    format!("shard {s} was made with other inputs or options than shard 0/{n}; not merging"),
+                ));
+            }
+        }
+        runs.push(r);
+    }
+    // the shards' lines, each checked to be of a pair its shard takes, in pair order
+    let mut all: Vec<(usize, String)> = Vec::new();
+    for (s, p) in &lines {
+        let bytes = crate::formats::read_regular(p, MAX_LINES_BYTES, "a mix shard's lines")?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| Error::invalid(p, "is not UTF-8 text (a mix.jsonl part)"))?;
+        for (i, line) in text.lines().enumerate() {
+            let pair = serde_json::from_str::<serde_json::Value>(line)
+                .ok()
+                .and_then(|v| v.get("pair")?.as_u64())
+                .map(|k| k as usize)
+                .ok_or_else(|| {
+                    Error::invalid(
+                        p,
+                        format!("line {}: not a mix.jsonl line with a pair number", i + 1),
+                    )
+                })?;
+            if !s.takes(pair) || pair >= runs[0].pairs {
+                return Err(Error::invalid(
+                    p,
+                    format!(
+                        "line {}: pair {pair} is not one of shard {s}'s; not merging",
+                        i + 1
+                    ),
+                ));
+            }
+            all.push((pair, format!("{line}\n")));
+        }
+    }
+    // stable: the lines of one pair (outputs 2k and 2k + 1) keep their order
+    all.sort_by_key(|(k, _)| *k);
+    let text: String = all.iter().map(|(_, l)| l.as_str()).collect();
+    crate::atomic::write(&out.join("mix.jsonl"), text.as_bytes())?;
+    if let Some(first) = runs[0].labels.clone() {
+        let mut counts = BTreeMap::new();
+        for r in &runs {
+            let Some(l) = &r.labels else {
+                return Err(Error::invalid(out, "a shard record has no label counts"));
+            };
+            if l.yaml != first.yaml || l.ids != first.ids {
+                return Err(Error::invalid(
+                    out,
+                    "the shards' label maps differ; not merging",
+                ));
+            }
+            for (&id, &c) in &l.counts {
+                *counts.entry(id).or_insert(0u64) += c;
+            }
+        }
+        let yaml = first.yaml + &crate::labels::content_yaml(first.ids, &counts);
+        crate::atomic::write(&out.join(crate::labels::OWN_CONFIG), yaml.as_bytes())?;
+    }
+    let cache = runs[0].cache;
+    if cache {
+        crate::cache::manifest::merge(out)?;
+    }
+    let mut failed: Vec<PairFailure> = runs.iter().flat_map(|r| r.failed.clone()).collect();
+    failed.sort_by_key(|f| f.pair);
+    Ok(Merged {
+        shards: n,
+        pairs: runs[0].pairs,
+        lines: all.len(),
+        failed,
+        cache,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_shard_owns_the_outputs_of_its_pairs_and_its_own_files_only() {
+        let s = Shard { index: 1, count: 3 };
+        // pair 1 is outputs 2 and 3; pair 4 is outputs 8 and 9
+        for o in ["000002.bin", "000003.label", "000009.ring"] {
+            assert!(owns(s, &["sequences", "00", "velodyne", o]), "{o}");
+        }
+        assert!(!owns(s, &["sequences", "00", "labels", "000004.label"]));
+        assert!(owns(s, &["preview", "000008_source.png"]));
+        assert!(!owns(s, &["preview", "000000_source.png"]));
+        assert!(owns(s, &["scans", "000003"]));
+        assert!(!owns(s, &["scans", "000005"]));
+        assert!(owns(s, &["mix.shard-1-of-3.jsonl"]));
+        assert!(owns(s, &["mix.shard-1-of-3.json"]));
+        assert!(owns(s, &["manifest.shard-1-of-3.json"]));
+        assert!(!owns(s, &["mix.shard-0-of-3.jsonl"]));
+        assert!(!owns(s, &["manifest.shard-1-of-4.json"]));
+        assert!(owns(s, &["mix.jsonl"]));
+    }
+}

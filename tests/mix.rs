@@ -336,8 +336,8 @@ fn jobs_1_and_2_give_identical_bytes() {
         }
         assert_eq!(
             trees[0].len(),
-            8 * 2 + 2 + 4,
-            "{strategy}: 8 outputs × (bin, label), mix.jsonl, labels yaml, previews"
+            8 * 2 + 2 + 4 + 1,
+            "{strategy}: 8 outputs × (bin, label), mix.jsonl, labels yaml, previews, the writers' lock"
         );
         assert_eq!(trees[0], trees[1], "{strategy}");
     }

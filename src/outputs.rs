@@ -263,7 +263,12 @@ fn hidden_own(_layout: &Layout, name: &str) -> bool {
 
 /// Every file under `dir` (relative parts), symlinks counted as files.
 fn files(dir: &Path, rel: &mut Vec<String>, out: &mut Vec<(Vec<String>, bool)>) -> Result<()> {
-    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+    let entries = match std::fs::read_dir(dir) {
+        // a folder below that another writer (a shard sharing the output) renamed away meanwhile
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound && !rel.is_empty() => return Ok(()),
+        r => r.map_err(|e| Error::io(dir, e))?,
+    };
+    for e in entries {
         let e = e.map_err(|e| Error::io(dir, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
         let ty = e.file_type().map_err(|er| Error::io(e.path(), er))?;
@@ -374,7 +379,7 @@ pub fn prepare(out: &Path, overwrite: bool, layout: &Layout) -> Result<()> {
 pub fn check(out: &Path, overwrite: bool, layout: &Layout) -> Result<bool> {
     match std::fs::symlink_metadata(out) {
         Ok(m) if !m.is_dir() && !out.is_dir() => {
-            return Err(Error::invalid(out, "exists and is not a folder"));
+            Err(Error::invalid(out, "exists and is not a folder"))
         }
         Ok(_) if has_files(layout, out)? => {
             if !overwrite {

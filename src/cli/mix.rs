@@ -281,7 +281,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     let label_space = label_space(a, &ds)?;
     let ids = pair_ids(a)?;
     let mut ready = sharded::ready(a, &ids)?;
-    let taken = shard_line(&p, a, ids.len());
+    let taken = sharded::shard_line(&p, a, ids.len());
     // the maps are built once for all pairs; pair k is always the k-th pair written, so a pair
     // whose scan is missing fails alone and every other pair keeps its number and bytes
     let resolver = lists::Resolver::new(&ds);
@@ -367,7 +367,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             let s = a.shard.context("a shard record without --shard")?;
             let text = mix::index_text(&a.out, &records)?;
             lasermix::atomic::write(&mix::shards::lines_path(&a.out, s), text.as_bytes())?;
-            finish_record(&a.out, r, records.len(), &failures)?;
+            sharded::finish_record(&a.out, r, records.len(), &failures)?;
         }
     }
     let origin: std::collections::BTreeMap<usize, usize> =
@@ -379,34 +379,6 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         ));
     }
     finish(&p, a, records.len(), taken, failures.0.len(), start)
-}
-
-/// With `--shard`: prints the shard and the share of the pairs it takes; the pairs this run takes.
-fn shard_line(p: &Printer, a: &MixArgs, pairs: usize) -> usize {
-    match a.shard {
-        Some(s) => {
-            let taken = (0..pairs).filter(|&k| s.takes(k)).count();
-            p.line(format!(
-                "shard {s}: {taken} of the {pairs} pairs (pair k goes to shard k mod {})",
-                s.count
-            ));
-            taken
-        }
-        None => pairs,
-    }
-}
-
-/// A shard's record, finished: its outputs and failures.
-fn finish_record(
-    out: &Path,
-    r: &mut mix::shards::ShardRun,
-    outputs: usize,
-    failures: &sharded::Failures,
-) -> anyhow::Result<()> {
-    r.outputs = outputs;
-    r.failed = failures.0.clone();
-    r.finished = true;
-    Ok(mix::shards::write_record(out, r)?)
 }
 
 /// `--label-space` resolved for the dataset: nuScenes inputs default to their own ids; the option
@@ -470,7 +442,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     let ignore = cache_r.ignore_index();
     let ids = pair_ids(a)?;
     let mut ready = sharded::ready(a, &ids)?;
-    let taken = shard_line(&p, a, ids.len());
+    let taken = sharded::shard_line(&p, a, ids.len());
     // the output is a cache of range images only: the input's parameters without the voxels
     let mut params = cache_r.params().clone();
     params.voxel = None;
@@ -588,7 +560,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     };
     lasermix::atomic::write(&lines, text.as_bytes())?;
     if let Some(r) = ready.record.as_mut() {
-        finish_record(&a.out, r, records.len(), &failures)?;
+        sharded::finish_record(&a.out, r, records.len(), &failures)?;
     }
     finish(&p, a, records.len(), taken, failures.0.len(), start)
 }

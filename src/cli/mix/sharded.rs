@@ -100,3 +100,31 @@ impl Failures {
         self.0.push(PairFailure { pair, item, error });
     }
 }
+
+/// With `--shard`: prints the shard and the share of the pairs it takes; the pairs this run takes.
+pub fn shard_line(p: &super::Printer, a: &MixArgs, pairs: usize) -> usize {
+    match a.shard {
+        Some(s) => {
+            let taken = (0..pairs).filter(|&k| s.takes(k)).count();
+            p.line(format!(
+                "shard {s}: {taken} of the {pairs} pairs (pair k goes to shard k mod {})",
+                s.count
+            ));
+            taken
+        }
+        None => pairs,
+    }
+}
+
+/// A shard's record, finished: its outputs and failures.
+pub fn finish_record(
+    out: &std::path::Path,
+    r: &mut ShardRun,
+    outputs: usize,
+    failures: &Failures,
+) -> anyhow::Result<()> {
+    r.outputs = outputs;
+    r.failed = failures.0.clone();
+    r.finished = true;
+    Ok(shards::write_record(out, r)?)
+}

@@ -126,10 +126,14 @@ pub const PREDICTIONS: Layout = Layout {
     },
 };
 
-/// `stats` (and `stats merge`): its tables, text and pictures, `heatmaps/*.png` included.
+/// `stats` (and `merge` of its shards): its tables, text and pictures, `heatmaps/*.png`
+/// included, and the shard files of `stats --shard I/N` (`stats.shard-I-of-N.json`,
+/// `heatmaps.shard-I-of-N.npy`).
 pub const STATS: Layout = Layout {
     command: "stats",
     tops: &[
+        "stats.shard-*",
+        "heatmaps.shard-*",
         "stats.json",
         "classes.csv",
         "entropy.csv",
@@ -141,21 +145,44 @@ pub const STATS: Layout = Layout {
         "heatmaps",
     ],
     file: |p| match p {
-        [n] => matches!(
-            *n,
-            "stats.json"
-                | "classes.csv"
-                | "entropy.csv"
-                | "heatmaps.npy"
-                | "stats.md"
-                | "distribution.png"
-                | "heatmaps.png"
-                | "entropy.png"
-        ),
+        [n] => {
+            matches!(
+                *n,
+                "stats.json"
+                    | "classes.csv"
+                    | "entropy.csv"
+                    | "heatmaps.npy"
+                    | "stats.md"
+                    | "distribution.png"
+                    | "heatmaps.png"
+                    | "entropy.png"
+            ) || shard_file(n, "stats", "json")
+                || shard_file(n, "heatmaps", "npy")
+        }
         ["heatmaps", n] => plain(n) && n.ends_with(".png"),
         _ => false,
     },
 };
+
+/// `eval --out`: `eval.json` and the shard files of `eval --shard I/N` (`eval.shard-I-of-N.json`).
+pub const EVAL: Layout = Layout {
+    command: "eval",
+    tops: &["eval.json", "eval.shard-*"],
+    file: |p| match p {
+        [n] => *n == "eval.json" || shard_file(n, "eval", "json"),
+        _ => false,
+    },
+};
+
+/// Whether `name` is a shard file `STEM.shard-I-of-N.EXT` ([`crate::shard::file_name`]).
+fn shard_file(name: &str, stem: &str, ext: &str) -> bool {
+    name.strip_prefix(stem)
+        .and_then(|r| r.strip_prefix(".shard-"))
+        .and_then(|r| r.strip_suffix(ext))
+        .and_then(|r| r.strip_suffix('.'))
+        .and_then(|r| r.split_once("-of-"))
+        .is_some_and(|(i, n)| digits(i, &[""]) && digits(n, &[""]))
+}
 
 /// `convert`'s manifests (`manifest.json`, the shard manifests) and `preview/*.png`; its scan
 /// folders are those under `scans/` that carry [`crate::paths::MARKER`].
@@ -384,6 +411,61 @@ pub fn prepare(out: &Path, overwrite: bool, layout: &Layout) -> Result<()> {
     create_writable(out)
 }
 
+/// Readies `out` for one shard of `layout`'s command, in a folder the N shards share (on one host
+/// or many): a missing folder is created; a folder holding only `layout`'s outputs (other
+/// shards' files, a previous merge) is accepted as it is — the shard writes and replaces only its
+/// own files; anything else there is refused, named. Nothing is removed.
+pub fn prepare_shard(out: &Path, layout: &Layout) -> Result<()> {
+    match std::fs::symlink_metadata(out) {
+        Ok(m) if !m.is_dir() && !out.is_dir() => {
+            return Err(Error::invalid(out, "exists and is not a folder"));
+        }
+        Ok(_) => {
+            if let Some(f) = foreign(layout, out)? {
+                return Err(Error::invalid(
+                    out,
+                    format!(
+                        "{f} is not an output of lasermix {}: the shards of a run share a folder of their own (choose another --out)",
+                        layout.command
+                    ),
+                ));
+            }
+        }
+        Err(_) => {}
+    }
+    create_writable(out)
+}
+
+/// Readies the folder of a finished set of shards for their merge: anything that is not one of
+/// `layout`'s outputs is refused, named; a previous merge's outputs are removed (the shard files
+/// are kept), so that the merge leaves exactly what one unsharded run writes beside them.
+pub fn prepare_merge(out: &Path, layout: &Layout) -> Result<()> {
+    if let Some(f) = foreign(layout, out)? {
+        return Err(Error::invalid(
+            out,
+            format!(
+                "{f} is not an output of lasermix {}; nothing was merged (move it away)",
+                layout.command
+            ),
+        ));
+    }
+    for e in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
+        let e = e.map_err(|e| Error::io(out, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if hidden_own(layout, &name) || name.contains(".shard-") {
+            continue;
+        }
+        let p = e.path();
+        let ty = e.file_type().map_err(|er| Error::io(&p, er))?;
+        if ty.is_dir() {
+            std::fs::remove_dir_all(&p).map_err(|er| Error::io(&p, er))?;
+        } else {
+            std::fs::remove_file(&p).map_err(|er| Error::io(&p, er))?;
+        }
+    }
+    create_writable(out)
+}
+
 /// The fingerprints of the manifests in `cache` (`manifest.json` and the shard manifests), or,
 /// without any, of the finished scan folders an interrupted run left.
 fn cache_fingerprints(cache: &Path) -> Vec<(String, String)> {
@@ -502,5 +584,11 @@ mod tests {
         assert!((SYNTH.file)(&["sequences", "03", "calib.txt"]));
         assert_eq!(untemp(".mix.jsonl.AbC123.lasermix.tmp"), "mix.jsonl");
         assert_eq!(untemp(".hidden"), ".hidden");
+        assert!((STATS.file)(&["stats.shard-3-of-16.json"]));
+        assert!((STATS.file)(&["heatmaps.shard-0-of-1.npy"]));
+        assert!(!(STATS.file)(&["stats.shard-x-of-16.json"]));
+        assert!(!(STATS.file)(&["stats.shard-3-of-16.npy"]));
+        assert!((EVAL.file)(&["eval.shard-2-of-3.json"]));
+        assert!(!(EVAL.file)(&["eval.shard-2-of-3.json.bak"]));
     }
 }

@@ -47,53 +47,68 @@ fn shards_merged_equal_one_run_and_jobs_change_no_byte() {
         tree_bytes(&t.path().join("one")),
         tree_bytes(&t.path().join("two"))
     );
+    // the 3 shards share one folder, each writing only its two shard files
     for i in 0..3 {
         let shard = format!("{i}/3");
         stats(&[
             "stats",
             d,
             "--out",
-            &o(&format!("s{i}")),
+            &o("shards"),
             "--sweep",
             "--shard",
             &shard,
             "--quiet",
         ]);
     }
-    let s0: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(t.path().join("s0/stats.json")).unwrap()).unwrap();
+    let names: Vec<String> = tree_bytes(&t.path().join("shards")).into_keys().collect();
+    assert_eq!(
+        names,
+        [
+            "heatmaps.shard-0-of-3.npy",
+            "heatmaps.shard-1-of-3.npy",
+            "heatmaps.shard-2-of-3.npy",
+            "stats.shard-0-of-3.json",
+            "stats.shard-1-of-3.json",
+            "stats.shard-2-of-3.json"
+        ]
+    );
+    let s0: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(t.path().join("shards/stats.shard-0-of-3.json")).unwrap(),
+    )
+    .unwrap();
     assert_eq!(s0["scans"], 3, "every third of 9 scans");
-    stats(&[
-        "stats",
-        "merge",
-        &o("s0"),
-        &o("s1"),
-        &o("s2"),
-        "--out",
-        &o("merged"),
-        "--quiet",
-    ]);
+    let (code, _, err) = run(&["merge", &o("shards")]);
+    assert_eq!(code, 0, "{err}");
     let one = tree_bytes(&t.path().join("one"));
-    let merged = tree_bytes(&t.path().join("merged"));
+    let mut merged = tree_bytes(&t.path().join("shards"));
+    merged.retain(|k, _| !k.contains(".shard-"));
     assert_eq!(
         one.get("stats.json"),
         merged.get("stats.json"),
         "stats.json byte for byte"
     );
     assert_eq!(one, merged, "and every other file");
-    // shards of other partitions do not merge
+    // a second merge gives the same files again
+    let (code, _, err) = run(&["merge", &o("shards")]);
+    assert_eq!(code, 0, "{err}");
+    let mut again = tree_bytes(&t.path().join("shards"));
+    again.retain(|k, _| !k.contains(".shard-"));
+    assert_eq!(one, again);
+    // a shard rerun with another partition replaces its own files; the set no longer merges
     stats(&[
         "stats",
         d,
         "--out",
-        &o("az"),
+        &o("shards"),
         "--partition",
         "azimuth",
+        "--sweep",
         "--shard",
         "1/3",
         "--quiet",
     ]);
-    let (code, _, err) = run(&["stats", "merge", &o("s0"), &o("az"), "--out", &o("bad")]);
+    let (code, _, err) = run(&["merge", &o("shards")]);
     assert_eq!(code, 2);
     assert!(err.contains("partition differs"), "{err}");
     // an output folder holding stats is refused without --overwrite, replaced with it
@@ -322,18 +337,9 @@ fn bad_values_are_refused_before_anything_is_written() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!out.join("stats.json").exists());
     }
-    let (code, _, err) = run(&[
-        "stats",
-        "merge",
-        s(&t.path().join("nothing")),
-        "--out",
-        s(&out),
-    ]);
+    let (code, _, err) = run(&["merge", s(&t.path().join("nothing"))]);
     assert_eq!(code, 2);
-    assert!(
-        err.contains("nothing") && err.contains("stats.json"),
-        "{err}"
-    );
+    assert!(err.contains("nothing"), "{err}");
     let (code, _, err) = run(&[
         "stats",
         s(data.path()),
@@ -363,64 +369,68 @@ fn demo_runs_stats_and_names_its_pictures() {
     assert_eq!(v["partition"]["kind"], "beam");
 }
 
-/// `stats merge` joins exactly the N shards of one run (found by the new-user trial: it added up
-/// any folders, two shards of three or one shard three times, with exit 0): each shard records
-/// `"shard": {"index", "count"}` in its stats.json, and a missing, repeated or unsharded part is
-/// named, exit 2. The merged stats.json records no shard (byte for byte one run).
+/// `lasermix merge` joins exactly the N stats shards of one run, in the folder they share: each
+/// shard records `"shard": {"index", "count"}` in its stats.shard-I-of-N.json, a missing shard or
+/// a file whose record is not the shard its name says is named, exit 2, and nothing is written.
+/// The merged stats.json records no shard (byte for byte one run). The retired `stats merge`
+/// points to `lasermix merge`.
 #[test]
-fn stats_merge_takes_the_whole_set_of_shards_each_once() {
+fn merge_takes_the_whole_set_of_stats_shards_each_once() {
     let data = synth();
     let t = tempfile::tempdir().unwrap();
     let dir = |n: &str| t.path().join(n);
-    let shard = |i: usize| {
-        let out = dir(&format!("sh{i}"));
+    let shard = |out: &Path, i: usize| {
         let (code, _, err) = run(&[
             "stats",
             s(data.path()),
             "--out",
-            s(&out),
+            s(out),
             "--shard",
             &format!("{i}/3"),
             "--quiet",
         ]);
         assert_eq!(code, 0, "{err}");
-        let v: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(out.join("stats.json")).unwrap()).unwrap();
+        let v: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(out.join(format!("stats.shard-{i}-of-3.json"))).unwrap(),
+        )
+        .unwrap();
         assert_eq!(v["shard"], serde_json::json!({"index": i, "count": 3}));
-        out
     };
-    let (a, b, c) = (shard(0), shard(1), shard(2));
+    let sh = dir("sh");
+    shard(&sh, 0);
+    shard(&sh, 2);
+    let (code, _, err) = run(&["merge", s(&sh)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("missing: shard 1/3"), "{err}");
+    assert!(!sh.join("stats.json").exists());
     let whole = dir("whole");
     let (code, _, err) = run(&["stats", s(data.path()), "--out", s(&whole), "--quiet"]);
     assert_eq!(code, 0, "{err}");
-    for (parts, needle) in [
-        (vec![&a, &b], "missing: shard 2/3"),
-        (vec![&a, &a, &b, &c], "each shard merges once"),
-        (vec![&a, &b, &c, &whole], "is not a shard"),
-    ] {
-        let out = dir("m-bad");
-        let mut args = vec!["stats", "merge"];
-        args.extend(parts.iter().map(|p| s(p)));
-        args.extend(["--out", s(&out)]);
-        let (code, _, err) = run(&args);
-        assert_eq!(code, 2, "{parts:?}: {err}");
-        assert!(err.contains(needle), "{parts:?}: {err}");
-        assert!(!out.join("stats.json").exists());
-    }
-    let m = dir("m");
-    let (code, _, err) = run(&[
-        "stats",
-        "merge",
-        s(&c),
-        s(&a),
-        s(&b),
-        "--out",
-        s(&m),
-        "--quiet",
-    ]);
+    // a whole run's stats.json under a shard's name is no shard
+    std::fs::copy(whole.join("stats.json"), sh.join("stats.shard-1-of-3.json")).unwrap();
+    std::fs::copy(
+        whole.join("heatmaps.npy"),
+        sh.join("heatmaps.shard-1-of-3.npy"),
+    )
+    .unwrap();
+    let (code, _, err) = run(&["merge", s(&sh)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("its name says 1/3"), "{err}");
+    assert!(!sh.join("stats.json").exists());
+    shard(&sh, 1);
+    let (code, _, err) = run(&["merge", s(&sh)]);
     assert_eq!(code, 0, "{err}");
     assert_eq!(
-        std::fs::read(m.join("stats.json")).unwrap(),
+        std::fs::read(sh.join("stats.json")).unwrap(),
         std::fs::read(whole.join("stats.json")).unwrap()
     );
+    // a folder holding anything else is refused to a shard, naming it
+    std::fs::write(sh.join("notes.txt"), "mine").unwrap();
+    let (code, _, err) = run(&["stats", s(data.path()), "--out", s(&sh), "--shard", "0/3"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("notes.txt"), "{err}");
+    let (code, _, err) = run(&["stats", "merge", s(&sh), "--out", s(&dir("m"))]);
+    assert_eq!(code, 2);
+    assert!(err.contains("lasermix merge"), "{err}");
+    assert!(!dir("m").exists());
 }

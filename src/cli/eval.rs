@@ -1,14 +1,17 @@
 //! `lasermix eval`: score a model (ONNX, through ONNX Runtime) or prediction files on a dataset
-//! under a benchmark's rules, printed as a table or as one JSON object.
+//! under a benchmark's rules, printed as a table or as one JSON object, recorded in
+//! `--out DIR/eval.json`; with `--shard I/N`, one shard's record (src/cli/eval_out.rs prints and
+//! merges).
 
-use super::values::{count, Fov, RangeSize, MAX_JOBS};
+use super::values::{count, shard, Fov, RangeSize, MAX_JOBS};
 use super::{DatasetArgs, Outcome, Printer};
 use lasermix::eval::backproject::{Knn, Rule};
 use lasermix::eval::input::{Channel, Normalise, RANGENET_MEAN, RANGENET_STD};
 use lasermix::eval::model::{Expect, Layout, Opened};
 use lasermix::eval::predictions::{PredictionDir, PredictionWriter};
+use lasermix::eval::report::Record;
 use lasermix::eval::run::{Evaluation, RunConfig};
-use lasermix::eval::score::{Protocol, DISTANCE_BINS};
+use lasermix::eval::score::Protocol;
 use lasermix::subsets::Subset;
 use std::path::PathBuf;
 
@@ -122,10 +125,19 @@ pub struct EvalArgs {
     /// Write the model's predictions as prediction files under DIR (the layout --predictions reads)
     #[arg(long, value_name = "DIR")]
     pub write_predictions: Option<PathBuf>,
-    /// Replace the prediction files of a previous --write-predictions in DIR (only those; anything
-    /// else there is refused)
-    #[arg(long, requires = "write_predictions")]
+    /// Replace the prediction files of a previous --write-predictions in DIR, and the eval.json of
+    /// a previous --out (only those; anything else there is refused)
+    #[arg(long)]
     pub overwrite: bool,
+    /// Record the result in DIR/eval.json (the report without timings, the confusion matrices,
+    /// the parameters); with --shard, DIR/eval.shard-I-of-N.json
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Score shard I of N of the selected scans (0-based; sorted by id, dealt round robin, as
+    /// convert deals them), or `auto` (Slurm job array, Kubernetes Indexed Job); the N shards
+    /// share one --out, joined by `lasermix merge DIR`
+    #[arg(long, value_name = "I/N|auto", value_parser = shard, requires = "out")]
+    pub shard: Option<lasermix::shard::Shard>,
     /// Add mIoU per range bin (0-10, 10-20, 20-30, 30-40, 40-50, > 50 m)
     #[arg(long)]
     pub by_distance: bool,
@@ -291,7 +303,34 @@ fn select(
             ds.scans.len()
         );
     }
+    if let Some(s) = a.shard {
+        let ids: Vec<&str> = indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
+        let all = indices.len();
+        indices = s.deal(&ids).into_iter().map(|k| indices[k]).collect();
+        p.line(format!(
+            "shard {s}: {} of the {all} selected scans",
+            indices.len()
+        ));
+    }
     Ok((indices, missing))
+}
+
+/// Checks `--out` against the inputs and readies it (after every other check): a shard's folder
+/// is shared with the other shards ([`lasermix::outputs::prepare_shard`]), a whole run's replaces
+/// a previous eval.json only with --overwrite.
+fn ready_out(a: &EvalArgs, inputs: &[&std::path::Path]) -> anyhow::Result<()> {
+    let Some(out) = &a.out else {
+        return Ok(());
+    };
+    lasermix::outputs::check_disjoint(out, inputs)?;
+    if let Some(wp) = &a.write_predictions {
+        lasermix::outputs::check_disjoint(out, &[wp])?;
+    }
+    match a.shard {
+        Some(_) => lasermix::outputs::prepare_shard(out, &lasermix::outputs::EVAL)?,
+        None => lasermix::outputs::prepare(out, a.overwrite, &lasermix::outputs::EVAL)?,
+    }
+    Ok(())
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
@@ -304,6 +343,17 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         InputArg::Points => Layout::Points,
     });
     let rule = rule(&a)?;
+    if a.overwrite && a.write_predictions.is_none() && a.out.is_none() {
+        anyhow::bail!("--overwrite replaces the outputs of --write-predictions or --out: give one");
+    }
+    if a.shard.is_some() {
+        if a.write_predictions.is_some() {
+            anyhow::bail!("--write-predictions with --shard: write the prediction files in an unsharded run (the nuScenes submission.json is one file per split)");
+        }
+        if a.overwrite {
+            anyhow::bail!("--overwrite with --shard: a shard replaces its own eval.shard-I-of-N.json, and never another's");
+        }
+    }
     if a.predictions.is_some() {
         for (given, what) in [
             (a.write_predictions.is_some(), "--write-predictions"),
@@ -334,8 +384,10 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     let load = a.dataset.load_options();
     let t = std::time::Instant::now();
     let pb = p.progress(indices.len(), "eval");
-    let eval: Evaluation = if let Some(dir) = &a.predictions {
-        let dir = PredictionDir::open(dir, &ds)?;
+    let mut model_cfg = None;
+    let eval: Evaluation = if let Some(pdir) = &a.predictions {
+        let dir = PredictionDir::open(pdir, &ds)?;
+        ready_out(&a, &[&ds.root, pdir])?;
         pool.install(|| {
             lasermix::eval::run::score_predictions(
                 &ds,
@@ -380,6 +432,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             }
             None => None,
         };
+        ready_out(&a, &[&ds.root, model_path])?;
         let cfg = RunConfig {
             norm,
             range,
@@ -387,7 +440,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             predict_ignore: a.predict_ignore,
             classes,
         };
-        pool.install(|| {
+        let eval = pool.install(|| {
             lasermix::eval::run::run_model(
                 &ds,
                 &indices,
@@ -398,117 +451,51 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
                 writer.as_ref(),
                 &|n| pb.inc(n as u64),
             )
-        })?
+        })?;
+        model_cfg = Some(cfg);
+        eval
     };
     pb.finish_and_clear();
     let seconds = t.elapsed().as_secs_f64();
     for f in &eval.failed {
         p.warn(format!("scan {}: {}", f.id, f.error));
     }
-    if eval.tally.scans == 0 {
+    // a shard with no scan scored still records its failures, for the merge to name them
+    if eval.tally.scans == 0 && a.shard.is_none() {
         anyhow::bail!("no scan could be scored ({} failed)", eval.failed.len());
     }
-    report(&p, &ds, protocol, &eval, seconds)?;
-    Ok(if eval.failed.is_empty() && missing == 0 {
+    let failed_none = eval.failed.is_empty();
+    let mut record = Record {
+        protocol,
+        classes: ds.label_map.class_names[1..].to_vec(),
+        tally: eval.tally,
+        failed: eval.failed,
+        list_missing: missing,
+        parameters: super::eval_out::parameters(&a, &ds, protocol, model_cfg.as_ref()),
+        shard: a.shard,
+    };
+    record.sort_failures();
+    let written = match &a.out {
+        Some(out) => Some(record.write(out)?),
+        None => None,
+    };
+    super::eval_out::print(&p, &record, Some(seconds), None)?;
+    if let Some(w) = written {
+        p.line(format!("wrote {}", w.display()));
+        if let Some(s) = a.shard {
+            p.line(format!(
+                "when all {} shards are done: lasermix merge {}",
+                s.count,
+                a.out
+                    .as_deref()
+                    .unwrap_or(std::path::Path::new("."))
+                    .display()
+            ));
+        }
+    }
+    Ok(if failed_none && missing == 0 {
         Outcome::Ok
     } else {
         Outcome::Partial
     })
-}
-
-fn num(v: Option<f64>) -> serde_json::Value {
-    v.map_or(serde_json::Value::Null, |v| serde_json::json!(v))
-}
-
-fn pct(v: Option<f64>) -> String {
-    v.map_or("n/a".into(), |v| format!("{:.4}", v))
-}
-
-fn report(
-    p: &Printer,
-    ds: &lasermix::dataset::Dataset,
-    protocol: Protocol,
-    eval: &Evaluation,
-    seconds: f64,
-) -> anyhow::Result<()> {
-    let s = eval.tally.all.score(protocol);
-    let names: Vec<&str> = ds.label_map.class_names[1..]
-        .iter()
-        .map(|s| s.as_str())
-        .collect();
-    let bins: Vec<serde_json::Value> = eval
-        .tally
-        .bins
-        .iter()
-        .zip(DISTANCE_BINS)
-        .map(|(c, (lo, hi))| {
-            let b = c.score(protocol);
-            serde_json::json!({
-                "min_m": lo,
-                "max_m": if hi.is_finite() { serde_json::json!(hi) } else { serde_json::Value::Null },
-                "miou": num(b.miou),
-                "points": c.total(),
-            })
-        })
-        .collect();
-    let mut j = serde_json::json!({
-        "protocol": protocol.name(),
-        "scans": eval.tally.scans,
-        "points": eval.tally.points,
-        "scored_points": s.points,
-        "classes": names,
-        "iou": s.iou.iter().map(|v| num(*v)).collect::<Vec<_>>(),
-        "miou": num(s.miou),
-        "accuracy": num(s.accuracy),
-        "confusion": s.confusion,
-        "failed": eval.failed,
-        "seconds": seconds,
-    });
-    if protocol == Protocol::NuScenes {
-        j["fw_iou"] = num(s.fw_iou);
-    }
-    if protocol == Protocol::Mmdet3d {
-        j["class_accuracy"] = num(s.class_accuracy);
-    }
-    if !bins.is_empty() {
-        j["by_distance"] = serde_json::Value::Array(bins.clone());
-    }
-    p.emit_json(&j)?;
-    p.line(format!(
-        "{} scans, {} points ({} scored) under {} ({:.1} s, {:.1} scans/s)",
-        eval.tally.scans,
-        eval.tally.points,
-        s.points,
-        protocol.name(),
-        seconds,
-        eval.tally.scans as f64 / seconds.max(1e-9)
-    ));
-    p.line(format!("{:<22} {:>8}", "class", "IoU"));
-    for (n, v) in names.iter().zip(&s.iou) {
-        p.line(format!("{:<22} {:>8}", n, pct(*v)));
-    }
-    p.line(format!("{:<22} {:>8}", "mIoU", pct(s.miou)));
-    p.line(format!("{:<22} {:>8}", "accuracy", pct(s.accuracy)));
-    if protocol == Protocol::NuScenes {
-        p.line(format!("{:<22} {:>8}", "fw IoU", pct(s.fw_iou)));
-    }
-    if protocol == Protocol::Mmdet3d {
-        p.line(format!(
-            "{:<22} {:>8}",
-            "class accuracy",
-            pct(s.class_accuracy)
-        ));
-    }
-    for b in &bins {
-        p.line(format!(
-            "{:<22} {:>8}  ({} points)",
-            match b["max_m"].as_f64() {
-                Some(hi) => format!("{:.0}-{hi:.0} m", b["min_m"].as_f64().unwrap_or(0.0)),
-                None => format!("> {:.0} m", b["min_m"].as_f64().unwrap_or(0.0)),
-            },
-            pct(b["miou"].as_f64()),
-            b["points"]
-        ));
-    }
-    Ok(())
 }

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct MergeArgs {
-    /// The folder the shards wrote into: a convert cache (manifest.shard-I-of-N.json)
+    /// The folder the shards wrote into: a convert cache (manifest.shard-I-of-N.json), stats
+    /// (stats.shard-I-of-N.json) or eval (eval.shard-I-of-N.json) outputs
     pub dir: PathBuf,
     /// Print a JSON summary
     #[arg(long)]
@@ -20,10 +21,18 @@ pub struct MergeArgs {
 enum Holds {
     /// a `convert` cache: `manifest.shard-I-of-N.json`
     Cache,
+    /// `stats --shard`: `stats.shard-I-of-N.json` with `heatmaps.shard-I-of-N.npy`
+    Stats,
+    /// `eval --shard`: `eval.shard-I-of-N.json`
+    Eval,
 }
 
 /// The kinds of shard output, with the stem and extension of their shard files.
-const KINDS: &[(Holds, &str, &str)] = &[(Holds::Cache, "manifest", "json")];
+const KINDS: &[(Holds, &str, &str)] = &[
+    (Holds::Cache, "manifest", "json"),
+    (Holds::Stats, "stats", "json"),
+    (Holds::Eval, "eval", "json"),
+];
 
 fn detect(dir: &Path) -> anyhow::Result<Holds> {
     let names: Vec<String> = std::fs::read_dir(dir)
@@ -59,7 +68,23 @@ pub fn run(a: MergeArgs) -> anyhow::Result<Outcome> {
     };
     match detect(&a.dir)? {
         Holds::Cache => merge_cache(&p, &a.dir),
+        Holds::Stats => merge_stats(&p, &a.dir),
+        Holds::Eval => super::eval_out::merge(&p, &a.dir),
     }
+}
+
+/// Adds up the shards' counts and heatmaps and writes, beside the shard files, exactly the files
+/// one unsharded `stats --out DIR` writes.
+fn merge_stats(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
+    let start = std::time::Instant::now();
+    let merged = lasermix::stats::write::merge_dir(dir)?;
+    lasermix::outputs::prepare_merge(dir, &lasermix::outputs::STATS)?;
+    super::stats::finish(p, dir, &merged, start)?;
+    Ok(if merged.failed.is_empty() {
+        Outcome::Ok
+    } else {
+        Outcome::Partial
+    })
 }
 
 fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {

@@ -8,6 +8,7 @@ mod args;
 mod convert;
 mod demo;
 mod eval;
+mod eval_out;
 mod info;
 mod merge;
 mod mix;
@@ -75,7 +76,7 @@ impl Command {
             Command::Synth(a) => a.json,
             Command::Eval(a) => a.json,
             Command::Stats(a) => match &a.command {
-                Some(stats::StatsCommand::Merge(m)) => m.json,
+                Some(stats::StatsCommand::Merge(m)) => m.rest.iter().any(|r| r == "--json"),
                 None => a.json,
             },
             Command::Demo(_) => false,

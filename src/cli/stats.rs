@@ -1,10 +1,12 @@
-//! `lasermix stats` and `lasermix stats merge`: the per-area class distribution and the spatial
-//! prior of a partition, of a dataset, a `mix` output or a `convert` cache; shards joined.
+//! `lasermix stats`: the per-area class distribution and the spatial prior of a partition, of a
+//! dataset, a `mix` output or a `convert` cache; with `--shard`, one shard's files in the folder
+//! the shards share (joined by `lasermix merge`, src/cli/merge.rs). `stats merge` is retired and
+//! says so.
 
 use super::args::DatasetOpts;
 use super::values::{count, shard, Fov, Pitch, RangeSize, MAX_JOBS};
 use super::{Outcome, Printer};
-use anyhow::{bail, Context};
+use anyhow::bail;
 use lasermix::dataset::Kind;
 use lasermix::geometry::partition::{Partition, PartitionKind, MAX_AREAS};
 use lasermix::geometry::range_image::RangeSpec;
@@ -68,7 +70,9 @@ pub struct StatsArgs {
     #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub jobs: usize,
     /// Measure shard I of N (0-based; scans sorted by id, dealt round robin, as convert deals
-    /// them), or `auto` (Slurm job array, Kubernetes Indexed Job); join with `lasermix stats merge`
+    /// them), or `auto` (Slurm job array, Kubernetes Indexed Job): writes only
+    /// stats.shard-I-of-N.json and heatmaps.shard-I-of-N.npy into OUT, which all N shards share;
+    /// join them with `lasermix merge OUT`
     #[arg(long, value_name = "I/N|auto", value_parser = shard)]
     pub shard: Option<lasermix::shard::Shard>,
     /// No progress bar and no text summary
@@ -77,33 +81,25 @@ pub struct StatsArgs {
     /// Print stats.json to stdout as well
     #[arg(long)]
     pub json: bool,
-    /// Replace lasermix's previous stats outputs in OUT (only those; anything else there is refused)
-    #[arg(long)]
+    /// Replace lasermix's previous stats outputs in OUT (only those; anything else there is
+    /// refused). Not with --shard: a shard replaces its own files, and never another's
+    #[arg(long, conflicts_with = "shard")]
     pub overwrite: bool,
 }
 
 #[derive(clap::Subcommand, Debug)]
 pub enum StatsCommand {
-    /// Add up the stats folders of shards (`--shard I/N` runs) into one
+    /// Retired: shards share one folder (`stats ROOT --shard I/N --out DIR`), joined by
+    /// `lasermix merge DIR`
+    #[command(hide = true)]
     Merge(StatsMergeArgs),
 }
 
+/// Whatever the old `stats merge DIR... --out DIR` was given: it is refused with a pointer.
 #[derive(clap::Args, Debug)]
 pub struct StatsMergeArgs {
-    /// The stats folders of the shards
-    #[arg(required = true, num_args = 1..)]
-    pub dirs: Vec<PathBuf>,
-    /// Output directory
-    #[arg(long)]
-    pub out: PathBuf,
-    #[arg(long)]
-    pub quiet: bool,
-    /// Print stats.json to stdout as well
-    #[arg(long)]
-    pub json: bool,
-    /// Replace lasermix's previous stats outputs in OUT
-    #[arg(long)]
-    pub overwrite: bool,
+    #[arg(num_args = 0.., allow_hyphen_values = true, trailing_var_arg = true)]
+    pub rest: Vec<String>,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -193,7 +189,7 @@ fn run_stats(a: StatsArgs) -> anyhow::Result<Outcome> {
         quiet: a.quiet,
     };
     let (Some(root), Some(out)) = (a.root.clone(), a.out.clone()) else {
-        bail!("give ROOT and --out DIR, or `lasermix stats merge DIR... --out DIR`");
+        bail!("give ROOT and --out DIR");
     };
     lasermix::outputs::check_disjoint(&out, &[&root])?;
     let is_cache = root.join("manifest.json").is_file();
@@ -357,7 +353,10 @@ fn measure(
             indices.len()
         ));
     }
-    lasermix::outputs::prepare(out, a.overwrite, &lasermix::outputs::STATS)?;
+    match a.shard {
+        Some(_) => lasermix::outputs::prepare_shard(out, &lasermix::outputs::STATS)?,
+        None => lasermix::outputs::prepare(out, a.overwrite, &lasermix::outputs::STATS)?,
+    }
     let start = std::time::Instant::now();
     let pb = p.progress(indices.len(), "stats");
     let (mut summary, failed) = super::pool(a.jobs)?.install(|| {
@@ -371,7 +370,10 @@ fn measure(
     for (i, e) in &failed {
         p.warn(format!("scan {}: {e}", source.id(*i)));
     }
-    finish(p, out, &summary, start)?;
+    match a.shard {
+        Some(s) => finish_shard(p, out, &summary, s, start)?,
+        None => finish(p, out, &summary, start)?,
+    }
     Ok(if failed.is_empty() {
         Outcome::Ok
     } else {
@@ -379,7 +381,41 @@ fn measure(
     })
 }
 
-fn finish(p: &Printer, out: &Path, s: &Summary, start: std::time::Instant) -> anyhow::Result<()> {
+/// A shard's two files, and where the merge is.
+fn finish_shard(
+    p: &Printer,
+    out: &Path,
+    s: &Summary,
+    shard: lasermix::shard::Shard,
+    start: std::time::Instant,
+) -> anyhow::Result<()> {
+    let files = lasermix::stats::write::write_shard(out, s, shard)?;
+    if p.json {
+        super::out_line(lasermix::stats::report::stats_json(s).trim_end());
+    }
+    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
+    p.line(format!(
+        "shard {shard}: {} scans, {} points ({} labeled) in {:.2} s; wrote {} -> {}; when all {} shards are done: lasermix merge {}",
+        s.scans,
+        s.points,
+        s.labeled_points(),
+        start.elapsed().as_secs_f64(),
+        names.join(", "),
+        out.display(),
+        shard.count,
+        out.display()
+    ));
+    Ok(())
+}
+
+/// Writes a whole run's files into `out` and prints its summary (`stats`, and `merge` of its
+/// shards).
+pub fn finish(
+    p: &Printer,
+    out: &Path,
+    s: &Summary,
+    start: std::time::Instant,
+) -> anyhow::Result<()> {
     let files = lasermix::stats::write::write(out, s)?;
     if p.json {
         super::out_line(lasermix::stats::report::stats_json(s).trim_end());
@@ -426,25 +462,8 @@ fn finish(p: &Printer, out: &Path, s: &Summary, start: std::time::Instant) -> an
     Ok(())
 }
 
-fn run_merge(m: StatsMergeArgs) -> anyhow::Result<Outcome> {
-    let p = Printer {
-        json: m.json,
-        quiet: m.quiet,
-    };
-    let inputs: Vec<&Path> = m.dirs.iter().map(PathBuf::as_path).collect();
-    lasermix::outputs::check_disjoint(&m.out, &inputs)?;
-    let mut parts = Vec::new();
-    for d in &m.dirs {
-        let s = lasermix::stats::write::read(d)
-            .with_context(|| format!("reading the stats folder {}", d.display()))?;
-        parts.push((d.clone(), s));
-    }
-    let merged = lasermix::stats::write::merge(parts)?;
-    lasermix::outputs::prepare(&m.out, m.overwrite, &lasermix::outputs::STATS)?;
-    finish(&p, &m.out, &merged, std::time::Instant::now())?;
-    Ok(if merged.failed.is_empty() {
-        Outcome::Ok
-    } else {
-        Outcome::Partial
-    })
+fn run_merge(_: StatsMergeArgs) -> anyhow::Result<Outcome> {
+    bail!(
+        "`lasermix stats merge` is retired: the shards of a run share one folder (`lasermix stats ROOT --shard I/N --out DIR` for each I) and `lasermix merge DIR` joins them there"
+    )
 }

@@ -2,13 +2,15 @@
 //! benchmark's own tool scores them ([`score`]), reading and writing prediction files in the
 //! layouts those tools read ([`predictions`]), and running exported ONNX segmentation models
 //! through ONNX Runtime ([`model`], [`runtime`], [`input`], [`backproject`]); [`run`] drives a
-//! whole evaluation over a dataset.
+//! whole evaluation over a dataset;
+//! [`report`] builds its report and record (`eval.json`) and merges shards' records.
 
 pub mod backproject;
 pub mod fastscore;
 pub mod input;
 pub mod model;
 pub mod predictions;
+pub mod report;
 pub mod run;
 pub mod runtime;
 pub mod score;

@@ -1,7 +1,8 @@
 //! The files of a run in its output folder, each written atomically: `stats.json`,
 //! `classes.csv`, `entropy.csv` (with the sweep), `heatmaps.npy` (uint32 [C+1, H, W]),
-//! `stats.md` and the pictures ([`crate::render::charts`]); reading a folder back, and merging
-//! the summaries of shards.
+//! `stats.md` and the pictures ([`crate::render::charts`]); a shard's two files
+//! (`stats.shard-I-of-N.json`, `heatmaps.shard-I-of-N.npy`) in the folder its run's shards share;
+//! reading them back, and merging the summaries of shards.
 
 use super::Summary;
 use crate::error::{Error, Result};
@@ -38,14 +39,61 @@ pub fn write(out: &Path, s: &Summary) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
+/// The files of shard `shard` of a run, in the folder the N shards share: its summary
+/// `stats.shard-I-of-N.json` (as `stats.json`, with `"shard"`) and its heatmaps
+/// `heatmaps.shard-I-of-N.npy`, each written atomically (the JSON last). Only these two files are
+/// written or replaced; [`merge_dir`] joins the set.
+pub fn write_shard(out: &Path, s: &Summary, shard: crate::shard::Shard) -> Result<Vec<PathBuf>> {
+    let npy = crate::shard::file_name("heatmaps", shard, "npy");
+    let json = crate::shard::file_name("stats", shard, "json");
+    crate::npy::write(
+        &out.join(&npy),
+        &[s.counts.classes, s.height, s.width],
+        &s.heat,
+    )?;
+    crate::atomic::write(&out.join(&json), super::report::stats_json(s).as_bytes())?;
+    Ok(vec![npy.into(), json.into()])
+}
+
+/// Joins the shard files of one run in `dir` ([`write_shard`]): all N must be there
+/// ([`crate::shard::complete_set`] names the missing), each recording the shard its name says,
+/// and of one dataset, class list, partition and sweep ([`merge`]).
+pub fn merge_dir(dir: &Path) -> Result<Summary> {
+    let mut parts = Vec::new();
+    for (shard, path) in crate::shard::complete_set(dir, "stats", "json")? {
+        let npy = dir.join(crate::shard::file_name("heatmaps", shard, "npy"));
+        let s = read_files(&path, &npy)?;
+        let want = super::ShardRecord {
+            index: shard.index,
+            count: shard.count,
+        };
+        if s.shard != Some(want) {
+            return Err(Error::invalid(
+                &path,
+                format!(
+                    "records shard {}, but its name says {shard}",
+                    s.shard
+                        .map_or("none".into(), |r| format!("{}/{}", r.index, r.count))
+                ),
+            ));
+        }
+        parts.push((path, s));
+    }
+    merge(parts)
+}
+
 /// Reads the summary of a stats folder (`stats.json` and `heatmaps.npy`).
 pub fn read(dir: &Path) -> Result<Summary> {
-    let path = dir.join("stats.json");
+    read_files(&dir.join("stats.json"), &dir.join("heatmaps.npy"))
+}
+
+/// Reads a summary from its JSON (`stats.json` or a shard's) and its heatmaps.
+fn read_files(path: &Path, hp: &Path) -> Result<Summary> {
+    let path = path.to_path_buf();
     let bytes = crate::formats::read_regular(&path, 1 << 30, "a stats.json")?;
     let text = String::from_utf8(bytes).map_err(|_| Error::invalid(&path, "not UTF-8 text"))?;
     let mut s = super::report::parse_stats_json(&path, &text)?;
-    let hp = dir.join("heatmaps.npy");
-    let heat: ndarray::Array3<u32> = crate::cache::reader::read_array(&hp)?;
+    let heat: ndarray::Array3<u32> = crate::cache::reader::read_array(hp)?;
     if heat.shape() != [s.counts.classes, s.height, s.width] {
         return Err(Error::invalid(
             &hp,

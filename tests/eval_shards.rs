@@ -1,0 +1,374 @@
+//! `eval --out` and `eval --shard I/N|auto --out DIR`, joined by `lasermix merge DIR`: on
+//! synthetic SemanticKITTI-like and nuScenes-like data with prediction files (no ONNX Runtime),
+//! the merge of 3 shards writes the unsharded run's `eval.json` byte for byte (the confusion
+//! matrices added, every metric computed from the sum), a missing shard is named, and
+//! `--shard auto` under a Slurm array or a Kubernetes Indexed Job takes the shard `I/N` takes.
+
+mod common;
+
+use common::s;
+use lasermix::dataset::Kind;
+use std::path::{Path, PathBuf};
+
+/// A splitmix64 stream: which points a prediction gets wrong.
+struct Mix(u64);
+impl Mix {
+    fn below(&mut self, n: u64) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        (z ^ (z >> 31)) % n
+    }
+}
+
+/// Prediction files for every scan of `root`: its labels with a seeded quarter of the points
+/// changed (raw SemanticKITTI ids in `sequences/SS/predictions/FFFFFF.label`, nuScenes classes
+/// 1..16 in `lidarseg/val/<token>_lidarseg.bin`); the scan ids.
+fn predictions(root: &Path, out: &Path) -> Vec<String> {
+    let ds = lasermix::dataset::Dataset::open(root, &Default::default()).unwrap();
+    let mut rng = Mix(ds.scans.len() as u64);
+    let raw_ids: Vec<u32> = ds.label_map.learning_map.keys().copied().collect();
+    for r in &ds.scans {
+        let gt = std::fs::read(r.labels.as_ref().expect("synth labels every scan")).unwrap();
+        let (path, bytes): (PathBuf, Vec<u8>) = if ds.kind == Kind::NuScenes {
+            let pred: Vec<u8> = gt
+                .iter()
+                .map(|&f| {
+                    let c = ds.label_map.class_of(f as u32).unwrap();
+                    if c == 0 || rng.below(4) == 0 {
+                        1 + rng.below(16) as u8
+                    } else {
+                        c
+                    }
+                })
+                .collect();
+            (
+                out.join("lidarseg/val")
+                    .join(format!("{}_lidarseg.bin", r.id)),
+                pred,
+            )
+        } else {
+            let pred: Vec<u8> = gt
+                .chunks_exact(4)
+                .flat_map(|b| {
+                    let v = u32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+                    let p = if rng.below(4) == 0 {
+                        raw_ids[rng.below(raw_ids.len() as u64) as usize]
+                    } else {
+                        v
+                    };
+                    p.to_le_bytes()
+                })
+                .collect();
+            let (seq, frame) = r.id.split_once('/').unwrap();
+            (
+                out.join("sequences")
+                    .join(seq)
+                    .join("predictions")
+                    .join(format!("{frame}.label")),
+                pred,
+            )
+        };
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, bytes).unwrap();
+    }
+    ds.scans.iter().map(|r| r.id.clone()).collect()
+}
+
+fn eval(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
+    let mut c = common::lasermix();
+    for v in lasermix::shard::SLURM_VARS
+        .iter()
+        .chain(&lasermix::shard::K8S_VARS)
+        .chain(&["SLURM_ARRAY_TASK_MAX"])
+    {
+        c.env_remove(v);
+    }
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    let o = c.args(args).output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+        String::from_utf8_lossy(&o.stderr).into_owned(),
+    )
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// The whole check for one dataset kind: one unsharded run, 3 shards, their merge.
+fn three_shards_merge_into_one_run(kind: Kind, extra: &[&str]) {
+    let data = common::synth(kind, 2, 5, Some(256), 11);
+    let t = tempfile::tempdir().unwrap();
+    let preds = t.path().join("preds");
+    let ids = predictions(data.path(), &preds);
+    // one scan without its prediction file: a failure the record keeps, and the merge too
+    let dropped = if kind == Kind::NuScenes {
+        preds.join(format!("lidarseg/val/{}_lidarseg.bin", ids[3]))
+    } else {
+        let (seq, frame) = ids[3].split_once('/').unwrap();
+        preds.join(format!("sequences/{seq}/predictions/{frame}.label"))
+    };
+    std::fs::remove_file(&dropped).unwrap();
+    let base = |out: &Path| -> Vec<String> {
+        let mut v: Vec<String> = [
+            "eval",
+            s(data.path()),
+            "--predictions",
+            s(&preds),
+            "--subset",
+            "all",
+            "--by-distance",
+            "--out",
+            s(out),
+            "--quiet",
+        ]
+        .iter()
+        .map(|x| x.to_string())
+        .collect();
+        v.extend(extra.iter().map(|x| x.to_string()));
+        v
+    };
+    let one = t.path().join("one");
+    let a = base(&one);
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let (code, _, err) = eval(&a, &[]);
+    assert_eq!(code, 1, "one scan has no prediction: {err}");
+    let whole = json(&one.join("eval.json"));
+    assert_eq!(whole["scans"], 9);
+    assert_eq!(whole["failed"].as_array().unwrap().len(), 1);
+    assert!(whole.get("seconds").is_none(), "no timing in eval.json");
+    assert!(whole.get("shard").is_none());
+    let matrix = &whole["matrix"]["all"];
+    let total: u64 = matrix
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap())
+        .map(|v| v.as_u64().unwrap())
+        .sum();
+    assert_eq!(serde_json::json!(total), whole["points"]);
+    assert_eq!(whole["matrix"]["by_distance"].as_array().unwrap().len(), 6);
+    assert_eq!(
+        whole["parameters"]["source"]["predictions"],
+        s(&std::path::absolute(&preds).unwrap())
+    );
+
+    let shards = t.path().join("shards");
+    let mut scans = 0;
+    for i in 0..3 {
+        let mut a = base(&shards);
+        a.extend(["--shard".into(), format!("{i}/3")]);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        let (code, _, err) = eval(&a, &[]);
+        assert!(code == 0 || code == 1, "shard {i}: {err}");
+        let v = json(&shards.join(format!("eval.shard-{i}-of-3.json")));
+        assert_eq!(v["shard"], serde_json::json!({"index": i, "count": 3}));
+        scans += v["scans"].as_u64().unwrap() + v["failed"].as_array().unwrap().len() as u64;
+        // a shard's metrics are its own scans', not the whole run's
+        assert_ne!(v["matrix"], whole["matrix"]);
+    }
+    assert_eq!(scans, 10, "the shards take every scan once");
+    assert!(!shards.join("eval.json").exists());
+
+    // one shard missing: named, nothing written
+    let two = t.path().join("two");
+    std::fs::create_dir(&two).unwrap();
+    for i in [0, 2] {
+        let name = format!("eval.shard-{i}-of-3.json");
+        std::fs::copy(shards.join(&name), two.join(&name)).unwrap();
+    }
+    let (code, _, err) = common::run(&["merge", s(&two)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("missing: shard 1/3"), "{err}");
+    assert!(!two.join("eval.json").exists());
+
+    let (code, stdout, err) = common::run(&["merge", s(&shards)]);
+    assert_eq!(code, 1, "the merged run has the failed scan: {err}");
+    assert!(err.contains(&ids[3]), "the failure is named: {err}");
+    assert_eq!(
+        std::fs::read(shards.join("eval.json")).unwrap(),
+        std::fs::read(one.join("eval.json")).unwrap(),
+        "eval.json byte for byte"
+    );
+    assert!(stdout.contains("mIoU"), "{stdout}");
+    // the merge prints what eval prints: the same report, metric for metric
+    let mut a = base(&t.path().join("again"));
+    a.retain(|x| x != "--quiet");
+    a.push("--json".into());
+    let a: Vec<&str> = a.iter().map(String::as_str).collect();
+    let (_, printed, _) = eval(&a, &[]);
+    let printed: serde_json::Value = serde_json::from_str(&printed).unwrap();
+    let (_, merged, _) = common::run(&["merge", s(&shards), "--json"]);
+    let merged: serde_json::Value = serde_json::from_str(&merged).unwrap();
+    for key in [
+        "iou",
+        "miou",
+        "accuracy",
+        "confusion",
+        "by_distance",
+        "scans",
+        "points",
+        "scored_points",
+        "failed",
+        "fw_iou",
+        "class_accuracy",
+    ] {
+        assert_eq!(printed.get(key), merged.get(key), "{key}");
+    }
+    assert!(printed["miou"].as_f64().is_some());
+    assert_eq!(merged["merged"]["shards"], 3);
+}
+
+#[test]
+fn three_semantickitti_shards_merge_into_one_run() {
+    three_shards_merge_into_one_run(Kind::SemanticKitti, &[]);
+    three_shards_merge_into_one_run(Kind::SemanticKitti, &["--protocol", "mmdet3d"]);
+}
+
+#[test]
+fn three_nuscenes_shards_merge_into_one_run() {
+    three_shards_merge_into_one_run(Kind::NuScenes, &[]);
+}
+
+#[test]
+fn shard_auto_under_slurm_and_kubernetes_takes_the_shard_of_i_of_n() {
+    let data = common::synth(Kind::SemanticKitti, 2, 4, Some(256), 3);
+    let t = tempfile::tempdir().unwrap();
+    let preds = t.path().join("preds");
+    predictions(data.path(), &preds);
+    let run = |out: &Path, shard: &str, env: &[(&str, &str)]| {
+        let (code, _, err) = eval(
+            &[
+                "eval",
+                s(data.path()),
+                "--predictions",
+                s(&preds),
+                "--subset",
+                "all",
+                "--out",
+                s(out),
+                "--shard",
+                shard,
+                "--quiet",
+            ],
+            env,
+        );
+        assert_eq!(code, 0, "{shard} {env:?}: {err}");
+        std::fs::read(out.join("eval.shard-2-of-3.json")).unwrap()
+    };
+    let fixed = run(&t.path().join("fixed"), "2/3", &[]);
+    let slurm = run(
+        &t.path().join("slurm"),
+        "auto",
+        &[
+            ("SLURM_ARRAY_TASK_ID", "7"),
+            ("SLURM_ARRAY_TASK_MIN", "5"),
+            ("SLURM_ARRAY_TASK_MAX", "7"),
+            ("SLURM_ARRAY_TASK_COUNT", "3"),
+        ],
+    );
+    let k8s = run(
+        &t.path().join("k8s"),
+        "auto",
+        &[("JOB_COMPLETION_INDEX", "2"), ("LASERMIX_SHARDS", "3")],
+    );
+    assert_eq!(fixed, slurm, "Slurm task 7 of 5-7 is shard 2/3");
+    assert_eq!(fixed, k8s, "Kubernetes index 2 of 3 is shard 2/3");
+    // without a scheduler, auto names what it looked for
+    let (code, _, err) = eval(
+        &[
+            "eval",
+            s(data.path()),
+            "--predictions",
+            s(&preds),
+            "--out",
+            s(&t.path().join("none")),
+            "--shard",
+            "auto",
+        ],
+        &[],
+    );
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("SLURM_ARRAY_TASK_ID") && err.contains("JOB_COMPLETION_INDEX"),
+        "{err}"
+    );
+}
+
+#[test]
+fn shard_options_are_checked_before_anything_is_written() {
+    let data = common::synth(Kind::SemanticKitti, 1, 3, Some(256), 3);
+    let t = tempfile::tempdir().unwrap();
+    let preds = t.path().join("preds");
+    predictions(data.path(), &preds);
+    let out = t.path().join("o");
+    for (extra, needle) in [
+        (vec!["--shard", "0/2"], "--out"),
+        (vec!["--shard", "2/2", "--out", s(&out)], "--shard"),
+        (vec!["--out", s(data.path())], "input"),
+        (vec!["--out", s(&preds)], "input"),
+        (vec!["--overwrite"], "--overwrite"),
+        (
+            vec!["--shard", "0/2", "--out", s(&out), "--overwrite"],
+            "--overwrite",
+        ),
+    ] {
+        let mut a = vec![
+            "eval",
+            s(data.path()),
+            "--predictions",
+            s(&preds),
+            "--subset",
+            "all",
+        ];
+        a.extend(extra.iter().copied());
+        let (code, _, err) = eval(&a, &[]);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?}");
+    }
+    // a whole run's eval.json is replaced only with --overwrite
+    let a = [
+        "eval",
+        s(data.path()),
+        "--predictions",
+        s(&preds),
+        "--subset",
+        "all",
+        "--out",
+        s(&out),
+        "--quiet",
+    ];
+    assert_eq!(eval(&a, &[]).0, 0);
+    let (code, _, err) = eval(&a, &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains("--overwrite"), "{err}");
+    let mut again = a.to_vec();
+    again.push("--overwrite");
+    assert_eq!(eval(&again, &[]).0, 0);
+    // a shard reruns into the shared folder, replacing only its own file
+    let sh = t.path().join("sh");
+    let mut s0 = a.to_vec();
+    s0[7] = s(&sh);
+    s0.extend(["--shard", "0/2"]);
+    assert_eq!(eval(&s0, &[]).0, 0);
+    let mut s1 = s0.clone();
+    s1[10] = "1/2";
+    assert_eq!(eval(&s1, &[]).0, 0);
+    let before = std::fs::read(sh.join("eval.shard-1-of-2.json")).unwrap();
+    assert_eq!(eval(&s0, &[]).0, 0, "a rerun of shard 0");
+    assert_eq!(
+        std::fs::read(sh.join("eval.shard-1-of-2.json")).unwrap(),
+        before
+    );
+    // a folder holding anything else is refused, naming it
+    std::fs::write(sh.join("notes.txt"), "mine").unwrap();
+    let (code, _, err) = eval(&s0, &[]);
+    assert_eq!(code, 2);
+    assert!(err.contains("notes.txt"), "{err}");
+}

@@ -2,7 +2,8 @@
 //! Debian's slurmctld, slurmd and munge, installed when absent) runs the project's own
 //! `scripts/slurm/convert.sbatch` as a 4-task job array with `--shard auto`, then `merge.sbatch`
 //! after it (`--dependency=afterok`); the merged cache equals an unsharded run byte for byte; and
-//! `scripts/slurm/stats.sbatch` as a 3-task array, whose `stats merge` equals one run. Where
+//! `scripts/slurm/stats.sbatch` and `eval.sbatch` (prediction files) as 3-task arrays into one
+//! folder each, whose `merge.sbatch` equals one run (stats' files, eval.json) byte for byte. Where
 //! Slurm cannot be installed or started, the test prints `SKIP: …` and passes.
 
 mod common;
@@ -151,35 +152,59 @@ fn a_slurm_job_array_converts_shards_that_merge_into_the_unsharded_cache() {
         "the merged cache differs from the unsharded run"
     );
 
-    // stats: a 3-task array, one folder per task, merged after it; equal to one run byte for byte
-    let (stats_whole, stats_out) = (d.path().join("stats-whole"), d.path().join("stats"));
-    let (code, _, err) = run(&["stats", s(data.path()), "--out", s(&stats_whole), "--quiet"]);
-    assert_eq!(code, 0, "{err}");
-    let out_pattern = format!("--output={}/stats-%A_%a.log", s(&logs));
-    let (code, _, err) = slurm(
-        &conf,
-        300,
-        &[
+    // stats and eval: a 3-task array into one folder, then merge.sbatch after it; the merge equals
+    // one unsharded run byte for byte
+    let preds = d.path().join("preds");
+    common::predictions::predictions(data.path(), &preds);
+    for (what, extra) in [
+        ("stats", vec![]),
+        ("eval", vec!["--predictions", s(&preds), "--subset", "all"]),
+    ] {
+        let (whole, out) = (d.path().join(format!("{what}-whole")), d.path().join(what));
+        let mut args = vec![what, s(data.path()), "--out", s(&whole), "--quiet"];
+        args.extend(extra.iter().copied());
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 0, "{err}");
+        let out_pattern = format!("--output={}/{what}-%A_%a.log", s(&logs));
+        let sbatch = script(&format!("{what}.sbatch"));
+        let mut args = vec![
             "sbatch",
-            "--wait",
+            "--parsable",
             "--array=0-2",
             &out_pattern,
-            s(&script("stats.sbatch")),
+            s(&sbatch),
             s(data.path()),
-            s(&stats_out),
-        ],
-    );
-    assert_eq!(code, 0, "the stats array failed: {err}\n{}", log_text());
-    let shards: Vec<String> = (0..3)
-        .map(|i| s(&stats_out.join(format!("shard-{i}"))).to_string())
-        .collect();
-    let all = stats_out.join("all");
-    let mut args = vec!["stats", "merge"];
-    args.extend(shards.iter().map(String::as_str));
-    args.extend(["--out", s(&all), "--quiet"]);
-    let (code, _, err) = run(&args);
-    assert_eq!(code, 0, "{err}");
-    let (a, b) = (common::tree_bytes(&all), common::tree_bytes(&stats_whole));
-    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
-    assert!(a == b, "the merged stats differ from the unsharded run");
+            s(&out),
+        ];
+        args.extend(extra.iter().copied());
+        let (code, jid, err) = slurm(&conf, 300, &args);
+        assert_eq!(code, 0, "sbatch of the {what} array failed: {err}");
+        let jid = jid.trim().split(';').next().unwrap().to_string();
+        let dependency = format!("--dependency=afterok:{jid}");
+        let (code, _, err) = slurm(
+            &conf,
+            300,
+            &[
+                "sbatch",
+                "--wait",
+                &dependency,
+                &merge_out,
+                s(&script("merge.sbatch")),
+                s(&out),
+            ],
+        );
+        assert_eq!(code, 0, "the {what} merge failed: {err}\n{}", log_text());
+        let text = log_text();
+        for i in 0..3 {
+            assert!(
+                text.contains(&format!("shard {i}/3")),
+                "{what} task {i} did not run shard {i}/3:\n{text}"
+            );
+        }
+        let mut a = common::tree_bytes(&out);
+        a.retain(|k, _| !k.contains(".shard-"));
+        let b = common::tree_bytes(&whole);
+        assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+        assert!(a == b, "the merged {what} differs from the unsharded run");
+    }
 }

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests: where the real data are, the binary, tiny generated datasets.
 #![allow(dead_code)]
 
+pub mod predictions;
+
 use std::path::{Path, PathBuf};
 
 /// `../shared/data` next to the repository, or None (the caller skips with a message).

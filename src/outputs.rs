@@ -236,6 +236,11 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
 /// Refuses an output `out` that equals, contains or lies inside one of `inputs` (symlinks
 /// resolved); the message names both paths.
 pub fn check_disjoint(out: &Path, inputs: &[&Path]) -> Result<()> {
+    check_disjoint_for("--out", out, inputs)
+}
+
+/// [`check_disjoint`] for an output given by another option than `--out` (named in the message).
+pub fn check_disjoint_for(option: &str, out: &Path, inputs: &[&Path]) -> Result<()> {
     let o = resolve(out)?;
     for input in inputs {
         let i = resolve(input)?;
@@ -251,7 +256,7 @@ pub fn check_disjoint(out: &Path, inputs: &[&Path]) -> Result<()> {
         return Err(Error::invalid(
             out,
             format!(
-                "the output {how} the input {}; writing there would overwrite it (choose an --out outside every input)",
+                "the output {how} the input {}; writing there would overwrite it (choose an {option} outside every input)",
                 input.display()
             ),
         ));

@@ -397,6 +397,7 @@ fn bad_option_values_are_refused_before_any_scan() {
     let p = common::s(preds.path());
     let m = common::fixture("models/range_conv_k20.onnx");
     let m = common::s(&m);
+    let sub = format!("{root}/sequences");
     let cases: &[(&[&str], &str)] = &[
         (
             &["--model", m, "--backproject", "knn", "--knn-search", "4"],
@@ -417,6 +418,31 @@ fn bad_option_values_are_refused_before_any_scan() {
         (
             &["--predictions", p, "--batch", "2"],
             "--batch is for --model runs",
+        ),
+        // found by the new-user trial: these were accepted and did nothing
+        (
+            &["--model", m, "--knn-k", "3"],
+            "--knn-k is for --backproject knn",
+        ),
+        (
+            &["--model", m, "--backproject", "nla", "--knn-search", "3"],
+            "--knn-search is for --backproject knn",
+        ),
+        (
+            &["--predictions", p, "--backproject", "knn"],
+            "--backproject is for --model runs",
+        ),
+        (
+            &["--predictions", p, "--knn-sigma", "2"],
+            "--knn-sigma is for --model runs",
+        ),
+        (
+            &["--model", m, "--channels", "x,y,range,x"],
+            "x is named twice",
+        ),
+        (
+            &["--model", m, "--write-predictions", &sub],
+            "choose an --write-predictions outside",
         ),
         (
             &["--predictions", p, "--channels", "x"],

@@ -98,21 +98,21 @@ pub struct EvalArgs {
     /// Vertical field of view in degrees, UP,DOWN (preset: 3,-25; nuScenes 10,-30)
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
     pub fov: Option<Fov>,
-    /// Range-view classes to points: direct, nla (FIDNet) or knn (RangeNet++)
-    #[arg(long, value_enum, default_value = "direct")]
-    pub backproject: BackprojectArg,
-    /// knn: neighbours voting
-    #[arg(long, default_value_t = 5, value_parser = count(1..=1024))]
-    pub knn_k: usize,
-    /// knn: the search window side (odd)
-    #[arg(long, default_value_t = 5, value_parser = count(1..=31))]
-    pub knn_search: usize,
-    /// knn: the Gaussian's sigma (> 0)
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-    pub knn_sigma: f32,
-    /// knn: votes farther than this (in range difference) do not count; 0 = no cutoff
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-    pub knn_cutoff: f32,
+    /// Range-view classes to points: direct, nla (FIDNet) or knn (RangeNet++) [default: direct]
+    #[arg(long, value_enum)]
+    pub backproject: Option<BackprojectArg>,
+    /// knn: neighbours voting [default: 5]
+    #[arg(long, value_parser = count(1..=1024))]
+    pub knn_k: Option<usize>,
+    /// knn: the search window side (odd) [default: 5]
+    #[arg(long, value_parser = count(1..=31))]
+    pub knn_search: Option<usize>,
+    /// knn: the Gaussian's sigma (> 0) [default: 1.0]
+    #[arg(long, allow_hyphen_values = true)]
+    pub knn_sigma: Option<f32>,
+    /// knn: votes farther than this (in range difference) do not count; 0 = no cutoff [default: 1.0]
+    #[arg(long, allow_hyphen_values = true)]
+    pub knn_cutoff: Option<f32>,
     /// With K = C + 1 logits, let the ignore logit win the argmax
     #[arg(long)]
     pub predict_ignore: bool,
@@ -216,36 +216,69 @@ fn normalise(a: &EvalArgs, layout: Option<Layout>) -> anyhow::Result<Normalise> 
     Ok(norm)
 }
 
+/// A channel named twice in --channels is refused (checked before the model is opened).
+fn check_repeated_channels(a: &EvalArgs) -> anyhow::Result<()> {
+    let parsed: Vec<Option<Channel>> = a.channels.iter().map(|c| Channel::parse(c)).collect();
+    for (k, c) in parsed.iter().enumerate() {
+        if let Some(first) = c.and_then(|c| parsed[..k].iter().position(|x| *x == Some(c))) {
+            anyhow::bail!(
+                "--channels: {} is named twice (channels {} and {}); name each channel once",
+                a.channels[k].trim(),
+                first + 1,
+                k + 1
+            );
+        }
+    }
+    Ok(())
+}
+
 fn rule(a: &EvalArgs) -> anyhow::Result<Rule> {
-    Ok(match a.backproject {
+    let backproject = a.backproject.unwrap_or(BackprojectArg::Direct);
+    if backproject != BackprojectArg::Knn {
+        for (given, what) in [
+            (a.knn_k.is_some(), "--knn-k"),
+            (a.knn_search.is_some(), "--knn-search"),
+            (a.knn_sigma.is_some(), "--knn-sigma"),
+            (a.knn_cutoff.is_some(), "--knn-cutoff"),
+        ] {
+            if given {
+                anyhow::bail!(
+                    "{what} is for --backproject knn (the back-projection is {backproject:?})",
+                    backproject = format!("{backproject:?}").to_lowercase()
+                );
+            }
+        }
+    }
+    let knn = Knn::default();
+    let (knn_k, knn_search, knn_sigma, knn_cutoff) = (
+        a.knn_k.unwrap_or(knn.k),
+        a.knn_search.unwrap_or(knn.search),
+        a.knn_sigma.unwrap_or(knn.sigma),
+        a.knn_cutoff.unwrap_or(knn.cutoff),
+    );
+    Ok(match backproject {
         BackprojectArg::Direct => Rule::Direct,
         BackprojectArg::Nla => Rule::Nla,
         BackprojectArg::Knn => {
-            if a.knn_search.is_multiple_of(2) {
-                anyhow::bail!("--knn-search {}: the window side must be odd", a.knn_search);
+            if knn_search.is_multiple_of(2) {
+                anyhow::bail!("--knn-search {knn_search}: the window side must be odd");
             }
-            if a.knn_k > a.knn_search * a.knn_search {
+            if knn_k > knn_search * knn_search {
                 anyhow::bail!(
-                    "--knn-k {}: more neighbours than the {}x{} window holds",
-                    a.knn_k,
-                    a.knn_search,
-                    a.knn_search
+                    "--knn-k {knn_k}: more neighbours than the {knn_search}x{knn_search} window holds"
                 );
             }
-            if !(a.knn_sigma.is_finite() && a.knn_sigma > 0.0) {
-                anyhow::bail!("--knn-sigma {}: must be a number above 0", a.knn_sigma);
+            if !(knn_sigma.is_finite() && knn_sigma > 0.0) {
+                anyhow::bail!("--knn-sigma {knn_sigma}: must be a number above 0");
             }
-            if !(a.knn_cutoff.is_finite() && a.knn_cutoff >= 0.0) {
-                anyhow::bail!(
-                    "--knn-cutoff {}: must be a number of at least 0",
-                    a.knn_cutoff
-                );
+            if !(knn_cutoff.is_finite() && knn_cutoff >= 0.0) {
+                anyhow::bail!("--knn-cutoff {knn_cutoff}: must be a number of at least 0");
             }
             Rule::Knn(Knn {
-                k: a.knn_k,
-                search: a.knn_search,
-                sigma: a.knn_sigma,
-                cutoff: a.knn_cutoff,
+                k: knn_k,
+                search: knn_search,
+                sigma: knn_sigma,
+                cutoff: knn_cutoff,
             })
         }
     })
@@ -342,7 +375,6 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         InputArg::Range => Layout::Range,
         InputArg::Points => Layout::Points,
     });
-    let rule = rule(&a)?;
     if a.overwrite && a.write_predictions.is_none() && a.out.is_none() {
         anyhow::bail!("--overwrite replaces the outputs of --write-predictions or --out: give one");
     }
@@ -362,14 +394,24 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             (a.input.is_some(), "--input"),
             (!a.channels.is_empty(), "--channels"),
             (a.preset.is_some(), "--preset"),
+            (a.backproject.is_some(), "--backproject"),
+            (a.knn_k.is_some(), "--knn-k"),
+            (a.knn_search.is_some(), "--knn-search"),
+            (a.knn_sigma.is_some(), "--knn-sigma"),
+            (a.knn_cutoff.is_some(), "--knn-cutoff"),
         ] {
             if given {
                 anyhow::bail!("{what} is for --model runs; --predictions scores files as they are");
             }
         }
     }
+    let rule = rule(&a)?;
+    check_repeated_channels(&a)?;
     let pool = super::pool(a.jobs)?;
     let ds = a.dataset.open()?;
+    if let Some(dir) = &a.write_predictions {
+        lasermix::outputs::check_disjoint_for("--write-predictions", dir, &[&ds.root])?;
+    }
     let protocol = match a.protocol {
         Some(ProtocolArg::SemanticKitti) => Protocol::SemanticKitti,
         Some(ProtocolArg::NuScenes) => Protocol::NuScenes,
@@ -426,7 +468,6 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         })?;
         let writer = match &a.write_predictions {
             Some(dir) => {
-                lasermix::outputs::check_disjoint(dir, &[&ds.root])?;
                 lasermix::outputs::prepare(dir, a.overwrite, &lasermix::outputs::PREDICTIONS)?;
                 Some(PredictionWriter::new(dir, ds.kind)?)
             }

@@ -420,7 +420,26 @@ pub fn prepare(out: &Path, overwrite: bool, layout: &Layout) -> Result<()> {
 /// or many): a missing folder is created; a folder holding only `layout`'s outputs (other
 /// shards' files, a previous merge) is accepted as it is — the shard writes and replaces only its
 /// own files; anything else there is refused, named. Nothing is removed.
-pub fn prepare_shard(out: &Path, layout: &Layout) -> Result<()> {
+pub fn prepare_shard(out: &Path, layout: &Layout, shard: crate::shard::Shard) -> Result<()> {
+    if let Ok(rd) = std::fs::read_dir(out) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let of = name
+                .split_once(".shard-")
+                .and_then(|(_, r)| r.split_once("-of-"))
+                .and_then(|(_, r)| r.split_once('.'))
+                .and_then(|(n, _)| n.parse::<usize>().ok());
+            if of.is_some_and(|n| n != shard.count) && (layout.file)(&[untemp(&name)]) {
+                return Err(Error::invalid(
+                    out,
+                    format!(
+                        "holds {name}, a shard of a run of {} shards, and this is shard {shard}: the shards of one run share a folder (choose another --out, or remove the other run's shard files)",
+                        of.unwrap_or(0)
+                    ),
+                ));
+            }
+        }
+    }
     match std::fs::symlink_metadata(out) {
         Ok(m) if !m.is_dir() && !out.is_dir() => {
             return Err(Error::invalid(out, "exists and is not a folder"));

@@ -429,6 +429,12 @@ fn merge_takes_the_whole_set_of_stats_shards_each_once() {
     let (code, _, err) = run(&["stats", s(data.path()), "--out", s(&sh), "--shard", "0/3"]);
     assert_eq!(code, 2);
     assert!(err.contains("notes.txt"), "{err}");
+    std::fs::remove_file(sh.join("notes.txt")).unwrap();
+    // nor a shard of another count into a folder of shards of 3
+    let (code, _, err) = run(&["stats", s(data.path()), "--out", s(&sh), "--shard", "0/2"]);
+    assert_eq!(code, 2);
+    assert!(err.contains("a run of 3 shards"), "{err}");
+    assert!(!sh.join("stats.shard-0-of-2.json").exists());
     let (code, _, err) = run(&["stats", "merge", s(&sh), "--out", s(&dir("m"))]);
     assert_eq!(code, 2);
     assert!(err.contains("lasermix merge"), "{err}");

@@ -360,7 +360,7 @@ fn ready_out(a: &EvalArgs, inputs: &[&std::path::Path]) -> anyhow::Result<()> {
         lasermix::outputs::check_disjoint(out, &[wp])?;
     }
     match a.shard {
-        Some(_) => lasermix::outputs::prepare_shard(out, &lasermix::outputs::EVAL)?,
+        Some(s) => lasermix::outputs::prepare_shard(out, &lasermix::outputs::EVAL, s)?,
         None => lasermix::outputs::prepare(out, a.overwrite, &lasermix::outputs::EVAL)?,
     }
     Ok(())

@@ -354,7 +354,7 @@ fn measure(
         ));
     }
     match a.shard {
-        Some(_) => lasermix::outputs::prepare_shard(out, &lasermix::outputs::STATS)?,
+        Some(s) => lasermix::outputs::prepare_shard(out, &lasermix::outputs::STATS, s)?,
         None => lasermix::outputs::prepare(out, a.overwrite, &lasermix::outputs::STATS)?,
     }
     let start = std::time::Instant::now();

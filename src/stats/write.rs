@@ -96,10 +96,11 @@ fn read_files(path: &Path, hp: &Path) -> Result<Summary> {
     let heat: ndarray::Array3<u32> = crate::cache::reader::read_array(hp)?;
     if heat.shape() != [s.counts.classes, s.height, s.width] {
         return Err(Error::invalid(
-            &hp,
+            hp,
             format!(
-                "shape {:?}, but stats.json says [{}, {}, {}]",
+                "shape {:?}, but {} says [{}, {}, {}]",
                 heat.shape(),
+                path.display(),
                 s.counts.classes,
                 s.height,
                 s.width

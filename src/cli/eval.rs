@@ -1,14 +1,17 @@
 //! `lasermix eval`: score a model (ONNX, through ONNX Runtime) or prediction files on a dataset
-//! under a benchmark's rules, printed as a table or as one JSON object.
+//! under a benchmark's rules, printed as a table or as one JSON object, recorded in
+//! `--out DIR/eval.json`; with `--shard I/N`, one shard's record (src/cli/eval_out.rs prints and
+//! merges).
 
-use super::values::{count, Fov, RangeSize, MAX_JOBS};
+use super::values::{count, shard, Fov, RangeSize, MAX_JOBS};
 use super::{DatasetArgs, Outcome, Printer};
 use lasermix::eval::backproject::{Knn, Rule};
 use lasermix::eval::input::{Channel, Normalise, RANGENET_MEAN, RANGENET_STD};
 use lasermix::eval::model::{Expect, Layout, Opened};
 use lasermix::eval::predictions::{PredictionDir, PredictionWriter};
+use lasermix::eval::report::Record;
 use lasermix::eval::run::{Evaluation, RunConfig};
-use lasermix::eval::score::{Protocol, DISTANCE_BINS};
+use lasermix::eval::score::Protocol;
 use lasermix::subsets::Subset;
 use std::path::PathBuf;
 
@@ -95,21 +98,21 @@ pub struct EvalArgs {
     /// Vertical field of view in degrees, UP,DOWN (preset: 3,-25; nuScenes 10,-30)
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
     pub fov: Option<Fov>,
-    /// Range-view classes to points: direct, nla (FIDNet) or knn (RangeNet++)
-    #[arg(long, value_enum, default_value = "direct")]
-    pub backproject: BackprojectArg,
-    /// knn: neighbours voting
-    #[arg(long, default_value_t = 5, value_parser = count(1..=1024))]
-    pub knn_k: usize,
-    /// knn: the search window side (odd)
-    #[arg(long, default_value_t = 5, value_parser = count(1..=31))]
-    pub knn_search: usize,
-    /// knn: the Gaussian's sigma (> 0)
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-    pub knn_sigma: f32,
-    /// knn: votes farther than this (in range difference) do not count; 0 = no cutoff
-    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
-    pub knn_cutoff: f32,
+    /// Range-view classes to points: direct, nla (FIDNet) or knn (RangeNet++) [default: direct]
+    #[arg(long, value_enum)]
+    pub backproject: Option<BackprojectArg>,
+    /// knn: neighbours voting [default: 5]
+    #[arg(long, value_parser = count(1..=1024))]
+    pub knn_k: Option<usize>,
+    /// knn: the search window side (odd) [default: 5]
+    #[arg(long, value_parser = count(1..=31))]
+    pub knn_search: Option<usize>,
+    /// knn: the Gaussian's sigma (> 0) [default: 1.0]
+    #[arg(long, allow_hyphen_values = true)]
+    pub knn_sigma: Option<f32>,
+    /// knn: votes farther than this (in range difference) do not count; 0 = no cutoff [default: 1.0]
+    #[arg(long, allow_hyphen_values = true)]
+    pub knn_cutoff: Option<f32>,
     /// With K = C + 1 logits, let the ignore logit win the argmax
     #[arg(long)]
     pub predict_ignore: bool,
@@ -122,10 +125,19 @@ pub struct EvalArgs {
     /// Write the model's predictions as prediction files under DIR (the layout --predictions reads)
     #[arg(long, value_name = "DIR")]
     pub write_predictions: Option<PathBuf>,
-    /// Replace the prediction files of a previous --write-predictions in DIR (only those; anything
-    /// else there is refused)
-    #[arg(long, requires = "write_predictions")]
+    /// Replace the prediction files of a previous --write-predictions in DIR, and the eval.json of
+    /// a previous --out (only those; anything else there is refused)
+    #[arg(long)]
     pub overwrite: bool,
+    /// Record the result in DIR/eval.json (the report without timings, the confusion matrices,
+    /// the parameters); with --shard, DIR/eval.shard-I-of-N.json
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Score shard I of N of the selected scans (0-based; sorted by id, dealt round robin, as
+    /// convert deals them), or `auto` (Slurm job array, Kubernetes Indexed Job); the N shards
+    /// share one --out, joined by `lasermix merge DIR`
+    #[arg(long, value_name = "I/N|auto", value_parser = shard, requires = "out")]
+    pub shard: Option<lasermix::shard::Shard>,
     /// Add mIoU per range bin (0-10, 10-20, 20-30, 30-40, 40-50, > 50 m)
     #[arg(long)]
     pub by_distance: bool,
@@ -204,36 +216,69 @@ fn normalise(a: &EvalArgs, layout: Option<Layout>) -> anyhow::Result<Normalise> 
     Ok(norm)
 }
 
+/// A channel named twice in --channels is refused (checked before the model is opened).
+fn check_repeated_channels(a: &EvalArgs) -> anyhow::Result<()> {
+    let parsed: Vec<Option<Channel>> = a.channels.iter().map(|c| Channel::parse(c)).collect();
+    for (k, c) in parsed.iter().enumerate() {
+        if let Some(first) = c.and_then(|c| parsed[..k].iter().position(|x| *x == Some(c))) {
+            anyhow::bail!(
+                "--channels: {} is named twice (channels {} and {}); name each channel once",
+                a.channels[k].trim(),
+                first + 1,
+                k + 1
+            );
+        }
+    }
+    Ok(())
+}
+
 fn rule(a: &EvalArgs) -> anyhow::Result<Rule> {
-    Ok(match a.backproject {
+    let backproject = a.backproject.unwrap_or(BackprojectArg::Direct);
+    if backproject != BackprojectArg::Knn {
+        for (given, what) in [
+            (a.knn_k.is_some(), "--knn-k"),
+            (a.knn_search.is_some(), "--knn-search"),
+            (a.knn_sigma.is_some(), "--knn-sigma"),
+            (a.knn_cutoff.is_some(), "--knn-cutoff"),
+        ] {
+            if given {
+                anyhow::bail!(
+                    "{what} is for --backproject knn (the back-projection is {backproject:?})",
+                    backproject = format!("{backproject:?}").to_lowercase()
+                );
+            }
+        }
+    }
+    let knn = Knn::default();
+    let (knn_k, knn_search, knn_sigma, knn_cutoff) = (
+        a.knn_k.unwrap_or(knn.k),
+        a.knn_search.unwrap_or(knn.search),
+        a.knn_sigma.unwrap_or(knn.sigma),
+        a.knn_cutoff.unwrap_or(knn.cutoff),
+    );
+    Ok(match backproject {
         BackprojectArg::Direct => Rule::Direct,
         BackprojectArg::Nla => Rule::Nla,
         BackprojectArg::Knn => {
-            if a.knn_search.is_multiple_of(2) {
-                anyhow::bail!("--knn-search {}: the window side must be odd", a.knn_search);
+            if knn_search.is_multiple_of(2) {
+                anyhow::bail!("--knn-search {knn_search}: the window side must be odd");
             }
-            if a.knn_k > a.knn_search * a.knn_search {
+            if knn_k > knn_search * knn_search {
                 anyhow::bail!(
-                    "--knn-k {}: more neighbours than the {}x{} window holds",
-                    a.knn_k,
-                    a.knn_search,
-                    a.knn_search
+                    "--knn-k {knn_k}: more neighbours than the {knn_search}x{knn_search} window holds"
                 );
             }
-            if !(a.knn_sigma.is_finite() && a.knn_sigma > 0.0) {
-                anyhow::bail!("--knn-sigma {}: must be a number above 0", a.knn_sigma);
+            if !(knn_sigma.is_finite() && knn_sigma > 0.0) {
+                anyhow::bail!("--knn-sigma {knn_sigma}: must be a number above 0");
             }
-            if !(a.knn_cutoff.is_finite() && a.knn_cutoff >= 0.0) {
-                anyhow::bail!(
-                    "--knn-cutoff {}: must be a number of at least 0",
-                    a.knn_cutoff
-                );
+            if !(knn_cutoff.is_finite() && knn_cutoff >= 0.0) {
+                anyhow::bail!("--knn-cutoff {knn_cutoff}: must be a number of at least 0");
             }
             Rule::Knn(Knn {
-                k: a.knn_k,
-                search: a.knn_search,
-                sigma: a.knn_sigma,
-                cutoff: a.knn_cutoff,
+                k: knn_k,
+                search: knn_search,
+                sigma: knn_sigma,
+                cutoff: knn_cutoff,
             })
         }
     })
@@ -291,7 +336,34 @@ fn select(
             ds.scans.len()
         );
     }
+    if let Some(s) = a.shard {
+        let ids: Vec<&str> = indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
+        let all = indices.len();
+        indices = s.deal(&ids).into_iter().map(|k| indices[k]).collect();
+        p.line(format!(
+            "shard {s}: {} of the {all} selected scans",
+            indices.len()
+        ));
+    }
     Ok((indices, missing))
+}
+
+/// Checks `--out` against the inputs and readies it (after every other check): a shard's folder
+/// is shared with the other shards ([`lasermix::outputs::prepare_shard_files`]), a whole run's replaces
+/// a previous eval.json only with --overwrite.
+fn ready_out(a: &EvalArgs, inputs: &[&std::path::Path]) -> anyhow::Result<()> {
+    let Some(out) = &a.out else {
+        return Ok(());
+    };
+    lasermix::outputs::check_disjoint(out, inputs)?;
+    if let Some(wp) = &a.write_predictions {
+        lasermix::outputs::check_disjoint(out, &[wp])?;
+    }
+    match a.shard {
+        Some(s) => lasermix::outputs::prepare_shard_files(out, &lasermix::outputs::EVAL, s)?,
+        None => lasermix::outputs::prepare(out, a.overwrite, &lasermix::outputs::EVAL)?,
+    }
+    Ok(())
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
@@ -303,7 +375,17 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         InputArg::Range => Layout::Range,
         InputArg::Points => Layout::Points,
     });
-    let rule = rule(&a)?;
+    if a.overwrite && a.write_predictions.is_none() && a.out.is_none() {
+        anyhow::bail!("--overwrite replaces the outputs of --write-predictions or --out: give one");
+    }
+    if a.shard.is_some() {
+        if a.write_predictions.is_some() {
+            anyhow::bail!("--write-predictions with --shard: write the prediction files in an unsharded run (the nuScenes submission.json is one file per split)");
+        }
+        if a.overwrite {
+            anyhow::bail!("--overwrite with --shard: a shard replaces its own eval.shard-I-of-N.json, and never another's");
+        }
+    }
     if a.predictions.is_some() {
         for (given, what) in [
             (a.write_predictions.is_some(), "--write-predictions"),
@@ -312,14 +394,24 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             (a.input.is_some(), "--input"),
             (!a.channels.is_empty(), "--channels"),
             (a.preset.is_some(), "--preset"),
+            (a.backproject.is_some(), "--backproject"),
+            (a.knn_k.is_some(), "--knn-k"),
+            (a.knn_search.is_some(), "--knn-search"),
+            (a.knn_sigma.is_some(), "--knn-sigma"),
+            (a.knn_cutoff.is_some(), "--knn-cutoff"),
         ] {
             if given {
                 anyhow::bail!("{what} is for --model runs; --predictions scores files as they are");
             }
         }
     }
+    let rule = rule(&a)?;
+    check_repeated_channels(&a)?;
     let pool = super::pool(a.jobs)?;
     let ds = a.dataset.open()?;
+    if let Some(dir) = &a.write_predictions {
+        lasermix::outputs::check_disjoint_for("--write-predictions", dir, &[&ds.root])?;
+    }
     let protocol = match a.protocol {
         Some(ProtocolArg::SemanticKitti) => Protocol::SemanticKitti,
         Some(ProtocolArg::NuScenes) => Protocol::NuScenes,
@@ -334,8 +426,10 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     let load = a.dataset.load_options();
     let t = std::time::Instant::now();
     let pb = p.progress(indices.len(), "eval");
-    let eval: Evaluation = if let Some(dir) = &a.predictions {
-        let dir = PredictionDir::open(dir, &ds)?;
+    let mut model_cfg = None;
+    let eval: Evaluation = if let Some(pdir) = &a.predictions {
+        let dir = PredictionDir::open(pdir, &ds)?;
+        ready_out(&a, &[&ds.root, pdir])?;
         pool.install(|| {
             lasermix::eval::run::score_predictions(
                 &ds,
@@ -374,12 +468,12 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         })?;
         let writer = match &a.write_predictions {
             Some(dir) => {
-                lasermix::outputs::check_disjoint(dir, &[&ds.root])?;
                 lasermix::outputs::prepare(dir, a.overwrite, &lasermix::outputs::PREDICTIONS)?;
                 Some(PredictionWriter::new(dir, ds.kind)?)
             }
             None => None,
         };
+        ready_out(&a, &[&ds.root, model_path])?;
         let cfg = RunConfig {
             norm,
             range,
@@ -387,7 +481,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             predict_ignore: a.predict_ignore,
             classes,
         };
-        pool.install(|| {
+        let eval = pool.install(|| {
             lasermix::eval::run::run_model(
                 &ds,
                 &indices,
@@ -398,117 +492,51 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
                 writer.as_ref(),
                 &|n| pb.inc(n as u64),
             )
-        })?
+        })?;
+        model_cfg = Some(cfg);
+        eval
     };
     pb.finish_and_clear();
     let seconds = t.elapsed().as_secs_f64();
     for f in &eval.failed {
         p.warn(format!("scan {}: {}", f.id, f.error));
     }
-    if eval.tally.scans == 0 {
+    // a shard with no scan scored still records its failures, for the merge to name them
+    if eval.tally.scans == 0 && a.shard.is_none() {
         anyhow::bail!("no scan could be scored ({} failed)", eval.failed.len());
     }
-    report(&p, &ds, protocol, &eval, seconds)?;
-    Ok(if eval.failed.is_empty() && missing == 0 {
+    let failed_none = eval.failed.is_empty();
+    let mut record = Record {
+        protocol,
+        classes: ds.label_map.class_names[1..].to_vec(),
+        tally: eval.tally,
+        failed: eval.failed,
+        list_missing: missing,
+        parameters: super::eval_out::parameters(&a, &ds, protocol, model_cfg.as_ref()),
+        shard: a.shard,
+    };
+    record.sort_failures();
+    let written = match &a.out {
+        Some(out) => Some(record.write(out)?),
+        None => None,
+    };
+    super::eval_out::print(&p, &record, Some(seconds), None)?;
+    if let Some(w) = written {
+        p.line(format!("wrote {}", w.display()));
+        if let Some(s) = a.shard {
+            p.line(format!(
+                "when all {} shards are done: lasermix merge {}",
+                s.count,
+                a.out
+                    .as_deref()
+                    .unwrap_or(std::path::Path::new("."))
+                    .display()
+            ));
+        }
+    }
+    Ok(if failed_none && missing == 0 {
         Outcome::Ok
     } else {
         Outcome::Partial
     })
-}
-
-fn num(v: Option<f64>) -> serde_json::Value {
-    v.map_or(serde_json::Value::Null, |v| serde_json::json!(v))
-}
-
-fn pct(v: Option<f64>) -> String {
-    v.map_or("n/a".into(), |v| format!("{:.4}", v))
-}
-
-fn report(
-    p: &Printer,
-    ds: &lasermix::dataset::Dataset,
-    protocol: Protocol,
-    eval: &Evaluation,
-    seconds: f64,
-) -> anyhow::Result<()> {
-    let s = eval.tally.all.score(protocol);
-    let names: Vec<&str> = ds.label_map.class_names[1..]
-        .iter()
-        .map(|s| s.as_str())
-        .collect();
-    let bins: Vec<serde_json::Value> = eval
-        .tally
-        .bins
-        .iter()
-        .zip(DISTANCE_BINS)
-        .map(|(c, (lo, hi))| {
-            let b = c.score(protocol);
-            serde_json::json!({
-                "min_m": lo,
-                "max_m": if hi.is_finite() { serde_json::json!(hi) } else { serde_json::Value::Null },
-                "miou": num(b.miou),
-                "points": c.total(),
-            })
-        })
-        .collect();
-    let mut j = serde_json::json!({
-        "protocol": protocol.name(),
-        "scans": eval.tally.scans,
-        "points": eval.tally.points,
-        "scored_points": s.points,
-        "classes": names,
-        "iou": s.iou.iter().map(|v| num(*v)).collect::<Vec<_>>(),
-        "miou": num(s.miou),
-        "accuracy": num(s.accuracy),
-        "confusion": s.confusion,
-        "failed": eval.failed,
-        "seconds": seconds,
-    });
-    if protocol == Protocol::NuScenes {
-        j["fw_iou"] = num(s.fw_iou);
-    }
-    if protocol == Protocol::Mmdet3d {
-        j["class_accuracy"] = num(s.class_accuracy);
-    }
-    if !bins.is_empty() {
-        j["by_distance"] = serde_json::Value::Array(bins.clone());
-    }
-    p.emit_json(&j)?;
-    p.line(format!(
-        "{} scans, {} points ({} scored) under {} ({:.1} s, {:.1} scans/s)",
-        eval.tally.scans,
-        eval.tally.points,
-        s.points,
-        protocol.name(),
-        seconds,
-        eval.tally.scans as f64 / seconds.max(1e-9)
-    ));
-    p.line(format!("{:<22} {:>8}", "class", "IoU"));
-    for (n, v) in names.iter().zip(&s.iou) {
-        p.line(format!("{:<22} {:>8}", n, pct(*v)));
-    }
-    p.line(format!("{:<22} {:>8}", "mIoU", pct(s.miou)));
-    p.line(format!("{:<22} {:>8}", "accuracy", pct(s.accuracy)));
-    if protocol == Protocol::NuScenes {
-        p.line(format!("{:<22} {:>8}", "fw IoU", pct(s.fw_iou)));
-    }
-    if protocol == Protocol::Mmdet3d {
-        p.line(format!(
-            "{:<22} {:>8}",
-            "class accuracy",
-            pct(s.class_accuracy)
-        ));
-    }
-    for b in &bins {
-        p.line(format!(
-            "{:<22} {:>8}  ({} points)",
-            match b["max_m"].as_f64() {
-                Some(hi) => format!("{:.0}-{hi:.0} m", b["min_m"].as_f64().unwrap_or(0.0)),
-                None => format!("> {:.0} m", b["min_m"].as_f64().unwrap_or(0.0)),
-            },
-            pct(b["miou"].as_f64()),
-            b["points"]
-        ));
-    }
-    Ok(())
 }

@@ -8,8 +8,9 @@ use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
 pub struct MergeArgs {
-    /// The folder the shards wrote into: a convert cache (manifest.shard-I-of-N.json) or a mix
-    /// OUT (mix.shard-I-of-N.jsonl)
+    /// The folder the shards wrote into: a convert cache (manifest.shard-I-of-N.json), a mix OUT
+    /// (mix.shard-I-of-N.jsonl), stats (stats.shard-I-of-N.json) or eval (eval.shard-I-of-N.json)
+    /// outputs
     pub dir: PathBuf,
     /// Print a JSON summary
     #[arg(long)]
@@ -23,6 +24,10 @@ enum Holds {
     Cache,
     /// `mix` outputs: `mix.shard-I-of-N.jsonl` (with `--cache` also the shards' manifests)
     Mix,
+    /// `stats --shard`: `stats.shard-I-of-N.json` with `heatmaps.shard-I-of-N.npy`
+    Stats,
+    /// `eval --shard`: `eval.shard-I-of-N.json`
+    Eval,
 }
 
 /// The kinds of shard output, with the stem and extension of their shard files.
@@ -30,6 +35,8 @@ enum Holds {
 const KINDS: &[(Holds, &str, &str)] = &[
     (Holds::Mix, "mix", "jsonl"),
     (Holds::Cache, "manifest", "json"),
+    (Holds::Stats, "stats", "json"),
+    (Holds::Eval, "eval", "json"),
 ];
 
 fn detect(dir: &Path) -> anyhow::Result<Holds> {
@@ -67,6 +74,8 @@ pub fn run(a: MergeArgs) -> anyhow::Result<Outcome> {
     match detect(&a.dir)? {
         Holds::Cache => merge_cache(&p, &a.dir),
         Holds::Mix => merge_mix(&p, &a.dir),
+        Holds::Stats => merge_stats(&p, &a.dir),
+        Holds::Eval => super::eval_out::merge(&p, &a.dir),
     }
 }
 
@@ -92,6 +101,20 @@ fn merge_mix(p: &Printer, out: &Path) -> anyhow::Result<Outcome> {
         if m.cache { " and manifest.json" } else { "" }
     ));
     Ok(Outcome::Ok)
+}
+
+/// Adds up the shards' counts and heatmaps and writes, beside the shard files, exactly the files
+/// one unsharded `stats --out DIR` writes.
+fn merge_stats(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
+    let start = std::time::Instant::now();
+    let merged = lasermix::stats::write::merge_dir(dir)?;
+    lasermix::outputs::prepare_merge(dir, &lasermix::outputs::STATS)?;
+    super::stats::finish(p, dir, &merged, start)?;
+    Ok(if merged.failed.is_empty() {
+        Outcome::Ok
+    } else {
+        Outcome::Partial
+    })
 }
 
 fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {

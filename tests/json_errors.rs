@@ -103,7 +103,10 @@ fn failed_scans_and_pairs_are_listed_in_the_json_summary() {
         ]);
         assert!(code <= 1, "{err}");
     }
-    let v = common::json(&["merge", s(&shards), "--json"]);
+    // the merge exits as the unsharded run would: 1, a scan failed
+    let (code, out, err) = run(&["merge", s(&shards), "--json"]);
+    assert_eq!(code, 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["failed"], 1, "{v}");
     assert_eq!(v["failures"][0]["item"], "scan 00/000001", "{v}");
 

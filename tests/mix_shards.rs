@@ -109,8 +109,9 @@ fn three_shards_equal_one_run(
             .collect();
         assert_eq!(part, want, "shard {i}'s lines");
     }
+    // the merge exits as the whole run did: 1 when a pair failed
     let (code, out, err) = run_env(&["merge", s(sharded), "--json"], &[]);
-    assert_eq!(code, 0, "{err}");
+    assert_eq!(code, want_code(None), "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     assert_eq!(v["merged"], "mix");
     assert_eq!(v["failed"], u64::from(failed.is_some()));
@@ -246,7 +247,7 @@ fn merge_names_a_missing_shard_and_refuses_mixed_runs() {
         other
     );
     assert_eq!(mix(&["--shard", "1/3"]).0, 1, "pair 4 fails alone");
-    assert_eq!(run_env(&["merge", s(&out)], &[]).0, 0);
+    assert_eq!(run_env(&["merge", s(&out)], &[]).0, 1, "pair 4 failed");
     // a shard into an unsharded run's folder: refused
     let whole = d.path().join("whole");
     let mut v = vec![
@@ -365,7 +366,7 @@ fn shards_run_at_the_same_time_and_the_same_shard_twice_is_refused() {
     drop(held);
     let (code, _, err) = run_env(&strs(&a), &[]);
     assert_eq!(code, 1, "pair 4 fails alone: {err}");
-    assert_eq!(run_env(&["merge", s(&out)], &[]).0, 0);
+    assert_eq!(run_env(&["merge", s(&out)], &[]).0, 1, "pair 4 failed");
 }
 
 #[test]

@@ -149,9 +149,7 @@ pub fn merge(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
     }
     print(p, &r, None, Some(n))?;
     p.line(format!("wrote {}", written.display()));
-    Ok(if r.failed.is_empty() && r.list_missing == 0 {
-        Outcome::Ok
-    } else {
-        Outcome::Partial
-    })
+    Ok(super::merge::outcome(
+        r.failed.is_empty() && r.list_missing == 0,
+    ))
 }

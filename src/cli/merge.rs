@@ -100,7 +100,7 @@ fn merge_mix(p: &Printer, out: &Path) -> anyhow::Result<Outcome> {
         out.join("mix.jsonl").display(),
         if m.cache { " and manifest.json" } else { "" }
     ));
-    Ok(Outcome::Ok)
+    Ok(outcome(m.failed.is_empty()))
 }
 
 /// Adds up the shards' counts and heatmaps and writes, beside the shard files, exactly the files
@@ -110,11 +110,7 @@ fn merge_stats(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
     let merged = lasermix::stats::write::merge_dir(dir)?;
     lasermix::outputs::prepare_merge(dir, &lasermix::outputs::STATS)?;
     super::stats::finish(p, dir, &merged, start)?;
-    Ok(if merged.failed.is_empty() {
-        Outcome::Ok
-    } else {
-        Outcome::Partial
-    })
+    Ok(outcome(merged.failed.is_empty()))
 }
 
 fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
@@ -132,5 +128,15 @@ fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
         m.failed.len(),
         cache.join("manifest.json").display()
     ));
-    Ok(Outcome::Ok)
+    Ok(outcome(m.failed.is_empty()))
+}
+
+/// A merge exits as the unsharded run would have: 1 when the shards' runs failed some items
+/// (they are listed), 0 when none failed.
+pub(super) fn outcome(none_failed: bool) -> Outcome {
+    if none_failed {
+        Outcome::Ok
+    } else {
+        Outcome::Partial
+    }
 }

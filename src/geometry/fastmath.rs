@@ -106,6 +106,20 @@ pub fn vectorised<R>(f: impl FnOnce() -> R) -> R {
     f()
 }
 
+/// Whether [`vectorised`] runs the AVX2 + FMA build on this thread (code with explicit AVX2
+/// paths asks, so that the baseline comparisons of the tests cover those too).
+#[inline]
+pub fn wide() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+            && std::is_x86_feature_detected!("fma")
+            && !BASELINE.get()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    false
+}
+
 thread_local! {
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     static BASELINE: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };

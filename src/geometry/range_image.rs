@@ -177,52 +177,80 @@ pub fn pixels(scan: &Scan, spec: &RangeSpec) -> Vec<[i32; 2]> {
     )
 }
 
+/// Points per block of the projection's loops.
+pub const BLOCK: usize = 256;
+
+/// The inclination pixels of one block of at most [`BLOCK`] points (`x`, `y`, `z` of equal
+/// length): their rows and columns, and with `DEPTH` their depths into `d` (else `d` is scratch), floored and clamped, exactly as [`project`] places
+/// them (it runs this block by block). The rows are those of the inclination; with `ring_rows`
+/// they are left unchecked, as the caller replaces them by the ring column's. Must run under
+/// [`super::fastmath::vectorised`] to use the wide vectors.
+#[inline(always)]
+pub fn block_pixels<const DEPTH: bool>(
+    c: &Consts,
+    ring_rows: bool,
+    (x, y, z): (&[f32], &[f32], &[f32]),
+    d: &mut [f32; BLOCK],
+    rows: &mut [i32; BLOCK],
+    cols: &mut [i32; BLOCK],
+) {
+    let m = x.len().min(y.len()).min(z.len()).min(BLOCK);
+    let (wmax, hmax) = ((c.width - 1) as i32, (c.height - 1) as i32);
+    let (mut colf, mut rowf, mut near) = ([0f32; BLOCK], [0f32; BLOCK], [0i32; BLOCK]);
+    let points = x[..m].iter().zip(&y[..m]).zip(&z[..m]);
+    for ((((x, y), z), d), (cf, rf)) in points
+        .zip(d.iter_mut())
+        .zip(colf.iter_mut().zip(rowf.iter_mut()))
+    {
+        let rho2 = x * x + y * y;
+        if DEPTH {
+            *d = (rho2 + z * z).sqrt();
+        }
+        *cf = c.col_estimate(*x, *y);
+        *rf = c.row_estimate(*z, rho2.sqrt());
+    }
+    // whole blocks, one plain array per value: the loop vectorises (lanes past `m` are unused)
+    for j in 0..BLOCK {
+        let (fc, nc) = floor_near(colf[j], c.col_margin);
+        let (fr, nr) = floor_near(rowf[j], c.row_margin);
+        cols[j] = fc.clamp(0, wmax);
+        rows[j] = fr.clamp(0, hmax);
+        near[j] = (nc | (nr & !ring_rows)) as i32;
+    }
+    // the exact formulas for the flagged points (well under 1 %)
+    if any_flagged(&near[..m], 1) {
+        for j in (0..m).filter(|&j| near[j] != 0) {
+            if !DEPTH {
+                // as above, in the same order of operations
+                d[j] = (x[j] * x[j] + y[j] * y[j] + z[j] * z[j]).sqrt();
+            }
+            rows[j] = c.row_exact_index(z[j], d[j]);
+            cols[j] = c.col_exact_index(x[j], y[j]);
+        }
+    }
+}
+
 /// The projection; with `OWNERS` false only `point_pixel` is filled (`depth` and `index` empty).
 #[inline(always)]
 fn project_impl<const OWNERS: bool>(scan: &Scan, spec: &RangeSpec) -> RangeImage {
-    const BLOCK: usize = 256;
     let c = Consts::new(spec);
     let n = scan.len();
     let (h, w) = (spec.height, spec.width);
     let ring_rows = spec.rows == Rows::Ring;
-    let (wmax, hmax) = ((w - 1) as i32, (h - 1) as i32);
     // filled block by block, never zeroed
     let mut depth: Vec<f32> = Vec::with_capacity(if OWNERS { n } else { 0 });
     let mut point_pixel: Vec<[i32; 2]> = Vec::with_capacity(n);
     let mut owner = vec![u64::MAX; if OWNERS { h * w } else { 0 }];
-    let (mut d, mut colf, mut rowf) = ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
-    let (mut rows, mut cols, mut near) = ([0i32; BLOCK], [0i32; BLOCK], [0i32; BLOCK]);
+    let mut d = [0f32; BLOCK];
+    let (mut rows, mut cols) = ([0i32; BLOCK], [0i32; BLOCK]);
     for base in (0..n).step_by(BLOCK) {
         let m = BLOCK.min(n - base);
-        let points = scan.x[base..base + m]
-            .iter()
-            .zip(&scan.y[base..base + m])
-            .zip(&scan.z[base..base + m]);
-        for ((((x, y), z), d), (cf, rf)) in points
-            .zip(d.iter_mut())
-            .zip(colf.iter_mut().zip(rowf.iter_mut()))
-        {
-            let rho2 = x * x + y * y;
-            *d = (rho2 + z * z).sqrt();
-            *cf = c.col_estimate(*x, *y);
-            *rf = c.row_estimate(*z, rho2.sqrt());
-        }
-        // whole blocks, one plain array per value: the loop vectorises (lanes past `m` are unused)
-        for j in 0..BLOCK {
-            let (fc, nc) = floor_near(colf[j], c.col_margin);
-            let (fr, nr) = floor_near(rowf[j], c.row_margin);
-            cols[j] = fc.clamp(0, wmax);
-            rows[j] = fr.clamp(0, hmax);
-            near[j] = (nc | (nr & !ring_rows)) as i32;
-        }
-        // the exact formulas for the flagged points (well under 1 %)
-        if any_flagged(&near[..m], 1) {
-            for j in (0..m).filter(|&j| near[j] != 0) {
-                let i = base + j;
-                rows[j] = c.row_exact_index(scan.z[i], d[j]);
-                cols[j] = c.col_exact_index(scan.x[i], scan.y[i]);
-            }
-        }
+        let xyz = (
+            &scan.x[base..base + m],
+            &scan.y[base..base + m],
+            &scan.z[base..base + m],
+        );
+        block_pixels::<OWNERS>(&c, ring_rows, xyz, &mut d, &mut rows, &mut cols);
         if ring_rows {
             let ring = scan.ring.as_deref().map(|r| &r[base..base + m]);
             for (j, row) in rows[..m].iter_mut().enumerate() {

@@ -14,6 +14,7 @@ fn font() -> FontRef<'static> {
 }
 
 /// An RGB image being drawn.
+#[derive(Clone)]
 pub struct Canvas {
     pub width: usize,
     pub height: usize,

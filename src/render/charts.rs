@@ -17,9 +17,15 @@ pub fn write_all(out: &Path, s: &Summary) -> Result<Vec<PathBuf>> {
     distribution_png(s).save(&out.join("distribution.png"))?;
     heatmaps_png(s).save(&out.join("heatmaps.png"))?;
     files.push("heatmaps.png".into());
+    // the single heatmaps differ only in their title and panel: the rest is drawn once
+    let template = heatmap_template(s);
+    let mut cv = template.clone();
     for (c, name) in heatmap_names(s) {
         let rel = PathBuf::from("heatmaps").join(name);
-        heatmap_png(s, c).save(&out.join(&rel))?;
+        cv.rgb.copy_from_slice(&template.rgb);
+        cv.texts.clear();
+        draw_heatmap(&mut cv, s, c);
+        cv.save(&out.join(&rel))?;
         files.push(rel);
     }
     if !s.sweep.is_empty() {
@@ -186,13 +192,16 @@ enum Bins<'a> {
     Sums(Vec<u64>),
 }
 
-impl Bins<'_> {
-    #[inline]
-    fn get(&self, i: usize) -> u64 {
-        match self {
-            Bins::Plane(p) => u64::from(p[i]),
-            Bins::Sums(v) => v[i],
-        }
+/// Colours the pixels of `line` by their values: from `lut` where it holds them, else `color`.
+#[inline]
+fn paint(
+    line: &mut [u8],
+    values: impl Iterator<Item = u64>,
+    lut: &[[u8; 3]],
+    color: &impl Fn(u64) -> [u8; 3],
+) {
+    for (px, n) in line.chunks_exact_mut(3).zip(values) {
+        px.copy_from_slice(&lut.get(n as usize).copied().unwrap_or_else(|| color(n)));
     }
 }
 
@@ -244,9 +253,10 @@ fn panel(cv: &mut Canvas, at: (i64, i64), (bw, v, max): (usize, &Bins, u64), h: 
         }
         let at = 3 * (y0 * cv.width + x);
         let line = &mut cv.rgb[at..at + 3 * cols];
-        for (px, i) in line.chunks_exact_mut(3).zip(r * bw..) {
-            let n = v.get(i);
-            px.copy_from_slice(&lut.get(n as usize).copied().unwrap_or_else(|| color(n)));
+        let row = r * bw..(r + 1) * bw;
+        match v {
+            Bins::Plane(p) => paint(line, p[row].iter().map(|&n| u64::from(n)), &lut, &color),
+            Bins::Sums(s) => paint(line, s[row].iter().copied(), &lut, &color),
         }
         for k in 1..rep {
             let yy = y0 + k;
@@ -352,13 +362,29 @@ pub fn heatmap_names(s: &Summary) -> Vec<(usize, String)> {
 
 /// `heatmaps/<class>.png`: one class at full width.
 pub fn heatmap_png(s: &Summary, c: usize) -> Canvas {
+    let mut cv = heatmap_template(s);
+    draw_heatmap(&mut cv, s, c);
+    cv
+}
+
+/// What every `heatmaps/<class>.png` of `s` shares: the canvas and the colour scale under the
+/// panel (nothing drawn later overlaps it).
+fn heatmap_template(s: &Summary) -> Canvas {
     let rep = rows_repeat(s.height);
-    let (bw, v, max) = binned(s, c, 4096);
+    let bw = s.width.div_ceil(s.width.div_ceil(4096).max(1));
     let width = (bw as i64 + 20).max(560);
     let height = 34 + (s.height * rep) as i64 + 56;
     let mut cv = Canvas::new(width as usize, height as usize, WHITE);
     // twenty of these per run: the faster encoding
     cv.adaptive = false;
+    scale_bar(&mut cv, 10, height - 40, 300, "points per pixel, log scale");
+    cv
+}
+
+/// Class `c`'s swatch, title and panel on a [`heatmap_template`].
+fn draw_heatmap(cv: &mut Canvas, s: &Summary, c: usize) {
+    let rep = rows_repeat(s.height);
+    let (bw, v, max) = binned(s, c, 4096);
     let title = format!(
         "{}: {} points, max {max} per pixel",
         label(s, c),
@@ -367,10 +393,8 @@ pub fn heatmap_png(s: &Summary, c: usize) -> Canvas {
     cv.fill_rect(10, 11, 14, 14, s.classes[c].color);
     cv.rect_outline(10, 11, 14, 14, GREY);
     cv.text(30.0, 8.0, 15.0, BLACK, &title);
-    panel(&mut cv, (10, 34), (bw, &v, max), s.height, rep);
-    scale_bar(&mut cv, 10, height - 40, 300, "points per pixel, log scale");
-    notes(&mut cv, s, &title, &[c]);
-    cv
+    panel(cv, (10, 34), (bw, &v, max), s.height, rep);
+    notes(cv, s, &title, &[c]);
 }
 
 /// The line colours of the partition kinds in `entropy.png`.

@@ -77,11 +77,26 @@ pub fn run(
         .par_chunks(runs)
         .map(|run| {
             let mut acc = new();
+            // the paper's table of KITTI files: the fused pass, else (or for a scan it leaves)
+            // the general one
+            let mut fused = super::fused::Fused::new(source, spec, c);
             for &i in run {
-                if let Err(e) = add_scan(&mut acc, source, i, spec, &sweep_parts) {
-                    acc.failed.push((i, e.to_string()));
+                match fused.as_mut().and_then(|f| f.add(&mut acc.heat, i)) {
+                    Some(added) => {
+                        acc.scans += 1;
+                        acc.labeled_scans += u64::from(added.labeled);
+                        acc.points += added.points;
+                    }
+                    None => {
+                        if let Err(e) = add_scan(&mut acc, source, i, spec, &sweep_parts) {
+                            acc.failed.push((i, e.to_string()));
+                        }
+                    }
                 }
                 progress();
+            }
+            if let Some(f) = fused {
+                f.finish(&mut acc.counts, spec.partition.areas);
             }
             acc
         })

@@ -8,6 +8,7 @@
 pub mod accumulate;
 pub mod counts;
 pub mod entropy;
+pub mod fused;
 pub mod report;
 pub mod source;
 pub mod sweep;

@@ -169,6 +169,40 @@ fn png(path: &Path) -> (Vec<(String, String)>, Vec<[u8; 3]>) {
     (texts, px)
 }
 
+/// Found by the trial: distribution.png's footer and stats.json read "a1 is the top group of
+/// beams (range-image rows 0.., …", as if cut off. The rows are named in full.
+#[test]
+fn the_beam_partition_names_the_rows_of_a1_in_full() {
+    let data = synth();
+    let t = tempfile::tempdir().unwrap();
+    for (areas, range, rows) in [
+        ("8", "64x2048", "rows 0-7,"),
+        ("3", "32x1920", "rows 0-10,"),
+    ] {
+        let out = t.path().join(areas);
+        stats(&[
+            "stats",
+            s(data.path()),
+            "--out",
+            s(&out),
+            "--areas",
+            areas,
+            "--range",
+            range,
+            "--quiet",
+        ]);
+        let v: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("stats.json")).unwrap()).unwrap();
+        let a1 = v["partition"]["area_0"].as_str().unwrap();
+        assert!(
+            a1.contains(rows) && !a1.contains(".."),
+            "{areas} areas: {a1}"
+        );
+        let md = std::fs::read_to_string(out.join("stats.md")).unwrap();
+        assert!(md.contains(rows), "stats.md names the rows: {md}");
+    }
+}
+
 #[test]
 fn pngs_decode_and_carry_class_names_and_the_dataset_colours() {
     let data = synth();

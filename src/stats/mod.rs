@@ -149,24 +149,36 @@ impl PartitionRecord {
                 fov_up_deg: range.fov_up,
                 fov_down_deg: range.fov_down,
             },
-            area_0: area_0(k).into(),
+            area_0: area_0(p, range),
         }
     }
 }
 
-/// Where area 0 — a1 in the paper's notation — lies, for each kind.
-pub fn area_0(kind: PartitionKind) -> &'static str {
-    match kind {
+/// Where area 0 — a1 in the paper's notation — lies under partition `p` (the beam groups' rows
+/// named in full: the first ⌈H/M⌉ rows of the range image `range`).
+pub fn area_0(p: &Partition, range: &RangeSpec) -> String {
+    match p.kind {
         PartitionKind::Inclination => {
-            "a1 is the top band (highest inclination, from the pitch range's top down)"
+            "a1 is the top band (highest inclination, from the pitch range's top down)".into()
         }
         PartitionKind::Beam => {
-            "a1 is the top group of beams (range-image rows 0.., the beams aimed highest)"
+            let h = range.height;
+            let rows = (0..h as i32)
+                .filter(|&r| crate::geometry::partition::beam_group(r, h, p.areas) == 0)
+                .count();
+            format!(
+                "a1 is the top group of beams (range-image rows 0-{}, the beams aimed highest)",
+                rows.saturating_sub(1)
+            )
         }
-        PartitionKind::Azimuth => "a1 is the sector starting at azimuth -pi (behind, to the right)",
-        PartitionKind::Grid => "area = sector * M + band; a1 is sector 0 (from -pi), top band",
-        PartitionKind::Radius => "a1 is the innermost ring (from 0 m)",
-        PartitionKind::Random => "areas drawn uniformly per point (seeded)",
+        PartitionKind::Azimuth => {
+            "a1 is the sector starting at azimuth -pi (behind, to the right)".into()
+        }
+        PartitionKind::Grid => {
+            "area = sector * M + band; a1 is sector 0 (from -pi), top band".into()
+        }
+        PartitionKind::Radius => "a1 is the innermost ring (from 0 m)".into(),
+        PartitionKind::Random => "areas drawn uniformly per point (seeded)".into(),
     }
 }
 

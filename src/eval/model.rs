@@ -408,10 +408,11 @@ pub fn classes_of(
 ) -> Vec<u8> {
     let from = usize::from(k == classes + 1 && !predict_ignore);
     if planar {
-        return crate::geometry::fastmath::vectorised(|| argmax_planes(logits, k, n, from))
-            .into_iter()
-            .map(|best| class_of_logit(best as usize, k, classes))
-            .collect();
+        let first = class_of_logit(0, k, classes);
+        return crate::geometry::fastmath::vectorised(
+            #[inline(always)]
+            || argmax_planes(logits, k, n, from, first),
+        );
     }
     (0..n)
         .map(|i| {
@@ -421,21 +422,31 @@ pub fn classes_of(
         .collect()
 }
 
-/// [`argmax`] of every position of [K, n] planes, plane by plane (contiguous, vectorisable): a
-/// later plane wins only when strictly greater, or NaN where no NaN came before.
+/// [`argmax`] of every position of [K, n] planes, as the class of logit 0 (`first`) plus the
+/// winning index: a later plane wins only when strictly greater, or NaN where no NaN came before.
+/// Branch-free and block by block (the block's running maxima stay in L1 while the K planes
+/// stream past), so that it compiles to vector compares and blends.
 #[inline(always)]
-fn argmax_planes(logits: &[f32], k: usize, n: usize, from: usize) -> Vec<u8> {
-    let mut best_v: Vec<f32> = logits[from * n..(from + 1) * n].to_vec();
-    let mut best_i = vec![from as u8; n];
-    for j in from + 1..k {
-        let plane = &logits[j * n..(j + 1) * n];
-        for ((bv, bi), &v) in best_v.iter_mut().zip(best_i.iter_mut()).zip(plane) {
-            let take = !bv.is_nan() && (v > *bv || v.is_nan());
-            *bv = if take { v } else { *bv };
-            *bi = if take { j as u8 } else { *bi };
+fn argmax_planes(logits: &[f32], k: usize, n: usize, from: usize, first: u8) -> Vec<u8> {
+    const BLOCK: usize = 512;
+    let mut out = Vec::with_capacity(n);
+    let (mut best_v, mut best_i) = ([0f32; BLOCK], [0u32; BLOCK]);
+    for base in (0..n).step_by(BLOCK) {
+        let m = BLOCK.min(n - base);
+        let (bv, bi) = (&mut best_v[..m], &mut best_i[..m]);
+        bv.copy_from_slice(&logits[from * n + base..from * n + base + m]);
+        bi.fill(from as u32);
+        for j in from + 1..k {
+            let plane = &logits[j * n + base..j * n + base + m];
+            for ((bv, bi), &v) in bv.iter_mut().zip(bi.iter_mut()).zip(plane) {
+                let take = (v > *bv) | (v.is_nan() & !bv.is_nan());
+                *bv = if take { v } else { *bv };
+                *bi = if take { j as u32 } else { *bi };
+            }
         }
+        out.extend(bi.iter().map(|&i| (i as u8).wrapping_add(first)));
     }
-    best_i
+    out
 }
 
 #[cfg(test)]
@@ -455,5 +466,37 @@ mod tests {
             classes_of(&[0.0, 5.0, 1.0, 0.0, 2.0, -1.0], 3, 2, true, 2, false),
             vec![2, 1]
         );
+    }
+
+    #[test]
+    fn planar_argmax_is_the_per_position_argmax_vectorised_or_not() {
+        // values from a small set, so that ties are common, and NaNs here and there; n spans
+        // more than one block with a partial last block
+        let (k, n) = (7, 1500);
+        let mut state = 12345u32;
+        let logits: Vec<f32> = (0..k * n)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                match state >> 28 {
+                    0 => f32::NAN,
+                    v => (v % 4) as f32 - 1.5,
+                }
+            })
+            .collect();
+        for (classes, predict_ignore) in [(6, false), (6, true), (7, false)] {
+            let from = usize::from(k == classes + 1 && !predict_ignore);
+            let want: Vec<u8> = (0..n)
+                .map(|i| {
+                    let best = argmax((0..k).map(|j| logits[j * n + i]), from);
+                    class_of_logit(best, k, classes)
+                })
+                .collect();
+            let got = classes_of(&logits, k, n, true, classes, predict_ignore);
+            assert_eq!(got, want);
+            let base = crate::geometry::fastmath::with_baseline(|| {
+                classes_of(&logits, k, n, true, classes, predict_ignore)
+            });
+            assert_eq!(base, want);
+        }
     }
 }

@@ -83,7 +83,8 @@ impl Normalise {
     }
 
     /// The [C, H, W] input of one image and its [H, W] mask (1 where a point owns the pixel),
-    /// appended to `input` and `mask`.
+    /// appended to `input` and `mask`: each plane's value is its owner's, −1 where empty (the
+    /// planes of [`RangeImage::channels`]), normalised and masked in the same pass.
     pub fn range_view(
         &self,
         img: &RangeImage,
@@ -91,15 +92,39 @@ impl Normalise {
         input: &mut Vec<f32>,
         mask: &mut Vec<f32>,
     ) {
-        let planes = img.channels(scan);
+        crate::geometry::fastmath::vectorised(
+            #[inline(always)]
+            || self.range_view_impl(img, scan, input, mask),
+        )
+    }
+    #[inline(always)]
+    fn range_view_impl(
+        &self,
+        img: &RangeImage,
+        scan: &Scan,
+        input: &mut Vec<f32>,
+        mask: &mut Vec<f32>,
+    ) {
         let hw = img.height * img.width;
-        let m: Vec<f32> = img.index.iter().map(|&o| (o >= 0) as u8 as f32).collect();
+        assert_eq!(img.index.len(), hw);
+        input.reserve(self.channels.len() * hw);
+        mask.reserve(hw);
         for (k, c) in self.channels.iter().enumerate() {
-            let plane = &planes[c.plane() * hw..(c.plane() + 1) * hw];
+            let source: &[f32] = match c {
+                Channel::Range => &img.depth,
+                Channel::X => &scan.x,
+                Channel::Y => &scan.y,
+                Channel::Z => &scan.z,
+                Channel::Intensity => &scan.intensity,
+            };
             let (mean, std) = (self.mean[k], self.std[k]);
-            input.extend(plane.iter().zip(&m).map(|(&v, &m)| (v - mean) / std * m));
+            // an empty pixel's index (−1) is out of bounds
+            input.extend(img.index.iter().map(|&o| {
+                let v = source.get(o as usize).copied().unwrap_or(-1.0);
+                (v - mean) / std * ((o >= 0) as u8 as f32)
+            }));
         }
-        mask.extend_from_slice(&m);
+        mask.extend(img.index.iter().map(|&o| (o >= 0) as u8 as f32));
     }
 
     /// The [N, C] input of a scan's points (range = ‖(x, y, z)‖ in f32), appended to `input`.
@@ -119,6 +144,57 @@ impl Normalise {
                 };
                 input.push((v - self.mean[k]) / self.std[k]);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::range_image::{project, RangeSpec};
+
+    /// The fused pass gives, bit for bit, the planes of `RangeImage::channels` normalised as
+    /// (v − mean) / std · mask, for any choice and order of channels.
+    #[test]
+    fn range_view_is_the_channels_normalised_and_masked() {
+        let n = 3000;
+        let f = |i: usize, a: f32| ((i as f32 * a).sin() * 30.0);
+        let scan = Scan {
+            x: (0..n).map(|i| f(i, 0.37)).collect(),
+            y: (0..n).map(|i| f(i, 0.91)).collect(),
+            z: (0..n).map(|i| f(i, 0.13) / 10.0).collect(),
+            intensity: (0..n).map(|i| (i % 7) as f32 / 7.0).collect(),
+            ..Scan::default()
+        };
+        let spec = RangeSpec {
+            height: 16,
+            width: 128,
+            ..crate::presets::range(crate::dataset::Kind::SemanticKitti)
+        };
+        let img = project(&scan, &spec);
+        let hw = 16 * 128;
+        let planes = img.channels(&scan);
+        let m: Vec<f32> = img.index.iter().map(|&o| (o >= 0) as u8 as f32).collect();
+        assert!(m.contains(&0.0) && m.contains(&1.0));
+        for norm in [
+            Normalise::rangenet(),
+            Normalise {
+                channels: vec![Channel::Intensity, Channel::Range, Channel::Z],
+                mean: vec![0.5, 10.0, -1.0],
+                std: vec![0.25, 7.0, 3.0],
+            },
+        ] {
+            let (mut input, mut mask) = (vec![7.0], Vec::new());
+            norm.range_view(&img, &scan, &mut input, &mut mask);
+            let mut want = vec![7.0];
+            for (k, c) in norm.channels.iter().enumerate() {
+                let plane = &planes[c.plane() * hw..(c.plane() + 1) * hw];
+                let (mean, std) = (norm.mean[k], norm.std[k]);
+                want.extend(plane.iter().zip(&m).map(|(&v, &m)| (v - mean) / std * m));
+            }
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&input), bits(&want));
+            assert_eq!(mask, m);
         }
     }
 }

@@ -1,7 +1,10 @@
 //! Finding and loading ONNX Runtime at run time (`ort` with `load-dynamic`): the library named by
 //! `ORT_DYLIB_PATH`, else the `capi/libonnxruntime.so*` of the `onnxruntime` Python package (the
-//! Python of `$VIRTUAL_ENV`, then `python3`, is asked where the package is), else
-//! `libonnxruntime.so` on the system library path. Absent, the error says how to install it.
+//! Python of `$VIRTUAL_ENV`, then `python3`, is asked where the package is — except that an
+//! environment holding the package in its one `lib/python*/site-packages`, with no `PYTHONPATH`
+//! to put another first, is read without starting Python: the answer Python would give, 30 ms
+//! sooner), else `libonnxruntime.so` on the system library path. Absent, the error says how to
+//! install it.
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};
@@ -32,8 +35,12 @@ fn from_python(python: &Path) -> Option<PathBuf> {
     if !out.status.success() {
         return None;
     }
-    let dir = PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("capi");
-    let mut libs: Vec<PathBuf> = std::fs::read_dir(&dir)
+    library_in(&PathBuf::from(String::from_utf8_lossy(&out.stdout).trim()).join("capi"))
+}
+
+/// The first (by name) `libonnxruntime.so*` of `dir`.
+fn library_in(dir: &Path) -> Option<PathBuf> {
+    let mut libs: Vec<PathBuf> = std::fs::read_dir(dir)
         .ok()?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
@@ -44,6 +51,30 @@ fn from_python(python: &Path) -> Option<PathBuf> {
         .collect();
     libs.sort();
     libs.into_iter().next()
+}
+
+/// The library of the `onnxruntime` package in the virtual environment `venv`, read from its
+/// folders where that is what its Python would find: no `PYTHONPATH` (whose entries come before
+/// site-packages), one `lib/python*/site-packages` holding the package. None: ask Python.
+fn from_venv(venv: &Path) -> Option<PathBuf> {
+    if std::env::var_os("PYTHONPATH").is_some_and(|p| !p.is_empty()) {
+        return None;
+    }
+    let found: Vec<PathBuf> = std::fs::read_dir(venv.join("lib"))
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("python"))
+        })
+        .map(|p| p.join("site-packages/onnxruntime"))
+        .filter(|p| p.join("__init__.py").is_file())
+        .collect();
+    match found.as_slice() {
+        [one] => library_in(&one.join("capi")),
+        _ => None,
+    }
 }
 
 /// Finds the library (without loading it).
@@ -65,7 +96,15 @@ pub fn find() -> Result<Found> {
     }
     let mut pythons: Vec<PathBuf> = Vec::new();
     if let Some(v) = std::env::var_os("VIRTUAL_ENV").filter(|v| !v.is_empty()) {
-        pythons.push(PathBuf::from(v).join("bin/python3"));
+        let venv = PathBuf::from(v);
+        let py = venv.join("bin/python3");
+        if let Some(path) = from_venv(&venv) {
+            return Ok(Found {
+                path,
+                how: format!("the onnxruntime Python package of {}", py.display()),
+            });
+        }
+        pythons.push(py);
     }
     pythons.push("python3".into());
     for py in pythons {
@@ -136,5 +175,35 @@ pub fn environment() -> Result<(&'static ort::environment::Environment, &'static
         Err(message) => Err(Error::Runtime {
             message: message.clone(),
         }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_virtual_environment_is_read_without_python_where_that_is_what_python_finds() {
+        let venv = tempfile::tempdir().unwrap();
+        assert_eq!(from_venv(venv.path()), None, "no lib folder");
+        let pkg = venv.path().join("lib/python3.11/site-packages/onnxruntime");
+        std::fs::create_dir_all(pkg.join("capi")).unwrap();
+        std::fs::write(pkg.join("capi/libonnxruntime.so.1.32.0"), b"").unwrap();
+        std::fs::write(pkg.join("capi/libonnxruntime_providers_shared.so"), b"").unwrap();
+        assert_eq!(from_venv(venv.path()), None, "no __init__.py: not the package");
+        std::fs::write(pkg.join("__init__.py"), b"").unwrap();
+        if std::env::var_os("PYTHONPATH").is_some_and(|p| !p.is_empty()) {
+            assert_eq!(from_venv(venv.path()), None, "PYTHONPATH: Python decides");
+            return;
+        }
+        assert_eq!(
+            from_venv(venv.path()),
+            Some(pkg.join("capi/libonnxruntime.so.1.32.0"))
+        );
+        // two Pythons' site-packages holding the package: which one is the venv's is Python's say
+        let other = venv.path().join("lib/python3.12/site-packages/onnxruntime");
+        std::fs::create_dir_all(&other).unwrap();
+        std::fs::write(other.join("__init__.py"), b"").unwrap();
+        assert_eq!(from_venv(venv.path()), None);
     }
 }

@@ -28,16 +28,6 @@ impl Channel {
             _ => return None,
         })
     }
-    /// The plane of [`RangeImage::channels`]: range, x, y, z, intensity.
-    fn plane(self) -> usize {
-        match self {
-            Channel::Range => 0,
-            Channel::X => 1,
-            Channel::Y => 2,
-            Channel::Z => 3,
-            Channel::Intensity => 4,
-        }
-    }
 }
 
 /// The channels and their normalisation.
@@ -158,7 +148,7 @@ mod tests {
     #[test]
     fn range_view_is_the_channels_normalised_and_masked() {
         let n = 3000;
-        let f = |i: usize, a: f32| ((i as f32 * a).sin() * 30.0);
+        let f = |i: usize, a: f32| (i as f32 * a).sin() * 30.0;
         let scan = Scan {
             x: (0..n).map(|i| f(i, 0.37)).collect(),
             y: (0..n).map(|i| f(i, 0.91)).collect(),
@@ -188,7 +178,9 @@ mod tests {
             norm.range_view(&img, &scan, &mut input, &mut mask);
             let mut want = vec![7.0];
             for (k, c) in norm.channels.iter().enumerate() {
-                let plane = &planes[c.plane() * hw..(c.plane() + 1) * hw];
+                // the planes of `channels` are in the order of ALL_CHANNELS
+                let p = ALL_CHANNELS.iter().position(|a| a == c).unwrap();
+                let plane = &planes[p * hw..(p + 1) * hw];
                 let (mean, std) = (norm.mean[k], norm.std[k]);
                 want.extend(plane.iter().zip(&m).map(|(&v, &m)| (v - mean) / std * m));
             }

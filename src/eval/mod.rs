@@ -2,12 +2,13 @@
 //! benchmark's own tool scores them ([`score`]), reading and writing prediction files in the
 //! layouts those tools read ([`predictions`]), and running exported ONNX segmentation models
 //! through ONNX Runtime ([`model`], [`runtime`], [`input`], [`backproject`]); [`run`] drives a
-//! whole evaluation over a dataset.
+//! whole evaluation over a dataset, a model run through [`pipeline`].
 
 pub mod backproject;
 pub mod fastscore;
 pub mod input;
 pub mod model;
+pub mod pipeline;
 pub mod predictions;
 pub mod run;
 pub mod runtime;

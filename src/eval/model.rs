@@ -11,7 +11,7 @@
 
 use crate::error::{Error, Result};
 use ort::session::Session;
-use ort::value::{TensorElementType, TensorRef, ValueType};
+use ort::value::{TensorElementType, TensorRef, TensorValueType, ValueType};
 use std::path::{Path, PathBuf};
 
 /// Which contract a model follows.
@@ -327,36 +327,67 @@ impl Model {
     }
 
     /// Runs the model on `input` of `shape` (and `mask` of `mask_shape` where the model has
-    /// one); `read` gets the logits' shape and values.
-    pub fn run<R>(
+    /// one); the logits are returned as ONNX Runtime left them (not copied), owned, so that they
+    /// can be read on another thread while the next run goes on.
+    pub fn run(
         &mut self,
         shape: &[usize],
         input: &[f32],
         mask: Option<(&[usize], &[f32])>,
-        read: impl FnOnce(&[usize], &[f32]) -> R,
-    ) -> Result<R> {
-        let p = self.path.clone();
-        let x = TensorRef::from_array_view((shape.to_vec(), input)).map_err(|e| ort_err(&p, e))?;
-        let outputs = match (&self.contract.mask, mask) {
+    ) -> Result<Logits> {
+        let p = &self.path;
+        let x = TensorRef::from_array_view((shape.to_vec(), input)).map_err(|e| ort_err(p, e))?;
+        let mut outputs = match (&self.contract.mask, mask) {
             (Some(name), Some((ms, m))) => {
-                let mt =
-                    TensorRef::from_array_view((ms.to_vec(), m)).map_err(|e| ort_err(&p, e))?;
-                let input_name = self.contract.input.clone();
-                let name = name.clone();
+                let mt = TensorRef::from_array_view((ms.to_vec(), m)).map_err(|e| ort_err(p, e))?;
+                let input_name = self.contract.input.as_str();
                 self.session
-                    .run(ort::inputs![input_name => x, name => mt])
-                    .map_err(|e| ort_err(&p, e))?
+                    .run(ort::inputs![input_name => x, name.as_str() => mt])
+                    .map_err(|e| ort_err(p, e))?
             }
             _ => self
                 .session
                 .run(ort::inputs![x])
-                .map_err(|e| ort_err(&p, e))?,
+                .map_err(|e| ort_err(p, e))?,
         };
-        let (oshape, data) = outputs[0]
+        let value = outputs
+            .remove(self.contract.output.as_str())
+            .ok_or_else(|| {
+                bad(
+                    p,
+                    format!("it returned no output `{}`", self.contract.output),
+                )
+            })?
+            .downcast::<TensorValueType<f32>>()
+            .map_err(|e| ort_err(p, e))?;
+        let (oshape, _) = value
             .try_extract_tensor::<f32>()
-            .map_err(|e| ort_err(&p, e))?;
-        let oshape: Vec<usize> = oshape.iter().map(|&d| d.max(0) as usize).collect();
-        Ok(read(&oshape, data))
+            .map_err(|e| ort_err(p, e))?;
+        let shape = oshape.iter().map(|&d| d.max(0) as usize).collect();
+        Ok(Logits {
+            path: p.clone(),
+            value,
+            shape,
+        })
+    }
+}
+
+/// The logits of one run, in ONNX Runtime's own buffer.
+pub struct Logits {
+    path: PathBuf,
+    value: ort::value::Tensor<f32>,
+    /// their shape
+    pub shape: Vec<usize>,
+}
+
+impl Logits {
+    /// Their values, row-major in [`Logits::shape`].
+    pub fn values(&self) -> Result<&[f32]> {
+        let (_, data) = self
+            .value
+            .try_extract_tensor::<f32>()
+            .map_err(|e| ort_err(&self.path, e))?;
+        Ok(data)
     }
 }
 

@@ -190,7 +190,11 @@ mod tests {
         std::fs::create_dir_all(pkg.join("capi")).unwrap();
         std::fs::write(pkg.join("capi/libonnxruntime.so.1.32.0"), b"").unwrap();
         std::fs::write(pkg.join("capi/libonnxruntime_providers_shared.so"), b"").unwrap();
-        assert_eq!(from_venv(venv.path()), None, "no __init__.py: not the package");
+        assert_eq!(
+            from_venv(venv.path()),
+            None,
+            "no __init__.py: not the package"
+        );
         std::fs::write(pkg.join("__init__.py"), b"").unwrap();
         if std::env::var_os("PYTHONPATH").is_some_and(|p| !p.is_empty()) {
             assert_eq!(from_venv(venv.path()), None, "PYTHONPATH: Python decides");

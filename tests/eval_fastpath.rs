@@ -1,12 +1,19 @@
 //! `lasermix eval --predictions` on SemanticKITTI layouts counts most scans through a fast path
 //! (src/eval/fastscore.rs) and leaves the rest to the general one; `--by-distance` takes every
 //! scan through the general path. Both must give the same matrix, scores and failures, on good
-//! scans and on each kind of bad one (an unknown predicted id, a short prediction file, a
-//! non-finite point, an unknown ground-truth id, a missing prediction file).
+//! scans and on each kind of bad one (an unknown predicted id, a short prediction file, an
+//! unknown ground-truth id, a missing prediction file). The point values are not needed without
+//! `--by-distance`, and not read, as semantic-kitti-api's evaluate_semantics.py never reads
+//! them: a non-finite point fails its scan only where they are (`--by-distance`, or
+//! `--drop-invalid`, which changes the count).
 
 mod common;
 
 fn eval(data: &std::path::Path, pred: &std::path::Path, by_distance: bool) -> serde_json::Value {
+    eval_with(data, pred, if by_distance { &["--by-distance"] } else { &[] })
+}
+
+fn eval_with(data: &std::path::Path, pred: &std::path::Path, more: &[&str]) -> serde_json::Value {
     let mut args = vec![
         "eval",
         common::s(data),
@@ -17,9 +24,7 @@ fn eval(data: &std::path::Path, pred: &std::path::Path, by_distance: bool) -> se
         "--json",
         "--quiet",
     ];
-    if by_distance {
-        args.push("--by-distance");
-    }
+    args.extend_from_slice(more);
     let (code, stdout, err) = common::run(&args);
     assert_eq!(code, 1, "some scans are bad: {err}");
     serde_json::from_str(&stdout).unwrap()
@@ -55,16 +60,6 @@ fn fast_and_general_paths_agree_on_good_and_bad_scans() {
             2 => {
                 pred.pop();
             }
-            // a non-finite point (its predictions are fine)
-            3 => {
-                let bin = match &s.points {
-                    lasermix::dataset::Points::KittiBin(p) => p.clone(),
-                    _ => unreachable!(),
-                };
-                let mut b = std::fs::read(&bin).unwrap();
-                b[16 * 3 + 4..16 * 3 + 8].copy_from_slice(&f32::NAN.to_le_bytes());
-                std::fs::write(&bin, b).unwrap();
-            }
             // an unknown ground-truth id
             4 => {
                 let mut gt = u32s(&std::fs::read(lp).unwrap());
@@ -80,7 +75,7 @@ fn fast_and_general_paths_agree_on_good_and_bad_scans() {
     }
     let fast = eval(data.path(), out.path(), false);
     let general = eval(data.path(), out.path(), true);
-    assert_eq!(fast["scans"], 3, "{fast}");
+    assert_eq!(fast["scans"], 4, "{fast}");
     for key in [
         "failed",
         "confusion",
@@ -98,10 +93,9 @@ fn fast_and_general_paths_agree_on_good_and_bad_scans() {
         .iter()
         .map(|f| f.to_string())
         .collect();
-    assert_eq!(failed.len(), 5, "{failed:?}");
+    assert_eq!(failed.len(), 4, "{failed:?}");
     for (id, what) in [
         ("00/000001", "7777"),
-        ("00/000003", "000003.bin"),
         ("00/000004", "7777"),
         ("00/000005", "no prediction file"),
     ] {
@@ -112,4 +106,49 @@ fn fast_and_general_paths_agree_on_good_and_bad_scans() {
     }
     // the wrong predictions count: accuracy is well below 1
     assert!(fast["accuracy"].as_f64().unwrap() < 0.95, "{fast}");
+}
+
+#[test]
+fn a_non_finite_point_fails_its_scan_only_where_the_points_are_read() {
+    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 3, Some(64), 9);
+    let out = tempfile::tempdir().unwrap();
+    let ds = lasermix::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
+    let dir = out.path().join("sequences/00/predictions");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (k, s) in ds.scans.iter().enumerate() {
+        // perfect predictions: the labels themselves
+        std::fs::copy(s.labels.as_ref().unwrap(), dir.join(format!("{k:06}.label"))).unwrap();
+    }
+    let bin = match &ds.scans[1].points {
+        lasermix::dataset::Points::KittiBin(p) => p.clone(),
+        _ => unreachable!(),
+    };
+    let mut b = std::fs::read(&bin).unwrap();
+    b[16 * 3 + 4..16 * 3 + 8].copy_from_slice(&f32::NAN.to_le_bytes());
+    std::fs::write(&bin, b).unwrap();
+    // scoring alone: the labels and predictions of all 3 scans, as evaluate_semantics.py
+    let (code, stdout, err) = common::run(&[
+        "eval",
+        common::s(data.path()),
+        "--predictions",
+        common::s(out.path()),
+        "--subset",
+        "all",
+        "--json",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let all: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(all["scans"], 3, "{all}");
+    assert_eq!(all["accuracy"], 1.0, "{all}");
+    // the points are read: the scan with the NaN fails, naming its point file
+    for more in [&["--by-distance"][..], &["--drop-invalid"]] {
+        let some = eval_with(data.path(), out.path(), more);
+        assert_eq!(some["scans"], 2, "{more:?}: {some}");
+        let failed = some["failed"].to_string();
+        assert!(failed.contains("00/000001"), "{more:?}: {failed}");
+        if more == ["--by-distance"] {
+            assert!(failed.contains("000001.bin"), "{failed}");
+        }
+    }
 }

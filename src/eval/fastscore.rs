@@ -1,10 +1,13 @@
 //! The fast path of scoring SemanticKITTI-layout prediction files: only what scoring needs is
-//! read (the point file's size and a finiteness check of its bytes, the label and prediction
-//! files), raw ids are mapped through one 65 536-entry table, and the pairs are counted straight
-//! into the confusion matrix. It gives the counts of the general path (load the scan, map its
-//! labels, read the predictions) or declines: any file or value that path would refuse (or a
-//! non-finite point, which it refuses or drops) sends the scan back to it, so that its errors and
-//! results stay the only ones.
+//! read — the label and prediction files, and of the point file only its size (the number of
+//! points), as semantic-kitti-api's `evaluate_semantics.py`, which never opens it — raw ids are
+//! mapped through one 65 536-entry table, and the pairs are counted straight into the confusion
+//! matrix. It gives the counts of the general path (load the scan, map its labels, read the
+//! predictions) or declines: any file or value that path would refuse sends the scan back to it,
+//! so that its errors stay the only ones. The one difference: the point values are not read, so
+//! a non-finite point (which the general path refuses) does not fail the scan; with
+//! `drop_invalid` (which drops such points, and so changes the count) the points are read and
+//! checked, and a scan with one is left to the general path.
 
 use super::score::Confusion;
 use crate::dataset::{Dataset, Kind, Points, ScanRef};
@@ -71,27 +74,31 @@ pub struct Buffers {
     gt: Vec<u8>,
 }
 
-/// Counts one scan into `conf`, or None (nothing counted) where the general path must decide.
+/// Counts one scan into `conf`, or None (nothing counted) where the general path must decide;
+/// `check_points`: read the points and decline a scan with a non-finite one.
 pub fn score_scan(
     table: &Table,
     r: &ScanRef,
     pred_path: &Path,
+    check_points: bool,
     conf: &mut Confusion,
     buf: &mut Buffers,
 ) -> Option<usize> {
     let (Points::KittiBin(bin), Some(lp)) = (&r.points, &r.labels) else {
         return None;
     };
-    // mapped, not copied: only the finiteness check reads the points
     let (file, len) = open_regular(bin).ok()?;
     if len > MAX_POINT_FILE_BYTES || len % 16 != 0 {
         return None;
     }
-    let points = map_whole_file(bin, &file, len).ok()?;
-    if points.len() as u64 != len || !vectorised(|| all_finite(&points)) {
-        return None;
+    if check_points {
+        // mapped, not copied: only the finiteness check reads the points
+        let points = map_whole_file(bin, &file, len).ok()?;
+        if points.len() as u64 != len || !vectorised(|| all_finite(&points)) {
+            return None;
+        }
     }
-    drop(points);
+    drop(file);
     let n = (len / 16) as usize;
     if read_into(lp, &mut buf.file)? != n as u64 * 4 {
         return None;

@@ -134,7 +134,7 @@ pub fn score_predictions(
             if let Some(table) = &table {
                 let mut t = Tally::new(classes, false);
                 let fast = BUFFERS.with_borrow_mut(|b| {
-                    fastscore::score_scan(table, r, &dir.path(r), &mut t.all, b)
+                    fastscore::score_scan(table, r, &dir.path(r), load.drop_invalid, &mut t.all, b)
                 });
                 if let Some(n) = fast {
                     t.scans = 1;

@@ -67,11 +67,15 @@ fn all_finite(bytes: &[u8]) -> bool {
     })
 }
 
-/// Per-thread buffers.
+/// The interleaved confusion matrices of one scan.
+const LANES: usize = 4;
+
+/// Per-thread buffers: the label file, the prediction file, the scan's counts.
 #[derive(Default)]
 pub struct Buffers {
     file: Vec<u8>,
     gt: Vec<u8>,
+    counts: Vec<u32>,
 }
 
 /// Counts one scan into `conf`, or None (nothing counted) where the general path must decide;
@@ -100,16 +104,7 @@ pub fn score_scan(
     }
     drop(file);
     let n = (len / 16) as usize;
-    if read_into(lp, &mut buf.file)? != n as u64 * 4 {
-        return None;
-    }
-    buf.gt.clear();
-    buf.gt.extend(
-        buf.file
-            .chunks_exact(4)
-            .map(|b| table.get(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))),
-    );
-    if buf.gt.contains(&UNKNOWN) {
+    if read_into(lp, &mut buf.gt)? != n as u64 * 4 {
         return None;
     }
     if std::fs::symlink_metadata(pred_path).is_err()
@@ -118,20 +113,27 @@ pub fn score_scan(
         return None;
     }
     let size = conf.size;
-    let mut local = vec![0u32; size * size];
+    let cells = size * size;
+    // four matrices, point i counted into matrix i % 4: runs of one (gt, pred) pair, the common
+    // case, do not wait on one counter
+    buf.counts.clear();
+    buf.counts.resize(LANES * cells, 0);
     let mut unknown = false;
-    for (&g, b) in buf.gt.iter().zip(buf.file.chunks_exact(4)) {
-        let p = table.get(u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
-        unknown |= p == UNKNOWN;
-        // an unknown prediction is counted nowhere: the index is clamped and the scan declined
-        let p = (p as usize).min(size - 1);
-        local[g as usize * size + p] += 1;
+    let pairs = buf.gt.chunks_exact(4).zip(buf.file.chunks_exact(4));
+    for (i, (g, p)) in pairs.enumerate() {
+        let g = table.get(u32::from_le_bytes([g[0], g[1], g[2], g[3]]));
+        let p = table.get(u32::from_le_bytes([p[0], p[1], p[2], p[3]]));
+        unknown |= (g == UNKNOWN) | (p == UNKNOWN);
+        // an unknown id is counted nowhere that matters: the index is clamped and the scan
+        // declined
+        let cell = (g as usize).min(size - 1) * size + (p as usize).min(size - 1);
+        buf.counts[(i % LANES) * cells + cell] += 1;
     }
     if unknown {
         return None;
     }
-    for (a, &b) in conf.counts.iter_mut().zip(&local) {
-        *a += b as u64;
+    for (c, a) in conf.counts.iter_mut().enumerate() {
+        *a += (0..LANES).map(|l| buf.counts[l * cells + c] as u64).sum::<u64>();
     }
     Some(n)
 }

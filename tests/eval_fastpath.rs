@@ -10,7 +10,11 @@
 mod common;
 
 fn eval(data: &std::path::Path, pred: &std::path::Path, by_distance: bool) -> serde_json::Value {
-    eval_with(data, pred, if by_distance { &["--by-distance"] } else { &[] })
+    eval_with(
+        data,
+        pred,
+        if by_distance { &["--by-distance"] } else { &[] },
+    )
 }
 
 fn eval_with(data: &std::path::Path, pred: &std::path::Path, more: &[&str]) -> serde_json::Value {
@@ -117,7 +121,11 @@ fn a_non_finite_point_fails_its_scan_only_where_the_points_are_read() {
     std::fs::create_dir_all(&dir).unwrap();
     for (k, s) in ds.scans.iter().enumerate() {
         // perfect predictions: the labels themselves
-        std::fs::copy(s.labels.as_ref().unwrap(), dir.join(format!("{k:06}.label"))).unwrap();
+        std::fs::copy(
+            s.labels.as_ref().unwrap(),
+            dir.join(format!("{k:06}.label")),
+        )
+        .unwrap();
     }
     let bin = match &ds.scans[1].points {
         lasermix::dataset::Points::KittiBin(p) => p.clone(),

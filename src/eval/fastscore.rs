@@ -133,7 +133,9 @@ pub fn score_scan(
         return None;
     }
     for (c, a) in conf.counts.iter_mut().enumerate() {
-        *a += (0..LANES).map(|l| buf.counts[l * cells + c] as u64).sum::<u64>();
+        *a += (0..LANES)
+            .map(|l| buf.counts[l * cells + c] as u64)
+            .sum::<u64>();
     }
     Some(n)
 }

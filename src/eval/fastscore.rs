@@ -1,10 +1,13 @@
 //! The fast path of scoring SemanticKITTI-layout prediction files: only what scoring needs is
-//! read (the point file's size and a finiteness check of its bytes, the label and prediction
-//! files), raw ids are mapped through one 65 536-entry table, and the pairs are counted straight
-//! into the confusion matrix. It gives the counts of the general path (load the scan, map its
-//! labels, read the predictions) or declines: any file or value that path would refuse (or a
-//! non-finite point, which it refuses or drops) sends the scan back to it, so that its errors and
-//! results stay the only ones.
+//! read — the label and prediction files, and of the point file only its size (the number of
+//! points), as semantic-kitti-api's `evaluate_semantics.py`, which never opens it — raw ids are
+//! mapped through one 65 536-entry table, and the pairs are counted straight into the confusion
+//! matrix. It gives the counts of the general path (load the scan, map its labels, read the
+//! predictions) or declines: any file or value that path would refuse sends the scan back to it,
+//! so that its errors stay the only ones. The one difference: the point values are not read, so
+//! a non-finite point (which the general path refuses) does not fail the scan; with
+//! `drop_invalid` (which drops such points, and so changes the count) the points are read and
+//! checked, and a scan with one is left to the general path.
 
 use super::score::Confusion;
 use crate::dataset::{Dataset, Kind, Points, ScanRef};
@@ -64,45 +67,44 @@ fn all_finite(bytes: &[u8]) -> bool {
     })
 }
 
-/// Per-thread buffers.
+/// The interleaved confusion matrices of one scan.
+const LANES: usize = 4;
+
+/// Per-thread buffers: the label file, the prediction file, the scan's counts.
 #[derive(Default)]
 pub struct Buffers {
     file: Vec<u8>,
     gt: Vec<u8>,
+    counts: Vec<u32>,
 }
 
-/// Counts one scan into `conf`, or None (nothing counted) where the general path must decide.
+/// Counts one scan into `conf`, or None (nothing counted) where the general path must decide;
+/// `check_points`: read the points and decline a scan with a non-finite one.
 pub fn score_scan(
     table: &Table,
     r: &ScanRef,
     pred_path: &Path,
+    check_points: bool,
     conf: &mut Confusion,
     buf: &mut Buffers,
 ) -> Option<usize> {
     let (Points::KittiBin(bin), Some(lp)) = (&r.points, &r.labels) else {
         return None;
     };
-    // mapped, not copied: only the finiteness check reads the points
     let (file, len) = open_regular(bin).ok()?;
     if len > MAX_POINT_FILE_BYTES || len % 16 != 0 {
         return None;
     }
-    let points = map_whole_file(bin, &file, len).ok()?;
-    if points.len() as u64 != len || !vectorised(|| all_finite(&points)) {
-        return None;
+    if check_points {
+        // mapped, not copied: only the finiteness check reads the points
+        let points = map_whole_file(bin, &file, len).ok()?;
+        if points.len() as u64 != len || !vectorised(|| all_finite(&points)) {
+            return None;
+        }
     }
-    drop(points);
+    drop(file);
     let n = (len / 16) as usize;
-    if read_into(lp, &mut buf.file)? != n as u64 * 4 {
-        return None;
-    }
-    buf.gt.clear();
-    buf.gt.extend(
-        buf.file
-            .chunks_exact(4)
-            .map(|b| table.get(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))),
-    );
-    if buf.gt.contains(&UNKNOWN) {
+    if read_into(lp, &mut buf.gt)? != n as u64 * 4 {
         return None;
     }
     if std::fs::symlink_metadata(pred_path).is_err()
@@ -111,20 +113,29 @@ pub fn score_scan(
         return None;
     }
     let size = conf.size;
-    let mut local = vec![0u32; size * size];
+    let cells = size * size;
+    // four matrices, point i counted into matrix i % 4: runs of one (gt, pred) pair, the common
+    // case, do not wait on one counter
+    buf.counts.clear();
+    buf.counts.resize(LANES * cells, 0);
     let mut unknown = false;
-    for (&g, b) in buf.gt.iter().zip(buf.file.chunks_exact(4)) {
-        let p = table.get(u32::from_le_bytes([b[0], b[1], b[2], b[3]]));
-        unknown |= p == UNKNOWN;
-        // an unknown prediction is counted nowhere: the index is clamped and the scan declined
-        let p = (p as usize).min(size - 1);
-        local[g as usize * size + p] += 1;
+    let pairs = buf.gt.chunks_exact(4).zip(buf.file.chunks_exact(4));
+    for (i, (g, p)) in pairs.enumerate() {
+        let g = table.get(u32::from_le_bytes([g[0], g[1], g[2], g[3]]));
+        let p = table.get(u32::from_le_bytes([p[0], p[1], p[2], p[3]]));
+        unknown |= (g == UNKNOWN) | (p == UNKNOWN);
+        // an unknown id is counted nowhere that matters: the index is clamped and the scan
+        // declined
+        let cell = (g as usize).min(size - 1) * size + (p as usize).min(size - 1);
+        buf.counts[(i % LANES) * cells + cell] += 1;
     }
     if unknown {
         return None;
     }
-    for (a, &b) in conf.counts.iter_mut().zip(&local) {
-        *a += b as u64;
+    for (c, a) in conf.counts.iter_mut().enumerate() {
+        *a += (0..LANES)
+            .map(|l| buf.counts[l * cells + c] as u64)
+            .sum::<u64>();
     }
     Some(n)
 }

@@ -348,7 +348,8 @@ fn foreign(layout: &Layout, out: &Path) -> Result<Option<String>> {
             let mut v: Vec<&str> = parts.iter().map(String::as_str).collect();
             let last = v.len() - 1;
             v[last] = untemp(v[last]);
-            !special && top_owned(layout, &parts[0]) && (layout.file)(&v)
+            // a top-level temporary (another writer's file being written) by the name it becomes
+            !special && top_owned(layout, v[0]) && (layout.file)(&v)
         };
         if !owned {
             return Ok(Some(parts.join("/")));
@@ -360,7 +361,7 @@ fn foreign(layout: &Layout, out: &Path) -> Result<Option<String>> {
         .flatten()
     {
         let name = e.file_name().to_string_lossy().into_owned();
-        if !top_owned(layout, &name) && !hidden_own(layout, &name) {
+        if !top_owned(layout, untemp(&name)) && !hidden_own(layout, &name) {
             return Ok(Some(name));
         }
     }
@@ -694,6 +695,36 @@ fn remove_cache(cache: &Path) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A shard starting while another shard writes its record at the top of the shared folder
+    /// sees that file by its temporary name: it is that shard's, not a foreign file (found by a
+    /// CI run: `mix --shard 2/3` refused `.mix.shard-0-of-3.json.cJSoZE.lasermix.tmp`).
+    #[test]
+    fn another_shards_top_level_temporary_is_not_foreign() {
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path();
+        std::fs::write(out.join(".mix.shard-0-of-3.json.cJSoZE.lasermix.tmp"), b"{").unwrap();
+        std::fs::write(out.join(".stats.shard-0-of-3.json.Ab12.lasermix.tmp"), b"{").unwrap();
+        assert_eq!(
+            foreign(&MIX, out).unwrap(),
+            Some(".stats.shard-0-of-3.json.Ab12.lasermix.tmp".into())
+        );
+        std::fs::remove_file(out.join(".stats.shard-0-of-3.json.Ab12.lasermix.tmp")).unwrap();
+        assert_eq!(foreign(&MIX, out).unwrap(), None);
+        let shard = crate::shard::Shard::new(2, 3).unwrap();
+        check_shard(out, false, &MIX, &|p: &[&str]| {
+            p.first()
+                .is_some_and(|n| n.starts_with(&crate::shard::file_name("mix", shard, "")))
+        })
+        .unwrap();
+        let s = tempfile::tempdir().unwrap();
+        std::fs::write(
+            s.path().join(".stats.shard-0-of-3.json.Ab12.lasermix.tmp"),
+            b"{",
+        )
+        .unwrap();
+        prepare_shard_files(s.path(), &STATS, shard).unwrap();
+    }
 
     #[test]
     fn layouts_know_their_files() {

@@ -311,6 +311,15 @@ fn pngs_decode_and_carry_class_names_and_the_dataset_colours() {
     for k in ["inclination", "beam", "azimuth", "radius", "random", "grid"] {
         assert!(legend.contains(k), "{legend}");
     }
+    // on synthetic HDL-64E scans (evenly spaced beams in the synthetic sensor) the beam groups are
+    // nearly the inclination bands: the beam line would hide the inclination line, so it is drawn
+    // dashed and said to be (nearly) equal (found by the trial: the inclination line was hidden)
+    assert!(
+        legend
+            .lines()
+            .any(|l| l == "beam (≈ inclination)" || l == "beam (= inclination)"),
+        "{legend}"
+    );
 }
 
 #[test]
@@ -473,4 +482,58 @@ fn merge_takes_the_whole_set_of_stats_shards_each_once() {
     assert_eq!(code, 2);
     assert!(err.contains("lasermix merge"), "{err}");
     assert!(!dir("m").exists());
+}
+
+/// `--sweep` on a recording without labels: every entropy is undefined, so the sweep's are null in
+/// stats.json, empty in entropy.csv, said to be undefined, and entropy.png (lines of H(Y|A)) is
+/// not drawn. Before: H(Y|A) = 0 for every partition, ranked as if perfect (found by the trial).
+#[test]
+fn the_sweep_of_unlabeled_scans_is_undefined_not_zero() {
+    let t = tempfile::tempdir().unwrap();
+    let rec = t.path().join("rec");
+    let (code, _, err) = run(&[
+        "synth",
+        "--dataset",
+        "mcap",
+        "--out",
+        s(&rec),
+        "--sequences",
+        "1",
+        "--scans-per-sequence",
+        "2",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let file = std::fs::read_dir(&rec)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| p.extension().is_some_and(|e| e == "mcap"))
+        .expect("a recording");
+    let o = t.path().join("o");
+    let (code, out, err) = run(&["stats", s(&file), "--out", s(&o), "--sweep"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("sweep: undefined"), "{out}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(o.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(v["labeled_points"], 0);
+    let sweep = v["sweep"].as_array().expect("the sweep's counts are kept");
+    assert!(!sweep.is_empty());
+    for e in sweep {
+        assert!(
+            e["h_y_given_a"].is_null() && e["mutual_information"].is_null(),
+            "{e}"
+        );
+    }
+    let csv = std::fs::read_to_string(o.join("entropy.csv")).unwrap();
+    for line in csv.lines().skip(1) {
+        assert!(
+            line.ends_with(",,,"),
+            "undefined entropies left empty: {line}"
+        );
+    }
+    assert!(!o.join("entropy.png").exists());
+    assert!(std::fs::read_to_string(o.join("stats.md"))
+        .unwrap()
+        .contains("Sweep: undefined"));
 }

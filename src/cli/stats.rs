@@ -438,7 +438,9 @@ pub fn finish(
     } else {
         p.line(format!("note: {}", lasermix::stats::report::UNLABELED_NOTE));
     }
-    if let Some((best, h)) = lasermix::stats::sweep::ranked(&s.sweep).first() {
+    if !s.sweep.is_empty() && s.labeled_points() == 0 {
+        p.line("sweep: undefined, no labeled point (entropy.csv leaves the entropies empty; no entropy.png)");
+    } else if let Some((best, h)) = lasermix::stats::sweep::ranked(&s.sweep).first() {
         p.line(format!(
             "sweep: lowest H(Y|A) = {:.4} bits with {} M = {}{}",
             h.h_y_given_a,

@@ -28,7 +28,8 @@ pub fn write_all(out: &Path, s: &Summary) -> Result<Vec<PathBuf>> {
         cv.save(&out.join(&rel))?;
         files.push(rel);
     }
-    if !s.sweep.is_empty() {
+    // without labeled points the entropies are undefined: no lines to draw
+    if !s.sweep.is_empty() && s.labeled_points() > 0 {
         entropy_png(s).save(&out.join("entropy.png"))?;
         files.push("entropy.png".into());
     }
@@ -490,35 +491,66 @@ pub fn entropy_png(s: &Summary) -> Canvas {
     cv.text(8.0, (y0 - 22) as f64, 13.0, BLACK, "H(Y|A), bits");
     cv.line((px(1.0), py(hy)), (px(8.0), py(hy)), 1, BLACK, 6);
     cv.text(px(8.0) - 40.0, py(hy) - 17.0, 12.0, BLACK, "H(Y)");
-    for (_, color, pts) in &lines {
+    // a line that lies on one drawn before it, within 3 pixels at every M (beam and inclination
+    // groups are nearly the same rows of a sensor with evenly spaced beams), is drawn dashed over
+    // it with smaller markers, so that both colours show; its legend says which it equals (=) or
+    // nearly equals (≈)
+    let near = |a: &[(usize, f64)], b: &[(usize, f64)], tol: f64| {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(p, q)| p.0 == q.0 && (py(p.1) - py(q.1)).abs() <= tol)
+    };
+    let equals: Vec<Option<(usize, bool)>> = (0..lines.len())
+        .map(|k| {
+            (0..k)
+                .find(|&j| near(&lines[j].2, &lines[k].2, 3.0))
+                .map(|j| (j, near(&lines[j].2, &lines[k].2, 1e-6)))
+        })
+        .collect();
+    for (k, (_, color, pts)) in lines.iter().enumerate() {
+        let (dash, mark) = if equals[k].is_some() { (6, 2) } else { (0, 3) };
         for w in pts.windows(2) {
             cv.line(
                 (px(w[0].0 as f64), py(w[0].1)),
                 (px(w[1].0 as f64), py(w[1].1)),
                 2,
                 *color,
-                0,
+                dash,
             );
         }
         for p in pts {
-            cv.fill_rect(px(p.0 as f64) as i64 - 3, py(p.1) as i64 - 3, 7, 7, *color);
+            let (x, y) = (px(p.0 as f64) as i64, py(p.1) as i64);
+            cv.fill_rect(x - mark, y - mark, 2 * mark + 1, 2 * mark + 1, *color);
         }
     }
+    let legend: Vec<String> = (0..lines.len())
+        .map(|k| match equals[k] {
+            Some((j, exact)) => {
+                format!(
+                    "{} ({} {})",
+                    lines[k].0,
+                    if exact { "=" } else { "≈" },
+                    lines[j].0
+                )
+            }
+            None => lines[k].0.clone(),
+        })
+        .collect();
     let lx = x0 + pw + 24;
-    for (k, (name, color, _)) in lines.iter().enumerate() {
+    for (k, (name, (_, color, _))) in legend.iter().zip(&lines).enumerate() {
         let y = y0 + 10 + 24 * k as i64;
         cv.line(
             (lx as f64, (y + 8) as f64),
             ((lx + 26) as f64, (y + 8) as f64),
             3,
             *color,
-            0,
+            if equals[k].is_some() { 6 } else { 0 },
         );
         cv.text((lx + 34) as f64, y as f64, 13.0, BLACK, name);
     }
     cv.note("Title", &title);
     cv.note("Software", "lasermix stats");
-    let names: Vec<&str> = lines.iter().map(|l| l.0.as_str()).collect();
-    cv.note("Legend", names.join("\n"));
+    cv.note("Legend", legend.join("\n"));
     cv
 }

@@ -39,10 +39,11 @@ struct SweepJson {
     kind: PartitionKind,
     areas: usize,
     azimuth_areas: Option<usize>,
+    /// null where no point is labeled: the entropies are undefined
     #[serde(default)]
-    h_y_given_a: f64,
+    h_y_given_a: Option<f64>,
     #[serde(default)]
-    mutual_information: f64,
+    mutual_information: Option<f64>,
     counts: Vec<Vec<u64>>,
 }
 
@@ -174,8 +175,8 @@ pub fn stats_json(s: &Summary) -> String {
                     kind: e.kind,
                     areas: e.areas,
                     azimuth_areas: e.azimuth_areas,
-                    h_y_given_a: h.h_y_given_a,
-                    mutual_information: h.mutual_information,
+                    h_y_given_a: (labeled > 0).then_some(h.h_y_given_a),
+                    mutual_information: (labeled > 0).then_some(h.mutual_information),
                     counts: e.counts.rows(),
                 })
                 .collect()
@@ -309,6 +310,15 @@ pub fn classes_csv(s: &Summary) -> String {
 pub fn entropy_csv(s: &Summary) -> String {
     let mut out =
         String::from("rank,kind,areas,azimuth_areas,h_y,h_y_given_a,mutual_information\n");
+    // no labeled point: the entropies are undefined, left empty (NaN to pandas)
+    let defined = s.labeled_points() > 0;
+    let val = |v: f64| {
+        if defined {
+            v.to_string()
+        } else {
+            String::new()
+        }
+    };
     for (k, (e, h)) in super::sweep::ranked(&s.sweep).into_iter().enumerate() {
         out.push_str(&format!(
             "{},{},{},{},{},{},{}\n",
@@ -316,9 +326,9 @@ pub fn entropy_csv(s: &Summary) -> String {
             e.kind.name(),
             e.areas,
             e.azimuth_areas.map_or(String::new(), |i| i.to_string()),
-            h.h_y,
-            h.h_y_given_a,
-            h.mutual_information
+            val(h.h_y),
+            val(h.h_y_given_a),
+            val(h.mutual_information)
         ));
     }
     out
@@ -356,6 +366,11 @@ pub fn stats_md(s: &Summary) -> String {
                 area_name(a),
                 100.0 * share(n, s.points)
             ));
+        }
+        if !s.sweep.is_empty() {
+            out.push_str(
+                "\nSweep: undefined (no labeled point, so no entropies; entropy.csv leaves them empty).\n",
+            );
         }
         return out;
     }

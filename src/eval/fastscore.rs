@@ -38,10 +38,6 @@ impl Table {
                 .collect(),
         ))
     }
-    #[inline(always)]
-    fn get(&self, raw: u32) -> u8 {
-        self.0[(raw & 0xFFFF) as usize]
-    }
 }
 
 /// The bytes of a regular file of `len` bytes (as its metadata says) into `buf`.
@@ -76,6 +72,10 @@ pub struct Buffers {
     file: Vec<u8>,
     gt: Vec<u8>,
     counts: Vec<u32>,
+    /// the matrix size `rows` and `cols` were made for (0: not yet)
+    size: usize,
+    rows: Vec<u32>,
+    cols: Vec<u32>,
 }
 
 /// Counts one scan into `conf`, or None (nothing counted) where the general path must decide;
@@ -114,27 +114,71 @@ pub fn score_scan(
     }
     let size = conf.size;
     let cells = size * size;
+    // the two tables of this matrix size, made once per thread: raw id → row offset (g · size) and
+    // → column (p); an unknown id → an offset past the matrix, so that a pair with one lands in
+    // the spill area after it and no per-point test is needed
+    if buf.size != size {
+        let spill = cells + size;
+        buf.rows = table
+            .0
+            .iter()
+            .map(|&g| {
+                if g == UNKNOWN || g as usize >= size {
+                    spill as u32
+                } else {
+                    (g as usize * size) as u32
+                }
+            })
+            .collect();
+        buf.cols = table
+            .0
+            .iter()
+            .map(|&p| {
+                if p == UNKNOWN || p as usize >= size {
+                    spill as u32
+                } else {
+                    p as u32
+                }
+            })
+            .collect();
+        buf.size = size;
+    }
+    // room for the largest spill index: (cells + size) + (cells + size)
+    let stride = 2 * (cells + size) + 1;
     // four matrices, point i counted into matrix i % 4: runs of one (gt, pred) pair, the common
     // case, do not wait on one counter
     buf.counts.clear();
-    buf.counts.resize(LANES * cells, 0);
-    let mut unknown = false;
-    let pairs = buf.gt.chunks_exact(4).zip(buf.file.chunks_exact(4));
-    for (i, (g, p)) in pairs.enumerate() {
-        let g = table.get(u32::from_le_bytes([g[0], g[1], g[2], g[3]]));
-        let p = table.get(u32::from_le_bytes([p[0], p[1], p[2], p[3]]));
-        unknown |= (g == UNKNOWN) | (p == UNKNOWN);
-        // an unknown id is counted nowhere that matters: the index is clamped and the scan
-        // declined
-        let cell = (g as usize).min(size - 1) * size + (p as usize).min(size - 1);
-        buf.counts[(i % LANES) * cells + cell] += 1;
+    buf.counts.resize(LANES * stride, 0);
+    let (rows, cols) = (&buf.rows[..], &buf.cols[..]);
+    let id = |b: &[u8]| (u32::from_le_bytes([b[0], b[1], b[2], b[3]]) & 0xFFFF) as usize;
+    let (gt, pr) = (&buf.gt[..n * 4], &buf.file[..n * 4]);
+    let mut g4 = gt.chunks_exact(4 * LANES);
+    let mut p4 = pr.chunks_exact(4 * LANES);
+    let counts = &mut buf.counts[..];
+    for (g, p) in (&mut g4).zip(&mut p4) {
+        for l in 0..LANES {
+            let cell = rows[id(&g[4 * l..])] + cols[id(&p[4 * l..])];
+            counts[l * stride + cell as usize] += 1;
+        }
     }
-    if unknown {
+    for (g, p) in g4
+        .remainder()
+        .chunks_exact(4)
+        .zip(p4.remainder().chunks_exact(4))
+    {
+        counts[(rows[id(g)] + cols[id(p)]) as usize] += 1;
+    }
+    // a pair with an unknown id went past the matrix: the general path decides that scan
+    if (0..LANES).any(|l| {
+        counts[l * stride + cells..(l + 1) * stride]
+            .iter()
+            .any(|&c| c != 0)
+    }) {
         return None;
     }
     for (c, a) in conf.counts.iter_mut().enumerate() {
         *a += (0..LANES)
-            .map(|l| buf.counts[l * cells + c] as u64)
+            .map(|l| counts[l * stride + c] as u64)
             .sum::<u64>();
     }
     Some(n)

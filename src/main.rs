@@ -9,5 +9,13 @@ mod cli;
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
-    std::process::exit(cli::main());
+    let code = cli::main();
+    // Rust's own output flushed, the process ends without the C++ static destructors of ONNX
+    // Runtime (some milliseconds after a model run); every file lasermix writes is closed and
+    // renamed before the command returns
+    use std::io::Write;
+    let _ = std::io::stdout().flush();
+    let _ = std::io::stderr().flush();
+    // SAFETY: ends the process; nothing runs after it
+    unsafe { libc::_exit(code) }
 }

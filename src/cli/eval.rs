@@ -407,6 +407,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     }
     let rule = rule(&a)?;
     check_repeated_channels(&a)?;
+    if a.predictions.is_some() {
+        small_pages();
+    }
     let pool = super::pool(a.jobs)?;
     let ds = a.dataset.open()?;
     if let Some(dir) = &a.write_predictions {
@@ -494,6 +497,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             )
         })?;
         model_cfg = Some(cfg);
+        // the session is left to the process's end: releasing it frees ONNX Runtime's arenas
+        // one by one (3-5 ms after a run of a full-size model), the exit all at once
+        std::mem::forget(model);
         eval
     };
     pb.finish_and_clear();
@@ -539,4 +545,15 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     } else {
         Outcome::Partial
     })
+}
+
+/// Scoring prediction files needs only small, per-thread buffers: 4 KiB pages from here on, as a
+/// transparent huge page is zeroed whole (2 MiB) at its first touch, which costs this command
+/// more than it saves (about a tenth of scoring 200 scans). Linux only; elsewhere nothing changes.
+fn small_pages() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: PR_SET_THP_DISABLE takes plain integers and changes only how memory is paged
+    unsafe {
+        libc::prctl(libc::PR_SET_THP_DISABLE, 1, 0, 0, 0);
+    }
 }

@@ -1,43 +1,60 @@
 //! The fast path of scoring SemanticKITTI-layout prediction files: only what scoring needs is
 //! read — the label and prediction files, and of the point file only its size (the number of
 //! points), as semantic-kitti-api's `evaluate_semantics.py`, which never opens it. The two files
-//! are read a chunk at a time into buffers that stay in the core's cache, raw ids are mapped to
-//! the matrix through two 65 536-entry tables, and the pairs are counted straight into it; with
-//! AVX2, a group of eight equal pairs (labels come in runs) is counted at once. It gives the counts of the general path (load the scan, map its labels, read the
-//! predictions) or declines: any file or value that path would refuse sends the scan back to it,
-//! so that its errors stay the only ones. The one difference: the point values are not read, so
-//! a non-finite point (which the general path refuses) does not fail the scan; with
-//! `drop_invalid` (which drops such points, and so changes the count) the points are read and
-//! checked, and a scan with one is left to the general path.
+//! are mapped and read once, raw ids are mapped to the matrix through two 65 536-entry tables
+//! made once, and the pairs are counted straight into it; with AVX2, a group of eight equal pairs
+//! (labels come in runs) is counted at once. It gives the counts of the general path (load the
+//! scan, map its labels, read the predictions) or declines: any file or value that path would
+//! refuse sends the scan back to it, so that its errors stay the only ones. The one difference:
+//! the point values are not read, so a non-finite point (which the general path refuses) does not
+//! fail the scan; with `drop_invalid` (which drops such points, and so changes the count) the
+//! points are read and checked, and a scan with one is left to the general path.
 
 use super::score::Confusion;
 use crate::dataset::{Dataset, Kind, Points, ScanRef};
-use crate::formats::{map_whole_file, open_regular, MAX_POINT_FILE_BYTES};
+use crate::formats::{map_streamed, map_whole_file, open_regular, MAX_POINT_FILE_BYTES};
 use crate::geometry::fastmath::vectorised;
-use std::io::Read;
 use std::path::Path;
 
-/// A raw id the map does not know.
-const UNKNOWN: u8 = u8::MAX;
-
-/// Raw semantic id (low 16 bits of a stored label) → class in lasermix indexing, [`UNKNOWN`]
-/// where the map has none.
-pub struct Table(Vec<u8>);
+/// Where a pair of raw semantic ids (low 16 bits of a stored label) is counted in the matrix
+/// of a scan, as two tables made once and shared by the threads: raw id → row offset (g · size)
+/// and → column (p), an unknown id → an offset past the matrix, so that a pair with one lands in
+/// the spill area after it and no per-point test is needed.
+pub struct Table {
+    /// the confusion matrix's side: the classes and the ignore class
+    size: usize,
+    rows: Vec<u32>,
+    cols: Vec<u32>,
+    /// the largest entry of `rows` and `cols`
+    max: u32,
+}
 
 impl Table {
-    /// The table of `ds`'s map, when the fast path applies to `ds` (SemanticKITTI layouts, fewer
-    /// than 255 classes).
+    /// The tables of `ds`'s map, when the fast path applies to `ds` (SemanticKITTI layouts, fewer
+    /// than 255 classes, a little-endian machine: the stored labels are read as its u32s).
     pub fn of(ds: &Dataset) -> Option<Table> {
-        if !matches!(ds.kind, Kind::SemanticKitti | Kind::ScribbleKitti)
-            || ds.label_map.num_classes() >= UNKNOWN as usize
+        if cfg!(target_endian = "big")
+            || !matches!(ds.kind, Kind::SemanticKitti | Kind::ScribbleKitti)
+            || ds.label_map.num_classes() >= u8::MAX as usize
         {
             return None;
         }
-        Some(Table(
-            (0..=u16::MAX as u32)
-                .map(|id| ds.label_map.class_of(id).unwrap_or(UNKNOWN))
-                .collect(),
-        ))
+        let size = Confusion::new(ds.label_map.num_classes()).size;
+        let spill = (size * size + size) as u32;
+        let class = |id| ds.label_map.class_of(id).filter(|&c| (c as usize) < size);
+        let (mut rows, mut cols) = (Vec::with_capacity(1 << 16), Vec::with_capacity(1 << 16));
+        for id in 0..=u16::MAX as u32 {
+            let c = class(id);
+            rows.push(c.map_or(spill, |c| c as u32 * size as u32));
+            cols.push(c.map_or(spill, |c| c as u32));
+        }
+        let max = rows.iter().chain(&cols).copied().max().unwrap_or(0);
+        Some(Table {
+            size,
+            rows,
+            cols,
+            max,
+        })
     }
 }
 
@@ -58,55 +75,10 @@ fn all_finite(bytes: &[u8]) -> bool {
 /// The interleaved confusion matrices of one scan.
 const LANES: usize = 8;
 
-/// The bytes of each file read at a time: small enough that the two chunks stay in the core's
-/// cache between the kernel's copy and the count (a whole scan's two files, about 1 MB, would
-/// not), a multiple of `4 · LANES` so that only the last chunk has a remainder.
-const CHUNK: usize = 64 * 1024;
-
-/// Per-thread buffers: a chunk of the label file, a chunk of the prediction file, the scan's
-/// counts, and the two tables of the matrix size last used.
+/// Per-thread buffers: the scan's counts.
 #[derive(Default)]
 pub struct Buffers {
-    gt: Vec<u32>,
-    pred: Vec<u32>,
     counts: Vec<u32>,
-    /// the matrix size `rows` and `cols` were made for (0: not yet)
-    size: usize,
-    rows: Vec<u32>,
-    cols: Vec<u32>,
-    /// the largest entry of `rows` and `cols`
-    max: u32,
-}
-
-impl Buffers {
-    /// Makes the two tables of a `size` × `size` matrix (once per thread and size): raw id → row
-    /// offset (g · size) and → column (p); an unknown id → an offset past the matrix, so that a
-    /// pair with one lands in the spill area after it and no per-point test is needed.
-    fn tables(&mut self, table: &Table, size: usize) {
-        if self.size == size {
-            return;
-        }
-        let spill = (size * size + size) as u32;
-        let (known, s) = (|c: u8| c != UNKNOWN && (c as usize) < size, size as u32);
-        self.rows = table
-            .0
-            .iter()
-            .map(|&g| if known(g) { g as u32 * s } else { spill })
-            .collect();
-        self.cols = table
-            .0
-            .iter()
-            .map(|&p| if known(p) { p as u32 } else { spill })
-            .collect();
-        self.max = self
-            .rows
-            .iter()
-            .chain(&self.cols)
-            .copied()
-            .max()
-            .unwrap_or(0);
-        self.size = size;
-    }
 }
 
 /// Counts one scan into `conf`, or None (nothing counted) where the general path must decide;
@@ -145,43 +117,40 @@ pub fn score_scan(
         return None;
     }
     let n = (len / 16) as usize;
-    let (mut gt_file, gt_len) = open_regular(lp).ok()?;
+    let (gt_file, gt_len) = open_regular(lp).ok()?;
     if gt_len != n as u64 * 4 {
         return None;
     }
-    let (mut pred_file, pred_len) = open_regular(pred_path).ok()?;
+    let (pred_file, pred_len) = open_regular(pred_path).ok()?;
     if pred_len != gt_len {
         return None;
     }
     let size = conf.size;
+    if size != table.size {
+        return None;
+    }
     let cells = size * size;
-    buf.tables(table, size);
     // room for the largest spill index: (cells + size) + (cells + size)
     let stride = 2 * (cells + size) + 1;
     // eight matrices, point i counted into matrix i % 8: runs of one (gt, pred) pair, the common
     // case, do not wait on one counter
     buf.counts.clear();
     buf.counts.resize(LANES * stride, 0);
-    buf.gt.resize(CHUNK / 4, 0);
-    buf.pred.resize(CHUNK / 4, 0);
-    let (rows, cols, counts) = (&buf.rows[..], &buf.cols[..], &mut buf.counts[..]);
-    let max = buf.max as usize;
-    let mut left = n;
-    while left > 0 {
-        let take = left.min(CHUNK / 4);
-        let (gt, pr) = (&mut buf.gt[..take], &mut buf.pred[..take]);
-        // a file shorter than its metadata said (changed while read): the general path decides
-        gt_file.read_exact(bytemuck::cast_slice_mut(gt)).ok()?;
-        pred_file.read_exact(bytemuck::cast_slice_mut(pr)).ok()?;
-        // stored little-endian
-        if cfg!(target_endian = "big") {
-            gt.iter_mut()
-                .chain(pr.iter_mut())
-                .for_each(|v| *v = u32::from_le(*v));
-        }
-        count(rows, cols, max, stride, gt, pr, counts);
-        left -= take;
+    let (rows, cols, counts) = (&table.rows[..], &table.cols[..], &mut buf.counts[..]);
+    let max = table.max as usize;
+    // both files mapped (page-aligned, so that their bytes are u32s), read once by the count
+    let gt = map_streamed(lp, &gt_file, gt_len).ok()?;
+    let pr = map_streamed(pred_path, &pred_file, pred_len).ok()?;
+    let (Ok(gt), Ok(pr)) = (
+        bytemuck::try_cast_slice::<u8, u32>(&gt),
+        bytemuck::try_cast_slice::<u8, u32>(&pr),
+    ) else {
+        return None;
+    };
+    if gt.len() != n || pr.len() != n {
+        return None;
     }
+    count(rows, cols, max, stride, gt, pr, counts);
     // a pair with an unknown id went past the matrix: the general path decides that scan
     if (0..LANES).any(|l| {
         counts[l * stride + cells..(l + 1) * stride]
@@ -350,13 +319,15 @@ mod tests {
 
     #[test]
     fn counting_in_runs_equals_counting_each_pair() {
-        // 20 classes; ids 20..24 unknown
-        let table = Table(
-            (0..=u16::MAX as u32)
-                .map(|id| if id < 20 { id as u8 } else { UNKNOWN })
-                .collect(),
-        );
+        // a 20 × 20 matrix; ids 20..24 unknown
         let size = 20;
+        let spill = (size * size + size) as u32;
+        let rows: Vec<u32> = (0..=u16::MAX as u32)
+            .map(|id| if id < 20 { id * 20 } else { spill })
+            .collect();
+        let cols: Vec<u32> = (0..=u16::MAX as u32)
+            .map(|id| if id < 20 { id } else { spill })
+            .collect();
         let stride = 2 * (size * size + size) + 1;
         for (seed, n) in [(1, 0), (2, 5), (3, 8), (4, 1001), (5, 40_003)] {
             let (gt, pr) = labels(seed, n);
@@ -371,20 +342,8 @@ mod tests {
                 }] += 1;
             }
             for baseline in [false, true] {
-                let mut buf = Buffers::default();
-                buf.tables(&table, size);
                 let mut counts = vec![0u32; LANES * stride];
-                let mut run = || {
-                    count(
-                        &buf.rows,
-                        &buf.cols,
-                        buf.max as usize,
-                        stride,
-                        &gt,
-                        &pr,
-                        &mut counts,
-                    )
-                };
+                let mut run = || count(&rows, &cols, spill as usize, stride, &gt, &pr, &mut counts);
                 if baseline {
                     with_baseline(run)
                 } else {

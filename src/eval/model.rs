@@ -72,6 +72,8 @@ impl Opened {
             .map_err(|e| ort_err(path, e))?
             .with_intra_threads(threads)
             .map_err(|e| ort_err(path, e))?
+            .with_memory_pattern(false)
+            .map_err(|e| ort_err(path, e))?
             .commit_from_file(path)
             .map_err(|e| ort_err(path, e))?;
         Ok(Opened {

@@ -119,6 +119,14 @@ pub(crate) fn map_whole_file(path: &Path, file: &std::fs::File, len: u64) -> Res
     map(path, file, len, true)
 }
 
+/// Maps a file already opened with [`open_regular`] (its length checked by the caller) to be read
+/// once from start to end: its pages are faulted in as they are read, the kernel mapping up to
+/// 16 pages of the page cache a fault, which costs less than copying them (eval's scoring of
+/// label files, tests/eval_fastpath.rs; timed in docs/performance.md).
+pub(crate) fn map_streamed(path: &Path, file: &std::fs::File, len: u64) -> Result<Mapped> {
+    map(path, file, len, false)
+}
+
 fn map(path: &Path, file: &std::fs::File, len: u64, populate: bool) -> Result<Mapped> {
     if len == 0 {
         return Ok(Mapped::Empty);

@@ -1,5 +1,6 @@
 //! `lasermix convert`: cache range images and voxel grids.
 
+use super::select::SelectArgs;
 use super::values::{
     byte_size, check_range_budget, count, shard, Fov, Grid, RangeSize, RowsArg, VoxelBounds,
     MAX_JOBS,
@@ -53,12 +54,8 @@ pub struct ConvertArgs {
     /// Skip the voxel files (voxel_coord, voxel_cells, voxel_label)
     #[arg(long)]
     pub no_voxel: bool,
-    /// Only these sequences or scenes (comma-separated)
-    #[arg(long, value_delimiter = ',')]
-    pub sequences: Vec<String>,
-    /// Only the scans of this list (ids, LaserMix paths or nuScenes tokens)
-    #[arg(long)]
-    pub list: Option<PathBuf>,
+    #[command(flatten)]
+    pub select: SelectArgs,
     /// Worker threads (0 = one per core)
     #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub jobs: usize,
@@ -152,49 +149,23 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         p.line(format!("range image for {}", decided.how));
     }
     let mut indices: Vec<usize> = (0..ds.scans.len()).collect();
-    let mut list_missing = 0;
-    if !a.sequences.is_empty() {
-        let wanted = check_sequences(&a.sequences, &ds)?;
-        indices.retain(|&i| wanted.contains(&ds.scans[i].sequence));
-    }
-    if let Some(list) = &a.list {
-        let names = lasermix::lists::read(list)?;
-        if names.is_empty() {
-            anyhow::bail!("--list {}: the list names no scan", list.display());
-        }
-        let resolved = lasermix::lists::resolve(&ds, &names);
-        for m in &resolved.missing {
-            p.warn(format!(
-                "{}: {m} is not in {}",
-                list.display(),
-                ds.root.display()
-            ));
-        }
-        list_missing = resolved.missing.len();
-        let keep: std::collections::HashSet<usize> = resolved.indices.into_iter().collect();
-        indices.retain(|i| keep.contains(i));
-    }
-    if indices.is_empty() && (!a.sequences.is_empty() || a.list.is_some()) {
+    let list_missing = a.select.apply(&p, &ds, &mut indices)?;
+    if indices.is_empty() && a.select.narrowed() {
         anyhow::bail!(
             "{} selects no scan of {} ({} scans in {})",
-            match (&a.list, a.sequences.is_empty()) {
+            match (&a.select.list, a.select.sequences.is_empty()) {
                 (Some(l), true) => format!("--list {}", l.display()),
                 (Some(l), false) => format!("--sequences with --list {}", l.display()),
                 (None, _) => "--sequences".to_string(),
             },
             ds.root.display(),
             ds.scans.len(),
-            found_sequences(&ds)
+            super::select::found_sequences(&ds)
         );
     }
     let shard = a.shard.map(|s| (s.index, s.count));
     if let Some(s) = a.shard {
-        let ids: Vec<&str> = indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
-        indices = s.deal(&ids).into_iter().map(|k| indices[k]).collect();
-        p.line(format!(
-            "shard {s}: {} of the selected scans",
-            indices.len()
-        ));
+        indices = super::select::deal(&p, &ds, indices, s);
     }
     // everything is checked: only now is the cache created (a refused run leaves no folder)
     lasermix::outputs::ready_cache(&a.out, a.overwrite)?;
@@ -276,58 +247,6 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     } else {
         Outcome::Ok
     })
-}
-
-/// The sequences (or scenes, or MCAP topics) of the dataset, in order: `00, 01`.
-pub(super) fn found_sequences(ds: &lasermix::dataset::Dataset) -> String {
-    let mut seen: Vec<&str> = Vec::new();
-    for s in &ds.scans {
-        if !seen.contains(&s.sequence.as_str()) {
-            seen.push(&s.sequence);
-        }
-    }
-    if seen.is_empty() {
-        "none".into()
-    } else {
-        seen.iter()
-            .map(|s| lasermix::paths::printable(s, false))
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
-}
-
-/// `--sequences`: the names given (empty items, as in `,,`, are no names); every one must be a
-/// sequence of the dataset.
-pub(super) fn check_sequences(
-    given: &[String],
-    ds: &lasermix::dataset::Dataset,
-) -> anyhow::Result<Vec<String>> {
-    let wanted: Vec<String> = given
-        .iter()
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .collect();
-    if wanted.is_empty() {
-        anyhow::bail!(
-            "--sequences names no sequence (sequences in {}: {})",
-            ds.root.display(),
-            found_sequences(ds)
-        );
-    }
-    let missing: Vec<String> = wanted
-        .iter()
-        .filter(|w| !ds.scans.iter().any(|s| &s.sequence == *w))
-        .map(|w| lasermix::paths::printable(w, false).into_owned())
-        .collect();
-    if !missing.is_empty() {
-        anyhow::bail!(
-            "--sequences: no sequence {} in {} (sequences found: {})",
-            missing.join(", "),
-            ds.root.display(),
-            found_sequences(ds)
-        );
-    }
-    Ok(wanted)
 }
 
 /// The output guard: the cache is outside the dataset, and holds no cache of other parameters

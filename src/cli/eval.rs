@@ -3,10 +3,10 @@
 //! `--out DIR/eval.json`; with `--shard I/N`, one shard's record (src/cli/eval_out.rs prints and
 //! merges).
 
+use super::eval_settings::{check_repeated_channels, normalise, rule};
+use super::select::SelectArgs;
 use super::values::{count, shard, Fov, RangeSize, MAX_JOBS};
 use super::{DatasetArgs, Outcome, Printer};
-use lasermix::eval::backproject::{Knn, Rule};
-use lasermix::eval::input::{Channel, Normalise, RANGENET_MEAN, RANGENET_STD};
 use lasermix::eval::model::{Expect, Layout, Opened};
 use lasermix::eval::predictions::{PredictionDir, PredictionWriter};
 use lasermix::eval::report::Record;
@@ -66,12 +66,8 @@ pub struct EvalArgs {
     /// Which scans [default: val; all when --sequences or --list is given]
     #[arg(long, value_enum)]
     pub subset: Option<SubsetArg>,
-    /// Only these sequences or scenes (comma-separated)
-    #[arg(long, value_delimiter = ',')]
-    pub sequences: Vec<String>,
-    /// Only the scans of this list (ids, LaserMix paths or nuScenes tokens)
-    #[arg(long)]
-    pub list: Option<PathBuf>,
+    #[command(flatten)]
+    pub select: SelectArgs,
     /// Scoring rules [default: nuscenes for nuScenes, semantickitti otherwise]
     #[arg(long, value_enum)]
     pub protocol: Option<ProtocolArg>,
@@ -152,145 +148,13 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
-/// The channels and normalisation the options give (checked before anything is opened).
-fn normalise(a: &EvalArgs, layout: Option<Layout>) -> anyhow::Result<Normalise> {
-    let points = layout == Some(Layout::Points);
-    let channels: Vec<Channel> = if a.channels.is_empty() {
-        if points {
-            vec![Channel::X, Channel::Y, Channel::Z, Channel::Intensity]
-        } else {
-            lasermix::eval::input::ALL_CHANNELS.to_vec()
-        }
-    } else {
-        a.channels
-            .iter()
-            .map(|c| {
-                Channel::parse(c).ok_or_else(|| {
-                    anyhow::anyhow!("--channels: unknown channel {c:?} (range, x, y, z, intensity)")
-                })
-            })
-            .collect::<anyhow::Result<_>>()?
-    };
-    if channels.is_empty() {
-        anyhow::bail!("--channels names no channel");
-    }
-    let preset = a.preset.unwrap_or(if points {
-        PresetArg::None
-    } else {
-        PresetArg::Rangenet
-    });
-    let mut norm = match preset {
-        PresetArg::None => Normalise::raw(channels.clone()),
-        PresetArg::Rangenet => {
-            let all = lasermix::eval::input::ALL_CHANNELS;
-            let at = |c: &Channel| all.iter().position(|x| x == c).expect("a channel");
-            Normalise {
-                mean: channels.iter().map(|c| RANGENET_MEAN[at(c)]).collect(),
-                std: channels.iter().map(|c| RANGENET_STD[at(c)]).collect(),
-                channels: channels.clone(),
-            }
-        }
-    };
-    for (what, given, slot) in [
-        ("--mean", &a.mean, &mut norm.mean),
-        ("--std", &a.std, &mut norm.std),
-    ] {
-        if given.is_empty() {
-            continue;
-        }
-        if given.len() != channels.len() {
-            anyhow::bail!(
-                "{what}: {} values for {} channels; give one per channel",
-                given.len(),
-                channels.len()
-            );
-        }
-        if given.iter().any(|v| !v.is_finite()) {
-            anyhow::bail!("{what}: every value must be finite");
-        }
-        *slot = given.clone();
-    }
-    if norm.std.contains(&0.0) {
-        anyhow::bail!("--std: a standard deviation of 0 divides by zero");
-    }
-    Ok(norm)
-}
-
-/// A channel named twice in --channels is refused (checked before the model is opened).
-fn check_repeated_channels(a: &EvalArgs) -> anyhow::Result<()> {
-    let parsed: Vec<Option<Channel>> = a.channels.iter().map(|c| Channel::parse(c)).collect();
-    for (k, c) in parsed.iter().enumerate() {
-        if let Some(first) = c.and_then(|c| parsed[..k].iter().position(|x| *x == Some(c))) {
-            anyhow::bail!(
-                "--channels: {} is named twice (channels {} and {}); name each channel once",
-                a.channels[k].trim(),
-                first + 1,
-                k + 1
-            );
-        }
-    }
-    Ok(())
-}
-
-fn rule(a: &EvalArgs) -> anyhow::Result<Rule> {
-    let backproject = a.backproject.unwrap_or(BackprojectArg::Direct);
-    if backproject != BackprojectArg::Knn {
-        for (given, what) in [
-            (a.knn_k.is_some(), "--knn-k"),
-            (a.knn_search.is_some(), "--knn-search"),
-            (a.knn_sigma.is_some(), "--knn-sigma"),
-            (a.knn_cutoff.is_some(), "--knn-cutoff"),
-        ] {
-            if given {
-                anyhow::bail!(
-                    "{what} is for --backproject knn (the back-projection is {backproject:?})",
-                    backproject = format!("{backproject:?}").to_lowercase()
-                );
-            }
-        }
-    }
-    let knn = Knn::default();
-    let (knn_k, knn_search, knn_sigma, knn_cutoff) = (
-        a.knn_k.unwrap_or(knn.k),
-        a.knn_search.unwrap_or(knn.search),
-        a.knn_sigma.unwrap_or(knn.sigma),
-        a.knn_cutoff.unwrap_or(knn.cutoff),
-    );
-    Ok(match backproject {
-        BackprojectArg::Direct => Rule::Direct,
-        BackprojectArg::Nla => Rule::Nla,
-        BackprojectArg::Knn => {
-            if knn_search.is_multiple_of(2) {
-                anyhow::bail!("--knn-search {knn_search}: the window side must be odd");
-            }
-            if knn_k > knn_search * knn_search {
-                anyhow::bail!(
-                    "--knn-k {knn_k}: more neighbours than the {knn_search}x{knn_search} window holds"
-                );
-            }
-            if !(knn_sigma.is_finite() && knn_sigma > 0.0) {
-                anyhow::bail!("--knn-sigma {knn_sigma}: must be a number above 0");
-            }
-            if !(knn_cutoff.is_finite() && knn_cutoff >= 0.0) {
-                anyhow::bail!("--knn-cutoff {knn_cutoff}: must be a number of at least 0");
-            }
-            Rule::Knn(Knn {
-                k: knn_k,
-                search: knn_search,
-                sigma: knn_sigma,
-                cutoff: knn_cutoff,
-            })
-        }
-    })
-}
-
 /// The scans chosen by --subset, --sequences and --list; the count of list entries not found.
 fn select(
     a: &EvalArgs,
     p: &Printer,
     ds: &lasermix::dataset::Dataset,
 ) -> anyhow::Result<(Vec<usize>, usize)> {
-    let narrowed = !a.sequences.is_empty() || a.list.is_some();
+    let narrowed = a.select.narrowed();
     let subset = match a.subset.unwrap_or(if narrowed {
         SubsetArg::All
     } else {
@@ -304,46 +168,19 @@ fn select(
     let mut indices: Vec<usize> = (0..ds.scans.len())
         .filter(|&i| subset.is_none_or(|s| ds.scans[i].subset == s))
         .collect();
-    if !a.sequences.is_empty() {
-        let wanted = super::convert::check_sequences(&a.sequences, ds)?;
-        indices.retain(|&i| wanted.contains(&ds.scans[i].sequence));
-    }
-    let mut missing = 0;
-    if let Some(list) = &a.list {
-        let names = lasermix::lists::read(list)?;
-        if names.is_empty() {
-            anyhow::bail!("--list {}: the list names no scan", list.display());
-        }
-        let resolved = lasermix::lists::resolve(ds, &names);
-        for m in &resolved.missing {
-            p.warn(format!(
-                "{}: {m} is not in {}",
-                list.display(),
-                ds.root.display()
-            ));
-        }
-        missing = resolved.missing.len();
-        let keep: std::collections::HashSet<usize> = resolved.indices.into_iter().collect();
-        indices.retain(|i| keep.contains(i));
-    }
+    let missing = a.select.apply(p, ds, &mut indices)?;
     if indices.is_empty() {
         let subset_name = subset.map_or("all", |s| s.name());
         anyhow::bail!(
             "no scan of {} is selected (subset {subset_name}{}{}; {} scans in all; --subset all takes every scan)",
             ds.root.display(),
-            if a.sequences.is_empty() { "" } else { ", --sequences" },
-            if a.list.is_some() { ", --list" } else { "" },
+            if a.select.sequences.is_empty() { "" } else { ", --sequences" },
+            if a.select.list.is_some() { ", --list" } else { "" },
             ds.scans.len()
         );
     }
     if let Some(s) = a.shard {
-        let ids: Vec<&str> = indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
-        let all = indices.len();
-        indices = s.deal(&ids).into_iter().map(|k| indices[k]).collect();
-        p.line(format!(
-            "shard {s}: {} of the {all} selected scans",
-            indices.len()
-        ));
+        indices = super::select::deal(p, ds, indices, s);
     }
     Ok((indices, missing))
 }

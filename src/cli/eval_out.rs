@@ -56,8 +56,8 @@ pub fn parameters(
         "protocol": protocol.name(),
         "selection": {
             "subset": a.subset.map(|s| format!("{s:?}").to_lowercase()),
-            "sequences": a.sequences,
-            "list": a.list.as_deref().map(path),
+            "sequences": a.select.sequences,
+            "list": a.select.list.as_deref().map(path),
         },
         "by_distance": a.by_distance,
         "source": source,

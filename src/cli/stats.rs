@@ -4,6 +4,7 @@
 //! says so.
 
 use super::args::DatasetOpts;
+use super::select::SelectArgs;
 use super::values::{count, shard, Fov, Pitch, RangeSize, MAX_JOBS};
 use super::{Outcome, Printer};
 use anyhow::bail;
@@ -60,12 +61,8 @@ pub struct StatsArgs {
     /// Which scans are counted (train, val, test, other; default: all)
     #[arg(long, value_enum, default_value = "all")]
     pub subset: SubsetChoice,
-    /// Only these sequences or scenes (comma-separated)
-    #[arg(long, value_delimiter = ',')]
-    pub sequences: Vec<String>,
-    /// Only the scans of this list (ids, LaserMix paths or nuScenes tokens)
-    #[arg(long)]
-    pub list: Option<PathBuf>,
+    #[command(flatten)]
+    pub select: SelectArgs,
     /// Worker threads (0 = one per core); the outputs are the same for every value
     #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub jobs: usize,
@@ -235,34 +232,13 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
             );
         }
     }
-    if !a.sequences.is_empty() {
-        let wanted = super::convert::check_sequences(&a.sequences, &ds)?;
-        indices.retain(|&i| wanted.contains(&ds.scans[i].sequence));
-    }
-    let mut list_missing = 0;
-    if let Some(list) = &a.list {
-        let names = lasermix::lists::read(list)?;
-        if names.is_empty() {
-            bail!("--list {}: the list names no scan", list.display());
-        }
-        let resolved = lasermix::lists::resolve(&ds, &names);
-        for m in &resolved.missing {
-            p.warn(format!(
-                "{}: {m} is not in {}",
-                list.display(),
-                ds.root.display()
-            ));
-        }
-        list_missing = resolved.missing.len();
-        let keep: std::collections::HashSet<usize> = resolved.indices.into_iter().collect();
-        indices.retain(|i| keep.contains(i));
-    }
+    let list_missing = a.select.apply(p, &ds, &mut indices)?;
     if indices.is_empty() {
         bail!(
             "the selection holds no scan of {} ({} scans; sequences: {})",
             ds.root.display(),
             ds.scans.len(),
-            super::convert::found_sequences(&ds)
+            super::select::found_sequences(&ds)
         );
     }
     let classes = lasermix::stats::class_meta(&ds.label_map);
@@ -291,8 +267,8 @@ fn run_cache(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Res
         (a.fov.is_some(), "--fov"),
         (a.pitch.is_some(), "--pitch"),
         (a.sensor.sensor.is_some(), "--sensor"),
-        (a.list.is_some(), "--list"),
-        (!a.sequences.is_empty(), "--sequences"),
+        (a.select.list.is_some(), "--list"),
+        (!a.select.sequences.is_empty(), "--sequences"),
         (a.subset != SubsetChoice::All, "--subset"),
     ] {
         if given {

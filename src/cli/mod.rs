@@ -15,6 +15,7 @@ mod merge;
 mod mix;
 mod select;
 mod split;
+pub mod startup;
 mod stats;
 mod synth;
 mod values;

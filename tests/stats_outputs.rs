@@ -13,6 +13,13 @@ fn stats(args: &[&str]) {
     assert_eq!(code, 0, "lasermix {args:?}: {err}");
 }
 
+/// The files of an output folder, without the writers' lock files (they hold no output).
+fn outputs(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut t = tree_bytes(dir);
+    t.retain(|k, _| !lasermix::cache::lock::is_lock_file(k));
+    t
+}
+
 fn synth() -> tempfile::TempDir {
     common::synth(lasermix::dataset::Kind::SemanticKitti, 3, 3, Some(256), 5)
 }
@@ -44,8 +51,8 @@ fn shards_merged_equal_one_run_and_jobs_change_no_byte() {
         "--quiet",
     ]);
     assert_eq!(
-        tree_bytes(&t.path().join("one")),
-        tree_bytes(&t.path().join("two"))
+        outputs(&t.path().join("one")),
+        outputs(&t.path().join("two"))
     );
     // the 3 shards share one folder, each writing only its two shard files
     for i in 0..3 {
@@ -61,7 +68,7 @@ fn shards_merged_equal_one_run_and_jobs_change_no_byte() {
             "--quiet",
         ]);
     }
-    let names: Vec<String> = tree_bytes(&t.path().join("shards")).into_keys().collect();
+    let names: Vec<String> = outputs(&t.path().join("shards")).into_keys().collect();
     assert_eq!(
         names,
         [
@@ -80,8 +87,8 @@ fn shards_merged_equal_one_run_and_jobs_change_no_byte() {
     assert_eq!(s0["scans"], 3, "every third of 9 scans");
     let (code, _, err) = run(&["merge", &o("shards")]);
     assert_eq!(code, 0, "{err}");
-    let one = tree_bytes(&t.path().join("one"));
-    let mut merged = tree_bytes(&t.path().join("shards"));
+    let one = outputs(&t.path().join("one"));
+    let mut merged = outputs(&t.path().join("shards"));
     merged.retain(|k, _| !k.contains(".shard-"));
     assert_eq!(
         one.get("stats.json"),
@@ -92,7 +99,7 @@ fn shards_merged_equal_one_run_and_jobs_change_no_byte() {
     // a second merge gives the same files again
     let (code, _, err) = run(&["merge", &o("shards")]);
     assert_eq!(code, 0, "{err}");
-    let mut again = tree_bytes(&t.path().join("shards"));
+    let mut again = outputs(&t.path().join("shards"));
     again.retain(|k, _| !k.contains(".shard-"));
     assert_eq!(one, again);
     // a shard rerun with another partition replaces its own files; the set no longer merges
@@ -536,4 +543,37 @@ fn the_sweep_of_unlabeled_scans_is_undefined_not_zero() {
     assert!(std::fs::read_to_string(o.join("stats.md"))
         .unwrap()
         .contains("Sweep: undefined"));
+}
+
+#[test]
+fn a_second_stats_run_into_a_busy_folder_is_refused_naming_the_first() {
+    let data = synth();
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    // a run is writing OUT (its lock held, as a live run holds it): a second run is refused with
+    // exit 2, naming the holder, and writes nothing; the two would mix their files otherwise
+    let held = lasermix::cache::lock::lock_as(&out, None, &lasermix::cache::lock::STATS).unwrap();
+    let (code, _, err) = run(&["stats", s(data.path()), "--out", s(&out), "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("another lasermix stats")
+            && err.contains(&format!("pid {}@", std::process::id())),
+        "the refusal names the holder: {err}"
+    );
+    assert!(!out.join("stats.json").exists());
+    // a shard is refused too while the unsharded run holds OUT
+    let (code, _, err) = run(&[
+        "stats",
+        s(data.path()),
+        "--out",
+        s(&out),
+        "--shard",
+        "0/2",
+        "--quiet",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    drop(held);
+    stats(&["stats", s(data.path()), "--out", s(&out), "--quiet"]);
+    assert!(out.join("stats.json").exists());
 }

@@ -3,7 +3,7 @@
 //! crate supports 1.85), released by the kernel when the process ends however it ends, so a killed
 //! run never leaves a folder locked.
 //!
-//! - An unsharded writer (`convert`, `mix`) holds `DIR/.lasermix.lock` exclusively.
+//! - An unsharded writer (`convert`, `mix`, `stats`) holds `DIR/.lasermix.lock` exclusively.
 //! - A `--shard I/N` run holds `DIR/.lasermix.lock` shared and `DIR/.lasermix.shard-I-of-N.lock`
 //!   exclusively, so shards of one set share a folder, while an unsharded run and a shard (or the same
 //!   shard twice) exclude each other. A shard also refuses while a shard of another count N is live
@@ -65,6 +65,13 @@ pub const MIX: Writers = Writers {
     command: "mix",
     folder: "output folder",
     harm: "would overwrite each other's outputs",
+};
+
+/// `stats`'s writers of an output folder.
+pub const STATS: Writers = Writers {
+    command: "stats",
+    folder: "output folder",
+    harm: "would mix the files of two measurements",
 };
 
 /// The locks a writer holds; released when dropped (or when the process dies).

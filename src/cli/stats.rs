@@ -329,10 +329,7 @@ fn measure(
             indices.len()
         ));
     }
-    match a.shard {
-        Some(s) => lasermix::outputs::prepare_shard_files(out, &lasermix::outputs::STATS, s)?,
-        None => lasermix::outputs::prepare(out, a.overwrite, &lasermix::outputs::STATS)?,
-    }
+    let _lock = ready_out(a, out)?;
     let start = std::time::Instant::now();
     let pb = p.progress(indices.len(), "stats");
     let (mut summary, failed) = super::pool(a.jobs)?.install(|| {
@@ -444,4 +441,28 @@ fn run_merge(_: StatsMergeArgs) -> anyhow::Result<Outcome> {
     bail!(
         "`lasermix stats merge` is retired: the shards of a run share one folder (`lasermix stats ROOT --shard I/N --out DIR` for each I) and `lasermix merge DIR` joins them there"
     )
+}
+
+/// Readies OUT under the writers' locks (one unsharded run per folder, or one run per shard): the
+/// refusals that need no lock first, then the folder is created and locked, and readied by
+/// [`lasermix::outputs::prepare`] (unsharded, checked again under the lock) or
+/// [`lasermix::outputs::prepare_shard_files`].
+fn ready_out(a: &StatsArgs, out: &Path) -> anyhow::Result<lasermix::cache::lock::CacheLock> {
+    use lasermix::outputs::{self, STATS};
+    if a.shard.is_none() {
+        outputs::check(out, a.overwrite, &STATS)?;
+    } else if out.exists() && !out.is_dir() {
+        bail!("{}: exists and is not a folder", out.display());
+    }
+    std::fs::create_dir_all(out).map_err(|e| lasermix::error::Error::io(out, e))?;
+    let held = lasermix::cache::lock::lock_as(
+        out,
+        a.shard.map(|s| (s.index, s.count)),
+        &lasermix::cache::lock::STATS,
+    )?;
+    match a.shard {
+        Some(s) => outputs::prepare_shard_files(out, &STATS, s)?,
+        None => outputs::prepare(out, a.overwrite, &STATS)?,
+    }
+    Ok(held)
 }

@@ -109,7 +109,7 @@ pub struct EvalArgs {
     pub knn_search: Option<usize>,
     /// knn: the Gaussian's sigma (> 0) [default: 1.0]
     #[arg(long, allow_hyphen_values = true)]
-    pub knn_sigma: Option<f32>,
+    pub knn_sigma: Option<f64>,
     /// knn: votes farther than this (in range difference) do not count; 0 = no cutoff [default: 1.0]
     #[arg(long, allow_hyphen_values = true)]
     pub knn_cutoff: Option<f32>,

@@ -21,7 +21,8 @@ pub struct Knn {
     pub k: usize,
     /// the window side, odd
     pub search: usize,
-    pub sigma: f32,
+    /// a Python float in the reference (f64 until it meets the f32 tensors)
+    pub sigma: f64,
     pub cutoff: f32,
 }
 
@@ -105,26 +106,106 @@ fn window(img: &RangeImage, p: &[i32; 2], side: usize, mut f: impl FnMut(usize, 
     }
 }
 
-/// RangeNet++'s `get_gaussian_kernel(search, sigma)`, in f32 as torch computes it, as 1 − g.
-fn inverse_gaussian(side: usize, sigma: f32) -> Vec<f32> {
-    let mean = (side as f32 - 1.0) / 2.0;
+/// 1 − RangeNet++'s `get_gaussian_kernel(search, sigma)`, flattened row by row, bit for bit as
+/// torch computes it on the CPU: the Python floats (`mean`, `sigma**2`, `2 * variance`,
+/// `1 / (2π·variance)`) in f64 and rounded to f32 where they meet the f32 tensors, `exp` in f32
+/// (correctly rounded; torch's is within 1 ulp), the normalising sum in torch's order
+/// ([`torch_sum_f32`]).
+pub fn knn_weights(search: usize, sigma: f64) -> Vec<f32> {
+    let mean = (search as f64 - 1.0) / 2.0;
     let variance = sigma * sigma;
-    let mut g = Vec::with_capacity(side * side);
-    for y in 0..side {
-        for x in 0..side {
-            let d2 = (x as f32 - mean).powi(2) + (y as f32 - mean).powi(2);
-            g.push(
-                (1.0 / (2.0 * std::f32::consts::PI * variance)) * (-d2 / (2.0 * variance)).exp(),
-            );
+    let (mean, two_var) = (mean as f32, (2.0 * variance) as f32);
+    let scale = (1.0 / (2.0 * std::f64::consts::PI * variance)) as f32;
+    let mut g = Vec::with_capacity(search * search);
+    for y in 0..search {
+        for x in 0..search {
+            let (dx, dy) = (x as f32 - mean, y as f32 - mean);
+            let d2 = dx * dx + dy * dy;
+            let e = ((-d2 / two_var) as f64).exp() as f32;
+            g.push(scale * e);
         }
     }
-    let sum: f32 = g.iter().sum();
+    let sum = torch_sum_f32(&g);
     g.iter().map(|v| 1.0 - v / sum).collect()
+}
+
+/// `torch.sum` of a contiguous f32 tensor on the CPU (torch ≥ 1.8, `SumKernel.cpp`
+/// `cascade_sum`): 8-lane vectors (AVX2) summed by `row_sum` (four interleaved accumulators,
+/// cascaded every 16 steps by `multi_row_sum`), then the scalar tail and the lanes in order.
+/// The order decides the last bit of some kernels' weights (not the default's).
+fn torch_sum_f32(x: &[f32]) -> f32 {
+    const LANES: usize = 8;
+    type V = [f32; LANES];
+    fn add(a: V, b: V) -> V {
+        std::array::from_fn(|l| a[l] + b[l])
+    }
+    if x.len() < LANES {
+        return row_sum(|i| x[i], x.len(), 0.0, |a, b| a + b);
+    }
+    let nv = x.len() / LANES;
+    let vector = |i: usize| -> V { std::array::from_fn(|l| x[i * LANES + l]) };
+    let lanes = row_sum(vector, nv, [0.0; LANES], add);
+    let tail = x[nv * LANES..].iter().fold(0f32, |t, &v| t + v);
+    lanes.iter().fold(tail, |t, &v| t + v)
+}
+
+/// `SumKernel.cpp` `row_sum` (ilp factor 4) over `size` elements `load(i)`.
+fn row_sum<T: Copy>(load: impl Fn(usize) -> T, size: usize, zero: T, add: fn(T, T) -> T) -> T {
+    const ILP: usize = 4;
+    const LEVELS: usize = 4;
+    let rows = size / ILP;
+    // multi_row_sum over a (rows, 4) view
+    let level_power = 4.max(ceil_log2(rows) / LEVELS as u32);
+    let step = 1usize << level_power;
+    let mask = step - 1;
+    let mut acc = [[zero; ILP]; LEVELS];
+    let mut i = 0;
+    while i + step <= rows {
+        for _ in 0..step {
+            for k in 0..ILP {
+                acc[0][k] = add(acc[0][k], load(i * ILP + k));
+            }
+            i += 1;
+        }
+        for j in 1..LEVELS {
+            for k in 0..ILP {
+                acc[j][k] = add(acc[j][k], acc[j - 1][k]);
+                acc[j - 1][k] = zero;
+            }
+            if i & (mask << (j as u32 * level_power)) != 0 {
+                break;
+            }
+        }
+    }
+    for i in i..rows {
+        for k in 0..ILP {
+            acc[0][k] = add(acc[0][k], load(i * ILP + k));
+        }
+    }
+    let mut partial = acc[0];
+    for level in &acc[1..] {
+        for k in 0..ILP {
+            partial[k] = add(partial[k], level[k]);
+        }
+    }
+    for i in rows * ILP..size {
+        partial[0] = add(partial[0], load(i));
+    }
+    (1..ILP).fold(partial[0], |t, k| add(t, partial[k]))
+}
+
+/// c10's `CeilLog2`.
+fn ceil_log2(x: usize) -> u32 {
+    if x <= 2 {
+        1
+    } else {
+        usize::BITS - (x - 1).leading_zeros()
+    }
 }
 
 fn knn(img: &RangeImage, pixel_class: &[u8], classes: usize, p: Knn) -> Vec<u8> {
     let range = proj_range(img);
-    let weights = inverse_gaussian(p.search, p.sigma);
+    let weights = knn_weights(p.search, p.sigma);
     let n = p.search * p.search;
     let centre = (n - 1) / 2;
     let mut dist = vec![0f32; n];
@@ -221,7 +302,7 @@ mod tests {
         assert_eq!(out[5], 3);
         // point 1 (5 m): only its own vote is within the cutoff
         assert_eq!(out[1], 2);
-        let g = inverse_gaussian(5, 1.0);
+        let g = knn_weights(5, 1.0);
         assert!(g[12] < g[0] && g[0] < 1.0);
     }
 }

@@ -168,10 +168,12 @@ fn check(bin: &Path, label: &Path, what: &str) -> serde_json::Value {
         let info = &summary["knn"][j];
         eprintln!(
             "{what}: knn {k:?}: equal at all {} points; {} points have a vote-changing tie at the \
-             k-th distance (broken to the lowest window index, as CUDA's topk does); AVX-512 sum \
-             order changes {} weights",
+             k-th distance (broken to the lowest window index, as CUDA's topk does), {} of them \
+             voted otherwise by the CPU's topk (std::nth_element); AVX-512 sum order changes {} \
+             weights",
             scan.len(),
             info["vote_changing_ties"],
+            info["cpu_topk_differs"],
             info["avx512_weights_differ"]
         );
     }

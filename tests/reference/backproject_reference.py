@@ -140,6 +140,71 @@ def topk_smallest_unsorted(values, k):
     return idx[None, ...]
 
 
+def nth_element_topk(values, k):
+    """The CPU topk's choice for one slice (aten/src/ATen/native/TopKImpl.h: k * 64 > size, so
+    std::nth_element(begin, begin + k - 1, end) on (value, index) pairs comparing values, NaN
+    last), ported from libstdc++ (bits/stl_algo.h: __introselect with its median-of-three
+    __unguarded_partition_pivot and final __insertion_sort). Returns the first k indices."""
+    q = [(float(v), j) for j, v in enumerate(values)]
+
+    def less(a, b):
+        return (not math.isnan(a[0]) and math.isnan(b[0])) or a[0] < b[0]
+
+    def median_to_first(result, a, b, c):
+        if less(q[a], q[b]):
+            if less(q[b], q[c]):
+                q[result], q[b] = q[b], q[result]
+            elif less(q[a], q[c]):
+                q[result], q[c] = q[c], q[result]
+            else:
+                q[result], q[a] = q[a], q[result]
+        elif less(q[a], q[c]):
+            q[result], q[a] = q[a], q[result]
+        elif less(q[b], q[c]):
+            q[result], q[c] = q[c], q[result]
+        else:
+            q[result], q[b] = q[b], q[result]
+
+    def unguarded_partition(first, last, pivot):
+        while True:
+            while less(q[first], q[pivot]):
+                first += 1
+            last -= 1
+            while less(q[pivot], q[last]):
+                last -= 1
+            if not first < last:
+                return first
+            q[first], q[last] = q[last], q[first]
+            first += 1
+
+    first, last, nth = 0, len(q), k - 1
+    depth_limit = 2 * (len(q).bit_length() - 1)  # std::__lg(n) * 2
+    while last - first > 3:
+        if depth_limit == 0:
+            raise NotImplementedError("libstdc++ would fall back to __heap_select here")
+        depth_limit -= 1
+        mid = first + (last - first) // 2
+        median_to_first(first, first + 1, mid, last - 1)
+        cut = unguarded_partition(first + 1, last, first)
+        if cut <= nth:
+            first = cut
+        else:
+            last = cut
+    # __insertion_sort(first, last)
+    for i in range(first + 1, last):
+        val = q[i]
+        if less(val, q[first]):
+            q[first + 1:i + 1] = q[first:i]
+            q[first] = val
+        else:
+            j = i
+            while less(val, q[j - 1]):
+                q[j] = q[j - 1]
+                j -= 1
+            q[j] = val
+    return [j for _, j in q[:k]]
+
+
 # ---------------------------------------------------------------- RangeNet++ KNN.py
 
 
@@ -173,8 +238,8 @@ def inv_gauss(search, sigma, lanes=8):
 
 def knn_forward(params, nclasses, proj_range, unproj_range, proj_argmax, px, py):
     """KNN.forward(proj_range, unproj_range, proj_argmax, px, py); nclasses counts class 0.
-    Also returns how many points have a tie at the k-th distance that the CUDA and CPU topk
-    may break differently (a tie whose choice can change a vote)."""
+    Returns the classes with CUDA's topk, how many points have a tie at the k-th distance whose
+    choice can change a vote, and the classes with the CPU's topk (std::nth_element)."""
     knn, search, sigma, cutoff = params["knn"], params["search"], params["sigma"], params["cutoff"]
     H, W = proj_range.shape
     P = unproj_range.shape
@@ -228,8 +293,15 @@ def knn_forward(params, nclasses, proj_range, unproj_range, proj_argmax, px, py)
     broken = (at_kth & ~taken).any(axis=0)
     lo = np.where(at_kth, bins, np.iinfo(np.int64).max).min(axis=0)
     hi = np.where(at_kth, bins, -1).max(axis=0)
-    ties = int((broken & (lo != hi)).sum())
-    return out, ties
+    tied = np.nonzero(broken & (lo != hi))[0]
+    # the CPU topk's choice there (elsewhere the two choices give the same votes)
+    out_cpu = out.copy()
+    for j in tied:
+        votes = np.zeros(nclasses + 1, dtype=np.int64)
+        for i in nth_element_topk(d[:, j], knn):
+            votes[bins[i, j]] += 1
+        out_cpu[j] = votes[1:-1].argmax() + 1
+    return out, len(tied), out_cpu
 
 
 # ---------------------------------------------------------------- FIDNet NLA
@@ -296,7 +368,8 @@ def main(argv):
 
     summary["knn"] = []
     for j, p in enumerate(knns):
-        out, ties = knn_forward(p, classes + 1, proj_range, unproj_range, proj_argmax, px, py)
+        out, ties, out_cpu = knn_forward(
+            p, classes + 1, proj_range, unproj_range, proj_argmax, px, py)
         out.astype(np.uint8).tofile(d + "/knn%d.u8" % j)
         w = inv_gauss(p["search"], p["sigma"])
         w.reshape(-1).tofile(d + "/weights%d.f32" % j)
@@ -304,6 +377,7 @@ def main(argv):
         summary["knn"].append({
             "params": p,
             "vote_changing_ties": ties,
+            "cpu_topk_differs": int((out_cpu != out).sum()),
             "avx512_weights_differ": int((w16 != w).sum()),
         })
     summary["weights"] = [

@@ -8,10 +8,15 @@
 //!   pixel has range −1) whose range is nearest to the point's.
 //! - `knn`: RangeNet++'s post-processing (`postproc/KNN.py`): the window's ranges (empty pixels
 //!   infinitely far, padding 0, the centre replaced by the point's own range), their distances
-//!   to the point's range weighted by 1 − a normalised Gaussian of the window, the k nearest
-//!   (ties to the lowest window index) voting with their classes; votes farther than the cutoff
+//!   to the point's range weighted by 1 − a normalised Gaussian of the window ([`knn_weights`],
+//!   bit for bit torch's), the k nearest (ties at the k-th distance to the lowest window index,
+//!   as torch's CUDA `topk` takes them) voting with their classes; votes farther than the cutoff
 //!   (when it is > 0) and votes for the ignore class do not count; the most voted class wins,
 //!   the lowest on ties (class 1 when nothing counts, as the reference's argmax over zeros).
+//!
+//! tests/eval_backproject_reference.rs checks both against numpy ports of the references
+//! (tests/reference/backproject_reference.py, which names the commits), point for point, on
+//! SemanticKITTI 00/000000 and a synthetic scan.
 
 use crate::geometry::range_image::RangeImage;
 

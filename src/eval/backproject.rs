@@ -167,15 +167,16 @@ fn row_sum<T: Copy>(load: impl Fn(usize) -> T, size: usize, zero: T, add: fn(T, 
     let mut i = 0;
     while i + step <= rows {
         for _ in 0..step {
-            for k in 0..ILP {
-                acc[0][k] = add(acc[0][k], load(i * ILP + k));
+            for (k, a) in acc[0].iter_mut().enumerate() {
+                *a = add(*a, load(i * ILP + k));
             }
             i += 1;
         }
         for j in 1..LEVELS {
-            for k in 0..ILP {
-                acc[j][k] = add(acc[j][k], acc[j - 1][k]);
-                acc[j - 1][k] = zero;
+            let (lower, upper) = acc.split_at_mut(j);
+            for (a, b) in upper[0].iter_mut().zip(lower[j - 1].iter_mut()) {
+                *a = add(*a, *b);
+                *b = zero;
             }
             if i & (mask << (j as u32 * level_power)) != 0 {
                 break;
@@ -183,14 +184,14 @@ fn row_sum<T: Copy>(load: impl Fn(usize) -> T, size: usize, zero: T, add: fn(T, 
         }
     }
     for i in i..rows {
-        for k in 0..ILP {
-            acc[0][k] = add(acc[0][k], load(i * ILP + k));
+        for (k, a) in acc[0].iter_mut().enumerate() {
+            *a = add(*a, load(i * ILP + k));
         }
     }
     let mut partial = acc[0];
     for level in &acc[1..] {
-        for k in 0..ILP {
-            partial[k] = add(partial[k], level[k]);
+        for (p, &l) in partial.iter_mut().zip(level) {
+            *p = add(*p, l);
         }
     }
     for i in rows * ILP..size {

@@ -244,9 +244,6 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     }
     let rule = rule(&a)?;
     check_repeated_channels(&a)?;
-    if a.predictions.is_some() {
-        small_pages();
-    }
     let pool = super::pool(a.jobs)?;
     let ds = a.dataset.open()?;
     if let Some(dir) = &a.write_predictions {
@@ -382,15 +379,4 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     } else {
         Outcome::Partial
     })
-}
-
-/// Scoring prediction files needs only small, per-thread buffers: 4 KiB pages from here on, as a
-/// transparent huge page is zeroed whole (2 MiB) at its first touch, which costs this command
-/// more than it saves (about a tenth of scoring 200 scans). Linux only; elsewhere nothing changes.
-fn small_pages() {
-    #[cfg(target_os = "linux")]
-    // SAFETY: PR_SET_THP_DISABLE takes plain integers and changes only how memory is paged
-    unsafe {
-        libc::prctl(libc::PR_SET_THP_DISABLE, 1, 0, 0, 0);
-    }
 }

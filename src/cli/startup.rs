@@ -5,6 +5,13 @@
 //! tunable added. Each 4 KiB page of the tens of MB that a model's first runs touch is otherwise
 //! a page fault of its own; with the tunable the first two runs of the benchmark model cost about
 //! 10 ms less each (docs/performance.md). Where THP is off, the tunable changes nothing.
+//!
+//! Scoring prediction files (`eval --predictions`) is the opposite case: a short command with
+//! small per-thread buffers, for which a transparent huge page, zeroed whole (2 MiB) at its first
+//! touch, costs more than it saves (a third of scoring one scan). Its process keeps to 4 KiB pages
+//! (`PR_SET_THP_DISABLE`), set before the Rust runtime and the allocator touch any memory: from
+//! the C library's start-up list (`.init_array`), whose functions glibc calls with the program's
+//! arguments.
 
 /// The tunable added for a model run.
 #[cfg_attr(not(all(target_os = "linux", target_env = "gnu")), allow(dead_code))]
@@ -37,5 +44,50 @@ pub fn tune() {
             .args(&args[1..])
             .env("GLIBC_TUNABLES", tunables)
             .exec();
+    }
+}
+
+/// Whether the arguments `args` (the program's, its name first) score prediction files.
+fn scores_files<'a>(mut args: impl Iterator<Item = &'a [u8]>) -> bool {
+    let _program = args.next();
+    args.next() == Some(b"eval")
+        && args.any(|a| a == b"--predictions" || a.starts_with(b"--predictions="))
+}
+
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[used]
+#[link_section = ".init_array"]
+static SMALL_PAGES: extern "C" fn(libc::c_int, *const *const libc::c_char) = small_pages;
+
+/// Called by glibc before `main` with the program's arguments (no allocation here: the
+/// allocator has not started).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+extern "C" fn small_pages(argc: libc::c_int, argv: *const *const libc::c_char) {
+    if argv.is_null() || argc < 2 {
+        return;
+    }
+    // SAFETY: glibc passes argc and the NUL-terminated argv of the program to .init_array
+    // functions; each argv[i] for i < argc is a valid C string
+    let arg = |i: usize| unsafe { std::ffi::CStr::from_ptr(*argv.add(i)) }.to_bytes();
+    if scores_files((0..argc as usize).map(arg)) {
+        // SAFETY: PR_SET_THP_DISABLE takes plain integers and changes only how memory is paged
+        unsafe {
+            libc::prctl(libc::PR_SET_THP_DISABLE, 1, 0, 0, 0);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::scores_files;
+
+    #[test]
+    fn only_eval_with_prediction_files_keeps_to_small_pages() {
+        let t = |a: &[&str]| scores_files(a.iter().map(|s| s.as_bytes()));
+        assert!(t(&["lasermix", "eval", "D", "--predictions", "P"]));
+        assert!(t(&["lasermix", "eval", "D", "--predictions=P"]));
+        assert!(!t(&["lasermix", "eval", "D", "--model", "m.onnx"]));
+        assert!(!t(&["lasermix", "stats", "D", "--predictions", "P"]));
+        assert!(!t(&["lasermix"]));
     }
 }

@@ -48,15 +48,7 @@ fn reference_pixel(x: f32, y: f32, z: f32) -> (i32, i32, f32) {
 }
 
 fn python_with_numpy() -> bool {
-    let ok = Command::new(common::python())
-        .args(["-c", "import numpy"])
-        .output()
-        .map(|o| o.status.success())
-        .unwrap_or(false);
-    if !ok {
-        common::skip("python3 with numpy is absent; the numpy cross-check does not run");
-    }
-    ok
+    common::numpy_or_skip("the numpy cross-check does not run")
 }
 
 #[test]

@@ -40,14 +40,7 @@ const KNNS: [Knn; 3] = [
 ];
 
 fn numpy_or_skip() -> bool {
-    let ok = Command::new(common::python())
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        common::skip("numpy is not installed: the back-projection references are not run");
-    }
-    ok
+    common::numpy_or_skip("the back-projection references are not run")
 }
 
 /// The pixel classes: the owner's class, a random one (0..=C) for every empty pixel and for a

@@ -25,10 +25,7 @@ impl Mix {
 }
 
 fn has_numpy() -> bool {
-    std::process::Command::new(common::python())
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success())
+    common::has_numpy()
 }
 
 /// Runs a Python script with `args`; its stdout parsed as JSON.

@@ -149,12 +149,7 @@ print("ok", sem.size)
 "##;
 
 fn numpy_check(out: &Path, expected: &[u8]) {
-    let ok = std::process::Command::new(common::python())
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        common::skip("python3 with numpy is absent; the numpy read-back does not run");
+    if !common::numpy_or_skip("the numpy read-back does not run") {
         return;
     }
     let npy = out.parent().unwrap().join("expected.npy");

@@ -12,14 +12,7 @@ use std::path::Path;
 use std::process::Command;
 
 fn numpy_or_skip() -> bool {
-    let ok = Command::new(common::python())
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ok {
-        common::skip("numpy is not installed: the PolarMix port is not run");
-    }
-    ok
+    common::numpy_or_skip("the PolarMix port is not run")
 }
 
 fn mix(root: &Path, out: &Path, pairs: &Path, extra: &[&str]) {

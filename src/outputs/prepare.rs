@@ -10,10 +10,19 @@ use std::path::Path;
 
 /// Removes `layout`'s outputs from `out` after [`foreign`] found nothing else there.
 fn remove_own(layout: &Layout, out: &Path) -> Result<()> {
+    remove_own_but(layout, out, |_| false)
+}
+
+/// [`remove_own`], leaving also the entries whose names `keep` takes.
+pub(super) fn remove_own_but(
+    layout: &Layout,
+    out: &Path,
+    keep: impl Fn(&str) -> bool,
+) -> Result<()> {
     for e in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
         let e = e.map_err(|e| Error::io(out, e))?;
         let name = e.file_name().to_string_lossy().into_owned();
-        if hidden_own(layout, &name) {
+        if hidden_own(layout, &name) || keep(&name) {
             continue;
         }
         let p = e.path();

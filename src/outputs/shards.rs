@@ -5,7 +5,7 @@
 
 use super::contents::{files, foreign};
 use super::layout::{hidden_own, untemp, Layout};
-use super::prepare::create_writable;
+use super::prepare::{create_writable, remove_own_but};
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -140,20 +140,8 @@ pub fn prepare_merge(out: &Path, layout: &Layout) -> Result<()> {
             ),
         ));
     }
-    for e in std::fs::read_dir(out).map_err(|e| Error::io(out, e))? {
-        let e = e.map_err(|e| Error::io(out, e))?;
-        let name = e.file_name().to_string_lossy().into_owned();
-        if hidden_own(layout, &name) || name.contains(".shard-") {
-            continue;
-        }
-        let p = e.path();
-        let ty = e.file_type().map_err(|er| Error::io(&p, er))?;
-        if ty.is_dir() {
-            std::fs::remove_dir_all(&p).map_err(|er| Error::io(&p, er))?;
-        } else {
-            std::fs::remove_file(&p).map_err(|er| Error::io(&p, er))?;
-        }
-    }
+    // the shards' files stay: the merge reads them
+    remove_own_but(layout, out, |name| name.contains(".shard-"))?;
     create_writable(out)
 }
 

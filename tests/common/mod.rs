@@ -28,6 +28,25 @@ pub fn skip(why: &str) {
     let _ = writeln!(std::io::stderr(), "SKIP: {why}");
 }
 
+/// Whether the tests' Python (see [`python`]) imports numpy.
+pub fn has_numpy() -> bool {
+    std::process::Command::new(python())
+        .args(["-c", "import numpy"])
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// [`has_numpy`], and where it is false a `SKIP:` line saying what does not run.
+pub fn numpy_or_skip(what_does_not_run: &str) -> bool {
+    let ok = has_numpy();
+    if !ok {
+        skip(&format!(
+            "python3 with numpy is absent; {what_does_not_run}"
+        ));
+    }
+    ok
+}
+
 #[macro_export]
 macro_rules! shared_or_skip {
     ($rel:expr) => {

@@ -109,7 +109,7 @@ fn merge_stats(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
     let start = std::time::Instant::now();
     let merged = lasermix::stats::write::merge_dir(dir)?;
     lasermix::outputs::prepare_merge(dir, &lasermix::outputs::STATS)?;
-    super::stats::finish(p, dir, &merged, start)?;
+    super::stats_out::finish(p, dir, &merged, start)?;
     Ok(outcome(merged.failed.is_empty()))
 }
 

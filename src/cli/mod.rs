@@ -17,6 +17,7 @@ mod select;
 mod split;
 pub mod startup;
 mod stats;
+mod stats_out;
 mod synth;
 mod values;
 

@@ -12,7 +12,7 @@ use lasermix::dataset::Kind;
 use lasermix::geometry::partition::{Partition, PartitionKind, MAX_AREAS};
 use lasermix::geometry::range_image::RangeSpec;
 use lasermix::stats::source::Source;
-use lasermix::stats::{StatsSpec, Summary};
+use lasermix::stats::StatsSpec;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -329,7 +329,7 @@ fn measure(
             indices.len()
         ));
     }
-    let _lock = ready_out(a, out)?;
+    let _lock = super::stats_out::ready_out(a, out)?;
     let start = std::time::Instant::now();
     let pb = p.progress(indices.len(), "stats");
     let (mut summary, failed) = super::pool(a.jobs)?.install(|| {
@@ -344,8 +344,8 @@ fn measure(
         p.warn(format!("scan {}: {e}", source.id(*i)));
     }
     match a.shard {
-        Some(s) => finish_shard(p, out, &summary, s, start)?,
-        None => finish(p, out, &summary, start)?,
+        Some(s) => super::stats_out::finish_shard(p, out, &summary, s, start)?,
+        None => super::stats_out::finish(p, out, &summary, start)?,
     }
     Ok(if failed.is_empty() {
         Outcome::Ok
@@ -354,115 +354,8 @@ fn measure(
     })
 }
 
-/// A shard's two files, and where the merge is.
-fn finish_shard(
-    p: &Printer,
-    out: &Path,
-    s: &Summary,
-    shard: lasermix::shard::Shard,
-    start: std::time::Instant,
-) -> anyhow::Result<()> {
-    let files = lasermix::stats::write::write_shard(out, s, shard)?;
-    if p.json {
-        super::out_line(lasermix::stats::report::stats_json(s).trim_end());
-    }
-    let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
-    p.line(format!(
-        "shard {shard}: {} scans, {} points ({} labeled) in {:.2} s; wrote {} -> {}; when all {} shards are done: lasermix merge {}",
-        s.scans,
-        s.points,
-        s.labeled_points(),
-        start.elapsed().as_secs_f64(),
-        names.join(", "),
-        out.display(),
-        shard.count,
-        out.display()
-    ));
-    Ok(())
-}
-
-/// Writes a whole run's files into `out` and prints its summary (`stats`, and `merge` of its
-/// shards).
-pub fn finish(
-    p: &Printer,
-    out: &Path,
-    s: &Summary,
-    start: std::time::Instant,
-) -> anyhow::Result<()> {
-    let files = lasermix::stats::write::write(out, s)?;
-    if p.json {
-        super::out_line(lasermix::stats::report::stats_json(s).trim_end());
-    }
-    let secs = start.elapsed().as_secs_f64();
-    p.line(format!(
-        "{} scans, {} points ({} labeled), partition {} with {} areas, in {secs:.2} s",
-        s.scans,
-        s.points,
-        s.labeled_points(),
-        s.partition.kind.name(),
-        s.counts.areas
-    ));
-    if s.labeled_points() > 0 {
-        let e = lasermix::stats::entropy::entropies(&s.counts);
-        p.line(format!(
-            "H(Y) = {:.4} bits, H(Y|A) = {:.4} bits, I(Y; A) = {:.4} bits",
-            e.h_y, e.h_y_given_a, e.mutual_information
-        ));
-    } else {
-        p.line(format!("note: {}", lasermix::stats::report::UNLABELED_NOTE));
-    }
-    if !s.sweep.is_empty() && s.labeled_points() == 0 {
-        p.line("sweep: undefined, no labeled point (entropy.csv leaves the entropies empty; no entropy.png)");
-    } else if let Some((best, h)) = lasermix::stats::sweep::ranked(&s.sweep).first() {
-        p.line(format!(
-            "sweep: lowest H(Y|A) = {:.4} bits with {} M = {}{}",
-            h.h_y_given_a,
-            best.kind.name(),
-            best.areas,
-            best.azimuth_areas
-                .map_or(String::new(), |i| format!(", I = {i}"))
-        ));
-    }
-    let pictures: Vec<String> = files
-        .iter()
-        .filter(|f| f.extension().is_some_and(|e| e == "png") && f.parent() == Some(Path::new("")))
-        .map(|f| f.display().to_string())
-        .collect();
-    p.line(format!(
-        "wrote stats.json, stats.md, classes.csv, heatmaps.npy{} and pictures {} (+ heatmaps/<class>.png) -> {}",
-        if s.sweep.is_empty() { "" } else { ", entropy.csv" },
-        pictures.join(", "),
-        out.display()
-    ));
-    Ok(())
-}
-
 fn run_merge(_: StatsMergeArgs) -> anyhow::Result<Outcome> {
     bail!(
         "`lasermix stats merge` is retired: the shards of a run share one folder (`lasermix stats ROOT --shard I/N --out DIR` for each I) and `lasermix merge DIR` joins them there"
     )
-}
-
-/// Readies OUT under the writers' locks (one unsharded run per folder, or one run per shard): the
-/// refusals that need no lock first, then the folder is created and locked, and readied by
-/// [`lasermix::outputs::prepare`] (unsharded, checked again under the lock) or
-/// [`lasermix::outputs::prepare_shard_files`].
-fn ready_out(a: &StatsArgs, out: &Path) -> anyhow::Result<lasermix::cache::lock::CacheLock> {
-    use lasermix::outputs::{self, STATS};
-    if a.shard.is_none() {
-        outputs::check(out, a.overwrite, &STATS)?;
-    } else if out.exists() && !out.is_dir() {
-        bail!("{}: exists and is not a folder", out.display());
-    }
-    std::fs::create_dir_all(out).map_err(|e| lasermix::error::Error::io(out, e))?;
-    let held = lasermix::cache::lock::lock_as(
-        out,
-        a.shard.map(|s| (s.index, s.count)),
-        &lasermix::cache::lock::STATS,
-    )?;
-    match a.shard {
-        Some(s) => outputs::prepare_shard_files(out, &STATS, s)?,
-        None => outputs::prepare(out, a.overwrite, &STATS)?,
-    }
-    Ok(held)
 }

@@ -9,20 +9,7 @@ mod common;
 
 use std::path::Path;
 
-/// A deterministic stream for choosing which points change (splitmix64).
-struct Mix(u64);
-impl Mix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-}
+use common::predictions::{nuscenes_prediction, Mix};
 
 fn has_numpy() -> bool {
     common::has_numpy()
@@ -258,17 +245,7 @@ fn synthetic_nuscenes_predictions_equal_the_devkit() {
     for s in &ds.scans {
         let gt = s.labels.clone().expect("synth labels every scan");
         let fine = std::fs::read(&gt).unwrap();
-        let pred: Vec<u8> = fine
-            .iter()
-            .map(|&f| {
-                let c = ds.label_map.class_of(f as u32).unwrap();
-                if c == 0 || rng.below(4) == 0 {
-                    1 + rng.below(16) as u8
-                } else {
-                    c
-                }
-            })
-            .collect();
+        let pred = nuscenes_prediction(&ds, &fine, &mut rng);
         // any split folder name is read
         let p = out
             .path()

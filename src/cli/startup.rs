@@ -22,13 +22,10 @@ const HUGE_PAGES: &str = "glibc.malloc.hugetlb=1";
 pub fn tune() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
+        use std::os::unix::ffi::OsStrExt;
         use std::os::unix::process::CommandExt;
         let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
-        let runs_model = args.get(1).is_some_and(|a| a == "eval")
-            && args[2..].iter().any(|a| {
-                let a = a.to_string_lossy();
-                a == "--model" || a.starts_with("--model=")
-            });
+        let runs_model = eval_with(args.iter().map(|a| a.as_bytes()), b"--model");
         let tunables = std::env::var("GLIBC_TUNABLES").unwrap_or_default();
         if !runs_model || tunables.contains("glibc.malloc.hugetlb") {
             return;
@@ -47,11 +44,12 @@ pub fn tune() {
     }
 }
 
-/// Whether the arguments `args` (the program's, its name first) score prediction files.
-fn scores_files<'a>(mut args: impl Iterator<Item = &'a [u8]>) -> bool {
+/// Whether the arguments `args` (the program's, its name first) run `eval` with option `flag`
+/// (`--flag V` or `--flag=V`).
+fn eval_with<'a>(mut args: impl Iterator<Item = &'a [u8]>, flag: &[u8]) -> bool {
     let _program = args.next();
     args.next() == Some(b"eval")
-        && args.any(|a| a == b"--predictions" || a.starts_with(b"--predictions="))
+        && args.any(|a| a == flag || a.strip_prefix(flag).is_some_and(|v| v.starts_with(b"=")))
 }
 
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
@@ -69,7 +67,7 @@ extern "C" fn small_pages(argc: libc::c_int, argv: *const *const libc::c_char) {
     // SAFETY: glibc passes argc and the NUL-terminated argv of the program to .init_array
     // functions; each argv[i] for i < argc is a valid C string
     let arg = |i: usize| unsafe { std::ffi::CStr::from_ptr(*argv.add(i)) }.to_bytes();
-    if scores_files((0..argc as usize).map(arg)) {
+    if eval_with((0..argc as usize).map(arg), b"--predictions") {
         // SAFETY: PR_SET_THP_DISABLE takes plain integers and changes only how memory is paged
         unsafe {
             libc::prctl(libc::PR_SET_THP_DISABLE, 1, 0, 0, 0);
@@ -79,11 +77,11 @@ extern "C" fn small_pages(argc: libc::c_int, argv: *const *const libc::c_char) {
 
 #[cfg(test)]
 mod tests {
-    use super::scores_files;
+    use super::eval_with;
 
     #[test]
     fn only_eval_with_prediction_files_keeps_to_small_pages() {
-        let t = |a: &[&str]| scores_files(a.iter().map(|s| s.as_bytes()));
+        let t = |a: &[&str]| eval_with(a.iter().map(|s| s.as_bytes()), b"--predictions");
         assert!(t(&["lasermix", "eval", "D", "--predictions", "P"]));
         assert!(t(&["lasermix", "eval", "D", "--predictions=P"]));
         assert!(!t(&["lasermix", "eval", "D", "--model", "m.onnx"]));

@@ -5,9 +5,9 @@ use lasermix::dataset::Kind;
 use std::path::{Path, PathBuf};
 
 /// A splitmix64 stream: which points a prediction gets wrong.
-struct Mix(u64);
+pub struct Mix(pub u64);
 impl Mix {
-    fn below(&mut self, n: u64) -> u64 {
+    pub fn below(&mut self, n: u64) -> u64 {
         self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -26,17 +26,7 @@ pub fn predictions(root: &Path, out: &Path) -> Vec<String> {
     for r in &ds.scans {
         let gt = std::fs::read(r.labels.as_ref().expect("synth labels every scan")).unwrap();
         let (path, bytes): (PathBuf, Vec<u8>) = if ds.kind == Kind::NuScenes {
-            let pred: Vec<u8> = gt
-                .iter()
-                .map(|&f| {
-                    let c = ds.label_map.class_of(f as u32).unwrap();
-                    if c == 0 || rng.below(4) == 0 {
-                        1 + rng.below(16) as u8
-                    } else {
-                        c
-                    }
-                })
-                .collect();
+            let pred = nuscenes_prediction(&ds, &gt, &mut rng);
             (
                 out.join("lidarseg/val")
                     .join(format!("{}_lidarseg.bin", r.id)),
@@ -68,4 +58,19 @@ pub fn predictions(root: &Path, out: &Path) -> Vec<String> {
         std::fs::write(&path, bytes).unwrap();
     }
     ds.scans.iter().map(|r| r.id.clone()).collect()
+}
+
+/// A nuScenes prediction of the fine labels `fine` (u8 ids) of a scan of `ds`: each point's class,
+/// a seeded quarter of them (and every ignored point) replaced by a class drawn from 1..=16.
+pub fn nuscenes_prediction(ds: &lasermix::dataset::Dataset, fine: &[u8], rng: &mut Mix) -> Vec<u8> {
+    fine.iter()
+        .map(|&f| {
+            let c = ds.label_map.class_of(f as u32).unwrap();
+            if c == 0 || rng.below(4) == 0 {
+                1 + rng.below(16) as u8
+            } else {
+                c
+            }
+        })
+        .collect()
 }

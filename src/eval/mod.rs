@@ -3,9 +3,11 @@
 //! layouts those tools read ([`predictions`]), and running exported ONNX segmentation models
 //! through ONNX Runtime ([`model`], [`runtime`], [`input`], [`backproject`]); [`run`] drives a
 //! whole evaluation over a dataset, a model run through [`pipeline`]; [`report`] builds its
-//! report and record (`eval.json`) and merges shards' records.
+//! report and record (`eval.json`) and merges shards' records. Prediction files of SemanticKITTI
+//! layouts are scored by a fast path ([`fastscore`], counting with [`fastcount`]) where it can.
 
 pub mod backproject;
+pub mod fastcount;
 pub mod fastscore;
 pub mod input;
 pub mod model;

@@ -1,0 +1,410 @@
+//! Counting the (gt, prediction) pairs of one scan into interleaved confusion matrices, as fast
+//! as the machine allows: the raw ids of a pair (the low 16 bits of a stored label) are looked up
+//! in the two tables of [`super::fastscore::Table`]. Labels come in runs along a ring, and each
+//! path counts a run at once: with AVX-512, the run starts are found sixteen pairs at a time
+//! without a branch and each run is counted by its length; with AVX2, a group of eight equal
+//! pairs is counted at once; without either, pair by pair. All three give the same counts
+//! (`counting_in_runs_equals_counting_each_pair`).
+
+/// The interleaved confusion matrices of one scan.
+pub const LANES: usize = 8;
+
+/// The entry of raw id `id` in a table of [`Table`](super::fastscore::Table): past its end, the last (the spill area).
+#[inline(always)]
+fn at(table: &[u32], id: usize) -> u32 {
+    // SAFETY: `count` asserts that the tables are not empty; the index is clamped below len
+    unsafe { *table.get_unchecked(id.min(table.len() - 1)) }
+}
+
+/// The instructions [`count`] uses: what the CPU has (the tests take each in turn).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Simd {
+    /// run starts found sixteen pairs at a time, without a branch
+    Avx512,
+    /// groups of eight equal pairs counted at once
+    Avx2,
+    /// pair by pair
+    Baseline,
+}
+
+impl Simd {
+    pub fn detect() -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        if crate::geometry::fastmath::wide() {
+            if std::is_x86_feature_detected!("avx512f") {
+                return Simd::Avx512;
+            }
+            return Simd::Avx2;
+        }
+        Simd::Baseline
+    }
+}
+
+/// Counts the (gt, pred) pairs of one scan (u32 labels, raw id in the low 16 bits) into
+/// the `LANES` matrices of `counts`, `stride` apart; `max`: the largest entry of the tables.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn count(
+    simd: Simd,
+    rows: &[u32],
+    cols: &[u32],
+    max: usize,
+    stride: usize,
+    gt: &[u32],
+    pr: &[u32],
+    counts: &mut [u32],
+) {
+    // every id has an entry (`at`), each at most `max`, so that a cell is at most 2 max <
+    // stride and lane l's index l · stride + cell is inside `counts`
+    assert!(!rows.is_empty() && !cols.is_empty() && gt.len() == pr.len());
+    assert!(2 * max < stride && counts.len() == LANES * stride);
+    #[cfg(target_arch = "x86_64")]
+    let done = match simd {
+        Simd::Avx512 => {
+            let whole = gt.len() / 16 * 16;
+            // SAFETY: the CPU has AVX-512F (`detect`); the bounds are asserted above
+            unsafe { count_runs_avx512(rows, cols, stride, &gt[..whole], &pr[..whole], counts) };
+            whole
+        }
+        Simd::Avx2 => {
+            let whole = gt.len() / LANES * LANES;
+            // SAFETY: the CPU has AVX2; the bounds are asserted above
+            unsafe { count_runs_avx2(rows, cols, stride, &gt[..whole], &pr[..whole], counts) };
+            whole
+        }
+        Simd::Baseline => 0,
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = {
+        let _ = simd;
+        0
+    };
+    let (gt, pr) = (&gt[done..], &pr[done..]);
+    let mut g8 = gt.chunks_exact(LANES);
+    let mut p8 = pr.chunks_exact(LANES);
+    for (g, p) in (&mut g8).zip(&mut p8) {
+        for l in 0..LANES {
+            // SAFETY: the cell's bound is asserted above
+            unsafe { bump(rows, cols, l * stride, g[l], p[l], counts) };
+        }
+    }
+    for (&g, &p) in g8.remainder().iter().zip(p8.remainder()) {
+        counts[(at(rows, id(g)) + at(cols, id(p))) as usize] += 1;
+    }
+}
+
+/// The raw semantic id of a stored label.
+#[inline(always)]
+fn id(v: u32) -> usize {
+    (v & 0xFFFF) as usize
+}
+
+/// Counts one pair into the matrix at `lane` (an offset into `counts`).
+///
+/// # Safety
+/// `lane` + the pair's cell must be inside `counts` (`count`'s assertions).
+#[inline(always)]
+unsafe fn bump(rows: &[u32], cols: &[u32], lane: usize, g: u32, p: u32, counts: &mut [u32]) {
+    let cell = at(rows, id(g)) + at(cols, id(p));
+    *counts.get_unchecked_mut(lane + cell as usize) += 1;
+}
+
+/// [`count`] of whole groups of eight pairs, with AVX2: labels come in runs (a ring crosses
+/// one object after another), so that most groups hold one (gt, pred) pair eight times, and
+/// mostly the pair of the group before; such a group is compared in a few instructions and
+/// counted into a running total, and only a mixed group is counted pair by pair.
+///
+/// # Safety
+/// The CPU has AVX2, `gt` and `pr` are as long and a multiple of eight, and the bounds of
+/// [`count`] hold.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn count_runs_avx2(
+    rows: &[u32],
+    cols: &[u32],
+    stride: usize,
+    gt: &[u32],
+    pr: &[u32],
+    counts: &mut [u32],
+) {
+    use std::arch::x86_64::*;
+    let low = _mm256_set1_epi32(0xFFFF);
+    // the current run of uniform groups: its pair (gt id low, pred id high), its cell (into
+    // matrix 0) and its count so far; first, the pair of the first point, none counted
+    let (Some(&g0), Some(&p0)) = (gt.first(), pr.first()) else {
+        return;
+    };
+    let mut key = _mm256_set1_epi32((id(g0) | id(p0) << 16) as i32);
+    let mut cell = (at(rows, id(g0)) + at(cols, id(p0))) as usize;
+    let mut run = 0u32;
+    for (g, p) in gt.chunks_exact(LANES).zip(pr.chunks_exact(LANES)) {
+        // SAFETY: each chunk holds eight u32s
+        let (vg, vp) = unsafe {
+            (
+                _mm256_loadu_si256(g.as_ptr().cast()),
+                _mm256_loadu_si256(p.as_ptr().cast()),
+            )
+        };
+        // the two raw ids of each pair in one u32: gt low, pred high
+        let pairs = _mm256_or_si256(_mm256_and_si256(vg, low), _mm256_slli_epi32(vp, 16));
+        if _mm256_movemask_epi8(_mm256_cmpeq_epi32(pairs, key)) == -1 {
+            run += LANES as u32;
+            continue;
+        }
+        let first = _mm256_broadcastd_epi32(_mm256_castsi256_si128(pairs));
+        if _mm256_movemask_epi8(_mm256_cmpeq_epi32(pairs, first)) == -1 {
+            // a new run: the last one is counted
+            // SAFETY: as above
+            unsafe {
+                *counts.get_unchecked_mut(cell) += run;
+                cell = (at(rows, id(g[0])) + at(cols, id(p[0]))) as usize;
+            }
+            (key, run) = (first, LANES as u32);
+        } else {
+            for l in 0..LANES {
+                // SAFETY: as in `count`
+                unsafe { bump(rows, cols, l * stride, g[l], p[l], counts) };
+            }
+        }
+    }
+    // SAFETY: as above
+    unsafe { *counts.get_unchecked_mut(cell) += run };
+}
+
+/// The pairs [`count_runs_avx512`] gathers the run starts of before counting them.
+const BLOCK: usize = 4096;
+
+/// How far ahead [`count_runs_avx512`] asks for the labels, in u32s: one page (measured against
+/// none, a quarter, a half, two and four pages in docs/performance.md).
+const AHEAD: usize = 1024;
+
+/// [`count`] of whole groups of sixteen pairs, with AVX-512: each pair is compared with the
+/// one before it, and where they differ (a run starts) the pair and its place are stored,
+/// sixteen at a time and without a branch (a mispredicted branch on every isolated error was
+/// the cost of the grouping of [`count_runs_avx2`]); then each run of a block is counted at
+/// once, its length the distance to the next start. The last run of a block goes on into the
+/// next.
+///
+/// # Safety
+/// The CPU has AVX-512F, `gt` and `pr` are as long and a multiple of sixteen, and the bounds
+/// of [`count`] hold.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,popcnt")]
+unsafe fn count_runs_avx512(
+    rows: &[u32],
+    cols: &[u32],
+    stride: usize,
+    gt: &[u32],
+    pr: &[u32],
+    counts: &mut [u32],
+) {
+    use std::arch::x86_64::*;
+    let (Some(&g0), Some(&p0)) = (gt.first(), pr.first()) else {
+        return;
+    };
+    // the run starts of a block: the pair (gt id low, pred id high) and its place; room for
+    // the open run carried in, a start at every pair, and the sixteen lanes of the last store
+    let mut keys = [0u32; BLOCK + 32];
+    let mut starts = [0u32; BLOCK + 32];
+    let mut open = 0usize;
+    let low = _mm512_set1_epi32(0xFFFF);
+    let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    // the pair before the first: any other, so that the first pair starts a run
+    let mut before = _mm512_set1_epi32(!((id(g0) | id(p0) << 16) as u32) as i32);
+    for (b, (gb, pb)) in gt.chunks(BLOCK).zip(pr.chunks(BLOCK)).enumerate() {
+        let base = (b * BLOCK) as u32;
+        for (c, (g, p)) in gb.chunks_exact(16).zip(pb.chunks_exact(16)).enumerate() {
+            // a page ahead: the hardware's prefetch stops at the end of a page
+            _mm_prefetch::<_MM_HINT_T0>(g.as_ptr().wrapping_add(AHEAD).cast());
+            _mm_prefetch::<_MM_HINT_T0>(p.as_ptr().wrapping_add(AHEAD).cast());
+            // SAFETY: each chunk holds sixteen u32s
+            let (vg, vp) = unsafe {
+                (
+                    _mm512_loadu_si512(g.as_ptr().cast()),
+                    _mm512_loadu_si512(p.as_ptr().cast()),
+                )
+            };
+            let pairs = _mm512_or_si512(_mm512_and_si512(vg, low), _mm512_slli_epi32(vp, 16));
+            // lane i: pair i - 1 (lane 0: the last pair of the chunk before)
+            let previous = _mm512_alignr_epi32(pairs, before, 15);
+            let new = _mm512_cmpneq_epi32_mask(pairs, previous);
+            let at = _mm512_add_epi32(iota, _mm512_set1_epi32((base + c as u32 * 16) as i32));
+            // SAFETY: open ≤ 1 + c · 16 before this chunk, so the sixteen lanes stored end
+            // within BLOCK + 32
+            unsafe {
+                _mm512_storeu_si512(
+                    keys.as_mut_ptr().add(open).cast(),
+                    _mm512_maskz_compress_epi32(new, pairs),
+                );
+                _mm512_storeu_si512(
+                    starts.as_mut_ptr().add(open).cast(),
+                    _mm512_maskz_compress_epi32(new, at),
+                );
+            }
+            open += new.count_ones() as usize;
+            before = pairs;
+        }
+        // every run of the block but the last is counted: from its start to the next; the cells
+        // and lengths of sixteen runs at a time
+        let mut done = 0;
+        let last = _mm512_set1_epi32(rows.len() as i32 - 1);
+        while done + 16 < open {
+            // SAFETY: done + 16 < open ≤ BLOCK + 1: sixteen keys and seventeen starts
+            let (k, s0, s1) = unsafe {
+                (
+                    _mm512_loadu_si512(keys.as_ptr().add(done).cast()),
+                    _mm512_loadu_si512(starts.as_ptr().add(done).cast()),
+                    _mm512_loadu_si512(starts.as_ptr().add(done + 1).cast()),
+                )
+            };
+            let g = _mm512_min_epu32(_mm512_and_si512(k, low), last);
+            let p = _mm512_min_epu32(_mm512_srli_epi32(k, 16), last);
+            // SAFETY: the ids are clamped below the tables' (equal) length
+            let cell = unsafe {
+                _mm512_add_epi32(
+                    _mm512_i32gather_epi32::<4>(g, rows.as_ptr().cast()),
+                    _mm512_i32gather_epi32::<4>(p, cols.as_ptr().cast()),
+                )
+            };
+            let (mut cells, mut lens) = ([0u32; 16], [0u32; 16]);
+            // SAFETY: sixteen u32s each
+            unsafe {
+                _mm512_storeu_si512(cells.as_mut_ptr().cast(), cell);
+                _mm512_storeu_si512(lens.as_mut_ptr().cast(), _mm512_sub_epi32(s1, s0));
+            }
+            for l in 0..16 {
+                // SAFETY: the cell's bound is asserted by `count`
+                unsafe {
+                    *counts.get_unchecked_mut((l % LANES) * stride + cells[l] as usize) += lens[l]
+                };
+            }
+            done += 16;
+        }
+        for (i, (k, s)) in keys[done..open]
+            .windows(2)
+            .zip(starts[done..open].windows(2))
+            .enumerate()
+        {
+            // SAFETY: the cell's bound is asserted by `count`
+            unsafe {
+                let cell = at(rows, id(k[0])) + at(cols, (k[0] >> 16) as usize);
+                *counts.get_unchecked_mut((i % LANES) * stride + cell as usize) += s[1] - s[0];
+            }
+        }
+        keys[0] = keys[open - 1];
+        starts[0] = starts[open - 1];
+        open = 1;
+    }
+    // SAFETY: as above
+    unsafe {
+        let cell = at(rows, id(keys[0])) + at(cols, (keys[0] >> 16) as usize);
+        *counts.get_unchecked_mut(cell as usize) += gt.len() as u32 - starts[0];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::fastmath::with_baseline;
+
+    /// The instructions this CPU can run, the widest first; a CI machine without them says so.
+    fn available() -> Vec<Simd> {
+        let mut all = vec![Simd::Baseline];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                all.insert(0, Simd::Avx2);
+            }
+            if std::is_x86_feature_detected!("avx512f") {
+                all.insert(0, Simd::Avx512);
+            }
+        }
+        if all.len() < 3 {
+            eprintln!("SKIP: this CPU lacks some of AVX-512F and AVX2; {all:?} tested");
+        }
+        assert_eq!(with_baseline(Simd::detect), Simd::Baseline);
+        all
+    }
+
+    /// Labels in runs of one pair with mixed stretches between them, some ids unknown (the
+    /// spill area), instance bits set, a length that is not a multiple of eight.
+    fn labels(seed: u64, n: usize) -> (Vec<u32>, Vec<u32>) {
+        let mut s = seed;
+        let mut next = move || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 33) as u32
+        };
+        let (mut gt, mut pr) = (Vec::new(), Vec::new());
+        while gt.len() < n {
+            let (g, p) = (next() % 24, next() % 24);
+            let len = [1, 3, 8, 17, 64][next() as usize % 5];
+            for _ in 0..len {
+                let mixed = next() % 4 == 0;
+                gt.push(next() << 16 | g);
+                pr.push(next() << 16 | if mixed { next() % 24 } else { p });
+            }
+        }
+        gt.truncate(n);
+        pr.truncate(n);
+        (gt, pr)
+    }
+
+    #[test]
+    fn counting_in_runs_equals_counting_each_pair() {
+        // a 20 × 20 matrix; ids 20.. unknown, read from the tables' last entry
+        let size = 20;
+        let spill = (size * size + size) as u32;
+        let rows: Vec<u32> = (0..21)
+            .map(|id| if id < 20 { id * 20 } else { spill })
+            .collect();
+        let cols: Vec<u32> = (0..21).map(|id| if id < 20 { id } else { spill }).collect();
+        let stride = 2 * (size * size + size) + 1;
+        // and one run over three blocks and more of the AVX-512 path, an unknown id at its end
+        let n = 3 * BLOCK + 21;
+        let long = |v: u32| (0..n).map(move |i| v | (i as u32) << 16);
+        let one_run = (
+            long(7).collect(),
+            long(3).take(n - 1).chain([0xFFFF]).collect(),
+        );
+        let cases = [(1, 0), (2, 5), (3, 8), (4, 1001), (5, 40_003)];
+        let cases = cases
+            .iter()
+            .map(|&(seed, n)| labels(seed, n))
+            .chain([one_run]);
+        for (gt, pr) in cases {
+            let n: usize = gt.len();
+            // each pair by hand: the cell, or the spill area
+            let mut want = vec![0u64; size * size + 1];
+            for (&g, &p) in gt.iter().zip(&pr) {
+                let (g, p) = ((g & 0xFFFF) as usize, (p & 0xFFFF) as usize);
+                want[if g < size && p < size {
+                    g * size + p
+                } else {
+                    size * size
+                }] += 1;
+            }
+            for simd in available() {
+                let mut counts = vec![0u32; LANES * stride];
+                count(
+                    simd,
+                    &rows,
+                    &cols,
+                    spill as usize,
+                    stride,
+                    &gt,
+                    &pr,
+                    &mut counts,
+                );
+                let mut got = vec![0u64; size * size + 1];
+                for l in 0..LANES {
+                    for (c, &v) in counts[l * stride..(l + 1) * stride].iter().enumerate() {
+                        got[c.min(size * size)] += v as u64;
+                    }
+                }
+                assert_eq!(got, want, "n {n}, {simd:?}");
+            }
+        }
+    }
+}

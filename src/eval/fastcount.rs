@@ -1,15 +1,16 @@
 //! Counting the (gt, prediction) pairs of one scan into interleaved confusion matrices, as fast
 //! as the machine allows: the raw ids of a pair (the low 16 bits of a stored label) are looked up
-//! in the two tables of [`super::fastscore::Table`]. Labels come in runs along a ring, and each
-//! path counts a run at once: with AVX-512, the run starts are found sixteen pairs at a time
-//! without a branch and each run is counted by its length; with AVX2, a group of eight equal
-//! pairs is counted at once; without either, pair by pair. All three give the same counts
-//! (`counting_in_runs_equals_counting_each_pair`).
+//! in the two tables of [`super::fastscore::Table`]. Labels come in runs along a ring, so that
+//! with AVX-512 or AVX2 each pair is compared with the one before it, sixteen or eight at a time
+//! and without a branch; where they differ (a run starts) the pair and its place are stored, and
+//! each run is then counted at once, its length the distance to the next start. Without either,
+//! pair by pair. All give the same counts (`counting_in_runs_equals_counting_each_pair`).
 
 /// The interleaved confusion matrices of one scan.
 pub const LANES: usize = 8;
 
-/// The entry of raw id `id` in a table of [`Table`](super::fastscore::Table): past its end, the last (the spill area).
+/// The entry of raw id `id` in a table of [`Table`](super::fastscore::Table): past its end, the
+/// last (the spill area).
 #[inline(always)]
 fn at(table: &[u32], id: usize) -> u32 {
     // SAFETY: `count` asserts that the tables are not empty; the index is clamped below len
@@ -19,9 +20,9 @@ fn at(table: &[u32], id: usize) -> u32 {
 /// The instructions [`count`] uses: what the CPU has (the tests take each in turn).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Simd {
-    /// run starts found sixteen pairs at a time, without a branch
+    /// run starts found sixteen pairs at a time
     Avx512,
-    /// groups of eight equal pairs counted at once
+    /// run starts found eight pairs at a time
     Avx2,
     /// pair by pair
     Baseline,
@@ -109,81 +110,75 @@ unsafe fn bump(rows: &[u32], cols: &[u32], lane: usize, g: u32, p: u32, counts: 
     *counts.get_unchecked_mut(lane + cell as usize) += 1;
 }
 
-/// [`count`] of whole groups of eight pairs, with AVX2: labels come in runs (a ring crosses
-/// one object after another), so that most groups hold one (gt, pred) pair eight times, and
-/// mostly the pair of the group before; such a group is compared in a few instructions and
-/// counted into a running total, and only a mixed group is counted pair by pair.
-///
-/// # Safety
-/// The CPU has AVX2, `gt` and `pr` are as long and a multiple of eight, and the bounds of
-/// [`count`] hold.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn count_runs_avx2(
+/// The pairs whose run starts are gathered before they are counted.
+const BLOCK: usize = 4096;
+
+/// How far ahead the labels are asked for, in u32s: one page, since the hardware's prefetch stops
+/// at the end of a page (measured against none, a quarter, a half, two and four pages in
+/// docs/performance.md).
+const AHEAD: usize = 1024;
+
+/// [`count`] of whole chunks of `W` pairs by their run starts. `starts(g, p, at, keys, places)`
+/// is given chunk `g`, `p` whose first pair is at `at`: it stores, first to last, the pair (gt id
+/// low, pred id high) and the place of each pair that differs from the one before it (the first
+/// pair of all differs), and says how many. After each block, `front(keys, places, counts)` may
+/// count the first runs itself and says how many; the others but the last are counted here, and
+/// the last goes on into the next block.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn count_by_starts<const W: usize>(
     rows: &[u32],
     cols: &[u32],
     stride: usize,
     gt: &[u32],
     pr: &[u32],
     counts: &mut [u32],
+    mut starts: impl FnMut(&[u32], &[u32], u32, &mut [u32], &mut [u32]) -> usize,
+    mut front: impl FnMut(&[u32], &[u32], &mut [u32]) -> usize,
 ) {
-    use std::arch::x86_64::*;
-    let low = _mm256_set1_epi32(0xFFFF);
-    // the current run of uniform groups: its pair (gt id low, pred id high), its cell (into
-    // matrix 0) and its count so far; first, the pair of the first point, none counted
-    let (Some(&g0), Some(&p0)) = (gt.first(), pr.first()) else {
-        return;
-    };
-    let mut key = _mm256_set1_epi32((id(g0) | id(p0) << 16) as i32);
-    let mut cell = (at(rows, id(g0)) + at(cols, id(p0))) as usize;
-    let mut run = 0u32;
-    for (g, p) in gt.chunks_exact(LANES).zip(pr.chunks_exact(LANES)) {
-        // SAFETY: each chunk holds eight u32s
-        let (vg, vp) = unsafe {
-            (
-                _mm256_loadu_si256(g.as_ptr().cast()),
-                _mm256_loadu_si256(p.as_ptr().cast()),
-            )
-        };
-        // the two raw ids of each pair in one u32: gt low, pred high
-        let pairs = _mm256_or_si256(_mm256_and_si256(vg, low), _mm256_slli_epi32(vp, 16));
-        if _mm256_movemask_epi8(_mm256_cmpeq_epi32(pairs, key)) == -1 {
-            run += LANES as u32;
-            continue;
+    // room for the open run carried in, a start at every pair, and a whole chunk's stores
+    let mut keys = [0u32; BLOCK + 32];
+    let mut places = [0u32; BLOCK + 32];
+    let mut open = 0;
+    for (b, (gb, pb)) in gt.chunks(BLOCK).zip(pr.chunks(BLOCK)).enumerate() {
+        for (c, (g, p)) in gb.chunks_exact(W).zip(pb.chunks_exact(W)).enumerate() {
+            let at = (b * BLOCK + c * W) as u32;
+            let (k, s) = (&mut keys[open..open + W], &mut places[open..open + W]);
+            open += starts(g, p, at, k, s);
         }
-        let first = _mm256_broadcastd_epi32(_mm256_castsi256_si128(pairs));
-        if _mm256_movemask_epi8(_mm256_cmpeq_epi32(pairs, first)) == -1 {
-            // a new run: the last one is counted
-            // SAFETY: as above
+        let done = front(&keys[..open], &places[..open], counts);
+        for (i, (k, s)) in keys[done..open]
+            .windows(2)
+            .zip(places[done..open].windows(2))
+            .enumerate()
+        {
+            let cell = at(rows, id(k[0])) + at(cols, (k[0] >> 16) as usize);
+            // SAFETY: the cell's bound is asserted by `count`
             unsafe {
-                *counts.get_unchecked_mut(cell) += run;
-                cell = (at(rows, id(g[0])) + at(cols, id(p[0]))) as usize;
-            }
-            (key, run) = (first, LANES as u32);
-        } else {
-            for l in 0..LANES {
-                // SAFETY: as in `count`
-                unsafe { bump(rows, cols, l * stride, g[l], p[l], counts) };
-            }
+                *counts.get_unchecked_mut((i % LANES) * stride + cell as usize) += s[1] - s[0]
+            };
         }
+        (keys[0], places[0], open) = (keys[open - 1], places[open - 1], 1);
     }
-    // SAFETY: as above
-    unsafe { *counts.get_unchecked_mut(cell) += run };
+    if open == 1 {
+        let cell = at(rows, id(keys[0])) + at(cols, (keys[0] >> 16) as usize);
+        // SAFETY: as above
+        unsafe { *counts.get_unchecked_mut(cell as usize) += gt.len() as u32 - places[0] };
+    }
 }
 
-/// The pairs [`count_runs_avx512`] gathers the run starts of before counting them.
-const BLOCK: usize = 4096;
+/// The pair before the first of `gt`, `pr`: any other (so that the first starts a run).
+#[inline(always)]
+fn before_first(gt: &[u32], pr: &[u32]) -> i32 {
+    let (g, p) = (
+        gt.first().map_or(0, |&g| id(g)),
+        pr.first().map_or(0, |&p| id(p)),
+    );
+    !((g | p << 16) as u32) as i32
+}
 
-/// How far ahead [`count_runs_avx512`] asks for the labels, in u32s: one page (measured against
-/// none, a quarter, a half, two and four pages in docs/performance.md).
-const AHEAD: usize = 1024;
-
-/// [`count`] of whole groups of sixteen pairs, with AVX-512: each pair is compared with the
-/// one before it, and where they differ (a run starts) the pair and its place are stored,
-/// sixteen at a time and without a branch (a mispredicted branch on every isolated error was
-/// the cost of the grouping of [`count_runs_avx2`]); then each run of a block is counted at
-/// once, its length the distance to the next start. The last run of a block goes on into the
-/// next.
+/// [`count`] of whole chunks of sixteen pairs with AVX-512 ([`count_by_starts`]: the starts
+/// compressed; the cells of sixteen runs at a time gathered).
 ///
 /// # Safety
 /// The CPU has AVX-512F, `gt` and `pr` are as long and a multiple of sixteen, and the bounds
@@ -199,67 +194,55 @@ unsafe fn count_runs_avx512(
     counts: &mut [u32],
 ) {
     use std::arch::x86_64::*;
-    let (Some(&g0), Some(&p0)) = (gt.first(), pr.first()) else {
-        return;
-    };
-    // the run starts of a block: the pair (gt id low, pred id high) and its place; room for
-    // the open run carried in, a start at every pair, and the sixteen lanes of the last store
-    let mut keys = [0u32; BLOCK + 32];
-    let mut starts = [0u32; BLOCK + 32];
-    let mut open = 0usize;
     let low = _mm512_set1_epi32(0xFFFF);
     let iota = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
-    // the pair before the first: any other, so that the first pair starts a run
-    let mut before = _mm512_set1_epi32(!((id(g0) | id(p0) << 16) as u32) as i32);
-    for (b, (gb, pb)) in gt.chunks(BLOCK).zip(pr.chunks(BLOCK)).enumerate() {
-        let base = (b * BLOCK) as u32;
-        for (c, (g, p)) in gb.chunks_exact(16).zip(pb.chunks_exact(16)).enumerate() {
-            // a page ahead: the hardware's prefetch stops at the end of a page
-            _mm_prefetch::<_MM_HINT_T0>(g.as_ptr().wrapping_add(AHEAD).cast());
-            _mm_prefetch::<_MM_HINT_T0>(p.as_ptr().wrapping_add(AHEAD).cast());
-            // SAFETY: each chunk holds sixteen u32s
-            let (vg, vp) = unsafe {
-                (
-                    _mm512_loadu_si512(g.as_ptr().cast()),
-                    _mm512_loadu_si512(p.as_ptr().cast()),
-                )
-            };
-            let pairs = _mm512_or_si512(_mm512_and_si512(vg, low), _mm512_slli_epi32(vp, 16));
-            // lane i: pair i - 1 (lane 0: the last pair of the chunk before)
-            let previous = _mm512_alignr_epi32(pairs, before, 15);
-            let new = _mm512_cmpneq_epi32_mask(pairs, previous);
-            let at = _mm512_add_epi32(iota, _mm512_set1_epi32((base + c as u32 * 16) as i32));
-            // SAFETY: open ≤ 1 + c · 16 before this chunk, so the sixteen lanes stored end
-            // within BLOCK + 32
-            unsafe {
-                _mm512_storeu_si512(
-                    keys.as_mut_ptr().add(open).cast(),
-                    _mm512_maskz_compress_epi32(new, pairs),
-                );
-                _mm512_storeu_si512(
-                    starts.as_mut_ptr().add(open).cast(),
-                    _mm512_maskz_compress_epi32(new, at),
-                );
-            }
-            open += new.count_ones() as usize;
-            before = pairs;
+    let mut before = _mm512_set1_epi32(before_first(gt, pr));
+    let starts = |g: &[u32], p: &[u32], at: u32, keys: &mut [u32], places: &mut [u32]| {
+        assert!(g.len() == 16 && p.len() == 16 && keys.len() == 16 && places.len() == 16);
+        _mm_prefetch::<_MM_HINT_T0>(g.as_ptr().wrapping_add(AHEAD).cast());
+        _mm_prefetch::<_MM_HINT_T0>(p.as_ptr().wrapping_add(AHEAD).cast());
+        // SAFETY: sixteen u32s each (asserted)
+        let (vg, vp) = unsafe {
+            (
+                _mm512_loadu_si512(g.as_ptr().cast()),
+                _mm512_loadu_si512(p.as_ptr().cast()),
+            )
+        };
+        let pairs = _mm512_or_si512(_mm512_and_si512(vg, low), _mm512_slli_epi32(vp, 16));
+        // lane i: pair i - 1 (lane 0: the last pair of the chunk before)
+        let new = _mm512_cmpneq_epi32_mask(pairs, _mm512_alignr_epi32(pairs, before, 15));
+        before = pairs;
+        let places_of = _mm512_add_epi32(iota, _mm512_set1_epi32(at as i32));
+        // SAFETY: as above
+        unsafe {
+            _mm512_storeu_si512(
+                keys.as_mut_ptr().cast(),
+                _mm512_maskz_compress_epi32(new, pairs),
+            );
+            _mm512_storeu_si512(
+                places.as_mut_ptr().cast(),
+                _mm512_maskz_compress_epi32(new, places_of),
+            );
         }
-        // every run of the block but the last is counted: from its start to the next; the cells
-        // and lengths of sixteen runs at a time
+        new.count_ones() as usize
+    };
+    let last = _mm512_set1_epi32(rows.len().min(cols.len()) as i32 - 1);
+    let front = |keys: &[u32], places: &[u32], counts: &mut [u32]| {
         let mut done = 0;
-        let last = _mm512_set1_epi32(rows.len() as i32 - 1);
-        while done + 16 < open {
-            // SAFETY: done + 16 < open ≤ BLOCK + 1: sixteen keys and seventeen starts
+        while done + 16 < keys.len() {
+            // sixteen keys and seventeen places
+            let (k, s) = (&keys[done..done + 16], &places[done..done + 17]);
+            // SAFETY: as long as read (sliced above)
             let (k, s0, s1) = unsafe {
                 (
-                    _mm512_loadu_si512(keys.as_ptr().add(done).cast()),
-                    _mm512_loadu_si512(starts.as_ptr().add(done).cast()),
-                    _mm512_loadu_si512(starts.as_ptr().add(done + 1).cast()),
+                    _mm512_loadu_si512(k.as_ptr().cast()),
+                    _mm512_loadu_si512(s.as_ptr().cast()),
+                    _mm512_loadu_si512(s[1..].as_ptr().cast()),
                 )
             };
             let g = _mm512_min_epu32(_mm512_and_si512(k, low), last);
             let p = _mm512_min_epu32(_mm512_srli_epi32(k, 16), last);
-            // SAFETY: the ids are clamped below the tables' (equal) length
+            // SAFETY: the ids are clamped below the tables' lengths
             let cell = unsafe {
                 _mm512_add_epi32(
                     _mm512_i32gather_epi32::<4>(g, rows.as_ptr().cast()),
@@ -280,26 +263,87 @@ unsafe fn count_runs_avx512(
             }
             done += 16;
         }
-        for (i, (k, s)) in keys[done..open]
-            .windows(2)
-            .zip(starts[done..open].windows(2))
-            .enumerate()
-        {
-            // SAFETY: the cell's bound is asserted by `count`
-            unsafe {
-                let cell = at(rows, id(k[0])) + at(cols, (k[0] >> 16) as usize);
-                *counts.get_unchecked_mut((i % LANES) * stride + cell as usize) += s[1] - s[0];
+        done
+    };
+    count_by_starts::<16>(rows, cols, stride, gt, pr, counts, starts, front);
+}
+
+/// For each mask of eight lanes, the lanes set, first to last (then zeros): the permutation that
+/// packs them to the front of a vector, which AVX2 cannot compress.
+const PACK: [[u32; 8]; 256] = {
+    let mut t = [[0u32; 8]; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut l, mut k) = (0, 0);
+        while l < 8 {
+            if m >> l & 1 == 1 {
+                t[m][k] = l as u32;
+                k += 1;
             }
+            l += 1;
         }
-        keys[0] = keys[open - 1];
-        starts[0] = starts[open - 1];
-        open = 1;
+        m += 1;
     }
-    // SAFETY: as above
-    unsafe {
-        let cell = at(rows, id(keys[0])) + at(cols, (keys[0] >> 16) as usize);
-        *counts.get_unchecked_mut(cell as usize) += gt.len() as u32 - starts[0];
-    }
+    t
+};
+
+/// [`count`] of whole chunks of eight pairs with AVX2 ([`count_by_starts`]: the starts packed
+/// by [`PACK`]).
+///
+/// # Safety
+/// The CPU has AVX2, `gt` and `pr` are as long and a multiple of eight, and the bounds of
+/// [`count`] hold.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,popcnt")]
+unsafe fn count_runs_avx2(
+    rows: &[u32],
+    cols: &[u32],
+    stride: usize,
+    gt: &[u32],
+    pr: &[u32],
+    counts: &mut [u32],
+) {
+    use std::arch::x86_64::*;
+    let low = _mm256_set1_epi32(0xFFFF);
+    let iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    let rotate = _mm256_setr_epi32(7, 0, 1, 2, 3, 4, 5, 6);
+    // lane 0: the pair before the chunk's first
+    let mut before = _mm256_set1_epi32(before_first(gt, pr));
+    let starts = |g: &[u32], p: &[u32], at: u32, keys: &mut [u32], places: &mut [u32]| {
+        assert!(g.len() == 8 && p.len() == 8 && keys.len() == 8 && places.len() == 8);
+        _mm_prefetch::<_MM_HINT_T0>(g.as_ptr().wrapping_add(AHEAD).cast());
+        _mm_prefetch::<_MM_HINT_T0>(p.as_ptr().wrapping_add(AHEAD).cast());
+        // SAFETY: eight u32s each (asserted)
+        let (vg, vp) = unsafe {
+            (
+                _mm256_loadu_si256(g.as_ptr().cast()),
+                _mm256_loadu_si256(p.as_ptr().cast()),
+            )
+        };
+        let pairs = _mm256_or_si256(_mm256_and_si256(vg, low), _mm256_slli_epi32(vp, 16));
+        // lane i: pair i - 1; lane 0: the last pair of the chunk before
+        let rotated = _mm256_permutevar8x32_epi32(pairs, rotate);
+        let previous = _mm256_blend_epi32::<1>(rotated, before);
+        before = rotated;
+        let same = _mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(pairs, previous)));
+        let new = !same as usize & 0xFF;
+        let places_of = _mm256_add_epi32(iota, _mm256_set1_epi32(at as i32));
+        let pack = PACK[new];
+        // SAFETY: eight u32s each (asserted)
+        unsafe {
+            let pack = _mm256_loadu_si256(pack.as_ptr().cast());
+            _mm256_storeu_si256(
+                keys.as_mut_ptr().cast(),
+                _mm256_permutevar8x32_epi32(pairs, pack),
+            );
+            _mm256_storeu_si256(
+                places.as_mut_ptr().cast(),
+                _mm256_permutevar8x32_epi32(places_of, pack),
+            );
+        }
+        new.count_ones() as usize
+    };
+    count_by_starts::<8>(rows, cols, stride, gt, pr, counts, starts, |_, _, _| 0);
 }
 
 #[cfg(test)]
@@ -361,7 +405,7 @@ mod tests {
             .collect();
         let cols: Vec<u32> = (0..21).map(|id| if id < 20 { id } else { spill }).collect();
         let stride = 2 * (size * size + size) + 1;
-        // and one run over three blocks and more of the AVX-512 path, an unknown id at its end
+        // and one run over three blocks and more (of 4096 pairs), an unknown id at its end
         let n = 3 * BLOCK + 21;
         let long = |v: u32| (0..n).map(move |i| v | (i as u32) << 16);
         let one_run = (

@@ -114,7 +114,7 @@ unsafe fn bump(rows: &[u32], cols: &[u32], lane: usize, g: u32, p: u32, counts: 
 const BLOCK: usize = 4096;
 
 /// How far ahead the labels are asked for, in u32s: one page, since the hardware's prefetch stops
-/// at the end of a page (measured against none, a quarter, a half, two and four pages in
+/// at the end of a page (measured against none, half a page, two and four pages in
 /// docs/performance.md).
 const AHEAD: usize = 1024;
 

@@ -142,6 +142,15 @@ fn count_by_starts<const W: usize>(
     let mut open = 0;
     for (b, (gb, pb)) in gt.chunks(BLOCK).zip(pr.chunks(BLOCK)).enumerate() {
         for (c, (g, p)) in gb.chunks_exact(W).zip(pb.chunks_exact(W)).enumerate() {
+            #[cfg(target_arch = "x86_64")]
+            {
+                use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+                // SAFETY: a prefetch reads nothing and faults on no address
+                unsafe {
+                    _mm_prefetch::<_MM_HINT_T0>(g.as_ptr().wrapping_add(AHEAD).cast());
+                    _mm_prefetch::<_MM_HINT_T0>(p.as_ptr().wrapping_add(AHEAD).cast());
+                }
+            }
             let at = (b * BLOCK + c * W) as u32;
             let (k, s) = (&mut keys[open..open + W], &mut places[open..open + W]);
             open += starts(g, p, at, k, s);
@@ -199,8 +208,6 @@ unsafe fn count_runs_avx512(
     let mut before = _mm512_set1_epi32(before_first(gt, pr));
     let starts = |g: &[u32], p: &[u32], at: u32, keys: &mut [u32], places: &mut [u32]| {
         assert!(g.len() == 16 && p.len() == 16 && keys.len() == 16 && places.len() == 16);
-        _mm_prefetch::<_MM_HINT_T0>(g.as_ptr().wrapping_add(AHEAD).cast());
-        _mm_prefetch::<_MM_HINT_T0>(p.as_ptr().wrapping_add(AHEAD).cast());
         // SAFETY: sixteen u32s each (asserted)
         let (vg, vp) = unsafe {
             (
@@ -311,8 +318,6 @@ unsafe fn count_runs_avx2(
     let mut before = _mm256_set1_epi32(before_first(gt, pr));
     let starts = |g: &[u32], p: &[u32], at: u32, keys: &mut [u32], places: &mut [u32]| {
         assert!(g.len() == 8 && p.len() == 8 && keys.len() == 8 && places.len() == 8);
-        _mm_prefetch::<_MM_HINT_T0>(g.as_ptr().wrapping_add(AHEAD).cast());
-        _mm_prefetch::<_MM_HINT_T0>(p.as_ptr().wrapping_add(AHEAD).cast());
         // SAFETY: eight u32s each (asserted)
         let (vg, vp) = unsafe {
             (

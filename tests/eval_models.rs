@@ -14,44 +14,7 @@ fn model(name: &str) -> PathBuf {
     common::fixture("models").join(name)
 }
 
-fn python_has(module: &str) -> bool {
-    Command::new(common::python())
-        .args(["-c", &format!("import {module}")])
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
-/// The virtual environment of `common::python()` when it has onnxruntime: lasermix finds the
-/// library through `$VIRTUAL_ENV`'s Python, as a user's activated environment would.
-fn ort_venv() -> Option<PathBuf> {
-    if !python_has("onnxruntime") {
-        common::skip("the onnxruntime Python package is not installed (scripts/test installs it)");
-        return None;
-    }
-    let py = common::python();
-    let venv = py.parent().and_then(Path::parent).map(Path::to_path_buf);
-    match venv {
-        Some(v) if v.join("bin/python3").is_file() => Some(v),
-        _ => {
-            // python3 on the PATH has it: lasermix asks python3 itself
-            Some(PathBuf::new())
-        }
-    }
-}
-
-fn run_with(venv: &Path, args: &[&str]) -> (i32, String, String) {
-    let mut cmd = common::lasermix();
-    cmd.args(args).env_remove("ORT_DYLIB_PATH");
-    if !venv.as_os_str().is_empty() {
-        cmd.env("VIRTUAL_ENV", venv);
-    }
-    let out = cmd.output().expect("runs");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::ort::{python_has, run as run_with, venv as ort_venv};
 
 fn json_with(venv: &Path, args: &[&str]) -> serde_json::Value {
     let (code, out, err) = run_with(venv, args);

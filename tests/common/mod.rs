@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests: where the real data are, the binary, tiny generated datasets.
 #![allow(dead_code)]
 
+pub mod ort;
 pub mod predictions;
 
 use std::path::{Path, PathBuf};

@@ -14,6 +14,8 @@ struct Png {
     width: usize,
     height: usize,
     rgb: Vec<u8>,
+    /// the words of its legend (its `legend` text chunk)
+    legend: String,
 }
 
 impl Png {
@@ -21,6 +23,12 @@ impl Png {
         let dec = png::Decoder::new(std::fs::File::open(path).unwrap());
         let mut r = dec.read_info().unwrap();
         let mut buf = vec![0; r.output_buffer_size()];
+        let legend = r
+            .info()
+            .uncompressed_latin1_text
+            .iter()
+            .find(|t| t.keyword == "legend")
+            .map_or(String::new(), |t| t.text.clone());
         let info = r.next_frame(&mut buf).unwrap();
         assert_eq!(info.color_type, png::ColorType::Rgb, "{}", path.display());
         buf.truncate(info.buffer_size());
@@ -28,6 +36,7 @@ impl Png {
             width: info.width as usize,
             height: info.height as usize,
             rgb: buf,
+            legend,
         }
     }
     fn px(&self, x: usize, y: usize) -> [u8; 3] {
@@ -89,10 +98,15 @@ fn a_label_preview_shows_every_class_that_appears_in_its_legend() {
     for c in classes {
         let colour = map.class_color(c);
         assert!(picture.contains(&colour), "class {c} is in the picture");
+        let name = &map.class_names[c as usize];
         assert!(
             legend.contains(&colour),
-            "class {c} ({}) colour {colour:?} is not in the legend",
-            map.class_names[c as usize]
+            "class {c} ({name}) colour {colour:?} is not in the legend"
+        );
+        assert!(
+            png.legend.split("; ").any(|w| w == name),
+            "class {c} ({name}) is not named in the legend: {}",
+            png.legend
         );
     }
     // text: the legend holds light text pixels on its dark background

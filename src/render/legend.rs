@@ -3,14 +3,16 @@
 //! scans (a few metres) use the whole scale as outdoor ones (tens of metres) do — stated in text and
 //! drawn as a bar.
 
-use super::{font, Canvas};
+use super::canvas::Canvas;
 
 /// The legend's background and text colours.
 pub const BACKGROUND: [u8; 3] = [40, 40, 40];
 const TEXT: [u8; 3] = [235, 235, 235];
 const PAD: usize = 4;
-const LINE: usize = font::CHAR + 4;
-const SWATCH: usize = font::CHAR;
+/// The text's height in pixels (the charts' text, [`Canvas::text`]), a line's and a swatch's.
+const TEXT_PX: f32 = 11.0;
+const LINE: usize = 15;
+const SWATCH: usize = 10;
 const GAP: usize = 12;
 
 /// One entry: a swatch of a colour (none: text only) and its text.
@@ -34,7 +36,8 @@ impl Entry {
         }
     }
     fn width(&self) -> usize {
-        self.colour.map_or(0, |_| SWATCH + 4) + font::width(&self.text)
+        self.colour.map_or(0, |_| SWATCH + 4)
+            + Canvas::text_width(&self.text, TEXT_PX).ceil() as usize
     }
 }
 
@@ -133,28 +136,36 @@ impl Legend {
         2 * PAD + lines * LINE + bar
     }
 
-    /// Draws the legend into `canvas` from row `top` down.
+    /// Draws the legend into `canvas` from row `top` down; its words are also recorded as the
+    /// PNG's `legend` text.
     pub fn draw(&self, canvas: &mut Canvas, top: usize) {
         let h = self.height(canvas.width);
-        canvas.fill(0, top, canvas.width, h, BACKGROUND);
+        let fill = |c: &mut Canvas, x: usize, y: usize, w: usize, h: usize, colour| {
+            c.fill_rect(x as i64, y as i64, w as i64, h as i64, colour)
+        };
+        fill(canvas, 0, top, canvas.width, h, BACKGROUND);
         let (pos, lines) = layout(&self.entries, canvas.width);
         for (e, &(x, line)) in self.entries.iter().zip(&pos) {
             let y = top + PAD + line * LINE;
             let mut tx = x;
             if let Some(c) = e.colour {
                 // a light frame, so that a black or dark swatch shows on the background
-                canvas.fill(x, y, SWATCH, SWATCH, [160; 3]);
-                canvas.fill(x + 1, y + 1, SWATCH - 2, SWATCH - 2, c);
+                fill(canvas, x, y, SWATCH, SWATCH, [160; 3]);
+                fill(canvas, x + 1, y + 1, SWATCH - 2, SWATCH - 2, c);
                 tx += SWATCH + 4;
             }
-            font::draw(canvas, tx, y, &e.text, TEXT);
+            canvas.text(tx as f64, y as f64 - 1.0, TEXT_PX, TEXT, &e.text);
+        }
+        if !self.entries.is_empty() {
+            let words: Vec<&str> = self.entries.iter().map(|e| e.text.as_str()).collect();
+            canvas.note("legend", words.join("; "));
         }
         if let Some(s) = &self.scale {
             let y = top + PAD + lines * LINE;
             let len = canvas.width.saturating_sub(2 * PAD).max(1);
             for i in 0..len {
                 let r = s.lo + (s.hi - s.lo) * i as f32 / (len - 1).max(1) as f32;
-                canvas.fill(PAD + i, y, 1, SWATCH, [s.grey(r); 3]);
+                fill(canvas, PAD + i, y, 1, SWATCH, [s.grey(r); 3]);
             }
         }
     }

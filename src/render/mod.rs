@@ -1,52 +1,24 @@
 //! PNG pictures: the encoder, the per-pixel colourings (range in greyscale on a scale fitted to the
 //! data, near is bright; labels in the dataset's colours; any per-pixel colouring) that
-//! [`range_view`] draws with, and the legends ([`legend`], text by [`font`]) drawn under them; the
-//! charts of `stats` ([`charts`]) on a canvas with anti-aliased text ([`canvas`]).
+//! [`range_view`] draws with, and the legends ([`legend`]) drawn under them; the charts of `stats`
+//! ([`charts`]). Both draw on one canvas with anti-aliased text ([`canvas`]).
 
 pub mod canvas;
 pub mod charts;
 
-pub mod font;
 pub mod legend;
 pub mod range_view;
 
 use crate::error::{Error, Result};
 use std::path::Path;
 
-/// An RGB picture being drawn.
-pub struct Canvas {
-    pub width: usize,
-    pub height: usize,
-    pub rgb: Vec<u8>,
-}
-
-impl Canvas {
-    /// Sets pixel (x, y); outside the canvas nothing happens.
-    pub fn set(&mut self, x: usize, y: usize, c: [u8; 3]) {
-        if x < self.width && y < self.height {
-            let p = 3 * (y * self.width + x);
-            self.rgb[p..p + 3].copy_from_slice(&c);
-        }
-    }
-    /// Fills the rectangle of `w`×`h` pixels at (x, y), clipped.
-    pub fn fill(&mut self, x: usize, y: usize, w: usize, h: usize, c: [u8; 3]) {
-        for yy in y..(y + h).min(self.height) {
-            for xx in x..(x + w).min(self.width) {
-                self.set(xx, yy, c);
-            }
-        }
-    }
-}
+pub use canvas::Canvas;
 
 /// `rgb` (`width` × `height`) with `legend` drawn under it.
 pub fn with_legend(width: usize, height: usize, rgb: &[u8], legend: &legend::Legend) -> Canvas {
     let extra = legend.height(width);
-    let mut c = Canvas {
-        width,
-        height: height + extra,
-        rgb: rgb.to_vec(),
-    };
-    c.rgb.resize(3 * width * (height + extra), 0);
+    let mut c = Canvas::new(width, height + extra, [0; 3]);
+    c.rgb[..rgb.len()].copy_from_slice(rgb);
     legend.draw(&mut c, height);
     c
 }
@@ -130,8 +102,7 @@ pub fn write_range_view(
 ) -> Result<()> {
     let rows = range_view::row_repeat(height);
     let tall = repeat_rows(rgb, width, rows);
-    let c = with_legend(width, height * rows, &tall, legend);
-    write_rgb(path, c.width, c.height, &c.rgb)
+    with_legend(width, height * rows, &tall, legend).save(path)
 }
 
 /// The legend of a picture coloured by class: a swatch and the name of each class in `classes`

@@ -329,7 +329,13 @@ fn measure(
             indices.len()
         ));
     }
-    let _lock = super::stats_out::ready_out(a, out)?;
+    let _lock = lasermix::outputs::ready_locked(
+        out,
+        a.overwrite,
+        &lasermix::outputs::STATS,
+        a.shard,
+        &lasermix::cache::lock::STATS,
+    )?;
     let start = std::time::Instant::now();
     let pb = p.progress(indices.len(), "stats");
     let (mut summary, failed) = super::pool(a.jobs)?.install(|| {

@@ -1,9 +1,8 @@
-//! `stats`' output folder: readied under the writers' locks, then the files of a whole run (also
-//! `merge`'s of a run's shards) or of one shard written, and what was written said.
+//! `stats`' output folder, once readied under the writers' locks (`outputs::ready_locked`): the
+//! files of a whole run (also `merge`'s of a run's shards) or of one shard written, and what was
+//! written said.
 
-use super::stats::StatsArgs;
 use super::Printer;
-use anyhow::bail;
 use lasermix::stats::Summary;
 use std::path::Path;
 
@@ -88,31 +87,4 @@ pub(super) fn finish(
         out.display()
     ));
     Ok(())
-}
-
-/// Readies OUT under the writers' locks (one unsharded run per folder, or one run per shard): the
-/// refusals that need no lock first, then the folder is created and locked, and readied by
-/// [`lasermix::outputs::prepare`] (unsharded, checked again under the lock) or
-/// [`lasermix::outputs::prepare_shard_files`].
-pub(super) fn ready_out(
-    a: &StatsArgs,
-    out: &Path,
-) -> anyhow::Result<lasermix::cache::lock::CacheLock> {
-    use lasermix::outputs::{self, STATS};
-    if a.shard.is_none() {
-        outputs::check(out, a.overwrite, &STATS)?;
-    } else if out.exists() && !out.is_dir() {
-        bail!("{}: exists and is not a folder", out.display());
-    }
-    std::fs::create_dir_all(out).map_err(|e| lasermix::error::Error::io(out, e))?;
-    let held = lasermix::cache::lock::lock_as(
-        out,
-        a.shard.map(|s| (s.index, s.count)),
-        &lasermix::cache::lock::STATS,
-    )?;
-    match a.shard {
-        Some(s) => outputs::prepare_shard_files(out, &STATS, s)?,
-        None => outputs::prepare(out, a.overwrite, &STATS)?,
-    }
-    Ok(held)
 }

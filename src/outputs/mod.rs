@@ -14,18 +14,21 @@
 //!
 //! The files, one job each: `layout.rs` (what each command's output folder may hold),
 //! `disjoint.rs` (outputs kept apart from inputs), `contents.rs` (what a folder holds, read
-//! against a layout), `prepare.rs` (a whole run's folder), `shards.rs` (a folder the shards of a
+//! against a layout), `prepare.rs` (a whole run's folder), `locked.rs` (a folder readied under its
+//! writers' locks), `shards.rs` (a folder the shards of a
 //! run share, and their merge) and `cache.rs` (`convert`'s cache).
 
 mod cache;
 mod contents;
 mod disjoint;
 mod layout;
+mod locked;
 mod prepare;
 mod shards;
 
 pub use cache::{check_cache, ready_cache};
 pub use disjoint::{check_disjoint, check_disjoint_for, resolve};
 pub use layout::{Layout, EVAL, MIX, PREDICTIONS, SPLIT, STATS, SYNTH};
+pub use locked::ready_locked;
 pub use prepare::{check, prepare};
 pub use shards::{check_shard, prepare_merge, prepare_shard, prepare_shard_files};

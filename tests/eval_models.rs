@@ -467,3 +467,42 @@ fn the_demo_model_scores_well_above_chance_on_held_out_scans() {
     assert_eq!(code, 0, "{err}");
     assert!(stdout.contains("7. eval     the demo model"), "{stdout}");
 }
+
+#[test]
+fn a_second_run_into_a_busy_prediction_folder_is_refused_naming_the_first() {
+    let Some(venv) = ort_venv() else {
+        return;
+    };
+    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 2, Some(64), 5);
+    let t = tempfile::tempdir().unwrap();
+    let dir = t.path().join("preds");
+    std::fs::create_dir(&dir).unwrap();
+    let m = common::fixture("demo-model/demo_mlp.onnx");
+    let args = [
+        "eval",
+        common::s(data.path()),
+        "--model",
+        common::s(&m),
+        "--subset",
+        "all",
+        "--write-predictions",
+        common::s(&dir),
+        "--quiet",
+    ];
+    // a run is writing DIR: a second one is refused with exit 2, naming the holder, before it
+    // writes a file; the two would mix the prediction files of two models otherwise
+    let held =
+        lasermix::cache::lock::lock_as(&dir, None, &lasermix::cache::lock::PREDICTIONS).unwrap();
+    let (code, _, err) = run_with(&venv, &args);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("another lasermix eval --write-predictions")
+            && err.contains(&format!("pid {}@", std::process::id())),
+        "the refusal names the holder: {err}"
+    );
+    assert!(!dir.join("sequences").exists(), "nothing written");
+    drop(held);
+    let (code, _, err) = run_with(&venv, &args);
+    assert_eq!(code, 0, "{err}");
+    assert!(dir.join("sequences/00/predictions/000000.label").is_file());
+}

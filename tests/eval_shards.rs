@@ -307,3 +307,45 @@ fn shard_options_are_checked_before_anything_is_written() {
     assert_eq!(code, 2);
     assert!(err.contains("notes.txt"), "{err}");
 }
+
+#[test]
+fn a_second_eval_into_a_busy_out_is_refused_naming_the_first() {
+    let data = common::synth(Kind::SemanticKitti, 1, 3, Some(64), 5);
+    let t = tempfile::tempdir().unwrap();
+    let preds = t.path().join("preds");
+    predictions(data.path(), &preds);
+    let out = t.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    let args = |extra: &[&'static str]| -> Vec<String> {
+        let mut v: Vec<String> = ["eval", s(data.path()), "--predictions", s(&preds)]
+            .iter()
+            .map(|a| a.to_string())
+            .collect();
+        v.extend(["--subset", "all", "--out", s(&out), "--quiet"].map(String::from));
+        v.extend(extra.iter().map(|a| a.to_string()));
+        v
+    };
+    let run = |extra: &[&'static str]| {
+        let a = args(extra);
+        eval(&a.iter().map(String::as_str).collect::<Vec<_>>(), &[])
+    };
+    // a run is writing OUT (its lock held, as a live run holds it): a second run is refused with
+    // exit 2, naming the holder, and writes nothing; it would replace the first one's record
+    let held = lasermix::cache::lock::lock_as(&out, None, &lasermix::cache::lock::EVAL).unwrap();
+    let (code, _, err) = run(&[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("another lasermix eval")
+            && err.contains(&format!("pid {}@", std::process::id())),
+        "the refusal names the holder: {err}"
+    );
+    assert!(!out.join("eval.json").exists());
+    // a shard is refused too while the unsharded run holds OUT
+    let (code, _, err) = run(&["--shard", "0/2"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(!out.join("eval.shard-0-of-2.json").exists());
+    drop(held);
+    let (code, _, err) = run(&[]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.join("eval.json").exists());
+}

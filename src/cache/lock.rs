@@ -74,6 +74,20 @@ pub const STATS: Writers = Writers {
     harm: "would mix the files of two measurements",
 };
 
+/// `eval`'s writers of an `--out` folder (its shards share one).
+pub const EVAL: Writers = Writers {
+    command: "eval",
+    folder: "output folder",
+    harm: "would replace each other's records",
+};
+
+/// `eval --write-predictions`' writers of a prediction folder.
+pub const PREDICTIONS: Writers = Writers {
+    command: "eval --write-predictions",
+    folder: "prediction folder",
+    harm: "would mix the prediction files of two runs",
+};
+
 /// The locks a writer holds; released when dropped (or when the process dies).
 pub struct CacheLock {
     /// the files locked (the lock lives as long as the open file)

@@ -185,22 +185,29 @@ fn select(
     Ok((indices, missing))
 }
 
-/// Checks `--out` against the inputs and readies it (after every other check): a shard's folder
-/// is shared with the other shards ([`lasermix::outputs::prepare_shard_files`]), a whole run's replaces
-/// a previous eval.json only with --overwrite.
-fn ready_out(a: &EvalArgs, inputs: &[&std::path::Path]) -> anyhow::Result<()> {
+/// Checks `--out` against the inputs and readies it under its writers' locks (after every other
+/// check; [`lasermix::outputs::ready_locked`]): a shard's folder is shared with the other shards,
+/// a whole run's replaces a previous eval.json only with --overwrite. The lock is held as long as
+/// the returned value lives.
+fn ready_out(
+    a: &EvalArgs,
+    inputs: &[&std::path::Path],
+) -> anyhow::Result<Option<lasermix::cache::lock::CacheLock>> {
     let Some(out) = &a.out else {
-        return Ok(());
+        return Ok(None);
     };
     lasermix::outputs::check_disjoint(out, inputs)?;
     if let Some(wp) = &a.write_predictions {
         lasermix::outputs::check_disjoint(out, &[wp])?;
     }
-    match a.shard {
-        Some(s) => lasermix::outputs::prepare_shard_files(out, &lasermix::outputs::EVAL, s)?,
-        None => lasermix::outputs::prepare(out, a.overwrite, &lasermix::outputs::EVAL)?,
-    }
-    Ok(())
+    let held = lasermix::outputs::ready_locked(
+        out,
+        a.overwrite,
+        &lasermix::outputs::EVAL,
+        a.shard,
+        &lasermix::cache::lock::EVAL,
+    )?;
+    Ok(Some(held))
 }
 
 pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
@@ -264,9 +271,11 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     let t = std::time::Instant::now();
     let pb = p.progress(indices.len(), "eval");
     let mut model_cfg = None;
+    // the output folders' locks, held until their files are written
+    let mut held = Vec::new();
     let eval: Evaluation = if let Some(pdir) = &a.predictions {
         let dir = PredictionDir::open(pdir, &ds)?;
-        ready_out(&a, &[&ds.root, pdir])?;
+        held.extend(ready_out(&a, &[&ds.root, pdir])?);
         pool.install(|| {
             lasermix::eval::run::score_predictions(
                 &ds,
@@ -305,12 +314,18 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         })?;
         let writer = match &a.write_predictions {
             Some(dir) => {
-                lasermix::outputs::prepare(dir, a.overwrite, &lasermix::outputs::PREDICTIONS)?;
+                held.push(lasermix::outputs::ready_locked(
+                    dir,
+                    a.overwrite,
+                    &lasermix::outputs::PREDICTIONS,
+                    None,
+                    &lasermix::cache::lock::PREDICTIONS,
+                )?);
                 Some(PredictionWriter::new(dir, ds.kind)?)
             }
             None => None,
         };
-        ready_out(&a, &[&ds.root, model_path])?;
+        held.extend(ready_out(&a, &[&ds.root, model_path])?);
         let cfg = RunConfig {
             norm,
             range,

@@ -47,6 +47,21 @@ pub(super) fn has_files(layout: &Layout, out: &Path) -> Result<bool> {
         .any(|(p, _)| !(p.len() == 1 && hidden_own(layout, &p[0]))))
 }
 
+/// Refuses `out` when it holds a file that is not one of `layout`'s outputs ([`foreign`]), naming
+/// it: "`before`FILE is not an output of lasermix COMMAND`after`".
+pub(super) fn refuse_foreign(layout: &Layout, out: &Path, before: &str, after: &str) -> Result<()> {
+    match foreign(layout, out)? {
+        Some(f) => Err(Error::invalid(
+            out,
+            format!(
+                "{before}{f} is not an output of lasermix {}{after}",
+                layout.command
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
 /// The first file under `out` that is not one of `layout`'s outputs.
 pub(super) fn foreign(layout: &Layout, out: &Path) -> Result<Option<String>> {
     let mut all = Vec::new();

@@ -3,7 +3,7 @@
 //! command's previous outputs and creates the folder, checked once to be writable
 //! ([`create_writable`], which the shard and cache guards call too).
 
-use super::contents::{foreign, has_files};
+use super::contents::{has_files, refuse_foreign};
 use super::layout::{hidden_own, Layout};
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -73,15 +73,12 @@ pub fn check(out: &Path, overwrite: bool, layout: &Layout) -> Result<bool> {
                     ),
                 ));
             }
-            if let Some(f) = foreign(layout, out)? {
-                return Err(Error::invalid(
-                    out,
-                    format!(
-                        "--overwrite: {f} is not an output of lasermix {}; nothing was removed (move it away or choose another --out)",
-                        layout.command
-                    ),
-                ));
-            }
+            refuse_foreign(
+                layout,
+                out,
+                "--overwrite: ",
+                "; nothing was removed (move it away or choose another --out)",
+            )?;
             Ok(true)
         }
         _ => Ok(false),

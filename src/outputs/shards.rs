@@ -3,7 +3,7 @@
 //! [`prepare_shard_files`] for `stats` and `eval` shards, which write only their own shard files;
 //! and [`prepare_merge`], which readies a finished set of shards for their merge.
 
-use super::contents::{files, foreign};
+use super::contents::{files, refuse_foreign};
 use super::layout::{hidden_own, untemp, Layout};
 use super::prepare::{create_writable, remove_own_but};
 use crate::error::{Error, Result};
@@ -50,15 +50,7 @@ pub fn check_shard(
         Ok(_) => {}
         Err(_) => return Ok(Vec::new()),
     }
-    if let Some(f) = foreign(layout, out)? {
-        return Err(Error::invalid(
-            out,
-            format!(
-                "{f} is not an output of lasermix {}: shards share their --out only with the other shards of their run (move it away or choose another --out)",
-                layout.command
-            ),
-        ));
-    }
+    refuse_foreign(layout, out, "", ": shards share their --out only with the other shards of their run (move it away or choose another --out)")?;
     let mut all = Vec::new();
     files(out, &mut Vec::new(), &mut all)?;
     let own: Vec<(Vec<String>, bool)> = all
@@ -112,15 +104,12 @@ pub fn prepare_shard_files(out: &Path, layout: &Layout, shard: crate::shard::Sha
             return Err(Error::invalid(out, "exists and is not a folder"));
         }
         Ok(_) => {
-            if let Some(f) = foreign(layout, out)? {
-                return Err(Error::invalid(
-                    out,
-                    format!(
-                        "{f} is not an output of lasermix {}: the shards of a run share a folder of their own (choose another --out)",
-                        layout.command
-                    ),
-                ));
-            }
+            refuse_foreign(
+                layout,
+                out,
+                "",
+                ": the shards of a run share a folder of their own (choose another --out)",
+            )?;
         }
         Err(_) => {}
     }
@@ -131,15 +120,7 @@ pub fn prepare_shard_files(out: &Path, layout: &Layout, shard: crate::shard::Sha
 /// `layout`'s outputs is refused, named; a previous merge's outputs are removed (the shard files
 /// are kept), so that the merge leaves exactly what one unsharded run writes beside them.
 pub fn prepare_merge(out: &Path, layout: &Layout) -> Result<()> {
-    if let Some(f) = foreign(layout, out)? {
-        return Err(Error::invalid(
-            out,
-            format!(
-                "{f} is not an output of lasermix {}; nothing was merged (move it away)",
-                layout.command
-            ),
-        ));
-    }
+    refuse_foreign(layout, out, "", "; nothing was merged (move it away)")?;
     // the shards' files stay: the merge reads them
     remove_own_but(layout, out, |name| name.contains(".shard-"))?;
     create_writable(out)
@@ -148,6 +129,7 @@ pub fn prepare_merge(out: &Path, layout: &Layout) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::outputs::contents::foreign;
     use crate::outputs::{MIX, STATS};
 
     /// A shard starting while another shard writes its record at the top of the shared folder

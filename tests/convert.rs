@@ -28,8 +28,9 @@ fn read_f32(path: &Path) -> (Vec<usize>, Vec<f32>) {
 /// semantic-kitti-api `LaserScan.do_range_projection` (auxiliary/laserscan.py), written out again
 /// here in numpy's f32 arithmetic: depth = norm, yaw = -arctan2(y, x), pitch = arcsin(z / depth),
 /// proj_x = 0.5 * (yaw / pi + 1) * W, proj_y = (1 - (pitch + |fov_down|) / fov) * H, floor, clamp.
-/// arctan2 and arcsin are taken correctly rounded to f32 (f64, rounded once), which is what numpy's
-/// float32 loops give at pixel level on this scan (checked below with numpy itself).
+/// arctan2 and arcsin are taken correctly rounded to f32 (f64, rounded once), as lasermix computes
+/// them; numpy's own float32 kernels differ at some points, which the numpy cross-check below
+/// accounts for point by point.
 #[allow(clippy::manual_clamp)] // spelled as numpy's np.minimum / np.maximum on purpose
 fn reference_pixel(x: f32, y: f32, z: f32) -> (i32, i32, f32) {
     let fov_up = 3.0f64 / 180.0 * std::f64::consts::PI;
@@ -112,51 +113,137 @@ fn real_scan_agrees_with_semantic_kitti_api_and_cylinder3d() {
     if !python_with_numpy() {
         return;
     }
-    // The same formulas run by numpy itself on the same file.
-    let script = r#"
-import sys, numpy as np
+    // The same formulas run by numpy itself on the same file, on each of numpy's arctan2 kernels
+    // this CPU has: as dispatched (AVX-512 where the CPU has it) and with AVX-512 switched off
+    // (glibc's atan2f and asinf).
+    for (path, disable) in NUMPY_PATHS {
+        let out = Command::new(common::python())
+            .args(["-c", REFERENCE_PROJECTION, s(&bin), s(&dir)])
+            .env("NPY_DISABLE_CPU_FEATURES", disable)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{path}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let count = |k: &str| r[k].as_u64().unwrap_or_else(|| panic!("{k}: {r}"));
+        assert_eq!(count("points"), n as u64);
+        assert_eq!(count("ambiguous"), 0, "{path}: a float64 value too close to a float32 midpoint to say which is correctly rounded: {r}");
+        // lasermix is the correctly rounded projection at every point, pixel and cell ...
+        for k in ["pixel_vs_rounded", "range_vs_rounded", "voxel_vs_rounded"] {
+            assert_eq!(count(k), 0, "{path}: {k}: {r}");
+        }
+        // ... and the reference's own wherever the reference's float32 arctan2 and arcsin round
+        // correctly (and, for the range image, at every pixel no such point is projected to)
+        for k in [
+            "pixel_vs_reference_elsewhere",
+            "range_vs_reference_elsewhere",
+            "voxel_vs_reference_elsewhere",
+        ] {
+            assert_eq!(count(k), 0, "{path}: {k}: {r}");
+        }
+        assert_eq!(r["dtypes"], "int32 float32 (5, 64, 2048) int32", "{path}");
+        common::note(&format!(
+            "numpy {} ({path}) on this CPU: its float32 arctan2 rounds {} of {n} points differently from the \
+             correctly rounded value and arcsin {}; {} of them land in another pixel and {} in another \
+             voxel cell; lasermix equals semantic-kitti-api's projection and Cylinder3D's cells at every \
+             other point and the correctly rounded projection at all",
+            r["numpy"].as_str().unwrap_or("?"),
+            count("arctan2_rounded_differently"),
+            count("arcsin_rounded_differently"),
+            count("pixel_moved"),
+            count("voxel_moved"),
+        ));
+    }
+}
+
+/// numpy's arctan2/arcsin kernels a test compares with: as numpy dispatches them on this CPU, and
+/// with the AVX-512 kernels disabled (the path every CPU without AVX-512 takes: glibc's atan2f and
+/// asinf). On a CPU without AVX-512 both are the glibc path.
+const NUMPY_PATHS: [(&str, &str); 2] = [
+    ("as dispatched", ""),
+    ("AVX-512 off", "X86_V4 AVX512_ICL AVX512_SPR"),
+];
+
+/// semantic-kitti-api `do_range_projection` and Cylinder3D's `cart2polar` + clip + floor, in
+/// numpy's float32 arithmetic, twice: with numpy's own float32 arctan2 and arcsin (the references
+/// as they run on this machine) and with the correctly rounded ones (float64, rounded once to
+/// float32). Numpy's float32 kernels are not correctly rounded (glibc's atan2f is an ulp off at
+/// about one point in six of the real scan; the AVX-512 kernel elsewhere), so the references'
+/// pixels depend on the CPU; lasermix's do not. Prints, as JSON, how many points each function
+/// rounds differently, how many of those change pixel or cell, and how lasermix's cache differs
+/// from each projection (everywhere, and away from the points rounded differently).
+const REFERENCE_PROJECTION: &str = r#"
+import json, sys, numpy as np
 bin_path, cache = sys.argv[1], sys.argv[2]
 scan = np.fromfile(bin_path, dtype=np.float32).reshape(-1, 4)
 points = scan[:, 0:3]
-fov_up = 3.0 / 180.0 * np.pi; fov_down = -25.0 / 180.0 * np.pi; fov = abs(fov_down) + abs(fov_up)
-depth = np.linalg.norm(points, 2, axis=1)
 scan_x, scan_y, scan_z = points[:, 0], points[:, 1], points[:, 2]
-yaw = -np.arctan2(scan_y, scan_x); pitch = np.arcsin(scan_z / depth)
-proj_x = 0.5 * (yaw / np.pi + 1.0); proj_y = 1.0 - (pitch + abs(fov_down)) / fov
-proj_x *= 2048; proj_y *= 64
-proj_x = np.maximum(0, np.minimum(2048 - 1, np.floor(proj_x))).astype(np.int32)
-proj_y = np.maximum(0, np.minimum(64 - 1, np.floor(proj_y))).astype(np.int32)
+depth = np.linalg.norm(points, 2, axis=1)
+
+def rounded(f, *args):
+    # f in float64, rounded once to float32; `ambiguous` where the float64 value lies so close to
+    # the midpoint of two float32s that its own error (under an ulp) could decide the rounding
+    v = f(*(a.astype(np.float64) for a in args))
+    r = v.astype(np.float32)
+    side = np.where(v > r, np.float32(np.inf), np.float32(-np.inf))
+    mid = (r.astype(np.float64) + np.nextafter(r, side).astype(np.float64)) / 2
+    return r, np.abs(v - mid) <= np.abs(v) * 2.0 ** -50
+
+atan_ref = np.arctan2(scan_y, scan_x)
+atan_cr, amb_a = rounded(np.arctan2, scan_y, scan_x)
+asin_ref = np.arcsin(scan_z / depth)
+asin_cr, amb_s = rounded(np.arcsin, scan_z / depth)
+
+def project(atan, asin):
+    fov_up = 3.0 / 180.0 * np.pi; fov_down = -25.0 / 180.0 * np.pi; fov = abs(fov_down) + abs(fov_up)
+    yaw = -atan; pitch = asin
+    proj_x = 0.5 * (yaw / np.pi + 1.0); proj_y = 1.0 - (pitch + abs(fov_down)) / fov
+    proj_x *= 2048; proj_y *= 64
+    proj_x = np.maximum(0, np.minimum(2048 - 1, np.floor(proj_x))).astype(np.int32)
+    proj_y = np.maximum(0, np.minimum(64 - 1, np.floor(proj_y))).astype(np.int32)
+    order = np.argsort(depth)[::-1]
+    proj_range = np.full((64, 2048), -1, dtype=np.float32)
+    proj_range[proj_y[order], proj_x[order]] = depth[order]
+    return proj_y, proj_x, proj_range
+
+def voxelize(atan):
+    xyz_pol = np.stack((np.sqrt(scan_x ** 2 + scan_y ** 2), atan, scan_z), axis=1)
+    max_bound = np.asarray([50, np.pi, 2]); min_bound = np.asarray([0, -np.pi, -4]); grid = np.asarray([240, 180, 20])
+    intervals = (max_bound - min_bound) / (grid - 1)
+    return np.floor((np.clip(xyz_pol, min_bound, max_bound) - min_bound) / intervals).astype(int)
+
+ref_y, ref_x, ref_range = project(atan_ref, asin_ref)
+cr_y, cr_x, cr_range = project(atan_cr, asin_cr)
+ref_vox, cr_vox = voxelize(atan_ref), voxelize(atan_cr)
 pp = np.load(cache + "/point_pixel.npy", mmap_mode="r")
-bad = int(np.sum((pp[:, 0] != proj_y) | (pp[:, 1] != proj_x)))
-order = np.argsort(depth)[::-1]
-proj_range = np.full((64, 2048), -1, dtype=np.float32)
-proj_range[proj_y[order], proj_x[order]] = depth[order]
 rng = np.load(cache + "/range.npy", mmap_mode="r")
-bad_range = int(np.sum(rng[0] != proj_range))
-xyz_pol = np.stack((np.sqrt(points[:, 0] ** 2 + points[:, 1] ** 2), np.arctan2(points[:, 1], points[:, 0]), points[:, 2]), axis=1)
-max_bound = np.asarray([50, np.pi, 2]); min_bound = np.asarray([0, -np.pi, -4]); grid = np.asarray([240, 180, 20])
-intervals = (max_bound - min_bound) / (grid - 1)
-grid_ind = np.floor((np.clip(xyz_pol, min_bound, max_bound) - min_bound) / intervals).astype(int)
 vc = np.load(cache + "/voxel_coord.npy", mmap_mode="r")
-bad_vox = int(np.sum(np.any(vc != grid_ind, axis=1)))
-print(bad, bad_range, bad_vox, proj_x.dtype, rng.dtype, rng.shape, vc.dtype)
+differs = (atan_ref != atan_cr) | (asin_ref != asin_cr)
+moved = (ref_y != cr_y) | (ref_x != cr_x)
+touched = np.zeros((64, 2048), dtype=bool)
+touched[ref_y[moved], ref_x[moved]] = True
+touched[cr_y[moved], cr_x[moved]] = True
+pixel_ref = (pp[:, 0] != ref_y) | (pp[:, 1] != ref_x)
+vox_ref = np.any(vc != ref_vox, axis=1)
+print(json.dumps({
+    "numpy": np.__version__, "points": int(len(depth)),
+    "ambiguous": int(np.sum(amb_a | amb_s)),
+    "arctan2_rounded_differently": int(np.sum(atan_ref != atan_cr)),
+    "arcsin_rounded_differently": int(np.sum(asin_ref != asin_cr)),
+    "pixel_moved": int(np.sum(moved)),
+    "voxel_moved": int(np.sum(np.any(ref_vox != cr_vox, axis=1))),
+    "pixel_vs_rounded": int(np.sum((pp[:, 0] != cr_y) | (pp[:, 1] != cr_x))),
+    "range_vs_rounded": int(np.sum(rng[0] != cr_range)),
+    "voxel_vs_rounded": int(np.sum(np.any(vc != cr_vox, axis=1))),
+    "pixel_vs_reference_elsewhere": int(np.sum(pixel_ref & ~differs)),
+    "range_vs_reference_elsewhere": int(np.sum((rng[0] != ref_range) & ~touched)),
+    "voxel_vs_reference_elsewhere": int(np.sum(vox_ref & ~differs)),
+    "dtypes": "%s %s %s %s" % (pp.dtype, rng.dtype, rng.shape, vc.dtype),
+}))
 "#;
-    let out = Command::new(common::python())
-        .args(["-c", script, s(&bin), s(&dir)])
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert_eq!(
-        text.trim(),
-        "0 0 0 int32 float32 (5, 64, 2048) int32",
-        "mismatching points, pixels, voxels"
-    );
-}
 
 #[test]
 fn golden_points_through_the_cli() {

@@ -86,15 +86,21 @@ fn devkit() -> bool {
         Ok(o) if o.status.success() => true,
         Ok(o) => {
             let err = String::from_utf8_lossy(&o.stderr);
-            common::skip(&format!(
-                "the nuScenes devkit does not import with {} ({}); scripts/test installs it",
-                common::python().display(),
-                err.lines().last().unwrap_or("no message")
-            ));
+            common::skip(
+                common::Need::Devkit,
+                &format!(
+                    "the nuScenes devkit does not import with {} ({}); scripts/test installs it",
+                    common::python().display(),
+                    err.lines().last().unwrap_or("no message")
+                ),
+            );
             false
         }
         Err(e) => {
-            common::skip(&format!("no python ({e}); the devkit test does not run"));
+            common::skip(
+                common::Need::Python,
+                &format!("no python ({e}); the devkit test does not run"),
+            );
             false
         }
     }

@@ -25,7 +25,10 @@ fn json_with(venv: &Path, args: &[&str]) -> serde_json::Value {
 #[test]
 fn committed_models_are_what_make_models_writes() {
     if !python_has("onnx") {
-        common::skip("the onnx Python package is not installed (scripts/test installs it)");
+        common::skip(
+            common::Need::Onnx,
+            "the onnx Python package is not installed (scripts/test installs it)",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -155,6 +158,12 @@ fn each_wrong_model_fails_before_the_first_scan() {
 /// as (v - mean) / std * mask in float32, onnxruntime's InferenceSession.run, the argmax over
 /// logits 1..19 (K = C + 1) or 0..18 (K = C, class k + 1), direct back-projection (point-wise
 /// models: per point), and the classes written as raw ids through learning_map_inv.
+///
+/// Run twice: with numpy's own float32 arctan2 and arcsin (the reference as it runs on this CPU;
+/// not correctly rounded, see tests/convert.rs) and with the correctly rounded ones (float64,
+/// rounded once). `explained` marks the points whose class may differ between the two: those the
+/// rounding moves to another pixel, and those whose pixel lies within the model's receptive field
+/// (3 × 3: one pixel) of a pixel whose contents the rounding changes.
 const REFERENCE: &str = r#"
 import json, sys
 import numpy as np
@@ -163,15 +172,18 @@ scan_path, model_path, mode, inv = sys.argv[1], sys.argv[2], sys.argv[3], json.l
 scan = np.fromfile(scan_path, dtype=np.float32).reshape(-1, 4)
 points, remissions = scan[:, 0:3], scan[:, 3]
 sess = ort.InferenceSession(model_path, providers=["CPUExecutionProvider"])
-if mode == "points":
-    logits = sess.run(None, {sess.get_inputs()[0].name: scan})[0]
-    cls = np.argmax(logits, axis=1) + 1
-else:
-    H, W, fov_up, fov_down = 64, 2048, 3.0 / 180.0 * np.pi, -25.0 / 180.0 * np.pi
+H, W = 64, 2048
+depth = np.linalg.norm(points, 2, axis=1)
+angles = {
+    "numpy": (np.arctan2(points[:, 1], points[:, 0]), np.arcsin(points[:, 2] / depth)),
+    "rounded": (np.arctan2(points[:, 1].astype(np.float64), points[:, 0].astype(np.float64)).astype(np.float32),
+                np.arcsin((points[:, 2] / depth).astype(np.float64)).astype(np.float32)),
+}
+def project(atan, asin):
+    fov_up, fov_down = 3.0 / 180.0 * np.pi, -25.0 / 180.0 * np.pi
     fov = abs(fov_down) + abs(fov_up)
-    depth = np.linalg.norm(points, 2, axis=1)
-    yaw = -np.arctan2(points[:, 1], points[:, 0])
-    pitch = np.arcsin(points[:, 2] / depth)
+    yaw = -atan
+    pitch = asin
     proj_x = 0.5 * (yaw / np.pi + 1.0) * W
     proj_y = (1.0 - (pitch + abs(fov_down)) / fov) * H
     proj_x = np.maximum(0, np.minimum(W - 1, np.floor(proj_x))).astype(np.int32)
@@ -186,6 +198,12 @@ else:
     proj_xyz[proj_y[order], proj_x[order]] = points[order]
     proj_rem[proj_y[order], proj_x[order]] = remissions[order]
     proj_idx[proj_y[order], proj_x[order]] = indices[order]
+    return proj_y, proj_x, proj_range, proj_xyz, proj_rem, proj_idx
+def classes(proj):
+    if mode == "points":
+        logits = sess.run(None, {sess.get_inputs()[0].name: scan})[0]
+        return np.argmax(logits, axis=1) + 1
+    proj_y, proj_x, proj_range, proj_xyz, proj_rem, proj_idx = proj
     mask = (proj_idx >= 0).astype(np.float32)
     img = np.concatenate([proj_range[None], np.transpose(proj_xyz, (2, 0, 1)), proj_rem[None]])
     mean = np.array([12.12, 10.88, 0.23, -1.04, 0.21], dtype=np.float32)
@@ -196,9 +214,22 @@ else:
         feeds["mask"] = mask[None]
     logits = sess.run(None, feeds)[0][0]
     pixel = np.argmax(logits[1:], axis=0) + 1
-    cls = pixel[proj_y, proj_x]
-raw = np.array(inv, dtype=np.uint32)[cls]
-print(json.dumps({"raw": raw.tolist()}))
+    return pixel[proj_y, proj_x]
+pa, pb = project(*angles["numpy"]), project(*angles["rounded"])
+ca, cb = classes(pa), classes(pb)
+moved = (pa[0] != pb[0]) | (pa[1] != pb[1])
+changed = pa[5] != pb[5]
+near = np.zeros((H, W), dtype=bool)
+for dy in (-1, 0, 1):
+    for dx in (-1, 0, 1):
+        near |= np.roll(np.roll(changed, dy, axis=0), dx, axis=1)
+explained = moved | (near[pa[0], pa[1]] & (mode != "points"))
+lut = np.array(inv, dtype=np.uint32)
+print(json.dumps({"numpy": lut[ca].tolist(), "rounded": lut[cb].tolist(),
+    "explained": np.flatnonzero(explained).tolist(),
+    "arctan2_rounded_differently": int(np.sum(angles["numpy"][0] != angles["rounded"][0])),
+    "arcsin_rounded_differently": int(np.sum(angles["numpy"][1] != angles["rounded"][1])),
+    "moved": int(np.sum(moved))}))
 "#;
 
 #[test]
@@ -237,31 +268,76 @@ fn real_scan_model_runs_equal_python_onnxruntime_point_for_point() {
             .chunks_exact(4)
             .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
             .collect();
-        let py = Command::new(common::python())
-            .args(["-c", REFERENCE, common::s(&bin), common::s(&m), mode, &inv])
-            .output()
-            .unwrap();
-        assert!(
-            py.status.success(),
-            "{}",
-            String::from_utf8_lossy(&py.stderr)
-        );
-        let want: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
-        let want: Vec<u32> = want["raw"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_u64().unwrap() as u32)
-            .collect();
         assert_eq!(got.len(), 123389);
-        let differ: Vec<usize> = (0..got.len()).filter(|&i| got[i] != want[i]).collect();
-        assert!(
-            differ.is_empty(),
-            "{name}: {} of {} points differ, first {:?}",
-            differ.len(),
-            got.len(),
-            &differ[..differ.len().min(5)]
-        );
+        for (path, disable) in NUMPY_PATHS {
+            let py = Command::new(common::python())
+                .args(["-c", REFERENCE, common::s(&bin), common::s(&m), mode, &inv])
+                .env("NPY_DISABLE_CPU_FEATURES", disable)
+                .output()
+                .unwrap();
+            assert!(
+                py.status.success(),
+                "{}",
+                String::from_utf8_lossy(&py.stderr)
+            );
+            let want: serde_json::Value = serde_json::from_slice(&py.stdout).unwrap();
+            let raw = |k: &str| -> Vec<u32> {
+                want[k]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_u64().unwrap() as u32)
+                    .collect()
+            };
+            let (numpy, rounded) = (raw("numpy"), raw("rounded"));
+            let explained: std::collections::HashSet<usize> = want["explained"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_u64().unwrap() as usize)
+                .collect();
+            // the correctly rounded reference: every point
+            let differ: Vec<usize> = (0..got.len()).filter(|&i| got[i] != rounded[i]).collect();
+            assert!(
+                differ.is_empty(),
+                "{name} ({path}): {} of {} points differ from the correctly rounded reference, first {:?}",
+                differ.len(),
+                got.len(),
+                &differ[..differ.len().min(5)]
+            );
+            // the reference as numpy runs it here: every point the rounding cannot reach
+            let differ: Vec<usize> = (0..got.len()).filter(|&i| got[i] != numpy[i]).collect();
+            let unexplained: Vec<usize> = differ
+                .iter()
+                .copied()
+                .filter(|i| !explained.contains(i))
+                .collect();
+            assert!(
+                unexplained.is_empty(),
+                "{name} ({path}): {} points differ from numpy's run away from its rounding, first {:?}",
+                unexplained.len(),
+                &unexplained[..unexplained.len().min(5)]
+            );
+            if mode == "points" {
+                assert!(
+                    differ.is_empty(),
+                    "{name}: a point-wise model has no angles"
+                );
+            }
+            if mode == "points" {
+                continue;
+            }
+            common::note(&format!(
+                "{name} ({path}): numpy's float32 arctan2 rounds {} of 123389 points differently and \
+                 arcsin {}; {} points move pixel and {} predictions differ from numpy's run \
+                 (all within the 3 x 3 receptive field of a moved point); 0 differ from the \
+                 correctly rounded reference",
+                want["arctan2_rounded_differently"],
+                want["arcsin_rounded_differently"],
+                want["moved"],
+                differ.len()
+            ));
+        }
         // the classes predicted are not all one
         let mut distinct = got.clone();
         distinct.sort();
@@ -269,6 +345,13 @@ fn real_scan_model_runs_equal_python_onnxruntime_point_for_point() {
         assert!(distinct.len() > 3, "{name}: {distinct:?}");
     }
 }
+
+/// numpy's kernels the model test compares with: as dispatched, and with AVX-512 off (the
+/// path of every CPU without AVX-512; see tests/convert.rs).
+const NUMPY_PATHS: [(&str, &str); 2] = [
+    ("as dispatched", ""),
+    ("AVX-512 off", "X86_V4 AVX512_ICL AVX512_SPR"),
+];
 
 fn same_report(a: &serde_json::Value, b: &serde_json::Value) {
     for key in [

@@ -75,9 +75,10 @@ print(json.dumps({
 }))
 "#;
 
-fn close(got: &serde_json::Value, want: &serde_json::Value, what: &str) {
+/// The same number to the last bit (numpy's means are added in numpy's order: src/eval/numpy_sum.rs).
+fn exact(got: &serde_json::Value, want: &serde_json::Value, what: &str) {
     match (got.as_f64(), want.as_f64()) {
-        (Some(g), Some(w)) => assert!((g - w).abs() <= 1e-9, "{what}: {g} vs reference {w}"),
+        (Some(g), Some(w)) => assert_eq!(g.to_bits(), w.to_bits(), "{what}: {g} vs reference {w}"),
         _ => assert_eq!(got, want, "{what}"),
     }
 }
@@ -123,7 +124,10 @@ fn kitti_predictions(root: &Path, out: &Path) -> std::path::PathBuf {
 fn real_scan_predictions_equal_semantic_kitti_api_and_mmdet3d() {
     let root = shared_or_skip!("semantickitti");
     if !has_numpy() {
-        common::skip("numpy is not installed for the reference scoring (scripts/test installs it)");
+        common::skip(
+            common::Need::Numpy,
+            "numpy is not installed for the reference scoring (scripts/test installs it)",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -150,14 +154,14 @@ fn real_scan_predictions_equal_semantic_kitti_api_and_mmdet3d() {
     assert_eq!(got["points"], 123389);
     assert_eq!(got["confusion"], want["confusion"], "pred x gt counts");
     for c in 0..19 {
-        close(
+        exact(
             &got["iou"][c],
             &want["iou"][c],
             &format!("IoU of class {}", c + 1),
         );
     }
-    close(&got["miou"], &want["miou"], "mIoU");
-    close(&got["accuracy"], &want["accuracy"], "accuracy");
+    exact(&got["miou"], &want["miou"], "mIoU");
+    exact(&got["accuracy"], &want["accuracy"], "accuracy");
     let mm = common::json(&[
         "eval",
         r,
@@ -170,15 +174,15 @@ fn real_scan_predictions_equal_semantic_kitti_api_and_mmdet3d() {
         "--json",
     ]);
     for c in 0..19 {
-        close(
+        exact(
             &mm["iou"][c],
             &want["mm_iou"][c],
             &format!("mmdet3d IoU of class {c}"),
         );
     }
-    close(&mm["miou"], &want["mm_miou"], "mmdet3d mIoU");
-    close(&mm["accuracy"], &want["mm_acc"], "mmdet3d acc");
-    close(
+    exact(&mm["miou"], &want["mm_miou"], "mmdet3d mIoU");
+    exact(&mm["accuracy"], &want["mm_acc"], "mmdet3d acc");
+    exact(
         &mm["class_accuracy"],
         &want["mm_acc_cls"],
         "mmdet3d acc_cls",
@@ -233,6 +237,7 @@ print(json.dumps({"source": source, "iou": [None if np.isnan(v) else float(v) fo
 fn synthetic_nuscenes_predictions_equal_the_devkit() {
     if !has_numpy() {
         common::skip(
+            common::Need::Numpy,
             "numpy is not installed for the devkit's ConfusionMatrix (scripts/test installs it)",
         );
         return;
@@ -269,7 +274,7 @@ fn synthetic_nuscenes_predictions_equal_the_devkit() {
         ],
     );
     if want["source"] == "port" {
-        common::skip("nuscenes-devkit is not importable: compared with the numpy port of its ConfusionMatrix");
+        common::skip(common::Need::Devkit, "nuscenes-devkit is not importable: compared with the numpy port of its ConfusionMatrix");
     }
     let got = common::json(&[
         "eval",
@@ -284,14 +289,14 @@ fn synthetic_nuscenes_predictions_equal_the_devkit() {
     assert_eq!(got["scans"], 6);
     assert_eq!(got["confusion"], want["confusion"]);
     for c in 0..16 {
-        close(
+        exact(
             &got["iou"][c],
             &want["iou"][c],
             &format!("IoU of class {}", c + 1),
         );
     }
-    close(&got["miou"], &want["miou"], "mIoU");
-    close(&got["fw_iou"], &want["fw_iou"], "fw IoU");
+    exact(&got["miou"], &want["miou"], "mIoU");
+    exact(&got["fw_iou"], &want["fw_iou"], "fw IoU");
 }
 
 #[test]

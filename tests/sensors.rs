@@ -401,7 +401,10 @@ fn info_memory_does_not_grow_with_the_number_of_scans() {
     let large = common::synth(Kind::SemanticKitti, 10, 200, Some(8), 4);
     let rss = |d: &Path| peak_rss_kib(&["info", s(d), "--json", "--jobs", "2"]);
     let (Some(a), Some(b)) = (rss(small.path()), rss(large.path())) else {
-        common::skip("no python3 to measure the peak RSS of info with");
+        common::skip(
+            common::Need::Python,
+            "no python3 to measure the peak RSS of info with",
+        );
         return;
     };
     // the bound: 16 MiB, far below the 130 MB of a histogram per scan, and above what the

@@ -68,7 +68,10 @@ fn a_slurm_job_array_converts_shards_that_merge_into_the_unsharded_cache() {
     match start.status.code() {
         Some(0) => {}
         Some(3) => {
-            common::skip(&format!("no local Slurm here: {}", err.trim()));
+            common::skip(
+                common::Need::Slurm,
+                &format!("no local Slurm here: {}", err.trim()),
+            );
             return;
         }
         c => panic!("local-cluster start failed ({c:?}): {err}"),

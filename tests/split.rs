@@ -363,7 +363,10 @@ fn mmdet3d_pickles_load_in_python() {
         .output()
         .is_err()
     {
-        common::skip("python3 is absent; the pickles are not loaded");
+        common::skip(
+            common::Need::Python,
+            "python3 is absent; the pickles are not loaded",
+        );
         return;
     }
     let script = r#"

@@ -219,7 +219,10 @@ fn real_scan_beam_groups_are_the_projection_rows_in_eights_and_heatmaps_sum_to_t
                 "uint32 (20, 64, 2048) 123389"
             )
         }
-        _ => common::skip("numpy is not available to open heatmaps.npy"),
+        _ => common::skip(
+            common::Need::Numpy,
+            "numpy is not available to open heatmaps.npy",
+        ),
     }
 }
 

@@ -369,7 +369,12 @@ mod tests {
             }
         }
         if all.len() < 3 {
-            eprintln!("SKIP: this CPU lacks some of AVX-512F and AVX2; {all:?} tested");
+            // the real stderr, which libtest does not capture, so that scripts/test counts it
+            use std::io::Write;
+            let _ = writeln!(
+                std::io::stderr(),
+                "SKIP [cpu]: this CPU lacks some of AVX-512F and AVX2; {all:?} tested"
+            );
         }
         assert_eq!(with_baseline(Simd::detect), Simd::Baseline);
         all

@@ -12,7 +12,11 @@
 //!   0..C−1 plus ignore = C (its own column: a prediction of ignore is a miss), points of ignore
 //!   GT dropped; IoU = tp / (gt + pred − tp), NaN for ignore and absent classes, mIoU = nanmean;
 //!   accuracy = trace / total; class accuracy = nanmean(tp / gt count).
+//!
+//! Every mean and nansum adds in numpy's pairwise order ([`super::numpy_sum`]), as all three
+//! references compute them with numpy.
 
+use super::numpy_sum::{mean, nanmean, nansum};
 use serde::Serialize;
 
 /// A benchmark's scoring rules.
@@ -104,16 +108,6 @@ fn finite(v: f64) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
-/// numpy's `nanmean` (NaN when every value is NaN).
-fn nanmean(v: &[f64]) -> f64 {
-    let kept: Vec<f64> = v.iter().copied().filter(|x| !x.is_nan()).collect();
-    if kept.is_empty() {
-        f64::NAN
-    } else {
-        kept.iter().sum::<f64>() / kept.len() as f64
-    }
-}
-
 impl Confusion {
     /// Scores under `protocol`.
     pub fn score(&self, protocol: Protocol) -> Scores {
@@ -141,7 +135,7 @@ impl Confusion {
             .map(|c| tp[c] as f64 / ((tp[c] + fp[c] + fn_[c]) as f64 + 1e-15))
             .collect();
         let include = &iou[1..];
-        let miou = include.iter().sum::<f64>() / include.len() as f64;
+        let miou = mean(include);
         let total_tp: u64 = tp.iter().sum();
         let total = (tp[1..].iter().sum::<u64>() + fp[1..].iter().sum::<u64>()) as f64 + 1e-15;
         let points = (1..n)
@@ -176,11 +170,8 @@ impl Confusion {
             })
             .collect();
         let total: u64 = gt.iter().sum();
-        let fw: f64 = (0..n)
-            .map(|c| gt[c] as f64 * iou[c])
-            .filter(|v| !v.is_nan())
-            .sum::<f64>()
-            / total as f64;
+        let weighted: Vec<f64> = (0..n).map(|c| gt[c] as f64 * iou[c]).collect();
+        let fw = nansum(&weighted) / total as f64;
         Scores {
             iou: iou[1..].iter().map(|&v| finite(v)).collect(),
             miou: finite(nanmean(&iou)),

@@ -14,36 +14,108 @@ pub fn shared(rel: &str) -> Option<PathBuf> {
     if p.exists() {
         Some(p)
     } else {
-        skip(&format!(
-            "{} is absent (real sample data not available here)",
-            p.display()
-        ));
+        skip(
+            Need::Data,
+            &format!(
+                "{} is absent (real sample data not available here)",
+                p.display()
+            ),
+        );
         None
     }
 }
 
-/// Says why a test skips, on the real stderr: libtest captures `eprintln!` of passing tests, but
-/// not writes to the stderr handle, so the message shows in CI logs.
-pub fn skip(why: &str) {
+/// What a check needs that a machine may lack. `LASERMIX_REQUIRE` (comma-separated names, or
+/// `all`) lists those that must be there: a check that would skip for one of them fails instead
+/// (`.ci/run` requires them all).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Need {
+    /// the real sample files in `../shared/data`
+    Data,
+    /// python3 itself
+    Python,
+    /// numpy in the tests' Python
+    Numpy,
+    /// the onnxruntime Python package (its libonnxruntime.so)
+    Onnxruntime,
+    /// the onnx Python package (scripts/make-models)
+    Onnx,
+    /// the nuScenes devkit
+    Devkit,
+    /// semantic-kitti-api (PyPI `semantic-kitti-api`, its `auxiliary` package)
+    SemanticKittiApi,
+    /// mmdet3d's files (PyPI `mmdet3d`, installed without its dependencies)
+    Mmdet3d,
+    /// a local Slurm (scripts/slurm/local-cluster installs it with apt-get)
+    Slurm,
+}
+
+impl Need {
+    pub fn name(self) -> &'static str {
+        match self {
+            Need::Data => "data",
+            Need::Python => "python",
+            Need::Numpy => "numpy",
+            Need::Onnxruntime => "onnxruntime",
+            Need::Onnx => "onnx",
+            Need::Devkit => "devkit",
+            Need::SemanticKittiApi => "semantic-kitti-api",
+            Need::Mmdet3d => "mmdet3d",
+            Need::Slurm => "slurm",
+        }
+    }
+    /// Whether `LASERMIX_REQUIRE` names this need (or `all`).
+    pub fn required(self) -> bool {
+        std::env::var("LASERMIX_REQUIRE").is_ok_and(|v| {
+            v.split(',')
+                .map(str::trim)
+                .any(|w| w == "all" || w == self.name())
+        })
+    }
+}
+
+/// Says why a test skips, as `SKIP [need]: why`, on the real stderr: libtest captures `eprintln!`
+/// of passing tests, but not writes to the stderr handle, so the message shows in CI logs (and
+/// scripts/test counts them by need). Where `LASERMIX_REQUIRE` names the need, the test fails.
+pub fn skip(need: Need, why: &str) {
     use std::io::Write;
-    let _ = writeln!(std::io::stderr(), "SKIP: {why}");
+    let line = format!("SKIP [{}]: {why}", need.name());
+    if need.required() {
+        panic!(
+            "{line} -- but LASERMIX_REQUIRE={} requires it",
+            std::env::var("LASERMIX_REQUIRE").unwrap_or_default()
+        );
+    }
+    let _ = writeln!(std::io::stderr(), "{line}");
+}
+
+/// A measured fact a test reports (counts the reader should see in CI logs), on the real stderr.
+pub fn note(what: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "NOTE: {what}");
 }
 
 /// Whether the tests' Python (see [`python`]) imports numpy.
 pub fn has_numpy() -> bool {
+    python_imports("numpy")
+}
+
+/// Whether the tests' Python (see [`python`]) imports `module`.
+pub fn python_imports(module: &str) -> bool {
     std::process::Command::new(python())
-        .args(["-c", "import numpy"])
+        .args(["-c", &format!("import {module}")])
         .output()
         .is_ok_and(|o| o.status.success())
 }
 
-/// [`has_numpy`], and where it is false a `SKIP:` line saying what does not run.
+/// [`has_numpy`], and where it is false a `SKIP [numpy]` line saying what does not run.
 pub fn numpy_or_skip(what_does_not_run: &str) -> bool {
     let ok = has_numpy();
     if !ok {
-        skip(&format!(
-            "python3 with numpy is absent; {what_does_not_run}"
-        ));
+        skip(
+            Need::Numpy,
+            &format!("python3 with numpy is absent; {what_does_not_run}"),
+        );
     }
     ok
 }

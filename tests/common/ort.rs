@@ -6,17 +6,17 @@ use std::path::{Path, PathBuf};
 
 /// Whether `common::python()` imports `module`.
 pub fn python_has(module: &str) -> bool {
-    std::process::Command::new(super::python())
-        .args(["-c", &format!("import {module}")])
-        .output()
-        .is_ok_and(|o| o.status.success())
+    super::python_imports(module)
 }
 
 /// The virtual environment that has onnxruntime (empty: python3 on the PATH has it), or None
 /// after printing SKIP.
 pub fn venv() -> Option<PathBuf> {
     if !python_has("onnxruntime") {
-        super::skip("the onnxruntime Python package is not installed (scripts/test installs it)");
+        super::skip(
+            super::Need::Onnxruntime,
+            "the onnxruntime Python package is not installed (scripts/test installs it)",
+        );
         return None;
     }
     let py = super::python();

@@ -12,9 +12,14 @@
 //! [`lock`] is `convert`'s; [`lock_as`] takes the same locks for another command ([`Writers`]
 //! names it in the messages).
 //!
-//! The holder of an exclusive lock writes `pid P@HOST since TIME` into its lock file after locking
-//! (and empties it when it ends), so that a refused writer can name it. Lock files stay in place:
-//! deleting a lock file would let two writers lock two different files.
+//! Every command that writes a folder takes the same lock files, whatever the command (convert,
+//! mix, split, synth, stats, eval, merge), before its first deletion or write in the folder, and
+//! holds them to its last: two commands into one folder exclude each other as two runs of one do.
+//!
+//! The holder of an exclusive lock writes `lasermix COMMAND: pid P@HOST since TIME` into its lock
+//! file after locking (and empties it when it ends), so that a refused writer can name it and its
+//! command. Lock files stay in place: deleting a lock file would let two writers lock two
+//! different files.
 
 use crate::error::{Error, Result};
 use std::fs::File;
@@ -81,6 +86,27 @@ pub const EVAL: Writers = Writers {
     harm: "would replace each other's records",
 };
 
+/// `synth`'s writer of an output folder.
+pub const SYNTH: Writers = Writers {
+    command: "synth",
+    folder: "output folder",
+    harm: "would overwrite each other's scans",
+};
+
+/// `split`'s writer of an output folder.
+pub const SPLIT: Writers = Writers {
+    command: "split",
+    folder: "output folder",
+    harm: "would mix the lists of two splits",
+};
+
+/// `merge`'s writer of a folder of shard outputs (exclusive: no shard runs while it merges).
+pub const MERGE: Writers = Writers {
+    command: "merge",
+    folder: "folder",
+    harm: "would join outputs that are still being written",
+};
+
 /// `eval --write-predictions`' writers of a prediction folder.
 pub const PREDICTIONS: Writers = Writers {
     command: "eval --write-predictions",
@@ -136,17 +162,28 @@ fn try_lock(f: &File, path: &Path, shared: bool) -> Result<bool> {
     }
 }
 
-/// What a lock file says of its holder.
-fn holder(path: &Path) -> String {
+/// What a lock file says of its holder: its command (None where it has not written its name, or
+/// wrote none) and the rest (`pid P@HOST since TIME`).
+fn holder_of(path: &Path) -> (Option<String>, String) {
     let mut s = String::new();
     if let Ok(f) = File::open(path) {
         let _ = f.take(512).read_to_string(&mut s);
     }
-    let s = s.trim();
+    let s = crate::paths::printable(s.trim(), false).into_owned();
     if s.is_empty() {
-        "a process that has not written its name yet".into()
-    } else {
-        crate::paths::printable(s, false).into_owned()
+        return (None, "a process that has not written its name yet".into());
+    }
+    match s.strip_prefix("lasermix ").and_then(|r| r.split_once(": ")) {
+        Some((command, rest)) => (Some(command.to_string()), rest.to_string()),
+        None => (None, s),
+    }
+}
+
+/// What a lock file says of its holder, for a shard list: `lasermix COMMAND, pid …`.
+fn holder(path: &Path) -> String {
+    match holder_of(path) {
+        (Some(c), rest) => format!("lasermix {c}, {rest}"),
+        (None, rest) => rest,
     }
 }
 
@@ -185,10 +222,13 @@ fn refuse(cache: &Path, w: &Writers, what: String) -> Error {
     )
 }
 
-fn name_self(f: &mut File, path: &Path) -> Result<()> {
+fn name_self(f: &mut File, path: &Path, command: &str) -> Result<()> {
     let host = hostname();
     let since = utc_now();
-    let line = format!("pid {}@{host} since {since}\n", std::process::id());
+    let line = format!(
+        "lasermix {command}: pid {}@{host} since {since}\n",
+        std::process::id()
+    );
     (|| {
         f.set_len(0)?;
         f.rewind()?;
@@ -213,14 +253,14 @@ pub fn lock_as(cache: &Path, shard: Option<(usize, usize)>, w: &Writers) -> Resu
             if !try_lock(&main, &main_path, false)? {
                 let shards = live_shards(cache, None);
                 if shards.is_empty() {
+                    let (command, who) = holder_of(&main_path);
                     return Err(refuse(
                         cache,
                         w,
                         format!(
-                            "another lasermix {} is writing to this {}: {} (lock {})",
-                            w.command,
+                            "another lasermix {} is writing to this {}: {who} (lock {})",
+                            command.as_deref().unwrap_or("run"),
                             w.folder,
-                            holder(&main_path),
                             main_path.display()
                         ),
                     ));
@@ -233,15 +273,14 @@ pub fn lock_as(cache: &Path, shard: Option<(usize, usize)>, w: &Writers) -> Resu
                     cache,
                     w,
                     format!(
-                        "sharded lasermix {} runs are writing to this {} ({})",
-                        w.command,
+                        "sharded lasermix runs are writing to this {} ({})",
                         w.folder,
                         list.join("; ")
                     ),
                 ));
             }
             let mut own = main;
-            name_self(&mut own, &main_path)?;
+            name_self(&mut own, &main_path, w.command)?;
             Ok(CacheLock {
                 files: Vec::new(),
                 own: Some(own),
@@ -249,14 +288,14 @@ pub fn lock_as(cache: &Path, shard: Option<(usize, usize)>, w: &Writers) -> Resu
         }
         Some((i, n)) => {
             if !try_lock(&main, &main_path, true)? {
+                let (command, who) = holder_of(&main_path);
                 return Err(refuse(
                     cache,
                     w,
                     format!(
-                        "an unsharded lasermix {} is writing to this {}: {} (lock {})",
-                        w.command,
+                        "another lasermix {} (unsharded) is writing to this {}: {who} (lock {})",
+                        command.as_deref().unwrap_or("run"),
                         w.folder,
-                        holder(&main_path),
                         main_path.display()
                     ),
                 ));
@@ -268,9 +307,8 @@ pub fn lock_as(cache: &Path, shard: Option<(usize, usize)>, w: &Writers) -> Resu
                     cache,
                     w,
                     format!(
-                        "shard {i}/{n} is already being written into this {} by lasermix {}: {} (lock {})",
+                        "shard {i}/{n} is already being written into this {}: {} (lock {})",
                         w.folder,
-                        w.command,
                         holder(&shard_path),
                         shard_path.display()
                     ),
@@ -292,12 +330,66 @@ pub fn lock_as(cache: &Path, shard: Option<(usize, usize)>, w: &Writers) -> Resu
                     ),
                 ));
             }
-            name_self(&mut own, &shard_path)?;
+            name_self(&mut own, &shard_path, w.command)?;
             Ok(CacheLock {
                 files: vec![main],
                 own: Some(own),
             })
         }
+    }
+}
+
+/// Whether another writer holds `dir`'s locks now, told without creating or writing anything:
+/// the refusal [`lock_as`] would give, or None. A command whose checks refuse a folder before it
+/// locks it asks this first, so that a folder that is busy is refused naming its writer rather than
+/// for what that writer is in the middle of writing.
+pub fn busy(dir: &Path, w: &Writers) -> Option<Error> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let main_path = dir.join(LOCK_FILE);
+    let main = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(&main_path)
+        .ok()?;
+    // a held exclusive lock refuses a shared one; shards hold it shared, and their own exclusively
+    if let Ok(false) = try_lock(&main, &main_path, true) {
+        let (command, who) = holder_of(&main_path);
+        return Some(refuse(
+            dir,
+            w,
+            format!(
+                "another lasermix {} is writing to this {}: {who} (lock {})",
+                command.as_deref().unwrap_or("run"),
+                w.folder,
+                main_path.display()
+            ),
+        ));
+    }
+    drop(main);
+    let shards = live_shards(dir, None);
+    if shards.is_empty() {
+        return None;
+    }
+    let list: Vec<String> = shards
+        .iter()
+        .map(|(i, n, h)| format!("shard {i}/{n}: {h}"))
+        .collect();
+    Some(refuse(
+        dir,
+        w,
+        format!(
+            "sharded lasermix runs are writing to this {} ({})",
+            w.folder,
+            list.join("; ")
+        ),
+    ))
+}
+
+/// `result`, unless `dir` is busy ([`busy`]): then the refusal naming its writer.
+pub fn unless_busy<T>(dir: &Path, w: &Writers, result: Result<T>) -> Result<T> {
+    match result {
+        Err(e) => Err(busy(dir, w).unwrap_or(e)),
+        ok => ok,
     }
 }
 
@@ -357,6 +449,10 @@ mod tests {
         let a = lock(c, None).unwrap();
         let e = lock(c, None).err().unwrap().to_string();
         assert!(e.contains(&format!("pid {}@", std::process::id())), "{e}");
+        assert!(e.contains("another lasermix convert is writing"), "{e}");
+        // another command into the same folder is refused, naming the holder's command
+        let e = lock_as(c, None, &MIX).err().unwrap().to_string();
+        assert!(e.contains("another lasermix convert is writing"), "{e}");
         assert!(lock(c, Some((0, 2))).is_err());
         drop(a);
         assert_eq!(std::fs::read(c.join(LOCK_FILE)).unwrap(), b"");
@@ -368,7 +464,8 @@ mod tests {
         assert!(e.contains("another count"), "{e}");
         let e = lock(c, None).err().unwrap().to_string();
         assert!(
-            e.contains("shard 0/2: pid") && e.contains("shard 1/2: pid"),
+            e.contains("shard 0/2: lasermix convert, pid")
+                && e.contains("shard 1/2: lasermix convert, pid"),
             "{e}"
         );
         drop((s0, s1));

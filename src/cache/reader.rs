@@ -19,8 +19,16 @@ pub struct Cache {
 
 impl Cache {
     /// Opens the cache at `root` by its `manifest.json`.
+    /// Opens the cache at `root`. Its manifest is lasermix's file but untrusted input: a range
+    /// image over the limits ([`crate::limits`], the default budget of one scan) is refused here,
+    /// before any reader sizes anything by it.
     pub fn open(root: &Path) -> Result<Cache> {
-        let manifest = read_manifest(&root.join("manifest.json"))?;
+        let path = root.join("manifest.json");
+        let manifest = read_manifest(&path)?;
+        if let Some(r) = &manifest.params.range {
+            crate::limits::check_range(r.height, r.width, crate::limits::DEFAULT_SCAN_BYTES)
+                .map_err(|e| Error::invalid(&path, format!("params.range: {e}")))?;
+        }
         let by_id = manifest
             .scans
             .iter()

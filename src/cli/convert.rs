@@ -167,12 +167,35 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     if let Some(s) = a.shard {
         indices = super::select::deal(&p, &ds, indices, s);
     }
-    // everything is checked: only now is the cache created (a refused run leaves no folder)
-    lasermix::outputs::ready_cache(&a.out, a.overwrite)?;
-    // one writer per cache (or per shard), held to the end of the run
-    let _lock = lasermix::cache::lock::lock(&a.out, shard)?;
+    // everything is checked: only now is the cache created (a refused run leaves no folder) and
+    // locked, one writer per cache (or per shard), from before the first deletion to the end
+    let _lock = lasermix::outputs::lock_out(&a.out, a.shard, &lasermix::cache::lock::CONVERT)?;
+    // another writer may have written between the check and the lock
+    guard(&a, &spec, ds.kind)?;
     let manifest_path = lasermix::cache::manifest::manifest_path(&a.out, shard);
     let own = |p: &std::path::Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
+    let mine = a.shard.map(|_| {
+        let dirs: Vec<String> = indices
+            .iter()
+            .map(|&i| lasermix::paths::scan_dir(ds.kind, &ds.scans[i].id))
+            .collect();
+        let previews: Vec<String> = indices
+            .iter()
+            .flat_map(|&i| lasermix::cache::writer::preview_names(ds.kind, &ds.scans[i]))
+            .collect();
+        (own(&manifest_path).unwrap_or_default(), dirs, previews)
+    });
+    lasermix::outputs::ready_cache(
+        &a.out,
+        a.overwrite,
+        mine.as_ref().map(
+            |(manifest, scan_dirs, previews)| lasermix::outputs::ShardFiles {
+                manifest,
+                scan_dirs,
+                previews,
+            },
+        ),
+    )?;
     lasermix::cache::writer::clean_stale(
         &a.out,
         &own(&manifest_path).into_iter().collect::<Vec<_>>(),
@@ -251,8 +274,14 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
 
 /// The output guard: the cache is outside the dataset, and holds no cache of other parameters
 /// (unless `--overwrite`); a cache of the same parameters is resumed.
+/// A cache another writer holds is refused naming it (`cache::lock::busy`).
 fn guard(a: &ConvertArgs, spec: &ConvertSpec, kind: lasermix::dataset::Kind) -> anyhow::Result<()> {
     lasermix::outputs::check_disjoint(&a.out, &[&a.dataset.root])?;
     let fp = lasermix::cache::manifest::fingerprint(&spec.params(kind));
-    Ok(lasermix::outputs::check_cache(&a.out, &fp, a.overwrite)?)
+    let checked = lasermix::outputs::check_cache(&a.out, &fp, a.overwrite);
+    Ok(lasermix::cache::lock::unless_busy(
+        &a.out,
+        &lasermix::cache::lock::CONVERT,
+        checked,
+    )?)
 }

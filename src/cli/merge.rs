@@ -39,7 +39,7 @@ const KINDS: &[(Holds, &str, &str)] = &[
     (Holds::Eval, "eval", "json"),
 ];
 
-fn detect(dir: &Path) -> anyhow::Result<Holds> {
+fn detect(dir: &Path) -> lasermix::error::Result<Holds> {
     let names: Vec<String> = std::fs::read_dir(dir)
         .map_err(|e| lasermix::error::Error::io(dir, e))?
         .filter_map(|e| e.ok())
@@ -59,11 +59,13 @@ fn detect(dir: &Path) -> anyhow::Result<Holds> {
         .iter()
         .map(|(_, stem, ext)| format!("{stem}.shard-I-of-N.{ext}"))
         .collect();
-    anyhow::bail!(
-        "{}: no shard outputs to merge (looked for {})",
-        dir.display(),
-        looked.join(", ")
-    )
+    Err(lasermix::error::Error::invalid(
+        dir,
+        format!(
+            "no shard outputs to merge (looked for {})",
+            looked.join(", ")
+        ),
+    ))
 }
 
 pub fn run(a: MergeArgs) -> anyhow::Result<Outcome> {
@@ -71,7 +73,12 @@ pub fn run(a: MergeArgs) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: false,
     };
-    match detect(&a.dir)? {
+    // a folder another writer holds (a shard still running, another merge) is refused naming it;
+    // the merge then holds the folder exclusively from its first write to its last
+    let holds =
+        lasermix::cache::lock::unless_busy(&a.dir, &lasermix::cache::lock::MERGE, detect(&a.dir))?;
+    let _lock = lasermix::cache::lock::lock_as(&a.dir, None, &lasermix::cache::lock::MERGE)?;
+    match holds {
         Holds::Cache => merge_cache(&p, &a.dir),
         Holds::Mix => merge_mix(&p, &a.dir),
         Holds::Stats => merge_stats(&p, &a.dir),

@@ -177,7 +177,14 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
             files::list_bytes(&ds, idx, a.format.into())?;
         }
     }
-    lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::SPLIT)?;
+    // one writer per folder, from before the first deletion to the last list
+    let _lock = lasermix::outputs::ready_locked(
+        &a.out,
+        a.overwrite,
+        &lasermix::outputs::SPLIT,
+        None,
+        &lasermix::cache::lock::SPLIT,
+    )?;
     let blocks = (track == Track::Sequential).then_some(blocks);
     let json = files::write(
         &ds,

@@ -66,7 +66,14 @@ pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
         (_, Some(_)) => anyhow::bail!("--sensor applies to --dataset mcap only"),
         (_, None) => None,
     };
-    lasermix::outputs::prepare(&a.out, a.overwrite, &lasermix::outputs::SYNTH)?;
+    // one writer per folder, from before the first deletion to the last file
+    let _lock = lasermix::outputs::ready_locked(
+        &a.out,
+        a.overwrite,
+        &lasermix::outputs::SYNTH,
+        None,
+        &lasermix::cache::lock::SYNTH,
+    )?;
     let pb = p.progress(a.sequences * a.scans_per_sequence, "synth");
     let start = std::time::Instant::now();
     let summary = super::pool(a.jobs)?.install(|| match sensor {

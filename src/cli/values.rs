@@ -8,8 +8,8 @@ use lasermix::mix::Strategy;
 use lasermix::split::files::Format;
 use std::str::FromStr;
 
-/// The largest range image side and voxel grid axis accepted.
-pub const MAX_SIDE: usize = 65536;
+/// The largest range image side and voxel grid axis accepted (the library's limit).
+pub use lasermix::limits::MAX_SIDE;
 
 /// The most worker threads `--jobs` accepts (0 = one per core).
 pub const MAX_JOBS: u64 = 1024;
@@ -98,22 +98,19 @@ pub fn byte_size(s: &str) -> Result<u64, String> {
         .ok_or_else(|| format!("{s:?}: expected a positive byte count such as 1073741824 or 1G"))
 }
 
-/// The bytes one scan's range image needs per pixel while it is made: five f32 planes (range,
-/// x, y, z, intensity), the i32 point index, the u8 label and the u64 owner of each pixel.
-pub const RANGE_BYTES_PER_PIXEL: u64 = 5 * 4 + 4 + 1 + 8;
+pub use lasermix::limits::RANGE_BYTES_PER_PIXEL;
 
-/// Refuses a range image of `height`×`width` whose per-scan bytes exceed `budget`, naming the
-/// option and the limit.
+/// Refuses a range image of `height`×`width` whose per-scan bytes exceed `budget`
+/// ([`lasermix::limits::check_range`]), naming the option and the limit.
 pub fn check_range_budget(height: usize, width: usize, budget: u64) -> Result<(), String> {
-    let bytes = (height as u64 * width as u64).saturating_mul(RANGE_BYTES_PER_PIXEL);
-    if bytes > budget {
-        return Err(format!(
+    lasermix::limits::check_range(height, width, budget).map_err(|e| match e {
+        lasermix::limits::RangeLimit::Bytes { bytes, .. } => format!(
             "--range {height}x{width} needs {bytes} bytes per scan ({RANGE_BYTES_PER_PIXEL} bytes \
              per pixel), over the budget of {budget} bytes; give a smaller --range or raise \
              --max-scan-bytes"
-        ));
-    }
-    Ok(())
+        ),
+        e => format!("--range: {e}"),
+    })
 }
 
 /// `--fov UP,DOWN`: a vertical field of view in degrees, −90 ≤ DOWN < UP ≤ 90.

@@ -1,6 +1,7 @@
 //! `convert`'s guard for its cache folder: [`check_cache`] resumes a cache of the same parameters
-//! and refuses one of other parameters unless `overwrite`; [`ready_cache`] removes the previous
-//! cache's own outputs (with `overwrite`) and creates the folder.
+//! and refuses one of other parameters unless `overwrite`; [`ready_cache`], called under the
+//! cache's lock, removes the previous cache's own outputs (with `overwrite`; a shard only its own)
+//! and checks the folder writable.
 
 use super::contents::files;
 use super::layout::CONVERT;
@@ -63,19 +64,29 @@ pub fn check_cache(cache: &Path, fingerprint: &str, overwrite: bool) -> Result<(
     Ok(())
 }
 
-/// Readies a cache that [`check_cache`] accepted: with `overwrite`, lasermix's previous cache
-/// outputs are removed first (marked scan folders, manifests, previews; everything else is kept);
-/// a missing folder is created, and checked once to be writable.
-pub fn ready_cache(cache: &Path, overwrite: bool) -> Result<()> {
+/// What one shard of a `convert` run owns in a cache that its shards share: its manifest's file
+/// name, its scans' folders (relative to `scans/`) and its previews' file names.
+pub struct ShardFiles<'a> {
+    pub manifest: &'a str,
+    pub scan_dirs: &'a [String],
+    pub previews: &'a [String],
+}
+
+/// Readies a cache that [`check_cache`] accepted, under the cache's lock: with `overwrite`,
+/// lasermix's previous cache outputs are removed first (marked scan folders, manifests, previews;
+/// everything else is kept) — with `shard`, only that shard's, never another shard's; the folder
+/// is then checked once to be writable.
+pub fn ready_cache(cache: &Path, overwrite: bool, shard: Option<ShardFiles<'_>>) -> Result<()> {
     if overwrite && cache.is_dir() {
-        remove_cache(cache)?;
+        remove_cache(cache, shard.as_ref())?;
     }
     create_writable(cache)
 }
 
 /// Removes a cache's own outputs: manifests, `preview/*.png`, and the scan folders under `scans/`
 /// that carry lasermix's marker ([`crate::paths::remove_scan_dir`]); everything else is kept.
-fn remove_cache(cache: &Path) -> Result<()> {
+/// With `shard`, only the files it names.
+fn remove_cache(cache: &Path, shard: Option<&ShardFiles<'_>>) -> Result<()> {
     let rm = |p: &Path| std::fs::remove_file(p).map_err(|e| Error::io(p, e));
     for e in std::fs::read_dir(cache)
         .map_err(|e| Error::io(cache, e))?
@@ -83,7 +94,8 @@ fn remove_cache(cache: &Path) -> Result<()> {
     {
         let name = e.file_name().to_string_lossy().into_owned();
         let is_file = e.file_type().is_ok_and(|t| t.is_file());
-        if is_file && (CONVERT.file)(&[name.as_str()]) {
+        let mine = shard.is_none_or(|s| s.manifest == name);
+        if is_file && mine && (CONVERT.file)(&[name.as_str()]) {
             rm(&e.path())?;
         }
     }
@@ -94,7 +106,8 @@ fn remove_cache(cache: &Path) -> Result<()> {
             .flatten()
         {
             let name = e.file_name().to_string_lossy().into_owned();
-            if e.file_type().is_ok_and(|t| t.is_file()) && name.ends_with(".png") {
+            let mine = shard.is_none_or(|s| s.previews.contains(&name));
+            if e.file_type().is_ok_and(|t| t.is_file()) && name.ends_with(".png") && mine {
                 rm(&e.path())?;
             }
         }
@@ -104,7 +117,11 @@ fn remove_cache(cache: &Path) -> Result<()> {
         let mut all = Vec::new();
         files(&scans, &mut Vec::new(), &mut all)?;
         for (parts, _) in all.iter().filter(|(_, marked)| *marked) {
-            let dir = scans.join(parts.join("/"));
+            let rel = parts.join("/");
+            if shard.is_some_and(|s| !s.scan_dirs.contains(&rel)) {
+                continue;
+            }
+            let dir = scans.join(&rel);
             if std::fs::symlink_metadata(&dir).is_ok_and(|m| m.is_dir()) {
                 crate::paths::remove_scan_dir(cache, &dir)?;
             }

@@ -26,9 +26,9 @@ mod locked;
 mod prepare;
 mod shards;
 
-pub use cache::{check_cache, ready_cache};
+pub use cache::{check_cache, ready_cache, ShardFiles};
 pub use disjoint::{check_disjoint, check_disjoint_for, resolve};
 pub use layout::{Layout, EVAL, MIX, PREDICTIONS, SPLIT, STATS, SYNTH};
-pub use locked::ready_locked;
+pub use locked::{lock_out, ready_locked};
 pub use prepare::{check, prepare};
 pub use shards::{check_shard, prepare_merge, prepare_shard, prepare_shard_files};

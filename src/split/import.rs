@@ -125,6 +125,9 @@ pub fn import(
             ));
         }
     }
+    // everything is checked: the folder is created and held under its writers' lock (as every
+    // command that writes a folder holds it) from the first list to the last
+    let _lock = crate::outputs::lock_out(out, None, &crate::cache::lock::SPLIT)?;
     for (name, bytes, _) in &writes {
         crate::atomic::write(&out.join(name), bytes)?;
     }

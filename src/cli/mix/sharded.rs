@@ -50,7 +50,7 @@ pub struct Ready {
 pub fn ready(a: &MixArgs, ids: &[PairEntry]) -> anyhow::Result<Ready> {
     let params = params(a, ids);
     let fp = shards::fingerprint(&params);
-    let check = || -> anyhow::Result<()> {
+    let check = || -> lasermix::error::Result<()> {
         shards::check_out(&a.out, a.shard, &fp)?;
         match a.shard {
             None => {
@@ -62,9 +62,9 @@ pub fn ready(a: &MixArgs, ids: &[PairEntry]) -> anyhow::Result<Ready> {
         }
         Ok(())
     };
-    check()?;
-    std::fs::create_dir_all(&a.out).map_err(|e| lasermix::error::Error::io(&a.out, e))?;
-    let held = lock::lock_as(&a.out, a.shard.map(|s| (s.index, s.count)), &lock::MIX)?;
+    // a folder another writer holds is refused naming it, whatever its contents
+    lock::unless_busy(&a.out, &lock::MIX, check())?;
+    let held = outputs::lock_out(&a.out, a.shard, &lock::MIX)?;
     // another writer may have written between the check and the lock
     check()?;
     let record = match a.shard {

@@ -1,0 +1,254 @@
+//! One writer per folder, whatever the commands: every pair of the seven writing commands
+//! (convert, mix, split, synth, stats, eval, merge) into one folder at once. The first is caught
+//! while it holds the folder's lock (its name in `.lasermix.lock`) and has written part of its
+//! outputs, and stopped there (SIGSTOP);
+//! the second, given `--overwrite` where it takes one, must exit 2 naming the first's command and
+//! pid; the first, let go (SIGCONT), must finish with exactly the outputs it writes alone.
+
+mod common;
+use common::s;
+use lasermix::dataset::Kind;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+const COMMANDS: [&str; 7] = ["convert", "mix", "split", "synth", "stats", "eval", "merge"];
+
+/// The inputs every command reads: a synthetic SemanticKITTI, its prediction files, a pairs file.
+struct Inputs {
+    _dir: tempfile::TempDir,
+    root: PathBuf,
+    predictions: PathBuf,
+    pairs: PathBuf,
+}
+
+fn inputs() -> Inputs {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("data");
+    let opts = lasermix::synth::SynthOptions {
+        kind: Kind::SemanticKitti,
+        sequences: 2,
+        scans_per_sequence: 6,
+        seed: 4,
+        columns: Some(1024),
+    };
+    lasermix::synth::write::generate(&root, &opts, &|| {}).unwrap();
+    let predictions = dir.path().join("predictions");
+    common::predictions::predictions(&root, &predictions);
+    let pairs = dir.path().join("pairs.txt");
+    let lines: String = (0..6)
+        .map(|f| format!("00/{f:06} 01/{:06}\n", 5 - f))
+        .collect();
+    std::fs::write(&pairs, lines).unwrap();
+    Inputs {
+        _dir: dir,
+        root,
+        predictions,
+        pairs,
+    }
+}
+
+/// The arguments of `command` writing into `out` (`--overwrite` where it takes one).
+fn args(command: &str, i: &Inputs, out: &Path, overwrite: bool) -> Vec<String> {
+    let (r, o) = (s(&i.root).to_string(), s(out).to_string());
+    let mut v: Vec<String> = match command {
+        "convert" => vec!["convert", &r, "--out", &o, "--jobs", "1", "--preview", "2"],
+        "mix" => vec![
+            "mix",
+            &r,
+            "--out",
+            &o,
+            "--pairs",
+            s(&i.pairs),
+            "--jobs",
+            "1",
+        ],
+        "split" => vec!["split", "uniform", &r, "--out", &o, "--subset", "all"],
+        "synth" => vec![
+            "synth",
+            "--out",
+            &o,
+            "--sequences",
+            "1",
+            "--scans-per-sequence",
+            "3",
+        ],
+        "stats" => vec!["stats", &r, "--out", &o, "--jobs", "1"],
+        "eval" => vec![
+            "eval",
+            &r,
+            "--predictions",
+            s(&i.predictions),
+            "--subset",
+            "all",
+            "--out",
+            &o,
+        ],
+        "merge" => vec!["merge", &o],
+        _ => unreachable!(),
+    }
+    .into_iter()
+    .map(String::from)
+    .collect();
+    if overwrite && command != "merge" {
+        v.push("--overwrite".into());
+    }
+    if !matches!(command, "merge" | "split") {
+        v.push("--quiet".into());
+    }
+    v
+}
+
+/// Readies `out` for the first command: merge joins two stats shards written there first.
+fn setup(command: &str, i: &Inputs, out: &Path) {
+    if command == "merge" {
+        for shard in ["0/2", "1/2"] {
+            let mut a = args("stats", i, out, false);
+            a.extend(["--shard".into(), shard.into()]);
+            let a: Vec<&str> = a.iter().map(String::as_str).collect();
+            let (code, _, err) = common::run(&a);
+            assert_eq!(code, 0, "stats --shard {shard}: {err}");
+        }
+    }
+}
+
+/// The folder's files and their bytes, without the lock files (which stay, emptied), the
+/// folder's own path in them (a cache's manifest names it) written `OUT`.
+fn outputs(out: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut t = common::tree_bytes(out);
+    t.retain(|k, _| !lasermix::cache::lock::is_lock_file(k.rsplit('/').next().unwrap()));
+    let path = s(out).as_bytes();
+    for v in t.values_mut() {
+        let mut kept = Vec::with_capacity(v.len());
+        let mut rest = &v[..];
+        while let Some(at) = rest.windows(path.len()).position(|w| w == path) {
+            kept.extend_from_slice(&rest[..at]);
+            kept.extend_from_slice(b"OUT");
+            rest = &rest[at + path.len()..];
+        }
+        kept.extend_from_slice(rest);
+        *v = kept;
+    }
+    t
+}
+
+fn bin() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_lasermix"))
+}
+
+/// How many files and folders `dir` holds, lock files left out.
+fn entries(dir: &Path) -> usize {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    rd.flatten()
+        .filter(|e| !lasermix::cache::lock::is_lock_file(&e.file_name().to_string_lossy()))
+        .map(|e| {
+            1 + if e.path().is_dir() {
+                entries(&e.path())
+            } else {
+                0
+            }
+        })
+        .sum()
+}
+
+/// Starts `a` and stops it (SIGSTOP) in the middle of its work: once it holds `out`'s lock (its
+/// name written there) and, with `written`, has written something there; None where it finished
+/// before it was caught.
+fn start_and_catch(a: &[String], out: &Path, written: bool) -> Option<std::process::Child> {
+    let before = entries(out);
+    let mut child = Command::new(bin())
+        .args(a)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let lock = out.join(lasermix::cache::lock::LOCK_FILE);
+    let want = format!("pid {}@", child.id());
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let named = std::fs::read_to_string(&lock).is_ok_and(|t| t.contains(&want));
+        if named && (!written || entries(out) > before) {
+            // SAFETY: kill(2) on the pid of a child not yet waited for
+            unsafe { libc::kill(child.id() as i32, libc::SIGSTOP) };
+            // still named once stopped: it holds the lock (it empties the file before letting go)
+            if std::fs::read_to_string(&lock).is_ok_and(|t| t.contains(&want)) {
+                return Some(child);
+            }
+            unsafe { libc::kill(child.id() as i32, libc::SIGCONT) };
+        }
+        if child.try_wait().unwrap().is_some() || Instant::now() > deadline {
+            let _ = child.wait();
+            return None;
+        }
+    }
+}
+
+#[test]
+fn every_pair_of_writing_commands_into_one_folder_excludes_the_second() {
+    let i = inputs();
+    let base = tempfile::tempdir().unwrap();
+    // what each first command writes alone
+    let mut alone = std::collections::BTreeMap::new();
+    for first in COMMANDS {
+        let out = base.path().join(format!("alone-{first}"));
+        setup(first, &i, &out);
+        let a = args(first, &i, &out, false);
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        let (code, _, err) = common::run(&a);
+        assert_eq!(code, 0, "{first} alone: {err}");
+        alone.insert(first, outputs(&out));
+    }
+    for first in COMMANDS {
+        for second in COMMANDS {
+            let mut caught = None;
+            for attempt in 0..20 {
+                let out = base.path().join(format!("{first}-{second}-{attempt}"));
+                setup(first, &i, &out);
+                // caught with part of its outputs written where the command writes them as it
+                // goes (convert, mix, synth, stats); a command writing one file at its end (eval)
+                // is caught holding the lock
+                let written = attempt < 10;
+                if let Some(child) = start_and_catch(&args(first, &i, &out, false), &out, written) {
+                    caught = Some((child, out));
+                    break;
+                }
+            }
+            let (child, out) =
+                caught.unwrap_or_else(|| panic!("{first} was never caught holding its lock"));
+            let pid = child.id();
+            let a = args(second, &i, &out, true);
+            let a: Vec<&str> = a.iter().map(String::as_str).collect();
+            let (code, _, err) = common::run(&a);
+            // SAFETY: as above
+            unsafe { libc::kill(pid as i32, libc::SIGCONT) };
+            let done = child.wait_with_output().unwrap();
+            assert_eq!(code, 2, "{second} during {first}: {err}");
+            assert!(
+                err.contains(&format!("another lasermix {first} is writing"))
+                    && err.contains(&format!("pid {pid}@")),
+                "{second} during {first} does not name it: {err}"
+            );
+            assert!(
+                done.status.success(),
+                "{first} with {second} refused beside it: {}",
+                String::from_utf8_lossy(&done.stderr)
+            );
+            let got = outputs(&out);
+            let want = &alone[first];
+            let missing: Vec<_> = want.keys().filter(|k| !got.contains_key(*k)).collect();
+            let extra: Vec<_> = got.keys().filter(|k| !want.contains_key(*k)).collect();
+            assert!(
+                missing.is_empty() && extra.is_empty(),
+                "{first}'s files with {second} refused beside it: missing {missing:?}, extra {extra:?}"
+            );
+            for (k, v) in want {
+                assert!(
+                    &got[k] == v,
+                    "{first}'s {k} differs with {second} refused beside it"
+                );
+            }
+        }
+    }
+}

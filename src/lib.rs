@@ -37,6 +37,7 @@ pub mod formats;
 pub mod geometry;
 pub mod info;
 pub mod labels;
+pub mod limits;
 pub mod lists;
 pub mod mix;
 pub mod npy;

@@ -368,29 +368,6 @@ fn info_quiet_prints_nothing_but_problems() {
     assert!(stderr.contains("/nonexistent/lasermix-root"), "{stderr}");
 }
 
-/// The peak resident set of `lasermix ARGS`, in KiB, from the Python standard library's
-/// `getrusage(RUSAGE_CHILDREN)` of a Python process whose only child it is; None without Python.
-fn peak_rss_kib(args: &[&str]) -> Option<u64> {
-    let bin = assert_cmd::cargo::cargo_bin("lasermix");
-    let script = "import resource, subprocess, sys\n\
-                  r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL)\n\
-                  assert r.returncode == 0, r.returncode\n\
-                  print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)";
-    let out = std::process::Command::new(common::python())
-        .arg("-c")
-        .arg(script)
-        .arg(&bin)
-        .args(args)
-        .output()
-        .ok()?;
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).trim().parse().ok()
-}
-
 #[test]
 fn info_memory_does_not_grow_with_the_number_of_scans() {
     use lasermix::dataset::Kind;
@@ -399,7 +376,7 @@ fn info_memory_does_not_grow_with_the_number_of_scans() {
     // about 130 MB more.
     let small = common::synth(Kind::SemanticKitti, 2, 100, Some(8), 4);
     let large = common::synth(Kind::SemanticKitti, 10, 200, Some(8), 4);
-    let rss = |d: &Path| peak_rss_kib(&["info", s(d), "--json", "--jobs", "2"]);
+    let rss = |d: &Path| common::peak_rss_kib(&["info", s(d), "--json", "--jobs", "2"]);
     let (Some(a), Some(b)) = (rss(small.path()), rss(large.path())) else {
         common::skip(
             common::Need::Python,

@@ -88,6 +88,20 @@ impl Counts {
             *a += b;
         }
     }
+    /// [`Counts::merge`] of counts read from files: false where a sum would pass u64::MAX (then
+    /// `self` is left part-added and is to be dropped).
+    pub fn try_merge(&mut self, other: &Counts) -> bool {
+        if (self.classes, self.areas) != (other.classes, other.areas) {
+            return false;
+        }
+        for (a, b) in self.data.iter_mut().zip(&other.data) {
+            match a.checked_add(*b) {
+                Some(v) => *a = v,
+                None => return false,
+            }
+        }
+        true
+    }
 }
 
 /// Adds `other` into `heat` element by element (saturating: a pixel count stops at u32::MAX).

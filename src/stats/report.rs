@@ -5,7 +5,7 @@
 use super::entropy::{entropies, Entropies};
 use super::{ClassMeta, PartitionRecord, Summary, SweepCounts};
 use crate::error::{Error, Result};
-use crate::geometry::partition::PartitionKind;
+use crate::geometry::partition::{PartitionKind, MAX_AREAS};
 use std::path::Path;
 
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -207,11 +207,31 @@ fn table(rows: Vec<Vec<u64>>, areas: usize, path: &Path) -> Result<super::counts
 pub fn parse_stats_json(path: &Path, text: &str) -> Result<Summary> {
     let v: StatsIn = serde_json::from_str(text)
         .map_err(|e| Error::invalid(path, format!("not a lasermix stats.json: {e}")))?;
-    let areas = match v.partition.kind {
-        PartitionKind::Grid => v.partition.areas * v.partition.azimuth_areas.unwrap_or(1),
-        _ => v.partition.areas,
-    };
+    // a file's numbers within the limits the command line has, before anything is sized by them
+    let areas = areas_within_limits(
+        path,
+        v.partition.kind,
+        v.partition.areas,
+        v.partition.azimuth_areas,
+    )?;
+    let r = v.partition.range;
+    crate::limits::check_range(r.height, r.width, crate::limits::DEFAULT_SCAN_BYTES)
+        .map_err(|e| Error::invalid(path, format!("partition.range: {e}")))?;
     let counts = table(v.counts, areas, path)?;
+    let counted = counts
+        .data
+        .iter()
+        .try_fold(0u64, |a, &b| a.checked_add(b))
+        .ok_or_else(|| Error::invalid(path, "its counts add up past 2^64 − 1"))?;
+    if counted != v.points || v.labeled_scans > v.scans {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "its counts add up to {counted} points, and it says {} points ({} labeled scans of {}): not the record of a stats run",
+                v.points, v.labeled_scans, v.scans
+            ),
+        ));
+    }
     let mut classes = vec![ClassMeta {
         name: v.ignore.name,
         kind: v.ignore.kind,
@@ -238,7 +258,7 @@ pub fn parse_stats_json(path: &Path, text: &str) -> Result<Summary> {
     }
     let mut sweep = Vec::new();
     for e in v.sweep.unwrap_or_default() {
-        let n = e.areas * e.azimuth_areas.unwrap_or(1);
+        let n = areas_within_limits(path, e.kind, e.areas, e.azimuth_areas)?;
         sweep.push(SweepCounts {
             kind: e.kind,
             areas: e.areas,
@@ -267,6 +287,28 @@ pub fn parse_stats_json(path: &Path, text: &str) -> Result<Summary> {
         width,
         shard: v.shard,
     })
+}
+
+/// The number of areas of a partition read from a file (M, and I for the grid), refused unless
+/// each is within the command line's limits (1 to [`MAX_AREAS`], I 1 to 360).
+fn areas_within_limits(
+    path: &Path,
+    kind: PartitionKind,
+    areas: usize,
+    azimuth: Option<usize>,
+) -> Result<usize> {
+    let refuse =
+        |what: String| Error::invalid(path, format!("{what}: not the record of a stats run"));
+    if !(1..=MAX_AREAS).contains(&areas) {
+        return Err(refuse(format!("{} areas (1 to {MAX_AREAS})", areas)));
+    }
+    match (kind, azimuth) {
+        (PartitionKind::Grid, Some(i)) if (1..=360).contains(&i) => Ok(areas * i),
+        (PartitionKind::Grid, i) => {
+            Err(refuse(format!("a grid of {i:?} azimuth areas (1 to 360)")))
+        }
+        _ => Ok(areas),
+    }
 }
 
 /// A CSV field, quoted when it holds a comma, a quote or a line break.

@@ -59,7 +59,9 @@ pub fn write_shard(out: &Path, s: &Summary, shard: crate::shard::Shard) -> Resul
 /// ([`crate::shard::complete_set`] names the missing), each recording the shard its name says,
 /// and of one dataset, class list, partition and sweep ([`merge`]).
 pub fn merge_dir(dir: &Path) -> Result<Summary> {
-    let mut parts = Vec::new();
+    // one shard in memory at a time beside the sum: the peak does not grow with the shard count
+    let mut merged: Option<(PathBuf, Summary)> = None;
+    let mut shards = Vec::new();
     for (shard, path) in crate::shard::complete_set(dir, "stats", "json")? {
         let npy = dir.join(crate::shard::file_name("heatmaps", shard, "npy"));
         let s = read_files(&path, &npy)?;
@@ -77,9 +79,19 @@ pub fn merge_dir(dir: &Path) -> Result<Summary> {
                 ),
             ));
         }
-        parts.push((path, s));
+        shards.push((path.clone(), s.shard));
+        match &mut merged {
+            None => merged = Some((path, s)),
+            Some((first, acc)) => add(acc, first, &path, s)?,
+        }
     }
-    merge(parts)
+    let Some((_, mut acc)) = merged else {
+        return Err(Error::invalid(dir, "no stats shard to merge"));
+    };
+    check_shards(&shards)?;
+    acc.failed.sort();
+    acc.shard = None;
+    Ok(acc)
 }
 
 /// Reads the summary of a stats folder (`stats.json` and `heatmaps.npy`).
@@ -179,46 +191,64 @@ pub fn merge(parts: Vec<(PathBuf, Summary)>) -> Result<Summary> {
         return Err(Error::invalid(Path::new("."), "no stats folder to merge"));
     };
     for (dir, s) in it {
-        let differ = |what: &str| {
-            Error::invalid(
-                &dir,
-                format!(
-                    "its {what} differs from that of {}; only shards of one stats run merge",
-                    first_dir.display()
-                ),
-            )
-        };
-        if s.dataset != acc.dataset {
-            return Err(differ("dataset"));
-        }
-        if s.classes != acc.classes {
-            return Err(differ("class list"));
-        }
-        if s.partition != acc.partition {
-            return Err(differ("partition"));
-        }
-        let keys = |v: &Summary| -> Vec<_> {
-            v.sweep
-                .iter()
-                .map(|e| (e.kind, e.areas, e.azimuth_areas))
-                .collect()
-        };
-        if keys(&s) != keys(&acc) {
-            return Err(differ("sweep"));
-        }
-        acc.scans += s.scans;
-        acc.labeled_scans += s.labeled_scans;
-        acc.points += s.points;
-        acc.failed.extend(s.failed);
-        acc.counts.merge(&s.counts);
-        for (a, b) in acc.sweep.iter_mut().zip(&s.sweep) {
-            a.counts.merge(&b.counts);
-        }
-        super::counts::merge_heat(&mut acc.heat, &s.heat);
+        add(&mut acc, &first_dir, &dir, s)?;
     }
     // after the parts are known to be of one run: then whether they are its whole set of shards
     check_shards(&shards)?;
     acc.failed.sort();
     acc.shard = None;
     Ok(acc)
+}
+
+/// Adds the summary `s` (read from `dir`) into `acc` (first read from `first_dir`): they must be
+/// of one dataset, class list, partition and sweep, and no sum may pass u64::MAX.
+fn add(acc: &mut Summary, first_dir: &Path, dir: &Path, s: Summary) -> Result<()> {
+    let differ = |what: &str| {
+        Error::invalid(
+            dir,
+            format!(
+                "its {what} differs from that of {}; only shards of one stats run merge",
+                first_dir.display()
+            ),
+        )
+    };
+    if s.dataset != acc.dataset {
+        return Err(differ("dataset"));
+    }
+    if s.classes != acc.classes {
+        return Err(differ("class list"));
+    }
+    if s.partition != acc.partition {
+        return Err(differ("partition"));
+    }
+    let keys = |v: &Summary| -> Vec<_> {
+        v.sweep
+            .iter()
+            .map(|e| (e.kind, e.areas, e.azimuth_areas))
+            .collect()
+    };
+    if keys(&s) != keys(acc) {
+        return Err(differ("sweep"));
+    }
+    let overflow = |what: &str| {
+        Error::invalid(
+            dir,
+            format!("adding its {what} to the other shards' passes 2^64 − 1: not the counts of a real run"),
+        )
+    };
+    let sum = |a: u64, b: u64, what: &str| a.checked_add(b).ok_or_else(|| overflow(what));
+    acc.scans = sum(acc.scans, s.scans, "scans")?;
+    acc.labeled_scans = sum(acc.labeled_scans, s.labeled_scans, "labeled scans")?;
+    acc.points = sum(acc.points, s.points, "points")?;
+    if !acc.counts.try_merge(&s.counts) {
+        return Err(overflow("counts"));
+    }
+    for (a, b) in acc.sweep.iter_mut().zip(&s.sweep) {
+        if !a.counts.try_merge(&b.counts) {
+            return Err(overflow("sweep counts"));
+        }
+    }
+    acc.failed.extend(s.failed);
+    super::counts::merge_heat(&mut acc.heat, &s.heat);
+    Ok(())
 }

@@ -308,3 +308,26 @@ for name in ("cv2", "sklearn", "sklearn.metrics"):
         sys.modules[name] = types.ModuleType(name)
 sys.modules["sklearn"].metrics = sys.modules["sklearn.metrics"]
 "#;
+
+/// The peak resident set of `lasermix ARGS`, in KiB, from the Python standard library's
+/// `getrusage(RUSAGE_CHILDREN)` of a Python process whose only child it is; None without Python.
+pub fn peak_rss_kib(args: &[&str]) -> Option<u64> {
+    let bin = assert_cmd::cargo::cargo_bin("lasermix");
+    let script = "import resource, subprocess, sys\n\
+                  r = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL)\n\
+                  assert r.returncode == 0, r.returncode\n\
+                  print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)";
+    let out = std::process::Command::new(python())
+        .arg("-c")
+        .arg(script)
+        .arg(&bin)
+        .args(args)
+        .output()
+        .ok()?;
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).trim().parse().ok()
+}

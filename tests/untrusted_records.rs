@@ -58,6 +58,9 @@ fn merged_shards(d: &Path) -> (tempfile::TempDir, std::path::PathBuf) {
     (data, out)
 }
 
+/// A change to a record, read as JSON.
+type Edit = Box<dyn Fn(&mut Value)>;
+
 /// The merged outputs (stats.json, the CSVs, the pictures): what a refused merge must leave.
 fn merged_files(out: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let mut t = common::tree_bytes(out);
@@ -73,7 +76,7 @@ fn a_shards_partition_over_the_limits_is_refused_and_the_previous_merge_kept() {
     assert!(before.contains_key("stats.json"), "{:?}", before.keys());
     let record = out.join("stats.shard-0-of-2.json");
     let original = std::fs::read(&record).unwrap();
-    let cases: [(&str, Box<dyn Fn(&mut Value)>); 4] = [
+    let cases: [(&str, Edit); 4] = [
         // areas 0 with empty rows: a division by zero in the charts, after the previous
         // merge's files were removed
         (

@@ -17,11 +17,18 @@ pub fn asin_f32(v: f32) -> f32 {
     (v as f64).asin() as f32
 }
 
+/// The horizontal distance ρ = sqrt(x² + y²) of a point, in f32 as mmdet3d's transform computes
+/// it (the inclination's, the radius partition's).
+#[inline(always)]
+pub fn rho(x: f32, y: f32) -> f32 {
+    (x * x + y * y).sqrt()
+}
+
 /// Inclination (pitch) of a point in radians, as LaserMix (mmdet3d's transform) defines it:
-/// atan2(z, ρ) with ρ = sqrt(x² + y²) in f32 and the atan2 correctly rounded to f32.
+/// atan2(z, ρ) with ρ = [`rho`] and the atan2 correctly rounded to f32.
 #[inline]
 pub fn inclination(x: f32, y: f32, z: f32) -> f32 {
-    atan2_f32(z, (x * x + y * y).sqrt())
+    atan2_f32(z, rho(x, y))
 }
 
 /// Azimuth (yaw) of a point in radians, in [−π, π]: atan2(y, x) correctly rounded to f32.

@@ -6,7 +6,8 @@
 //! within a relative 1e-5 of tan(b) go through the exact pitch ([`pitch_f32`]): the result is the
 //! reference's, at a fraction of its cost.
 
-use super::angles::{azimuth, inclination};
+use super::angles::{azimuth, inclination, rho};
+use super::fastmath::{any_flagged, fast_atan2, floor_near, ATAN2_MAX_ERR};
 use crate::scan::Scan;
 
 /// numpy's `linspace(up, down, n + 1)`, in degrees.
@@ -42,64 +43,106 @@ pub fn areas(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
 
 #[inline(always)]
 fn areas_impl(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
-    assert!((1..128).contains(&n), "1 to 127 areas");
-    let b = bounds_deg(n, down, up);
-    let rad = bounds_rad(&b);
-    let lo = (down / 180.0 * std::f64::consts::PI + 1e-5) as f32;
-    let hi = (up / 180.0 * std::f64::consts::PI - 1e-5) as f32;
-    // pitch <= b  <=>  z/ρ <= tan(b), since atan2(z, ρ) rises with z/ρ for ρ >= 0; the clamp into
-    // [lo, hi] moves no point across an interior bound. A point whose z/ρ lies within a relative
-    // MARGIN of tan(b) (f32 rounding of the quotient, of tan(b) and of atan2 are ~1e-7) is decided
-    // by the exact rule instead (bit 7 marks it), as is z/ρ = NaN (ρ = z = 0).
-    const MARGIN: f32 = 1e-5;
-    const UNSURE: u8 = 0x80;
-    const BLOCK: usize = 512;
-    let tans: Vec<(f32, f32)> = rad[1..n]
-        .iter()
-        .map(|r| {
-            let t = (*r as f64).tan() as f32;
-            (t, MARGIN * t.abs() + 1e-30)
-        })
-        .collect();
+    let bands = Bands::new(n, down, up);
     let mut out = vec![0u8; scan.len()];
-    let mut slope = [0f32; BLOCK];
-    for (k, block) in out.chunks_mut(BLOCK).enumerate() {
-        let base = k * BLOCK;
-        let m = block.len();
-        let (xs, ys, zs) = (
+    for (k, block) in out.chunks_mut(Bands::BLOCK).enumerate() {
+        let (base, m) = (k * Bands::BLOCK, block.len());
+        let xyz = (
             &scan.x[base..base + m],
             &scan.y[base..base + m],
             &scan.z[base..base + m],
         );
-        for (((s, x), y), z) in slope.iter_mut().zip(xs).zip(ys).zip(zs) {
-            *s = z / (x * x + y * y).sqrt();
+        bands.block(xyz, block);
+    }
+    out
+}
+
+/// LaserMix's rule for `n` areas between `down` and `up` degrees, prepared once: [`areas`] runs
+/// it over a scan, the fused pass of `stats` over its blocks of points.
+pub struct Bands {
+    n: usize,
+    /// the bounds in radians (f32), the clamp [lo, hi], and (tan(b), margin) of the inner bounds
+    rad: Vec<f32>,
+    lo: f32,
+    hi: f32,
+    tans: Vec<(f32, f32)>,
+}
+
+impl Bands {
+    /// The most points [`Bands::block`] takes at once.
+    pub const BLOCK: usize = 512;
+
+    pub fn new(n: usize, down: f64, up: f64) -> Bands {
+        assert!((1..128).contains(&n), "1 to 127 areas");
+        let rad = bounds_rad(&bounds_deg(n, down, up));
+        // a point whose z/ρ lies within a relative MARGIN of tan(b) (f32 rounding of the
+        // quotient, of tan(b) and of atan2 are ~1e-7) is decided by the exact rule instead
+        const MARGIN: f32 = 1e-5;
+        let tans = rad[1..n]
+            .iter()
+            .map(|r| {
+                let t = (*r as f64).tan() as f32;
+                (t, MARGIN * t.abs() + 1e-30)
+            })
+            .collect();
+        Bands {
+            n,
+            rad,
+            lo: (down / 180.0 * std::f64::consts::PI + 1e-5) as f32,
+            hi: (up / 180.0 * std::f64::consts::PI - 1e-5) as f32,
+            tans,
         }
-        for &(t, margin) in &tans {
-            for (o, &s) in block.iter_mut().zip(&slope[..m]) {
+    }
+
+    /// The area of each point of a block of at most [`Bands::BLOCK`] (`x`, `y`, `z` and `out` of
+    /// one length) into `out`. Must run under [`super::fastmath::vectorised`] for the wide vectors.
+    #[inline(always)]
+    pub fn block(&self, (x, y, z): (&[f32], &[f32], &[f32]), out: &mut [u8]) {
+        // pitch <= b  <=>  z/ρ <= tan(b), since atan2(z, ρ) rises with z/ρ for ρ >= 0; the clamp
+        // into [lo, hi] moves no point across an interior bound. A point close to a bound (bit 7
+        // marks it), or with z/ρ = NaN (ρ = z = 0), is decided by the exact pitch.
+        const UNSURE: u8 = 0x80;
+        let m = out.len().min(Self::BLOCK);
+        let (x, y, z, out) = (&x[..m], &y[..m], &z[..m], &mut out[..m]);
+        let mut slope = [0f32; Self::BLOCK];
+        for (((s, x), y), z) in slope.iter_mut().zip(x).zip(y).zip(z) {
+            *s = z / rho(*x, *y);
+        }
+        out.fill(0);
+        for &(t, margin) in &self.tans {
+            for (o, &s) in out.iter_mut().zip(&slope[..m]) {
                 let d = (s - t).abs();
                 let close = d < margin || d.is_nan();
                 *o = (*o + (s <= t) as u8) | ((close as u8) << 7);
             }
         }
-        if !super::fastmath::any_flagged(block, UNSURE) {
-            continue;
+        if !any_flagged(out, UNSURE) {
+            return;
         }
-        for (j, o) in block.iter_mut().enumerate() {
+        let inner = &self.rad[1..self.n];
+        for (j, o) in out.iter_mut().enumerate() {
             if *o & UNSURE != 0 {
-                let i = base + j;
-                let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
-                *o = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
+                let p = pitch_f32(x[j], y[j], z[j], self.lo, self.hi);
+                *o = inner.iter().filter(|&&r| p <= r).count() as u8;
             }
         }
     }
-    out
 }
 
 /// The azimuth sector (0..sectors) of every point: yaw = atan2(y, x) from −π, equal sectors.
 pub fn sectors(scan: &Scan, sectors: usize) -> Vec<u16> {
-    (0..scan.len())
-        .map(|i| sector_of(azimuth(scan.x[i], scan.y[i]), sectors))
-        .collect()
+    super::fastmath::vectorised(
+        #[inline(always)]
+        || {
+            let rule = Sectors::new(sectors);
+            let mut out = vec![0u16; scan.len()];
+            for (k, block) in out.chunks_mut(Sectors::BLOCK).enumerate() {
+                let (base, m) = (k * Sectors::BLOCK, block.len());
+                rule.block((&scan.x[base..base + m], &scan.y[base..base + m]), block);
+            }
+            out
+        },
+    )
 }
 
 /// The sector (0..sectors) of one azimuth `yaw` (radians, [`azimuth`]): equal sectors from −π.
@@ -107,6 +150,56 @@ pub fn sectors(scan: &Scan, sectors: usize) -> Vec<u16> {
 pub fn sector_of(yaw: f32, sectors: usize) -> u16 {
     let w = std::f64::consts::TAU / sectors as f64;
     (((yaw as f64 + std::f64::consts::PI) / w).floor() as i64).clamp(0, sectors as i64 - 1) as u16
+}
+
+/// [`sector_of`] of the [`azimuth`] of blocks of points, fast: the sector is estimated from the
+/// bounded [`fast_atan2`], and a point whose estimate lies within a safe margin of a sector
+/// boundary (well under 1 %) is given [`sector_of`] of its exact azimuth, so that every sector is
+/// the exact rule's.
+pub struct Sectors {
+    m: usize,
+    /// sectors per radian, and how close to a boundary the estimate must not come: the atan2
+    /// estimate's error bound in sectors, plus f32 rounding of the estimate and of the exact yaw
+    scale: f32,
+    margin: f32,
+}
+
+impl Sectors {
+    /// The most points [`Sectors::block`] takes at once.
+    pub const BLOCK: usize = 512;
+
+    pub fn new(m: usize) -> Sectors {
+        assert!(m >= 1 && m < 1 << 15, "1 to 32767 sectors");
+        let scale = (m as f64 / std::f64::consts::TAU) as f32;
+        Sectors {
+            m,
+            scale,
+            margin: scale * ATAN2_MAX_ERR + m as f32 * 8.0 * f32::EPSILON,
+        }
+    }
+
+    /// The sector of each point of a block of at most [`Sectors::BLOCK`] (`x`, `y` and `out` of
+    /// one length) into `out`. Must run under [`super::fastmath::vectorised`] for the wide vectors.
+    #[inline(always)]
+    pub fn block(&self, (x, y): (&[f32], &[f32]), out: &mut [u16]) {
+        const UNSURE: u16 = 0x8000;
+        let m = out.len().min(Self::BLOCK);
+        let (x, y, out) = (&x[..m], &y[..m], &mut out[..m]);
+        let last = self.m as i32 - 1;
+        for ((o, &x), &y) in out.iter_mut().zip(x).zip(y) {
+            let v = (fast_atan2(y, x) + std::f32::consts::PI) * self.scale;
+            let (f, near) = floor_near(v, self.margin);
+            *o = f.clamp(0, last) as u16 | (u16::from(near) << 15);
+        }
+        if !any_flagged(out, UNSURE) {
+            return;
+        }
+        for (j, o) in out.iter_mut().enumerate() {
+            if *o & UNSURE != 0 {
+                *o = sector_of(azimuth(x[j], y[j]), self.m);
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -150,6 +243,53 @@ mod tests {
                     let exact = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
                     assert_eq!(f, exact, "n = {n}, point {i}");
                 }
+            }
+        }
+    }
+    #[test]
+    fn fast_sectors_equal_the_exact_rule_near_every_boundary() {
+        // random points, and points on and a few ulps beside every boundary of 1…12 and 360 sectors
+        let counts: Vec<usize> = (1..=12).chain([360]).collect();
+        let mut rng = crate::rng::Rng::new(11);
+        let mut scan = Scan::default();
+        let mut push = |x: f32, y: f32| {
+            scan.x.push(x);
+            scan.y.push(y);
+        };
+        for _ in 0..100_000 {
+            push(rng.range(-80.0, 80.0) as f32, rng.range(-80.0, 80.0) as f32);
+        }
+        for &m in &counts {
+            for k in 0..=m {
+                let a = -std::f64::consts::PI + k as f64 * std::f64::consts::TAU / m as f64;
+                for rho in [0.5f64, 10.0, 70.0] {
+                    let (x, mut y) = ((rho * a.cos()) as f32, (rho * a.sin()) as f32);
+                    let mut x2 = x;
+                    push(x, y);
+                    for _ in 0..4 {
+                        y = y.next_up();
+                        x2 = x2.next_down();
+                        push(x, y);
+                        push(x2, (rho * a.sin()) as f32);
+                    }
+                }
+            }
+        }
+        for (x, y) in [
+            (-3.0, 0.0),
+            (-3.0, -0.0),
+            (0.0, 2.0),
+            (0.0, -2.0),
+            (5.0, 0.0),
+        ] {
+            push(x, y);
+        }
+        for &m in &counts {
+            let fast = sectors(&scan, m);
+            let base = crate::geometry::fastmath::with_baseline(|| sectors(&scan, m));
+            for (i, (&f, &b)) in fast.iter().zip(&base).enumerate() {
+                let exact = sector_of(azimuth(scan.x[i], scan.y[i]), m);
+                assert_eq!((f, b), (exact, exact), "m = {m}, point {i}");
             }
         }
     }

@@ -4,7 +4,7 @@
 //! `grid` (sector × band), `radius` (rings of equal width) and `random` (the seeded control).
 //! Area 0 is the top band / top beam group / the sector from −π / the innermost ring.
 
-use super::angles::azimuth;
+use super::angles::rho;
 use crate::rng::{Rng, Stream};
 use crate::scan::Scan;
 use std::cell::{OnceCell, RefCell};
@@ -77,7 +77,6 @@ pub struct PartitionInput<'a> {
     pub pixels: &'a [[i32; 2]],
     pub height: usize,
     pub item: u64,
-    yaw: OnceCell<Vec<f32>>,
     rho: OnceCell<Vec<f32>>,
     /// the inclination bands and azimuth sectors already computed, by their count (the sweep's
     /// inclination, azimuth and grid partitions share them)
@@ -92,7 +91,6 @@ impl<'a> PartitionInput<'a> {
             pixels,
             height,
             item,
-            yaw: OnceCell::new(),
             rho: OnceCell::new(),
             bands: RefCell::new(HashMap::new()),
             sectors: RefCell::new(HashMap::new()),
@@ -106,19 +104,13 @@ impl<'a> PartitionInput<'a> {
             .or_insert_with(|| Rc::new(super::areas::areas(self.points(), m, down, up)))
             .clone()
     }
-    /// The `m` azimuth sectors of every point ([`super::areas::sector_of`]), once per `m`.
+    /// The `m` azimuth sectors of every point ([`super::areas::sectors`]), once per `m`.
     fn sectors(&self, m: usize) -> Rc<Vec<u16>> {
-        if let Some(v) = self.sectors.borrow().get(&m) {
-            return v.clone();
-        }
-        let v: Rc<Vec<u16>> = Rc::new(
-            self.yaw()
-                .iter()
-                .map(|&y| super::areas::sector_of(y, m))
-                .collect(),
-        );
-        self.sectors.borrow_mut().insert(m, v.clone());
-        v
+        let mut cache = self.sectors.borrow_mut();
+        cache
+            .entry(m)
+            .or_insert_with(|| Rc::new(super::areas::sectors(self.points(), m)))
+            .clone()
     }
     pub fn len(&self) -> usize {
         self.pixels.len()
@@ -130,21 +122,11 @@ impl<'a> PartitionInput<'a> {
         self.scan
             .expect("a partition that needs points is only run with points (checked by the caller)")
     }
-    /// atan2(y, x) of every point, computed once per scan for all azimuth and grid partitions.
-    fn yaw(&self) -> &[f32] {
-        self.yaw.get_or_init(|| {
-            let s = self.points();
-            s.x.iter().zip(&s.y).map(|(&x, &y)| azimuth(x, y)).collect()
-        })
-    }
-    /// ρ = sqrt(x² + y²) in f32 of every point, as the inclination rule computes it.
+    /// ρ of every point ([`rho`], as the inclination rule computes it), once per scan.
     fn rho(&self) -> &[f32] {
         self.rho.get_or_init(|| {
             let s = self.points();
-            s.x.iter()
-                .zip(&s.y)
-                .map(|(&x, &y)| (x * x + y * y).sqrt())
-                .collect()
+            s.x.iter().zip(&s.y).map(|(&x, &y)| rho(x, y)).collect()
         })
     }
 }
@@ -171,6 +153,14 @@ impl Partition {
             PartitionKind::Grid => self.azimuth_areas * self.areas,
             _ => self.areas,
         }
+    }
+
+    /// The `random` areas of the points of scan `item` (its index in its dataset), one draw per
+    /// point in order: the seeded stream `Stream::StatsRandom`, uniform in 0…M − 1.
+    pub fn random_draws(&self, item: u64) -> impl FnMut() -> u16 {
+        let mut rng = Rng::derive(self.seed, Stream::StatsRandom, item);
+        let m = self.areas as u64;
+        move || rng.below(m) as u16
     }
 
     /// The area of every point of `input`.
@@ -210,10 +200,8 @@ impl Partition {
                 .map(|&r| ring_of(r, self.radius_max, m))
                 .collect(),
             PartitionKind::Random => {
-                let mut rng = Rng::derive(self.seed, Stream::StatsRandom, input.item);
-                (0..input.len())
-                    .map(|_| rng.below(m as u64) as u16)
-                    .collect()
+                let mut draw = self.random_draws(input.item);
+                (0..input.len()).map(|_| draw()).collect()
             }
         }
     }

@@ -96,7 +96,7 @@ pub fn run(
                 progress();
             }
             if let Some(f) = fused {
-                f.finish(&mut acc.counts, spec.partition.areas);
+                f.finish(&mut acc.counts);
             }
             acc
         })

@@ -1,17 +1,22 @@
-//! The fused pass of the paper's table: a scan of KITTI files (`.bin`, and `.label` where it has
-//! one) under the beam partition without the sweep is mapped into memory (cheaper than copying
-//! it with `read`, by about three times here), and each block of points is decoded, its labels mapped once through a table, projected
-//! ([`crate::geometry::range_image::block_pixels`], the projection's own block) and counted —
-//! class × row, and the heatmap cell — into tables kept from scan to scan. It counts exactly what the
-//! general path ([`super::source`] and [`super::accumulate`]) counts. A scan the general path
+//! The fused pass: a scan of KITTI files (`.bin`, and `.label` where it has one) under any
+//! partition without the sweep is mapped into memory (cheaper than copying it with `read`, by
+//! about three times here), and each block of points is decoded, its labels mapped once through a
+//! table, projected ([`crate::geometry::range_image::block_pixels`], the projection's own block),
+//! given its areas by the partition's own rules (the beam group of its row; LaserMix's bands,
+//! [`crate::geometry::areas::Bands`]; the sectors, [`crate::geometry::areas::Sectors`]; the rings,
+//! [`crate::geometry::partition::ring_of`]; the seeded draws of `random`) and counted — class ×
+//! row or class × area, and the heatmap cell — into tables kept from scan to scan. It counts
+//! exactly what the general path ([`super::source`] and [`super::accumulate`]) counts. A scan the general path
 //! refuses or treats with care (a file of the wrong size, a non-finite value, an unknown label) is
 //! left to the general path untouched, which reads it again and reports it as it always did.
 
 use super::source::Source;
 use super::StatsSpec;
 use crate::dataset::{Dataset, Kind, Points};
+use crate::geometry::angles::rho;
+use crate::geometry::areas::{Bands, Sectors};
 use crate::geometry::fastmath::any_flagged;
-use crate::geometry::partition::{beam_group, PartitionKind};
+use crate::geometry::partition::{beam_group, ring_of, Partition, PartitionKind};
 use crate::geometry::range_image::{block_pixels, Consts, Rows, BLOCK};
 use std::path::Path;
 
@@ -29,32 +34,70 @@ pub struct Added {
     pub labeled: bool,
 }
 
+/// The rule of the partition, prepared.
+enum Rule {
+    /// the point's range-image row (the rows are folded into beam groups at the end)
+    Beam,
+    Inclination(Bands),
+    Azimuth(Sectors),
+    /// sectors × bands
+    Grid(Sectors, Bands),
+    Radius,
+    Random,
+}
+
 /// The state of the fused pass on one thread.
 pub struct Fused<'a> {
     ds: &'a Dataset,
     consts: Consts,
     classes: usize,
+    partition: Partition,
+    rule: Rule,
+    /// the areas of a point's table: the H rows for beam, the partition's areas otherwise
+    keys: usize,
     /// the class (0 = ignore) of every raw semantic id 0…65535, [`UNKNOWN`] where none
     lut: Box<[u8; 1 << 16]>,
-    /// the heatmap cell and class × row of every point kept, the scan's class × row counts
+    /// the heatmap cell and class × key of every point kept, the scan's class × key counts
     cells: Vec<u32>,
-    point_rows: Vec<u32>,
+    point_keys: Vec<u32>,
     rows: Vec<u32>,
-    /// the run's class × row counts [classes × H], folded into beam groups by [`Fused::finish`]
+    /// the run's class × key counts [classes × keys] (beam: folded into groups by [`Fused::finish`])
     hist: Vec<u64>,
 }
 
 impl<'a> Fused<'a> {
     /// The fused pass for `spec` over `source` with `classes` classes (ignore included), where it
-    /// applies: a dataset (not a cache), the beam partition, no sweep, and tables that fit.
+    /// applies: a dataset (not a cache), no sweep, and tables that fit.
     pub fn new(source: &Source<'a>, spec: &StatsSpec, classes: usize) -> Option<Fused<'a>> {
         let Source::Dataset { ds, .. } = source else {
             return None;
         };
+        let p = spec.partition;
         let (h, w) = (spec.range.height, spec.range.width);
+        let (rule, keys) = match p.kind {
+            PartitionKind::Beam => (Rule::Beam, h),
+            PartitionKind::Inclination => (
+                Rule::Inclination(Bands::new(p.areas, p.pitch_down, p.pitch_up)),
+                p.count(),
+            ),
+            PartitionKind::Azimuth => (Rule::Azimuth(Sectors::new(p.areas)), p.count()),
+            PartitionKind::Grid => (
+                Rule::Grid(
+                    Sectors::new(p.azimuth_areas),
+                    Bands::new(p.areas, p.pitch_down, p.pitch_up),
+                ),
+                p.count(),
+            ),
+            PartitionKind::Radius => (Rule::Radius, p.count()),
+            PartitionKind::Random => (Rule::Random, p.count()),
+        };
         let cells = classes.checked_mul(h)?.checked_mul(w)?;
-        let fits = cells <= u32::MAX as usize && classes < UNKNOWN as usize;
-        if spec.partition.kind != PartitionKind::Beam || spec.sweep || !fits || h == 0 || w == 0 {
+        let tables = classes.checked_mul(keys)?;
+        let fits = cells <= u32::MAX as usize
+            && tables <= u32::MAX as usize
+            && keys <= u16::MAX as usize
+            && classes < UNKNOWN as usize;
+        if spec.sweep || !fits || h == 0 || w == 0 || keys == 0 {
             return None;
         }
         let lut = (0..=u16::MAX as u32)
@@ -72,15 +115,18 @@ impl<'a> Fused<'a> {
             ds,
             consts: Consts::new(&range),
             classes,
+            partition: p,
+            rule,
+            keys,
             lut,
             cells: Vec::new(),
-            point_rows: Vec::new(),
-            rows: vec![0; COPIES * classes * h],
-            hist: vec![0; classes * h],
+            point_keys: Vec::new(),
+            rows: vec![0; COPIES * tables],
+            hist: vec![0; tables],
         })
     }
 
-    /// Counts scan `i` into `heat` ([classes, H, W]) and this pass's class × row table; None
+    /// Counts scan `i` into `heat` ([classes, H, W]) and this pass's class × key table; None
     /// (nothing counted) when the scan is not of KITTI files or anything in it is not plain: then
     /// the general path must take it.
     pub fn add(&mut self, heat: &mut [u32], i: usize) -> Option<Added> {
@@ -110,16 +156,16 @@ impl<'a> Fused<'a> {
         }
         if self.cells.len() < n {
             self.cells.resize(n, 0);
-            self.point_rows.resize(n, 0);
+            self.point_keys.resize(n, 0);
         }
         let kept = crate::geometry::fastmath::vectorised(
             #[inline(always)]
-            || self.count_scan(&bin, label.as_deref()),
+            || self.count_scan(&bin, label.as_deref(), i as u64),
         )?;
-        // the heatmap cells, and class × row in copies that take turns (added up below)
+        // the heatmap cells, and class × key in copies that take turns (added up below)
         let len = self.hist.len();
         let tables = &mut self.rows;
-        let points = self.cells[..kept].iter().zip(&self.point_rows[..kept]);
+        let points = self.cells[..kept].iter().zip(&self.point_keys[..kept]);
         for (k, (&cell, &row)) in points.enumerate() {
             if let Some(v) = heat.get_mut(cell as usize) {
                 *v = v.saturating_add(1);
@@ -139,13 +185,17 @@ impl<'a> Fused<'a> {
         })
     }
 
-    /// The heatmap cells and class × rows of the scan's `n` points (those at the origin left out,
-    /// as loading drops them) into `cells` and `point_rows`; the number kept, or None where a
-    /// value is non-finite or a label unknown.
+    /// The heatmap cells and class × keys of the scan's `n` points (those at the origin left out,
+    /// as loading drops them) into `cells` and `point_keys`; the number kept, or None where a
+    /// value is non-finite or a label unknown. `item` is the scan's index (`random`'s stream).
     #[inline(always)]
-    fn count_scan(&mut self, bin: &[u8], label: Option<&[u8]>) -> Option<usize> {
+    fn count_scan(&mut self, bin: &[u8], label: Option<&[u8]>, item: u64) -> Option<usize> {
         let n = bin.len() / 16;
         let (h, w) = (self.consts.height, self.consts.width);
+        let (keys, m_areas) = (self.keys as u32, self.partition.areas as u32);
+        let mut draw = matches!(self.rule, Rule::Random).then(|| self.partition.random_draws(item));
+        let (mut area, mut bands, mut sectors) = ([0u32; BLOCK], [0u8; BLOCK], [0u16; BLOCK]);
+        let mut origin = [0u8; BLOCK];
         let (mut x, mut y, mut z) = ([0f32; BLOCK], [0f32; BLOCK], [0f32; BLOCK]);
         let mut cls = [0u8; BLOCK];
         let mut d = [0f32; BLOCK];
@@ -182,16 +232,60 @@ impl<'a> Fused<'a> {
                 &mut prow,
                 &mut pcol,
             );
-            // each point's heatmap cell and class × row, in whole blocks (the loop vectorises)
-            let (mut cell, mut row, mut origin) = ([0u32; BLOCK], [0u32; BLOCK], [0u8; BLOCK]);
+            // a point at the origin has no direction: loading drops it
             for j in 0..BLOCK {
-                let r = cls[j] as u32 * h as u32 + prow[j] as u32;
-                row[j] = r;
-                cell[j] = r * w as u32 + pcol[j] as u32;
-                // a point at the origin has no direction: loading drops it
                 origin[j] = u8::from(x[j] == 0.0 && y[j] == 0.0 && z[j] == 0.0);
             }
-            let (cells, rows) = (&mut self.cells[kept..], &mut self.point_rows[kept..]);
+            // each point's area (beam: its row), by the partition's own rule
+            let xyz = (&x[..m], &y[..m], &z[..m]);
+            match &self.rule {
+                Rule::Beam => {
+                    for j in 0..BLOCK {
+                        area[j] = prow[j] as u32;
+                    }
+                }
+                Rule::Inclination(b) => {
+                    b.block(xyz, &mut bands[..m]);
+                    for j in 0..BLOCK {
+                        area[j] = bands[j] as u32;
+                    }
+                }
+                Rule::Azimuth(s) => {
+                    s.block((xyz.0, xyz.1), &mut sectors[..m]);
+                    for j in 0..BLOCK {
+                        area[j] = sectors[j] as u32;
+                    }
+                }
+                Rule::Grid(s, b) => {
+                    s.block((xyz.0, xyz.1), &mut sectors[..m]);
+                    b.block(xyz, &mut bands[..m]);
+                    for j in 0..BLOCK {
+                        area[j] = sectors[j] as u32 * m_areas + bands[j] as u32;
+                    }
+                }
+                Rule::Radius => {
+                    let (r, m_areas) = (self.partition.radius_max, self.partition.areas);
+                    for j in 0..m {
+                        area[j] = ring_of(rho(x[j], y[j]), r, m_areas) as u32;
+                    }
+                }
+                Rule::Random => {
+                    // one draw per point kept, in order, as the general path draws
+                    if let Some(draw) = draw.as_mut() {
+                        for j in (0..m).filter(|&j| origin[j] == 0) {
+                            area[j] = draw() as u32;
+                        }
+                    }
+                }
+            }
+            // each point's heatmap cell and class × key, in whole blocks (the loop vectorises)
+            let (mut cell, mut row) = ([0u32; BLOCK], [0u32; BLOCK]);
+            for j in 0..BLOCK {
+                let c = cls[j] as u32;
+                row[j] = c * keys + area[j];
+                cell[j] = (c * h as u32 + prow[j] as u32) * w as u32 + pcol[j] as u32;
+            }
+            let (cells, rows) = (&mut self.cells[kept..], &mut self.point_keys[kept..]);
             if !any_flagged(&origin[..m], 1) {
                 cells[..m].copy_from_slice(&cell[..m]);
                 rows[..m].copy_from_slice(&row[..m]);
@@ -208,12 +302,17 @@ impl<'a> Fused<'a> {
         (!bad).then_some(kept)
     }
 
-    /// Adds this pass's class × row counts, as the `m` beam groups of the rows, into `counts`.
-    pub fn finish(self, counts: &mut super::counts::Counts, m: usize) {
-        let h = self.consts.height;
+    /// Adds this pass's class × key counts into `counts` (beam: the rows as their beam groups).
+    pub fn finish(self, counts: &mut super::counts::Counts) {
+        let (h, keys, m) = (self.consts.height, self.keys, self.partition.areas);
         for (k, &v) in self.hist.iter().enumerate() {
             if v > 0 {
-                counts.add(k / h, beam_group((k % h) as i32, h, m) as usize, v);
+                let key = k % keys;
+                let area = match self.rule {
+                    Rule::Beam => beam_group(key as i32, h, m) as usize,
+                    _ => key,
+                };
+                counts.add(k / keys, area, v);
             }
         }
     }
@@ -236,12 +335,12 @@ mod tests {
     use crate::formats::kitti;
     use crate::geometry::partition::Partition;
 
-    fn spec(sweep: bool) -> StatsSpec {
+    fn spec(kind: PartitionKind, areas: usize, sweep: bool) -> StatsSpec {
         StatsSpec {
             partition: Partition {
-                kind: PartitionKind::Beam,
-                areas: 8,
-                azimuth_areas: 2,
+                kind,
+                areas,
+                azimuth_areas: 3,
                 pitch_down: -25.0,
                 pitch_up: 3.0,
                 radius_max: 50.0,
@@ -252,30 +351,92 @@ mod tests {
         }
     }
 
-    fn run(ds: &Dataset, load: crate::dataset::LoadOptions, sweep: bool) -> (Summary, Vec<String>) {
+    fn run(
+        ds: &Dataset,
+        load: crate::dataset::LoadOptions,
+        spec: &StatsSpec,
+    ) -> (Summary, Vec<String>) {
         let source = Source::Dataset { ds, load };
         let idx: Vec<usize> = (0..ds.scans.len()).collect();
-        let (s, failed) = accumulate::run(
-            &source,
-            &idx,
-            &spec(sweep),
-            "semantickitti",
-            class_meta(&ds.label_map),
-            &|| {},
-        );
+        let meta = class_meta(&ds.label_map);
+        let (s, failed) = accumulate::run(&source, &idx, spec, "semantickitti", meta, &|| {});
         (s, failed.into_iter().map(|f| f.1).collect())
     }
 
-    /// The fused pass against the general one (which the sweep takes) on synthetic scans made
-    /// awkward: points at the origin, a scan without labels, a non-finite value, an unknown label,
-    /// a label file of the wrong length.
+    /// Points on and within a few ulps of every bound of the partitions the test runs: LaserMix's
+    /// inclination bounds for 5 and 8 areas (and the clamp's), the sector boundaries of 3, 5 and
+    /// 8 sectors (±π among them), the rings' radii of 5 and 8 rings of 50 m, and beyond.
+    fn boundary_points() -> Vec<[f32; 3]> {
+        use std::f64::consts::PI;
+        let ulps = |v: f32| {
+            let mut out = vec![v];
+            let (mut up, mut down) = (v, v);
+            for _ in 0..4 {
+                (up, down) = (up.next_up(), down.next_down());
+                out.extend([up, down]);
+            }
+            out
+        };
+        let mut p = Vec::new();
+        for n in [5usize, 8] {
+            let deg = crate::geometry::areas::bounds_deg(n, -25.0, 3.0);
+            let mut rad: Vec<f64> = deg.iter().map(|d| (d / 180.0 * PI) as f32 as f64).collect();
+            rad.extend([-25f64.to_radians() + 1e-5, 3f64.to_radians() - 1e-5]);
+            for r in rad {
+                for (k, rho) in [3.0f64, 17.5, 42.0].into_iter().enumerate() {
+                    let a = 0.3 + k as f64;
+                    let (x, y) = ((rho * a.cos()) as f32, (rho * a.sin()) as f32);
+                    let z = (crate::geometry::angles::rho(x, y) as f64 * r.tan()) as f32;
+                    p.extend(ulps(z).into_iter().map(|z| [x, y, z]));
+                }
+            }
+        }
+        for m in [3usize, 5, 8] {
+            for k in 0..=m {
+                let a = -PI + k as f64 * std::f64::consts::TAU / m as f64;
+                for rho in [4.0f64, 30.0] {
+                    let (x, y) = ((rho * a.cos()) as f32, (rho * a.sin()) as f32);
+                    p.extend(ulps(y).into_iter().map(|y| [x, y, -1.5]));
+                }
+            }
+        }
+        p.extend([
+            [-7.0, 0.0, -1.0],
+            [-7.0, -0.0, -1.0],
+            [0.0, 5.0, -1.0],
+            [0.0, -5.0, 1.0],
+        ]);
+        for m in [5usize, 8] {
+            for k in 0..=m + 1 {
+                let r = (k as f64 * 50.0 / m as f64) as f32;
+                p.extend(
+                    ulps(r)
+                        .into_iter()
+                        .filter(|&r| r > 0.0)
+                        .map(|r| [r, 0.0, -1.0]),
+                );
+                p.extend(
+                    ulps(r)
+                        .into_iter()
+                        .filter(|&r| r > 0.0)
+                        .map(|r| [0.6 * r, 0.8 * r, 0.5]),
+                );
+            }
+        }
+        p
+    }
+
+    /// The fused pass against the general one (which the sweep takes) under every partition kind
+    /// (1, 5 and 8 areas; the grid's 3 sectors) on synthetic scans made awkward: points at the
+    /// origin, points on every bound of the partitions, a scan without labels, a non-finite
+    /// value, an unknown label, a label file of the wrong length.
     #[test]
     fn fused_pass_counts_what_the_general_pass_counts() {
         let t = tempfile::tempdir().unwrap();
         let opts = crate::synth::SynthOptions {
             kind: Kind::SemanticKitti,
             sequences: 1,
-            scans_per_sequence: 6,
+            scans_per_sequence: 7,
             seed: 5,
             columns: Some(512),
         };
@@ -310,25 +471,61 @@ mod tests {
         let mut short = std::fs::read(files(4).1).unwrap();
         short.truncate(short.len() - 4);
         std::fs::write(files(4).1, short).unwrap();
+        // scan 6: points on the bounds, in the first blocks, and two at the origin among them
+        let bounds = boundary_points();
+        edit(6, &|s| {
+            assert!(s.len() > bounds.len() + 600);
+            for (i, b) in bounds.iter().enumerate() {
+                (s.x[i + 3], s.y[i + 3], s.z[i + 3]) = (b[0], b[1], b[2]);
+            }
+            for i in [1, bounds.len() / 2] {
+                (s.x[i], s.y[i], s.z[i]) = (0.0, 0.0, 0.0);
+            }
+        });
         let ds = Dataset::open(t.path(), &Default::default()).unwrap();
-        for drop_invalid in [false, true] {
-            let load = crate::dataset::LoadOptions {
-                drop_invalid,
-                ..Default::default()
-            };
-            let (fused, fused_failed) = run(&ds, load, false);
-            let (general, general_failed) = run(&ds, load, true);
-            assert_eq!(fused.counts, general.counts, "drop_invalid {drop_invalid}");
-            assert!(fused.heat == general.heat, "drop_invalid {drop_invalid}");
-            assert_eq!(
-                (fused.scans, fused.labeled_scans, fused.points),
-                (general.scans, general.labeled_scans, general.points)
-            );
-            assert_eq!(fused.failed, general.failed);
-            assert_eq!(fused_failed, general_failed);
-            assert_eq!(fused.failed.len(), if drop_invalid { 2 } else { 3 });
-            assert!(fused.counts.data.iter().sum::<u64>() == fused.points && fused.points > 0);
+        let mut wrong = Vec::new();
+        for kind in PartitionKind::ALL {
+            for areas in [1, 5, 8] {
+                for drop_invalid in [false, true] {
+                    let load = crate::dataset::LoadOptions {
+                        drop_invalid,
+                        ..Default::default()
+                    };
+                    let what = format!("{} M = {areas}, drop_invalid {drop_invalid}", kind.name());
+                    let classes = class_meta(&ds.label_map).len();
+                    let source = Source::Dataset { ds: &ds, load };
+                    let fusable = Fused::new(&source, &spec(kind, areas, false), classes);
+                    assert!(fusable.is_some(), "{what}: the fused pass does not take it");
+                    let (fused, fused_failed) = run(&ds, load, &spec(kind, areas, false));
+                    let (general, general_failed) = run(&ds, load, &spec(kind, areas, true));
+                    if fused.counts != general.counts {
+                        let off: u64 = (fused.counts.data.iter().zip(&general.counts.data))
+                            .map(|(a, b)| a.abs_diff(*b))
+                            .sum();
+                        wrong.push(format!("{what}: counts differ ({off} off)"));
+                    }
+                    assert!(fused.heat == general.heat, "{what}");
+                    assert_eq!(
+                        (fused.scans, fused.labeled_scans, fused.points),
+                        (general.scans, general.labeled_scans, general.points)
+                    );
+                    assert_eq!(fused.failed, general.failed);
+                    assert_eq!(fused_failed, general_failed);
+                    assert_eq!(fused.failed.len(), if drop_invalid { 2 } else { 3 });
+                    assert!(fused.counts.data.iter().sum::<u64>() == fused.points);
+                    assert!(fused.points > 0);
+                    let used = fused.counts.data.chunks(fused.counts.areas).fold(
+                        vec![0u64; fused.counts.areas],
+                        |mut t, row| {
+                            t.iter_mut().zip(row).for_each(|(t, v)| *t += v);
+                            t
+                        },
+                    );
+                    assert!(used.iter().all(|&v| v > 0), "{what}: an empty area");
+                }
+            }
         }
+        assert!(wrong.is_empty(), "{wrong:#?}");
     }
 
     #[test]

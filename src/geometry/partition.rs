@@ -5,6 +5,7 @@
 //! Area 0 is the top band / top beam group / the sector from −π / the innermost ring.
 
 use super::angles::rho;
+use super::fastmath::floor_nonneg_f64;
 use crate::rng::{Rng, Stream};
 use crate::scan::Scan;
 use std::cell::{OnceCell, RefCell};
@@ -140,10 +141,12 @@ pub fn beam_group(row: i32, height: usize, m: usize) -> u16 {
 }
 
 /// The ring (0 = innermost) of a point at horizontal distance `rho` among `m` rings of equal
-/// width over [0, `max`] m; beyond `max`, the last ring.
-#[inline]
+/// width over [0, `max`] m: ⌊ρ / max · m⌋ in f64, clamped into 0…m − 1 (beyond `max`, the last
+/// ring; NaN, ring 0). The floor is [`floor_nonneg_f64`], exact for these values, so that a block
+/// of points vectorises.
+#[inline(always)]
 pub fn ring_of(rho: f32, max: f64, m: usize) -> u16 {
-    ((rho as f64 / max * m as f64).floor() as i64).clamp(0, m as i64 - 1) as u16
+    (floor_nonneg_f64(rho as f64 / max * m as f64) as u32).min(m as u32 - 1) as u16
 }
 
 impl Partition {
@@ -230,6 +233,19 @@ mod tests {
         assert_eq!(ring_of(10.0, 50.0, 5), 1);
         assert_eq!(ring_of(49.9, 50.0, 5), 4);
         assert_eq!(ring_of(80.0, 50.0, 5), 4);
+        assert_eq!(ring_of(f32::INFINITY, 50.0, 5), 4);
+        assert_eq!(ring_of(f32::NAN, 50.0, 5), 0);
+        assert_eq!(ring_of(3e38, 1e-300, 127), 126);
+        // the old floor in f64, on and beside every ring boundary
+        for m in [1usize, 3, 5, 8, 127] {
+            for k in 0..=m + 2 {
+                let r = (k as f64 * 50.0 / m as f64) as f32;
+                for r in [r.next_down(), r, r.next_up()] {
+                    let old = ((r as f64 / 50.0 * m as f64).floor() as i64).clamp(0, m as i64 - 1);
+                    assert_eq!(ring_of(r, 50.0, m) as i64, old, "m {m} rho {r}");
+                }
+            }
+        }
     }
     #[test]
     fn grid_is_sector_times_bands_plus_band() {

@@ -169,7 +169,7 @@ impl Sectors {
     pub const BLOCK: usize = 512;
 
     pub fn new(m: usize) -> Sectors {
-        assert!(m >= 1 && m < 1 << 15, "1 to 32767 sectors");
+        assert!((1..1 << 15).contains(&m), "1 to 32767 sectors");
         let scale = (m as f64 / std::f64::consts::TAU) as f32;
         Sectors {
             m,

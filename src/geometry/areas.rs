@@ -61,7 +61,8 @@ fn areas_impl(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
 /// it over a scan, the fused pass of `stats` over its blocks of points.
 pub struct Bands {
     n: usize,
-    /// the bounds in radians (f32), the clamp [lo, hi], and (tan(b), margin) of the inner bounds
+    /// the bounds in radians (f32), the clamp [lo, hi], and (tan(b) − margin, tan(b) + margin)
+    /// of the inner bounds
     rad: Vec<f32>,
     lo: f32,
     hi: f32,
@@ -82,7 +83,8 @@ impl Bands {
             .iter()
             .map(|r| {
                 let t = (*r as f64).tan() as f32;
-                (t, MARGIN * t.abs() + 1e-30)
+                let margin = MARGIN * t.abs() + 1e-30;
+                (t - margin, t + margin)
             })
             .collect();
         Bands {
@@ -99,8 +101,10 @@ impl Bands {
     #[inline(always)]
     pub fn block(&self, (x, y, z): (&[f32], &[f32], &[f32]), out: &mut [u8]) {
         // pitch <= b  <=>  z/ρ <= tan(b), since atan2(z, ρ) rises with z/ρ for ρ >= 0; the clamp
-        // into [lo, hi] moves no point across an interior bound. A point close to a bound (bit 7
-        // marks it), or with z/ρ = NaN (ρ = z = 0), is decided by the exact pitch.
+        // into [lo, hi] moves no point across an interior bound. Each point counts the bounds it
+        // lies surely below (z/ρ <= tan(b) − margin) and those it may lie below (<= tan(b) +
+        // margin): where the two counts agree no bound is close and they are its area; where they
+        // differ (bit 7 marks it), or z/ρ is NaN (ρ = z = 0), the exact pitch decides.
         const UNSURE: u8 = 0x80;
         let m = out.len().min(Self::BLOCK);
         let (x, y, z, out) = (&x[..m], &y[..m], &z[..m], &mut out[..m]);
@@ -108,13 +112,15 @@ impl Bands {
         for (((s, x), y), z) in slope.iter_mut().zip(x).zip(y).zip(z) {
             *s = z / rho(*x, *y);
         }
-        out.fill(0);
-        for &(t, margin) in &self.tans {
-            for (o, &s) in out.iter_mut().zip(&slope[..m]) {
-                let d = (s - t).abs();
-                let close = d < margin || d.is_nan();
-                *o = (*o + (s <= t) as u8) | ((close as u8) << 7);
+        let (slope, mut below, mut maybe) = (&slope[..m], [0u32; Self::BLOCK], [0u32; Self::BLOCK]);
+        for &(lo, hi) in &self.tans {
+            for ((b, u), &s) in below[..m].iter_mut().zip(&mut maybe[..m]).zip(slope) {
+                *b += u32::from(s <= lo);
+                *u += u32::from(s <= hi);
             }
+        }
+        for (((o, &b), &u), &s) in out.iter_mut().zip(&below[..m]).zip(&maybe[..m]).zip(slope) {
+            *o = b as u8 | (u8::from(b != u || s.is_nan()) << 7);
         }
         if !any_flagged(out, UNSURE) {
             return;

@@ -4,7 +4,8 @@
 //! `grid` (sector × band), `radius` (rings of equal width) and `random` (the seeded control).
 //! Area 0 is the top band / top beam group / the sector from −π / the innermost ring.
 
-use super::angles::azimuth;
+use super::angles::rho;
+use super::fastmath::floor_nonneg_f64;
 use crate::rng::{Rng, Stream};
 use crate::scan::Scan;
 use std::cell::{OnceCell, RefCell};
@@ -77,7 +78,6 @@ pub struct PartitionInput<'a> {
     pub pixels: &'a [[i32; 2]],
     pub height: usize,
     pub item: u64,
-    yaw: OnceCell<Vec<f32>>,
     rho: OnceCell<Vec<f32>>,
     /// the inclination bands and azimuth sectors already computed, by their count (the sweep's
     /// inclination, azimuth and grid partitions share them)
@@ -92,7 +92,6 @@ impl<'a> PartitionInput<'a> {
             pixels,
             height,
             item,
-            yaw: OnceCell::new(),
             rho: OnceCell::new(),
             bands: RefCell::new(HashMap::new()),
             sectors: RefCell::new(HashMap::new()),
@@ -106,19 +105,13 @@ impl<'a> PartitionInput<'a> {
             .or_insert_with(|| Rc::new(super::areas::areas(self.points(), m, down, up)))
             .clone()
     }
-    /// The `m` azimuth sectors of every point ([`super::areas::sector_of`]), once per `m`.
+    /// The `m` azimuth sectors of every point ([`super::areas::sectors`]), once per `m`.
     fn sectors(&self, m: usize) -> Rc<Vec<u16>> {
-        if let Some(v) = self.sectors.borrow().get(&m) {
-            return v.clone();
-        }
-        let v: Rc<Vec<u16>> = Rc::new(
-            self.yaw()
-                .iter()
-                .map(|&y| super::areas::sector_of(y, m))
-                .collect(),
-        );
-        self.sectors.borrow_mut().insert(m, v.clone());
-        v
+        let mut cache = self.sectors.borrow_mut();
+        cache
+            .entry(m)
+            .or_insert_with(|| Rc::new(super::areas::sectors(self.points(), m)))
+            .clone()
     }
     pub fn len(&self) -> usize {
         self.pixels.len()
@@ -130,21 +123,11 @@ impl<'a> PartitionInput<'a> {
         self.scan
             .expect("a partition that needs points is only run with points (checked by the caller)")
     }
-    /// atan2(y, x) of every point, computed once per scan for all azimuth and grid partitions.
-    fn yaw(&self) -> &[f32] {
-        self.yaw.get_or_init(|| {
-            let s = self.points();
-            s.x.iter().zip(&s.y).map(|(&x, &y)| azimuth(x, y)).collect()
-        })
-    }
-    /// ρ = sqrt(x² + y²) in f32 of every point, as the inclination rule computes it.
+    /// ρ of every point ([`rho`], as the inclination rule computes it), once per scan.
     fn rho(&self) -> &[f32] {
         self.rho.get_or_init(|| {
             let s = self.points();
-            s.x.iter()
-                .zip(&s.y)
-                .map(|(&x, &y)| (x * x + y * y).sqrt())
-                .collect()
+            s.x.iter().zip(&s.y).map(|(&x, &y)| rho(x, y)).collect()
         })
     }
 }
@@ -158,10 +141,12 @@ pub fn beam_group(row: i32, height: usize, m: usize) -> u16 {
 }
 
 /// The ring (0 = innermost) of a point at horizontal distance `rho` among `m` rings of equal
-/// width over [0, `max`] m; beyond `max`, the last ring.
-#[inline]
+/// width over [0, `max`] m: ⌊ρ / max · m⌋ in f64, clamped into 0…m − 1 (beyond `max`, the last
+/// ring; NaN, ring 0). The floor is [`floor_nonneg_f64`], exact for these values, so that a block
+/// of points vectorises.
+#[inline(always)]
 pub fn ring_of(rho: f32, max: f64, m: usize) -> u16 {
-    ((rho as f64 / max * m as f64).floor() as i64).clamp(0, m as i64 - 1) as u16
+    (floor_nonneg_f64(rho as f64 / max * m as f64) as u32).min(m as u32 - 1) as u16
 }
 
 impl Partition {
@@ -171,6 +156,14 @@ impl Partition {
             PartitionKind::Grid => self.azimuth_areas * self.areas,
             _ => self.areas,
         }
+    }
+
+    /// The `random` areas of the points of scan `item` (its index in its dataset), one draw per
+    /// point in order: the seeded stream `Stream::StatsRandom`, uniform in 0…M − 1.
+    pub fn random_draws(&self, item: u64) -> impl FnMut() -> u16 {
+        let mut rng = Rng::derive(self.seed, Stream::StatsRandom, item);
+        let m = self.areas as u64;
+        move || rng.below(m) as u16
     }
 
     /// The area of every point of `input`.
@@ -210,10 +203,8 @@ impl Partition {
                 .map(|&r| ring_of(r, self.radius_max, m))
                 .collect(),
             PartitionKind::Random => {
-                let mut rng = Rng::derive(self.seed, Stream::StatsRandom, input.item);
-                (0..input.len())
-                    .map(|_| rng.below(m as u64) as u16)
-                    .collect()
+                let mut draw = self.random_draws(input.item);
+                (0..input.len()).map(|_| draw()).collect()
             }
         }
     }
@@ -242,6 +233,19 @@ mod tests {
         assert_eq!(ring_of(10.0, 50.0, 5), 1);
         assert_eq!(ring_of(49.9, 50.0, 5), 4);
         assert_eq!(ring_of(80.0, 50.0, 5), 4);
+        assert_eq!(ring_of(f32::INFINITY, 50.0, 5), 4);
+        assert_eq!(ring_of(f32::NAN, 50.0, 5), 0);
+        assert_eq!(ring_of(3e38, 1e-300, 127), 126);
+        // the old floor in f64, on and beside every ring boundary
+        for m in [1usize, 3, 5, 8, 127] {
+            for k in 0..=m + 2 {
+                let r = (k as f64 * 50.0 / m as f64) as f32;
+                for r in [r.next_down(), r, r.next_up()] {
+                    let old = ((r as f64 / 50.0 * m as f64).floor() as i64).clamp(0, m as i64 - 1);
+                    assert_eq!(ring_of(r, 50.0, m) as i64, old, "m {m} rho {r}");
+                }
+            }
+        }
     }
     #[test]
     fn grid_is_sector_times_bands_plus_band() {

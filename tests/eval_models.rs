@@ -589,3 +589,123 @@ fn a_second_run_into_a_busy_prediction_folder_is_refused_naming_the_first() {
     assert_eq!(code, 0, "{err}");
     assert!(dir.join("sequences/00/predictions/000000.label").is_file());
 }
+
+/// Crafted models (onnx): a fixed batch of 100000 range images, a symbolic input whose output
+/// fixes a batch of 1000, and a Loop whose condition stays true.
+const CRAFTED_MODELS: &str = r#"
+import sys
+import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
+out = sys.argv[1]
+def save(name, nodes, inputs, outputs, inits):
+    m = helper.make_model(helper.make_graph(nodes, name, inputs, outputs, inits),
+                          opset_imports=[helper.make_opsetid("", 17)])
+    m.ir_version = 8
+    onnx.checker.check_model(m)
+    onnx.save(m, out + "/" + name)
+W = numpy_helper.from_array(np.zeros((20, 5, 1, 1), dtype=np.float32), "W")
+def conv(name, bin, bout):
+    x = helper.make_tensor_value_info("input", TensorProto.FLOAT, [bin, 5, 64, 2048])
+    y = helper.make_tensor_value_info("logits", TensorProto.FLOAT, [bout, 20, 64, 2048])
+    save(name, [helper.make_node("Conv", ["input", "W"], ["logits"])], [x], [y], [W])
+conv("batch100000.onnx", 100000, 100000)
+conv("symbolic_out1000.onnx", "batch", 1000)
+# a Loop without a trip count whose condition stays true, carrying the logits
+x = helper.make_tensor_value_info("input", TensorProto.FLOAT, [1, 5, 64, 2048])
+y = helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, 20, 64, 2048])
+body = helper.make_graph(
+    [helper.make_node("Identity", ["cond_in"], ["cond_out"]), helper.make_node("Identity", ["v_in"], ["v_out"])],
+    "body",
+    [helper.make_tensor_value_info("i", TensorProto.INT64, []), helper.make_tensor_value_info("cond_in", TensorProto.BOOL, []),
+     helper.make_tensor_value_info("v_in", TensorProto.FLOAT, None)],
+    [helper.make_tensor_value_info("cond_out", TensorProto.BOOL, []), helper.make_tensor_value_info("v_out", TensorProto.FLOAT, None)])
+true = numpy_helper.from_array(np.array(True), "true")
+save("loop_forever.onnx",
+     [helper.make_node("Conv", ["input", "W"], ["c"]), helper.make_node("Loop", ["", "true", "c"], ["logits"], body=body)],
+     [x], [y], [W, true])
+"#;
+
+#[test]
+fn crafted_models_neither_choose_the_memory_nor_hang() {
+    let Some(venv) = ort_venv() else { return };
+    if !python_has("onnx") {
+        common::skip(
+            common::Need::Onnx,
+            "the onnx Python package is not installed; the crafted models are not made",
+        );
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let py = Command::new(common::python())
+        .args(["-c", CRAFTED_MODELS, common::s(d.path())])
+        .output()
+        .unwrap();
+    assert!(
+        py.status.success(),
+        "{}",
+        String::from_utf8_lossy(&py.stderr)
+    );
+    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 1, None, 3);
+    let root = common::s(data.path());
+    // a peak resident set and an exit code, measured from a Python parent's getrusage
+    let measured = |args: &[&str]| -> (i32, u64, String, f64) {
+        let script = "import resource, subprocess, sys, time\n\
+                      t = time.monotonic()\n\
+                      r = subprocess.run(sys.argv[1:], capture_output=True, text=True)\n\
+                      print(r.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, time.monotonic() - t)\n\
+                      print(r.stderr)";
+        let bin = env!("CARGO_BIN_EXE_lasermix");
+        let out = Command::new(common::python())
+            .arg("-c")
+            .arg(script)
+            .arg(bin)
+            .args(args)
+            .env("VIRTUAL_ENV", &venv)
+            .env_remove("ORT_DYLIB_PATH")
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        let (head, err) = text.split_once('\n').unwrap();
+        let v: Vec<&str> = head.split_whitespace().collect();
+        (
+            v[0].parse().unwrap(),
+            v[1].parse().unwrap(),
+            err.to_string(),
+            v[2].parse().unwrap(),
+        )
+    };
+    for (name, needle) in [
+        ("batch100000.onnx", "batch of 100000"),
+        ("symbolic_out1000.onnx", "batch of 1000"),
+    ] {
+        let m = d.path().join(name);
+        // before: "memory allocation of 262144000000 bytes failed", SIGABRT
+        let (code, kib, err, _) =
+            measured(&["eval", root, "--model", common::s(&m), "--subset", "all"]);
+        assert_eq!(code, 2, "{name}: {err}");
+        assert!(
+            err.contains(needle) && err.contains("--max-batch-bytes") && err.contains(name),
+            "{name}: {err}"
+        );
+        assert!(kib < 1024 * 1024, "{name}: {kib} KiB");
+    }
+    // before: no output, forever
+    let m = d.path().join("loop_forever.onnx");
+    let (code, _, err, secs) = measured(&[
+        "eval",
+        root,
+        "--model",
+        common::s(&m),
+        "--subset",
+        "all",
+        "--run-timeout",
+        "5",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("run timeout of 5 s") && err.contains("loop_forever.onnx"),
+        "{err}"
+    );
+    assert!(secs < 60.0, "{secs} s");
+}

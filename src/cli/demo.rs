@@ -208,6 +208,10 @@ fn evaluate(p: &Printer, ds: &Dataset, out: &std::path::Path) -> anyhow::Result<
         classes,
         batch: None,
         threads: 0,
+        max_batch_bytes: super::eval::DEFAULT_BATCH_BYTES,
+        run_timeout: Some(std::time::Duration::from_secs(
+            super::eval::DEFAULT_RUN_TIMEOUT as u64,
+        )),
     })?;
     let cfg = run::RunConfig {
         norm: Normalise::rangenet(),

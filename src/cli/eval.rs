@@ -52,6 +52,12 @@ pub enum BackprojectArg {
     Knn,
 }
 
+/// `--max-batch-bytes`' default: 4 GiB for the tensors of one model run.
+pub const DEFAULT_BATCH_BYTES: u64 = 4 << 30;
+
+/// `--run-timeout`'s default, in seconds.
+pub const DEFAULT_RUN_TIMEOUT: usize = 600;
+
 #[derive(clap::Args, Debug)]
 #[command(group(clap::ArgGroup::new("source").required(true).args(["model", "predictions"])))]
 pub struct EvalArgs {
@@ -115,6 +121,14 @@ pub struct EvalArgs {
     /// Range images per model run [default: the model's fixed batch, else 1]
     #[arg(long, value_parser = count(1..=1024))]
     pub batch: Option<usize>,
+    /// Most bytes the input and output tensors of one model run may take (suffixes K, M, G, T); a
+    /// model whose fixed shapes need more is refused before any scan
+    #[arg(long, value_name = "BYTES", default_value = "4G", value_parser = super::values::byte_size)]
+    pub max_batch_bytes: u64,
+    /// Longest one model run may take, in seconds (0 = no limit); ONNX Runtime is then stopped
+    /// and eval exits 2 naming the model
+    #[arg(long, value_name = "SECONDS", default_value_t = DEFAULT_RUN_TIMEOUT, value_parser = count(0..=86400))]
+    pub run_timeout: usize,
     /// ONNX Runtime intra-op threads (0 = its default)
     #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
     pub threads: usize,
@@ -311,6 +325,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             classes,
             batch: a.batch,
             threads: a.threads,
+            max_batch_bytes: a.max_batch_bytes,
+            run_timeout: (a.run_timeout > 0)
+                .then(|| std::time::Duration::from_secs(a.run_timeout as u64)),
         })?;
         let writer = match &a.write_predictions {
             Some(dir) => {

@@ -10,7 +10,7 @@
 //! a NaN logit wins, as numpy's argmax does.
 
 use crate::error::{Error, Result};
-use ort::session::Session;
+use ort::session::{RunOptions, Session};
 use ort::value::{TensorElementType, TensorRef, TensorValueType, ValueType};
 use std::path::{Path, PathBuf};
 
@@ -35,6 +35,11 @@ pub struct Expect {
     /// the batch asked for (range view); None: the model's own, else 1
     pub batch: Option<usize>,
     pub threads: usize,
+    /// the most bytes the input and output tensors of one run may take (range view, where the
+    /// model fixes their shapes): a model whose shapes need more is refused before any scan
+    pub max_batch_bytes: u64,
+    /// the longest one run may take; ONNX Runtime is stopped then and the run is an error
+    pub run_timeout: Option<std::time::Duration>,
 }
 
 /// What was read from the model and checked.
@@ -94,10 +99,13 @@ impl Opened {
     /// Checks the model against `want`.
     pub fn check(self, want: &Expect) -> Result<Model> {
         let contract = Model::check(&self.path, &self.session, want)?;
+        let run_options = RunOptions::new().map_err(|e| ort_err(&self.path, e))?;
         Ok(Model {
             path: self.path,
             contract,
             session: self.session,
+            run_options,
+            run_timeout: want.run_timeout,
         })
     }
 }
@@ -106,6 +114,9 @@ pub struct Model {
     pub path: PathBuf,
     pub contract: Contract,
     session: Session,
+    /// the options of every run, through which a run that takes too long is stopped
+    run_options: RunOptions,
+    run_timeout: Option<std::time::Duration>,
 }
 
 fn bad(path: &Path, what: String) -> Error {
@@ -275,6 +286,23 @@ impl Model {
                 if batch == 0 {
                     return Err(bad(path, "its batch axis is 0".into()));
                 }
+                // the input, the mask and the logits of one run, as the model's shapes size them
+                let planes = want.channels
+                    + usize::from(mask_name.is_some())
+                    + logits.unwrap_or(want.classes + 1);
+                let bytes = (batch as u64)
+                    .saturating_mul(planes as u64)
+                    .saturating_mul((want.height * want.width) as u64)
+                    .saturating_mul(4);
+                if bytes > want.max_batch_bytes {
+                    return Err(bad(
+                        path,
+                        format!(
+                            "a run of its batch of {batch} needs {bytes} bytes of input and output tensors ({planes} planes of {}x{} float32 per image), over the budget of {} bytes (--max-batch-bytes)",
+                            want.height, want.width, want.max_batch_bytes
+                        ),
+                    ));
+                }
                 Ok(Contract {
                     layout,
                     input: input.name().to_string(),
@@ -339,38 +367,64 @@ impl Model {
     ) -> Result<Logits> {
         let p = &self.path;
         let x = TensorRef::from_array_view((shape.to_vec(), input)).map_err(|e| ort_err(p, e))?;
-        let mut outputs = match (&self.contract.mask, mask) {
+        let inputs = match (&self.contract.mask, mask) {
             (Some(name), Some((ms, m))) => {
                 let mt = TensorRef::from_array_view((ms.to_vec(), m)).map_err(|e| ort_err(p, e))?;
-                let input_name = self.contract.input.as_str();
-                self.session
-                    .run(ort::inputs![input_name => x, name.as_str() => mt])
-                    .map_err(|e| ort_err(p, e))?
+                ort::inputs![self.contract.input.as_str() => x, name.as_str() => mt]
             }
-            _ => self
-                .session
-                .run(ort::inputs![x])
-                .map_err(|e| ort_err(p, e))?,
+            _ => ort::inputs![self.contract.input.as_str() => x],
         };
-        let value = outputs
-            .remove(self.contract.output.as_str())
-            .ok_or_else(|| {
-                bad(
-                    p,
-                    format!("it returned no output `{}`", self.contract.output),
-                )
-            })?
-            .downcast::<TensorValueType<f32>>()
-            .map_err(|e| ort_err(p, e))?;
-        let (oshape, _) = value
-            .try_extract_tensor::<f32>()
-            .map_err(|e| ort_err(p, e))?;
-        let shape = oshape.iter().map(|&d| d.max(0) as usize).collect();
-        Ok(Logits {
-            path: p.clone(),
-            value,
-            shape,
-        })
+        let (session, options, output) =
+            (&mut self.session, &self.run_options, &self.contract.output);
+        let fired = std::sync::atomic::AtomicBool::new(false);
+        let run = || -> Result<Logits> {
+            let mut outputs = session
+                .run_with_options(inputs, options)
+                .map_err(|e| ort_err(p, e))?;
+            let value = outputs
+                .remove(output.as_str())
+                .ok_or_else(|| bad(p, format!("it returned no output `{output}`")))?
+                .downcast::<TensorValueType<f32>>()
+                .map_err(|e| ort_err(p, e))?;
+            let (oshape, _) = value
+                .try_extract_tensor::<f32>()
+                .map_err(|e| ort_err(p, e))?;
+            let shape = oshape.iter().map(|&d| d.max(0) as usize).collect();
+            Ok(Logits {
+                path: p.clone(),
+                value,
+                shape,
+            })
+        };
+        let result = match self.run_timeout {
+            None => run(),
+            // a watchdog beside the run: it stops ONNX Runtime when the run outlasts the timeout
+            Some(timeout) => std::thread::scope(|scope| {
+                let (done, wait) = std::sync::mpsc::channel::<()>();
+                let fired = &fired;
+                scope.spawn(move || {
+                    if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+                        wait.recv_timeout(timeout)
+                    {
+                        fired.store(true, std::sync::atomic::Ordering::SeqCst);
+                        let _ = options.terminate();
+                    }
+                });
+                let r = run();
+                drop(done);
+                r
+            }),
+        };
+        if fired.load(std::sync::atomic::Ordering::SeqCst) {
+            return Err(bad(
+                p,
+                format!(
+                    "a run took longer than the run timeout of {} s (--run-timeout), and ONNX Runtime was stopped",
+                    self.run_timeout.unwrap_or_default().as_secs_f64()
+                ),
+            ));
+        }
+        result
     }
 }
 

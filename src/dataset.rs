@@ -568,6 +568,9 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     for sd in &sample_data {
         token(&sample_data_json, "token", &sd.token, false)?;
         token(&sample_data_json, "sample_token", &sd.sample_token, false)?;
+        // every record's file, key frame or sweep, camera or LiDAR: one that leaves the dataroot
+        // would otherwise just not be found as a LIDAR_TOP key frame
+        crate::formats::check_relative(&sample_data_json, &sd.token, "filename", &sd.filename)?;
     }
     for l in &lidarseg {
         token(
@@ -585,9 +588,9 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         .filter(|sd| sd.is_key_frame && sd.filename.starts_with("samples/LIDAR_TOP/"))
         .map(|sd| (sd.sample_token.as_str(), sd))
         .collect();
-    let seg_by_sd: HashMap<&str, &str> = lidarseg
+    let seg_by_sd: HashMap<&str, &nuscenes::LidarsegRec> = lidarseg
         .iter()
-        .map(|l| (l.sample_data_token.as_str(), l.filename.as_str()))
+        .map(|l| (l.sample_data_token.as_str(), l))
         .collect();
     let mut scans = Vec::new();
     let mut scenes_sorted: Vec<&nuscenes::SceneRec> = scenes.iter().collect();
@@ -627,9 +630,15 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             }
             match lidar_by_sample.get(token) {
                 Some(sd) => {
-                    let points = inside.resolve(&sample_data_json, "filename", &sd.filename)?;
+                    let points =
+                        inside.resolve(&sample_data_json, &sd.token, "filename", &sd.filename)?;
                     let labels = match seg_by_sd.get(sd.token.as_str()) {
-                        Some(f) => Some(inside.resolve(&lidarseg_json, "filename", f)?),
+                        Some(l) => Some(inside.resolve(
+                            &lidarseg_json,
+                            &l.token,
+                            "filename",
+                            &l.filename,
+                        )?),
                         None => None,
                     };
                     if let Some(l) = &labels {

@@ -118,7 +118,7 @@ fn a_token_that_is_not_32_hex_digits_is_refused_naming_the_table_and_value() {
     }
 }
 
-// ---- case 5: filenames stay inside the dataroot --------------------------------------------
+// ---- case 5 (and issue 25, point 9): filenames stay inside the dataroot --------------------------------------------
 
 /// The first LIDAR_TOP key frame's record index in sample_data.json, and its lidarseg record's.
 fn first_lidar(c: &Crafted) -> (usize, usize) {
@@ -173,6 +173,15 @@ fn filenames_leading_outside_the_dataroot_are_refused() {
         ("sample_data", |_, pcd, _| {
             pcd.replacen("LIDAR_TOP/", "LIDAR_TOP/./", 1)
         }),
+        // out of samples/LIDAR_TOP/ by its text: once listed as "no LIDAR_TOP key frame" (exit 0)
+        ("sample_data", |c, pcd, _| {
+            std::fs::copy(c.root().join(pcd), c.path("outside.pcd.bin")).unwrap();
+            "../outside.pcd.bin".into()
+        }),
+        ("sample_data", |c, pcd, _| {
+            std::fs::copy(c.root().join(pcd), c.path("outside/victim.pcd.bin")).unwrap();
+            c.path("outside/victim.pcd.bin").display().to_string()
+        }),
         // a symbolic link as the last component
         ("lidarseg", |c, _, seg| {
             std::fs::rename(c.root().join(seg), c.path("outside/victim.bin")).unwrap();
@@ -194,7 +203,9 @@ fn filenames_leading_outside_the_dataroot_are_refused() {
         let mut recs = c.read_table(table);
         recs[k]["filename"] = json!(value);
         c.write_table(table, &recs);
-        let needle = format!("{table}.json: filename \"{value}\"");
+        // the table, the record's token and the value
+        let token = recs[k]["token"].as_str().unwrap().to_string();
+        let needle = format!("{table}.json: record {token}: filename \"{value}\"");
         c.all_commands_fail(2, &needle);
     }
     // a dataroot assembled from symbolic links the user trusts opens with --follow-symlinks

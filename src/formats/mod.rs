@@ -141,6 +141,25 @@ fn map(path: &Path, file: &std::fs::File, len: u64, populate: bool) -> Result<Ma
     Ok(Mapped::Map(map))
 }
 
+/// Checks a path field of a table record (`token`): a relative path of plain components, which
+/// cannot leave the dataroot by its text (`../outside.pcd.bin`, `/etc/x`, `a//b` and `a/./b` are
+/// refused). The error names the table, the record's token, the field and the value.
+pub(crate) fn check_relative(table: &Path, token: &str, field: &str, rel: &str) -> Result<()> {
+    if rel
+        .split('/')
+        .any(|c| c.is_empty() || c == "." || c == ".." || c.contains('\0'))
+    {
+        return Err(Error::invalid(
+            table,
+            format!(
+                "record {token}: {field} {} leaves the dataroot or is not a plain relative path in it (components other than `.` and `..`, separated by single `/`)",
+                nuscenes::quoted(rel)
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Resolves paths taken from a dataset's own files (nuScenes `filename` fields) against its root,
 /// refusing any that could lead outside it: the path must be relative, of normal components only
 /// (no `..`, no root, no empty or `.` components), and, with its parent directories resolved
@@ -165,24 +184,22 @@ impl InsideRoot {
         })
     }
 
-    /// `root/rel`, or an error naming `table`, its `field` and the value. A path whose folder does
-    /// not exist is returned as is: reading it fails as a missing file.
+    /// `root/rel`, or an error naming `table`, the record's `token`, its `field` and the value. A
+    /// path whose folder does not exist is returned as is: reading it fails as a missing file.
     pub(crate) fn resolve(
         &mut self,
         table: &Path,
+        token: &str,
         field: &str,
         rel: &str,
     ) -> Result<std::path::PathBuf> {
-        let bad =
-            |why: String| Error::invalid(table, format!("{field} {} {why}", nuscenes::quoted(rel)));
-        if rel
-            .split('/')
-            .any(|c| c.is_empty() || c == "." || c == ".." || c.contains('\0'))
-        {
-            return Err(bad(
-                "is not a relative path of plain components inside the dataroot".into(),
-            ));
-        }
+        check_relative(table, token, field, rel)?;
+        let bad = |why: String| {
+            Error::invalid(
+                table,
+                format!("record {token}: {field} {} {why}", nuscenes::quoted(rel)),
+            )
+        };
         let full = self.root.join(rel);
         if self.follow_symlinks {
             return Ok(full);

@@ -493,16 +493,11 @@ impl LabelMap {
             .unwrap_or([0, 0, 0])
     }
 
-    /// [`Self::to_yaml`] followed by a `content` section, as `semantic-kitti.yaml` has one (and
-    /// RangeNet++-style loaders read for class weights): for every raw id of the learning map,
-    /// its share of `counts` (raw semantic id → points), 0 for an id not counted.
-    pub fn to_yaml_with_content(&self, counts: &BTreeMap<u32, u64>) -> String {
-        let mut y = self.to_yaml();
-        y.push_str(&content_yaml(self.learning_map.keys().copied(), counts));
-        y
-    }
-
-    /// The map in the format of `semantic-kitti.yaml` (colours as BGR), readable by [`Self::from_yaml`].
+    /// The map in the format of `semantic-kitti.yaml` (colours as BGR), readable by [`Self::from_yaml`]:
+    /// `labels`, `color_map`, `learning_map`, `learning_map_inv` and `learning_ignore` (class 0
+    /// ignored, no other), every section of the label map that semantic-kitti-api's
+    /// `evaluate_semantics.py` and RangeNet++-style loaders read (`split` and `content` describe a
+    /// dataset, not the map: their writers add them).
     pub fn to_yaml(&self) -> String {
         let name: String = self
             .name
@@ -527,6 +522,12 @@ impl LabelMap {
         y.push_str("learning_map_inv:\n");
         for (c, id) in self.learning_map_inv.iter().enumerate() {
             y.push_str(&format!("  {c}: {id}\n"));
+        }
+        // which classes the scores leave out (evaluate_semantics.py's `ignore`, RangeNet++'s
+        // loss weights): the ignore class alone
+        y.push_str("learning_ignore:\n");
+        for c in 0..self.learning_map_inv.len() {
+            y.push_str(&format!("  {c}: {}\n", c == 0));
         }
         y
     }

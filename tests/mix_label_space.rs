@@ -128,6 +128,8 @@ except ImportError:
             sec = body.rstrip(":")
             cfg[sec] = {}
             continue
+        if sec == "split":
+            continue
         k, v = body.strip().split(":", 1)
         cfg[sec][int(k)] = v.strip()
     for sec in ("learning_map", "learning_map_inv"):
@@ -246,6 +248,93 @@ fn semantickitti_space_writes_semantickitti_ids() {
             .map_labels(&raw, &cfg, ClassIndexing::Ignore0)
             .unwrap();
         assert_eq!(classes, expected, "with semantic-kitti-api's config");
+    }
+}
+
+/// `OUT/lasermix-labels.yaml` read as semantic-kitti-api's `evaluate_semantics.py` reads its
+/// `--data_cfg` (every key, in its order: `labels`, `learning_map`, `learning_map_inv`,
+/// `learning_ignore`, then `split[--split]` for the sequences) and driven as it drives
+/// `np_ioueval.iouEval` (the labels as their own predictions: every present class scores 1), then
+/// as RangeNet++'s `parser.py` reads it (`split` train/valid/test, `color_map`, `content` through
+/// `learning_map` into per-class frequencies).
+const EVALUATE_SEMANTICS: &str = r##"
+import os, sys, numpy as np, yaml, contextlib, io
+from auxiliary.np_ioueval import iouEval
+dataset, data_cfg = sys.argv[1], sys.argv[2]
+DATA = yaml.safe_load(open(data_cfg, 'r'))
+class_strings = DATA["labels"]
+class_remap = DATA["learning_map"]
+class_inv_remap = DATA["learning_map_inv"]
+class_ignore = DATA["learning_ignore"]
+nr_classes = len(class_inv_remap)
+maxkey = max(class_remap.keys())
+remap_lut = np.zeros((maxkey + 100), dtype=np.int32)
+remap_lut[list(class_remap.keys())] = list(class_remap.values())
+ignore = [cl for cl, ign in class_ignore.items() if ign]
+assert ignore == [0], ignore
+with contextlib.redirect_stdout(io.StringIO()):
+    evaluator = iouEval(nr_classes, ignore)
+    evaluator.reset()
+test_sequences = DATA["split"]["train"]
+label_names = []
+for sequence in test_sequences:
+    sequence = '{0:02d}'.format(int(sequence))
+    label_paths = os.path.join(dataset, "sequences", sequence, "labels")
+    label_names += [os.path.join(dp, f) for dp, dn, fn in os.walk(os.path.expanduser(label_paths)) for f in fn if ".label" in f]
+label_names.sort()
+assert label_names, "no label files in the train split"
+present = set()
+for label_file in label_names:
+    label = np.fromfile(label_file, dtype=np.int32).reshape((-1)) & 0xFFFF
+    label = remap_lut[label]
+    present |= set(int(c) for c in np.unique(label))
+    evaluator.addBatch(label, label)
+m_accuracy = evaluator.getacc()
+m_jaccard, class_jaccard = evaluator.getIoU()
+assert m_accuracy == 1.0, m_accuracy
+for i, jacc in enumerate(class_jaccard):
+    if i not in ignore and i in present:
+        assert jacc == 1.0, (class_strings[class_inv_remap[i]], jacc)
+# RangeNet++'s parser.py and trainer.py
+for part in ("train", "valid", "test"):
+    assert isinstance(DATA["split"][part], list), part
+color_map = DATA["color_map"]
+assert all(len(color_map[k]) == 3 for k in class_remap), "a raw id without a colour"
+content = np.zeros(nr_classes, dtype=np.float32)
+for cl, freq in DATA["content"].items():
+    content[class_remap[cl]] += freq
+assert abs(content.sum() - 1.0) < 1e-6, content.sum()
+print(len(label_names), "scans,", len(present), "classes")
+"##;
+
+#[test]
+fn the_label_yaml_loads_in_evaluate_semantics_and_rangenet_loaders() {
+    if !common::numpy_or_skip("evaluate_semantics.py's reading of the YAML does not run") {
+        return;
+    }
+    if !common::python_imports("yaml") || !common::python_imports("auxiliary.np_ioueval") {
+        common::skip(
+            common::Need::SemanticKittiApi,
+            "PyYAML or semantic-kitti-api's auxiliary.np_ioueval is absent (scripts/test installs them); evaluate_semantics.py's reading of the YAML does not run",
+        );
+        return;
+    }
+    for space in ["nuscenes", "semantickitti"] {
+        let m = mix(&["--label-space", space]);
+        assert_eq!(m.code, 0, "{}", m.err);
+        let yaml = m.out.join("lasermix-labels.yaml");
+        let o = std::process::Command::new(common::python())
+            .args(["-c", EVALUATE_SEMANTICS, s(&m.out), s(&yaml)])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "--label-space {space}: {}{}",
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        // lasermix reads it back too (learning_ignore and split are not in its way)
+        read_back(&m.out);
     }
 }
 

@@ -105,7 +105,7 @@ pub struct MixArgs {
     /// lidarseg fine ids as stored; `semantickitti`: SemanticKITTI's raw ids (car 10, road 40, …;
     /// classes without a SemanticKITTI counterpart — barrier, traffic cone, manmade — become ignored
     /// ids; docs/mixing.md). Either way OUT/lasermix-labels.yaml, in the format of semantic-kitti.yaml
-    /// (labels, color_map, learning_map, learning_map_inv, content), says what the ids mean: give it
+    /// (labels, color_map, learning_map, learning_map_inv, learning_ignore, split, content), says what the ids mean: give it
     /// to a SemanticKITTI loader as its config
     #[arg(long, value_enum, value_name = "SPACE")]
     pub label_space: Option<LabelSpaceArg>,
@@ -361,7 +361,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             // the label configuration depends on every shard's counts: `merge` writes it
             let map = label_space.map(&ds);
             r.labels = Some(mix::shards::LabelsRecord {
-                yaml: map.to_yaml(),
+                yaml: mix::labels_yaml(&map),
                 ids: map.learning_map.keys().copied().collect(),
                 counts: mix::label_counts(&records),
             });

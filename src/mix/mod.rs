@@ -417,10 +417,19 @@ pub fn write_index(ds: &Dataset, out: &Path, records: &[MixRecord]) -> Result<()
     write_index_as(ds, out, records, LabelSpace::Source)
 }
 
+/// `OUT/lasermix-labels.yaml` but its `content`: `map` as [`LabelMap::to_yaml`] writes it and the
+/// `split` section a SemanticKITTI loader reads to find the sequences (the outputs' one sequence,
+/// `00`, is training data; the validation and test scans are the source dataset's).
+pub fn labels_yaml(map: &LabelMap) -> String {
+    map.to_yaml()
+        + "split: # the sequences of this folder: every output is training data\n  train: [0]\n  valid: []\n  test: []\n"
+}
+
 /// Writes `mix.jsonl` and `OUT/lasermix-labels.yaml`, the label configuration of the outputs'
 /// ids in `space` in the format of `semantic-kitti.yaml` (`labels`, `color_map`, `learning_map`,
-/// `learning_map_inv`, `content` — the share of each raw id in the labels written), which
-/// lasermix's KITTI reader picks up and a SemanticKITTI loader given it reads.
+/// `learning_map_inv`, `learning_ignore`, `split` — [`labels_yaml`] — and `content`, the share of
+/// each raw id in the labels written), which lasermix's KITTI reader picks up and
+/// semantic-kitti-api's `evaluate_semantics.py` or a RangeNet++-style loader given it reads.
 pub fn write_index_as(
     ds: &Dataset,
     out: &Path,
@@ -428,11 +437,14 @@ pub fn write_index_as(
     space: LabelSpace,
 ) -> Result<()> {
     crate::atomic::write(&out.join("mix.jsonl"), index_text(out, records)?.as_bytes())?;
+    let map = space.map(ds);
     crate::atomic::write(
         &out.join(crate::labels::OWN_CONFIG),
-        space
-            .map(ds)
-            .to_yaml_with_content(&label_counts(records))
+        (labels_yaml(&map)
+            + &crate::labels::content_yaml(
+                map.learning_map.keys().copied(),
+                &label_counts(records),
+            ))
             .as_bytes(),
     )
 }

@@ -367,3 +367,56 @@ fn clap_lives_only_in_the_binary() {
     walk(&src, &mut found);
     assert!(found.is_empty(), "{}", found.join("\n"));
 }
+
+/// Issue 25, point 6: `--jobs -1` is refused by `--jobs` saying what it takes (not clap's tip to
+/// pass `-1` after `--`, which would make it ROOT); every command takes `--quiet`, `split` too; a
+/// usage line in an error is the one `--help` shows, not one listing the options given as if
+/// they were required.
+#[test]
+fn flags_say_what_they_take_and_every_command_is_quiet() {
+    use common::run;
+    for args in [
+        vec!["info", "r", "--jobs", "-1"],
+        vec!["convert", "r", "--out", "o", "--jobs", "-1"],
+        vec!["stats", "r", "--out", "o", "--jobs", "-2"],
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains("--jobs takes a whole number from 0 to 1024 (0: one thread per core)")
+                && !err.contains("-- -1")
+                && !err.contains("tip:"),
+            "{args:?}: {err}"
+        );
+    }
+    let (code, _, err) = run(&["synth", "--out", "o", "--sequences", "-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--sequences takes 1 or more"), "{err}");
+    // --quiet everywhere split goes
+    let root = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 4, Some(64), 8);
+    let d = tempfile::tempdir().unwrap();
+    let sp = d.path().join("sp");
+    let (code, out, err) = run(&[
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(&sp),
+        "--subset",
+        "all",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.is_empty(), "{out}");
+    let (code, out, err) = run(&["split", "check", s(root.path()), s(&sp), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.is_empty(), "{out}");
+    // the usage line of an error does not make --subset look required
+    let (code, _, err) = run(&["split", "uniform", "r", "--subset", "val", "--bogus"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("Usage: lasermix split uniform [OPTIONS] --out <OUT> <ROOT>")
+            && !err.contains("--subset <SUBSET> <ROOT>"),
+        "{err}"
+    );
+}

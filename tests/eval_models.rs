@@ -101,7 +101,7 @@ fn each_wrong_model_fails_before_the_first_scan() {
         ("wrong_k.onnx", "K = 7 logits"),
         (
             "wrong_height.onnx",
-            "H (axis 2) is 32, the configuration needs 64",
+            "H (axis 2) is 32, the range image is 64x2048 (--range HxW, the dataset's preset unless given); give --range 32x2048 for this model",
         ),
         ("wrong_dtype.onnx", "Float64, float32 is expected"),
         (
@@ -140,7 +140,28 @@ fn each_wrong_model_fails_before_the_first_scan() {
     );
     assert_eq!(code, 2);
     assert!(
-        err.contains("H (axis 2) is 64, the configuration needs 32"),
+        err.contains("H (axis 2) is 64, the range image is 32x2048")
+            && err.contains("give --range 64x2048"),
+        "{err}"
+    );
+    // a width other than the model's names --range and the one that fits (issue 25, point 6)
+    let (code, _, err) = run_with(
+        &venv,
+        &[
+            "eval",
+            root,
+            "--model",
+            common::s(&m),
+            "--subset",
+            "all",
+            "--range",
+            "64x1024",
+        ],
+    );
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("W (axis 3) is 2048, the range image is 64x1024")
+            && err.contains("give --range 64x2048 for this model"),
         "{err}"
     );
     // the right model does read the scans, and they fail

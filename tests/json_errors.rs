@@ -160,3 +160,40 @@ fn warnings_are_in_the_json_summary() {
     assert!(w.contains("gives 0 labeled scans"), "{v}");
     assert!(err.contains("warning: ratio 1%"), "{err}");
 }
+
+/// Issue 25, point 3: a usage error under `--json` carries clap's whole message — what is wrong,
+/// the option it is about, the usage line — not its first line; and `--json` before the
+/// subcommand (`lasermix --json info ROOT`) is the subcommand's `--json`.
+#[test]
+fn usage_errors_carry_claps_whole_message_and_json_may_come_first() {
+    let d = tempfile::tempdir().unwrap();
+    let root = common::synth(Kind::SemanticKitti, 1, 1, Some(64), 3);
+    let r = s(root.path());
+    let v = json_error(&["convert", r, "--json"]);
+    let msg = v["error"].as_str().unwrap();
+    assert!(
+        msg.contains("the following required arguments were not provided")
+            && msg.contains("--out <OUT>")
+            && msg.contains("Usage: lasermix convert"),
+        "{msg}"
+    );
+    let v = json_error(&["--json", "convert", r]);
+    assert!(v["error"].as_str().unwrap().contains("--out <OUT>"), "{v}");
+    let v = json_error(&["info", r, "--jobs", "x", "--json"]);
+    assert!(v["error"].as_str().unwrap().contains("--jobs"), "{v}");
+    // --json (and --quiet) before the subcommand
+    let (code, out, err) = run(&["--json", "info", r]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap_or_else(|e| panic!("{e}: {out}"));
+    assert_eq!(v["scans"], 1, "{v}");
+    let (code, out, err) = run(&[
+        "--quiet",
+        "split",
+        "uniform",
+        r,
+        "--out",
+        s(&d.path().join("sp")),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.is_empty(), "{out}");
+}

@@ -2,8 +2,7 @@
 
 use super::select::SelectArgs;
 use super::values::{
-    byte_size, check_range_budget, count, shard, Fov, Grid, RangeSize, RowsArg, VoxelBounds,
-    MAX_JOBS,
+    byte_size, check_range_budget, jobs, shard, Fov, Grid, RangeSize, RowsArg, VoxelBounds,
 };
 use super::{DatasetArgs, Outcome, Printer};
 use lasermix::convert::{self, ConvertSpec};
@@ -57,7 +56,7 @@ pub struct ConvertArgs {
     #[command(flatten)]
     pub select: SelectArgs,
     /// Worker threads (0 = one per core)
-    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
+    #[arg(long, default_value_t = 0, value_parser = jobs())]
     pub jobs: usize,
     /// Convert shard I of N (0-based; scans sorted by id, dealt round robin), or `auto` to take I
     /// and N from a Slurm job array or a Kubernetes Indexed Job; merge with `lasermix merge`

@@ -12,7 +12,7 @@ pub struct DemoArgs {
     #[arg(long, default_value = "demo-out")]
     pub out: PathBuf,
     /// Scans per sequence (two sequences are made), at least 5 so that the 10% split labels a scan
-    #[arg(long, default_value_t = 20, value_parser = super::values::at_least::<5>)]
+    #[arg(long, default_value_t = 20, value_parser = super::values::count(5..))]
     pub scans_per_sequence: usize,
 }
 

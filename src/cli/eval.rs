@@ -5,7 +5,7 @@
 
 use super::eval_settings::{check_repeated_channels, normalise, rule};
 use super::select::SelectArgs;
-use super::values::{count, shard, Fov, RangeSize, MAX_JOBS};
+use super::values::{count, jobs, shard, Fov, RangeSize};
 use super::{DatasetArgs, Outcome, Printer};
 use lasermix::eval::model::{Expect, Layout, Opened};
 use lasermix::eval::predictions::{PredictionDir, PredictionWriter};
@@ -116,7 +116,7 @@ pub struct EvalArgs {
     #[arg(long, value_parser = count(1..=1024))]
     pub batch: Option<usize>,
     /// ONNX Runtime intra-op threads (0 = its default)
-    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
+    #[arg(long, default_value_t = 0, value_parser = jobs())]
     pub threads: usize,
     /// Write the model's predictions as prediction files under DIR (the layout --predictions reads)
     #[arg(long, value_name = "DIR")]
@@ -138,7 +138,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub by_distance: bool,
     /// Worker threads for reading, projecting and scoring (0 = one per core)
-    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
+    #[arg(long, default_value_t = 0, value_parser = jobs())]
     pub jobs: usize,
     /// No progress bar and no table
     #[arg(long)]

@@ -1,6 +1,6 @@
 //! `lasermix info`: describe a dataset.
 
-use super::values::{count, MAX_JOBS};
+use super::values::jobs;
 use super::{DatasetArgs, Outcome, Printer};
 
 #[derive(clap::Args, Debug)]
@@ -16,7 +16,7 @@ pub struct InfoArgs {
     #[arg(long)]
     pub quiet: bool,
     /// Worker threads (0 = one per core)
-    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
+    #[arg(long, default_value_t = 0, value_parser = jobs())]
     pub jobs: usize,
 }
 

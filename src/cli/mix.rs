@@ -1,7 +1,7 @@
 //! `lasermix mix`: materialise LaserMix pairs and the baselines, from scans or from a convert cache.
 
 use super::args::DatasetOpts;
-use super::values::{count, probability, shard, Pitch, StrategyArg, MAX_JOBS};
+use super::values::{count, jobs, probability, shard, Pitch, StrategyArg};
 use super::{Outcome, Printer};
 use anyhow::{bail, Context};
 use lasermix::lists::{self, Entry};
@@ -87,7 +87,7 @@ pub struct MixArgs {
     pub first_only: bool,
     /// Worker threads (0 = one per core) [default: 0]; not with --cache (pairs are mixed one
     /// after another)
-    #[arg(long, value_parser = count(0..=MAX_JOBS))]
+    #[arg(long, value_parser = jobs())]
     pub jobs: Option<usize>,
     /// PNGs of the first N pairs (range view by source and by label)
     #[arg(long, value_name = "N", default_value_t = 0)]

@@ -14,6 +14,7 @@ mod info;
 mod merge;
 mod mix;
 mod select;
+mod parse;
 mod split;
 pub mod startup;
 mod stats;
@@ -89,23 +90,25 @@ impl Command {
 }
 
 /// Whether `--json` is among the arguments (before a `--`), for errors of the parser itself.
-fn json_in_args() -> bool {
-    std::env::args_os()
+fn json_in_args(args: &[std::ffi::OsString]) -> bool {
+    args.iter()
         .skip(1)
-        .take_while(|a| a != "--")
+        .take_while(|a| *a != "--")
         .any(|a| a == "--json")
 }
 
 pub fn main() -> i32 {
-    let cli = match Cli::try_parse() {
+    let args = parse::global_flags_last(std::env::args_os().collect());
+    let cli = match parse::parse(&args) {
         Ok(c) => c,
         Err(e) => {
             // --help and --version are not failures; a usage error is printed by clap as usual,
-            // and as a JSON error object too when --json was given
-            if e.use_stderr() && json_in_args() {
+            // and as a JSON error object too when --json was given, with clap's whole message
+            // (what was wrong, the tip, the usage line)
+            if e.use_stderr() && json_in_args(&args) {
                 let text = e.render().to_string();
-                let first = text.lines().next().unwrap_or_default();
-                let msg = first.strip_prefix("error: ").unwrap_or(first).to_string();
+                let text = text.trim_end();
+                let msg = text.strip_prefix("error: ").unwrap_or(text).to_string();
                 let _ = e.print();
                 json_error(&msg, e.exit_code());
                 return e.exit_code();

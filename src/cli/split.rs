@@ -1,6 +1,6 @@
 //! `lasermix split uniform|sequential|check|import`: semi-supervised splits.
 
-use super::values::{at_least, FormatArg};
+use super::values::{count, FormatArg};
 use super::{DatasetArgs, Outcome, Printer};
 use anyhow::bail;
 use lasermix::split::files;
@@ -66,6 +66,9 @@ pub struct MakeArgs {
     /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
+    /// Print nothing but warnings and errors (the exit code still tells); with --json, the JSON only
+    #[arg(long)]
+    pub quiet: bool,
     /// Replace lasermix's previous outputs in OUT (only those; anything else there is refused)
     #[arg(long)]
     pub overwrite: bool,
@@ -76,7 +79,7 @@ pub struct SequentialArgs {
     #[command(flatten)]
     pub make: MakeArgs,
     /// Contiguous labeled blocks per sequence or scene
-    #[arg(long, default_value_t = 1, value_parser = at_least::<1>)]
+    #[arg(long, default_value_t = 1, value_parser = count(1..))]
     pub blocks: usize,
 }
 
@@ -92,6 +95,9 @@ pub struct CheckArgs {
     /// Print the findings as JSON
     #[arg(long)]
     pub json: bool,
+    /// Print nothing but warnings and errors (the exit code still tells); with --json, the JSON only
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -118,6 +124,9 @@ pub struct ImportArgs {
     /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
+    /// Print nothing but warnings and errors (the exit code still tells); with --json, the JSON only
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 impl SplitCommand {
@@ -151,7 +160,7 @@ pub fn run(cmd: SplitCommand) -> anyhow::Result<Outcome> {
 fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
     let p = Printer {
         json: a.json,
-        quiet: false,
+        quiet: a.quiet,
     };
     let ds = a.dataset.open()?;
     let mut ratios = a.ratios.clone();
@@ -223,7 +232,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
 fn check(a: CheckArgs) -> anyhow::Result<Outcome> {
     let p = Printer {
         json: a.json,
-        quiet: false,
+        quiet: a.quiet,
     };
     let ds = a.dataset.open()?;
     let report = files::check(&ds, &a.dir, a.subset.map(|s| s.name()))?;
@@ -262,7 +271,7 @@ fn check(a: CheckArgs) -> anyhow::Result<Outcome> {
 fn import(a: ImportArgs) -> anyhow::Result<Outcome> {
     let p = Printer {
         json: a.json,
-        quiet: false,
+        quiet: a.quiet,
     };
     let ds = a.dataset.open()?;
     lasermix::outputs::check_disjoint(&a.out, &[&a.dataset.root])?;

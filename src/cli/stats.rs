@@ -5,7 +5,7 @@
 
 use super::args::DatasetOpts;
 use super::select::SelectArgs;
-use super::values::{count, shard, Fov, Pitch, RangeSize, MAX_JOBS};
+use super::values::{count, jobs, shard, Fov, Pitch, RangeSize};
 use super::{Outcome, Printer};
 use anyhow::bail;
 use lasermix::dataset::Kind;
@@ -64,7 +64,7 @@ pub struct StatsArgs {
     #[command(flatten)]
     pub select: SelectArgs,
     /// Worker threads (0 = one per core); the outputs are the same for every value
-    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
+    #[arg(long, default_value_t = 0, value_parser = jobs())]
     pub jobs: usize,
     /// Measure shard I of N (0-based; scans sorted by id, dealt round robin, as convert deals
     /// them), or `auto` (Slurm job array, Kubernetes Indexed Job): writes only

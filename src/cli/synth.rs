@@ -1,6 +1,6 @@
 //! `lasermix synth`: generate a synthetic dataset.
 
-use super::values::{at_least, count, LayoutArg, MAX_JOBS, MAX_SIDE};
+use super::values::{count, jobs, LayoutArg, MAX_SIDE};
 use super::{Outcome, Printer};
 use lasermix::dataset::Kind;
 use lasermix::synth::{write::generate, SynthOptions};
@@ -15,10 +15,10 @@ pub struct SynthArgs {
     #[arg(long = "dataset", value_enum, default_value = "semantickitti")]
     pub kind: LayoutArg,
     /// Number of sequences (KITTI, numbered 00, 01, …) or scenes (nuScenes)
-    #[arg(long, default_value_t = 2, value_parser = at_least::<1>)]
+    #[arg(long, default_value_t = 2, value_parser = count(1..))]
     pub sequences: usize,
     /// Scans per sequence or scene
-    #[arg(long, default_value_t = 10, value_parser = at_least::<1>)]
+    #[arg(long, default_value_t = 10, value_parser = count(1..))]
     pub scans_per_sequence: usize,
     /// Seed of the scenes and of the sensor noise (same seed, same bytes)
     #[arg(long, default_value_t = 1205)]
@@ -28,7 +28,7 @@ pub struct SynthArgs {
     #[arg(long, value_parser = count(8..=MAX_SIDE as u64))]
     pub columns: Option<usize>,
     /// Worker threads (0 = one per core)
-    #[arg(long, default_value_t = 0, value_parser = count(0..=MAX_JOBS))]
+    #[arg(long, default_value_t = 0, value_parser = jobs())]
     pub jobs: usize,
     /// No progress bar and no text summary
     #[arg(long)]

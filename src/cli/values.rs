@@ -226,15 +226,6 @@ impl FromStr for Pitch {
     }
 }
 
-/// A whole number of at least `MIN`, as a clap value parser for `usize` options.
-pub fn at_least<const MIN: usize>(s: &str) -> Result<usize, String> {
-    match s.trim().parse::<usize>() {
-        Ok(v) if v >= MIN => Ok(v),
-        Ok(_) => Err(format!("must be at least {MIN}")),
-        Err(e) => Err(e.to_string()),
-    }
-}
-
 /// A probability: a finite number from 0 to 1 (both included), as a clap value parser.
 pub fn probability(s: &str) -> Result<f64, String> {
     match s.trim().parse::<f64>() {
@@ -247,8 +238,74 @@ pub fn probability(s: &str) -> Result<f64, String> {
 }
 
 /// A whole number in `range`, as a clap value parser for `usize` options.
-pub fn count(range: impl std::ops::RangeBounds<u64>) -> clap::builder::RangedU64ValueParser<usize> {
-    clap::builder::RangedU64ValueParser::<usize>::new().range(range)
+pub fn count(range: impl std::ops::RangeBounds<u64>) -> Count {
+    use std::ops::Bound;
+    let lo = match range.start_bound() {
+        Bound::Included(&v) => v,
+        Bound::Excluded(&v) => v + 1,
+        Bound::Unbounded => 0,
+    };
+    let hi = match range.end_bound() {
+        Bound::Included(&v) => v,
+        Bound::Excluded(&v) => v - 1,
+        Bound::Unbounded => usize::MAX as u64,
+    };
+    Count { lo, hi, note: "" }
+}
+
+/// `--jobs`: worker threads, 0 (one per core) to [`MAX_JOBS`].
+pub fn jobs() -> Count {
+    Count {
+        note: " (0: one thread per core)",
+        ..count(0..=MAX_JOBS)
+    }
+}
+
+/// The parser of [`count`]: anything but a whole number in `lo..=hi` (a negative number
+/// included, which the command line hands over as a value) is refused saying what the option
+/// takes (`--jobs takes a whole number from 0 to 1024`), not as clap's tip to pass it after `--`.
+#[derive(Clone, Copy, Debug)]
+pub struct Count {
+    lo: u64,
+    hi: u64,
+    note: &'static str,
+}
+
+impl clap::builder::TypedValueParser for Count {
+    type Value = usize;
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> Result<usize, clap::Error> {
+        let text = value.to_string_lossy();
+        match text.trim().parse::<u64>() {
+            Ok(v) if (self.lo..=self.hi).contains(&v) => Ok(v as usize),
+            _ => {
+                let name = arg
+                    .and_then(|a| a.get_long())
+                    .map_or("the option".to_string(), |l| format!("--{l}"));
+                let shown = arg.map_or(name.clone(), |a| a.to_string());
+                let takes = if self.hi == usize::MAX as u64 {
+                    format!("{} or more", self.lo)
+                } else {
+                    format!("a whole number from {} to {}", self.lo, self.hi)
+                };
+                let mut e = clap::Error::raw(
+                    clap::error::ErrorKind::ValueValidation,
+                    format!(
+                        "invalid value '{text}' for '{shown}': {name} takes {takes}{}\n",
+                        self.note
+                    ),
+                );
+                if !cmd.get_name().is_empty() {
+                    e = e.with_cmd(cmd);
+                }
+                Err(e)
+            }
+        }
+    }
 }
 
 /// `--dataset`: the kinds of dataset lasermix reads.

@@ -120,6 +120,31 @@ fn tensor(path: &Path, what: &str, t: &ValueType) -> Result<(TensorElementType, 
     }
 }
 
+/// A range image side of a model's tensor: `got` rows (`Side::H`) or columns (`Side::W`) where
+/// the range image is `want.height` × `want.width`; a mismatch says which `--range` the model needs.
+#[derive(Clone, Copy)]
+enum Side {
+    H,
+    W,
+}
+
+fn check_side(path: &Path, what: &str, got: i64, side: Side, want: &Expect) -> Result<()> {
+    let (h, w) = (want.height, want.width);
+    let (need, fits) = match side {
+        Side::H => (h, format!("{got}x{w}")),
+        Side::W => (w, format!("{h}x{got}")),
+    };
+    if got >= 0 && got as usize != need {
+        return Err(bad(
+            path,
+            format!(
+                "{what} is {got}, the range image is {h}x{w} (--range HxW, the dataset's preset unless given); give --range {fits} for this model"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn check_dim(path: &Path, what: &str, got: i64, want: usize) -> Result<()> {
     if got >= 0 && got as usize != want {
         return Err(bad(
@@ -218,8 +243,8 @@ impl Model {
                     ));
                 }
                 check_dim(path, &format!("{what} C (axis 1)"), shape[1], want.channels)?;
-                check_dim(path, &format!("{what} H (axis 2)"), shape[2], want.height)?;
-                check_dim(path, &format!("{what} W (axis 3)"), shape[3], want.width)?;
+                check_side(path, &format!("{what} H (axis 2)"), shape[2], Side::H, want)?;
+                check_side(path, &format!("{what} W (axis 3)"), shape[3], Side::W, want)?;
                 if oshape.len() != 4 {
                     return Err(bad(
                         path,
@@ -230,17 +255,19 @@ impl Model {
                     ));
                 }
                 let logits = check_k(path, &out_what, oshape[1], want.classes)?;
-                check_dim(
+                check_side(
                     path,
                     &format!("{out_what} H (axis 2)"),
                     oshape[2],
-                    want.height,
+                    Side::H,
+                    want,
                 )?;
-                check_dim(
+                check_side(
                     path,
                     &format!("{out_what} W (axis 3)"),
                     oshape[3],
-                    want.width,
+                    Side::W,
+                    want,
                 )?;
                 let mask_name = match mask {
                     Some(m) => {
@@ -255,8 +282,8 @@ impl Model {
                                 ),
                             ));
                         }
-                        check_dim(path, &format!("{mw} H (axis 1)"), mshape[1], want.height)?;
-                        check_dim(path, &format!("{mw} W (axis 2)"), mshape[2], want.width)?;
+                        check_side(path, &format!("{mw} H (axis 1)"), mshape[1], Side::H, want)?;
+                        check_side(path, &format!("{mw} W (axis 2)"), mshape[2], Side::W, want)?;
                         Some(m.name().to_string())
                     }
                     None => None,

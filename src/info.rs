@@ -53,7 +53,11 @@ pub struct Info {
     /// raw semantic id -> point count
     pub labels: BTreeMap<u32, u64>,
     pub label_names: BTreeMap<u32, String>,
+    /// the scans that have labels (a label file), whatever their classes
     pub labeled_scans: usize,
+    /// the points whose label is a class other than the ignore class, as `stats` counts its
+    /// labeled points (all-`unlabeled` scans have labels but no labeled point)
+    pub labeled_points: u64,
     pub instances: usize,
     pub inclination: Option<Inclination>,
     pub beams: Option<Beams>,
@@ -290,6 +294,11 @@ pub fn collect_with(
         *sequences.entry(s.sequence.clone()).or_insert(0) += 1;
         *subsets.entry(s.subset.name().to_string()).or_insert(0) += 1;
     }
+    let labeled_points = labels
+        .iter()
+        .filter(|(&id, _)| ds.label_map.class_of(id).is_some_and(|c| c != 0))
+        .map(|(_, &n)| n)
+        .sum();
     let label_names = labels
         .keys()
         .map(|&k| (k, ds.label_map.raw_name(k)))
@@ -304,6 +313,7 @@ pub fn collect_with(
         labels,
         label_names,
         labeled_scans: labeled,
+        labeled_points,
         instances,
         inclination,
         beams,

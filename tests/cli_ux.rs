@@ -244,3 +244,126 @@ fn negative_values_after_a_space_are_checked_by_the_option() {
         );
     }
 }
+
+/// Issue 25, point 2: `info` and `stats` count labeled points alike (points of a class other
+/// than ignore): a mix of an unlabeled recording has label files (all `unlabeled`), so 2 scans with
+/// labels and 0 labeled points, in both.
+#[test]
+fn info_and_stats_count_labeled_points_alike() {
+    let mcap = shared_or_skip!("mcap/kitti-000000-ros2.mcap");
+    let d = tempfile::tempdir().unwrap();
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(
+        &pairs,
+        "/kitti/velodyne_points/0 /kitti/velodyne_points/0\n",
+    )
+    .unwrap();
+    let out = d.path().join("mixed");
+    let (code, _, err) = run(&[
+        "mix",
+        s(&mcap),
+        "--out",
+        s(&out),
+        "--pairs",
+        s(&pairs),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let info = common::json(&["info", s(&out), "--json"]);
+    assert_eq!(info["labeled_scans"], 2, "{info}");
+    assert_eq!(info["labeled_points"], 0, "{info}");
+    let (_, text, _) = run(&["info", s(&out)]);
+    assert!(
+        text.contains("(2 with labels)") && text.contains("(0 labeled)"),
+        "{text}"
+    );
+    let st = d.path().join("stats");
+    let (code, text, err) = run(&["stats", s(&out), "--out", s(&st)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("2 scans (2 with labels), 246778 points (0 labeled)"),
+        "{text}"
+    );
+    // and on a labeled dataset the two agree on the count
+    let root = common::synth(Kind::SemanticKitti, 1, 2, Some(64), 5);
+    let info = common::json(&["info", s(root.path()), "--json"]);
+    let st = d.path().join("stats-synth");
+    let stats = common::json(&["stats", s(root.path()), "--out", s(&st), "--json"]);
+    let stats_labeled: u64 = stats["classes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["points"].as_u64().unwrap())
+        .sum();
+    assert!(stats_labeled > 0);
+    assert_eq!(
+        info["labeled_points"].as_u64(),
+        Some(stats_labeled),
+        "{info}"
+    );
+}
+
+/// Issue 25, point 4: `info` describes lasermix's own folders — a `convert` cache and a
+/// `mix --cache` output — from their manifests: scans, parameters, sensor, classes, and what is
+/// finished or missing (a scan folder removed makes it incomplete, exit 1).
+#[test]
+fn info_describes_a_convert_cache_and_a_mix_cache() {
+    let root = common::synth(Kind::SemanticKitti, 1, 4, Some(256), 6);
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let (code, _, err) = run(&[
+        "convert",
+        s(root.path()),
+        "--out",
+        s(&cache),
+        "--range",
+        "64x256",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v = common::json(&["info", s(&cache), "--json"]);
+    assert_eq!(v["kind"], "cache", "{v}");
+    assert_eq!(v["scans"], 4, "{v}");
+    assert_eq!(v["finished"], 4, "{v}");
+    assert_eq!(v["complete"], true, "{v}");
+    assert_eq!(v["dataset"], "semantickitti", "{v}");
+    assert_eq!(v["params"]["range"]["width"], 256, "{v}");
+    assert_eq!(v["labels"]["class_names"][1], "car", "{v}");
+    assert_eq!(v["labeled_scans"], 4, "{v}");
+    let (code, text, err) = run(&["info", s(&cache)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains("convert cache at")
+            && text.contains("range image 64x256")
+            && text.contains("complete: 4 of 4 scans finished"),
+        "{text}"
+    );
+    // a mix --cache output
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(&pairs, "00/000000 00/000001\n00/000002 00/000003\n").unwrap();
+    let mixed = d.path().join("mixed");
+    let (code, _, err) = run(&[
+        "mix",
+        "--cache",
+        s(&cache),
+        "--out",
+        s(&mixed),
+        "--pairs",
+        s(&pairs),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v = common::json(&["info", s(&mixed), "--json"]);
+    assert_eq!(v["kind"], "mix-cache", "{v}");
+    assert_eq!(v["pairs"], 2, "{v}");
+    assert_eq!(v["scans"], 4, "{v}");
+    assert_eq!(v["complete"], true, "{v}");
+    // a scan folder gone: incomplete, named, exit 1
+    std::fs::remove_dir_all(cache.join("scans/00/000002")).unwrap();
+    let (code, out, err) = run(&["info", s(&cache), "--json"]);
+    assert_eq!(code, 1, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["finished"], 3, "{v}");
+    assert_eq!(v["incomplete"][0], "00/000002", "{v}");
+    assert!(err.contains("00/000002"), "{err}");
+}

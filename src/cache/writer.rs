@@ -120,6 +120,17 @@ pub fn complete_folder(
     fp: &str,
 ) -> Option<(PathBuf, ScanEntry)> {
     let dir = cache.join("scans").join(crate::paths::scan_dir(kind, id));
+    folder_entry(&dir, id, params, fp).map(|e| (dir, e))
+}
+
+/// The entry recorded in the scan folder `dir` when it is complete for scan `id` under `params`
+/// (fingerprint `fp`): see [`complete_folder`].
+pub fn folder_entry(
+    dir: &Path,
+    id: &str,
+    params: &super::manifest::Params,
+    fp: &str,
+) -> Option<ScanEntry> {
     let bytes = crate::formats::read_regular(&dir.join("meta.json"), 1 << 20, "meta.json").ok()?;
     let meta: Meta = serde_json::from_slice(&bytes).ok()?;
     if meta.fingerprint != fp || meta.entry.id != id {
@@ -131,7 +142,7 @@ pub fn complete_folder(
     let present = meta.files.iter().all(|(name, &size)| {
         std::fs::symlink_metadata(dir.join(name)).is_ok_and(|m| m.is_file() && m.len() == size)
     });
-    (listed && present).then_some((dir, meta.entry))
+    (listed && present).then_some(meta.entry)
 }
 
 /// The entry of scan `r`, already converted with `params` (fingerprint `fp`), when its folder is

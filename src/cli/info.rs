@@ -1,4 +1,4 @@
-//! `lasermix info`: describe a dataset.
+//! `lasermix info`: describe a dataset (or, through `info_cache`, a cache lasermix wrote).
 
 use super::values::jobs;
 use super::{DatasetArgs, Outcome, Printer};
@@ -25,6 +25,19 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: a.quiet,
     };
+    // lasermix's own caches (convert, mix --cache) are described from their manifest
+    if lasermix::cache::describe::is_cache(&a.dataset.root) {
+        return super::info_cache::run(&a.dataset.root, &p);
+    }
+    let shards = lasermix::cache::describe::shard_manifests(&a.dataset.root);
+    if !shards.is_empty() {
+        anyhow::bail!(
+            "{}: the shards of a cache ({}), not yet merged: `lasermix merge {}` joins them into manifest.json, which `info` describes",
+            a.dataset.root.display(),
+            shards.join(", "),
+            a.dataset.root.display()
+        );
+    }
     let ds = a.dataset.open()?;
     let pb = p.progress(ds.scans.len(), "reading");
     let info = super::pool(a.jobs)?.install(|| {
@@ -36,7 +49,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     p.emit_json(&info)?;
     p.line(format!("{} dataset at {}", info.kind, info.root));
     p.line(format!(
-        "scans: {} in {} sequences/scenes ({} labeled)",
+        "scans: {} in {} sequences/scenes ({} with labels)",
         info.scans,
         info.sequences.len(),
         info.labeled_scans
@@ -57,8 +70,8 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     }
     let pt = &info.points;
     p.line(format!(
-        "points: {} total; per scan min {}, median {}, max {}",
-        pt.total, pt.min, pt.median, pt.max
+        "points: {} total ({} labeled); per scan min {}, median {}, max {}",
+        pt.total, info.labeled_points, pt.min, pt.median, pt.max
     ));
     if !info.labels.is_empty() {
         p.line(format!("labels ({} instances):", info.instances));

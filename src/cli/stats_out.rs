@@ -20,8 +20,9 @@ pub(super) fn finish_shard(
     }
     let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
     p.line(format!(
-        "shard {shard}: {} scans, {} points ({} labeled) in {:.2} s; wrote {} -> {}; when all {} shards are done: lasermix merge {}",
+        "shard {shard}: {} scans ({} with labels), {} points ({} labeled) in {:.2} s; wrote {} -> {}; when all {} shards are done: lasermix merge {}",
         s.scans,
+        s.labeled_scans,
         s.points,
         s.labeled_points(),
         start.elapsed().as_secs_f64(),
@@ -47,8 +48,9 @@ pub(super) fn finish(
     }
     let secs = start.elapsed().as_secs_f64();
     p.line(format!(
-        "{} scans, {} points ({} labeled), partition {} with {} areas, in {secs:.2} s",
+        "{} scans ({} with labels), {} points ({} labeled), partition {} with {} areas, in {secs:.2} s",
         s.scans,
+        s.labeled_scans,
         s.points,
         s.labeled_points(),
         s.partition.kind.name(),

@@ -40,10 +40,67 @@ pub fn parse_line(line: &str) -> Entry {
 /// The largest list or pairs file read: 256 MiB (a list of all 43k SemanticKITTI scans takes 0.4 MB).
 pub const MAX_LIST_BYTES: u64 = 256 << 20;
 
-/// The text of a list or pairs file: a regular UTF-8 file of at most [`MAX_LIST_BYTES`]; a leading
-/// UTF-8 byte-order mark is dropped.
-pub fn read_text(path: &Path) -> Result<String> {
-    let bytes = crate::formats::read_regular(path, MAX_LIST_BYTES, "a list")?;
+/// Whether standard input was read as a list (`-`): it can be read once.
+static STDIN_READ: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// The bytes of a list or pairs file, read whole, at most [`MAX_LIST_BYTES`]: a regular file, a
+/// pipe (a FIFO, or `/dev/fd/N` as a shell's `<(…)` gives) or, for `-`, standard input (once per
+/// run). Lists are small text the user hands over; anything else (a directory, a device such as
+/// `/dev/zero`, a socket) is refused, as every dataset file that is not regular is.
+pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let kind = "a list";
+    let take = |r: &mut dyn Read| -> Result<Vec<u8>> {
+        let mut bytes = Vec::new();
+        r.take(MAX_LIST_BYTES + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| Error::io(path, e))?;
+        if bytes.len() as u64 > MAX_LIST_BYTES {
+            return Err(crate::formats::too_large(
+                path,
+                bytes.len() as u64,
+                kind,
+                MAX_LIST_BYTES,
+            ));
+        }
+        Ok(bytes)
+    };
+    if path.as_os_str() == "-" {
+        if STDIN_READ.swap(true, std::sync::atomic::Ordering::Relaxed) {
+            return Err(Error::invalid(
+                path,
+                "standard input was already read as another list; give this one as a file",
+            ));
+        }
+        return take(&mut std::io::stdin().lock());
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+        if meta.file_type().is_fifo() {
+            // a pipe: opened for reading, it waits for its writer, as a shell's reader does
+            let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+            return take(&mut f);
+        }
+    }
+    crate::formats::read_regular(path, MAX_LIST_BYTES, kind)
+}
+
+/// Whether `path` names a pipe or standard input rather than a file (`-`, a FIFO, `/dev/fd/N`).
+pub fn is_stream(path: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if std::fs::metadata(path).is_ok_and(|m| m.file_type().is_fifo()) {
+            return true;
+        }
+    }
+    path.as_os_str() == "-"
+}
+
+/// A list's bytes as text: UTF-8, a leading byte-order mark dropped (`path` names it in an error).
+pub fn text_of(bytes: Vec<u8>, path: &Path) -> Result<String> {
     let text = String::from_utf8(bytes).map_err(|_| Error::invalid(path, "not UTF-8 text"))?;
     // a UTF-8 byte-order mark (as Windows editors write) is not part of the first line
     Ok(match text.strip_prefix('\u{feff}') {
@@ -52,14 +109,22 @@ pub fn read_text(path: &Path) -> Result<String> {
     })
 }
 
-/// Reads a list file.
-pub fn read(path: &Path) -> Result<Vec<Entry>> {
-    let text = read_text(path)?;
-    Ok(text
-        .lines()
+/// The text of a list or pairs file ([`read_bytes`], [`text_of`]).
+pub fn read_text(path: &Path) -> Result<String> {
+    text_of(read_bytes(path)?, path)
+}
+
+/// The entries of a list's text: one a line, blank lines and `#` comments skipped.
+pub fn parse(text: &str) -> Vec<Entry> {
+    text.lines()
         .filter(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
         .map(parse_line)
-        .collect())
+        .collect()
+}
+
+/// Reads a list file ([`read_text`], [`parse`]).
+pub fn read(path: &Path) -> Result<Vec<Entry>> {
+    Ok(parse(&read_text(path)?))
 }
 
 /// Entries resolved to dataset scan indices, plus those not found (as written).

@@ -367,3 +367,106 @@ fn info_describes_a_convert_cache_and_a_mix_cache() {
     assert_eq!(v["incomplete"][0], "00/000002", "{v}");
     assert!(err.contains("00/000002"), "{err}");
 }
+
+/// Issue 25, point 5: lists are read whole from pipes — a shell's `<(…)` (`/dev/fd/N`), a FIFO —
+/// and from standard input as `-`, for `mix --pairs`, `--labeled`/`--unlabeled` and `--list`;
+/// stdin serves one list; a dataset's files stay regular files only.
+#[test]
+fn lists_are_read_from_pipes_and_stdin() {
+    let root = common::synth(Kind::SemanticKitti, 1, 4, Some(64), 7);
+    let d = tempfile::tempdir().unwrap();
+    let r = s(root.path());
+    let pairs = "00/000000 00/000001\n";
+    // `-`: standard input
+    let out = d.path().join("from-stdin");
+    let o = common::lasermix()
+        .args(["mix", r, "--out", s(&out), "--pairs", "-", "--quiet"])
+        .write_stdin(pairs)
+        .output()
+        .unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(out.join("sequences/00/velodyne/000001.bin").is_file());
+    // a shell's process substitution
+    let out2 = d.path().join("from-fd");
+    let bin = assert_cmd::cargo::cargo_bin("lasermix");
+    let script = format!(
+        "{:?} mix {r:?} --out {:?} --pairs <(printf '00/000000 00/000001\\n') --quiet && {:?} convert {r:?} --out {:?} --list <(echo 00/000003) --range 64x64 --quiet",
+        bin, out2, bin, d.path().join("cache")
+    );
+    let o = std::process::Command::new("bash")
+        .args(["-c", &script])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["000000.bin", "000001.bin"] {
+        assert_eq!(
+            read(&out.join("sequences/00/velodyne").join(f)),
+            read(&out2.join("sequences/00/velodyne").join(f)),
+            "{f}: a pipe reads as the file"
+        );
+    }
+    let v = common::json(&["info", s(&d.path().join("cache")), "--json"]);
+    assert_eq!(v["scans"], 1, "{v}");
+    // a named FIFO, with its writer
+    let fifo = d.path().join("unlabeled.fifo");
+    assert!(std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .unwrap()
+        .success());
+    let labeled = d.path().join("labeled.txt");
+    std::fs::write(&labeled, "00/000000\n").unwrap();
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::write(fifo, "00/000002\n00/000003\n").unwrap())
+    };
+    let out3 = d.path().join("from-fifo");
+    let (code, _, err) = run(&[
+        "mix",
+        r,
+        "--out",
+        s(&out3),
+        "--labeled",
+        s(&labeled),
+        "--unlabeled",
+        s(&fifo),
+        "--quiet",
+    ]);
+    writer.join().unwrap();
+    assert_eq!(code, 0, "{err}");
+    assert!(out3.join("sequences/00/velodyne/000003.bin").is_file());
+    // stdin serves one list only
+    let o = common::lasermix()
+        .args([
+            "mix",
+            r,
+            "--out",
+            s(&d.path().join("twice")),
+            "--labeled",
+            "-",
+            "--unlabeled",
+            "-",
+        ])
+        .write_stdin("00/000000\n")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("standard input was already read"), "{err}");
+    // a device is still refused, and a dataset file that is a FIFO still fails as not regular
+    let (code, _, err) = run(&[
+        "mix",
+        r,
+        "--out",
+        s(&d.path().join("dev")),
+        "--pairs",
+        "/dev/zero",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("not a regular file"), "{err}");
+}

@@ -122,12 +122,20 @@ pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Vec<u8> {
     }
 }
 
-/// The scans a list file names or, when it holds a pickle, an mmdet3d info pickle: nuScenes
-/// entries by their sample token, others by their `lidar_path` (read like a list line).
+/// The scans a list file of a split folder names ([`entries_of`]): a regular file, as every file of
+/// a folder lasermix reads must be.
 pub fn read_any(path: &Path) -> Result<Vec<lists::Entry>> {
-    let bytes = crate::formats::read_regular(path, lists::MAX_LIST_BYTES, "a list")?;
+    entries_of(
+        crate::formats::read_regular(path, lists::MAX_LIST_BYTES, "a list")?,
+        path,
+    )
+}
+
+/// The scans a list names or, when it holds a pickle, an mmdet3d info pickle: nuScenes entries by
+/// their sample token, others by their `lidar_path` (read like a list line).
+fn entries_of(bytes: Vec<u8>, path: &Path) -> Result<Vec<lists::Entry>> {
     if !pickle::is_pickle(&bytes) {
-        return lists::read(path);
+        return Ok(lists::parse(&lists::text_of(bytes, path)?));
     }
     let entries = pickle::loads(&bytes).map_err(|m| Error::invalid(path, m))?;
     Ok(entries

@@ -68,6 +68,12 @@ pub fn import(
     let mut report = Vec::new();
     let mut writes: Vec<(String, Vec<u8>, &PathBuf)> = Vec::new();
     for f in files {
+        if lists::is_stream(f) {
+            return Err(Error::invalid(
+                f,
+                "split import writes each list under its own file name: give the list as a file, not a pipe or `-`",
+            ));
+        }
         let resolved = lists::resolve(ds, &read_any(f)?);
         let name = imported_name(&file_name(f), format);
         writes.push((name.clone(), list_bytes(ds, &resolved.indices, format)?, f));

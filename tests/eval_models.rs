@@ -82,6 +82,64 @@ fn a_missing_runtime_says_how_to_install_it() {
     );
 }
 
+/// Issue 25, point 7: the project's own `.venv` (what scripts/test makes) in the current folder is
+/// where ONNX Runtime is found, unactivated: no `VIRTUAL_ENV`, no python3 on the PATH.
+#[test]
+fn the_venv_of_the_current_folder_is_found_without_activating_it() {
+    let Some(venv) = ort_venv() else { return };
+    if venv.as_os_str().is_empty() {
+        common::skip(
+            common::Need::Onnxruntime,
+            "onnxruntime is python3's, not a virtual environment's: no .venv to find",
+        );
+        return;
+    }
+    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 1, Some(64), 1);
+    let work = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink(&venv, work.path().join(".venv")).unwrap();
+    let m = model("range_conv_k20.onnx");
+    let out = common::lasermix()
+        .args([
+            "eval",
+            common::s(data.path()),
+            "--model",
+            common::s(&m),
+            "--subset",
+            "all",
+            "--json",
+        ])
+        .current_dir(work.path())
+        .env_remove("VIRTUAL_ENV")
+        .env_remove("ORT_DYLIB_PATH")
+        .env_remove("PYTHONPATH")
+        .env("PATH", "/nonexistent")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["miou"].is_number(), "{v}");
+    // elsewhere, the message says where lasermix looks
+    let out = common::lasermix()
+        .args([
+            "eval",
+            common::s(data.path()),
+            "--model",
+            common::s(&m),
+            "--subset",
+            "all",
+        ])
+        .current_dir(data.path())
+        .env_remove("VIRTUAL_ENV")
+        .env_remove("ORT_DYLIB_PATH")
+        .env("PATH", "/nonexistent")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("./.venv"), "{err}");
+}
+
 #[test]
 fn each_wrong_model_fails_before_the_first_scan() {
     let Some(venv) = ort_venv() else { return };

@@ -1,6 +1,7 @@
 //! Finding and loading ONNX Runtime at run time (`ort` with `load-dynamic`): the library named by
 //! `ORT_DYLIB_PATH`, else the `capi/libonnxruntime.so*` of the `onnxruntime` Python package (the
-//! Python of `$VIRTUAL_ENV`, then `python3`, is asked where the package is — except that an
+//! Python of `$VIRTUAL_ENV`, then of `./.venv` — the project's own environment, which scripts/test
+//! makes, in the current folder — then `python3`, is asked where the package is — except that an
 //! environment holding the package in its one `lib/python*/site-packages`, with no `PYTHONPATH`
 //! to put another first, is read without starting Python: the answer Python would give, 30 ms
 //! sooner), else `libonnxruntime.so` on the system library path. Absent, the error says how to
@@ -11,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 /// How to get ONNX Runtime, for error messages.
-pub const INSTALL_HINT: &str = "install it with `pip install onnxruntime` (lasermix finds the Python package), or set ORT_DYLIB_PATH to a libonnxruntime.so";
+pub const INSTALL_HINT: &str = "install it with `pip install onnxruntime` (lasermix finds the Python package of the active virtual environment, of ./.venv — which scripts/test makes — or of python3), or set ORT_DYLIB_PATH to a libonnxruntime.so";
 
 /// Where the library was found, and how.
 #[derive(Clone, Debug)]
@@ -95,8 +96,19 @@ pub fn find() -> Result<Found> {
         });
     }
     let mut pythons: Vec<PathBuf> = Vec::new();
-    if let Some(v) = std::env::var_os("VIRTUAL_ENV").filter(|v| !v.is_empty()) {
-        let venv = PathBuf::from(v);
+    // the active virtual environment, then the project's own `.venv` in the current folder (what
+    // scripts/test makes), active or not
+    let venvs = std::env::var_os("VIRTUAL_ENV")
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .into_iter()
+        .chain(
+            std::env::current_dir()
+                .ok()
+                .map(|d| d.join(".venv"))
+                .filter(|v| v.join("bin/python3").exists()),
+        );
+    for venv in venvs {
         let py = venv.join("bin/python3");
         if let Some(path) = from_venv(&venv) {
             return Ok(Found {

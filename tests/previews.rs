@@ -1,6 +1,8 @@
 //! Previews carry a legend (issue 11, UX): label pictures show the colour of every class that
-//! appears, source pictures the A and B colours, range pictures a greyscale fitted to the data
-//! (its 1st–99th percentile of range), so that an indoor scan of a few metres is not one grey.
+//! appears, source pictures the A and B colours, range pictures the perceptual colour map viridis
+//! fitted to the data (its 1st–99th percentile of range), so that an indoor scan of a few metres is
+//! not one colour, with a scale bar. Empty pixels are white everywhere, never the black of
+//! `unlabeled` (issue 25, point 8).
 
 mod common;
 use common::{run, s};
@@ -130,16 +132,33 @@ fn indoor_root(d: &Path) -> std::path::PathBuf {
     root
 }
 
-/// The 1st and 99th percentiles of the greys of the non-black pixels in rows `rows`.
-fn grey_spread(png: &Png, rows: std::ops::Range<usize>) -> (u8, u8) {
-    let mut g: Vec<u8> = rows
+/// The share of viridis' scale (0…1, by nearest of 256 samples) that the non-empty pixels of rows
+/// `rows` cover between their 1st and 99th percentiles, and whether every such pixel is a viridis
+/// colour (within 1 per channel).
+fn viridis_spread(png: &Png, rows: std::ops::Range<usize>) -> (f64, bool) {
+    let lut: Vec<[u8; 3]> = (0..256)
+        .map(|i| lasermix::render::legend::viridis(i as f64 / 255.0))
+        .collect();
+    let mut all_viridis = true;
+    let mut t: Vec<usize> = rows
         .flat_map(|y| (0..png.width).map(move |x| (x, y)))
         .map(|(x, y)| png.px(x, y))
-        .filter(|p| p[0] > 0)
-        .map(|p| p[0])
+        .filter(|p| *p != lasermix::render::EMPTY)
+        .map(|p| {
+            let d = |q: &[u8; 3]| {
+                (0..3)
+                    .map(|k| (p[k] as i32 - q[k] as i32).abs())
+                    .max()
+                    .unwrap()
+            };
+            let (i, q) = lut.iter().enumerate().min_by_key(|(_, q)| d(q)).unwrap();
+            all_viridis &= d(q) <= 1;
+            i
+        })
         .collect();
-    g.sort();
-    (g[g.len() / 100], g[g.len() * 99 / 100])
+    t.sort();
+    let (lo, hi) = (t[t.len() / 100], t[t.len() * 99 / 100]);
+    ((hi - lo) as f64 / 255.0, all_viridis)
 }
 
 #[test]
@@ -159,28 +178,105 @@ fn the_range_scale_fits_an_indoor_scan_and_is_drawn_in_the_legend() {
         .copied()
         .fold(0f32, f32::max);
     assert!(max < 10.0, "an indoor scan: {max} m at most");
+    let (near, far) = (
+        lasermix::render::legend::viridis(1.0),
+        lasermix::render::legend::viridis(0.0),
+    );
     for png in [
         Png::read(&cache.join("preview/00_000000_range.png")),
         mix_cache_range_preview(d.path(), &cache),
     ] {
         let vh = view_height(64);
         assert!(png.height > vh, "a legend under the picture");
-        // near pixels white, far ones dark: the greys span most of the 255…55 scale
-        let (lo, hi) = grey_spread(&png, 0..vh);
-        assert!(
-            hi - lo >= 150,
-            "greys {lo}..{hi}: the scale does not span the data"
-        );
-        // the bar of the scale, from white to dark grey, in the legend
+        // near pixels yellow, far ones dark purple: the colours span most of viridis
+        let (spread, all_viridis) = viridis_spread(&png, 0..vh);
+        assert!(all_viridis, "a pixel that is neither empty nor viridis");
+        assert!(spread >= 0.6, "{spread}: the scale does not span the data");
+        // empty pixels are white
+        assert!(png.colours(0..vh).contains(&lasermix::render::EMPTY));
+        // the bar of the scale, from yellow to dark purple, and the ticks' ranges in metres
         let bar = png.colours(vh..png.height);
-        let greys: BTreeSet<u8> = bar
-            .iter()
-            .filter(|c| c[0] == c[1] && c[1] == c[2])
-            .map(|c| c[0])
+        assert!(
+            bar.contains(&near) && bar.contains(&far),
+            "the scale's ends"
+        );
+        let lut: BTreeSet<[u8; 3]> = (0..=1000)
+            .map(|i| lasermix::render::legend::viridis(i as f64 / 1000.0))
             .collect();
-        assert!(greys.contains(&255) && greys.contains(&55), "{greys:?}");
-        assert!((55..=255).filter(|g| greys.contains(g)).count() > 150);
+        assert!(
+            bar.intersection(&lut).count() > 150,
+            "a bar of the whole scale"
+        );
+        assert!(
+            png.legend.contains(" m") && png.legend.contains("empty"),
+            "{}",
+            png.legend
+        );
     }
+}
+
+/// Issue 25, point 8: in a label preview an empty pixel (no point) is not the black of
+/// `unlabeled`: both show, in different colours, and the legend has a swatch for each.
+#[test]
+fn empty_pixels_and_unlabeled_points_differ_in_label_previews() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("root");
+    common::copy_tree(&common::fixture("semantickitti-tiny"), &root);
+    // a tenth of the first scan's points unlabeled
+    let label = root.join("sequences/00/labels/000000.label");
+    let mut raw = std::fs::read(&label).unwrap();
+    for w in raw.chunks_exact_mut(4).step_by(10) {
+        w.copy_from_slice(&0u32.to_le_bytes());
+    }
+    std::fs::write(&label, raw).unwrap();
+    let cache = d.path().join("cache");
+    convert(&root, &cache);
+    let png = Png::read(&cache.join("preview/00_000000_label.png"));
+    let scan = lasermix::cache::reader::CachedScan {
+        dir: cache.join("scans/00/000000"),
+    };
+    let (labels, index) = (
+        scan.range_label().unwrap().unwrap(),
+        scan.range_index().unwrap(),
+    );
+    let w = index.shape()[1];
+    let rows = view_height(64) / 64;
+    let at = |k: usize| png.px(k % w, (k / w) * rows);
+    let unlabeled = LabelMap::semantickitti().class_color(0);
+    let (mut empty_seen, mut unlabeled_seen) = (false, false);
+    for (k, (&i, &c)) in index.iter().zip(labels.iter()).enumerate() {
+        if i < 0 {
+            assert_eq!(at(k), lasermix::render::EMPTY, "empty pixel {k}");
+            empty_seen = true;
+        } else if c == 0 {
+            assert_eq!(at(k), unlabeled, "unlabeled pixel {k}");
+            unlabeled_seen = true;
+        }
+    }
+    assert!(empty_seen && unlabeled_seen);
+    assert_ne!(lasermix::render::EMPTY, unlabeled);
+    let legend = png.colours(view_height(64)..png.height);
+    assert!(legend.contains(&lasermix::render::EMPTY) && legend.contains(&unlabeled));
+    assert!(
+        png.legend.split("; ").any(|w| w == "empty") && png.legend.contains("unlabeled"),
+        "{}",
+        png.legend
+    );
+    // stats' classes.csv: class 0 (unlabeled) is the ignore class, not a static one
+    let st = d.path().join("stats");
+    let (code, _, err) = run(&["stats", s(&root), "--out", s(&st), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let csv = std::fs::read_to_string(st.join("classes.csv")).unwrap();
+    let row0 = csv.lines().nth(1).unwrap();
+    assert!(row0.starts_with("0,unlabeled,ignore,"), "{row0}");
+    assert!(
+        csv.lines().any(|l| l.starts_with("9,road,static,")),
+        "{csv}"
+    );
+    assert!(
+        csv.lines().any(|l| l.starts_with("1,car,dynamic,")),
+        "{csv}"
+    );
 }
 
 fn mix_cache_range_preview(d: &Path, cache: &Path) -> Png {
@@ -232,8 +328,6 @@ fn source_previews_show_the_a_and_b_colours_in_their_legend() {
     assert!(label.height > vh);
     let legend = label.colours(vh..label.height);
     for c in label.colours(0..vh) {
-        if c != [0, 0, 0] {
-            assert!(legend.contains(&c), "class colour {c:?} not in the legend");
-        }
+        assert!(legend.contains(&c), "colour {c:?} not in the legend");
     }
 }

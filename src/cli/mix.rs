@@ -606,7 +606,7 @@ fn write_scan(
 }
 
 /// The previews of a range-view output: `OUT/preview/<id>_source.png` (pixels equal to A's
-/// orange, the others blue, empty black) and `<id>_range.png` (depth, as convert draws it), each
+/// orange, the others blue, empty white) and `<id>_range.png` (depth, as convert draws it), each
 /// with its legend.
 fn write_cache_preview(
     out: &Path,
@@ -615,7 +615,7 @@ fn write_cache_preview(
     a: &mix::range::CachedRange,
 ) -> anyhow::Result<()> {
     use lasermix::render::{
-        legend::RangeScale, source_legend, write_range_view, SOURCE_A, SOURCE_B,
+        legend::RangeScale, source_legend, write_range_view, EMPTY, SOURCE_A, SOURCE_B,
     };
     let (h, w) = (img.height, img.width);
     let dir = out.join("preview");
@@ -624,7 +624,7 @@ fn write_cache_preview(
         .flat_map(|p| {
             let same = (0..5).all(|c| img.range[c * h * w + p] == a.range[c * h * w + p]);
             if img.range[p] < 0.0 {
-                [0, 0, 0]
+                EMPTY
             } else if same {
                 SOURCE_A
             } else {

@@ -1,5 +1,6 @@
-//! PNG pictures: the encoder, the per-pixel colourings (range in greyscale on a scale fitted to the
-//! data, near is bright; labels in the dataset's colours; any per-pixel colouring) that
+//! PNG pictures: the encoder, the per-pixel colourings (range in the perceptual viridis colour map
+//! on a scale fitted to the data, near is bright, with a scale bar; labels in the dataset's colours;
+//! any per-pixel colouring; empty pixels always [`EMPTY`], white) that
 //! [`range_view`] draws with, and the legends ([`legend`]) drawn under them; the charts of `stats`
 //! ([`charts`]). Both draw on one canvas with anti-aliased text ([`canvas`]).
 
@@ -75,12 +76,17 @@ pub fn write_gray_rows(
     crate::atomic::write(path, &bytes)
 }
 
-/// Labels coloured by `color(class)`; empty pixels (`owner < 0`) black.
+/// The colour of empty pixels (no point) in every range-view picture: white, which no class
+/// colour, no source colour and no colour of the range map is — so that an empty pixel never reads
+/// as `unlabeled` (black in semantic-kitti.yaml's `color_map`) or as a range.
+pub const EMPTY: [u8; 3] = [255, 255, 255];
+
+/// Labels coloured by `color(class)`; empty pixels (`owner < 0`) [`EMPTY`].
 pub fn label_rgb(labels: &[u8], owner: &[i32], color: impl Fn(u8) -> [u8; 3]) -> Vec<u8> {
     labels
         .iter()
         .zip(owner)
-        .flat_map(|(&l, &o)| if o < 0 { [0, 0, 0] } else { color(l) })
+        .flat_map(|(&l, &o)| if o < 0 { EMPTY } else { color(l) })
         .collect()
 }
 
@@ -106,7 +112,7 @@ pub fn write_range_view(
 }
 
 /// The legend of a picture coloured by class: a swatch and the name of each class in `classes`
-/// (values of the filled pixels), in class order.
+/// (values of the filled pixels), in class order, then [`EMPTY`]'s.
 pub fn class_legend(
     classes: impl IntoIterator<Item = u8>,
     name: impl Fn(u8) -> String,
@@ -117,6 +123,7 @@ pub fn class_legend(
         entries: present
             .into_iter()
             .map(|c| legend::Entry::swatch(colour(c), name(c)))
+            .chain([legend::Entry::swatch(EMPTY, "empty")])
             .collect(),
         scale: None,
     }
@@ -132,7 +139,7 @@ pub fn source_legend() -> legend::Legend {
         entries: vec![
             legend::Entry::swatch(SOURCE_A, "A (first scan)"),
             legend::Entry::swatch(SOURCE_B, "B (second scan)"),
-            legend::Entry::swatch([0; 3], "empty"),
+            legend::Entry::swatch(EMPTY, "empty"),
         ],
         scale: None,
     }

@@ -19,8 +19,9 @@ pub fn row_repeat(height: usize) -> usize {
     (256 / height).max(1)
 }
 
-/// The depth of every pixel in greyscale on the scale of the data ([`RangeScale::of`]: white at
-/// its 1st percentile of range, dark grey at its 99th), empty pixels black, with the scale's legend.
+/// The depth of every pixel in viridis on the scale of the data ([`RangeScale::of`]: yellow at its
+/// 1st percentile of range, dark purple at its 99th), empty pixels [`super::EMPTY`], with the
+/// scale's legend and bar.
 pub fn write_depth(path: &Path, img: &RangeImage) -> Result<()> {
     let range = img.gather(&img.depth, -1.0);
     let scale = RangeScale::of(&range, 50.0);
@@ -33,7 +34,8 @@ pub fn write_depth(path: &Path, img: &RangeImage) -> Result<()> {
     )
 }
 
-/// Every pixel coloured by `colour` of its point's value in `per_point`; empty pixels black;
+/// Every pixel coloured by `colour` of its point's value in `per_point`; empty pixels
+/// [`super::EMPTY`];
 /// `legend` under it.
 pub fn write_per_point(
     path: &Path,

@@ -34,7 +34,8 @@ pub struct StatsSpec {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ClassMeta {
     pub name: String,
-    /// `static` or `dynamic` (a class that moves: vehicles, riders and people)
+    /// `dynamic` (a class that moves: vehicles, riders and people), `static`, or `ignore` for
+    /// class 0 (unlabeled and whatever the map ignores, neither)
     #[serde(rename = "type")]
     pub kind: String,
     /// RGB, the dataset's colour of the class (semantic-kitti.yaml's `color_map`)
@@ -63,14 +64,17 @@ pub fn class_meta(map: &crate::labels::LabelMap) -> Vec<ClassMeta> {
     map.class_names
         .iter()
         .enumerate()
-        .map(|(i, n)| meta(n, map.class_color(i as u8)))
+        .map(|(i, n)| meta(i, n, map.class_color(i as u8)))
         .collect()
 }
 
-fn meta(name: &str, color: [u8; 3]) -> ClassMeta {
+/// Class `index` named `name`: class 0 is the ignore class, whatever its name.
+fn meta(index: usize, name: &str, color: [u8; 3]) -> ClassMeta {
     ClassMeta {
         name: name.to_string(),
-        kind: if DYNAMIC.contains(&name) {
+        kind: if index == 0 {
+            "ignore"
+        } else if DYNAMIC.contains(&name) {
             "dynamic"
         } else {
             "static"
@@ -90,13 +94,14 @@ pub fn cache_class_meta(cache: &crate::cache::reader::Cache) -> Vec<ClassMeta> {
         Some(l) => l
             .class_names
             .iter()
-            .map(|n| {
+            .enumerate()
+            .map(|(i, n)| {
                 let color = builtin
                     .class_names
                     .iter()
                     .position(|b| b == n)
                     .map_or([128, 128, 128], |j| builtin.class_color(j as u8));
-                meta(n, color)
+                meta(i, n, color)
             })
             .collect(),
         None => class_meta(&builtin),

@@ -338,6 +338,10 @@ fn info_describes_a_convert_cache_and_a_mix_cache() {
             && text.contains("complete: 4 of 4 scans finished"),
         "{text}"
     );
+    // --sensor applies to datasets, not to a cache made for one sensor
+    let (code, _, err) = run(&["info", s(&cache), "--sensor", "hdl64"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--sensor does not apply to a cache"), "{err}");
     // a mix --cache output
     let pairs = d.path().join("pairs.txt");
     std::fs::write(&pairs, "00/000000 00/000001\n00/000002 00/000003\n").unwrap();

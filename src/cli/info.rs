@@ -27,6 +27,12 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     };
     // lasermix's own caches (convert, mix --cache) are described from their manifest
     if lasermix::cache::describe::is_cache(&a.dataset.root) {
+        if a.sensor.sensor.is_some() {
+            anyhow::bail!(
+                "--sensor does not apply to a cache ({}): its range images were made for the sensor its manifest records; run info on the dataset to try another",
+                a.dataset.root.display()
+            );
+        }
         return super::info_cache::run(&a.dataset.root, &p);
     }
     let shards = lasermix::cache::describe::shard_manifests(&a.dataset.root);

@@ -152,7 +152,7 @@ pub(crate) fn check_relative(table: &Path, token: &str, field: &str, rel: &str) 
         return Err(Error::invalid(
             table,
             format!(
-                "record {token}: {field} {} leaves the dataroot or is not a plain relative path in it (components other than `.` and `..`, separated by single `/`)",
+                "record {token}: {field} {} leaves the dataroot or is not a plain relative path in it (names joined by single `/`, none of them `.` or `..`)",
                 nuscenes::quoted(rel)
             ),
         ));

@@ -1,7 +1,7 @@
 //! `lasermix mix`: materialise LaserMix pairs and the baselines, from scans or from a convert cache.
 
 use super::args::DatasetOpts;
-use super::values::{count, probability, shard, Pitch, StrategyArg, MAX_JOBS};
+use super::values::{count, jobs, probability, shard, Pitch, StrategyArg};
 use super::{Outcome, Printer};
 use anyhow::{bail, Context};
 use lasermix::lists::{self, Entry};
@@ -87,7 +87,7 @@ pub struct MixArgs {
     pub first_only: bool,
     /// Worker threads (0 = one per core) [default: 0]; not with --cache (pairs are mixed one
     /// after another)
-    #[arg(long, value_parser = count(0..=MAX_JOBS))]
+    #[arg(long, value_parser = jobs())]
     pub jobs: Option<usize>,
     /// PNGs of the first N pairs (range view by source and by label)
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -105,7 +105,7 @@ pub struct MixArgs {
     /// lidarseg fine ids as stored; `semantickitti`: SemanticKITTI's raw ids (car 10, road 40, …;
     /// classes without a SemanticKITTI counterpart — barrier, traffic cone, manmade — become ignored
     /// ids; docs/mixing.md). Either way OUT/lasermix-labels.yaml, in the format of semantic-kitti.yaml
-    /// (labels, color_map, learning_map, learning_map_inv, content), says what the ids mean: give it
+    /// (labels, color_map, learning_map, learning_map_inv, learning_ignore, split, content), says what the ids mean: give it
     /// to a SemanticKITTI loader as its config
     #[arg(long, value_enum, value_name = "SPACE")]
     pub label_space: Option<LabelSpaceArg>,
@@ -361,7 +361,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             // the label configuration depends on every shard's counts: `merge` writes it
             let map = label_space.map(&ds);
             r.labels = Some(mix::shards::LabelsRecord {
-                yaml: map.to_yaml(),
+                yaml: mix::labels_yaml(&map),
                 ids: map.learning_map.keys().copied().collect(),
                 counts: mix::label_counts(&records),
             });
@@ -606,7 +606,7 @@ fn write_scan(
 }
 
 /// The previews of a range-view output: `OUT/preview/<id>_source.png` (pixels equal to A's
-/// orange, the others blue, empty black) and `<id>_range.png` (depth, as convert draws it), each
+/// orange, the others blue, empty white) and `<id>_range.png` (depth, as convert draws it), each
 /// with its legend.
 fn write_cache_preview(
     out: &Path,
@@ -615,7 +615,7 @@ fn write_cache_preview(
     a: &mix::range::CachedRange,
 ) -> anyhow::Result<()> {
     use lasermix::render::{
-        legend::RangeScale, source_legend, write_range_view, SOURCE_A, SOURCE_B,
+        legend::RangeScale, source_legend, write_range_view, EMPTY, SOURCE_A, SOURCE_B,
     };
     let (h, w) = (img.height, img.width);
     let dir = out.join("preview");
@@ -624,7 +624,7 @@ fn write_cache_preview(
         .flat_map(|p| {
             let same = (0..5).all(|c| img.range[c * h * w + p] == a.range[c * h * w + p]);
             if img.range[p] < 0.0 {
-                [0, 0, 0]
+                EMPTY
             } else if same {
                 SOURCE_A
             } else {

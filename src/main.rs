@@ -10,6 +10,7 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 fn main() {
     cli::startup::tune();
+    cli::startup::on_interrupt();
     let code = cli::main();
     // Rust's own output flushed, the process ends without the C++ static destructors of ONNX
     // Runtime (some milliseconds after a model run); every file lasermix writes is closed and

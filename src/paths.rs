@@ -131,12 +131,20 @@ pub fn create_scan_dir(root: &Path, dir: &Path) -> Result<()> {
     let parent = dir
         .parent()
         .ok_or_else(|| Error::invalid(dir, "a scan folder needs a parent"))?;
+    // nothing is created before the nearest folder that exists is known to lie inside `root`
+    // (a `scans` link leading elsewhere is refused without a folder made there)
+    let mut existing = parent;
+    while std::fs::symlink_metadata(existing).is_err() {
+        existing = existing.parent().unwrap_or(root);
+    }
+    inside(root, existing, "the output")?;
     std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
     inside(root, parent, "the output")?;
     let name = dir
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
+    remove_stale_temps(parent, &name);
     let tmp = tempfile::Builder::new()
         .prefix(&format!(".{name}."))
         .suffix(crate::atomic::TEMP_SUFFIX)
@@ -149,6 +157,30 @@ pub fn create_scan_dir(root: &Path, dir: &Path) -> Result<()> {
     // renamed away: nothing left for the guard to remove
     let _ = tmp.keep();
     Ok(())
+}
+
+/// Removes the temporary folders that a killed run left for scan folder `name` in `parent`:
+/// lasermix's own temporary names for it ([`crate::atomic::is_temp_for`]) that carry its marker
+/// or are still empty, nothing else. (One writer holds the cache, and shards never share a scan, so no live writer
+/// owns them.)
+fn remove_stale_temps(parent: &Path, name: &str) {
+    let Ok(rd) = std::fs::read_dir(parent) else {
+        return;
+    };
+    for e in rd.flatten() {
+        let entry = e.file_name().to_string_lossy().into_owned();
+        let is_dir = e.file_type().is_ok_and(|t| t.is_dir());
+        let marked = std::fs::symlink_metadata(e.path().join(MARKER)).is_ok_and(|m| m.is_file());
+        if !is_dir || !crate::atomic::is_temp_for(&entry, name) {
+            continue;
+        }
+        // marked, or still empty (killed before its marker was written); anything else stays
+        let _ = if marked {
+            std::fs::remove_dir_all(e.path())
+        } else {
+            std::fs::remove_dir(e.path())
+        };
+    }
 }
 
 /// Removes the scan folder `dir` (and all it holds) when it exists: only a real directory (not a

@@ -70,6 +70,13 @@ impl Shard {
                 }),
             }
         };
+        // both engines' variables: which one placed this process cannot be told, so neither wins
+        if let (Some(id), Some(index)) = (env(SLURM_VARS[0]), env(K8S_VARS[0])) {
+            return Err(ShardError::Auto(format!(
+                "both {}={id:?} (a Slurm job array) and {}={index:?} (a Kubernetes Indexed Job) are set: unset the one that does not place this process, or give --shard I/N",
+                SLURM_VARS[0], K8S_VARS[0]
+            )));
+        }
         if let Some(id) = num(SLURM_VARS[0])? {
             // a rerun of some tasks (`--array=5,9`) names N itself: the task ids are the shards
             if let Some(count) = num(K8S_VARS[1])? {
@@ -251,6 +258,20 @@ mod tests {
         for bad in ["2/2", "0/0", "1", "a/2", "-1/2", "1/2/3", ""] {
             assert_eq!(Shard::parse(bad, &none), Err(ShardError::Syntax), "{bad}");
         }
+    }
+
+    #[test]
+    fn both_engines_set_is_refused_naming_both() {
+        let e = env(&[
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_MIN", "0"),
+            ("SLURM_ARRAY_TASK_COUNT", "4"),
+            ("JOB_COMPLETION_INDEX", "3"),
+            ("LASERMIX_SHARDS", "4"),
+        ]);
+        // before: Slurm silently won (shard 1/4)
+        assert!(matches!(Shard::parse("auto", e),
+            Err(ShardError::Auto(m)) if m.contains("SLURM_ARRAY_TASK_ID=\"1\"") && m.contains("JOB_COMPLETION_INDEX=\"3\"")));
     }
 
     #[test]

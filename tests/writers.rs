@@ -252,3 +252,82 @@ fn every_pair_of_writing_commands_into_one_folder_excludes_the_second() {
         }
     }
 }
+
+#[test]
+fn an_interrupted_run_says_so_and_exits_as_the_signal_would() {
+    let d = tempfile::tempdir().unwrap();
+    for (sig, code) in [(libc::SIGINT, 130), (libc::SIGTERM, 143)] {
+        let out = d.path().join(format!("synth-{sig}"));
+        let child = Command::new(bin())
+            .args([
+                "synth",
+                "--out",
+                s(&out),
+                "--sequences",
+                "4",
+                "--scans-per-sequence",
+                "50",
+            ])
+            .args(["--quiet", "--jobs", "1"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while entries(&out) < 3 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        // SAFETY: kill(2) on the pid of a child not yet waited for
+        unsafe { libc::kill(child.id() as i32, sig) };
+        let done = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&done.stderr);
+        // before: killed by the signal, silently
+        assert_eq!(done.status.code(), Some(code), "{err}");
+        assert!(
+            err.contains("interrupted") && err.contains("rerun"),
+            "{err}"
+        );
+    }
+}
+
+#[test]
+fn a_killed_converts_empty_temporary_scan_folder_is_removed_by_the_rerun() {
+    let data = common::synth(Kind::SemanticKitti, 1, 2, Some(64), 3);
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let convert = || common::run(&["convert", s(data.path()), "--out", s(&cache), "--quiet"]);
+    let (code, _, err) = convert();
+    assert_eq!(code, 0, "{err}");
+    // what a run killed between making a scan's temporary folder and marking it leaves
+    std::fs::remove_dir_all(cache.join("scans/00/000001")).unwrap();
+    let stale = cache.join("scans/00/.000001.Ab3dE9.lasermix.tmp");
+    std::fs::create_dir(&stale).unwrap();
+    // and a folder of another program's that looks alike but is not empty: kept
+    let other = cache.join("scans/00/.000001.Zz9.lasermix.tmp");
+    std::fs::create_dir(&other).unwrap();
+    std::fs::write(other.join("notes.txt"), b"mine").unwrap();
+    let (code, _, err) = convert();
+    assert_eq!(code, 0, "{err}");
+    assert!(!stale.exists(), "the rerun left the stale temporary folder");
+    assert!(other.join("notes.txt").exists());
+    assert!(cache.join("scans/00/000001/meta.json").exists());
+}
+
+#[test]
+fn a_scans_link_leading_elsewhere_creates_nothing_there() {
+    let data = common::synth(Kind::SemanticKitti, 1, 1, Some(64), 3);
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let elsewhere = d.path().join("elsewhere");
+    std::fs::create_dir_all(&cache).unwrap();
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    std::os::unix::fs::symlink(&elsewhere, cache.join("scans")).unwrap();
+    let (code, _, err) = common::run(&["convert", s(data.path()), "--out", s(&cache), "--quiet"]);
+    assert_ne!(code, 0, "{err}");
+    // before: scans/00 was made inside `elsewhere` before the check refused it
+    assert_eq!(
+        std::fs::read_dir(&elsewhere).unwrap().count(),
+        0,
+        "convert created something outside its cache: {err}"
+    );
+}

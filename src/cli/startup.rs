@@ -89,3 +89,26 @@ mod tests {
         assert!(!t(&["lasermix"]));
     }
 }
+
+/// The message a user sees when they interrupt a run (Ctrl-C: SIGINT) or a scheduler stops it
+/// (SIGTERM): every output is written to a temporary name and renamed when whole, so nothing is
+/// left half-written.
+const INTERRUPTED: &[u8] = b"\nlasermix: interrupted; no file was left half-written: rerun the same command to finish (convert resumes where it stopped; mix, split, synth, stats and eval need --overwrite)\n";
+
+/// Says so when the run is interrupted or stopped ([`INTERRUPTED`]), then ends it with the
+/// signal's conventional status (130 for SIGINT, 143 for SIGTERM), as the default action would.
+pub fn on_interrupt() {
+    extern "C" fn interrupted(sig: libc::c_int) {
+        // SAFETY: write(2) and _exit(2) are async-signal-safe; the buffer is static
+        unsafe {
+            libc::write(2, INTERRUPTED.as_ptr().cast(), INTERRUPTED.len());
+            libc::_exit(128 + sig);
+        }
+    }
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: installs a handler that only calls async-signal-safe functions
+        unsafe {
+            libc::signal(sig, interrupted as *const () as libc::sighandler_t);
+        }
+    }
+}

@@ -54,7 +54,7 @@ fn a_second_writer_is_refused_naming_the_holder() {
     let lock = cache.join(".lasermix.lock");
     let holder = format!("pid {}@", first.id());
     let start = std::time::Instant::now();
-    while !std::fs::read_to_string(&lock).is_ok_and(|t| t.starts_with(&holder))
+    while !std::fs::read_to_string(&lock).is_ok_and(|t| t.contains(&holder))
         && start.elapsed().as_secs() < 60
     {
         std::thread::sleep(std::time::Duration::from_millis(2));

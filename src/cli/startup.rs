@@ -75,21 +75,6 @@ extern "C" fn small_pages(argc: libc::c_int, argv: *const *const libc::c_char) {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::eval_with;
-
-    #[test]
-    fn only_eval_with_prediction_files_keeps_to_small_pages() {
-        let t = |a: &[&str]| eval_with(a.iter().map(|s| s.as_bytes()), b"--predictions");
-        assert!(t(&["lasermix", "eval", "D", "--predictions", "P"]));
-        assert!(t(&["lasermix", "eval", "D", "--predictions=P"]));
-        assert!(!t(&["lasermix", "eval", "D", "--model", "m.onnx"]));
-        assert!(!t(&["lasermix", "stats", "D", "--predictions", "P"]));
-        assert!(!t(&["lasermix"]));
-    }
-}
-
 /// The message a user sees when they interrupt a run (Ctrl-C: SIGINT) or a scheduler stops it
 /// (SIGTERM): every output is written to a temporary name and renamed when whole, so nothing is
 /// left half-written.
@@ -110,5 +95,20 @@ pub fn on_interrupt() {
         unsafe {
             libc::signal(sig, interrupted as *const () as libc::sighandler_t);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::eval_with;
+
+    #[test]
+    fn only_eval_with_prediction_files_keeps_to_small_pages() {
+        let t = |a: &[&str]| eval_with(a.iter().map(|s| s.as_bytes()), b"--predictions");
+        assert!(t(&["lasermix", "eval", "D", "--predictions", "P"]));
+        assert!(t(&["lasermix", "eval", "D", "--predictions=P"]));
+        assert!(!t(&["lasermix", "eval", "D", "--model", "m.onnx"]));
+        assert!(!t(&["lasermix", "stats", "D", "--predictions", "P"]));
+        assert!(!t(&["lasermix"]));
     }
 }

@@ -131,8 +131,9 @@ pub fn create_scan_dir(root: &Path, dir: &Path) -> Result<()> {
     let parent = dir
         .parent()
         .ok_or_else(|| Error::invalid(dir, "a scan folder needs a parent"))?;
-    // nothing is created before the nearest folder that exists is known to lie inside `root`
-    // (a `scans` link leading elsewhere is refused without a folder made there)
+    // nothing below `root` is created before the nearest folder that exists is known to lie
+    // inside it (a `scans` link leading elsewhere is refused without a folder made there)
+    std::fs::create_dir_all(root).map_err(|e| Error::io(root, e))?;
     let mut existing = parent;
     while std::fs::symlink_metadata(existing).is_err() {
         existing = existing.parent().unwrap_or(root);

@@ -489,21 +489,21 @@ fn range_view_lasermix_swaps_row_bands() {
         s(&out),
     ]);
     assert_eq!(code, 0, "{err}");
-    let a = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan {
-        dir: cache.join("scans/00/000000"),
-    })
+    let a = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan::at(
+        cache.join("scans/00/000000"),
+    ))
     .unwrap();
-    let b = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan {
-        dir: cache.join("scans/01/000001"),
-    })
+    let b = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan::at(
+        cache.join("scans/01/000001"),
+    ))
     .unwrap();
-    let o1 = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan {
-        dir: out.join("scans/000000"),
-    })
+    let o1 = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan::at(
+        out.join("scans/000000"),
+    ))
     .unwrap();
-    let o2 = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan {
-        dir: out.join("scans/000001"),
-    })
+    let o2 = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan::at(
+        out.join("scans/000001"),
+    ))
     .unwrap();
     let (h, w) = (64, 2048);
     // bands [0, 21), [21, 42), [42, 64): the middle band from B in output 1

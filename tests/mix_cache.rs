@@ -26,7 +26,7 @@ fn convert(d: &Path) -> PathBuf {
 }
 
 fn read(dir: PathBuf) -> CachedRange {
-    rv::read(&CachedScan { dir }).unwrap()
+    rv::read(&CachedScan::at(dir)).unwrap()
 }
 
 /// Mixes the fixture pair with `extra` arguments; returns A, B, outputs 1 and 2, the record of

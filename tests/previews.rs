@@ -82,9 +82,7 @@ fn a_label_preview_shows_every_class_that_appears_in_its_legend() {
     let vh = view_height(64);
     assert!(png.height > vh, "a legend under the picture");
     // the classes of the filled pixels, from the cache; their colours are semantic-kitti.yaml's
-    let scan = lasermix::cache::reader::CachedScan {
-        dir: cache.join("scans/00/000000"),
-    };
+    let scan = lasermix::cache::reader::CachedScan::at(cache.join("scans/00/000000"));
     let labels = scan.range_label().unwrap().unwrap();
     let index = scan.range_index().unwrap();
     let classes: BTreeSet<u8> = labels
@@ -167,11 +165,9 @@ fn the_range_scale_fits_an_indoor_scan_and_is_drawn_in_the_legend() {
     let root = indoor_root(d.path());
     let cache = d.path().join("cache");
     convert(&root, &cache);
-    let range = lasermix::cache::reader::CachedScan {
-        dir: cache.join("scans/00/000000"),
-    }
-    .range()
-    .unwrap();
+    let range = lasermix::cache::reader::CachedScan::at(cache.join("scans/00/000000"))
+        .range()
+        .unwrap();
     let max = range
         .index_axis(ndarray::Axis(0), 0)
         .iter()
@@ -232,9 +228,7 @@ fn empty_pixels_and_unlabeled_points_differ_in_label_previews() {
     let cache = d.path().join("cache");
     convert(&root, &cache);
     let png = Png::read(&cache.join("preview/00_000000_label.png"));
-    let scan = lasermix::cache::reader::CachedScan {
-        dir: cache.join("scans/00/000000"),
-    };
+    let scan = lasermix::cache::reader::CachedScan::at(cache.join("scans/00/000000"));
     let (labels, index) = (
         scan.range_label().unwrap().unwrap(),
         scan.range_index().unwrap(),

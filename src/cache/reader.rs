@@ -85,27 +85,40 @@ impl Cache {
             .root
             .join(crate::paths::relative(&manifest, &entry.dir)?);
         crate::paths::inside(&self.root, &dir, "the cache")?;
-        Ok(CachedScan { dir })
+        Ok(CachedScan {
+            dir,
+            root: self.root.clone(),
+        })
     }
 }
 
-/// The arrays of one cached scan (names, dtypes and shapes: docs/cache-format.md).
+/// The arrays of one cached scan (names, dtypes and shapes: docs/cache-format.md). Each array is
+/// read only where it lies inside the cache once links are resolved: a cache is untrusted input,
+/// and a link out of it (`point_pixel.npy → /elsewhere`) is refused, naming it.
 pub struct CachedScan {
     pub dir: PathBuf,
+    root: PathBuf,
 }
 
 impl CachedScan {
+    /// A scan folder read on its own, outside a cache: its arrays must lie inside the folder.
+    pub fn at(dir: PathBuf) -> CachedScan {
+        CachedScan {
+            root: dir.clone(),
+            dir,
+        }
+    }
     /// `range.npy`: float32 [5, H, W] (range, x, y, z, intensity; −1 where empty).
     pub fn range(&self) -> Result<Array3<f32>> {
-        read_array(&self.dir.join("range.npy"))
+        read_array(&self.file("range.npy")?)
     }
     /// `range_index.npy`: int32 [H, W], the point owning each pixel (−1 where empty).
     pub fn range_index(&self) -> Result<Array2<i32>> {
-        read_array(&self.dir.join("range_index.npy"))
+        read_array(&self.file("range_index.npy")?)
     }
     /// `point_pixel.npy`: int32 [N, 2], (row, col) of every point.
     pub fn point_pixel(&self) -> Result<Array2<i32>> {
-        read_array(&self.dir.join("point_pixel.npy"))
+        read_array(&self.file("point_pixel.npy")?)
     }
     /// `range_label.npy`: uint8 [H, W], when the scan is labeled.
     pub fn range_label(&self) -> Result<Option<Array2<u8>>> {
@@ -117,11 +130,11 @@ impl CachedScan {
     }
     /// `voxel_coord.npy`: int32 [N, 3], the (rho, phi, z) cell of every point.
     pub fn voxel_coord(&self) -> Result<Array2<i32>> {
-        read_array(&self.dir.join("voxel_coord.npy"))
+        read_array(&self.file("voxel_coord.npy")?)
     }
     /// `voxel_cells.npy`: int32 [V, 3], the occupied cells.
     pub fn voxel_cells(&self) -> Result<Array2<i32>> {
-        read_array(&self.dir.join("voxel_cells.npy"))
+        read_array(&self.file("voxel_cells.npy")?)
     }
     /// `voxel_label.npy`: uint8 [V], when the scan is labeled.
     pub fn voxel_label(&self) -> Result<Option<Array1<u8>>> {
@@ -136,7 +149,12 @@ impl CachedScan {
         if std::fs::symlink_metadata(&path).is_err() {
             return Ok(None);
         }
-        read_array(&path).map(Some)
+        read_array(&self.file(name)?).map(Some)
+    }
+
+    /// The path of array `name`, refused where it leads out of the cache.
+    fn file(&self, name: &str) -> Result<PathBuf> {
+        crate::paths::inside(&self.root, &self.dir.join(name), "the cache")
     }
 }
 

@@ -288,7 +288,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     // the output folders' locks, held until their files are written
     let mut held = Vec::new();
     let eval: Evaluation = if let Some(pdir) = &a.predictions {
-        let dir = PredictionDir::open(pdir, &ds)?;
+        let dir = PredictionDir::open(pdir, &ds, a.dataset.opts.follow_symlinks)?;
         held.extend(ready_out(&a, &[&ds.root, pdir])?);
         pool.install(|| {
             lasermix::eval::run::score_predictions(

@@ -14,6 +14,8 @@ use std::path::{Path, PathBuf};
 /// Where the prediction files of a dataset are.
 pub struct PredictionDir {
     root: PathBuf,
+    /// the folder with its links resolved; None: links out of it are followed
+    canonical: Option<PathBuf>,
     kind: Kind,
     /// nuScenes: file name -> path, over every `lidarseg/<split>/` folder
     nuscenes: HashMap<String, PathBuf>,
@@ -29,14 +31,20 @@ fn kitti_parts(scan: &ScanRef) -> (&str, &str) {
 
 impl PredictionDir {
     /// Opens `root` for the scans of `ds`: it must be a folder; for nuScenes its
-    /// `lidarseg/*/` folders are listed once.
-    pub fn open(root: &Path, ds: &Dataset) -> Result<Self> {
+    /// `lidarseg/*/` folders are listed once. A prediction file or folder whose links lead out of
+    /// `root` is refused, as a dataset's are, unless `follow_symlinks`.
+    pub fn open(root: &Path, ds: &Dataset, follow_symlinks: bool) -> Result<Self> {
         if !root.is_dir() {
             return Err(Error::invalid(
                 root,
                 "--predictions: not a folder of prediction files",
             ));
         }
+        let canonical = if follow_symlinks {
+            None
+        } else {
+            Some(std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?)
+        };
         let mut nuscenes = HashMap::new();
         match ds.kind {
             Kind::NuScenes => {
@@ -75,13 +83,32 @@ impl PredictionDir {
         }
         Ok(PredictionDir {
             root: root.to_path_buf(),
+            canonical,
             kind: ds.kind,
             nuscenes,
         })
     }
 
-    /// The file of one scan's predictions (it may not exist).
-    pub fn path(&self, scan: &ScanRef) -> PathBuf {
+    /// The file of one scan's predictions (it may not exist), refused where it exists and its
+    /// links lead out of the prediction folder.
+    pub fn path(&self, scan: &ScanRef) -> Result<PathBuf> {
+        let path = self.layout_path(scan);
+        if let (Some(root), Ok(resolved)) = (&self.canonical, std::fs::canonicalize(&path)) {
+            if !resolved.starts_with(root) {
+                return Err(Error::invalid(
+                    &path,
+                    format!(
+                        "leads outside the prediction folder {} (to {}); pass --follow-symlinks to follow links you trust",
+                        self.root.display(),
+                        resolved.display()
+                    ),
+                ));
+            }
+        }
+        Ok(path)
+    }
+
+    fn layout_path(&self, scan: &ScanRef) -> PathBuf {
         match self.kind {
             Kind::NuScenes => {
                 let name = format!("{}_lidarseg.bin", scan.id);
@@ -107,7 +134,7 @@ impl PredictionDir {
     /// count other than `points`, an unknown raw id or a nuScenes class outside 1…16 is an
     /// error naming the file.
     pub fn read(&self, ds: &Dataset, scan: &ScanRef, points: usize) -> Result<Vec<u8>> {
-        let path = self.path(scan);
+        let path = self.path(scan)?;
         if std::fs::symlink_metadata(&path).is_err() {
             return Err(Error::invalid(
                 &path,

@@ -131,10 +131,11 @@ pub fn score_predictions(
         .par_iter()
         .map(|&i| {
             let r = &ds.scans[i];
-            if let Some(table) = &table {
+            // a path the folder refuses is left to the general path, which reports it
+            if let (Some(table), Ok(path)) = (&table, dir.path(r)) {
                 let mut t = Tally::new(classes, false);
                 let fast = BUFFERS.with_borrow_mut(|b| {
-                    fastscore::score_scan(table, r, &dir.path(r), load.drop_invalid, &mut t.all, b)
+                    fastscore::score_scan(table, r, &path, load.drop_invalid, &mut t.all, b)
                 });
                 if let Some(n) = fast {
                     t.scans = 1;

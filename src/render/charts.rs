@@ -334,23 +334,41 @@ pub fn heatmaps_png(s: &Summary) -> Canvas {
     cv
 }
 
-/// The file names of the single heatmaps: the class name with anything but letters, digits, `-`
-/// and `_` as `_`; a repeated name gets its class index appended.
+/// The longest class name kept in a heatmap's file name, in bytes (a file name may have 255).
+const MAX_NAME: usize = 100;
+
+/// A heatmap's file name stem for class `c` named `name`: anything but letters, digits, `-` and
+/// `_` as `_`; an empty name is `class-C`, and one longer than [`MAX_NAME`] is cut there with
+/// `-C` appended (a label configuration is untrusted input: its names never make a hidden file or
+/// a name the file system refuses).
+fn heatmap_stem(name: &str, c: usize) -> String {
+    let mut base: String = name
+        .chars()
+        .map(|ch| {
+            if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
+                ch
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if base.is_empty() {
+        base = format!("class-{c}");
+    } else if base.len() > MAX_NAME {
+        base.truncate(MAX_NAME);
+        base.push_str(&format!("-{c}"));
+    }
+    base
+}
+
+/// The file names of the single heatmaps ([`heatmap_stem`]); a repeated name gets its class
+/// index appended.
 pub fn heatmap_names(s: &Summary) -> Vec<(usize, String)> {
     let mut seen = std::collections::HashSet::new();
     drawn_classes(s)
         .into_iter()
         .map(|c| {
-            let base: String = label(s, c)
-                .chars()
-                .map(|ch| {
-                    if ch.is_ascii_alphanumeric() || ch == '-' || ch == '_' {
-                        ch
-                    } else {
-                        '_'
-                    }
-                })
-                .collect();
+            let base = heatmap_stem(&label(s, c), c);
             let mut name = format!("{base}.png");
             if !seen.insert(name.clone()) {
                 name = format!("{base}-{c}.png");
@@ -553,4 +571,22 @@ pub fn entropy_png(s: &Summary) -> Canvas {
     cv.note("Software", "lasermix stats");
     cv.note("Legend", legend.join("\n"));
     cv
+}
+
+#[cfg(test)]
+mod name_tests {
+    use super::heatmap_stem;
+
+    /// Before: a class named "" was written `heatmaps/.png`, and a 5000-character name failed with
+    /// ENAMETOOLONG after the pictures before it were written.
+    #[test]
+    fn class_names_make_plain_file_names_of_a_bounded_length() {
+        assert_eq!(heatmap_stem("car", 1), "car");
+        assert_eq!(heatmap_stem("other-ground", 12), "other-ground");
+        assert_eq!(heatmap_stem("a b/c", 3), "a_b_c");
+        assert_eq!(heatmap_stem("", 7), "class-7");
+        let long = heatmap_stem(&"x".repeat(5000), 4);
+        assert_eq!(long.len(), 102, "{long}");
+        assert!(long.ends_with("-4"));
+    }
 }

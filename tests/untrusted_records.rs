@@ -213,3 +213,75 @@ fn two_hundred_stats_shards_merge_in_little_memory() {
         "200 shards merged are one run"
     );
 }
+
+#[test]
+fn merged_mix_and_eval_counts_never_wrap_and_a_refused_mix_merge_writes_nothing() {
+    let data = common::synth(Kind::SemanticKitti, 2, 2, Some(64), 9);
+    let d = tempfile::tempdir().unwrap();
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(&pairs, "00/000000 01/000000\n00/000001 01/000001\n").unwrap();
+    let mix = d.path().join("mix");
+    for shard in ["0/2", "1/2"] {
+        let (code, _, err) = run(&[
+            "mix",
+            s(data.path()),
+            "--out",
+            s(&mix),
+            "--pairs",
+            s(&pairs),
+            "--shard",
+            shard,
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    // car's count near 2^64 in both shards: before, its share became 0.0176, exit 0
+    for i in 0..2 {
+        edit_json(&mix.join(format!("mix.shard-{i}-of-2.json")), |v| {
+            let counts = v["labels"]["counts"].as_object_mut().unwrap();
+            counts.insert("10".into(), (u64::MAX - 10).into());
+        });
+    }
+    fails_limited(&["merge", s(&mix)], 2, "add up past 2^64");
+    assert!(
+        !mix.join("mix.jsonl").exists(),
+        "a refused merge wrote mix.jsonl"
+    );
+    // two label maps: before, mix.jsonl was written and then the merge failed
+    edit_json(&mix.join("mix.shard-1-of-2.json"), |v| {
+        v["labels"]["yaml"] = "name: other\n".into();
+    });
+    fails_limited(&["merge", s(&mix)], 2, "label maps differ");
+    assert!(
+        !mix.join("mix.jsonl").exists(),
+        "a refused merge wrote mix.jsonl"
+    );
+
+    let preds = d.path().join("preds");
+    common::predictions::predictions(data.path(), &preds);
+    let ev = d.path().join("eval");
+    for shard in ["0/2", "1/2"] {
+        let (code, _, err) = run(&[
+            "eval",
+            s(data.path()),
+            "--predictions",
+            s(&preds),
+            "--subset",
+            "all",
+            "--out",
+            s(&ev),
+            "--shard",
+            shard,
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    // scans 2^64 - 1 twice: before, 0 after the merge
+    for i in 0..2 {
+        edit_json(&ev.join(format!("eval.shard-{i}-of-2.json")), |v| {
+            v["scans"] = u64::MAX.into();
+        });
+    }
+    fails_limited(&["merge", s(&ev)], 2, "pass 2^64");
+    assert!(!ev.join("eval.json").exists());
+}

@@ -300,12 +300,14 @@ pub fn merge_dir(dir: &Path) -> Result<Record> {
         if r.list_missing != a.list_missing {
             return Err(differ("--list"));
         }
-        let points = a.tally.points.checked_add(r.tally.points);
-        let Some(points) = points else {
-            return Err(Error::invalid(&path, "the point counts overflow"));
+        let sum = std::mem::replace(&mut a.tally, Tally::new(0, false)).try_merge(r.tally);
+        let Some(sum) = sum else {
+            return Err(Error::invalid(
+                &path,
+                "its counts (scans, points or the confusion matrix) added to the other shards' pass 2^64 − 1: not the record of a real run",
+            ));
         };
-        a.tally = std::mem::replace(&mut a.tally, Tally::new(0, false)).merge(r.tally);
-        a.tally.points = points;
+        a.tally = sum;
         a.failed.extend(r.failed);
     }
     let Some((_, mut merged)) = acc else {

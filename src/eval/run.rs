@@ -60,6 +60,21 @@ impl Tally {
         self.points += other.points;
         self
     }
+    /// [`Tally::merge`] of tallies read from files: None where a count would pass its type's
+    /// maximum (a crafted record), never a wrapped sum.
+    pub fn try_merge(mut self, other: Tally) -> Option<Tally> {
+        if self.bins.len() != other.bins.len() || !self.all.try_merge(&other.all) {
+            return None;
+        }
+        for (a, b) in self.bins.iter_mut().zip(&other.bins) {
+            if !a.try_merge(b) {
+                return None;
+            }
+        }
+        self.scans = self.scans.checked_add(other.scans)?;
+        self.points = self.points.checked_add(other.points)?;
+        Some(self)
+    }
 }
 
 /// A scan that could not be scored.

@@ -75,6 +75,20 @@ impl Confusion {
             *a += b;
         }
     }
+    /// [`Confusion::merge`] of counts read from files: false where the sizes differ or a sum
+    /// would pass u64::MAX (then `self` is part-added and is to be dropped).
+    pub fn try_merge(&mut self, other: &Confusion) -> bool {
+        if self.size != other.size {
+            return false;
+        }
+        for (a, b) in self.counts.iter_mut().zip(&other.counts) {
+            match a.checked_add(*b) {
+                Some(v) => *a = v,
+                None => return false,
+            }
+        }
+        true
+    }
     #[inline]
     pub fn at(&self, gt: usize, pred: usize) -> u64 {
         self.counts[gt * self.size + pred]

@@ -325,24 +325,36 @@ pub fn merge(out: &Path) -> Result<Merged> {
     // stable: the lines of one pair (outputs 2k and 2k + 1) keep their order
     all.sort_by_key(|(k, _)| *k);
     let text: String = all.iter().map(|(_, l)| l.as_str()).collect();
-    crate::atomic::write(&out.join("mix.jsonl"), text.as_bytes())?;
-    if let Some(first) = runs[0].labels.clone() {
-        let mut counts = BTreeMap::new();
-        for r in &runs {
-            let Some(l) = &r.labels else {
-                return Err(Error::invalid(out, "a shard record has no label counts"));
-            };
-            if l.yaml != first.yaml || l.ids != first.ids {
-                return Err(Error::invalid(
-                    out,
-                    "the shards' label maps differ; not merging",
-                ));
+    // every check before the first write: the label maps agree and their counts add up
+    let labels_yaml = match runs[0].labels.clone() {
+        None => None,
+        Some(first) => {
+            let mut counts = BTreeMap::new();
+            for r in &runs {
+                let Some(l) = &r.labels else {
+                    return Err(Error::invalid(out, "a shard record has no label counts"));
+                };
+                if l.yaml != first.yaml || l.ids != first.ids {
+                    return Err(Error::invalid(
+                        out,
+                        "the shards' label maps differ; not merging",
+                    ));
+                }
+                for (&id, &c) in &l.counts {
+                    let sum = counts.entry(id).or_insert(0u64);
+                    *sum = sum.checked_add(c).ok_or_else(|| {
+                        Error::invalid(
+                            out,
+                            format!("the shards' counts of label {id} add up past 2^64 − 1: not the records of a real run; not merging"),
+                        )
+                    })?;
+                }
             }
-            for (&id, &c) in &l.counts {
-                *counts.entry(id).or_insert(0u64) += c;
-            }
+            Some(first.yaml + &crate::labels::content_yaml(first.ids, &counts))
         }
-        let yaml = first.yaml + &crate::labels::content_yaml(first.ids, &counts);
+    };
+    crate::atomic::write(&out.join("mix.jsonl"), text.as_bytes())?;
+    if let Some(yaml) = labels_yaml {
         crate::atomic::write(&out.join(crate::labels::OWN_CONFIG), yaml.as_bytes())?;
     }
     let cache = runs[0].cache;

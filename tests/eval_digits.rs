@@ -24,22 +24,6 @@ use std::path::{Path, PathBuf};
 
 const SETS: u64 = 20;
 
-/// Runs a Python script with `args`; its stdout parsed as JSON.
-fn python_json(script: &str, args: &[&str]) -> serde_json::Value {
-    let out = std::process::Command::new(common::python())
-        .arg("-c")
-        .arg(script)
-        .args(args)
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "python failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("python printed JSON")
-}
-
 /// The tests' Python imports every module of `modules`, else a SKIP naming `need`.
 fn python_or_skip(modules: &[&str], need: Need) -> bool {
     if !common::numpy_or_skip("the reference scoring does not run") {
@@ -225,7 +209,7 @@ fn kitti_scores_equal_evaluate_semantics_and_seg_eval_to_the_last_digit() {
                 .collect::<Vec<_>>(),
         );
     }
-    let want = python_json(
+    let want = common::python_json(
         KITTI_REFERENCES,
         &[
             &kitti_yaml_data(&ds).to_string(),
@@ -376,7 +360,7 @@ fn nuscenes_scores_equal_the_devkits_lidarseg_eval_to_the_last_digit() {
         }
         folders.push(common::s(&dir).to_string());
     }
-    let want = python_json(
+    let want = common::python_json(
         &format!("{}{DEVKIT_REFERENCE}", common::DEVKIT_STUBS),
         &[
             "v1.0-trainval",

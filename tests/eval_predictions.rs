@@ -15,22 +15,6 @@ fn has_numpy() -> bool {
     common::has_numpy()
 }
 
-/// Runs a Python script with `args`; its stdout parsed as JSON.
-fn python_json(script: &str, args: &[&str]) -> serde_json::Value {
-    let out = std::process::Command::new(common::python())
-        .arg("-c")
-        .arg(script)
-        .args(args)
-        .output()
-        .expect("python runs");
-    assert!(
-        out.status.success(),
-        "python failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("python printed JSON")
-}
-
 /// semantic-kitti-api `auxiliary/np_ioueval.py` (iouEval: addBatch, getStats, getIoU, getacc)
 /// and mmdet3d `seg_eval` (fast_hist, per_class_iou, get_acc, get_acc_cls), on the raw label and
 /// prediction files remapped through the learning map as `evaluate_semantics.py` does.
@@ -138,7 +122,7 @@ fn real_scan_predictions_equal_semantic_kitti_api_and_mmdet3d() {
             .iter()
             .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
             .collect();
-    let want = python_json(
+    let want = common::python_json(
         KITTI_REFERENCE,
         &[
             common::s(&root.join("sequences/00/labels/000000.label")),
@@ -266,7 +250,7 @@ fn synthetic_nuscenes_predictions_equal_the_devkit() {
         .iter()
         .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
         .collect();
-    let want = python_json(
+    let want = common::python_json(
         &format!("{}{NUSCENES_REFERENCE}", common::DEVKIT_STUBS),
         &[
             &serde_json::Value::Array(pairs).to_string(),

@@ -212,6 +212,40 @@ fn live_shards(cache: &Path, skip: Option<(usize, usize)>) -> Vec<(usize, usize,
     out
 }
 
+/// The refusal of a writer of `dir` while the holder of `main_path` writes there unsharded
+/// (`unsharded`: said where the refused one is a shard).
+fn held(dir: &Path, w: &Writers, main_path: &Path, unsharded: bool) -> Error {
+    let (command, who) = holder_of(main_path);
+    refuse(
+        dir,
+        w,
+        format!(
+            "another lasermix {}{} is writing to this {}: {who} (lock {})",
+            command.as_deref().unwrap_or("run"),
+            if unsharded { " (unsharded)" } else { "" },
+            w.folder,
+            main_path.display()
+        ),
+    )
+}
+
+/// The refusal of an unsharded writer of `dir` while shards write there.
+fn shards_hold(dir: &Path, w: &Writers, shards: &[(usize, usize, String)]) -> Error {
+    let list: Vec<String> = shards
+        .iter()
+        .map(|(i, n, h)| format!("shard {i}/{n}: {h}"))
+        .collect();
+    refuse(
+        dir,
+        w,
+        format!(
+            "sharded lasermix runs are writing to this {} ({})",
+            w.folder,
+            list.join("; ")
+        ),
+    )
+}
+
 fn refuse(cache: &Path, w: &Writers, what: String) -> Error {
     Error::invalid(
         cache,
@@ -253,31 +287,9 @@ pub fn lock_as(cache: &Path, shard: Option<(usize, usize)>, w: &Writers) -> Resu
             if !try_lock(&main, &main_path, false)? {
                 let shards = live_shards(cache, None);
                 if shards.is_empty() {
-                    let (command, who) = holder_of(&main_path);
-                    return Err(refuse(
-                        cache,
-                        w,
-                        format!(
-                            "another lasermix {} is writing to this {}: {who} (lock {})",
-                            command.as_deref().unwrap_or("run"),
-                            w.folder,
-                            main_path.display()
-                        ),
-                    ));
+                    return Err(held(cache, w, &main_path, false));
                 }
-                let list: Vec<String> = shards
-                    .iter()
-                    .map(|(i, n, h)| format!("shard {i}/{n}: {h}"))
-                    .collect();
-                return Err(refuse(
-                    cache,
-                    w,
-                    format!(
-                        "sharded lasermix runs are writing to this {} ({})",
-                        w.folder,
-                        list.join("; ")
-                    ),
-                ));
+                return Err(shards_hold(cache, w, &shards));
             }
             let mut own = main;
             name_self(&mut own, &main_path, w.command)?;
@@ -288,17 +300,7 @@ pub fn lock_as(cache: &Path, shard: Option<(usize, usize)>, w: &Writers) -> Resu
         }
         Some((i, n)) => {
             if !try_lock(&main, &main_path, true)? {
-                let (command, who) = holder_of(&main_path);
-                return Err(refuse(
-                    cache,
-                    w,
-                    format!(
-                        "another lasermix {} (unsharded) is writing to this {}: {who} (lock {})",
-                        command.as_deref().unwrap_or("run"),
-                        w.folder,
-                        main_path.display()
-                    ),
-                ));
+                return Err(held(cache, w, &main_path, true));
             }
             let shard_path = cache.join(shard_lock_file(i, n));
             let mut own = open(&shard_path)?;
@@ -353,36 +355,11 @@ pub fn busy(dir: &Path, w: &Writers) -> Option<Error> {
         .ok()?;
     // a held exclusive lock refuses a shared one; shards hold it shared, and their own exclusively
     if let Ok(false) = try_lock(&main, &main_path, true) {
-        let (command, who) = holder_of(&main_path);
-        return Some(refuse(
-            dir,
-            w,
-            format!(
-                "another lasermix {} is writing to this {}: {who} (lock {})",
-                command.as_deref().unwrap_or("run"),
-                w.folder,
-                main_path.display()
-            ),
-        ));
+        return Some(held(dir, w, &main_path, false));
     }
     drop(main);
     let shards = live_shards(dir, None);
-    if shards.is_empty() {
-        return None;
-    }
-    let list: Vec<String> = shards
-        .iter()
-        .map(|(i, n, h)| format!("shard {i}/{n}: {h}"))
-        .collect();
-    Some(refuse(
-        dir,
-        w,
-        format!(
-            "sharded lasermix runs are writing to this {} ({})",
-            w.folder,
-            list.join("; ")
-        ),
-    ))
+    (!shards.is_empty()).then(|| shards_hold(dir, w, &shards))
 }
 
 /// `result`, unless `dir` is busy ([`busy`]): then the refusal naming its writer.

@@ -331,3 +331,19 @@ pub fn peak_rss_kib(args: &[&str]) -> Option<u64> {
     );
     String::from_utf8_lossy(&out.stdout).trim().parse().ok()
 }
+
+/// Runs a Python script with `args`; its stdout parsed as JSON.
+pub fn python_json(script: &str, args: &[&str]) -> serde_json::Value {
+    let out = std::process::Command::new(python())
+        .arg("-c")
+        .arg(script)
+        .args(args)
+        .output()
+        .expect("python runs");
+    assert!(
+        out.status.success(),
+        "python failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("python printed JSON")
+}

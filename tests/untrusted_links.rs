@@ -59,3 +59,26 @@ fn a_cache_array_linked_out_of_the_cache_is_refused() {
         "{err}"
     );
 }
+
+#[test]
+fn a_scan_folder_linked_out_of_the_cache_is_never_taken_as_complete() {
+    let data = common::synth(Kind::SemanticKitti, 1, 2, Some(64), 5);
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let convert = || run(&["convert", s(data.path()), "--out", s(&cache), "--quiet"]);
+    let (code, _, err) = convert();
+    assert_eq!(code, 0, "{err}");
+    // scan 00/000001's complete folder moved elsewhere, a link left in its place
+    let inside = cache.join("scans/00/000001");
+    let outside = d.path().join("elsewhere");
+    std::fs::rename(&inside, &outside).unwrap();
+    std::os::unix::fs::symlink(&outside, &inside).unwrap();
+    // before: skipped as complete, exit 0, the manifest pointing through the link
+    let (code, _, err) = convert();
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("000001"), "{err}");
+    assert!(
+        outside.join("meta.json").is_file(),
+        "nothing outside the cache is touched"
+    );
+}

@@ -120,6 +120,12 @@ pub fn complete_folder(
     fp: &str,
 ) -> Option<(PathBuf, ScanEntry)> {
     let dir = cache.join("scans").join(crate::paths::scan_dir(kind, id));
+    // a real folder inside the cache: a link (to a complete folder elsewhere) is never complete,
+    // so that no manifest points out of its cache
+    let real = std::fs::symlink_metadata(&dir).is_ok_and(|m| m.is_dir());
+    if !real || crate::paths::inside(cache, &dir, "the cache").is_err() {
+        return None;
+    }
     folder_entry(&dir, id, params, fp).map(|e| (dir, e))
 }
 

@@ -285,3 +285,73 @@ fn merged_mix_and_eval_counts_never_wrap_and_a_refused_mix_merge_writes_nothing(
     fails_limited(&["merge", s(&ev)], 2, "pass 2^64");
     assert!(!ev.join("eval.json").exists());
 }
+
+#[test]
+fn cache_shard_manifests_that_disagree_are_refused_before_the_merge_writes() {
+    let data = common::synth(Kind::SemanticKitti, 2, 2, Some(64), 4);
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    for shard in ["0/2", "1/2"] {
+        let (code, _, err) = run(&[
+            "convert",
+            s(data.path()),
+            "--out",
+            s(&cache),
+            "--shard",
+            shard,
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let records = [
+        cache.join("manifest.shard-0-of-2.json"),
+        cache.join("manifest.shard-1-of-2.json"),
+    ];
+    let originals: Vec<Vec<u8>> = records.iter().map(|r| std::fs::read(r).unwrap()).collect();
+    let restore = || {
+        for (r, o) in records.iter().zip(&originals) {
+            std::fs::write(r, o).unwrap();
+        }
+    };
+    let cases: [(&str, Edit); 4] = [
+        // before: each of these merged, exit 0
+        (
+            "its name says",
+            Box::new(|v| v["shard"]["index"] = 0.into()),
+        ),
+        (
+            "another label map",
+            Box::new(|v| v["labels"]["name"] = "other".into()),
+        ),
+        // a scan of the other shard listed again, under another sequence's place in the order
+        (
+            "more than once",
+            Box::new(|v| {
+                let first = v["scans"][0].clone();
+                let mut copy = first.clone();
+                copy["sequence"] = "zz".into();
+                v["scans"].as_array_mut().unwrap().push(copy);
+            }),
+        ),
+        (
+            "two scans in the folder",
+            Box::new(|v| {
+                let mut copy = v["scans"][0].clone();
+                copy["id"] = "99/000000".into();
+                v["scans"].as_array_mut().unwrap().push(copy);
+            }),
+        ),
+    ];
+    for (needle, edit) in cases {
+        restore();
+        edit_json(&records[1], edit);
+        fails_limited(&["merge", s(&cache)], 2, needle);
+        assert!(
+            !cache.join("manifest.json").exists(),
+            "{needle}: a refused merge wrote manifest.json"
+        );
+    }
+    restore();
+    let (code, _, err) = run(&["merge", s(&cache)]);
+    assert_eq!(code, 0, "{err}");
+}

@@ -168,6 +168,17 @@ pub fn merge(cache: &Path) -> Result<Manifest> {
     for (shard, p) in &shards {
         let i = shard.index;
         let m = read_manifest(p)?;
+        // the shard its name says, recorded by the run that wrote it
+        let recorded = m.shard.as_ref().map(|r| (r.index, r.count));
+        if recorded != Some((shard.index, shard.count)) {
+            return Err(Error::invalid(
+                p,
+                format!(
+                    "records shard {}, but its name says {shard}; not merging",
+                    recorded.map_or("none".into(), |(i, n)| format!("{i}/{n}"))
+                ),
+            ));
+        }
         match &mut merged {
             None => merged = Some(m),
             Some(acc) => {
@@ -175,6 +186,12 @@ pub fn merge(cache: &Path) -> Result<Manifest> {
                     return Err(Error::invalid(
                         p,
                         format!("shard {i} was made with other parameters or another root"),
+                    ));
+                }
+                if acc.labels != m.labels {
+                    return Err(Error::invalid(
+                        p,
+                        format!("shard {i} records another label map; not merging"),
                     ));
                 }
                 acc.scans.extend(m.scans);
@@ -185,14 +202,29 @@ pub fn merge(cache: &Path) -> Result<Manifest> {
     let mut m = merged.expect("at least one shard");
     m.shard = None;
     sort(&mut m);
-    // a scan listed twice (in one shard, or by two) is a crafted or mixed-up set
-    if let Some(w) = m.scans.windows(2).find(|w| w[0].id == w[1].id) {
+    // a scan listed twice (in one shard, or by two), or two scans in one folder, is a crafted or
+    // mixed-up set: every id and every folder once, wherever they stand after sorting
+    let (mut ids, mut dirs) = (
+        std::collections::HashSet::new(),
+        std::collections::HashSet::new(),
+    );
+    for e in &m.scans {
+        let twice = if !ids.insert(e.id.as_str()) {
+            format!(
+                "list scan {:?} more than once",
+                crate::paths::printable(&e.id, false)
+            )
+        } else if !dirs.insert(e.dir.as_str()) {
+            format!(
+                "put two scans in the folder {:?}",
+                crate::paths::printable(&e.dir, false)
+            )
+        } else {
+            continue;
+        };
         return Err(Error::invalid(
             cache,
-            format!(
-                "the shard manifests list scan {:?} more than once; not merging",
-                crate::paths::printable(&w[0].id, false)
-            ),
+            format!("the shard manifests {twice}; not merging"),
         ));
     }
     write_manifest(&manifest_path(cache, None), &m)?;

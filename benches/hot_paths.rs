@@ -4,8 +4,8 @@
 //! reading of `convert` on recordings of 50 and 200 messages.
 //! Run: `cargo bench --bench hot_paths`; compare with `scripts/bench-reference`.
 
-use lasermix::dataset::Kind;
-use lasermix::scan::Scan;
+use lasermix::core::kind::Kind;
+use lasermix::core::scan::Scan;
 // the allocator the binary uses (see src/main.rs)
 #[global_allocator]
 static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
@@ -27,10 +27,14 @@ fn scan_a() -> &'static Scan {
             .join("../shared/data/semantickitti/sequences/00");
         if real.is_dir() {
             let mut s =
-                lasermix::formats::kitti::read_bin(&real.join("velodyne/000000.bin")).unwrap();
+                lasermix::input::formats::kitti::read_bin(&real.join("velodyne/000000.bin"))
+                    .unwrap();
             s.labels = Some(
-                lasermix::formats::kitti::read_label(&real.join("labels/000000.label"), s.len())
-                    .unwrap(),
+                lasermix::input::formats::kitti::read_label(
+                    &real.join("labels/000000.label"),
+                    s.len(),
+                )
+                .unwrap(),
             );
             s
         } else {
@@ -69,7 +73,7 @@ fn scan_file() -> &'static std::path::Path {
             return real;
         }
         let p = std::env::temp_dir().join(format!("lasermix-bench-{}.bin", std::process::id()));
-        lasermix::formats::kitti::write_bin(&p, scan_a()).unwrap();
+        lasermix::input::formats::kitti::write_bin(&p, scan_a()).unwrap();
         p
     })
 }
@@ -78,10 +82,10 @@ fn scan_file() -> &'static std::path::Path {
 /// and fill the range, xyz and remission images.
 #[divan::bench]
 fn read_and_range_image(bencher: divan::Bencher) {
-    let spec = lasermix::presets::range(Kind::SemanticKitti);
+    let spec = lasermix::input::presets::range(Kind::SemanticKitti);
     let path = scan_file();
     bencher.bench(|| {
-        let scan = lasermix::formats::kitti::read_bin(divan::black_box(path)).unwrap();
+        let scan = lasermix::input::formats::kitti::read_bin(divan::black_box(path)).unwrap();
         let img = lasermix::geometry::range_image::project(&scan, &spec);
         divan::black_box(img.channels(&scan))
     });
@@ -92,11 +96,11 @@ fn read_and_range_image(bencher: divan::Bencher) {
 /// byte once, by plain copies and fills: no angle, no depth, no closest point.
 #[divan::bench]
 fn range_image_bytes_only(bencher: divan::Bencher) {
-    let spec = lasermix::presets::range(Kind::SemanticKitti);
+    let spec = lasermix::input::presets::range(Kind::SemanticKitti);
     let hw = spec.height * spec.width;
     let path = scan_file();
     bencher.bench(|| {
-        let scan = lasermix::formats::kitti::read_bin(divan::black_box(path)).unwrap();
+        let scan = lasermix::input::formats::kitti::read_bin(divan::black_box(path)).unwrap();
         let mut planes: Vec<f32> = Vec::with_capacity(5 * hw);
         for col in [&scan.x, &scan.y, &scan.z, &scan.intensity] {
             planes.extend_from_slice(&col[..col.len().min(5 * hw - planes.len())]);
@@ -111,7 +115,7 @@ fn range_image_bytes_only(bencher: divan::Bencher) {
 
 #[divan::bench]
 fn range_projection(bencher: divan::Bencher) {
-    let spec = lasermix::presets::range(Kind::SemanticKitti);
+    let spec = lasermix::input::presets::range(Kind::SemanticKitti);
     let scan = scan_a();
     bencher.bench(|| {
         let img = lasermix::geometry::range_image::project(divan::black_box(scan), &spec);
@@ -121,7 +125,7 @@ fn range_projection(bencher: divan::Bencher) {
 
 #[divan::bench]
 fn cylindrical_voxels(bencher: divan::Bencher) {
-    let spec = lasermix::presets::voxel(Kind::SemanticKitti);
+    let spec = lasermix::input::presets::voxel(Kind::SemanticKitti);
     let scan = scan_a();
     let labels: Vec<u8> = vec![1; scan.len()];
     bencher.bench(|| {
@@ -198,13 +202,13 @@ fn mcap_recording(n: usize) -> std::path::PathBuf {
             intensity: keep.iter().map(|&i| a.intensity[i]).collect(),
             ..Default::default()
         };
-        let cloud = lasermix::formats::pointcloud2::from_scan_xyzi(&sub, "velodyne", 0);
+        let cloud = lasermix::input::formats::pointcloud2::from_scan_xyzi(&sub, "velodyne", 0);
         let msgs: Vec<_> = (0..n)
             .map(|k| ("/points".to_string(), k as u64, cloud.clone()))
             .collect();
-        lasermix::formats::mcap::write_chunked(
+        lasermix::input::formats::mcap::write_chunked(
             &p,
-            lasermix::formats::mcap::Encoding::Cdr,
+            lasermix::input::formats::mcap::Encoding::Cdr,
             Some(::mcap::Compression::Zstd),
             Some(1),
             &msgs,
@@ -220,7 +224,7 @@ fn mcap_recording(n: usize) -> std::path::PathBuf {
 fn mcap_list_and_read_every_scan(bencher: divan::Bencher, n: usize) {
     let path = mcap_recording(n);
     bencher.bench(|| {
-        let ds = lasermix::dataset::Dataset::open(&path, &Default::default()).unwrap();
+        let ds = lasermix::input::dataset::Dataset::open(&path, &Default::default()).unwrap();
         ds.scans
             .iter()
             .map(|r| ds.load(r, Default::default()).unwrap().scan.len())
@@ -257,7 +261,7 @@ fn stats_root() -> &'static std::path::Path {
 #[divan::bench]
 fn stats_one_scan(bencher: divan::Bencher) {
     use lasermix::geometry::partition::{Partition, PartitionKind};
-    let ds = lasermix::dataset::Dataset::open(stats_root(), &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(stats_root(), &Default::default()).unwrap();
     let spec = lasermix::stats::StatsSpec {
         partition: Partition {
             kind: PartitionKind::Beam,
@@ -268,7 +272,7 @@ fn stats_one_scan(bencher: divan::Bencher) {
             radius_max: 50.0,
             seed: 0,
         },
-        range: lasermix::presets::range(Kind::SemanticKitti),
+        range: lasermix::input::presets::range(Kind::SemanticKitti),
         sweep: false,
     };
     let classes = lasermix::stats::class_meta(&ds.label_map);
@@ -299,7 +303,7 @@ fn stats_one_scan(bencher: divan::Bencher) {
 /// reads them (`Dataset::load`: the `.bin` decoded into columns, every label checked).
 #[divan::bench(args = ["bytes", "load"])]
 fn stats_read_only(bencher: divan::Bencher, how: &str) {
-    let ds = lasermix::dataset::Dataset::open(stats_root(), &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(stats_root(), &Default::default()).unwrap();
     let r = &ds.scans[0];
     let label = r.labels.clone().unwrap();
     bencher.bench(|| {

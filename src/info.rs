@@ -1,14 +1,14 @@
 //! Dataset statistics for `lasermix info`: scans per sequence, points per scan, the label
 //! histogram, the inclination range, an estimate of the beam count and vertical FOV, each
 //! recording's sensor, and the range image the other commands would use. Scans are folded into
-//! per-thread totals as they are read ([`crate::sensor::Survey`]), so memory does not grow with
+//! per-thread totals as they are read ([`crate::input::sensor::Survey`]), so memory does not grow with
 //! the number of scans (beyond one point count per scan, for the median).
 
-use crate::dataset::{Dataset, LoadOptions};
+use crate::core::scan::Scan;
 use crate::geometry::range_image::RingOrder;
-use crate::scan::Scan;
-pub use crate::sensor::estimate_beams;
-use crate::sensor::{Choice, Survey, BIN_DEG};
+use crate::input::dataset::{Dataset, LoadOptions};
+pub use crate::input::sensor::estimate_beams;
+use crate::input::sensor::{Choice, Survey, BIN_DEG};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -105,7 +105,7 @@ pub struct RangeUsed {
     pub rows: crate::geometry::range_image::Rows,
     /// the sensor (a preset, or `measured`); absent where the dataset's preset decides
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub sensor: Option<crate::sensor::SensorRecord>,
+    pub sensor: Option<crate::input::sensor::SensorRecord>,
     pub how: String,
 }
 
@@ -132,9 +132,12 @@ impl Acc {
         if let Some(l) = &scan.labels {
             let mut instances = std::collections::BTreeSet::new();
             for &raw in l {
-                *self.labels.entry(crate::scan::semantic(raw)).or_insert(0) += 1;
-                if crate::scan::instance(raw) != 0 {
-                    instances.insert(crate::scan::instance(raw));
+                *self
+                    .labels
+                    .entry(crate::core::scan::semantic(raw))
+                    .or_insert(0) += 1;
+                if crate::core::scan::instance(raw) != 0 {
+                    instances.insert(crate::core::scan::instance(raw));
                 }
             }
             self.instances += instances.len();
@@ -183,7 +186,7 @@ pub fn collect_with(
     choice: Option<Choice>,
     progress: &(dyn Fn() + Sync),
 ) -> Info {
-    let per_recording = ds.kind == crate::dataset::Kind::Mcap;
+    let per_recording = ds.kind == crate::core::kind::Kind::Mcap;
     let acc = ds
         .scans
         .par_iter()
@@ -191,7 +194,7 @@ pub fn collect_with(
         .fold(Acc::default, |mut acc, (i, r)| {
             match ds.load(r, load) {
                 Ok(l) => {
-                    let group = per_recording.then(|| crate::sensor::group_of(ds, i));
+                    let group = per_recording.then(|| crate::input::sensor::group_of(ds, i));
                     acc.add(&l.scan, l.origin, group);
                     acc.dropped += l.dropped;
                     acc.skipped += l.skipped_nan;
@@ -269,11 +272,11 @@ pub fn collect_with(
                 fov_up_deg: m.up_deg,
                 fov_down_deg: m.down_deg,
                 ring_order: m.ring_order,
-                preset: crate::sensor::snap(&m).map(|p| p.name.to_string()),
+                preset: crate::input::sensor::snap(&m).map(|p| p.name.to_string()),
             })
         })
         .collect();
-    let range_image = match crate::sensor::decide(ds, choice, &groups) {
+    let range_image = match crate::input::sensor::decide(ds, choice, &groups) {
         Ok(d) => Some(RangeUsed {
             height: d.range.height,
             width: d.range.width,

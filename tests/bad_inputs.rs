@@ -2,8 +2,8 @@
 
 mod common;
 use common::{copy_tree, fixture, run, s};
-use lasermix::formats::mcap;
-use lasermix::formats::pointcloud2::{from_scan_xyzi, Encoding};
+use lasermix::input::formats::mcap;
+use lasermix::input::formats::pointcloud2::{from_scan_xyzi, Encoding};
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -101,7 +101,7 @@ fn truncated_mcap() {
     let bytes = match shared {
         Some(p) => std::fs::read(p).unwrap(),
         None => {
-            let scan = lasermix::scan::Scan {
+            let scan = lasermix::core::scan::Scan {
                 x: vec![1.0; 5000],
                 y: vec![2.0; 5000],
                 z: vec![0.5; 5000],
@@ -174,7 +174,10 @@ fn a_missing_split_list_is_named_once_with_its_cause() {
 #[test]
 fn an_io_error_prints_its_cause_once_and_exposes_no_source() {
     let missing = std::path::Path::new("/nonexistent/lasermix/list.txt");
-    let e = lasermix::error::Error::io(missing, std::io::Error::from(std::io::ErrorKind::NotFound));
+    let e = lasermix::core::error::Error::io(
+        missing,
+        std::io::Error::from(std::io::ErrorKind::NotFound),
+    );
     assert!(
         e.to_string()
             .starts_with("/nonexistent/lasermix/list.txt: "),
@@ -261,7 +264,7 @@ proptest! {
 
     #[test]
     fn mutated_valid_messages_never_panic(pos in 0usize..200, val in any::<u8>(), cut in 0usize..220) {
-        let scan = lasermix::scan::Scan { x: vec![1.0; 3], y: vec![2.0; 3], z: vec![0.5; 3], intensity: vec![0.1; 3], ..Default::default() };
+        let scan = lasermix::core::scan::Scan { x: vec![1.0; 3], y: vec![2.0; 3], z: vec![0.5; 3], intensity: vec![0.1; 3], ..Default::default() };
         for enc in [Encoding::Cdr, Encoding::Ros1, Encoding::FoxgloveProtobuf] {
             let mut b = mcap::encode_message(&from_scan_xyzi(&scan, "velodyne", 1), enc);
             if pos < b.len() { b[pos] = val; }

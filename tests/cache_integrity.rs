@@ -4,7 +4,7 @@
 
 mod common;
 use common::{copy_tree, fixture, run, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::path::Path;
 use std::process::Command;
 
@@ -99,7 +99,7 @@ fn shards_share_a_folder_and_keep_each_others_temporaries() {
     let other_tmp = cache.join(".manifest.shard-1-of-2.json.AbC123.lasermix.tmp");
     std::fs::write(&other_tmp, b"shard 1 writing").unwrap();
     // shard 1/2 holds its lock (as a live run would) while shard 0/2 converts
-    let held = lasermix::cache::lock::lock(&cache, Some((1, 2))).unwrap();
+    let held = lasermix::output::lock::lock(&cache, Some((1, 2))).unwrap();
     let v = convert_json(&[s(&root), "--out", s(&cache), "--shard", "0/2"]);
     assert_eq!(counts(&v), (3, 0, 0));
     assert!(other_tmp.exists(), "another shard's temporary was removed");
@@ -177,7 +177,7 @@ fn verify_finds_changes_that_keep_size_and_mtime() {
 }
 
 fn manifest_ids(cache: &Path) -> Vec<String> {
-    let m = lasermix::cache::manifest::read_manifest(&cache.join("manifest.json")).unwrap();
+    let m = lasermix::output::cache::manifest::read_manifest(&cache.join("manifest.json")).unwrap();
     m.scans.into_iter().map(|e| e.id).collect()
 }
 

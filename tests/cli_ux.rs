@@ -4,7 +4,7 @@
 
 mod common;
 use common::{run, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::path::Path;
 
 fn read(p: &Path) -> Vec<u8> {

@@ -393,7 +393,7 @@ fn flags_say_what_they_take_and_every_command_is_quiet() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--sequences takes 1 or more"), "{err}");
     // --quiet everywhere split goes
-    let root = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 4, Some(64), 8);
+    let root = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 4, Some(64), 8);
     let d = tempfile::tempdir().unwrap();
     let sp = d.path().join("sp");
     let (code, out, err) = run(&[

@@ -3,7 +3,7 @@
 
 mod common;
 use common::{run, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::path::Path;
 use std::process::Command;
 
@@ -60,7 +60,7 @@ fn real_scan_agrees_with_semantic_kitti_api_and_cylinder3d() {
     let (code, _, err) = run(&["convert", s(&root), "--out", s(cache.path()), "--quiet"]);
     assert_eq!(code, 0, "{err}");
     let dir = cache.path().join("scans/00/000000");
-    let scan = lasermix::formats::kitti::read_bin(&bin).unwrap();
+    let scan = lasermix::input::formats::kitti::read_bin(&bin).unwrap();
     let n = scan.len();
     let (shape, pp) = read_i32(&dir.join("point_pixel.npy"));
     assert_eq!(shape, vec![n, 2]);
@@ -248,7 +248,7 @@ print(json.dumps({
 #[test]
 fn golden_points_through_the_cli() {
     let d = tempfile::tempdir().unwrap();
-    let scan = lasermix::scan::Scan {
+    let scan = lasermix::core::scan::Scan {
         x: vec![10.0, 0.0, -10.0, 10.0, -10.0],
         y: vec![0.0, 10.0, -0.0, 10.0, 0.0],
         z: vec![0.0; 5],
@@ -256,7 +256,7 @@ fn golden_points_through_the_cli() {
         ..Default::default()
     };
     let bin = d.path().join("golden.bin");
-    lasermix::formats::kitti::write_bin(&bin, &scan).unwrap();
+    lasermix::input::formats::kitti::write_bin(&bin, &scan).unwrap();
     let cache = d.path().join("cache");
     let (code, _, err) = run(&["convert", s(&bin), "--out", s(&cache), "--quiet"]);
     assert_eq!(code, 0, "{err}");
@@ -477,7 +477,7 @@ fn nuscenes_rows_come_from_the_ring() {
         "--mmdet3d-labels",
     ]);
     assert_eq!(code, 0, "{err}");
-    let ds = lasermix::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(&root, &Default::default()).unwrap();
     let r = &ds.scans[0];
     let scan = ds.load(r, Default::default()).unwrap().scan;
     let dir = cache.path().join("scans").join(&r.id);
@@ -492,12 +492,12 @@ fn nuscenes_rows_come_from_the_ring() {
     let (_, rl) = common::npy_raw(&dir.join("range_label.npy"));
     assert!(rl.iter().all(|&l| l <= 16) && rl.contains(&16));
     let (_, pl) = common::npy_raw(&dir.join("point_label.npy"));
-    let map = lasermix::labels::LabelMap::nuscenes();
+    let map = lasermix::input::labels::LabelMap::nuscenes();
     let labels = scan.labels.unwrap();
     assert!((0..labels.len()).all(|i| pl[i]
         == map.index(
             map.class_of(labels[i]).unwrap(),
-            lasermix::labels::ClassIndexing::Mmdet3d
+            lasermix::input::labels::ClassIndexing::Mmdet3d
         )));
 }
 

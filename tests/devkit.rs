@@ -9,7 +9,7 @@
 
 mod common;
 use common::s;
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -173,9 +173,12 @@ fn synthetic_nuscenes_opens_in_the_devkit_with_lasermixs_scans_and_labels() {
     }
 
     // the devkit's fine → challenge class mapping is lasermix's, for every fine id
-    let map = lasermix::labels::LabelMap::nuscenes();
+    let map = lasermix::input::labels::LabelMap::nuscenes();
     let fine2coarse = counts(&dk["fine2coarse"]);
-    assert_eq!(fine2coarse.len(), lasermix::labels::NUSCENES_FINE.len());
+    assert_eq!(
+        fine2coarse.len(),
+        lasermix::input::labels::NUSCENES_FINE.len()
+    );
     let mut coarse: BTreeMap<String, u64> = BTreeMap::new();
     for (id, &c) in &fine2coarse {
         let raw: u32 = id.parse().unwrap();
@@ -228,7 +231,7 @@ fn more_scenes_than_the_devkits_850_keep_unique_names_outside_its_splits() {
     for sc in scenes {
         let (name, split) = (sc[0].as_str().unwrap(), sc[1].as_str().unwrap());
         assert_eq!(
-            lasermix::subsets::nuscenes_subset(name, false).name(),
+            lasermix::input::subsets::nuscenes_subset(name, false).name(),
             split,
             "{name}"
         );

@@ -8,7 +8,7 @@
 
 mod common;
 
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use lasermix::eval::backproject::{backproject, knn_weights, Knn, Rule};
 use lasermix::geometry::range_image::{project, RangeImage};
 use std::path::Path;
@@ -46,7 +46,7 @@ fn numpy_or_skip() -> bool {
 /// The pixel classes: the owner's class, a random one (0..=C) for every empty pixel and for a
 /// seeded tenth of the others.
 fn pixel_classes(img: &RangeImage, classes: &[u8], seed: u64) -> Vec<u8> {
-    let mut rng = lasermix::rng::Rng::new(seed);
+    let mut rng = lasermix::core::rng::Rng::new(seed);
     img.index
         .iter()
         .map(|&o| {
@@ -76,14 +76,14 @@ fn mismatches(ours: &[u8], theirs: &[u8]) -> (usize, Vec<(usize, u8, u8)>) {
 /// Projects `bin` (labels from `label`), runs both rules through lasermix and the port, and
 /// asserts point-for-point equality; returns the port's summary.
 fn check(bin: &Path, label: &Path, what: &str) -> serde_json::Value {
-    let scan = lasermix::formats::kitti::read_bin(bin).unwrap();
-    let raw = lasermix::formats::kitti::read_label(label, scan.len()).unwrap();
-    let map = lasermix::labels::LabelMap::semantickitti();
+    let scan = lasermix::input::formats::kitti::read_bin(bin).unwrap();
+    let raw = lasermix::input::formats::kitti::read_label(label, scan.len()).unwrap();
+    let map = lasermix::input::labels::LabelMap::semantickitti();
     let classes: Vec<u8> = raw
         .iter()
-        .map(|&r| map.class_of(lasermix::scan::semantic(r)).unwrap_or(0))
+        .map(|&r| map.class_of(lasermix::core::scan::semantic(r)).unwrap_or(0))
         .collect();
-    let img = project(&scan, &lasermix::presets::range(Kind::SemanticKitti));
+    let img = project(&scan, &lasermix::input::presets::range(Kind::SemanticKitti));
     let cls = pixel_classes(&img, &classes, 7);
 
     let dir = tempfile::tempdir().unwrap();

@@ -19,7 +19,8 @@ mod common;
 
 use common::predictions::Mix;
 use common::Need;
-use lasermix::dataset::{Dataset, Kind};
+use lasermix::core::kind::Kind;
+use lasermix::input::dataset::Dataset;
 use std::path::{Path, PathBuf};
 
 const SETS: u64 = 20;

@@ -36,9 +36,9 @@ fn eval_with(data: &std::path::Path, pred: &std::path::Path, more: &[&str]) -> s
 
 #[test]
 fn fast_and_general_paths_agree_on_good_and_bad_scans() {
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 8, Some(64), 9);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 8, Some(64), 9);
     let out = tempfile::tempdir().unwrap();
-    let ds = lasermix::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
     let dir = out.path().join("sequences/00/predictions");
     std::fs::create_dir_all(&dir).unwrap();
     let u32s = |b: &[u8]| -> Vec<u32> {
@@ -114,9 +114,9 @@ fn fast_and_general_paths_agree_on_good_and_bad_scans() {
 
 #[test]
 fn a_non_finite_point_fails_its_scan_only_where_the_points_are_read() {
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 3, Some(64), 9);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 3, Some(64), 9);
     let out = tempfile::tempdir().unwrap();
-    let ds = lasermix::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
     let dir = out.path().join("sequences/00/predictions");
     std::fs::create_dir_all(&dir).unwrap();
     for (k, s) in ds.scans.iter().enumerate() {
@@ -128,7 +128,7 @@ fn a_non_finite_point_fails_its_scan_only_where_the_points_are_read() {
         .unwrap();
     }
     let bin = match &ds.scans[1].points {
-        lasermix::dataset::Points::KittiBin(p) => p.clone(),
+        lasermix::input::dataset::Points::KittiBin(p) => p.clone(),
         _ => unreachable!(),
     };
     let mut b = std::fs::read(&bin).unwrap();

@@ -60,7 +60,7 @@ fn committed_models_are_what_make_models_writes() {
 
 #[test]
 fn a_missing_runtime_says_how_to_install_it() {
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 1, Some(64), 1);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 1, Some(64), 1);
     let m = model("range_conv_k20.onnx");
     let out = common::lasermix()
         .args([
@@ -94,7 +94,7 @@ fn the_venv_of_the_current_folder_is_found_without_activating_it() {
         );
         return;
     }
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 1, Some(64), 1);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 1, Some(64), 1);
     let work = tempfile::tempdir().unwrap();
     std::os::unix::fs::symlink(&venv, work.path().join(".venv")).unwrap();
     let m = model("range_conv_k20.onnx");
@@ -145,7 +145,7 @@ fn each_wrong_model_fails_before_the_first_scan() {
     let Some(venv) = ort_venv() else { return };
     // every scan of this dataset is unreadable: a model error (not a scan error) proves the model
     // was checked before any scan was read
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 2, Some(64), 2);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 2, Some(64), 2);
     for f in ["000000.bin", "000001.bin"] {
         std::fs::write(data.path().join("sequences/00/velodyne").join(f), [0u8; 15]).unwrap();
     }
@@ -316,7 +316,8 @@ fn real_scan_model_runs_equal_python_onnxruntime_point_for_point() {
     let root = shared_or_skip!("semantickitti");
     let Some(venv) = ort_venv() else { return };
     let inv =
-        serde_json::json!(lasermix::labels::LabelMap::semantickitti().learning_map_inv).to_string();
+        serde_json::json!(lasermix::input::labels::LabelMap::semantickitti().learning_map_inv)
+            .to_string();
     let bin = root.join("sequences/00/velodyne/000000.bin");
     for (name, mode) in [
         ("range_conv_k20.onnx", "range"),
@@ -450,7 +451,13 @@ fn same_report(a: &serde_json::Value, b: &serde_json::Value) {
 fn write_predictions_then_predictions_gives_the_same_report() {
     let Some(venv) = ort_venv() else { return };
     // SemanticKITTI layout, range view with KNN back-projection and by-distance bins
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 2, 2, Some(512), 4);
+    let data = common::synth(
+        lasermix::core::kind::Kind::SemanticKitti,
+        2,
+        2,
+        Some(512),
+        4,
+    );
     let out = tempfile::tempdir().unwrap();
     let root = common::s(data.path());
     let m = model("range_conv_k20.onnx");
@@ -534,7 +541,7 @@ fn write_predictions_then_predictions_gives_the_same_report() {
     );
     same_report(&a, &b2);
     // nuScenes layout, a point-wise model (K = 17 = ignore + 16), the devkit's files and meta
-    let data = common::synth(lasermix::dataset::Kind::NuScenes, 1, 2, Some(256), 4);
+    let data = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 2, Some(256), 4);
     let out = tempfile::tempdir().unwrap();
     let root = common::s(data.path());
     let m = model("points_gemm_k17.onnx");
@@ -635,7 +642,7 @@ fn a_second_run_into_a_busy_prediction_folder_is_refused_naming_the_first() {
     let Some(venv) = ort_venv() else {
         return;
     };
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 2, Some(64), 5);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 2, Some(64), 5);
     let t = tempfile::tempdir().unwrap();
     let dir = t.path().join("preds");
     std::fs::create_dir(&dir).unwrap();
@@ -654,7 +661,7 @@ fn a_second_run_into_a_busy_prediction_folder_is_refused_naming_the_first() {
     // a run is writing DIR: a second one is refused with exit 2, naming the holder, before it
     // writes a file; the two would mix the prediction files of two models otherwise
     let held =
-        lasermix::cache::lock::lock_as(&dir, None, &lasermix::cache::lock::PREDICTIONS).unwrap();
+        lasermix::output::lock::lock_as(&dir, None, &lasermix::output::lock::PREDICTIONS).unwrap();
     let (code, _, err) = run_with(&venv, &args);
     assert_eq!(code, 2, "{err}");
     assert!(
@@ -743,7 +750,7 @@ fn crafted_models_neither_choose_the_memory_nor_hang() {
         "{}",
         String::from_utf8_lossy(&py.stderr)
     );
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 1, None, 3);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 1, None, 3);
     let root = common::s(data.path());
     // a peak resident set and an exit code, measured from a Python parent's getrusage
     let measured = |args: &[&str]| -> (i32, u64, String, f64) {

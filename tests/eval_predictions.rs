@@ -76,7 +76,7 @@ fn kitti_predictions(root: &Path, out: &Path) -> std::path::PathBuf {
         .chunks_exact(4)
         .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
         .collect();
-    let ids: Vec<u32> = lasermix::labels::LabelMap::semantickitti()
+    let ids: Vec<u32> = lasermix::input::labels::LabelMap::semantickitti()
         .learning_map
         .keys()
         .copied()
@@ -117,7 +117,7 @@ fn real_scan_predictions_equal_semantic_kitti_api_and_mmdet3d() {
     let dir = tempfile::tempdir().unwrap();
     let pred = kitti_predictions(&root, dir.path());
     let lmap: serde_json::Map<String, serde_json::Value> =
-        lasermix::labels::LabelMap::semantickitti()
+        lasermix::input::labels::LabelMap::semantickitti()
             .learning_map
             .iter()
             .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
@@ -226,8 +226,8 @@ fn synthetic_nuscenes_predictions_equal_the_devkit() {
         );
         return;
     }
-    let data = common::synth(lasermix::dataset::Kind::NuScenes, 2, 3, Some(256), 7);
-    let ds = lasermix::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
+    let data = common::synth(lasermix::core::kind::Kind::NuScenes, 2, 3, Some(256), 7);
+    let ds = lasermix::input::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
     let out = tempfile::tempdir().unwrap();
     let mut rng = Mix(13);
     let mut pairs = Vec::new();
@@ -285,9 +285,9 @@ fn synthetic_nuscenes_predictions_equal_the_devkit() {
 
 #[test]
 fn missing_wrong_length_and_bad_files_fail_their_scan_naming_the_file() {
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 3, Some(64), 5);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 3, Some(64), 5);
     let out = tempfile::tempdir().unwrap();
-    let ds = lasermix::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
     let dir = out.path().join("sequences/00/predictions");
     std::fs::create_dir_all(&dir).unwrap();
     // 000000: right; 000001: one label short; 000002: missing
@@ -326,8 +326,8 @@ fn missing_wrong_length_and_bad_files_fail_their_scan_naming_the_file() {
 
 #[test]
 fn nuscenes_prediction_of_ignore_is_an_error() {
-    let data = common::synth(lasermix::dataset::Kind::NuScenes, 1, 1, Some(64), 3);
-    let ds = lasermix::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
+    let data = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 1, Some(64), 3);
+    let ds = lasermix::input::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
     let out = tempfile::tempdir().unwrap();
     let s = &ds.scans[0];
     let n = std::fs::read(s.labels.as_ref().unwrap()).unwrap().len();
@@ -354,7 +354,7 @@ fn nuscenes_prediction_of_ignore_is_an_error() {
 
 #[test]
 fn bad_option_values_are_refused_before_any_scan() {
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 1, Some(64), 6);
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 1, Some(64), 6);
     let root = common::s(data.path());
     let preds = tempfile::tempdir().unwrap();
     let p = common::s(preds.path());

@@ -8,14 +8,14 @@ mod common;
 
 use common::predictions::predictions;
 use common::s;
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::path::Path;
 
 fn eval(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
     let mut c = common::lasermix();
-    for v in lasermix::shard::SLURM_VARS
+    for v in lasermix::output::shard::SLURM_VARS
         .iter()
-        .chain(&lasermix::shard::K8S_VARS)
+        .chain(&lasermix::output::shard::K8S_VARS)
         .chain(&["SLURM_ARRAY_TASK_MAX"])
     {
         c.env_remove(v);
@@ -331,7 +331,7 @@ fn a_second_eval_into_a_busy_out_is_refused_naming_the_first() {
     };
     // a run is writing OUT (its lock held, as a live run holds it): a second run is refused with
     // exit 2, naming the holder, and writes nothing; it would replace the first one's record
-    let held = lasermix::cache::lock::lock_as(&out, None, &lasermix::cache::lock::EVAL).unwrap();
+    let held = lasermix::output::lock::lock_as(&out, None, &lasermix::output::lock::EVAL).unwrap();
     let (code, _, err) = run(&[]);
     assert_eq!(code, 2, "{err}");
     assert!(

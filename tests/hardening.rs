@@ -349,9 +349,9 @@ fn a_non_utf8_out_works_for_every_command() {
 /// per pair, 120 for 60 pairs.
 #[test]
 fn pairs_are_resolved_against_maps_built_once() {
-    use lasermix::lists::{maps_built, resolve_pairs, Entry};
+    use lasermix::input::lists::{maps_built, resolve_pairs, Entry};
     let root = fixture("semantickitti-tiny");
-    let ds = lasermix::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(&root, &Default::default()).unwrap();
     let ids: Vec<String> = ds.scans.iter().map(|s| s.id.clone()).collect();
     assert!(ids.len() >= 2, "the fixture has several scans");
     let pairs: Vec<(Entry, Entry)> = (0..60)
@@ -362,7 +362,7 @@ fn pairs_are_resolved_against_maps_built_once() {
             let (seq, frame) = b.split_once('/').unwrap();
             (
                 Entry::Id(a.clone()),
-                lasermix::lists::parse_line(&format!(
+                lasermix::input::lists::parse_line(&format!(
                     "/dataset/sequences/train/{seq}/velodyne/{frame}.bin"
                 )),
             )

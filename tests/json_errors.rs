@@ -4,7 +4,7 @@
 
 mod common;
 use common::{run, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 
 /// Runs `args`; asserts exit 2, one JSON error object on stdout, and the same message on stderr.
 fn json_error(args: &[&str]) -> serde_json::Value {

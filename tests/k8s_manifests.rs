@@ -105,7 +105,7 @@ fn data() -> tempfile::TempDir {
     let d = tempfile::tempdir().unwrap();
     let root = d.path().join("semantickitti");
     let opts = lasermix::synth::SynthOptions {
-        kind: lasermix::dataset::Kind::SemanticKitti,
+        kind: lasermix::core::kind::Kind::SemanticKitti,
         sequences: 9,
         scans_per_sequence: 2,
         columns: Some(64),

@@ -2,10 +2,10 @@
 //! map written with flow maps and quoted keys, `to_yaml`'s quoting, and numbers too large to be ids.
 
 mod common;
-use lasermix::labels::LabelMap;
+use lasermix::input::labels::LabelMap;
 use std::path::Path;
 
-fn load(dir: &Path, name: &str, text: &str) -> lasermix::error::Result<LabelMap> {
+fn load(dir: &Path, name: &str, text: &str) -> lasermix::core::error::Result<LabelMap> {
     let p = dir.join(name);
     std::fs::write(&p, text).unwrap();
     LabelMap::from_yaml(&p)

@@ -2,10 +2,10 @@
 //! NaN points, extra fields, a 48-byte point_step, big-endian data, every datatype, lz4 chunks.
 
 mod common;
-use lasermix::dataset::{Dataset, OpenOptions};
-use lasermix::formats::mcap;
-use lasermix::formats::pointcloud2::DecodeError;
-use lasermix::formats::pointcloud2::*;
+use lasermix::input::dataset::{Dataset, OpenOptions};
+use lasermix::input::formats::mcap;
+use lasermix::input::formats::pointcloud2::DecodeError;
+use lasermix::input::formats::pointcloud2::*;
 
 fn field(name: &str, offset: u32, datatype: u8) -> PointField {
     PointField {
@@ -286,7 +286,7 @@ fn layout_and_decode_errors_are_typed() {
 
 #[test]
 fn cdr_recording_with_two_topics_selects_by_topic() {
-    let scan = lasermix::scan::Scan {
+    let scan = lasermix::core::scan::Scan {
         x: vec![1.0; 10],
         y: vec![2.0; 10],
         z: vec![0.5; 10],
@@ -326,7 +326,7 @@ fn cdr_recording_with_two_topics_selects_by_topic() {
 
 #[test]
 fn lz4_zstd_and_plain_chunks_read_alike() {
-    let scan = lasermix::scan::Scan {
+    let scan = lasermix::core::scan::Scan {
         x: vec![1.0, 2.0],
         y: vec![2.0, 3.0],
         z: vec![0.5, 0.0],
@@ -450,7 +450,7 @@ fn a_nan_intensity_names_its_field_and_its_index_in_the_message() {
         assert!(!err.contains("coordinate"), "{err}");
         // with --drop-invalid the point is dropped, after the three skipped
         let ds = Dataset::open(&path, &OpenOptions::default()).unwrap();
-        let opts = lasermix::dataset::LoadOptions {
+        let opts = lasermix::input::dataset::LoadOptions {
             drop_invalid: true,
             ..Default::default()
         };

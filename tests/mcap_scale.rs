@@ -1,16 +1,17 @@
 //! Issue 11, case 19: converting an MCAP recording of M messages costs work linear in M. The
 //! measure is the reader's own count of unpacked chunks and their bytes
-//! ([`lasermix::formats::mcap::work`]), which does not depend on timing; the scans read by the
+//! ([`lasermix::input::formats::mcap::work`]), which does not depend on timing; the scans read by the
 //! dataset's index must be the very scans the streaming reader ([`mcap::read_scan_within`])
 //! returns, and a recording changed or cut after it was listed fails with an error naming it.
 
 mod common;
 use lasermix::convert::{self, ConvertSpec};
-use lasermix::dataset::{Dataset, Kind, LoadOptions, Points};
-use lasermix::formats::mcap::{self, Encoding};
-use lasermix::formats::pointcloud2::{from_scan_xyzi, PointCloud2};
-use lasermix::labels::ClassIndexing;
-use lasermix::scan::Scan;
+use lasermix::core::kind::Kind;
+use lasermix::core::scan::Scan;
+use lasermix::input::dataset::{Dataset, LoadOptions, Points};
+use lasermix::input::formats::mcap::{self, Encoding};
+use lasermix::input::formats::pointcloud2::{from_scan_xyzi, PointCloud2};
+use lasermix::input::labels::ClassIndexing;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -60,7 +61,7 @@ fn convert_work(path: &Path, messages: usize) -> mcap::Work {
     let ds = Dataset::open(path, &Default::default()).unwrap();
     assert_eq!(ds.scans.len(), messages);
     let spec = ConvertSpec {
-        range: Some(lasermix::presets::range(Kind::Mcap)),
+        range: Some(lasermix::input::presets::range(Kind::Mcap)),
         voxel: None,
         indexing: ClassIndexing::Ignore0,
         load: LoadOptions::default(),

@@ -3,10 +3,10 @@
 
 mod common;
 use common::{run, s};
-use lasermix::formats::kitti;
+use lasermix::core::scan::Scan;
 use lasermix::geometry::areas;
+use lasermix::input::formats::kitti;
 use lasermix::mix::{baselines, lasermix as lm};
-use lasermix::scan::Scan;
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -187,7 +187,7 @@ fn a_point_at_minus_45_degrees_lands_in_the_bottom_area_from_b_in_output_1() {
 }
 
 fn tiny_pair() -> (Scan, Scan) {
-    let ds = lasermix::dataset::Dataset::open(
+    let ds = lasermix::input::dataset::Dataset::open(
         &common::fixture("semantickitti-tiny"),
         &Default::default(),
     )
@@ -227,7 +227,7 @@ fn lasermix_grid_alternates_like_a_checkerboard() {
 #[test]
 fn cutmix_pastes_the_box_of_b_and_cutout_empties_it() {
     let (a, b) = tiny_pair();
-    let spec = lasermix::presets::range(lasermix::dataset::Kind::SemanticKitti);
+    let spec = lasermix::input::presets::range(lasermix::core::kind::Kind::SemanticKitti);
     let bx = baselines::RangeBox {
         r0: 10,
         r1: 40,
@@ -265,7 +265,7 @@ fn cutmix_pastes_the_box_of_b_and_cutout_empties_it() {
 #[test]
 fn mixup_partitions_every_point_with_probability_one_half() {
     let (a, b) = tiny_pair();
-    let (p1, p2) = baselines::mixup(&a, &b, &mut lasermix::rng::Rng::new(9));
+    let (p1, p2) = baselines::mixup(&a, &b, &mut lasermix::core::rng::Rng::new(9));
     let mut seen_a = vec![0; a.len()];
     let mut seen_b = vec![0; b.len()];
     for p in [&p1, &p2] {
@@ -287,7 +287,7 @@ fn mixup_partitions_every_point_with_probability_one_half() {
         (share - 0.5).abs() < 4.0 * (0.25 / n).sqrt(),
         "share {share} far from 0.5"
     );
-    let (q1, _) = baselines::mixup(&a, &b, &mut lasermix::rng::Rng::new(9));
+    let (q1, _) = baselines::mixup(&a, &b, &mut lasermix::core::rng::Rng::new(9));
     assert_eq!(p1, q1, "seeded");
 }
 
@@ -373,7 +373,7 @@ fn pseudo_labels_replace_the_unlabeled_scans_labels() {
     let root = common::fixture("semantickitti-tiny");
     let d = tempfile::tempdir().unwrap();
     let pseudo = d.path().join("pseudo");
-    let ds = lasermix::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(&root, &Default::default()).unwrap();
     let b = ds.load(&ds.scans[1], Default::default()).unwrap().scan;
     kitti::write_label(
         &pseudo.join("sequences/00/predictions/000001.label"),
@@ -422,7 +422,7 @@ fn pseudo_labels_replace_the_unlabeled_scans_labels() {
 #[test]
 fn nuscenes_mixes_read_back_with_their_own_labels_and_rings() {
     let root = common::fixture("nuscenes-tiny");
-    let ds = lasermix::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(&root, &Default::default()).unwrap();
     let d = tempfile::tempdir().unwrap();
     std::fs::write(
         d.path().join("pairs.txt"),
@@ -489,19 +489,19 @@ fn range_view_lasermix_swaps_row_bands() {
         s(&out),
     ]);
     assert_eq!(code, 0, "{err}");
-    let a = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan::at(
+    let a = lasermix::mix::range::read(&lasermix::output::cache::reader::CachedScan::at(
         cache.join("scans/00/000000"),
     ))
     .unwrap();
-    let b = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan::at(
+    let b = lasermix::mix::range::read(&lasermix::output::cache::reader::CachedScan::at(
         cache.join("scans/01/000001"),
     ))
     .unwrap();
-    let o1 = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan::at(
+    let o1 = lasermix::mix::range::read(&lasermix::output::cache::reader::CachedScan::at(
         out.join("scans/000000"),
     ))
     .unwrap();
-    let o2 = lasermix::mix::range::read(&lasermix::cache::reader::CachedScan::at(
+    let o2 = lasermix::mix::range::read(&lasermix::output::cache::reader::CachedScan::at(
         out.join("scans/000001"),
     ))
     .unwrap();

@@ -3,8 +3,8 @@
 
 mod common;
 use common::{run, s};
-use lasermix::cache::reader::{Cache, CachedScan};
 use lasermix::mix::range::{self as rv, CachedRange};
+use lasermix::output::cache::reader::{Cache, CachedScan};
 use std::path::{Path, PathBuf};
 
 const H: usize = 64;
@@ -275,9 +275,9 @@ fn outputs_have_converts_layout_with_the_filled_pixels_as_points() {
             "output {id}"
         );
         assert!(
-            lasermix::cache::writer::complete_folder(
+            lasermix::output::cache::writer::complete_folder(
                 &out,
-                lasermix::dataset::Kind::NuScenes,
+                lasermix::core::kind::Kind::NuScenes,
                 id,
                 c.params(),
                 &fp

@@ -10,8 +10,9 @@
 
 mod common;
 use common::{run, s};
-use lasermix::dataset::{Dataset, Kind, OpenOptions};
-use lasermix::labels::{ClassIndexing, LabelMap};
+use lasermix::core::kind::Kind;
+use lasermix::input::dataset::{Dataset, OpenOptions};
+use lasermix::input::labels::{ClassIndexing, LabelMap};
 use std::path::{Path, PathBuf};
 
 /// nuScenes challenge class → the SemanticKITTI class it is written as (docs/mixing.md).
@@ -155,7 +156,7 @@ fn numpy_check(out: &Path, expected: &[u8]) {
         return;
     }
     let npy = out.parent().unwrap().join("expected.npy");
-    lasermix::npy::write(&npy, &[expected.len()], expected).unwrap();
+    lasermix::input::formats::npy::write(&npy, &[expected.len()], expected).unwrap();
     let o = std::process::Command::new(common::python())
         .args(["-c", NUMPY_CHECK, s(out), s(&npy)])
         .output()

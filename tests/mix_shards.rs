@@ -5,16 +5,16 @@
 
 mod common;
 use common::s;
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::collections::BTreeMap;
 use std::path::Path;
 
 /// `lasermix ARGS` with the scheduler's variables cleared and `env` set; (code, stdout, stderr).
 fn run_env(args: &[&str], env: &[(&str, &str)]) -> (i32, String, String) {
     let mut cmd = common::lasermix();
-    for v in lasermix::shard::SLURM_VARS
+    for v in lasermix::output::shard::SLURM_VARS
         .iter()
-        .chain(lasermix::shard::K8S_VARS.iter())
+        .chain(lasermix::output::shard::K8S_VARS.iter())
         .chain(["SLURM_ARRAY_TASK_MAX"].iter())
     {
         cmd.env_remove(v);
@@ -354,7 +354,7 @@ fn shards_run_at_the_same_time_and_the_same_shard_twice_is_refused() {
     // shard 1/3 is running (its lock held, as a live run holds it): the same shard is refused,
     // naming the holder, and writes nothing
     let held =
-        lasermix::cache::lock::lock_as(&out, Some((1, 3)), &lasermix::cache::lock::MIX).unwrap();
+        lasermix::output::lock::lock_as(&out, Some((1, 3)), &lasermix::output::lock::MIX).unwrap();
     let a = args("1/3");
     let (code, _, err) = run_env(&strs(&a), &[]);
     assert_eq!(code, 2, "{err}");

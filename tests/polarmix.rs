@@ -5,9 +5,9 @@
 
 mod common;
 use common::{run, s};
+use lasermix::core::rng::{Rng, Stream};
+use lasermix::core::scan::Scan;
 use lasermix::mix::polarmix::{polarmix_one, PolarMixParams};
-use lasermix::rng::{Rng, Stream};
-use lasermix::scan::Scan;
 use std::path::Path;
 use std::process::Command;
 
@@ -57,7 +57,13 @@ fn every_output_is_mmdet3d_polarmix_bit_for_bit() {
     if !numpy_or_skip() {
         return;
     }
-    let ds = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 8, Some(256), 11);
+    let ds = common::synth(
+        lasermix::core::kind::Kind::SemanticKitti,
+        1,
+        8,
+        Some(256),
+        11,
+    );
     let root = ds.path();
     let d = tempfile::tempdir().unwrap();
     let pairs = d.path().join("pairs.txt");
@@ -119,7 +125,7 @@ fn every_output_is_mmdet3d_polarmix_bit_for_bit() {
 }
 
 fn fixture_pair() -> (Scan, Scan) {
-    let ds = lasermix::dataset::Dataset::open(
+    let ds = lasermix::input::dataset::Dataset::open(
         &common::fixture("semantickitti-tiny"),
         &Default::default(),
     )
@@ -130,7 +136,7 @@ fn fixture_pair() -> (Scan, Scan) {
 }
 
 fn class_of(raw: u32) -> Option<u8> {
-    lasermix::labels::LabelMap::semantickitti().class_of(lasermix::scan::semantic(raw))
+    lasermix::input::labels::LabelMap::semantickitti().class_of(lasermix::core::scan::semantic(raw))
 }
 
 fn yaw(s: &Scan, i: usize) -> f32 {
@@ -243,7 +249,7 @@ fn the_rules_of_the_reference_on_a_fixture_pair() {
 /// With neither a swap nor a paste, each output is its input scan, byte for byte.
 #[test]
 fn no_swap_and_no_paste_gives_the_input_scans() {
-    let ds = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 2, Some(64), 3);
+    let ds = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 2, Some(64), 3);
     let d = tempfile::tempdir().unwrap();
     let pairs = d.path().join("pairs.txt");
     std::fs::write(&pairs, "00/000000 00/000001\n").unwrap();

@@ -6,8 +6,8 @@
 
 mod common;
 use common::{run, s};
-use lasermix::formats::kitti;
-use lasermix::labels::LabelMap;
+use lasermix::input::formats::kitti;
+use lasermix::input::labels::LabelMap;
 use std::collections::BTreeSet;
 use std::path::Path;
 
@@ -82,7 +82,7 @@ fn a_label_preview_shows_every_class_that_appears_in_its_legend() {
     let vh = view_height(64);
     assert!(png.height > vh, "a legend under the picture");
     // the classes of the filled pixels, from the cache; their colours are semantic-kitti.yaml's
-    let scan = lasermix::cache::reader::CachedScan::at(cache.join("scans/00/000000"));
+    let scan = lasermix::output::cache::reader::CachedScan::at(cache.join("scans/00/000000"));
     let labels = scan.range_label().unwrap().unwrap();
     let index = scan.range_index().unwrap();
     let classes: BTreeSet<u8> = labels
@@ -115,7 +115,7 @@ fn a_label_preview_shows_every_class_that_appears_in_its_legend() {
 
 /// A KITTI root with one scan: the fixture's first scan shrunk to a tenth (a room of a few metres).
 fn indoor_root(d: &Path) -> std::path::PathBuf {
-    let ds = lasermix::dataset::Dataset::open(
+    let ds = lasermix::input::dataset::Dataset::open(
         &common::fixture("semantickitti-tiny"),
         &Default::default(),
     )
@@ -165,7 +165,7 @@ fn the_range_scale_fits_an_indoor_scan_and_is_drawn_in_the_legend() {
     let root = indoor_root(d.path());
     let cache = d.path().join("cache");
     convert(&root, &cache);
-    let range = lasermix::cache::reader::CachedScan::at(cache.join("scans/00/000000"))
+    let range = lasermix::output::cache::reader::CachedScan::at(cache.join("scans/00/000000"))
         .range()
         .unwrap();
     let max = range
@@ -228,7 +228,7 @@ fn empty_pixels_and_unlabeled_points_differ_in_label_previews() {
     let cache = d.path().join("cache");
     convert(&root, &cache);
     let png = Png::read(&cache.join("preview/00_000000_label.png"));
-    let scan = lasermix::cache::reader::CachedScan::at(cache.join("scans/00/000000"));
+    let scan = lasermix::output::cache::reader::CachedScan::at(cache.join("scans/00/000000"));
     let (labels, index) = (
         scan.range_label().unwrap().unwrap(),
         scan.range_index().unwrap(),

@@ -3,8 +3,9 @@
 
 mod common;
 use common::s;
-use lasermix::dataset::{Dataset, Kind, OpenOptions};
-use lasermix::formats::{kitti, nuscenes};
+use lasermix::core::kind::Kind;
+use lasermix::input::dataset::{Dataset, OpenOptions};
+use lasermix::input::formats::{kitti, nuscenes};
 
 /// The one file of a sample-data folder.
 fn first_file(dir: &std::path::Path) -> std::path::PathBuf {
@@ -148,8 +149,8 @@ fn semantickitti_mini_scan() {
 #[test]
 fn builtin_semantickitti_map_equals_semantic_kitti_yaml() {
     let yaml = shared_or_skip!("config/semantic-kitti.yaml");
-    let from_yaml = lasermix::labels::LabelMap::from_yaml(&yaml).unwrap();
-    let builtin = lasermix::labels::LabelMap::semantickitti();
+    let from_yaml = lasermix::input::labels::LabelMap::from_yaml(&yaml).unwrap();
+    let builtin = lasermix::input::labels::LabelMap::semantickitti();
     assert_eq!(from_yaml.learning_map, builtin.learning_map);
     assert_eq!(from_yaml.learning_map_inv, builtin.learning_map_inv);
     assert_eq!(from_yaml.raw_names, builtin.raw_names);

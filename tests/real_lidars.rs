@@ -6,8 +6,8 @@
 
 mod common;
 use common::{run, s};
-use lasermix::dataset::{Dataset, LoadOptions, OpenOptions};
-use lasermix::presets::SENSORS;
+use lasermix::input::dataset::{Dataset, LoadOptions, OpenOptions};
+use lasermix::input::presets::SENSORS;
 use std::path::Path;
 
 /// `synth --dataset mcap --sensor SENSOR` of one recording of `scans` scans into `out`.
@@ -109,7 +109,8 @@ fn rows_by_ring_give_each_point_its_own_pixel_on_every_preset() {
         let out = d.path().join(p.name);
         synth(p.name, &out, 1, None);
         let ds = Dataset::open(&out, &OpenOptions::default()).unwrap();
-        let decided = lasermix::sensor::detect(&ds, None, LoadOptions::default(), 4).unwrap();
+        let decided =
+            lasermix::input::sensor::detect(&ds, None, LoadOptions::default(), 4).unwrap();
         let range = decided.range;
         assert_eq!(
             range.rows,
@@ -227,12 +228,14 @@ fn mix_first_two(root: &Path, out: &Path, pairs: &Path, extra: &[&str]) {
 #[test]
 fn nuscenes_and_mcap_mixes_read_back_with_their_own_sensor() {
     let d = tempfile::tempdir().unwrap();
-    let nus = common::synth(lasermix::dataset::Kind::NuScenes, 1, 2, None, 5);
+    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 2, None, 5);
     let rec = d.path().join("ouster");
     synth("os1-64-gen1", &rec, 2, None);
     let venv = common::ort::venv();
     // (dataset, its image: height, width, fov up, fov down)
-    let (gen1_up, gen1_down) = lasermix::presets::sensor("os1-64-gen1").unwrap().fov();
+    let (gen1_up, gen1_down) = lasermix::input::presets::sensor("os1-64-gen1")
+        .unwrap()
+        .fov();
     // (the nuScenes mix in SemanticKITTI's ids, for the demo model's 19 classes)
     let nus_ids: &[&str] = &["--label-space", "semantickitti"];
     let cases = [

@@ -3,8 +3,8 @@
 
 mod common;
 use common::{copy_tree, fails_limited, fixture, run, run_limited, s};
-use lasermix::formats::mcap;
-use lasermix::formats::pointcloud2::{from_scan_xyzi, Encoding};
+use lasermix::input::formats::mcap;
+use lasermix::input::formats::pointcloud2::{from_scan_xyzi, Encoding};
 use std::path::{Path, PathBuf};
 
 fn kitti() -> PathBuf {
@@ -15,8 +15,8 @@ fn out(d: &tempfile::TempDir) -> String {
     s(&d.path().join("cache")).to_string()
 }
 
-fn scan(n: usize, z: f32) -> lasermix::scan::Scan {
-    lasermix::scan::Scan {
+fn scan(n: usize, z: f32) -> lasermix::core::scan::Scan {
+    lasermix::core::scan::Scan {
         x: (0..n).map(|i| 1.0 + i as f32 * 0.01).collect(),
         y: vec![2.0; n],
         z: vec![z; n],

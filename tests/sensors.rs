@@ -7,12 +7,12 @@
 
 mod common;
 use common::{run, s};
-use lasermix::formats::kitti;
-use lasermix::formats::mcap;
+use lasermix::input::formats::kitti;
+use lasermix::input::formats::mcap;
 use std::path::{Path, PathBuf};
 
-fn preset(name: &str) -> &'static lasermix::presets::SensorPreset {
-    lasermix::presets::sensor(name).unwrap()
+fn preset(name: &str) -> &'static lasermix::input::presets::SensorPreset {
+    lasermix::input::presets::sensor(name).unwrap()
 }
 
 /// A recording of `scans` clouds of `sensor` in `dir`.
@@ -23,13 +23,13 @@ fn recording(dir: &Path, sensor: &str, scans: usize, seed: u64) -> PathBuf {
 }
 
 /// The clouds of a recording as they are stored (origin points included).
-fn raw_scans(path: &Path, topic: &str, n: usize) -> Vec<lasermix::scan::Scan> {
+fn raw_scans(path: &Path, topic: &str, n: usize) -> Vec<lasermix::core::scan::Scan> {
     (0..n)
         .map(|i| mcap::read_scan(path, topic, i).unwrap().0)
         .collect()
 }
 
-fn at_origin(s: &lasermix::scan::Scan, i: usize) -> bool {
+fn at_origin(s: &lasermix::core::scan::Scan, i: usize) -> bool {
     s.x[i] == 0.0 && s.y[i] == 0.0 && s.z[i] == 0.0
 }
 
@@ -370,7 +370,7 @@ fn info_quiet_prints_nothing_but_problems() {
 
 #[test]
 fn info_memory_does_not_grow_with_the_number_of_scans() {
-    use lasermix::dataset::Kind;
+    use lasermix::core::kind::Kind;
     // tiny scans (64 beams × 8 columns): what grows with the scans is info's own bookkeeping.
     // Before issue 11 info kept a 72 KB histogram per scan until the end: 1,800 more scans cost
     // about 130 MB more.

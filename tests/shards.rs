@@ -4,15 +4,15 @@
 
 mod common;
 use common::{run, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::path::Path;
 
 /// `convert --shard ARG` into `out` with extra environment variables; returns (code, stderr).
 fn convert_shard(root: &Path, out: &Path, shard: &str, env: &[(&str, &str)]) -> (i32, String) {
     let mut cmd = common::lasermix();
-    for v in lasermix::shard::SLURM_VARS
+    for v in lasermix::output::shard::SLURM_VARS
         .iter()
-        .chain(lasermix::shard::K8S_VARS.iter())
+        .chain(lasermix::output::shard::K8S_VARS.iter())
         .chain(["SLURM_ARRAY_TASK_MAX"].iter())
     {
         cmd.env_remove(v);

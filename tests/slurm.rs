@@ -8,7 +8,7 @@
 
 mod common;
 use common::{run, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 

@@ -255,11 +255,11 @@ fn nuscenes_token_lists_parse_and_resolve() {
         let Some(list) = common::shared(&format!("splits/nuscenes/nuscenes_{p}pct.txt")) else {
             return;
         };
-        let entries = lasermix::lists::read(&list).unwrap();
+        let entries = lasermix::input::lists::read(&list).unwrap();
         assert_eq!(entries.len(), want);
         assert!(entries
             .iter()
-            .all(|e| matches!(e, lasermix::lists::Entry::Token(t) if t.len() == 32)));
+            .all(|e| matches!(e, lasermix::input::lists::Entry::Token(t) if t.len() == 32)));
     }
     // against a synthetic nuScenes dataroot, sample tokens resolve to their LIDAR_TOP scans
     let root = common::fixture("nuscenes-tiny");
@@ -283,7 +283,7 @@ fn nuscenes_token_lists_parse_and_resolve() {
     );
     let tokens = lines(&lm.join("nuscenes_50pct.txt"));
     assert_eq!(tokens.len(), 4);
-    let ds = lasermix::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(&root, &Default::default()).unwrap();
     assert!(tokens.iter().all(|t| ds
         .scans
         .iter()
@@ -310,7 +310,7 @@ fn nuscenes_token_lists_parse_and_resolve() {
 
 #[test]
 fn sequential_nuscenes_blocks_stay_inside_scenes() {
-    let root = common::synth(lasermix::dataset::Kind::NuScenes, 5, 10, Some(64), 2);
+    let root = common::synth(lasermix::core::kind::Kind::NuScenes, 5, 10, Some(64), 2);
     let d = tempfile::tempdir().unwrap();
     let v = json(&[
         "split",
@@ -323,7 +323,7 @@ fn sequential_nuscenes_blocks_stay_inside_scenes() {
         "--json",
     ]);
     assert_eq!(v["scans_in_subset"], 40);
-    let ds = lasermix::dataset::Dataset::open(root.path(), &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(root.path(), &Default::default()).unwrap();
     let by_id = ds.index_by_id();
     let lab = lines(&d.path().join("nuscenes_50pct.txt"));
     assert_eq!(lab.len(), 20);
@@ -582,7 +582,7 @@ fn complement_completes_the_published_lists() {
 /// wrote; it refuses what it cannot complete, writing nothing.
 #[test]
 fn complement_rebuilds_the_unlabeled_lists_of_a_split() {
-    use lasermix::dataset::Kind;
+    use lasermix::core::kind::Kind;
     for (kind, name) in [
         (Kind::SemanticKitti, "semantickitti"),
         (Kind::NuScenes, "nuscenes"),
@@ -676,7 +676,7 @@ fn complement_rebuilds_the_unlabeled_lists_of_a_split() {
 /// An import that would write a list over one of its inputs is refused, before anything is written.
 #[test]
 fn import_never_replaces_its_inputs() {
-    let root = common::synth(lasermix::dataset::Kind::SemanticKitti, 1, 4, Some(64), 5);
+    let root = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 4, Some(64), 5);
     let d = tempfile::tempdir().unwrap();
     let list = d.path().join("semantickitti_50pct.txt");
     std::fs::write(&list, "00/000000\n00/000001\n").unwrap();
@@ -702,7 +702,13 @@ fn import_never_replaces_its_inputs() {
 /// not the training set.
 #[test]
 fn check_refuses_an_unknown_subset() {
-    let root = common::synth(lasermix::dataset::Kind::SemanticKitti, 2, 10, Some(64), 3);
+    let root = common::synth(
+        lasermix::core::kind::Kind::SemanticKitti,
+        2,
+        10,
+        Some(64),
+        3,
+    );
     let d = tempfile::tempdir().unwrap();
     let dir = d.path().join("split");
     let (code, _, err) = run(&[

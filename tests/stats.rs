@@ -191,7 +191,7 @@ fn real_scan_beam_groups_are_the_projection_rows_in_eights_and_heatmaps_sum_to_t
     assert!(v["partition"]["area_0"].as_str().unwrap().contains("top"));
     // heatmaps.npy: uint32 [20, 64, 2048], every class's plane sums to its points
     let got: ndarray::Array3<u32> =
-        lasermix::cache::reader::read_array(&out.join("heatmaps.npy")).unwrap();
+        lasermix::output::cache::reader::read_array(&out.join("heatmaps.npy")).unwrap();
     assert_eq!(got.shape(), &[20, 64, 2048]);
     for (c, row) in want.iter().enumerate() {
         let sum: u64 = got
@@ -239,7 +239,13 @@ fn sweep_entry<'a>(v: &'a serde_json::Value, kind: &str, m: u64) -> &'a serde_js
 
 #[test]
 fn synthetic_inclination_and_beam_beat_azimuth_random_is_no_prior_and_one_area_is_h_y() {
-    let data = common::synth(lasermix::dataset::Kind::SemanticKitti, 3, 2, Some(512), 21);
+    let data = common::synth(
+        lasermix::core::kind::Kind::SemanticKitti,
+        3,
+        2,
+        Some(512),
+        21,
+    );
     let tmp = tempfile::tempdir().unwrap();
     let v = run_stats(data.path(), &tmp.path().join("o"), &["--sweep"]);
     let hy = v["entropy"]["h_y"].as_f64().unwrap();

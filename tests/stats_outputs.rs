@@ -16,12 +16,18 @@ fn stats(args: &[&str]) {
 /// The files of an output folder, without the writers' lock files (they hold no output).
 fn outputs(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let mut t = tree_bytes(dir);
-    t.retain(|k, _| !lasermix::cache::lock::is_lock_file(k));
+    t.retain(|k, _| !lasermix::output::lock::is_lock_file(k));
     t
 }
 
 fn synth() -> tempfile::TempDir {
-    common::synth(lasermix::dataset::Kind::SemanticKitti, 3, 3, Some(256), 5)
+    common::synth(
+        lasermix::core::kind::Kind::SemanticKitti,
+        3,
+        3,
+        Some(256),
+        5,
+    )
 }
 
 #[test]
@@ -553,7 +559,7 @@ fn a_second_stats_run_into_a_busy_folder_is_refused_naming_the_first() {
     std::fs::create_dir(&out).unwrap();
     // a run is writing OUT (its lock held, as a live run holds it): a second run is refused with
     // exit 2, naming the holder, and writes nothing; the two would mix their files otherwise
-    let held = lasermix::cache::lock::lock_as(&out, None, &lasermix::cache::lock::STATS).unwrap();
+    let held = lasermix::output::lock::lock_as(&out, None, &lasermix::output::lock::STATS).unwrap();
     let (code, _, err) = run(&["stats", s(data.path()), "--out", s(&out), "--quiet"]);
     assert_eq!(code, 2, "{err}");
     assert!(

@@ -3,9 +3,10 @@
 
 mod common;
 use common::s;
-use lasermix::dataset::{Dataset, Kind, OpenOptions};
+use lasermix::core::kind::Kind;
+use lasermix::core::scan::semantic;
 use lasermix::geometry::angles::inclination;
-use lasermix::scan::semantic;
+use lasermix::input::dataset::{Dataset, OpenOptions};
 use std::collections::BTreeMap;
 
 /// Per class (raw id): the share of its points on each quarter of the 64 beams, lowest quarter first.

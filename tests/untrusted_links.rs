@@ -5,7 +5,7 @@
 
 mod common;
 use common::{run, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 
 #[test]
 fn a_prediction_file_linked_out_of_its_folder_is_refused_unless_followed() {

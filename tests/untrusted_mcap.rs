@@ -4,8 +4,10 @@
 
 mod common;
 use common::{fails_limited, s};
-use lasermix::formats::mcap;
-use lasermix::formats::pointcloud2::{from_scan_xyzi, Encoding, PointCloud2, PointField, INT8};
+use lasermix::input::formats::mcap;
+use lasermix::input::formats::pointcloud2::{
+    from_scan_xyzi, Encoding, PointCloud2, PointField, INT8,
+};
 use proptest::prelude::*;
 use std::path::Path;
 
@@ -355,7 +357,7 @@ fn decoded_scans_are_bounded_by_the_budget() {
 #[test]
 fn a_valid_recording_still_reads_under_a_tight_budget() {
     let d = tempfile::tempdir().unwrap();
-    let scan = lasermix::scan::Scan {
+    let scan = lasermix::core::scan::Scan {
         x: vec![1.0; 1000],
         y: vec![2.0; 1000],
         z: vec![0.5; 1000],
@@ -399,7 +401,7 @@ fn seeds() -> Vec<Vec<u8>> {
         recording_with_chunk(&chunk_body(64, "zstd", &zstd_frame(&[5; 20], 100))),
     ];
     let d = tempfile::tempdir().unwrap();
-    let scan = lasermix::scan::Scan {
+    let scan = lasermix::core::scan::Scan {
         x: vec![1.0, 2.0, f32::NAN],
         y: vec![2.0; 3],
         z: vec![0.5; 3],
@@ -462,8 +464,8 @@ fn fuzz_one(bytes: &[u8]) {
     std::fs::write(&p, bytes).unwrap();
     let _ = mcap::list_within(&p, &[], Some(16 << 20));
     read_every_scan(&p);
-    if let Ok(ds) = lasermix::dataset::Dataset::open(&p, &Default::default()) {
-        let opts = lasermix::dataset::LoadOptions {
+    if let Ok(ds) = lasermix::input::dataset::Dataset::open(&p, &Default::default()) {
+        let opts = lasermix::input::dataset::LoadOptions {
             max_record_bytes: Some(16 << 20),
             ..Default::default()
         };
@@ -500,7 +502,7 @@ proptest! {
     /// never more than 22 bytes per 3 bytes of message data.
     #[test]
     fn mutated_payloads_never_panic_or_blow_up(pos in any::<usize>(), val in any::<u64>(), small in any::<bool>(), cut in any::<usize>()) {
-        let scan = lasermix::scan::Scan { x: vec![1.0; 3], y: vec![2.0; 3], z: vec![0.5; 3], intensity: vec![0.1; 3], ..Default::default() };
+        let scan = lasermix::core::scan::Scan { x: vec![1.0; 3], y: vec![2.0; 3], z: vec![0.5; 3], intensity: vec![0.1; 3], ..Default::default() };
         for base in [from_scan_xyzi(&scan, "velodyne", 1), int8_cloud(5, 3, [0, 1, 2])] {
             for enc in [Encoding::Cdr, Encoding::Ros1, Encoding::FoxgloveProtobuf] {
                 let mut b = mcap::encode_message(&base, enc);

@@ -86,7 +86,7 @@ fn a_nuscenes_token_cannot_write_or_delete_outside_the_cache() {
         );
     }
     // and were such an id ever listed, its folder would stay inside scans/
-    let rel = lasermix::paths::scan_dir(lasermix::dataset::Kind::NuScenes, bad);
+    let rel = lasermix::input::paths::scan_dir(lasermix::core::kind::Kind::NuScenes, bad);
     assert_eq!(rel, "%2E.%2F..%2F..%2F..%2FVICTIM");
     assert_eq!(Path::new(&rel).components().count(), 1);
 }
@@ -171,7 +171,7 @@ fn dot_dot_file_stems_cannot_make_a_rerun_delete_the_cache_or_the_output() {
 
 /// Writes an MCAP of one small PointCloud2 per topic.
 fn mcap_with_topics(path: &Path, topics: &[&str]) {
-    use lasermix::formats::pointcloud2::*;
+    use lasermix::input::formats::pointcloud2::*;
     let field = |name: &str, offset| PointField {
         name: name.into(),
         offset,
@@ -207,7 +207,7 @@ fn mcap_with_topics(path: &Path, topics: &[&str]) {
         .enumerate()
         .map(|(k, t)| (t.to_string(), k as u64, msg.clone()))
         .collect();
-    lasermix::formats::mcap::write(path, Encoding::Cdr, &msgs).unwrap();
+    lasermix::input::formats::mcap::write(path, Encoding::Cdr, &msgs).unwrap();
 }
 
 /// Case 3: topics `..`, `/../..`, `a/../../b`, and two topics that used to share a folder.
@@ -470,7 +470,8 @@ fn split_check_and_pseudo_labels_read_only_inside_their_folders() {
     );
     assert!(r.stderr.contains("no pseudo-labels"), "{}", r.stderr);
     // placed where the documented encoding says, the same labels are found
-    let rel = lasermix::paths::scan_dir(lasermix::dataset::Kind::Mcap, &format!("{topic}/0"));
+    let rel =
+        lasermix::input::paths::scan_dir(lasermix::core::kind::Kind::Mcap, &format!("{topic}/0"));
     let inside = pseudo.join(format!("{rel}.label"));
     std::fs::create_dir_all(inside.parent().unwrap()).unwrap();
     std::fs::write(&inside, vec![0u8; 200]).unwrap();

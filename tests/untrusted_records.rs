@@ -4,7 +4,7 @@
 
 mod common;
 use common::{fails_limited, run, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use serde_json::Value;
 use std::path::Path;
 

@@ -7,7 +7,7 @@
 
 mod common;
 use common::{run, run_limited, s};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestCaseError, TestRunner};
 use serde_json::{json, Value};

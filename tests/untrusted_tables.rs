@@ -5,7 +5,7 @@
 
 mod common;
 use common::{copy_tree, fails_limited, fixture, run_limited, s};
-use lasermix::dataset::{Dataset, LoadOptions, OpenOptions};
+use lasermix::input::dataset::{Dataset, LoadOptions, OpenOptions};
 use proptest::prelude::*;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -223,7 +223,7 @@ fn filenames_leading_outside_the_dataroot_are_refused() {
 
 #[test]
 fn label_map_ids_above_16_bits_are_refused() {
-    let base = lasermix::labels::LabelMap::semantickitti().to_yaml();
+    let base = lasermix::input::labels::LabelMap::semantickitti().to_yaml();
     let cases = [
         (
             base.replacen("learning_map:\n", "learning_map:\n  4294967295: 0\n", 1),
@@ -479,7 +479,7 @@ fn oversized_sparse_files_are_refused_from_their_size_before_reading() {
     );
     // a 2 MiB label configuration
     let c = Crafted::new("semantickitti-tiny");
-    let mut yaml = lasermix::labels::LabelMap::semantickitti().to_yaml();
+    let mut yaml = lasermix::input::labels::LabelMap::semantickitti().to_yaml();
     yaml.push_str(&format!("# {}\n", "x".repeat(2 << 20)));
     std::fs::write(c.root().join("lasermix-labels.yaml"), &yaml).unwrap();
     c.all_commands_fail(

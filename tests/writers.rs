@@ -7,7 +7,7 @@
 
 mod common;
 use common::s;
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -116,7 +116,7 @@ fn setup(command: &str, i: &Inputs, out: &Path) {
 /// folder's own path in them (a cache's manifest names it) written `OUT`.
 fn outputs(out: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
     let mut t = common::tree_bytes(out);
-    t.retain(|k, _| !lasermix::cache::lock::is_lock_file(k.rsplit('/').next().unwrap()));
+    t.retain(|k, _| !lasermix::output::lock::is_lock_file(k.rsplit('/').next().unwrap()));
     let path = s(out).as_bytes();
     for v in t.values_mut() {
         let mut kept = Vec::with_capacity(v.len());
@@ -142,7 +142,7 @@ fn entries(dir: &Path) -> usize {
         return 0;
     };
     rd.flatten()
-        .filter(|e| !lasermix::cache::lock::is_lock_file(&e.file_name().to_string_lossy()))
+        .filter(|e| !lasermix::output::lock::is_lock_file(&e.file_name().to_string_lossy()))
         .map(|e| {
             1 + if e.path().is_dir() {
                 entries(&e.path())
@@ -164,7 +164,7 @@ fn start_and_catch(a: &[String], out: &Path, written: bool) -> Option<std::proce
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let lock = out.join(lasermix::cache::lock::LOCK_FILE);
+    let lock = out.join(lasermix::output::lock::LOCK_FILE);
     let want = format!("pid {}@", child.id());
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {

@@ -1,7 +1,7 @@
 //! Arguments shared by the subcommands that read a dataset, and their resolution into library options.
 
 use super::values::KindArg;
-use lasermix::dataset::{Dataset, LoadOptions, OpenOptions};
+use lasermix::input::dataset::{Dataset, LoadOptions, OpenOptions};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone)]
@@ -53,7 +53,7 @@ pub struct SensorOpts {
     /// ScribbleKITTI or nuScenes dataset keeps its own preset]. --range, --fov, --rows and
     /// --pitch still override it
     #[arg(long, value_name = "SENSOR", value_parser = super::values::sensor_choice())]
-    pub sensor: Option<lasermix::sensor::Choice>,
+    pub sensor: Option<lasermix::input::sensor::Choice>,
 }
 
 impl DatasetArgs {

@@ -6,7 +6,7 @@ use super::values::{
 };
 use super::{DatasetArgs, Outcome, Printer};
 use lasermix::convert::{self, ConvertSpec};
-use lasermix::labels::ClassIndexing;
+use lasermix::input::labels::ClassIndexing;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -62,7 +62,7 @@ pub struct ConvertArgs {
     /// Convert shard I of N (0-based; scans sorted by id, dealt round robin), or `auto` to take I
     /// and N from a Slurm job array or a Kubernetes Indexed Job; merge with `lasermix merge`
     #[arg(long, value_name = "I/N|auto", value_parser = shard)]
-    pub shard: Option<lasermix::shard::Shard>,
+    pub shard: Option<lasermix::output::shard::Shard>,
     /// Check the sources of already converted scans by sha256 too (not only size and mtime), and
     /// record the sha256 of the sources of every scan converted
     #[arg(long)]
@@ -95,14 +95,14 @@ fn check_sizes(a: &ConvertArgs) -> anyhow::Result<()> {
 /// up to 4 scans per recording topic with `auto`).
 fn resolve(
     a: &ConvertArgs,
-    ds: &lasermix::dataset::Dataset,
-) -> anyhow::Result<(ConvertSpec, lasermix::sensor::Decided)> {
+    ds: &lasermix::input::dataset::Dataset,
+) -> anyhow::Result<(ConvertSpec, lasermix::input::sensor::Decided)> {
     let decided = if a.no_range {
-        lasermix::sensor::decide(ds, None, &[])?
+        lasermix::input::sensor::decide(ds, None, &[])?
     } else {
-        lasermix::sensor::detect(ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?
+        lasermix::input::sensor::detect(ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?
     };
-    let (mut rs, mut vs) = (decided.range, lasermix::presets::voxel(ds.kind));
+    let (mut rs, mut vs) = (decided.range, lasermix::input::presets::voxel(ds.kind));
     if let Some(r) = a.range {
         (rs.height, rs.width) = (r.height, r.width);
     }
@@ -169,43 +169,44 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     }
     // everything is checked: only now is the cache created (a refused run leaves no folder) and
     // locked, one writer per cache (or per shard), from before the first deletion to the end
-    let _lock = lasermix::outputs::lock_out(&a.out, a.shard, &lasermix::cache::lock::CONVERT)?;
+    let _lock =
+        lasermix::output::folder::lock_out(&a.out, a.shard, &lasermix::output::lock::CONVERT)?;
     // another writer may have written between the check and the lock
     guard(&a, &spec, ds.kind)?;
-    let manifest_path = lasermix::cache::manifest::manifest_path(&a.out, shard);
+    let manifest_path = lasermix::output::cache::manifest::manifest_path(&a.out, shard);
     let own = |p: &std::path::Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
     let mine = a.shard.map(|_| {
         let dirs: Vec<String> = indices
             .iter()
-            .map(|&i| lasermix::paths::scan_dir(ds.kind, &ds.scans[i].id))
+            .map(|&i| lasermix::input::paths::scan_dir(ds.kind, &ds.scans[i].id))
             .collect();
         let previews: Vec<String> = indices
             .iter()
-            .flat_map(|&i| lasermix::cache::writer::preview_names(ds.kind, &ds.scans[i]))
+            .flat_map(|&i| lasermix::output::cache::writer::preview_names(ds.kind, &ds.scans[i]))
             .collect();
         (own(&manifest_path).unwrap_or_default(), dirs, previews)
     });
-    lasermix::outputs::ready_cache(
+    lasermix::output::folder::ready_cache(
         &a.out,
         a.overwrite,
         mine.as_ref().map(
-            |(manifest, scan_dirs, previews)| lasermix::outputs::ShardFiles {
+            |(manifest, scan_dirs, previews)| lasermix::output::folder::ShardFiles {
                 manifest,
                 scan_dirs,
                 previews,
             },
         ),
     )?;
-    lasermix::cache::writer::clean_stale(
+    lasermix::output::cache::writer::clean_stale(
         &a.out,
         &own(&manifest_path).into_iter().collect::<Vec<_>>(),
     );
     let previews: Vec<String> = indices
         .iter()
         .take(a.preview)
-        .flat_map(|&i| lasermix::cache::writer::preview_names(ds.kind, &ds.scans[i]))
+        .flat_map(|&i| lasermix::output::cache::writer::preview_names(ds.kind, &ds.scans[i]))
         .collect();
-    lasermix::cache::writer::clean_stale(&a.out.join("preview"), &previews);
+    lasermix::output::cache::writer::clean_stale(&a.out.join("preview"), &previews);
     let start = std::time::Instant::now();
     let pb = p.progress(indices.len(), "convert");
     let report = super::pool(a.jobs)?.install(|| {
@@ -218,14 +219,16 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     });
     pb.finish_and_clear();
     let mut manifest = convert::manifest(&ds, &spec, &report);
-    manifest.shard = a.shard.map(|s| lasermix::cache::manifest::ShardRecord {
-        index: s.index,
-        count: s.count,
-    });
+    manifest.shard = a
+        .shard
+        .map(|s| lasermix::output::cache::manifest::ShardRecord {
+            index: s.index,
+            count: s.count,
+        });
     let ran: std::collections::HashSet<&str> =
         indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
     convert::keep_previous(&mut manifest, &manifest_path, &a.out, ds.kind, &ran);
-    lasermix::cache::manifest::write_manifest(&manifest_path, &manifest)?;
+    lasermix::output::cache::manifest::write_manifest(&manifest_path, &manifest)?;
     // a scan that failed was reported once above; its preview would only fail again
     let failed: std::collections::HashSet<&str> =
         report.failures.iter().map(|f| f.id.as_str()).collect();
@@ -233,8 +236,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         if failed.contains(ds.scans[i].id.as_str()) {
             continue;
         }
-        if let Err(e) =
-            lasermix::render::range_view::write_preview(&ds, &ds.scans[i], &spec, &a.out)
+        if let Err(e) = lasermix::convert::preview::write_preview(&ds, &ds.scans[i], &spec, &a.out)
         {
             p.fail(format!("preview of {}", ds.scans[i].id), e);
         }
@@ -275,13 +277,17 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
 /// The output guard: the cache is outside the dataset, and holds no cache of other parameters
 /// (unless `--overwrite`); a cache of the same parameters is resumed.
 /// A cache another writer holds is refused naming it (`cache::lock::busy`).
-fn guard(a: &ConvertArgs, spec: &ConvertSpec, kind: lasermix::dataset::Kind) -> anyhow::Result<()> {
-    lasermix::outputs::check_disjoint(&a.out, &[&a.dataset.root])?;
-    let fp = lasermix::cache::manifest::fingerprint(&spec.params(kind));
-    let checked = lasermix::outputs::check_cache(&a.out, &fp, a.overwrite);
-    Ok(lasermix::cache::lock::unless_busy(
+fn guard(
+    a: &ConvertArgs,
+    spec: &ConvertSpec,
+    kind: lasermix::core::kind::Kind,
+) -> anyhow::Result<()> {
+    lasermix::output::folder::check_disjoint(&a.out, &[&a.dataset.root])?;
+    let fp = lasermix::output::cache::manifest::fingerprint(&spec.params(kind));
+    let checked = lasermix::output::folder::check_cache(&a.out, &fp, a.overwrite);
+    Ok(lasermix::output::lock::unless_busy(
         &a.out,
-        &lasermix::cache::lock::CONVERT,
+        &lasermix::output::lock::CONVERT,
         checked,
     )?)
 }

@@ -3,7 +3,8 @@
 //! eval of a small model trained on synthetic scans.
 
 use super::{Outcome, Printer};
-use lasermix::dataset::{Dataset, Kind};
+use lasermix::core::kind::Kind;
+use lasermix::input::dataset::Dataset;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -31,7 +32,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         columns: None,
     };
     // the demo owns its folders: a second run replaces the first one's outputs
-    lasermix::outputs::prepare(&data, true, &lasermix::outputs::SYNTH)?;
+    lasermix::output::folder::prepare(&data, true, &lasermix::output::folder::SYNTH)?;
     let s = lasermix::synth::write::generate(&data, &opts, &|| {})?;
     p.line(format!(
         "1. synth    {} scans, {} points, SemanticKITTI layout -> {} ({:.1} s)",
@@ -54,8 +55,8 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     let t = std::time::Instant::now();
     let cache = a.out.join("cache");
     let (range, voxel) = (
-        lasermix::presets::range(ds.kind),
-        lasermix::presets::voxel(ds.kind),
+        lasermix::input::presets::range(ds.kind),
+        lasermix::input::presets::voxel(ds.kind),
     );
     let spec = lasermix::convert::ConvertSpec {
         range: Some(range),
@@ -66,11 +67,11 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     };
     let all: Vec<usize> = (0..ds.scans.len()).collect();
     let report = lasermix::convert::run(&ds, &all, &spec, &cache, &|_, _| {});
-    lasermix::cache::manifest::write_manifest(
+    lasermix::output::cache::manifest::write_manifest(
         &cache.join("manifest.json"),
         &lasermix::convert::manifest(&ds, &spec, &report),
     )?;
-    lasermix::render::range_view::write_preview(&ds, &ds.scans[0], &spec, &cache)?;
+    lasermix::convert::preview::write_preview(&ds, &ds.scans[0], &spec, &cache)?;
     p.line(format!("3. convert  {} scans -> {} (range images 64x2048, voxels 240x180x20; {:.1} s); pictures in {}", report.done + report.skipped, cache.display(), t.elapsed().as_secs_f64(), cache.join("preview").display()));
 
     let splits_dir = a.out.join("splits");
@@ -80,7 +81,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         .map(|r| lasermix::split::Ratio::parse(r))
         .collect::<Result<_, _>>()?;
     let splits = lasermix::split::uniform(&subset, &ratios, 1205);
-    lasermix::outputs::prepare(&splits_dir, true, &lasermix::outputs::SPLIT)?;
+    lasermix::output::folder::prepare(&splits_dir, true, &lasermix::output::folder::SPLIT)?;
     lasermix::split::files::write(
         &ds,
         &splits,
@@ -101,16 +102,16 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
 
     let t = std::time::Instant::now();
     let mixes = a.out.join("mix");
-    let (down, up) = lasermix::presets::pitch(ds.kind);
+    let (down, up) = lasermix::input::presets::pitch(ds.kind);
     let mspec = lasermix::mix::MixSpec {
         strategy: lasermix::mix::Strategy::Lasermix,
-        areas: lasermix::presets::AREAS.to_vec(),
+        areas: lasermix::input::presets::AREAS.to_vec(),
         pitch_down: down,
         pitch_up: up,
         azimuth_areas: 2,
         range,
         polarmix: lasermix::mix::polarmix::PolarMixParams::mmdet3d(
-            lasermix::presets::polarmix_classes(ds.kind),
+            lasermix::input::presets::polarmix_classes(ds.kind),
         ),
         seed: 1205,
         sensor: None,
@@ -122,8 +123,12 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         .take(8)
         .enumerate()
         .map(|(k, &b)| lasermix::mix::Pair {
-            a: labeled[lasermix::rng::Rng::derive(1205, lasermix::rng::Stream::MixPick, k as u64)
-                .below(labeled.len() as u64) as usize],
+            a: labeled[lasermix::core::rng::Rng::derive(
+                1205,
+                lasermix::core::rng::Stream::MixPick,
+                k as u64,
+            )
+            .below(labeled.len() as u64) as usize],
             b,
             n: None,
             b_unlabeled: true,
@@ -137,7 +142,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         preview: 2,
         label_space: Default::default(),
     };
-    lasermix::outputs::prepare(&mixes, true, &lasermix::outputs::MIX)?;
+    lasermix::output::folder::prepare(&mixes, true, &lasermix::output::folder::MIX)?;
     let (records, errors) = lasermix::mix::run(&ds, &pairs, &mspec, &ropts, &|| {});
     lasermix::mix::write_index(&ds, &mixes, &records)?;
     if let Some((k, e)) = errors.first() {
@@ -166,7 +171,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     let classes = lasermix::stats::class_meta(&ds.label_map);
     let (summary, _) =
         lasermix::stats::accumulate::run(&source, &all, &sspec, ds.kind.name(), classes, &|| {});
-    lasermix::outputs::prepare(&stats_dir, true, &lasermix::outputs::STATS)?;
+    lasermix::output::folder::prepare(&stats_dir, true, &lasermix::output::folder::STATS)?;
     lasermix::stats::write::write(&stats_dir, &summary)?;
     let e = lasermix::stats::entropy::entropies(&summary.counts);
     p.line(format!(
@@ -190,17 +195,17 @@ const DEMO_MODEL: &[u8] = include_bytes!("../../fixtures/demo-model/demo_mlp.onn
 
 /// Step 6: the demo model scored on the demo's scans, when ONNX Runtime is there.
 fn evaluate(p: &Printer, ds: &Dataset, out: &std::path::Path) -> anyhow::Result<()> {
-    use lasermix::eval::{input::Normalise, model, run, runtime, score::Protocol};
+    use lasermix::eval::{input::Normalise, model, pipeline, runtime, score::Protocol};
     let path = out.join("model").join("demo_mlp.onnx");
-    lasermix::atomic::write(&path, DEMO_MODEL)?;
+    lasermix::core::atomic::write(&path, DEMO_MODEL)?;
     if let Err(e) = runtime::environment() {
         p.line(format!("7. eval     skipped: {e}"));
         return Ok(());
     }
     let t = std::time::Instant::now();
-    let range = lasermix::presets::range(ds.kind);
+    let range = lasermix::input::presets::range(ds.kind);
     let classes = ds.label_map.num_classes();
-    runtime::cap_arena(super::eval::DEFAULT_RUN_BYTES)?;
+    runtime::cap_arena(super::eval_args::DEFAULT_RUN_BYTES)?;
     let mut m = model::Opened::open(&path, 0)?.check(&model::Expect {
         layout: Some(model::Layout::Range),
         channels: 5,
@@ -209,12 +214,12 @@ fn evaluate(p: &Printer, ds: &Dataset, out: &std::path::Path) -> anyhow::Result<
         classes,
         batch: None,
         threads: 0,
-        max_batch_bytes: super::eval::DEFAULT_BATCH_BYTES,
+        max_batch_bytes: super::eval_args::DEFAULT_BATCH_BYTES,
         run_timeout: Some(std::time::Duration::from_secs(
-            super::eval::DEFAULT_RUN_TIMEOUT as u64,
+            super::eval_args::DEFAULT_RUN_TIMEOUT as u64,
         )),
     })?;
-    let cfg = run::RunConfig {
+    let cfg = pipeline::RunConfig {
         norm: Normalise::rangenet(),
         range,
         rule: lasermix::eval::backproject::Rule::Direct,
@@ -222,7 +227,7 @@ fn evaluate(p: &Printer, ds: &Dataset, out: &std::path::Path) -> anyhow::Result<
         classes,
     };
     let all: Vec<usize> = (0..ds.scans.len()).collect();
-    let e = run::run_model(
+    let e = pipeline::run_model(
         ds,
         &all,
         &mut m,

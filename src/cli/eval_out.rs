@@ -1,10 +1,10 @@
 //! `eval`'s outputs: the parameters its record keeps, the table (or JSON) it prints, and
 //! `lasermix merge` of its shards (`eval --shard I/N --out DIR`), which prints the same.
 
-use super::eval::EvalArgs;
+use super::eval_args::EvalArgs;
 use super::{Outcome, Printer};
+use lasermix::eval::pipeline::RunConfig;
 use lasermix::eval::report::Record;
-use lasermix::eval::run::RunConfig;
 use lasermix::eval::score::Protocol;
 use serde_json::{json, Value};
 use std::path::Path;
@@ -22,7 +22,7 @@ fn path(p: &Path) -> String {
 /// Shards merge only when theirs are equal.
 pub fn parameters(
     a: &EvalArgs,
-    ds: &lasermix::dataset::Dataset,
+    ds: &lasermix::input::dataset::Dataset,
     protocol: Protocol,
     model: Option<&RunConfig>,
 ) -> Value {
@@ -134,7 +134,7 @@ pub fn print(
 /// (byte for byte the unsharded run's) and prints what eval prints.
 pub fn merge(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
     let r = lasermix::eval::report::merge_dir(dir)?;
-    let n = lasermix::shard::complete_set(dir, "eval", "json")?.len();
+    let n = lasermix::output::shard::complete_set(dir, "eval", "json")?.len();
     if r.tally.scans == 0 {
         anyhow::bail!(
             "{}: no scan could be scored in any of the {n} shards ({} failed)",
@@ -142,14 +142,12 @@ pub fn merge(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
             r.failed.len()
         );
     }
-    lasermix::outputs::prepare_merge(dir, &lasermix::outputs::EVAL)?;
+    lasermix::output::folder::prepare_merge(dir, &lasermix::output::folder::EVAL)?;
     let written = r.write(dir)?;
     for f in &r.failed {
         p.warn(format!("scan {}: {}", f.id, f.error));
     }
     print(p, &r, None, Some(n))?;
     p.line(format!("wrote {}", written.display()));
-    Ok(super::merge::outcome(
-        r.failed.is_empty() && r.list_missing == 0,
-    ))
+    Ok(Outcome::of(r.failed.is_empty() && r.list_missing == 0))
 }

@@ -1,7 +1,7 @@
 //! The settings of an evaluation that eval's arguments resolve to, checked before anything is
 //! opened: the input channels and their normalisation, and the back-projection rule.
 
-use super::eval::{BackprojectArg, EvalArgs, PresetArg};
+use super::eval_args::{BackprojectArg, EvalArgs, PresetArg};
 use lasermix::eval::backproject::{Knn, Rule};
 use lasermix::eval::input::{Channel, Normalise, RANGENET_MEAN, RANGENET_STD};
 use lasermix::eval::model::Layout;

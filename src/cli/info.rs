@@ -26,7 +26,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         quiet: a.quiet,
     };
     // lasermix's own caches (convert, mix --cache) are described from their manifest
-    if lasermix::cache::describe::is_cache(&a.dataset.root) {
+    if lasermix::output::cache::describe::is_cache(&a.dataset.root) {
         if a.sensor.sensor.is_some() {
             anyhow::bail!(
                 "--sensor does not apply to a cache ({}): its range images were made for the sensor its manifest records; run info on the dataset to try another",
@@ -35,7 +35,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         }
         return super::info_cache::run(&a.dataset.root, &p);
     }
-    let shards = lasermix::cache::describe::shard_manifests(&a.dataset.root);
+    let shards = lasermix::output::cache::describe::shard_manifests(&a.dataset.root);
     if !shards.is_empty() {
         anyhow::bail!(
             "{}: the shards of a cache ({}), not yet merged: `lasermix merge {}` joins them into manifest.json, which `info` describes",
@@ -117,7 +117,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     for g in info.sensors.iter().filter(|_| info.sensors.len() > 1) {
         p.line(format!(
             "  {:<34} {} scans: {}",
-            lasermix::paths::printable(&g.group, false),
+            lasermix::input::paths::printable(&g.group, false),
             g.scans,
             describe_group(g)
         ));

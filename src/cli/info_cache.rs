@@ -1,14 +1,14 @@
 //! `lasermix info CACHE`: lasermix's own cache folders (a `convert` cache, a `mix --cache`
-//! output) described from their manifest (`lasermix::cache::describe`): the scans, the
+//! output) described from their manifest (`lasermix::output::cache::describe`): the scans, the
 //! parameters, the sensor, the classes and what is finished or missing. An incomplete cache (a
 //! scan folder missing or unfinished, a scan that failed) is reported and exits 1.
 
 use super::{Outcome, Printer};
-use lasermix::cache::describe::CacheInfo;
+use lasermix::output::cache::describe::CacheInfo;
 use std::path::Path;
 
 pub fn run(root: &Path, p: &Printer) -> anyhow::Result<Outcome> {
-    let c = lasermix::cache::describe::describe(root)?;
+    let c = lasermix::output::cache::describe::describe(root)?;
     p.emit_json(&c)?;
     let what = if c.kind == "mix-cache" {
         "mix --cache output"

@@ -1,7 +1,7 @@
 //! `lasermix merge DIR`: find out what the shards of a job array wrote into DIR and join them
 //! exactly. Each kind of sharded output names its shard files `STEM.shard-I-of-N.EXT`
-//! ([`lasermix::shard::file_name`]); the first kind whose files DIR holds is merged, after
-//! [`lasermix::shard::complete_set`] has checked that all N are there.
+//! ([`lasermix::output::shard::file_name`]); the first kind whose files DIR holds is merged, after
+//! [`lasermix::output::shard::complete_set`] has checked that all N are there.
 
 use super::{Outcome, Printer};
 use std::path::{Path, PathBuf};
@@ -39,9 +39,9 @@ const KINDS: &[(Holds, &str, &str)] = &[
     (Holds::Eval, "eval", "json"),
 ];
 
-fn detect(dir: &Path) -> lasermix::error::Result<Holds> {
+fn detect(dir: &Path) -> lasermix::core::error::Result<Holds> {
     let names: Vec<String> = std::fs::read_dir(dir)
-        .map_err(|e| lasermix::error::Error::io(dir, e))?
+        .map_err(|e| lasermix::core::error::Error::io(dir, e))?
         .filter_map(|e| e.ok())
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .collect();
@@ -59,7 +59,7 @@ fn detect(dir: &Path) -> lasermix::error::Result<Holds> {
         .iter()
         .map(|(_, stem, ext)| format!("{stem}.shard-I-of-N.{ext}"))
         .collect();
-    Err(lasermix::error::Error::invalid(
+    Err(lasermix::core::error::Error::invalid(
         dir,
         format!(
             "no shard outputs to merge (looked for {})",
@@ -75,9 +75,12 @@ pub fn run(a: MergeArgs) -> anyhow::Result<Outcome> {
     };
     // a folder another writer holds (a shard still running, another merge) is refused naming it;
     // the merge then holds the folder exclusively from its first write to its last
-    let holds =
-        lasermix::cache::lock::unless_busy(&a.dir, &lasermix::cache::lock::MERGE, detect(&a.dir))?;
-    let _lock = lasermix::cache::lock::lock_as(&a.dir, None, &lasermix::cache::lock::MERGE)?;
+    let holds = lasermix::output::lock::unless_busy(
+        &a.dir,
+        &lasermix::output::lock::MERGE,
+        detect(&a.dir),
+    )?;
+    let _lock = lasermix::output::lock::lock_as(&a.dir, None, &lasermix::output::lock::MERGE)?;
     match holds {
         Holds::Cache => merge_cache(&p, &a.dir),
         Holds::Mix => merge_mix(&p, &a.dir),
@@ -107,7 +110,7 @@ fn merge_mix(p: &Printer, out: &Path) -> anyhow::Result<Outcome> {
         out.join("mix.jsonl").display(),
         if m.cache { " and manifest.json" } else { "" }
     ));
-    Ok(outcome(m.failed.is_empty()))
+    Ok(Outcome::of(m.failed.is_empty()))
 }
 
 /// Adds up the shards' counts and heatmaps and writes, beside the shard files, exactly the files
@@ -115,13 +118,13 @@ fn merge_mix(p: &Printer, out: &Path) -> anyhow::Result<Outcome> {
 fn merge_stats(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
     let start = std::time::Instant::now();
     let merged = lasermix::stats::write::merge_dir(dir)?;
-    lasermix::outputs::prepare_merge(dir, &lasermix::outputs::STATS)?;
+    lasermix::output::folder::prepare_merge(dir, &lasermix::output::folder::STATS)?;
     super::stats_out::finish(p, dir, &merged, start)?;
-    Ok(outcome(merged.failed.is_empty()))
+    Ok(Outcome::of(merged.failed.is_empty()))
 }
 
 fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
-    let m = lasermix::cache::manifest::merge(cache)?;
+    let m = lasermix::output::cache::manifest::merge(cache)?;
     // the scans the shards' runs failed, as convert's own summary lists them
     let failures: Vec<serde_json::Value> = m
         .failed
@@ -135,15 +138,5 @@ fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
         m.failed.len(),
         cache.join("manifest.json").display()
     ));
-    Ok(outcome(m.failed.is_empty()))
-}
-
-/// A merge exits as the unsharded run would have: 1 when the shards' runs failed some items
-/// (they are listed), 0 when none failed.
-pub(super) fn outcome(none_failed: bool) -> Outcome {
-    if none_failed {
-        Outcome::Ok
-    } else {
-        Outcome::Partial
-    }
+    Ok(Outcome::of(m.failed.is_empty()))
 }

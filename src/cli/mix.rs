@@ -4,11 +4,11 @@ use super::args::DatasetOpts;
 use super::values::{count, jobs, probability, shard, Pitch, StrategyArg};
 use super::{Outcome, Printer};
 use anyhow::{bail, Context};
-use lasermix::lists::{self, Entry};
+use lasermix::core::rng::Rng;
+use lasermix::input::lists::{self, Entry};
+use lasermix::input::sensor::Decided;
 use lasermix::mix::polarmix::PolarMixParams;
 use lasermix::mix::{self, MixSpec, Pair};
-use lasermix::rng::Rng;
-use lasermix::sensor::Decided;
 use std::path::{Path, PathBuf};
 
 mod applies;
@@ -114,7 +114,7 @@ pub struct MixArgs {
     /// OUT, each writes its lines to OUT/mix.shard-I-of-N.jsonl, and `lasermix merge OUT` joins
     /// them into mix.jsonl (docs/mixing.md)
     #[arg(long, value_name = "I/N|auto", value_parser = shard)]
-    pub shard: Option<lasermix::shard::Shard>,
+    pub shard: Option<lasermix::output::shard::Shard>,
 }
 
 /// `--label-space`: the label ids written for nuScenes inputs.
@@ -213,7 +213,7 @@ fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
         .into_iter()
         .enumerate()
         .map(|(k, b)| {
-            let pick = Rng::derive(seed(a), lasermix::rng::Stream::MixPick, k as u64)
+            let pick = Rng::derive(seed(a), lasermix::core::rng::Stream::MixPick, k as u64)
                 .below(labeled.len() as u64) as usize;
             (labeled[pick].clone(), b, None, true)
         })
@@ -221,10 +221,10 @@ fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
 }
 
 /// `--pitch`, or the sensor's range image FOV, or the dataset's preset.
-fn pitch(a: &MixArgs, kind: lasermix::dataset::Kind, sensor: &Decided) -> (f64, f64) {
+fn pitch(a: &MixArgs, kind: lasermix::core::kind::Kind, sensor: &Decided) -> (f64, f64) {
     let preset = match sensor.sensor {
         Some(_) => (sensor.range.fov_down, sensor.range.fov_up),
-        None => lasermix::presets::pitch(kind),
+        None => lasermix::input::presets::pitch(kind),
     };
     a.pitch.map_or(preset, |p| (p.down, p.up))
 }
@@ -265,7 +265,7 @@ fn guard(a: &MixArgs) -> anyhow::Result<()> {
         .flatten()
         .map(PathBuf::as_path)
         .collect();
-    Ok(lasermix::outputs::check_disjoint(&a.out, &inputs)?)
+    Ok(lasermix::output::folder::check_disjoint(&a.out, &inputs)?)
 }
 
 fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
@@ -313,13 +313,13 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     // the sensor (`--sensor`, or `auto` on up to 4 scans per recording topic) gives the areas'
     // pitch range and the range view of the boxes and previews
     let sensor =
-        lasermix::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
+        lasermix::input::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
     if sensor.sensor.is_some() {
         p.line(format!("range view for {}", sensor.how));
     }
     let (down, up) = pitch(a, ds.kind, &sensor);
     let classes = if a.polarmix_classes.is_empty() {
-        lasermix::presets::polarmix_classes(ds.kind)
+        lasermix::input::presets::polarmix_classes(ds.kind)
     } else {
         a.polarmix_classes.clone()
     };
@@ -342,7 +342,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         sensor: sensor
             .sensor
             .clone()
-            .or_else(|| lasermix::sensor::dataset_record(ds.kind)),
+            .or_else(|| lasermix::input::sensor::dataset_record(ds.kind)),
     };
     let opts = mix::RunOptions {
         out: &a.out,
@@ -372,7 +372,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             });
             let s = a.shard.context("a shard record without --shard")?;
             let text = mix::index_text(&a.out, &records)?;
-            lasermix::atomic::write(&mix::shards::lines_path(&a.out, s), text.as_bytes())?;
+            lasermix::core::atomic::write(&mix::shards::lines_path(&a.out, s), text.as_bytes())?;
             sharded::finish_record(&a.out, r, records.len(), &failures)?;
         }
     }
@@ -389,8 +389,11 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
 
 /// `--label-space` resolved for the dataset: nuScenes inputs default to their own ids; the option
 /// is refused for other datasets, whose labels are written as they are stored.
-fn label_space(a: &MixArgs, ds: &lasermix::dataset::Dataset) -> anyhow::Result<mix::LabelSpace> {
-    use lasermix::dataset::Kind;
+fn label_space(
+    a: &MixArgs,
+    ds: &lasermix::input::dataset::Dataset,
+) -> anyhow::Result<mix::LabelSpace> {
+    use lasermix::core::kind::Kind;
     match (a.label_space, ds.kind) {
         (Some(LabelSpaceArg::Semantickitti), Kind::NuScenes) => Ok(mix::LabelSpace::SemanticKitti),
         (Some(LabelSpaceArg::Nuscenes) | None, Kind::NuScenes) | (None, _) => {
@@ -429,7 +432,7 @@ fn finish(
 }
 
 fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
-    use lasermix::cache::manifest as mf;
+    use lasermix::output::cache::manifest as mf;
     use mix::range::{self as rv, Rect};
     let p = Printer {
         json: a.json,
@@ -438,7 +441,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     if a.sensor.sensor.is_some() {
         bail!("--sensor does not apply to --cache: the cache's range images are already made");
     }
-    let cache_r = lasermix::cache::reader::Cache::open(cache)?;
+    let cache_r = lasermix::output::cache::reader::Cache::open(cache)?;
     if cache_r.params().range.is_none() {
         bail!(
             "{} holds no range images (converted with --no-range)",
@@ -469,7 +472,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             if *unl {
                 rb.label = None;
             }
-            let mut rng = Rng::derive(seed(a), lasermix::rng::Stream::MixPair, k as u64);
+            let mut rng = Rng::derive(seed(a), lasermix::core::rng::Stream::MixPair, k as u64);
             let (h, w) = (ra.height, ra.width);
             let draw_n = |rng: &mut Rng| {
                 let areas = areas(a);
@@ -564,7 +567,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         Some(s) => mix::shards::lines_path(&a.out, s),
         None => a.out.join("mix.jsonl"),
     };
-    lasermix::atomic::write(&lines, text.as_bytes())?;
+    lasermix::core::atomic::write(&lines, text.as_bytes())?;
     if let Some(r) = ready.record.as_mut() {
         sharded::finish_record(&a.out, r, records.len(), &failures)?;
     }
@@ -578,10 +581,10 @@ fn write_scan(
     index: usize,
     img: &mix::range::CachedRange,
     fp: &str,
-) -> anyhow::Result<lasermix::cache::manifest::ScanEntry> {
-    use lasermix::cache::writer::ScanWriter;
+) -> anyhow::Result<lasermix::output::cache::manifest::ScanEntry> {
+    use lasermix::output::cache::writer::ScanWriter;
     // a one-part id: its folder is `scans/<id>` (the nuScenes rule of `paths::scan_dir`)
-    let mut w = ScanWriter::begin(out, lasermix::dataset::Kind::NuScenes, id)?;
+    let mut w = ScanWriter::begin(out, lasermix::core::kind::Kind::NuScenes, id)?;
     let (h, wd) = (img.height, img.width);
     w.array("range.npy", &[5, h, wd], &img.range)?;
     // convert's layout: the point list is the filled pixels (docs/cache-format.md)
@@ -593,7 +596,7 @@ fn write_scan(
         w.array("point_label.npy", &[pts.len()], pl)?;
     }
     let filled = mix::range::filled_pixels(img);
-    let entry = lasermix::cache::manifest::ScanEntry {
+    let entry = lasermix::output::cache::manifest::ScanEntry {
         id: id.to_string(),
         sequence: "00".into(),
         frame: index,

@@ -8,6 +8,7 @@ mod args;
 mod convert;
 mod demo;
 mod eval;
+mod eval_args;
 mod eval_out;
 mod eval_settings;
 mod info;
@@ -60,7 +61,7 @@ pub enum Command {
     /// Generate a small dataset and run the pipeline on it
     Demo(demo::DemoArgs),
     /// Score an ONNX model or prediction files under a benchmark's rules
-    Eval(eval::EvalArgs),
+    Eval(eval_args::EvalArgs),
 }
 
 /// The outcome of a subcommand, mapped to the exit code.
@@ -68,6 +69,18 @@ pub enum Outcome {
     Ok,
     /// the command ran, but some items failed or a check did not pass
     Partial,
+}
+
+impl Outcome {
+    /// A merge exits as the unsharded run would have: 1 when the shards' runs failed some items
+    /// (they are listed), 0 when none failed.
+    pub fn of(none_failed: bool) -> Outcome {
+        if none_failed {
+            Outcome::Ok
+        } else {
+            Outcome::Partial
+        }
+    }
 }
 
 impl Command {
@@ -133,7 +146,7 @@ pub fn main() -> i32 {
         Ok(Outcome::Ok) if !SOME_FAILED.load(std::sync::atomic::Ordering::Relaxed) => 0,
         Ok(_) => 1,
         Err(e) => {
-            let msg = lasermix::paths::printable(&report(&e), false).into_owned();
+            let msg = lasermix::input::paths::printable(&report(&e), false).into_owned();
             eprintln!("error: {msg}");
             if json {
                 json_error(&msg, 2);
@@ -167,7 +180,7 @@ static FAILURES: std::sync::Mutex<Vec<serde_json::Value>> = std::sync::Mutex::ne
 
 /// Prints a warning on stderr and keeps it for the JSON document (see [`Printer::warn`]).
 pub fn warning(s: &str) {
-    let s = lasermix::paths::printable(s, false).into_owned();
+    let s = lasermix::input::paths::printable(s, false).into_owned();
     eprintln!("warning: {s}");
     WARNINGS.lock().unwrap_or_else(|e| e.into_inner()).push(s);
 }
@@ -176,8 +189,8 @@ pub fn warning(s: &str) {
 /// the JSON document's `failures`.
 pub fn failure(item: &str, error: &str) {
     let (item, error) = (
-        lasermix::paths::printable(item, false).into_owned(),
-        lasermix::paths::printable(error, false).into_owned(),
+        lasermix::input::paths::printable(item, false).into_owned(),
+        lasermix::input::paths::printable(error, false).into_owned(),
     );
     eprintln!("error: {item}: {error}");
     FAILURES
@@ -234,7 +247,7 @@ pub struct Printer {
 impl Printer {
     pub fn line(&self, s: impl AsRef<str>) {
         if !self.json && !self.quiet {
-            out_line(&lasermix::paths::printable(s.as_ref(), true));
+            out_line(&lasermix::input::paths::printable(s.as_ref(), true));
         }
     }
     /// The command's JSON document (with `--json`): an object gets the `warnings` and `failures`

@@ -4,7 +4,7 @@
 //! what else narrowed it).
 
 use super::Printer;
-use lasermix::dataset::Dataset;
+use lasermix::input::dataset::Dataset;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -38,11 +38,11 @@ impl SelectArgs {
         let Some(list) = &self.list else {
             return Ok(0);
         };
-        let names = lasermix::lists::read(list)?;
+        let names = lasermix::input::lists::read(list)?;
         if names.is_empty() {
             anyhow::bail!("--list {}: the list names no scan", list.display());
         }
-        let resolved = lasermix::lists::resolve(ds, &names);
+        let resolved = lasermix::input::lists::resolve(ds, &names);
         for m in &resolved.missing {
             p.warn(format!(
                 "{}: {m} is not in {}",
@@ -61,7 +61,7 @@ pub fn deal(
     p: &Printer,
     ds: &Dataset,
     indices: Vec<usize>,
-    s: lasermix::shard::Shard,
+    s: lasermix::output::shard::Shard,
 ) -> Vec<usize> {
     let ids: Vec<&str> = indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
     let all = indices.len();
@@ -85,7 +85,7 @@ pub fn found_sequences(ds: &Dataset) -> String {
         "none".into()
     } else {
         seen.iter()
-            .map(|s| lasermix::paths::printable(s, false))
+            .map(|s| lasermix::input::paths::printable(s, false))
             .collect::<Vec<_>>()
             .join(", ")
     }
@@ -109,7 +109,7 @@ fn check_sequences(given: &[String], ds: &Dataset) -> anyhow::Result<Vec<String>
     let missing: Vec<String> = wanted
         .iter()
         .filter(|w| !ds.scans.iter().any(|s| &s.sequence == *w))
-        .map(|w| lasermix::paths::printable(w, false).into_owned())
+        .map(|w| lasermix::input::paths::printable(w, false).into_owned())
         .collect();
     if !missing.is_empty() {
         anyhow::bail!(

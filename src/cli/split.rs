@@ -3,9 +3,9 @@
 use super::values::{count, FormatArg};
 use super::{DatasetArgs, Outcome, Printer};
 use anyhow::bail;
+use lasermix::input::subsets::Subset;
 use lasermix::split::files;
 use lasermix::split::{self, Ratio, Track};
-use lasermix::subsets::Subset;
 use std::path::PathBuf;
 
 #[derive(clap::Subcommand, Debug)]
@@ -142,7 +142,7 @@ impl SplitCommand {
 }
 
 /// The dataset indices of `subset` (all scans for `all`), in dataset order.
-fn subset_indices(ds: &lasermix::dataset::Dataset, subset: SubsetArg) -> Vec<usize> {
+fn subset_indices(ds: &lasermix::input::dataset::Dataset, subset: SubsetArg) -> Vec<usize> {
     (0..ds.scans.len())
         .filter(|&i| subset.resolve().is_none_or(|s| ds.scans[i].subset == s))
         .collect()
@@ -174,7 +174,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
             a.subset.name()
         );
     }
-    lasermix::outputs::check_disjoint(&a.out, &[&a.dataset.root])?;
+    lasermix::output::folder::check_disjoint(&a.out, &[&a.dataset.root])?;
     let splits = match track {
         Track::Uniform => split::uniform(&subset, &ratios, a.seed),
         Track::Sequential => split::sequential(&ds, &subset, &ratios, a.seed, blocks),
@@ -187,12 +187,12 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
         }
     }
     // one writer per folder, from before the first deletion to the last list
-    let _lock = lasermix::outputs::ready_locked(
+    let _lock = lasermix::output::folder::ready_locked(
         &a.out,
         a.overwrite,
-        &lasermix::outputs::SPLIT,
+        &lasermix::output::folder::SPLIT,
         None,
-        &lasermix::cache::lock::SPLIT,
+        &lasermix::output::lock::SPLIT,
     )?;
     let blocks = (track == Track::Sequential).then_some(blocks);
     let json = files::write(
@@ -281,7 +281,7 @@ fn import(a: ImportArgs) -> anyhow::Result<Outcome> {
         quiet: a.quiet,
     };
     let ds = a.dataset.open()?;
-    lasermix::outputs::check_disjoint(&a.out, &[&a.dataset.root])?;
+    lasermix::output::folder::check_disjoint(&a.out, &[&a.dataset.root])?;
     let subset = a.subset.unwrap_or(SubsetArg::Train);
     let universe = a.complement.then(|| subset_indices(&ds, subset));
     if universe.as_ref().is_some_and(Vec::is_empty) {

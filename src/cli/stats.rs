@@ -8,7 +8,7 @@ use super::select::SelectArgs;
 use super::values::{count, jobs, shard, Fov, Pitch, RangeSize};
 use super::{Outcome, Printer};
 use anyhow::bail;
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use lasermix::geometry::partition::{Partition, PartitionKind, MAX_AREAS};
 use lasermix::geometry::range_image::RangeSpec;
 use lasermix::stats::source::Source;
@@ -71,7 +71,7 @@ pub struct StatsArgs {
     /// stats.shard-I-of-N.json and heatmaps.shard-I-of-N.npy into OUT, which all N shards share;
     /// join them with `lasermix merge OUT`
     #[arg(long, value_name = "I/N|auto", value_parser = shard)]
-    pub shard: Option<lasermix::shard::Shard>,
+    pub shard: Option<lasermix::output::shard::Shard>,
     /// No progress bar and no text summary
     #[arg(long)]
     pub quiet: bool,
@@ -132,8 +132,8 @@ pub enum SubsetChoice {
 }
 
 impl SubsetChoice {
-    fn resolve(self) -> Option<lasermix::subsets::Subset> {
-        use lasermix::subsets::Subset;
+    fn resolve(self) -> Option<lasermix::input::subsets::Subset> {
+        use lasermix::input::subsets::Subset;
         match self {
             SubsetChoice::Train => Some(Subset::Train),
             SubsetChoice::Val => Some(Subset::Val),
@@ -154,9 +154,9 @@ fn positive(s: &str) -> Result<f64, String> {
 /// The presets of a dataset kind: its range image, pitch range and ring radius.
 fn presets(kind: Kind) -> (RangeSpec, (f64, f64), f64) {
     (
-        lasermix::presets::range(kind),
-        lasermix::presets::pitch(kind),
-        lasermix::presets::voxel(kind).max[0],
+        lasermix::input::presets::range(kind),
+        lasermix::input::presets::pitch(kind),
+        lasermix::input::presets::voxel(kind).max[0],
     )
 }
 
@@ -188,7 +188,7 @@ fn run_stats(a: StatsArgs) -> anyhow::Result<Outcome> {
     let (Some(root), Some(out)) = (a.root.clone(), a.out.clone()) else {
         bail!("give ROOT and --out DIR");
     };
-    lasermix::outputs::check_disjoint(&out, &[&root])?;
+    lasermix::output::folder::check_disjoint(&out, &[&root])?;
     let is_cache = root.join("manifest.json").is_file();
     if is_cache {
         run_cache(&a, &p, &root, &out)
@@ -203,7 +203,7 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
     // the sensor (`--sensor`, or `auto` on up to 4 scans per recording topic, as convert and mix
     // choose it) gives the range image, its ring order, and the inclination range
     let sensor =
-        lasermix::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
+        lasermix::input::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
     if sensor.sensor.is_some() {
         p.line(format!("range view for {}", sensor.how));
         pitch = (sensor.range.fov_down, sensor.range.fov_up);
@@ -256,7 +256,7 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
 }
 
 fn run_cache(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Result<Outcome> {
-    let cache = lasermix::cache::reader::Cache::open(root)?;
+    let cache = lasermix::output::cache::reader::Cache::open(root)?;
     let Some(r) = cache.params().range.clone() else {
         bail!(
             "{} holds no range images (converted with --no-range): stats reads a cache's point_pixel",
@@ -330,12 +330,12 @@ fn measure(
             indices.len()
         ));
     }
-    let _lock = lasermix::outputs::ready_locked(
+    let _lock = lasermix::output::folder::ready_locked(
         out,
         a.overwrite,
-        &lasermix::outputs::STATS,
+        &lasermix::output::folder::STATS,
         a.shard,
-        &lasermix::cache::lock::STATS,
+        &lasermix::output::lock::STATS,
     )?;
     let start = std::time::Instant::now();
     let pb = p.progress(indices.len(), "stats");

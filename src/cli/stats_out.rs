@@ -11,7 +11,7 @@ pub(super) fn finish_shard(
     p: &Printer,
     out: &Path,
     s: &Summary,
-    shard: lasermix::shard::Shard,
+    shard: lasermix::output::shard::Shard,
     start: std::time::Instant,
 ) -> anyhow::Result<()> {
     let files = lasermix::stats::write::write_shard(out, s, shard)?;

@@ -2,7 +2,7 @@
 
 use super::values::{count, jobs, LayoutArg, MAX_SIDE};
 use super::{Outcome, Printer};
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use lasermix::synth::{write::generate, SynthOptions};
 use std::path::PathBuf;
 
@@ -43,7 +43,7 @@ pub struct SynthArgs {
     /// as ouster-ros's organised cloud with no-return points at the origin, the others as
     /// velodyne_pointcloud's flat cloud) [default: os1-64]
     #[arg(long, value_name = "SENSOR", value_parser = super::values::sensor_choice())]
-    pub sensor: Option<lasermix::sensor::Choice>,
+    pub sensor: Option<lasermix::input::sensor::Choice>,
 }
 
 pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
@@ -61,14 +61,14 @@ pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
     };
     use lasermix::synth::lidar::Sensor;
     let sensor = match (kind, a.sensor) {
-        (Kind::Mcap, Some(lasermix::sensor::Choice::Preset(s))) => {
+        (Kind::Mcap, Some(lasermix::input::sensor::Choice::Preset(s))) => {
             Some((s.name.to_string(), Sensor::preset(s)))
         }
-        (Kind::Mcap, Some(lasermix::sensor::Choice::Defined(d))) => {
+        (Kind::Mcap, Some(lasermix::input::sensor::Choice::Defined(d))) => {
             Some((d.name.clone(), Sensor::defined(&d)))
         }
         (Kind::Mcap, None) => {
-            let s = lasermix::presets::sensor("os1-64").expect("a preset");
+            let s = lasermix::input::presets::sensor("os1-64").expect("a preset");
             Some((s.name.to_string(), Sensor::preset(s)))
         }
         (Kind::Mcap, Some(_)) => {
@@ -78,12 +78,12 @@ pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
         (_, None) => None,
     };
     // one writer per folder, from before the first deletion to the last file
-    let _lock = lasermix::outputs::ready_locked(
+    let _lock = lasermix::output::folder::ready_locked(
         &a.out,
         a.overwrite,
-        &lasermix::outputs::SYNTH,
+        &lasermix::output::folder::SYNTH,
         None,
-        &lasermix::cache::lock::SYNTH,
+        &lasermix::output::lock::SYNTH,
     )?;
     let pb = p.progress(a.sequences * a.scans_per_sequence, "synth");
     let start = std::time::Instant::now();

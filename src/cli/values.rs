@@ -2,14 +2,14 @@
 //! opened: `FromStr` types for sizes, angles, grids and shards, and the CLI's mirrors of the
 //! library's enums (the library does not depend on clap).
 
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use lasermix::geometry::range_image::Rows;
 use lasermix::mix::Strategy;
 use lasermix::split::files::Format;
 use std::str::FromStr;
 
 /// The largest range image side and voxel grid axis accepted (the library's limit).
-pub use lasermix::limits::MAX_SIDE;
+pub use lasermix::core::limits::MAX_SIDE;
 
 /// The most worker threads `--jobs` accepts (0 = one per core).
 pub const MAX_JOBS: u64 = 1024;
@@ -98,13 +98,13 @@ pub fn byte_size(s: &str) -> Result<u64, String> {
         .ok_or_else(|| format!("{s:?}: expected a positive byte count such as 1073741824 or 1G"))
 }
 
-pub use lasermix::limits::RANGE_BYTES_PER_PIXEL;
+pub use lasermix::core::limits::RANGE_BYTES_PER_PIXEL;
 
 /// Refuses a range image of `height`×`width` whose per-scan bytes exceed `budget`
-/// ([`lasermix::limits::check_range`]), naming the option and the limit.
+/// ([`lasermix::core::limits::check_range`]), naming the option and the limit.
 pub fn check_range_budget(height: usize, width: usize, budget: u64) -> Result<(), String> {
-    lasermix::limits::check_range(height, width, budget).map_err(|e| match e {
-        lasermix::limits::RangeLimit::Bytes { bytes, .. } => format!(
+    lasermix::core::limits::check_range(height, width, budget).map_err(|e| match e {
+        lasermix::core::limits::RangeLimit::Bytes { bytes, .. } => format!(
             "--range {height}x{width} needs {bytes} bytes per scan ({RANGE_BYTES_PER_PIXEL} bytes \
              per pixel), over the budget of {budget} bytes; give a smaller --range or raise \
              --max-scan-bytes"
@@ -177,8 +177,8 @@ impl FromStr for VoxelBounds {
 
 /// `--shard I/N` or `--shard auto` (I and N from a Slurm job array's or a Kubernetes Indexed Job's
 /// environment, read when the argument is parsed).
-pub fn shard(s: &str) -> Result<lasermix::shard::Shard, String> {
-    lasermix::shard::Shard::parse(s, |k| std::env::var(k).ok()).map_err(|e| e.to_string())
+pub fn shard(s: &str) -> Result<lasermix::output::shard::Shard, String> {
+    lasermix::output::shard::Shard::parse(s, |k| std::env::var(k).ok()).map_err(|e| e.to_string())
 }
 
 /// `--pitch UP,DOWN`: an inclination range in degrees, −90 < DOWN < UP < 90, in the order of
@@ -427,23 +427,27 @@ impl From<StrategyArg> for Strategy {
     }
 }
 
-/// `--sensor`: a preset of [`lasermix::presets::SENSORS`] by name, or `auto`.
-pub fn sensor_choice() -> impl clap::builder::TypedValueParser<Value = lasermix::sensor::Choice> {
-    |s: &str| -> Result<lasermix::sensor::Choice, String> {
-        use lasermix::sensor::Choice;
+/// `--sensor`: a preset of [`lasermix::input::presets::SENSORS`] by name, or `auto`.
+pub fn sensor_choice(
+) -> impl clap::builder::TypedValueParser<Value = lasermix::input::sensor::Choice> {
+    |s: &str| -> Result<lasermix::input::sensor::Choice, String> {
+        use lasermix::input::sensor::Choice;
         if s == "auto" {
             return Ok(Choice::Auto);
         }
-        if let Some(p) = lasermix::presets::sensor(s) {
+        if let Some(p) = lasermix::input::presets::sensor(s) {
             return Ok(Choice::Preset(p));
         }
         let path = std::path::Path::new(s);
         if path.exists() {
-            return lasermix::sensor::read_sensor_file(path)
+            return lasermix::input::sensor::read_sensor_file(path)
                 .map(|d| Choice::Defined(std::sync::Arc::new(d)))
                 .map_err(|e| e.to_string());
         }
-        let names: Vec<&str> = lasermix::presets::SENSORS.iter().map(|p| p.name).collect();
+        let names: Vec<&str> = lasermix::input::presets::SENSORS
+            .iter()
+            .map(|p| p.name)
+            .collect();
         Err(format!(
             "{s:?} is neither a sensor preset ({}), auto, nor a sensor file (YAML or JSON, or \
              Ouster's metadata JSON; docs/formats.md \"Sensors\")",

@@ -12,9 +12,10 @@
 
 use super::fastcount::{count, Simd, LANES};
 use super::score::Confusion;
-use crate::dataset::{Dataset, Kind, Points, ScanRef};
-use crate::formats::{map_streamed, map_whole_file, open_regular, MAX_POINT_FILE_BYTES};
+use crate::core::kind::Kind;
 use crate::geometry::fastmath::vectorised;
+use crate::input::dataset::{Dataset, Points, ScanRef};
+use crate::input::formats::{map_streamed, map_whole_file, open_regular, MAX_POINT_FILE_BYTES};
 use std::path::Path;
 
 /// Where a pair of raw semantic ids (low 16 bits of a stored label) is counted in the matrix

@@ -3,8 +3,8 @@
 //! RangeNet++ and SalsaNext do: (v − mean) / std per channel in f32, then (range view) multiplied
 //! by the filled-pixel mask so that empty pixels are 0.
 
+use crate::core::scan::Scan;
 use crate::geometry::range_image::RangeImage;
-use crate::scan::Scan;
 
 /// One input channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -159,7 +159,7 @@ mod tests {
         let spec = RangeSpec {
             height: 16,
             width: 128,
-            ..crate::presets::range(crate::dataset::Kind::SemanticKitti)
+            ..crate::input::presets::range(crate::core::kind::Kind::SemanticKitti)
         };
         let img = project(&scan, &spec);
         let hw = 16 * 128;

@@ -9,7 +9,7 @@
 //! the argmax unless asked); K = C: logit k is class k + 1. Argmax ties go to the lowest index and
 //! a NaN logit wins, as numpy's argmax does.
 
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
 use ort::session::{RunOptions, Session};
 use ort::value::{TensorElementType, TensorRef, TensorValueType, ValueType};
 use std::path::{Path, PathBuf};

@@ -9,10 +9,10 @@ use super::input::Normalise;
 use super::model::{classes_of, nonfinite_positions, Layout, Logits, Model};
 use super::predictions::PredictionWriter;
 use super::run::{collect, load_gt, Evaluation, Failure, Tally};
-use crate::dataset::{Dataset, LoadOptions};
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
+use crate::core::scan::Scan;
 use crate::geometry::range_image::{project, RangeImage, RangeSpec};
-use crate::scan::Scan;
+use crate::input::dataset::{Dataset, LoadOptions};
 use rayon::prelude::*;
 
 /// How a model's inputs are made and its outputs read.

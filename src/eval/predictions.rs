@@ -5,9 +5,10 @@
 //! 1…16, as the devkit's `LidarSegEval` reads them; any `<split>` folder is accepted when
 //! reading), plus `DIR/<split>/submission.json` with the devkit's `meta` block when writing.
 
-use crate::dataset::{Dataset, Kind, ScanRef};
-use crate::error::{Error, Result};
-use crate::labels::ClassIndexing;
+use crate::core::error::{Error, Result};
+use crate::core::kind::Kind;
+use crate::input::dataset::{Dataset, ScanRef};
+use crate::input::labels::ClassIndexing;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -143,7 +144,7 @@ impl PredictionDir {
         }
         match self.kind {
             Kind::NuScenes => {
-                let raw = crate::formats::nuscenes::read_lidarseg(&path, points)?;
+                let raw = crate::input::formats::nuscenes::read_lidarseg(&path, points)?;
                 let classes = ds.label_map.num_classes() as u32;
                 if let Some((i, &v)) = raw.iter().enumerate().find(|(_, &v)| v == 0 || v > classes)
                 {
@@ -155,7 +156,7 @@ impl PredictionDir {
                 Ok(raw.into_iter().map(|v| v as u8).collect())
             }
             _ => {
-                let raw = crate::formats::kitti::read_label(&path, points)?;
+                let raw = crate::input::formats::kitti::read_label(&path, points)?;
                 ds.label_map.map_labels(&raw, &path, ClassIndexing::Ignore0)
             }
         }
@@ -210,12 +211,12 @@ impl PredictionWriter {
                         "a nuScenes prediction of the ignore class (0) cannot be written",
                     ));
                 }
-                crate::atomic::write(&path, classes)?;
+                crate::core::atomic::write(&path, classes)?;
                 let sub = self.root.join(scan.subset.name()).join("submission.json");
                 if !sub.exists() {
                     let text = serde_json::to_string_pretty(&submission_json())
                         .expect("a JSON value serializes");
-                    crate::atomic::write(&sub, text.as_bytes())?;
+                    crate::core::atomic::write(&sub, text.as_bytes())?;
                 }
                 Ok(path)
             }
@@ -232,7 +233,7 @@ impl PredictionWriter {
                     .iter()
                     .map(|&c| inv.get(c as usize).copied().unwrap_or(0))
                     .collect();
-                crate::formats::kitti::write_label(&path, &raw)?;
+                crate::input::formats::kitti::write_label(&path, &raw)?;
                 Ok(path)
             }
         }

@@ -7,8 +7,8 @@
 
 use super::run::{Failure, Tally};
 use super::score::{Confusion, Protocol, DISTANCE_BINS};
-use crate::error::{Error, Result};
-use crate::shard::Shard;
+use crate::core::error::{Error, Result};
+use crate::output::shard::Shard;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -111,11 +111,11 @@ impl Record {
     /// Writes `out/eval.json`, or the shard's `out/eval.shard-I-of-N.json`, atomically; the path.
     pub fn write(&self, out: &Path) -> Result<PathBuf> {
         let name = match self.shard {
-            Some(s) => crate::shard::file_name("eval", s, "json"),
+            Some(s) => crate::output::shard::file_name("eval", s, "json"),
             None => "eval.json".into(),
         };
         let path = out.join(name);
-        crate::atomic::write(&path, self.to_json().as_bytes())?;
+        crate::core::atomic::write(&path, self.to_json().as_bytes())?;
         Ok(path)
     }
 }
@@ -172,7 +172,7 @@ fn confusion(path: &Path, size: usize, m: Vec<Vec<u64>>, what: &str) -> Result<C
 /// Reads a record back (`eval.json` or a shard's), checking the matrices' shapes against the
 /// class list and their sums against the point count.
 pub fn read(path: &Path) -> Result<Record> {
-    let bytes = crate::formats::read_regular(path, 1 << 30, "an eval record")?;
+    let bytes = crate::input::formats::read_regular(path, 1 << 30, "an eval record")?;
     let r: RecordIn = serde_json::from_slice(&bytes)
         .map_err(|e| Error::invalid(path, format!("not an eval record: {e}")))?;
     let Some(protocol) = [
@@ -255,13 +255,13 @@ pub fn read(path: &Path) -> Result<Record> {
 }
 
 /// Joins the shard records `eval.shard-I-of-N.json` in `dir`: all N must be there
-/// ([`crate::shard::complete_set`] names the missing), each recording the shard its name says,
+/// ([`crate::output::shard::complete_set`] names the missing), each recording the shard its name says,
 /// all of one protocol, class list, parameters and distance binning. The matrices and counts are
 /// added; the failures joined and sorted by id. The result records no shard: its
 /// [`Record::to_json`] is byte for byte that of one unsharded run.
 pub fn merge_dir(dir: &Path) -> Result<Record> {
     let mut acc: Option<(PathBuf, Record)> = None;
-    for (shard, path) in crate::shard::complete_set(dir, "eval", "json")? {
+    for (shard, path) in crate::output::shard::complete_set(dir, "eval", "json")? {
         let r = read(&path)?;
         if r.shard != Some(shard) {
             return Err(Error::invalid(

@@ -1,18 +1,16 @@
 //! The evaluation driver: what an evaluation counts (one confusion matrix, one per range bin, the
 //! scans and points) and returns (with the scans that failed), and its two ways of predicting —
 //! prediction files, scored here (SemanticKITTI layouts through [`super::fastscore`] where it
-//! applies, the general path otherwise), and a model run ([`super::pipeline`], re-exported here).
+//! applies, the general path otherwise), and a model run ([`super::pipeline`]).
 
 use super::fastscore;
 use super::predictions::PredictionDir;
 use super::score::{distance_bin, Confusion, DISTANCE_BINS};
-use crate::dataset::{Dataset, LoadOptions, ScanRef};
-use crate::error::{Error, Result};
-use crate::labels::ClassIndexing;
-use crate::scan::Scan;
+use crate::core::error::{Error, Result};
+use crate::core::scan::Scan;
+use crate::input::dataset::{Dataset, LoadOptions, ScanRef};
+use crate::input::labels::ClassIndexing;
 use rayon::prelude::*;
-
-pub use super::pipeline::{run_model, RunConfig};
 
 /// The counts of an evaluation.
 #[derive(Clone, Debug)]

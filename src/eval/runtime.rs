@@ -7,7 +7,7 @@
 //! sooner), else `libonnxruntime.so` on the system library path. Absent, the error says how to
 //! install it.
 
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 

@@ -37,9 +37,9 @@ impl Protocol {
         }
     }
     /// The protocol of a dataset kind: nuScenes for nuScenes, semantic-kitti-api for the rest.
-    pub fn of(kind: crate::dataset::Kind) -> Self {
+    pub fn of(kind: crate::core::kind::Kind) -> Self {
         match kind {
-            crate::dataset::Kind::NuScenes => Protocol::NuScenes,
+            crate::core::kind::Kind::NuScenes => Protocol::NuScenes,
             _ => Protocol::SemanticKitti,
         }
     }

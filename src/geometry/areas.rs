@@ -8,7 +8,7 @@
 
 use super::angles::{azimuth, inclination, rho};
 use super::fastmath::{any_flagged, fast_atan2, floor_near, ATAN2_MAX_ERR};
-use crate::scan::Scan;
+use crate::core::scan::Scan;
 
 /// numpy's `linspace(up, down, n + 1)`, in degrees.
 pub fn bounds_deg(n: usize, down: f64, up: f64) -> Vec<f64> {
@@ -221,7 +221,7 @@ mod tests {
     #[test]
     fn fast_areas_equal_the_exact_rule_on_random_points() {
         // both presets (nuScenes' n = 4 has a bound at exactly 0°), every n the CLI offers by default
-        let mut rng = crate::rng::Rng::new(7);
+        let mut rng = crate::core::rng::Rng::new(7);
         let mut scan = Scan::default();
         for k in 0..200_000 {
             let rho = rng.range(0.0, 80.0) as f32;
@@ -256,7 +256,7 @@ mod tests {
     fn fast_sectors_equal_the_exact_rule_near_every_boundary() {
         // random points, and points on and a few ulps beside every boundary of 1…12 and 360 sectors
         let counts: Vec<usize> = (1..=12).chain([360]).collect();
-        let mut rng = crate::rng::Rng::new(11);
+        let mut rng = crate::core::rng::Rng::new(11);
         let mut scan = Scan::default();
         let mut push = |x: f32, y: f32| {
             scan.x.push(x);

@@ -140,7 +140,7 @@ mod tests {
     #[test]
     fn fast_atan2_error_is_bounded() {
         let mut max = 0f64;
-        let mut rng = crate::rng::Rng::new(1);
+        let mut rng = crate::core::rng::Rng::new(1);
         for k in 0..400_000 {
             let (y, x) = if k < 1000 {
                 let a = k as f64 / 1000.0 * std::f64::consts::TAU;
@@ -162,7 +162,7 @@ mod tests {
     }
     #[test]
     fn floors_match_std() {
-        let mut rng = crate::rng::Rng::new(2);
+        let mut rng = crate::core::rng::Rng::new(2);
         for k in 0..100_000 {
             let v = match k % 4 {
                 0 => rng.range(-5.0, 5.0),

@@ -6,8 +6,8 @@
 
 use super::angles::rho;
 use super::fastmath::floor_nonneg_f64;
-use crate::rng::{Rng, Stream};
-use crate::scan::Scan;
+use crate::core::rng::{Rng, Stream};
+use crate::core::scan::Scan;
 use std::cell::{OnceCell, RefCell};
 use std::collections::HashMap;
 use std::rc::Rc;

@@ -12,7 +12,7 @@
 
 use super::angles::{asin_f32, atan2_f32};
 use super::fastmath::{any_flagged, fast_atan2, floor_f32, floor_near, ATAN2_MAX_ERR};
-use crate::scan::Scan;
+use crate::core::scan::Scan;
 
 /// How rows are chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -336,7 +336,7 @@ impl RangeImage {
 mod tests {
     use super::*;
     fn kitti() -> RangeSpec {
-        crate::presets::range(crate::dataset::Kind::SemanticKitti)
+        crate::input::presets::range(crate::core::kind::Kind::SemanticKitti)
     }
     fn px(x: f32, y: f32, z: f32) -> [i32; 2] {
         let scan = Scan {
@@ -359,7 +359,7 @@ mod tests {
         assert_eq!(px(1.0, 0.0, 10.0)[0], 0);
         assert_eq!(px(1.0, 0.0, -10.0)[0], 63);
     }
-    fn synth(kind: crate::dataset::Kind) -> Scan {
+    fn synth(kind: crate::core::kind::Kind) -> Scan {
         let opts = crate::synth::SynthOptions {
             kind,
             sequences: 1,
@@ -414,10 +414,10 @@ mod tests {
     }
     #[test]
     fn projection_equals_the_reference_formulas_in_wide_and_baseline_builds() {
-        use crate::dataset::Kind;
+        use crate::core::kind::Kind;
         for kind in [Kind::SemanticKitti, Kind::NuScenes] {
             let scan = synth(kind);
-            let spec = crate::presets::range(kind);
+            let spec = crate::input::presets::range(kind);
             let want = naive(&scan, &spec);
             let wide = project(&scan, &spec);
             let base = crate::geometry::fastmath::with_baseline(|| project(&scan, &spec));
@@ -446,7 +446,7 @@ mod tests {
             areas(&scan),
             crate::geometry::fastmath::with_baseline(|| areas(&scan))
         );
-        let vs = crate::presets::voxel(Kind::SemanticKitti);
+        let vs = crate::input::presets::voxel(Kind::SemanticKitti);
         let cells = |s: &Scan| crate::geometry::voxel::cells(&s.x, &s.y, &s.z, &vs);
         assert_eq!(
             cells(&scan),

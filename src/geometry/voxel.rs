@@ -345,7 +345,7 @@ mod tests {
             grid: [1024, 1024, 32],
             ..spec(false)
         };
-        let mut rng = crate::rng::Rng::new(11);
+        let mut rng = crate::core::rng::Rng::new(11);
         for (grid, size) in [(spec(false), 2.0), (fine, 0.2)] {
             let n = 50_000;
             let mut pts = [vec![], vec![], vec![]];

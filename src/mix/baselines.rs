@@ -3,9 +3,9 @@
 //! [`super::polarmix`].
 
 use super::Picks;
+use crate::core::rng::Rng;
+use crate::core::scan::Scan;
 use crate::geometry::range_image::{project, RangeSpec};
-use crate::rng::Rng;
-use crate::scan::Scan;
 
 /// A range-view box: rows [r0, r1), columns [c0, c1).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]

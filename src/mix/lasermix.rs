@@ -4,8 +4,8 @@
 //! azimuth × inclination cells like a checkerboard.
 
 use super::Picks;
+use crate::core::scan::Scan;
 use crate::geometry::areas::{areas, sectors};
-use crate::scan::Scan;
 
 /// The end of the run of equal groups that starts at `start`: whole 16-group chunks are compared
 /// branch-free (the compiler vectorises it), the last one group by group.

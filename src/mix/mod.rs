@@ -12,13 +12,14 @@ pub mod shards;
 
 pub use picks::Picks;
 
-use crate::dataset::{Dataset, Kind, LoadOptions};
-use crate::error::{Error, Result};
-use crate::formats::kitti;
+use crate::core::error::{Error, Result};
+use crate::core::kind::Kind;
+use crate::core::rng::{Rng, Stream};
+use crate::core::scan::Scan;
 use crate::geometry::range_image::{project, RangeSpec, Rows};
-use crate::labels::LabelMap;
-use crate::rng::{Rng, Stream};
-use crate::scan::Scan;
+use crate::input::dataset::{Dataset, LoadOptions};
+use crate::input::formats::kitti;
+use crate::input::labels::LabelMap;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -77,7 +78,7 @@ pub struct MixSpec {
     pub polarmix: polarmix::PolarMixParams,
     pub seed: u64,
     /// the sensor `range` and the pitch range were taken from (None: the dataset's preset)
-    pub sensor: Option<crate::sensor::SensorRecord>,
+    pub sensor: Option<crate::input::sensor::SensorRecord>,
 }
 
 /// One pair of scans (dataset indices) and an optional fixed number of areas.
@@ -120,7 +121,7 @@ pub struct MixRecord {
     pub origin_points: usize,
     /// the sensor whose FOV gave the areas (absent: the dataset's preset)
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub sensor: Option<crate::sensor::SensorRecord>,
+    pub sensor: Option<crate::input::sensor::SensorRecord>,
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -199,10 +200,10 @@ pub fn mix_scans(
 
 /// Where a scan's pseudo-labels are: `DIR/sequences/SS/predictions/FFFFFF.label` (semantic-kitti-api's
 /// layout), `DIR/<folder>.label`, or `DIR/<folder>_lidarseg.bin`, where `<folder>` is the scan's
-/// cache folder ([`crate::paths::scan_dir`]: the id with each part made a safe path component).
+/// cache folder ([`crate::input::paths::scan_dir`]: the id with each part made a safe path component).
 /// The file found must lie inside DIR once symlinks are resolved.
 pub fn pseudo_label_path(dir: &Path, kind: Kind, id: &str) -> Result<Option<PathBuf>> {
-    let rel = crate::paths::scan_dir(kind, id);
+    let rel = crate::input::paths::scan_dir(kind, id);
     let mut candidates = vec![
         dir.join(format!("{rel}.label")),
         dir.join(format!("{rel}_lidarseg.bin")),
@@ -217,7 +218,7 @@ pub fn pseudo_label_path(dir: &Path, kind: Kind, id: &str) -> Result<Option<Path
         );
     }
     match candidates.into_iter().find(|p| p.is_file()) {
-        Some(p) => Ok(Some(crate::paths::inside(
+        Some(p) => Ok(Some(crate::input::paths::inside(
             dir,
             &p,
             "the pseudo-label folder",
@@ -234,7 +235,7 @@ pub enum LabelSpace {
     #[default]
     Source,
     /// nuScenes fine ids written as SemanticKITTI raw ids
-    /// ([`crate::labels::NUSCENES_TO_SEMANTICKITTI`]), `OUT/lasermix-labels.yaml` SemanticKITTI's map
+    /// ([`crate::input::labels::NUSCENES_TO_SEMANTICKITTI`]), `OUT/lasermix-labels.yaml` SemanticKITTI's map
     SemanticKitti,
 }
 
@@ -254,8 +255,8 @@ impl LabelSpace {
             LabelSpace::SemanticKitti => raw
                 .iter()
                 .map(|&r| {
-                    let id = crate::scan::semantic(r);
-                    crate::labels::nuscenes_to_semantickitti(id)
+                    let id = crate::core::scan::semantic(r);
+                    crate::input::labels::nuscenes_to_semantickitti(id)
                         .map(|k| k | (r & 0xFFFF_0000))
                         .ok_or_else(|| {
                             Error::invalid(
@@ -297,7 +298,7 @@ fn load_pair_scan(
                     Error::invalid(dir, format!("no pseudo-labels for scan {}", r.id))
                 })?;
                 let labels = if path.to_string_lossy().ends_with("_lidarseg.bin") {
-                    crate::formats::nuscenes::read_lidarseg(&path, scan.len())?
+                    crate::input::formats::nuscenes::read_lidarseg(&path, scan.len())?
                 } else {
                     kitti::read_label(&path, scan.len())?
                 };
@@ -335,7 +336,7 @@ pub fn run_numbered(
     let seq = opts.out.join("sequences").join("00");
     let out_map = opts.label_space.map(ds);
     let map = ds.label_map.clone();
-    let class_of = move |raw: u32| map.class_of(crate::scan::semantic(raw));
+    let class_of = move |raw: u32| map.class_of(crate::core::scan::semantic(raw));
     let results: Vec<Result<Vec<MixRecord>>> = pairs
         .par_iter()
         .map(|&(k, ref p)| {
@@ -361,11 +362,16 @@ pub fn run_numbered(
                     kitti::write_label(&label_path, &labels)?;
                     let mut label_counts = BTreeMap::new();
                     for &l in &labels {
-                        *label_counts.entry(crate::scan::semantic(l)).or_insert(0) += 1;
+                        *label_counts
+                            .entry(crate::core::scan::semantic(l))
+                            .or_insert(0) += 1;
                     }
                     if let Some(ring) = &scan.ring {
                         let bytes: Vec<u8> = ring.iter().flat_map(|r| r.to_le_bytes()).collect();
-                        crate::atomic::write(&seq.join("ring").join(format!("{id}.ring")), &bytes)?;
+                        crate::core::atomic::write(
+                            &seq.join("ring").join(format!("{id}.ring")),
+                            &bytes,
+                        )?;
                     }
                     if k < opts.preview {
                         let labeled = scan.labels.is_some().then_some(&labels[..]);
@@ -436,12 +442,12 @@ pub fn write_index_as(
     records: &[MixRecord],
     space: LabelSpace,
 ) -> Result<()> {
-    crate::atomic::write(&out.join("mix.jsonl"), index_text(out, records)?.as_bytes())?;
+    crate::core::atomic::write(&out.join("mix.jsonl"), index_text(out, records)?.as_bytes())?;
     let map = space.map(ds);
-    crate::atomic::write(
-        &out.join(crate::labels::OWN_CONFIG),
+    crate::core::atomic::write(
+        &out.join(crate::input::labels::OWN_CONFIG),
         (labels_yaml(&map)
-            + &crate::labels::content_yaml(
+            + &crate::input::labels::content_yaml(
                 map.learning_map.keys().copied(),
                 &label_counts(records),
             ))
@@ -494,7 +500,7 @@ fn write_preview(
     if let Some(l) = labels {
         let classes: Vec<u8> = l
             .iter()
-            .map(|&r| map.class_of(crate::scan::semantic(r)).unwrap_or(0))
+            .map(|&r| map.class_of(crate::core::scan::semantic(r)).unwrap_or(0))
             .collect();
         write_classes(&dir.join(format!("{id}_label.png")), &img, &classes, map)?;
     }

@@ -2,7 +2,7 @@
 //! Sensor-ordered scans keep each beam contiguous, so a LaserMix output is a few thousand segments
 //! copied with `memcpy`, not a per-point gather.
 
-use crate::scan::Scan;
+use crate::core::scan::Scan;
 
 /// The provenance of an output scan: (from B, first input index, length) segments, in output order.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -6,9 +6,9 @@
 //! comparisons, the f32 rounding of the angles and the point order are the reference's.
 
 use super::Picks;
+use crate::core::rng::Rng;
+use crate::core::scan::Scan;
 use crate::geometry::angles::azimuth;
-use crate::rng::Rng;
-use crate::scan::Scan;
 use serde::Serialize;
 use std::f64::consts::PI;
 

@@ -1,8 +1,8 @@
 //! The range-view variant: LaserMix on cached range images (convert's cache), by row bands with
 //! edges linspace(0, H, n + 1) truncated, as range-view LaserMix code does it.
 
-use crate::cache::reader::CachedScan;
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
+use crate::output::cache::reader::CachedScan;
 
 /// numpy's `linspace(0, H, n + 1).astype(int)`.
 pub fn band_edges(h: usize, n: usize) -> Vec<usize> {
@@ -103,7 +103,7 @@ impl Rect {
     /// The box of range-view CutMix/Cutout on an `h`×`w` image: half the height and half the
     /// width (at least one pixel each), its top-left corner uniform over the positions that keep
     /// it inside the image (row first, then column, from `rng`).
-    pub fn draw(h: usize, w: usize, rng: &mut crate::rng::Rng) -> Rect {
+    pub fn draw(h: usize, w: usize, rng: &mut crate::core::rng::Rng) -> Rect {
         let rows = (h / 2).max(1).min(h);
         let cols = (w / 2).max(1).min(w);
         let row0 = rng.below((h - rows + 1) as u64) as usize;

@@ -7,9 +7,9 @@
 //! `lasermix-labels.yaml` and, with `--cache`, `manifest.json` — are written by [`merge`] from the
 //! shards' files, byte for byte those of one unsharded run.
 
-use crate::cache::manifest::ShardRecord;
-use crate::error::{Error, Result};
-use crate::shard::{self, Shard};
+use crate::core::error::{Error, Result};
+use crate::output::cache::manifest::ShardRecord;
+use crate::output::shard::{self, Shard};
 use serde::{Deserialize, Serialize};
 use sha2::Digest;
 use std::collections::BTreeMap;
@@ -116,11 +116,11 @@ pub fn write_record(out: &Path, r: &ShardRun) -> Result<()> {
     let mut bytes =
         serde_json::to_vec_pretty(r).map_err(|e| Error::invalid(&path, e.to_string()))?;
     bytes.push(b'\n');
-    crate::atomic::write(&path, &bytes)
+    crate::core::atomic::write(&path, &bytes)
 }
 
 pub fn read_record(path: &Path) -> Result<ShardRun> {
-    let bytes = crate::formats::read_regular(path, MAX_RECORD_BYTES, "a mix shard record")?;
+    let bytes = crate::input::formats::read_regular(path, MAX_RECORD_BYTES, "a mix shard record")?;
     serde_json::from_slice(&bytes).map_err(|e| Error::Json {
         path: path.into(),
         message: e.to_string(),
@@ -152,7 +152,7 @@ pub fn owns(s: Shard, parts: &[&str]) -> bool {
     match parts {
         [n] if matches!(
             *n,
-            "mix.jsonl" | "manifest.json" | crate::labels::OWN_CONFIG
+            "mix.jsonl" | "manifest.json" | crate::input::labels::OWN_CONFIG
         ) =>
         {
             true
@@ -298,7 +298,7 @@ pub fn merge(out: &Path) -> Result<Merged> {
     let mut all: Vec<(usize, String)> = Vec::new();
     let mut seen = std::collections::HashSet::new();
     for (s, p) in &lines {
-        let bytes = crate::formats::read_regular(p, MAX_LINES_BYTES, "a mix shard's lines")?;
+        let bytes = crate::input::formats::read_regular(p, MAX_LINES_BYTES, "a mix shard's lines")?;
         let text = String::from_utf8(bytes)
             .map_err(|_| Error::invalid(p, "is not UTF-8 text (a mix.jsonl part)"))?;
         for (i, line) in text.lines().enumerate() {
@@ -360,23 +360,23 @@ pub fn merge(out: &Path) -> Result<Merged> {
                     })?;
                 }
             }
-            Some(first.yaml + &crate::labels::content_yaml(first.ids, &counts))
+            Some(first.yaml + &crate::input::labels::content_yaml(first.ids, &counts))
         }
     };
     let cache = runs[0].cache;
     let manifest = match cache {
-        true => Some(crate::cache::manifest::merged(out)?),
+        true => Some(crate::output::cache::manifest::merged(out)?),
         false => None,
     };
     // a file no mix writes (notes, another command's outputs) is named, and nothing is written
-    crate::outputs::check_merge(out, &crate::outputs::MIX)?;
-    crate::atomic::write(&out.join("mix.jsonl"), text.as_bytes())?;
+    crate::output::folder::check_merge(out, &crate::output::folder::MIX)?;
+    crate::core::atomic::write(&out.join("mix.jsonl"), text.as_bytes())?;
     if let Some(yaml) = labels_yaml {
-        crate::atomic::write(&out.join(crate::labels::OWN_CONFIG), yaml.as_bytes())?;
+        crate::core::atomic::write(&out.join(crate::input::labels::OWN_CONFIG), yaml.as_bytes())?;
     }
     if let Some(m) = manifest {
-        let path = crate::cache::manifest::manifest_path(out, None);
-        crate::cache::manifest::write_manifest(&path, &m)?;
+        let path = crate::output::cache::manifest::manifest_path(out, None);
+        crate::output::cache::manifest::write_manifest(&path, &m)?;
     }
     let mut failed: Vec<PairFailure> = runs.iter().flat_map(|r| r.failed.clone()).collect();
     failed.sort_by_key(|f| f.pair);

@@ -3,7 +3,7 @@
 //! PNG that also carries its words as `tEXt` chunks, so that a reader (or a test) finds the
 //! labels without recognising glyphs.
 
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use std::path::Path;
 
@@ -187,6 +187,6 @@ impl Canvas {
 
     /// Writes the PNG atomically.
     pub fn save(&self, path: &Path) -> Result<()> {
-        crate::atomic::write(path, &self.png(path)?)
+        crate::core::atomic::write(path, &self.png(path)?)
     }
 }

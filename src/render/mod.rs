@@ -5,12 +5,11 @@
 //! ([`charts`]). Both draw on one canvas with anti-aliased text ([`canvas`]).
 
 pub mod canvas;
-pub mod charts;
 
 pub mod legend;
 pub mod range_view;
 
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
 use std::path::Path;
 
 pub use canvas::Canvas;
@@ -37,7 +36,7 @@ pub fn write_rgb(path: &Path, width: usize, height: usize, rgb: &[u8]) -> Result
         w.write_image_data(rgb)
             .map_err(|e| Error::invalid(path, e.to_string()))?;
     }
-    crate::atomic::write(path, &bytes)
+    crate::core::atomic::write(path, &bytes)
 }
 
 /// Writes an 8-bit greyscale image atomically, filled one row at a time (`row(y, pixels)`), so
@@ -73,7 +72,7 @@ pub fn write_gray_rows(
         s.finish().map_err(|e| bad(&e))?;
         writer.finish().map_err(|e| bad(&e))?;
     }
-    crate::atomic::write(path, &bytes)
+    crate::core::atomic::write(path, &bytes)
 }
 
 /// The colour of empty pixels (no point) in every range-view picture: white, which no class

@@ -5,12 +5,9 @@
 
 use super::legend::{Legend, RangeScale};
 use super::{class_legend, label_rgb, write_range_view};
-use crate::cache::writer::preview_names;
-use crate::convert::ConvertSpec;
-use crate::dataset::{Dataset, ScanRef};
-use crate::error::{Error, Result};
-use crate::geometry::range_image::{project, RangeImage};
-use crate::labels::{ClassIndexing, LabelMap};
+use crate::core::error::Result;
+use crate::geometry::range_image::RangeImage;
+use crate::input::labels::LabelMap;
 use std::path::Path;
 
 /// How many times each row of an image `height` rows tall is repeated: pictures are at least 256
@@ -68,22 +65,4 @@ pub fn write_classes(path: &Path, img: &RangeImage, classes: &[u8], map: &LabelM
         |c| map.class_color(c),
     );
     write_per_point(path, img, classes, |c| map.class_color(c), &legend)
-}
-
-/// The previews of one converted scan: `CACHE/preview/<dir>_range.png` (depth, 50 m dark) and, when
-/// labeled, `_label.png` (classes in the dataset's colours). Nothing without a range image.
-pub fn write_preview(ds: &Dataset, r: &ScanRef, spec: &ConvertSpec, cache: &Path) -> Result<()> {
-    let Some(rs) = &spec.range else { return Ok(()) };
-    let loaded = ds.load(r, spec.load)?;
-    let img = project(&loaded.scan, rs);
-    let [range_name, label_name] = preview_names(ds.kind, r);
-    let out = cache.join("preview");
-    std::fs::create_dir_all(&out).map_err(|e| Error::io(&out, e))?;
-    crate::paths::inside(cache, &out, "the cache")?;
-    write_depth(&out.join(range_name), &img)?;
-    if let (Some(l), Some(path)) = (&loaded.scan.labels, &r.labels) {
-        let classes = ds.label_map.map_labels(l, path, ClassIndexing::Ignore0)?;
-        write_classes(&out.join(label_name), &img, &classes, &ds.label_map)?;
-    }
-    Ok(())
 }

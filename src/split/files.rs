@@ -4,9 +4,10 @@
 
 use super::pickle::{self, Infos, PyInt};
 use super::{Ratio, Split, Track};
-use crate::dataset::{Dataset, Kind, ScanRef};
-use crate::error::{Error, Result};
-use crate::lists;
+use crate::core::error::{Error, Result};
+use crate::core::kind::Kind;
+use crate::input::dataset::{Dataset, ScanRef};
+use crate::input::lists;
 use serde::{Deserialize, Serialize};
 use sha2::Digest;
 use std::collections::{BTreeMap, HashSet};
@@ -126,7 +127,7 @@ pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Vec<u8> {
 /// a folder lasermix reads must be.
 pub fn read_any(path: &Path) -> Result<Vec<lists::Entry>> {
     entries_of(
-        crate::formats::read_regular(path, lists::MAX_LIST_BYTES, "a list")?,
+        crate::input::formats::read_regular(path, lists::MAX_LIST_BYTES, "a list")?,
         path,
     )
 }
@@ -220,7 +221,7 @@ pub fn write(
         for (name, idx) in [(lab, &s.labeled), (unl, &s.unlabeled)] {
             let bytes = list_bytes(ds, idx, format)?;
             files.insert(name.clone(), sha256_hex(&bytes));
-            crate::atomic::write(&out.join(&name), &bytes)?;
+            crate::core::atomic::write(&out.join(&name), &bytes)?;
         }
         counts.insert(
             s.ratio.label(),
@@ -247,7 +248,7 @@ pub fn write(
     let mut bytes =
         serde_json::to_vec_pretty(&json).map_err(|e| Error::invalid(out, e.to_string()))?;
     bytes.push(b'\n');
-    crate::atomic::write(&out.join("split.json"), &bytes)?;
+    crate::core::atomic::write(&out.join("split.json"), &bytes)?;
     Ok(json)
 }
 
@@ -294,14 +295,14 @@ fn read_list(ds: &Dataset, path: &Path, problems: &mut Vec<String>) -> Result<Ve
 }
 
 /// `dir/name` for a file `name` that `split.json` (at `from`) names: a plain file name only
-/// ([`crate::paths::is_plain`]), so that a crafted split.json cannot make `check` read elsewhere.
+/// ([`crate::input::paths::is_plain`]), so that a crafted split.json cannot make `check` read elsewhere.
 fn in_dir(from: &Path, dir: &Path, name: &str) -> Result<PathBuf> {
-    if !crate::paths::is_plain(name) {
+    if !crate::input::paths::is_plain(name) {
         return Err(Error::invalid(
             from,
             format!(
                 "{:?} is not a plain file name of this directory",
-                crate::paths::printable(name, false)
+                crate::input::paths::printable(name, false)
             ),
         ));
     }
@@ -318,7 +319,8 @@ pub(super) fn file_name(p: &Path) -> String {
 pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<CheckReport> {
     let json_path = dir.join("split.json");
     let json: Option<SplitJson> = if json_path.is_file() {
-        let b = crate::formats::read_regular(&json_path, lists::MAX_LIST_BYTES, "a split.json")?;
+        let b =
+            crate::input::formats::read_regular(&json_path, lists::MAX_LIST_BYTES, "a split.json")?;
         Some(serde_json::from_slice(&b).map_err(|e| Error::Json {
             path: json_path.clone(),
             message: e.to_string(),
@@ -389,15 +391,15 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
     // a subset check cannot guess: an unknown name (a typo, a hand-edited split.json) is refused
     let subset = match subset_name.as_str() {
         "all" => None,
-        "train" => Some(crate::subsets::Subset::Train),
-        "val" => Some(crate::subsets::Subset::Val),
-        "test" => Some(crate::subsets::Subset::Test),
+        "train" => Some(crate::input::subsets::Subset::Train),
+        "val" => Some(crate::input::subsets::Subset::Val),
+        "test" => Some(crate::input::subsets::Subset::Test),
         other => {
             return Err(Error::invalid(
                 &json_path,
                 format!(
                     "subset {:?} is not one of train, val, test, all (give --subset to check against one)",
-                    crate::paths::printable(other, false)
+                    crate::input::paths::printable(other, false)
                 ),
             ))
         }
@@ -408,7 +410,7 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
     if let Some(j) = &json {
         for (name, sum) in &j.files {
             let Ok(path) = in_dir(&json_path, dir, name) else {
-                let name = crate::paths::printable(name, false);
+                let name = crate::input::paths::printable(name, false);
                 problems.push(format!(
                     "split.json lists {name:?}, which is not a file name of this directory (not read)"
                 ));
@@ -418,7 +420,7 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
                 problems.push(format!("{name}: listed in split.json but missing"));
                 continue;
             }
-            match crate::formats::read_regular(&path, lists::MAX_LIST_BYTES, "a list") {
+            match crate::input::formats::read_regular(&path, lists::MAX_LIST_BYTES, "a list") {
                 Ok(b) if sha256_hex(&b) == *sum => {}
                 Ok(_) => problems.push(format!("{name}: sha256 differs from split.json")),
                 Err(e) => problems.push(format!("{name}: {e}")),

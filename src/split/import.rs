@@ -3,9 +3,9 @@
 //! that LaserMix's published (labeled-only) lists lack.
 
 use super::files::{file_name, list_bytes, read_any, Format};
-use crate::dataset::Dataset;
-use crate::error::{Error, Result};
-use crate::lists;
+use crate::core::error::{Error, Result};
+use crate::input::dataset::Dataset;
+use crate::input::lists;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
@@ -110,7 +110,7 @@ pub fn import(
     }
     let inputs: Vec<PathBuf> = files
         .iter()
-        .map(|f| crate::outputs::resolve(f))
+        .map(|f| crate::output::folder::resolve(f))
         .collect::<Result<_>>()?;
     let mut names: BTreeMap<&str, &PathBuf> = BTreeMap::new();
     for (name, _, from) in &writes {
@@ -124,7 +124,7 @@ pub fn import(
                 ),
             ));
         }
-        if inputs.contains(&crate::outputs::resolve(&out.join(name))?) {
+        if inputs.contains(&crate::output::folder::resolve(&out.join(name))?) {
             return Err(Error::invalid(
                 out.join(name),
                 "is one of the lists being imported; writing it would replace it (choose another --out)",
@@ -133,9 +133,9 @@ pub fn import(
     }
     // everything is checked: the folder is created and held under its writers' lock (as every
     // command that writes a folder holds it) from the first list to the last
-    let _lock = crate::outputs::lock_out(out, None, &crate::cache::lock::SPLIT)?;
+    let _lock = crate::output::folder::lock_out(out, None, &crate::output::lock::SPLIT)?;
     for (name, bytes, _) in &writes {
-        crate::atomic::write(&out.join(name), bytes)?;
+        crate::core::atomic::write(&out.join(name), bytes)?;
     }
     Ok(report)
 }

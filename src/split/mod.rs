@@ -7,9 +7,9 @@ pub mod files;
 pub mod import;
 pub mod pickle;
 
-use crate::dataset::{Dataset, ScanRef};
-use crate::error::{Error, Result};
-use crate::rng::{Rng, Stream};
+use crate::core::error::{Error, Result};
+use crate::core::rng::{Rng, Stream};
+use crate::input::dataset::{Dataset, ScanRef};
 use std::collections::BTreeMap;
 
 impl Ord for Ratio {

@@ -12,12 +12,13 @@
 
 use super::source::Source;
 use super::StatsSpec;
-use crate::dataset::{Dataset, Kind, Points};
+use crate::core::kind::Kind;
 use crate::geometry::angles::rho;
 use crate::geometry::areas::{Bands, Sectors};
 use crate::geometry::fastmath::any_flagged;
 use crate::geometry::partition::{beam_group, ring_of, Partition, PartitionKind};
 use crate::geometry::range_image::{block_pixels, Consts, Rows, BLOCK};
+use crate::input::dataset::{Dataset, Points};
 use std::path::Path;
 
 /// The table's mark of a raw label id the label map does not know.
@@ -142,7 +143,7 @@ impl<'a> Fused<'a> {
             (Some(_), Kind::NuScenes) => return None,
             (Some(p), _) => Some(p.as_path()),
         };
-        let bin = map(bin_path, crate::formats::MAX_POINT_FILE_BYTES)?;
+        let bin = map(bin_path, crate::input::formats::MAX_POINT_FILE_BYTES)?;
         if bin.len() % 16 != 0 {
             return None;
         }
@@ -212,7 +213,7 @@ impl<'a> Fused<'a> {
         let mut bad = false;
         for base in (0..n).step_by(BLOCK) {
             let m = BLOCK.min(n - base);
-            let finite = crate::formats::kitti::decode_xyz(
+            let finite = crate::input::formats::kitti::decode_xyz(
                 &bin[16 * base..16 * (base + m)],
                 &mut x[..m],
                 &mut y[..m],
@@ -328,20 +329,20 @@ impl<'a> Fused<'a> {
 
 /// The whole regular file `path` mapped, its pages read in at once (at most `max` bytes by its
 /// metadata); None where anything fails.
-fn map(path: &Path, max: u64) -> Option<crate::formats::Mapped> {
-    let (file, len) = crate::formats::open_regular(path).ok()?;
+fn map(path: &Path, max: u64) -> Option<crate::input::formats::Mapped> {
+    let (file, len) = crate::input::formats::open_regular(path).ok()?;
     if len > max {
         return None;
     }
-    crate::formats::map_whole_file(path, &file, len).ok()
+    crate::input::formats::map_whole_file(path, &file, len).ok()
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::{accumulate, class_meta, StatsSpec, Summary};
     use super::*;
-    use crate::formats::kitti;
     use crate::geometry::partition::Partition;
+    use crate::input::formats::kitti;
 
     fn spec(kind: PartitionKind, areas: usize, sweep: bool) -> StatsSpec {
         StatsSpec {
@@ -354,14 +355,14 @@ mod tests {
                 radius_max: 50.0,
                 seed: 1,
             },
-            range: crate::presets::range(Kind::SemanticKitti),
+            range: crate::input::presets::range(Kind::SemanticKitti),
             sweep,
         }
     }
 
     fn run(
         ds: &Dataset,
-        load: crate::dataset::LoadOptions,
+        load: crate::input::dataset::LoadOptions,
         spec: &StatsSpec,
     ) -> (Summary, Vec<String>) {
         let source = Source::Dataset { ds, load };
@@ -456,7 +457,7 @@ mod tests {
                 dir.join(format!("labels/{f:06}.label")),
             )
         };
-        let edit = |f: usize, change: &dyn Fn(&mut crate::scan::Scan)| {
+        let edit = |f: usize, change: &dyn Fn(&mut crate::core::scan::Scan)| {
             let mut scan = kitti::read_bin(&files(f).0).unwrap();
             scan.labels = Some(kitti::read_label(&files(f).1, scan.len()).unwrap());
             change(&mut scan);
@@ -495,7 +496,7 @@ mod tests {
         for kind in PartitionKind::ALL {
             for areas in [1, 5, 8] {
                 for drop_invalid in [false, true] {
-                    let load = crate::dataset::LoadOptions {
+                    let load = crate::input::dataset::LoadOptions {
                         drop_invalid,
                         ..Default::default()
                     };
@@ -538,7 +539,7 @@ mod tests {
 
     #[test]
     fn records_decode_alike_wide_and_baseline_and_flag_non_finite_values() {
-        let mut rng = crate::rng::Rng::new(9);
+        let mut rng = crate::core::rng::Rng::new(9);
         for n in [0usize, 1, 7, 8, 9, 64, 255, 256] {
             for bad in [None, Some(0usize), Some(3), Some(n.saturating_sub(1))] {
                 let bad = bad.filter(|&b| b < n);

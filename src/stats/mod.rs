@@ -6,6 +6,7 @@
 //! to one run's exactly ([`write::merge`]). docs/stats.md describes the partitions and the files.
 
 pub mod accumulate;
+pub mod charts;
 pub mod counts;
 pub mod entropy;
 pub mod fused;
@@ -14,7 +15,7 @@ pub mod source;
 pub mod sweep;
 pub mod write;
 
-use crate::dataset::Kind;
+use crate::core::kind::Kind;
 use crate::geometry::partition::{Partition, PartitionKind};
 use crate::geometry::range_image::RangeSpec;
 use counts::Counts;
@@ -60,7 +61,7 @@ const DYNAMIC: &[&str] = &[
 ];
 
 /// The classes of a label map: names, static/dynamic by name, colours.
-pub fn class_meta(map: &crate::labels::LabelMap) -> Vec<ClassMeta> {
+pub fn class_meta(map: &crate::input::labels::LabelMap) -> Vec<ClassMeta> {
     map.class_names
         .iter()
         .enumerate()
@@ -85,10 +86,10 @@ fn meta(index: usize, name: &str, color: [u8; 3]) -> ClassMeta {
 }
 
 /// The classes of a cache: the names it recorded, the colours of its dataset's built-in map.
-pub fn cache_class_meta(cache: &crate::cache::reader::Cache) -> Vec<ClassMeta> {
+pub fn cache_class_meta(cache: &crate::output::cache::reader::Cache) -> Vec<ClassMeta> {
     let builtin = match cache.params().dataset.as_str() {
-        "nuscenes" => crate::labels::LabelMap::nuscenes(),
-        _ => crate::labels::LabelMap::semantickitti(),
+        "nuscenes" => crate::input::labels::LabelMap::nuscenes(),
+        _ => crate::input::labels::LabelMap::semantickitti(),
     };
     match &cache.manifest().labels {
         Some(l) => l

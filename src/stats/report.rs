@@ -4,7 +4,7 @@
 
 use super::entropy::{entropies, Entropies};
 use super::{ClassMeta, PartitionRecord, Summary, SweepCounts};
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
 use crate::geometry::partition::{PartitionKind, MAX_AREAS};
 use std::path::Path;
 
@@ -215,7 +215,7 @@ pub fn parse_stats_json(path: &Path, text: &str) -> Result<Summary> {
         v.partition.azimuth_areas,
     )?;
     let r = v.partition.range;
-    crate::limits::check_range(r.height, r.width, crate::limits::DEFAULT_SCAN_BYTES)
+    crate::core::limits::check_range(r.height, r.width, crate::core::limits::DEFAULT_SCAN_BYTES)
         .map_err(|e| Error::invalid(path, format!("partition.range: {e}")))?;
     let counts = table(v.counts, areas, path)?;
     let counted = counts

@@ -4,11 +4,11 @@
 //! counts every filled pixel as one point). Each scan comes back with its class per point
 //! (0 = ignore, 1…C) and its pixel per point.
 
-use crate::cache::reader::Cache;
-use crate::dataset::{Dataset, LoadOptions};
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
+use crate::core::scan::Scan;
 use crate::geometry::range_image::{self, RangeSpec, Rows};
-use crate::scan::Scan;
+use crate::input::dataset::{Dataset, LoadOptions};
+use crate::output::cache::reader::Cache;
 
 /// The scans' source.
 pub enum Source<'a> {
@@ -57,7 +57,11 @@ impl Source<'_> {
                 let scan = ds.load(r, *load)?.scan;
                 let cls = scan.labels.as_ref().map(|raw| {
                     raw.iter()
-                        .map(|&l| ds.label_map.class_of(crate::scan::semantic(l)).unwrap_or(0))
+                        .map(|&l| {
+                            ds.label_map
+                                .class_of(crate::core::scan::semantic(l))
+                                .unwrap_or(0)
+                        })
                         .collect::<Vec<u8>>()
                 });
                 // the beams: the ring column where the scan has one, else the inclination

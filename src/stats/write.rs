@@ -1,18 +1,18 @@
 //! The files of a run in its output folder, each written atomically: `stats.json`,
 //! `classes.csv`, `entropy.csv` (with the sweep), `heatmaps.npy` (uint32 [C+1, H, W]),
-//! `stats.md` and the pictures ([`crate::render::charts`]); a shard's two files
+//! `stats.md` and the pictures ([`crate::stats::charts`]); a shard's two files
 //! (`stats.shard-I-of-N.json`, `heatmaps.shard-I-of-N.npy`) in the folder its run's shards share;
 //! reading them back, and merging the summaries of shards.
 
 use super::Summary;
-use crate::error::{Error, Result};
+use crate::core::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
 /// The files written, relative to the output folder, in the order written.
 pub fn write(out: &Path, s: &Summary) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     let mut put = |name: &str, bytes: &[u8]| -> Result<()> {
-        crate::atomic::write(&out.join(name), bytes)?;
+        crate::core::atomic::write(&out.join(name), bytes)?;
         written.push(PathBuf::from(name));
         Ok(())
     };
@@ -21,17 +21,17 @@ pub fn write(out: &Path, s: &Summary) -> Result<Vec<PathBuf>> {
         put("entropy.csv", super::report::entropy_csv(s).as_bytes())?;
     }
     put("stats.md", super::report::stats_md(s).as_bytes())?;
-    crate::npy::write(
+    crate::input::formats::npy::write(
         &out.join("heatmaps.npy"),
         &[s.counts.classes, s.height, s.width],
         &s.heat,
     )?;
     written.push("heatmaps.npy".into());
-    for name in crate::render::charts::write_all(out, s)? {
+    for name in crate::stats::charts::write_all(out, s)? {
         written.push(name);
     }
     // last: a folder with stats.json is complete
-    crate::atomic::write(
+    crate::core::atomic::write(
         &out.join("stats.json"),
         super::report::stats_json(s).as_bytes(),
     )?;
@@ -43,27 +43,31 @@ pub fn write(out: &Path, s: &Summary) -> Result<Vec<PathBuf>> {
 /// `stats.shard-I-of-N.json` (as `stats.json`, with `"shard"`) and its heatmaps
 /// `heatmaps.shard-I-of-N.npy`, each written atomically (the JSON last). Only these two files are
 /// written or replaced; [`merge_dir`] joins the set.
-pub fn write_shard(out: &Path, s: &Summary, shard: crate::shard::Shard) -> Result<Vec<PathBuf>> {
-    let npy = crate::shard::file_name("heatmaps", shard, "npy");
-    let json = crate::shard::file_name("stats", shard, "json");
-    crate::npy::write(
+pub fn write_shard(
+    out: &Path,
+    s: &Summary,
+    shard: crate::output::shard::Shard,
+) -> Result<Vec<PathBuf>> {
+    let npy = crate::output::shard::file_name("heatmaps", shard, "npy");
+    let json = crate::output::shard::file_name("stats", shard, "json");
+    crate::input::formats::npy::write(
         &out.join(&npy),
         &[s.counts.classes, s.height, s.width],
         &s.heat,
     )?;
-    crate::atomic::write(&out.join(&json), super::report::stats_json(s).as_bytes())?;
+    crate::core::atomic::write(&out.join(&json), super::report::stats_json(s).as_bytes())?;
     Ok(vec![npy.into(), json.into()])
 }
 
 /// Joins the shard files of one run in `dir` ([`write_shard`]): all N must be there
-/// ([`crate::shard::complete_set`] names the missing), each recording the shard its name says,
+/// ([`crate::output::shard::complete_set`] names the missing), each recording the shard its name says,
 /// and of one dataset, class list, partition and sweep ([`merge`]).
 pub fn merge_dir(dir: &Path) -> Result<Summary> {
     // one shard in memory at a time beside the sum: the peak does not grow with the shard count
     let mut merged: Option<(PathBuf, Summary)> = None;
     let mut shards = Vec::new();
-    for (shard, path) in crate::shard::complete_set(dir, "stats", "json")? {
-        let npy = dir.join(crate::shard::file_name("heatmaps", shard, "npy"));
+    for (shard, path) in crate::output::shard::complete_set(dir, "stats", "json")? {
+        let npy = dir.join(crate::output::shard::file_name("heatmaps", shard, "npy"));
         let s = read_files(&path, &npy)?;
         let want = super::ShardRecord {
             index: shard.index,
@@ -102,10 +106,10 @@ pub fn read(dir: &Path) -> Result<Summary> {
 /// Reads a summary from its JSON (`stats.json` or a shard's) and its heatmaps.
 fn read_files(path: &Path, hp: &Path) -> Result<Summary> {
     let path = path.to_path_buf();
-    let bytes = crate::formats::read_regular(&path, 1 << 30, "a stats.json")?;
+    let bytes = crate::input::formats::read_regular(&path, 1 << 30, "a stats.json")?;
     let text = String::from_utf8(bytes).map_err(|_| Error::invalid(&path, "not UTF-8 text"))?;
     let mut s = super::report::parse_stats_json(&path, &text)?;
-    let heat: ndarray::Array3<u32> = crate::cache::reader::read_array(hp)?;
+    let heat: ndarray::Array3<u32> = crate::output::cache::reader::read_array(hp)?;
     if heat.shape() != [s.counts.classes, s.height, s.width] {
         return Err(Error::invalid(
             hp,

@@ -5,9 +5,9 @@
 //! points at the origin instead of leaving them out.
 
 use super::scene::{ground_material, Material, Object, Scene, Shape, EGO_Y};
+use crate::core::rng::Rng;
 use crate::geometry::range_image::RingOrder;
-use crate::presets::SensorPreset;
-use crate::rng::Rng;
+use crate::input::presets::SensorPreset;
 
 /// A sensor model.
 #[derive(Clone, Debug)]
@@ -53,7 +53,7 @@ impl Sensor {
             origin_returns: false,
         }
     }
-    /// A sensor preset ([`crate::presets::SENSORS`]): its beams at the preset's elevations
+    /// A sensor preset ([`crate::input::presets::SENSORS`]): its beams at the preset's elevations
     /// (the maker's table, or evenly spread over its FOV), its columns and ring order; Ouster sensors (ring 0 at the top, organised clouds) give
     /// missing returns at the origin. Mounted at 1.73 m, 100 m range.
     pub fn preset(p: &SensorPreset) -> Self {
@@ -64,9 +64,9 @@ impl Sensor {
             p.name.starts_with("os"),
         )
     }
-    /// A sensor a file defines ([`crate::sensor::SensorDef`]): its beams, columns and ring order;
+    /// A sensor a file defines ([`crate::input::sensor::SensorDef`]): its beams, columns and ring order;
     /// mounted and noised as a preset.
-    pub fn defined(d: &crate::sensor::SensorDef) -> Self {
+    pub fn defined(d: &crate::input::sensor::SensorDef) -> Self {
         Sensor::mounted(&d.elevations, d.width, d.ring_order, d.origin_returns)
     }
     /// Beams at `elevations` (degrees, top first), mounted at 1.73 m, 100 m range.

@@ -1,4 +1,4 @@
-//! Synthetic MCAP recordings of a sensor preset ([`crate::presets::SENSORS`]), one ROS 1
+//! Synthetic MCAP recordings of a sensor preset ([`crate::input::presets::SENSORS`]), one ROS 1
 //! `sensor_msgs/PointCloud2` per scan on one topic, laid out as the sensor's ROS driver publishes
 //! them: an Ouster sensor as ouster-ros's organised cloud (height = beams, width = columns, ring 0
 //! the top row, 48-byte points x, y, z, intensity, t, reflectivity, ring, ambient, range, and the
@@ -6,12 +6,12 @@
 //! flat cloud (32-byte points x, y, z, intensity, ring, time).
 
 use super::{lidar, sequence_scene, synth_scan_with, write::Summary, SynthOptions};
-use crate::dataset::Kind;
-use crate::error::Result;
-use crate::formats::mcap::{self, Encoding};
-use crate::formats::pointcloud2::{PointCloud2, PointField, FLOAT32, UINT16, UINT32};
-use crate::presets::SensorPreset;
-use crate::scan::Scan;
+use crate::core::error::Result;
+use crate::core::kind::Kind;
+use crate::core::scan::Scan;
+use crate::input::formats::mcap::{self, Encoding};
+use crate::input::formats::pointcloud2::{PointCloud2, PointField, FLOAT32, UINT16, UINT32};
+use crate::input::presets::SensorPreset;
 use std::path::Path;
 
 /// The topic a recording of `sensor` is written on.
@@ -84,7 +84,7 @@ pub fn write_recordings(
     opts: &SynthOptions,
 ) -> Result<Summary> {
     let mut total = Summary::default();
-    let name = crate::paths::component(name);
+    let name = crate::input::paths::component(name);
     for seq in 0..opts.sequences {
         let path = out.join(format!("synth-{name}-{seq:02}.mcap"));
         let seed = opts.seed.wrapping_add(seq as u64);

@@ -8,9 +8,9 @@ pub mod mcap;
 pub mod scene;
 pub mod write;
 
-use crate::dataset::Kind;
-use crate::rng::{Rng, Stream};
-use crate::scan::Scan;
+use crate::core::kind::Kind;
+use crate::core::rng::{Rng, Stream};
+use crate::core::scan::Scan;
 
 /// What to generate.
 #[derive(Clone, Debug)]

@@ -2,7 +2,7 @@
 //! (trunk + canopy), poles, traffic signs, parked and moving cars, trucks, cyclists and people,
 //! laid along the x axis of the world; each primitive carries its material and instance id.
 
-use crate::rng::Rng;
+use crate::core::rng::Rng;
 
 /// What a surface is; it decides the label (KITTI raw id or nuScenes fine id) and the remission.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

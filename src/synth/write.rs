@@ -4,11 +4,11 @@
 //! loads, with consistent poses: tests/devkit.rs opens it with the devkit).
 
 use super::{frame_interval, sequence_scene, synth_scan, SynthOptions};
-use crate::dataset::Kind;
-use crate::error::{Error, Result};
-use crate::formats::{kitti, nuscenes};
-use crate::rng::{Rng, Stream};
-use crate::subsets;
+use crate::core::error::{Error, Result};
+use crate::core::kind::Kind;
+use crate::core::rng::{Rng, Stream};
+use crate::input::formats::{kitti, nuscenes};
+use crate::input::subsets;
 use rayon::prelude::*;
 use serde_json::json;
 use std::path::Path;
@@ -77,8 +77,8 @@ fn write_kitti(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync)) ->
             ));
             times.push_str(&format!("{:e}\n", t));
         }
-        crate::atomic::write(&dir.join("poses.txt"), poses.as_bytes())?;
-        crate::atomic::write(&dir.join("times.txt"), times.as_bytes())?;
+        crate::core::atomic::write(&dir.join("poses.txt"), poses.as_bytes())?;
+        crate::core::atomic::write(&dir.join("times.txt"), times.as_bytes())?;
         let p = "7.188560e+02 0.000000e+00 6.071928e+02 {tx} 0.000000e+00 7.188560e+02 1.852157e+02 0.000000e+00 0.000000e+00 0.000000e+00 1.000000e+00 0.000000e+00";
         let mut calib = String::new();
         for (i, tx) in [
@@ -93,7 +93,7 @@ fn write_kitti(out: &Path, opts: &SynthOptions, progress: &(dyn Fn() + Sync)) ->
             calib.push_str(&format!("P{i}: {}\n", p.replace("{tx}", tx)));
         }
         calib.push_str("Tr: 0 -1 0 0 0 0 -1 0 1 0 0 0\n");
-        crate::atomic::write(&dir.join("calib.txt"), calib.as_bytes())?;
+        crate::core::atomic::write(&dir.join("calib.txt"), calib.as_bytes())?;
     }
     Ok(summary)
 }
@@ -189,7 +189,7 @@ fn write_nuscenes(
             .into_par_iter()
             .map(|f| {
                 let scan = synth_scan(opts, &scene, si, f);
-                crate::atomic::write(&out.join(&files[f]), &nuscenes::encode_pcd_bin(&scan))?;
+                crate::core::atomic::write(&out.join(&files[f]), &nuscenes::encode_pcd_bin(&scan))?;
                 let seg = out
                     .join("lidarseg")
                     .join(version)
@@ -247,7 +247,7 @@ fn write_nuscenes(
     let map_file = format!("maps/{map_token}.png");
     write_map_mask(&out.join(&map_file), ego_x_max)?;
     let log_tokens: Vec<_> = logs.iter().map(|l| l["token"].clone()).collect();
-    let categories: Vec<_> = crate::labels::NUSCENES_FINE
+    let categories: Vec<_> = crate::input::labels::NUSCENES_FINE
         .iter()
         .map(|(idx, name, _)| json!({"token": Rng::derive(opts.seed, Stream::SynthCategoryTokens, *idx as u64).token(), "name": name, "description": "", "index": idx}))
         .collect();
@@ -285,7 +285,7 @@ fn write_nuscenes(
             path: vdir.join(name),
             message: e.to_string(),
         })?;
-        crate::atomic::write(&vdir.join(format!("{name}.json")), &bytes)?;
+        crate::core::atomic::write(&vdir.join(format!("{name}.json")), &bytes)?;
     }
     Ok(summary)
 }

@@ -169,7 +169,7 @@ pub fn json(args: &[&str]) -> serde_json::Value {
 
 /// Generates a synthetic dataset into a fresh temporary directory.
 pub fn synth(
-    kind: lasermix::dataset::Kind,
+    kind: lasermix::core::kind::Kind,
     sequences: usize,
     scans: usize,
     columns: Option<usize>,
@@ -296,9 +296,9 @@ pub fn fails_limited(args: &[&str], code: i32, needle: &str) -> Limited {
 
 /// The raw header and data bytes of an `.npy` file, to inspect exactly what the writer wrote (the
 /// library reads arrays back through `cache::reader`).
-pub fn npy_raw(path: &Path) -> (lasermix::npy::Header, Vec<u8>) {
+pub fn npy_raw(path: &Path) -> (lasermix::input::formats::npy::Header, Vec<u8>) {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    let h = lasermix::npy::parse_header(path, &bytes).unwrap();
+    let h = lasermix::input::formats::npy::parse_header(path, &bytes).unwrap();
     let data = bytes[h.data_offset..].to_vec();
     (h, data)
 }

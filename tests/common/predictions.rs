@@ -1,7 +1,7 @@
 //! Prediction files for generated datasets, as `eval --predictions` reads them: each scan's labels
 //! with a seeded quarter of the points changed.
 
-use lasermix::dataset::Kind;
+use lasermix::core::kind::Kind;
 use std::path::{Path, PathBuf};
 
 /// A splitmix64 stream: which points a prediction gets wrong.
@@ -20,7 +20,7 @@ impl Mix {
 /// changed (raw SemanticKITTI ids in `sequences/SS/predictions/FFFFFF.label`, nuScenes classes
 /// 1..16 in `lidarseg/val/<token>_lidarseg.bin`); the scan ids.
 pub fn predictions(root: &Path, out: &Path) -> Vec<String> {
-    let ds = lasermix::dataset::Dataset::open(root, &Default::default()).unwrap();
+    let ds = lasermix::input::dataset::Dataset::open(root, &Default::default()).unwrap();
     let mut rng = Mix(ds.scans.len() as u64);
     let raw_ids: Vec<u32> = ds.label_map.learning_map.keys().copied().collect();
     for r in &ds.scans {
@@ -62,7 +62,11 @@ pub fn predictions(root: &Path, out: &Path) -> Vec<String> {
 
 /// A nuScenes prediction of the fine labels `fine` (u8 ids) of a scan of `ds`: each point's class,
 /// a seeded quarter of them (and every ignored point) replaced by a class drawn from 1..=16.
-pub fn nuscenes_prediction(ds: &lasermix::dataset::Dataset, fine: &[u8], rng: &mut Mix) -> Vec<u8> {
+pub fn nuscenes_prediction(
+    ds: &lasermix::input::dataset::Dataset,
+    fine: &[u8],
+    rng: &mut Mix,
+) -> Vec<u8> {
     fine.iter()
         .map(|&f| {
             let c = ds.label_map.class_of(f as u32).unwrap();

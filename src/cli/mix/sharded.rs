@@ -2,9 +2,9 @@
 //! and what a shard records; the sharding itself is [`lasermix::mix::shards`].
 
 use super::{areas, azimuth_areas, entry_id, seed, strategy_name, MixArgs, PairEntry};
-use lasermix::cache::lock::{self, CacheLock};
 use lasermix::mix::shards::{self, PairFailure, ShardRun};
-use lasermix::outputs::{self, MIX};
+use lasermix::output::folder::{self, MIX};
+use lasermix::output::lock::{self, CacheLock};
 use sha2::Digest;
 
 /// The inputs and options that decide a mix run's outputs (everything but the shard, the threads
@@ -45,35 +45,35 @@ pub struct Ready {
 
 /// Readies OUT for the run of `ids` (all pairs of the run): every refusal first (nothing written),
 /// then the folder is created and locked (one writer per folder, or per shard), checked again
-/// under the lock, and readied by [`outputs::prepare`] (unsharded) or [`outputs::prepare_shard`];
+/// under the lock, and readied by [`folder::prepare`] (unsharded) or [`folder::prepare_shard`];
 /// a shard then writes its record, unfinished.
 pub fn ready(a: &MixArgs, ids: &[PairEntry]) -> anyhow::Result<Ready> {
     let params = params(a, ids);
     let fp = shards::fingerprint(&params);
-    let check = || -> lasermix::error::Result<()> {
+    let check = || -> lasermix::core::error::Result<()> {
         shards::check_out(&a.out, a.shard, &fp)?;
         match a.shard {
             None => {
-                outputs::check(&a.out, a.overwrite, &MIX)?;
+                folder::check(&a.out, a.overwrite, &MIX)?;
             }
             Some(s) => {
-                outputs::check_shard(&a.out, a.overwrite, &MIX, &|p| shards::owns(s, p))?;
+                folder::check_shard(&a.out, a.overwrite, &MIX, &|p| shards::owns(s, p))?;
             }
         }
         Ok(())
     };
     // a folder another writer holds is refused naming it, whatever its contents
     lock::unless_busy(&a.out, &lock::MIX, check())?;
-    let held = outputs::lock_out(&a.out, a.shard, &lock::MIX)?;
+    let held = folder::lock_out(&a.out, a.shard, &lock::MIX)?;
     // another writer may have written between the check and the lock
     check()?;
     let record = match a.shard {
         None => {
-            outputs::prepare(&a.out, a.overwrite, &MIX)?;
+            folder::prepare(&a.out, a.overwrite, &MIX)?;
             None
         }
         Some(s) => {
-            outputs::prepare_shard(&a.out, a.overwrite, &MIX, &|p| shards::owns(s, p))?;
+            folder::prepare_shard(&a.out, a.overwrite, &MIX, &|p| shards::owns(s, p))?;
             let r = ShardRun::start(s, params, ids.len(), a.cache.is_some());
             shards::write_record(&a.out, &r)?;
             Some(r)

@@ -1,0 +1,302 @@
+//! `convert`: each scan projected ([`crate::geometry::range_image`]) and voxelised
+//! ([`crate::geometry::voxel`]) once, and written to the cache ([`crate::output::cache`]) as `.npy` arrays
+//! that numpy memory-maps. Reruns skip the scans whose folder is complete for the current
+//! parameters and redo the rest; shards write their own manifests, which
+//! [`crate::output::cache::manifest::merge`] joins into one.
+
+pub mod preview;
+use crate::core::error::{Error, Result};
+use crate::core::kind::Kind;
+use crate::geometry::range_image::{project, RangeSpec, Rows};
+use crate::geometry::voxel::{voxelize, VoxelSpec};
+use crate::input::dataset::{Dataset, LoadOptions, ScanRef};
+use crate::input::labels::ClassIndexing;
+use crate::output::cache::manifest::{
+    fingerprint, Failure, LabelRecord, Manifest, Params, RangeSpecJson, ScanEntry, VoxelSpecJson,
+};
+use crate::output::cache::sources::Stamper;
+use crate::output::cache::writer::{complete_folder, completed, discard, ScanWriter};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// What to compute for each scan.
+#[derive(Clone, Debug)]
+pub struct ConvertSpec {
+    pub range: Option<RangeSpec>,
+    pub voxel: Option<VoxelSpec>,
+    pub indexing: ClassIndexing,
+    pub load: LoadOptions,
+    /// the sensor the range image is made for (None: the dataset's preset)
+    pub sensor: Option<crate::input::sensor::SensorRecord>,
+}
+
+impl ConvertSpec {
+    pub fn params(&self, kind: Kind) -> Params {
+        Params {
+            dataset: kind.name().into(),
+            range: self.range.map(|r| RangeSpecJson {
+                height: r.height,
+                width: r.width,
+                fov_up_deg: r.fov_up,
+                fov_down_deg: r.fov_down,
+                rows: if r.rows == Rows::Ring {
+                    "ring".into()
+                } else {
+                    "inclination".into()
+                },
+            }),
+            voxel: self.voxel.map(|v| VoxelSpecJson {
+                grid: v.grid,
+                min: v.min,
+                max: v.max,
+                vote_ignore: v.vote_ignore,
+            }),
+            class_indexing: match self.indexing {
+                ClassIndexing::Ignore0 => "ignore0".into(),
+                ClassIndexing::Mmdet3d => "mmdet3d".into(),
+            },
+            drop_invalid: self.load.drop_invalid,
+            sensor: self.sensor.clone().filter(|_| self.range.is_some()),
+        }
+    }
+}
+
+/// Converts one scan into its cache folder (all files atomic, `meta.json` last).
+pub fn convert_scan(
+    ds: &Dataset,
+    r: &ScanRef,
+    spec: &ConvertSpec,
+    cache: &Path,
+    fp: &str,
+    stamper: &Stamper,
+) -> Result<ScanEntry> {
+    // stamped before reading: a source replaced while it is read is redone by the next run
+    let stamps = stamper.stamp(&r.sources())?;
+    let loaded = ds.load(r, spec.load)?;
+    let mut folder = ScanWriter::begin(cache, ds.kind, &r.id)?;
+    let scan = &loaded.scan;
+    let n = scan.len();
+    let classes = match (&scan.labels, &r.labels) {
+        (Some(l), Some(path)) => Some(ds.label_map.map_labels(l, path, ClassIndexing::Ignore0)?),
+        _ => None,
+    };
+    let out_index = |c: u8| ds.label_map.index(c, spec.indexing);
+    let mut entry = ScanEntry {
+        id: r.id.clone(),
+        sequence: r.sequence.clone(),
+        frame: r.frame,
+        dir: folder.rel.clone(),
+        sources: r.sources(),
+        points: n,
+        filled_pixels: None,
+        occupied_voxels: None,
+        labeled: classes.is_some(),
+        dropped_points: loaded.dropped,
+        origin_points: loaded.origin,
+    };
+    if let Some(rs) = &spec.range {
+        if rs.rows == Rows::Ring && scan.ring.is_none() {
+            return Err(Error::invalid(
+                r.points_path(),
+                "--rows ring needs a ring column, and this scan has none",
+            ));
+        }
+        if rs.rows == Rows::Ring {
+            // a ring beyond the image's rows would be clamped onto its edge row, silently
+            // stacking beams there: refused instead
+            if let Some(&top) = scan.ring.as_deref().and_then(|r| r.iter().max()) {
+                if usize::from(top) >= rs.height {
+                    return Err(Error::invalid(
+                        r.points_path(),
+                        format!(
+                            "ring {top} does not fit a range image of {} rows (--rows ring needs \
+                             one row per beam: give --range with at least {} rows, or the \
+                             sensor's --sensor preset)",
+                            rs.height,
+                            u32::from(top) + 1
+                        ),
+                    ));
+                }
+            }
+        }
+        let img = project(scan, rs);
+        let (h, w) = (rs.height, rs.width);
+        folder.array("range.npy", &[5, h, w], &img.channels(scan))?;
+        folder.array("range_index.npy", &[h, w], &img.index)?;
+        folder.array("point_pixel.npy", &[n, 2], img.point_pixel.as_flattened())?;
+        if let Some(c) = &classes {
+            let out: Vec<u8> = c.iter().map(|&c| out_index(c)).collect();
+            folder.array("range_label.npy", &[h, w], &img.gather(&out, out_index(0)))?;
+        }
+        entry.filled_pixels = Some(img.filled());
+    }
+    if let Some(vs) = &spec.voxel {
+        let vox = voxelize(&scan.x, &scan.y, &scan.z, classes.as_deref(), vs);
+        let coord = vox.point_cell.as_flattened();
+        folder.array("voxel_coord.npy", &[n, 3], coord)?;
+        let cells = vox.cells.as_flattened();
+        folder.array("voxel_cells.npy", &[vox.cells.len(), 3], cells)?;
+        if classes.is_some() {
+            let labels: Vec<u8> = vox.labels.iter().map(|&c| out_index(c)).collect();
+            folder.array("voxel_label.npy", &[labels.len()], &labels)?;
+        }
+        entry.occupied_voxels = Some(vox.cells.len());
+    }
+    if let Some(c) = &classes {
+        let out: Vec<u8> = c.iter().map(|&c| out_index(c)).collect();
+        folder.array("point_label.npy", &[n], &out)?;
+    }
+    folder.finish(fp, &entry, &stamps)?;
+    Ok(entry)
+}
+
+/// The outcome of a run.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Report {
+    pub done: usize,
+    pub skipped: usize,
+    pub failed: usize,
+    #[serde(skip)]
+    pub entries: Vec<ScanEntry>,
+    #[serde(skip)]
+    pub failures: Vec<Failure>,
+}
+
+/// Converts the scans `indices` of `ds` into `cache`, skipping complete ones whose sources are
+/// unchanged by size and modification time; `on_scan` is called after each scan (for progress and
+/// per-scan error reporting).
+pub fn run(
+    ds: &Dataset,
+    indices: &[usize],
+    spec: &ConvertSpec,
+    cache: &Path,
+    on_scan: &(dyn Fn(&ScanRef, &Result<ScanEntry>) + Sync),
+) -> Report {
+    run_with(ds, indices, spec, cache, false, on_scan)
+}
+
+/// [`run`]; with `verify`, the sources of complete scans are checked by sha256 too, and every
+/// scan converted records the sha256 of its sources.
+pub fn run_with(
+    ds: &Dataset,
+    indices: &[usize],
+    spec: &ConvertSpec,
+    cache: &Path,
+    verify: bool,
+    on_scan: &(dyn Fn(&ScanRef, &Result<ScanEntry>) + Sync),
+) -> Report {
+    let params = spec.params(ds.kind);
+    let fp = fingerprint(&params);
+    let stamper = Stamper::new(verify);
+    let results: Vec<(bool, Result<ScanEntry>)> = indices
+        .par_iter()
+        .map(|&i| {
+            let r = &ds.scans[i];
+            if let Some(e) = completed(cache, ds.kind, r, &params, &fp, &stamper) {
+                let res = Ok(e);
+                on_scan(r, &res);
+                return (true, res);
+            }
+            let res = convert_scan(ds, r, spec, cache, &fp, &stamper);
+            if res.is_err() {
+                // only a folder marked as lasermix's; anything else stays
+                discard(cache, ds.kind, &r.id);
+            }
+            on_scan(r, &res);
+            (false, res)
+        })
+        .collect();
+    let mut report = Report::default();
+    for (&i, (skipped, res)) in indices.iter().zip(results) {
+        match res {
+            Ok(e) => {
+                if skipped {
+                    report.skipped += 1;
+                } else {
+                    report.done += 1;
+                }
+                report.entries.push(e);
+            }
+            Err(e) => {
+                report.failed += 1;
+                report.failures.push(Failure {
+                    id: ds.scans[i].id.clone(),
+                    error: e.to_string(),
+                });
+            }
+        }
+    }
+    report
+}
+
+/// The manifest of a run.
+pub fn manifest(ds: &Dataset, spec: &ConvertSpec, report: &Report) -> Manifest {
+    let params = spec.params(ds.kind);
+    let mut m = Manifest {
+        tool: "lasermix".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        root: ds.root.display().to_string(),
+        fingerprint: fingerprint(&params),
+        params,
+        scans: report.entries.clone(),
+        failed: report.failures.clone(),
+        labels: Some(LabelRecord {
+            name: ds.label_map.name.clone(),
+            class_names: ds.label_map.class_names.clone(),
+            learning_map: ds.label_map.learning_map.clone(),
+            ignore_index: crate::input::presets::ignore_index(
+                spec.indexing,
+                ds.label_map.num_classes(),
+            ),
+        }),
+        shard: None,
+    };
+    crate::output::cache::manifest::sort(&mut m);
+    m
+}
+
+/// Keeps in `m` what the previous manifest at `previous` listed of the scans this run did not
+/// touch (`ran`: the ids of this run), so that a subset run (`--sequences 00` on a cache holding
+/// more) loses none: when it was made from the same root with the same parameters and classes, its
+/// entries for other scans whose folders are still complete stay, and so do its failures of other
+/// scans. Returns how many entries were kept.
+pub fn keep_previous(
+    m: &mut Manifest,
+    previous: &Path,
+    cache: &Path,
+    kind: Kind,
+    ran: &std::collections::HashSet<&str>,
+) -> usize {
+    let Ok(old) = crate::output::cache::manifest::read_manifest(previous) else {
+        return 0;
+    };
+    if old.fingerprint != m.fingerprint
+        || old.params != m.params
+        || old.root != m.root
+        || old.labels != m.labels
+    {
+        return 0;
+    }
+    let mut kept = 0;
+    let mut have: std::collections::HashSet<String> =
+        m.scans.iter().map(|e| e.id.clone()).collect();
+    for e in old.scans {
+        if ran.contains(e.id.as_str()) || have.contains(&e.id) {
+            continue;
+        }
+        if let Some((_, entry)) = complete_folder(cache, kind, &e.id, &m.params, &m.fingerprint) {
+            have.insert(entry.id.clone());
+            m.scans.push(entry);
+            kept += 1;
+        }
+    }
+    let failed: std::collections::HashSet<String> = m.failed.iter().map(|f| f.id.clone()).collect();
+    for f in old.failed {
+        if !ran.contains(f.id.as_str()) && !have.contains(&f.id) && !failed.contains(&f.id) {
+            m.failed.push(f);
+        }
+    }
+    crate::output::cache::manifest::sort(m);
+    kept
+}

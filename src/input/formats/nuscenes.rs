@@ -1,0 +1,167 @@
+//! nuScenes files: `.pcd.bin` points (f32 x, y, z, intensity, ring), `_lidarseg.bin` labels (u8 fine
+//! class per point) and the JSON tables of a dataroot (`v1.0-*/scene.json`, `sample.json`,
+//! `sample_data.json`, `lidarseg.json`, `category.json`), of which only the used fields are read.
+
+use crate::core::error::{Error, Result};
+use crate::core::scan::Scan;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Reads a nuScenes `.pcd.bin`; ring is stored as a float and kept as u16.
+pub fn read_pcd_bin(path: &Path) -> Result<Scan> {
+    let [x, y, z, intensity, ring_f] = super::read_f32_records::<5>(path)?;
+    let mut ring = Vec::with_capacity(ring_f.len());
+    for (i, r) in ring_f.iter().enumerate() {
+        if !(r.is_finite() && *r >= 0.0 && *r <= u16::MAX as f32) {
+            return Err(Error::invalid(
+                path,
+                format!("point {i} has ring {r}, not a laser index"),
+            ));
+        }
+        ring.push(*r as u16);
+    }
+    Ok(Scan {
+        x,
+        y,
+        z,
+        intensity,
+        ring: Some(ring),
+        ..Default::default()
+    })
+}
+
+/// Reads a `_lidarseg.bin`; its count must equal `points`. The size is compared with the expected
+/// `points` bytes from the file's metadata, before anything is mapped.
+pub fn read_lidarseg(path: &Path, points: usize) -> Result<Vec<u32>> {
+    let (file, len) = super::open_regular(path)?;
+    if len != points as u64 {
+        return Err(Error::CountMismatch {
+            path: path.to_path_buf(),
+            points,
+            labels: len as usize,
+        });
+    }
+    let bytes = super::map_whole_file(path, &file, len)?;
+    let labels = bytes.iter().map(|&b| b as u32).collect();
+    bytes.intact(path)?;
+    Ok(labels)
+}
+
+/// The bytes of a `.pcd.bin` (ring 0 where the scan has none).
+pub fn encode_pcd_bin(scan: &Scan) -> Vec<u8> {
+    let mut out = Vec::with_capacity(scan.len() * 20);
+    for i in 0..scan.len() {
+        let ring = scan.ring.as_ref().map_or(0.0, |r| r[i] as f32);
+        for v in [scan.x[i], scan.y[i], scan.z[i], scan.intensity[i], ring] {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    out
+}
+
+/// Writes a `_lidarseg.bin`; every label must fit in a byte (fine ids are 0..31).
+pub fn write_lidarseg(path: &Path, labels: &[u32]) -> Result<()> {
+    let bytes = labels
+        .iter()
+        .map(|&l| {
+            u8::try_from(l).map_err(|_| {
+                Error::invalid(path, format!("label {l} does not fit a lidarseg byte"))
+            })
+        })
+        .collect::<Result<Vec<u8>>>()?;
+    crate::core::atomic::write(path, &bytes)
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SceneRec {
+    pub token: String,
+    pub log_token: String,
+    pub nbr_samples: usize,
+    pub first_sample_token: String,
+    pub last_sample_token: String,
+    pub name: String,
+    pub description: String,
+}
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SampleRec {
+    pub token: String,
+    pub timestamp: i64,
+    pub prev: String,
+    pub next: String,
+    pub scene_token: String,
+}
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SampleDataRec {
+    pub token: String,
+    pub sample_token: String,
+    pub ego_pose_token: String,
+    pub calibrated_sensor_token: String,
+    pub timestamp: i64,
+    pub fileformat: String,
+    pub is_key_frame: bool,
+    pub height: u32,
+    pub width: u32,
+    pub filename: String,
+    pub prev: String,
+    pub next: String,
+}
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LidarsegRec {
+    pub token: String,
+    pub sample_data_token: String,
+    pub filename: String,
+}
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CategoryRec {
+    pub token: String,
+    pub name: String,
+    pub description: String,
+    #[serde(default)]
+    pub index: Option<u32>,
+}
+
+/// The path of one JSON table of a dataroot version folder.
+pub fn table_path(dir: &Path, name: &str) -> std::path::PathBuf {
+    dir.join(format!("{name}.json"))
+}
+
+/// Reads one JSON table of a dataroot version folder (a regular file of at most
+/// [`MAX_TABLE_BYTES`](super::MAX_TABLE_BYTES)).
+pub fn read_table<T: for<'de> Deserialize<'de>>(dir: &Path, name: &str) -> Result<Vec<T>> {
+    let path = table_path(dir, name);
+    let bytes = super::read_regular(&path, super::MAX_TABLE_BYTES, "a JSON table")?;
+    serde_json::from_slice(&bytes).map_err(|e| Error::Json {
+        path,
+        message: e.to_string(),
+    })
+}
+
+/// Whether `s` is a nuScenes token: 32 lowercase hex digits, as every token of the real tables is.
+pub fn is_token(s: &str) -> bool {
+    s.len() == 32 && s.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'))
+}
+
+/// A value from a table, quoted and cut to 200 characters for an error message.
+pub(crate) fn quoted(value: &str) -> String {
+    if value.chars().count() > 200 {
+        format!("{:?}…", value.chars().take(200).collect::<String>())
+    } else {
+        format!("{value:?}")
+    }
+}
+
+/// Checks a token field of a record of `table` (`empty_ok` for the links `next`/`prev`, empty at
+/// a chain's end). The error names the table, the field and the value.
+pub fn check_token(table: &Path, field: &str, value: &str, empty_ok: bool) -> Result<()> {
+    if is_token(value) || (empty_ok && value.is_empty()) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            table,
+            format!(
+                "{field} {} is not a token (32 lowercase hex digits)",
+                quoted(value)
+            ),
+        ))
+    }
+}

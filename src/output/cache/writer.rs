@@ -1,0 +1,199 @@
+//! Writing a cache: one marked folder per scan ([`ScanWriter`]), arrays written atomically, the
+//! source stamps, then `meta.json` last, recording the size of every array. A folder is complete
+//! ([`completed`]) when its `meta.json` carries the current fingerprint, lists every array the
+//! parameters call for, and every array is a regular file of the size recorded; a rerun also redoes
+//! it when its sources changed ([`super::sources`]). Also the clean-up of a killed run's temporary
+//! files.
+
+use super::manifest::ScanEntry;
+use crate::core::error::{Error, Result};
+use crate::core::kind::Kind;
+use crate::input::dataset::ScanRef;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A scan folder being written: `CACHE/scans/<scan_dir>`.
+pub struct ScanWriter {
+    /// the folder, relative to the cache (`scans/…`), as the manifest records it
+    pub rel: String,
+    pub dir: PathBuf,
+    /// the arrays written so far and their sizes in bytes
+    files: BTreeMap<String, u64>,
+}
+
+impl ScanWriter {
+    /// Starts the folder of scan `id`: a previous folder of lasermix's is removed (anything else
+    /// there is an error), and a new one is made and marked (see [`crate::input::paths::MARKER`]).
+    pub fn begin(cache: &Path, kind: Kind, id: &str) -> Result<ScanWriter> {
+        let rel = format!("scans/{}", crate::input::paths::scan_dir(kind, id));
+        let dir = cache.join(&rel);
+        crate::input::paths::remove_scan_dir(cache, &dir)?;
+        crate::input::paths::create_scan_dir(cache, &dir)?;
+        Ok(ScanWriter {
+            rel,
+            dir,
+            files: BTreeMap::new(),
+        })
+    }
+
+    /// Writes one array of the scan (see docs/cache-format.md for the names).
+    pub fn array<T: crate::input::formats::npy::Element>(
+        &mut self,
+        name: &str,
+        shape: &[usize],
+        data: &[T],
+    ) -> Result<()> {
+        let path = self.dir.join(name);
+        crate::input::formats::npy::write(&path, shape, data)?;
+        let size = std::fs::symlink_metadata(&path)
+            .map_err(|e| Error::io(&path, e))?
+            .len();
+        self.files.insert(name.to_string(), size);
+        Ok(())
+    }
+
+    /// Writes the source stamps, then `meta.json` (the fingerprint, the scan's entry and the size
+    /// of every array): the folder is complete.
+    pub fn finish(
+        self,
+        fingerprint: &str,
+        entry: &ScanEntry,
+        stamps: &[super::sources::SourceStamp],
+    ) -> Result<()> {
+        super::sources::write(&self.dir, stamps)?;
+        let meta = Meta {
+            fingerprint: fingerprint.to_string(),
+            entry: entry.clone(),
+            files: self.files,
+        };
+        let bytes = serde_json::to_vec_pretty(&meta)
+            .map_err(|e| Error::invalid(&self.dir, e.to_string()))?;
+        crate::core::atomic::write(&self.dir.join("meta.json"), &bytes)
+    }
+}
+
+/// Removes the folder of scan `id` after a failure, when it is lasermix's (nothing else is touched).
+pub fn discard(cache: &Path, kind: Kind, id: &str) {
+    let dir = cache
+        .join("scans")
+        .join(crate::input::paths::scan_dir(kind, id));
+    let _ = crate::input::paths::remove_scan_dir(cache, &dir);
+}
+
+/// A scan folder's `meta.json`.
+#[derive(Serialize, Deserialize)]
+struct Meta {
+    fingerprint: String,
+    entry: ScanEntry,
+    /// every array of the folder and its size in bytes (a `meta.json` without it, from lasermix
+    /// 0.1.0, does not parse, so its scan is redone)
+    files: BTreeMap<String, u64>,
+}
+
+/// The arrays that a scan converted with `params` must have (`labeled`: it has labels).
+pub fn expected_files(params: &super::manifest::Params, labeled: bool) -> Vec<&'static str> {
+    let mut v = Vec::new();
+    if params.range.is_some() {
+        v.extend(["range.npy", "range_index.npy", "point_pixel.npy"]);
+        if labeled {
+            v.push("range_label.npy");
+        }
+    }
+    if params.voxel.is_some() {
+        v.extend(["voxel_coord.npy", "voxel_cells.npy"]);
+        if labeled {
+            v.push("voxel_label.npy");
+        }
+    }
+    if labeled {
+        v.push("point_label.npy");
+    }
+    v
+}
+
+/// The entry of scan `id` when its folder is complete for `params` (fingerprint `fp`): its
+/// `meta.json` carries `fp` and lists every array `params` call for, and every array listed is a
+/// regular file of the recorded size. The sources are not looked at (see [`completed`]).
+pub fn complete_folder(
+    cache: &Path,
+    kind: Kind,
+    id: &str,
+    params: &super::manifest::Params,
+    fp: &str,
+) -> Option<(PathBuf, ScanEntry)> {
+    let dir = cache
+        .join("scans")
+        .join(crate::input::paths::scan_dir(kind, id));
+    // a real folder inside the cache: a link (to a complete folder elsewhere) is never complete,
+    // so that no manifest points out of its cache
+    let real = std::fs::symlink_metadata(&dir).is_ok_and(|m| m.is_dir());
+    if !real || crate::input::paths::inside(cache, &dir, "the cache").is_err() {
+        return None;
+    }
+    folder_entry(&dir, id, params, fp).map(|e| (dir, e))
+}
+
+/// The entry recorded in the scan folder `dir` when it is complete for scan `id` under `params`
+/// (fingerprint `fp`): see [`complete_folder`].
+pub fn folder_entry(
+    dir: &Path,
+    id: &str,
+    params: &super::manifest::Params,
+    fp: &str,
+) -> Option<ScanEntry> {
+    let bytes =
+        crate::input::formats::read_regular(&dir.join("meta.json"), 1 << 20, "meta.json").ok()?;
+    let meta: Meta = serde_json::from_slice(&bytes).ok()?;
+    if meta.fingerprint != fp || meta.entry.id != id {
+        return None;
+    }
+    let listed = expected_files(params, meta.entry.labeled)
+        .iter()
+        .all(|n| meta.files.contains_key(*n));
+    let present = meta.files.iter().all(|(name, &size)| {
+        std::fs::symlink_metadata(dir.join(name)).is_ok_and(|m| m.is_file() && m.len() == size)
+    });
+    (listed && present).then_some(meta.entry)
+}
+
+/// The entry of scan `r`, already converted with `params` (fingerprint `fp`), when its folder is
+/// complete ([`complete_folder`]) and its sources are unchanged since (size and modification time,
+/// and the sha256 when `stamper` verifies).
+pub fn completed(
+    cache: &Path,
+    kind: Kind,
+    r: &ScanRef,
+    params: &super::manifest::Params,
+    fp: &str,
+    stamper: &super::sources::Stamper,
+) -> Option<ScanEntry> {
+    let (dir, entry) = complete_folder(cache, kind, &r.id, params, fp)?;
+    let recorded = super::sources::read(&dir)?;
+    stamper.unchanged(&recorded, &r.sources()).then_some(entry)
+}
+
+/// Removes the temporary files that an interrupted run left for the files `targets` (names of
+/// files in `dir` that this run is about to write): lasermix's own temporary names for those
+/// files only, so that other programs' files and other shards' files are never touched.
+pub fn clean_stale(dir: &Path, targets: &[String]) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let is_file = e.file_type().is_ok_and(|t| t.is_file());
+            if is_file
+                && targets
+                    .iter()
+                    .any(|t| crate::core::atomic::is_temp_for(&name, t))
+            {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
+}
+
+/// The file names of the previews of scan `r` (in `CACHE/preview`).
+pub fn preview_names(kind: Kind, r: &ScanRef) -> [String; 2] {
+    let name = crate::input::paths::scan_dir(kind, &r.id).replace('/', "_");
+    [format!("{name}_range.png"), format!("{name}_label.png")]
+}

@@ -106,7 +106,7 @@ pub struct RangeUsed {
     /// the sensor (a preset, or `measured`); absent where the dataset's preset decides
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sensor: Option<crate::input::sensor::SensorRecord>,
-    pub how: String,
+    pub how: crate::input::sensor::How,
 }
 
 /// The totals of the scans read so far (by one thread, or merged).

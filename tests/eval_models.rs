@@ -159,7 +159,7 @@ fn each_wrong_model_fails_before_the_first_scan() {
         ("wrong_k.onnx", "K = 7 logits"),
         (
             "wrong_height.onnx",
-            "H (axis 2) is 32, the range image is 64x2048 (--range HxW; the sensor's or the dataset's preset unless given); give --range 32x2048 for this model",
+            "H (axis 2) is 32, the range image is 64x2048; give --range 32x2048 for this model; the image is the sensor's or the dataset's preset unless --range is given",
         ),
         ("wrong_dtype.onnx", "Float64, float32 is expected"),
         (
@@ -665,7 +665,7 @@ fn a_second_run_into_a_busy_prediction_folder_is_refused_naming_the_first() {
     let (code, _, err) = run_with(&venv, &args);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("another lasermix eval --write-predictions")
+        err.contains("another lasermix eval (prediction files)")
             && err.contains(&format!("pid {}@", std::process::id())),
         "the refusal names the holder: {err}"
     );

@@ -405,7 +405,7 @@ fn bad_option_values_are_refused_before_any_scan() {
         ),
         (
             &["--model", m, "--write-predictions", &sub],
-            "choose an --write-predictions outside",
+            "writing there would overwrite it; choose an output folder outside every input",
         ),
         (
             &["--predictions", p, "--channels", "x"],

@@ -51,7 +51,22 @@ fn modules(dir: &Path) -> BTreeMap<Module, String> {
 /// The code of a file without comments, the contents of string and char literals, and the
 /// `#[cfg(test)]` module.
 fn code(src: &str) -> String {
+    scan(src).0
+}
+
+/// The string literals of a file's code, outside its `#[cfg(test)]` module.
+fn literals(src: &str) -> Vec<String> {
+    let src = match src.find("#[cfg(test)]\nmod ") {
+        Some(at) => &src[..at],
+        None => src,
+    };
+    scan(src).1
+}
+
+/// A file's code (as [`code`] describes it) and its string literals.
+fn scan(src: &str) -> (String, Vec<String>) {
     let b = src.as_bytes();
+    let mut strings = Vec::new();
     let mut out = String::with_capacity(src.len());
     let mut i = 0;
     while i < b.len() {
@@ -94,16 +109,20 @@ fn code(src: &str) -> String {
                 .chain(std::iter::repeat_n(b'#', hashes))
                 .collect();
             j += 1;
+            let from = j;
             while j < b.len() && !b[j..].starts_with(&close) {
                 j += 1;
             }
+            strings.push(String::from_utf8_lossy(&b[from..j.min(b.len())]).into_owned());
             out.push_str("\"\"");
             i = j + close.len();
         } else if b[i] == b'"' {
             i += 1;
+            let from = i;
             while i < b.len() && b[i] != b'"' {
                 i += if b[i] == b'\\' { 2 } else { 1 };
             }
+            strings.push(String::from_utf8_lossy(&b[from..i.min(b.len())]).into_owned());
             i += 1;
             out.push_str("\"\"");
         } else if b[i] == b'\'' && b.get(i + 2) == Some(&b'\'') {
@@ -146,7 +165,7 @@ fn code(src: &str) -> String {
         }
         out.replace_range(at..end, "");
     }
-    out
+    (out, strings)
 }
 
 fn ident(c: char) -> bool {
@@ -398,4 +417,47 @@ fn the_checker_finds_a_cycle_it_is_given() {
     with_cycle.insert(vec!["c".into()], "pub fn g() { crate::a::h() }".into());
     let found = cycles(&edges(&with_cycle));
     assert_eq!(found.len(), 3, "a → b → c → a: {found:?}");
+}
+
+/// Whether a string names a command-line flag: `--word` not inside a longer token.
+fn names_a_flag(s: &str) -> Option<&str> {
+    let b = s.as_bytes();
+    (0..b.len().saturating_sub(2)).find_map(|i| {
+        let before_ok = i == 0 || !(b[i - 1].is_ascii_alphanumeric() || b[i - 1] == b'-');
+        (before_ok && b[i] == b'-' && b[i + 1] == b'-' && b[i + 2].is_ascii_lowercase()).then(
+            || {
+                let end = s[i + 2..]
+                    .find(|c: char| !(c.is_ascii_lowercase() || c == '-'))
+                    .map_or(s.len(), |k| i + 2 + k);
+                &s[i..end]
+            },
+        )
+    })
+}
+
+#[test]
+fn no_library_string_names_a_flag() {
+    let mut found = Vec::new();
+    for (m, src) in library() {
+        for l in literals(&src) {
+            if let Some(flag) = names_a_flag(&l) {
+                found.push(format!("src/{}: {flag} in {l:?}", m.join("/")));
+            }
+        }
+    }
+    assert!(
+        found.is_empty(),
+        "the library's messages name no flag (the binary words its advice, src/cli/advice.rs):\n{}",
+        found.join("\n")
+    );
+    // the check finds what it must
+    assert_eq!(
+        names_a_flag("pass --drop-invalid to drop"),
+        Some("--drop-invalid")
+    );
+    assert_eq!(names_a_flag("x--y and a -- b and -1"), None);
+    assert_eq!(
+        literals("let s = \"give --out\";\n#[cfg(test)]\nmod tests { const T: &str = \"--x\"; }"),
+        vec!["give --out".to_string()]
+    );
 }

@@ -443,7 +443,7 @@ fn a_nan_intensity_names_its_field_and_its_index_in_the_message() {
         ]);
         assert_eq!(code, 1, "{err}");
         let want = format!(
-            "{}: bad PointCloud2 message 1 on /p: point 7 has a non-finite intensity (field `{name}`; pass --drop-invalid to drop such points)",
+            "{}: bad PointCloud2 message 1 on /p: point 7 has a non-finite intensity (field `{name}`); pass --drop-invalid to drop such points",
             path.display()
         );
         assert!(err.contains(&want), "want {want:?} in {err}");

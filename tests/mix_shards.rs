@@ -263,7 +263,7 @@ fn merge_names_a_missing_shard_and_refuses_mixed_runs() {
     v.extend_from_slice(&["--shard", "0/3"]);
     let (code, _, err) = run_env(&v, &[]);
     assert_eq!(code, 2);
-    assert!(err.contains("without --shard"), "{err}");
+    assert!(err.contains("an unsharded lasermix mix run"), "{err}");
 }
 
 #[test]

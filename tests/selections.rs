@@ -172,7 +172,7 @@ fn a_label_dir_no_sequence_has_is_refused() {
         let l = fails_limited(
             &cmd,
             2,
-            "--label-dir \"nope\": no sequence has a nope/ folder",
+            "label folder \"nope\": no sequence has a nope/ folder",
         );
         assert!(
             l.stderr.contains("label folders found: labels"),
@@ -197,7 +197,7 @@ fn dataset_mcap_on_a_folder_without_recordings_is_refused() {
     fails_limited(
         &["info", s(&kitti()), "--dataset", "mcap"],
         2,
-        "--dataset mcap: no .mcap files here",
+        "no .mcap files here (MCAP recordings were asked for)",
     );
     let d = tempfile::tempdir().unwrap();
     fails_limited(
@@ -222,7 +222,7 @@ fn a_topic_that_matches_nothing_is_refused_naming_the_topics() {
     let l = fails_limited(
         &["convert", s(&f), "--out", &out(&d), "--topic", "/nope"],
         2,
-        "--topic \"/nope\": no PointCloud2 messages on it",
+        "topic \"/nope\": no PointCloud2 messages on it",
     );
     assert!(
         l.stderr.contains("PointCloud2 topics found: /lidar"),

@@ -177,7 +177,7 @@ fn a_record_claiming_gigabytes_inside_a_chunk_is_refused() {
             &["info", &f],
             2,
             &format!(
-                "{f}: corrupt MCAP: a record (opcode 0x05) in the chunk at offset {CHUNK_OFFSET} claims {len} bytes, over the --max-record-bytes budget of 536870912"
+                "{f}: corrupt MCAP: a record (opcode 0x05) in the chunk at offset {CHUNK_OFFSET} claims {len} bytes, over the record budget of 536870912; --max-record-bytes raises the budget"
             ),
         );
     }
@@ -200,7 +200,7 @@ fn zstd_zero_bombs_are_refused_before_decompressing() {
         &["info", &f],
         2,
         &format!(
-            "{f}: corrupt MCAP: chunk at offset {CHUNK_OFFSET} declares 2000000009 uncompressed bytes, over the --max-record-bytes budget of 536870912"
+            "{f}: corrupt MCAP: chunk at offset {CHUNK_OFFSET} declares 2000000009 uncompressed bytes, over the record budget of 536870912; --max-record-bytes raises the budget"
         ),
     );
     // a lying declaration (64 KiB): the record's own claim is refused
@@ -212,7 +212,7 @@ fn zstd_zero_bombs_are_refused_before_decompressing() {
     fails_limited(
         &["info", &f],
         2,
-        "claims 2000000000 bytes, over the --max-record-bytes budget",
+        "claims 2000000000 bytes, over the record budget",
     );
     // under the budget but past the ratio bound: 400 MiB from a few KiB
     let f = write(
@@ -230,7 +230,7 @@ fn zstd_zero_bombs_are_refused_before_decompressing() {
     fails_limited(
         &["info", &f, "--max-record-bytes", "1048576"],
         2,
-        "declares 4194313 uncompressed bytes, over the --max-record-bytes budget of 1048576",
+        "declares 4194313 uncompressed bytes, over the record budget of 1048576; --max-record-bytes",
     );
 }
 
@@ -347,7 +347,7 @@ fn decoded_scans_are_bounded_by_the_budget() {
     fails_limited(
         &["convert", &f, "--out", s(&out), "--max-record-bytes", "8388608"],
         1,
-        "1048576 points would decode to 16777216 bytes, over the --max-record-bytes budget of 8388608",
+        "1048576 points would decode to 16777216 bytes, over the record budget of 8388608; --max-record-bytes raises the budget",
     );
     let cloud = int8_cloud(1 << 20, 3, [0, 1, 2]);
     assert!(cloud.to_scan_within(8 << 20).is_err());
@@ -380,8 +380,7 @@ fn a_valid_recording_still_reads_under_a_tight_budget() {
     );
     let err = mcap::read_scan_within(&p, "/p", 0, Some(8 << 10)).unwrap_err();
     assert!(
-        err.to_string()
-            .contains("over the --max-record-bytes budget of 8192"),
+        err.to_string().contains("over the record budget of 8192"),
         "{err}"
     );
 }

@@ -404,7 +404,11 @@ fn a_fifo_as_a_label_file_fails_its_scan_instead_of_leaving_it_unlabeled() {
 fn a_nuscenes_version_that_is_not_there_is_an_error() {
     let c = Crafted::new("nuscenes-tiny");
     for v in ["v1.0-mini", "../x"] {
-        let l = fails_limited(&["info", s(&c.root()), "--version", v], 2, "--version");
+        let l = fails_limited(
+            &["info", s(&c.root()), "--version", v],
+            2,
+            "nuScenes version",
+        );
         assert!(l.stderr.contains("found: v1.0-trainval"), "{l:?}");
     }
 }

@@ -82,7 +82,8 @@ impl DatasetOpts {
         }
         for f in &ds.failed {
             // `FILE: what is wrong`: the file is the item that failed
-            let (file, what) = f.split_once(": ").unwrap_or((f.as_str(), "cannot be read"));
+            let text = super::advice::explain_reported(f);
+            let (file, what) = text.split_once(": ").unwrap_or((&text, "cannot be read"));
             super::failure(file, &format!("{what} (its scans are left out)"));
         }
         if !ds.failed.is_empty() {

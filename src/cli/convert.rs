@@ -146,7 +146,10 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     let (spec, decided) = resolve(&a, &ds)?;
     guard(&a, &spec, ds.kind)?;
     if spec.sensor.is_some() {
-        p.line(format!("range image for {}", decided.how));
+        p.line(format!(
+            "range image for {}",
+            super::advice::how(&decided.how)
+        ));
     }
     let mut indices: Vec<usize> = (0..ds.scans.len()).collect();
     let list_missing = a.select.apply(&p, &ds, &mut indices)?;
@@ -212,7 +215,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     let report = super::pool(a.jobs)?.install(|| {
         convert::run_with(&ds, &indices, &spec, &a.out, a.verify, &|r, res| {
             if let Err(e) = res {
-                pb.suspend(|| p.fail(format!("scan {}", r.id), e));
+                pb.suspend(|| p.fail_error(format!("scan {}", r.id), e));
             }
             pb.inc(1);
         })
@@ -238,7 +241,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         }
         if let Err(e) = lasermix::convert::preview::write_preview(&ds, &ds.scans[i], &spec, &a.out)
         {
-            p.fail(format!("preview of {}", ds.scans[i].id), e);
+            p.fail_error(format!("preview of {}", ds.scans[i].id), &e);
         }
     }
     if list_missing > 0 {
@@ -253,7 +256,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         "done": report.done, "skipped": report.skipped, "failed": report.failed, "seconds": secs,
         "cache": a.out.display().to_string(), "manifest": manifest_path.display().to_string(),
         "shard": a.shard.map(|s| s.to_string()),
-        "origin_points": origin, "sensor": spec.sensor, "sensor_how": decided.how,
+        "origin_points": origin, "sensor": spec.sensor, "sensor_how": super::advice::how(&decided.how),
     }))?;
     p.line(format!(
         "converted {} scans, skipped {} already complete, {} failed, in {secs:.2} s -> {}",

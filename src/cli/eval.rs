@@ -5,6 +5,7 @@
 
 use super::eval_args::*;
 use super::eval_settings::{check_repeated_channels, normalise, rule};
+use anyhow::Context;
 
 use super::{Outcome, Printer};
 use lasermix::eval::model::{Expect, Layout, Opened};
@@ -124,7 +125,8 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     let pool = super::pool(a.jobs)?;
     let ds = a.dataset.open()?;
     if let Some(dir) = &a.write_predictions {
-        lasermix::output::folder::check_disjoint_for("--write-predictions", dir, &[&ds.root])?;
+        lasermix::output::folder::check_disjoint(dir, &[&ds.root])
+            .context("--write-predictions")?;
     }
     let protocol = match a.protocol {
         Some(ProtocolArg::SemanticKitti) => Protocol::SemanticKitti,
@@ -242,7 +244,11 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     pb.finish_and_clear();
     let seconds = t.elapsed().as_secs_f64();
     for f in &eval.failed {
-        p.warn(format!("scan {}: {}", f.id, f.error));
+        p.warn(format!(
+            "scan {}: {}",
+            f.id,
+            super::advice::explain_reported(&f.error)
+        ));
     }
     if eval.nonfinite.positions > 0 {
         let model = a.model.as_deref().map(std::path::Path::display);

@@ -136,7 +136,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
                 lasermix::geometry::range_image::Rows::Ring => "ring",
                 lasermix::geometry::range_image::Rows::Inclination => "inclination",
             },
-            r.how
+            super::advice::how(&r.how)
         ));
     }
     if info.origin_points > 0 {
@@ -155,7 +155,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     for prob in info
         .problems
         .iter()
-        .filter(|q| !ds.failed.contains(q) && !ds.warnings.contains(q))
+        .filter(|q| !ds.failed.iter().any(|f| &f.message == *q) && !ds.warnings.contains(q))
     {
         p.warn(prob);
     }

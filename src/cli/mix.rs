@@ -315,7 +315,10 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     let sensor =
         lasermix::input::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
     if sensor.sensor.is_some() {
-        p.line(format!("range view for {}", sensor.how));
+        p.line(format!(
+            "range view for {}",
+            super::advice::how(&sensor.how)
+        ));
     }
     let (down, up) = pitch(a, ds.kind, &sensor);
     let classes = if a.polarmix_classes.is_empty() {
@@ -358,7 +361,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         .install(|| mix::run_numbered(&ds, &pairs, &spec, &opts, &|| pb.inc(1)));
     pb.finish_and_clear();
     for (k, e) in errors {
-        failures.add(&p, k, format!("pair {k}"), e.to_string());
+        failures.add(&p, k, format!("pair {k}"), super::advice::explain(&e));
     }
     match ready.record.as_mut() {
         None => mix::write_index_as(&ds, &a.out, &records, label_space)?,
@@ -543,7 +546,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             Ok(())
         })();
         if let Err(e) = res {
-            failures.add(&p, k, format!("pair {k}"), format!("{e:#}"));
+            failures.add(&p, k, format!("pair {k}"), super::report(&e));
         }
     }
     let manifest = mf::Manifest {

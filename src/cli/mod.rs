@@ -4,6 +4,7 @@
 //! the command's summary (with the `warnings` and `failures` printed on stderr), or, when the
 //! command could not run, `{"error": "...", "exit": 2}`.
 
+mod advice;
 mod args;
 mod convert;
 mod demo;
@@ -220,7 +221,10 @@ pub fn mark_failed() {
 /// An error and its causes on one line, each once: a library error prints its cause
 /// (`path: No such file or directory`) and does not expose it as a source again.
 fn report(e: &anyhow::Error) -> String {
-    format!("{e:#}")
+    match advice::advice_in(e) {
+        Some(a) => format!("{e:#}; {a}"),
+        None => format!("{e:#}"),
+    }
 }
 
 /// Writes one line to stdout. When the reader has gone (`lasermix … --json | head`), the process
@@ -269,6 +273,10 @@ impl Printer {
     /// JSON document's `failures`.
     pub fn fail(&self, item: impl AsRef<str>, error: impl std::fmt::Display) {
         failure(item.as_ref(), &error.to_string());
+    }
+    /// [`Printer::fail`] for a library error, with its advice.
+    pub fn fail_error(&self, item: impl AsRef<str>, error: &lasermix::Error) {
+        failure(item.as_ref(), &advice::explain(error));
     }
     /// A progress bar with rate and ETA on a terminal; hidden otherwise or when quiet.
     pub fn progress(&self, len: usize, what: &str) -> ProgressBar {

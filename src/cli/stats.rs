@@ -205,7 +205,10 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
     let sensor =
         lasermix::input::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
     if sensor.sensor.is_some() {
-        p.line(format!("range view for {}", sensor.how));
+        p.line(format!(
+            "range view for {}",
+            super::advice::how(&sensor.how)
+        ));
         pitch = (sensor.range.fov_down, sensor.range.fov_up);
     }
     let mut range = sensor.range;
@@ -348,7 +351,11 @@ fn measure(
     });
     pb.finish_and_clear();
     for (i, e) in &failed {
-        p.warn(format!("scan {}: {e}", source.id(*i)));
+        p.warn(format!(
+            "scan {}: {}",
+            source.id(*i),
+            super::advice::explain_reported(e)
+        ));
     }
     match a.shard {
         Some(s) => super::stats_out::finish_shard(p, out, &summary, s, start)?,

@@ -178,7 +178,11 @@ impl FromStr for VoxelBounds {
 /// `--shard I/N` or `--shard auto` (I and N from a Slurm job array's or a Kubernetes Indexed Job's
 /// environment, read when the argument is parsed).
 pub fn shard(s: &str) -> Result<lasermix::output::shard::Shard, String> {
-    lasermix::output::shard::Shard::parse(s, |k| std::env::var(k).ok()).map_err(|e| e.to_string())
+    use lasermix::output::shard::{Shard, ShardError};
+    Shard::parse(s, |k| std::env::var(k).ok()).map_err(|e| match e {
+        ShardError::Auto(why) => format!("--shard auto: {why}; give --shard I/N"),
+        other => other.to_string(),
+    })
 }
 
 /// `--pitch UP,DOWN`: an inclination range in degrees, −90 < DOWN < UP < 90, in the order of

@@ -5,7 +5,7 @@
 //! [`crate::output::cache::manifest::merge`] joins into one.
 
 pub mod preview;
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use crate::core::kind::Kind;
 use crate::geometry::range_image::{project, RangeSpec, Rows};
 use crate::geometry::voxel::{voxelize, VoxelSpec};
@@ -99,7 +99,7 @@ pub fn convert_scan(
         if rs.rows == Rows::Ring && scan.ring.is_none() {
             return Err(Error::invalid(
                 r.points_path(),
-                "--rows ring needs a ring column, and this scan has none",
+                "rows by ring need a ring column, and this scan has none",
             ));
         }
         if rs.rows == Rows::Ring {
@@ -107,15 +107,16 @@ pub fn convert_scan(
             // stacking beams there: refused instead
             if let Some(&top) = scan.ring.as_deref().and_then(|r| r.iter().max()) {
                 if usize::from(top) >= rs.height {
-                    return Err(Error::invalid(
+                    return Err(Error::advised(
                         r.points_path(),
                         format!(
-                            "ring {top} does not fit a range image of {} rows (--rows ring needs \
-                             one row per beam: give --range with at least {} rows, or the \
-                             sensor's --sensor preset)",
-                            rs.height,
-                            u32::from(top) + 1
+                            "ring {top} does not fit a range image of {} rows (rows by ring take \
+                             one row per beam)",
+                            rs.height
                         ),
+                        Advice::RingRows {
+                            rows: u32::from(top) + 1,
+                        },
                     ));
                 }
             }

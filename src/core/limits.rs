@@ -53,6 +53,13 @@ pub fn check_range(height: usize, width: usize, budget: u64) -> Result<(), Range
     Ok(())
 }
 
+/// A compressed (zstd, lz4) chunk may declare at most this many uncompressed bytes per compressed
+/// byte, plus [`CHUNK_RATIO_SLACK`]: real point clouds compress 2-10×, lz4 cannot pass 255×.
+pub const MAX_CHUNK_RATIO: u64 = 1000;
+/// What a compressed chunk may declare beyond [`MAX_CHUNK_RATIO`] × its compressed bytes (1 MiB),
+/// for small, highly repetitive chunks.
+pub const CHUNK_RATIO_SLACK: u64 = 1 << 20;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -80,10 +87,3 @@ mod tests {
         );
     }
 }
-
-/// A compressed (zstd, lz4) chunk may declare at most this many uncompressed bytes per compressed
-/// byte, plus [`CHUNK_RATIO_SLACK`]: real point clouds compress 2-10×, lz4 cannot pass 255×.
-pub const MAX_CHUNK_RATIO: u64 = 1000;
-/// What a compressed chunk may declare beyond [`MAX_CHUNK_RATIO`] × its compressed bytes (1 MiB),
-/// for small, highly repetitive chunks.
-pub const CHUNK_RATIO_SLACK: u64 = 1 << 20;

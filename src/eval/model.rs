@@ -9,7 +9,7 @@
 //! the argmax unless asked); K = C: logit k is class k + 1. Argmax ties go to the lowest index and
 //! a NaN logit wins, as numpy's argmax does.
 
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use ort::session::{RunOptions, Session};
 use ort::value::{TensorElementType, TensorRef, TensorValueType, ValueType};
 use std::path::{Path, PathBuf};
@@ -126,6 +126,11 @@ fn bad(path: &Path, what: String) -> Error {
     Error::invalid(path, format!("model does not fit: {what}"))
 }
 
+/// [`bad`], with what can be done about it.
+fn unfit(path: &Path, what: String, advice: Advice) -> Error {
+    Error::advised(path, format!("model does not fit: {what}"), advice)
+}
+
 /// A tensor outlet's element type and shape (−1 for a dynamic axis).
 fn tensor(path: &Path, what: &str, t: &ValueType) -> Result<(TensorElementType, Vec<i64>)> {
     match t {
@@ -144,16 +149,19 @@ enum Side {
 
 fn check_side(path: &Path, what: &str, got: i64, side: Side, want: &Expect) -> Result<()> {
     let (h, w) = (want.height, want.width);
-    let (need, fits) = match side {
-        Side::H => (h, format!("{got}x{w}")),
-        Side::W => (w, format!("{h}x{got}")),
+    let need = match side {
+        Side::H => h,
+        Side::W => w,
     };
     if got >= 0 && got as usize != need {
-        return Err(bad(
+        let (height, width) = match side {
+            Side::H => (got as usize, w),
+            Side::W => (h, got as usize),
+        };
+        return Err(unfit(
             path,
-            format!(
-                "{what} is {got}, the range image is {h}x{w} (--range HxW; the sensor's or the dataset's preset unless given); give --range {fits} for this model"
-            ),
+            format!("{what} is {got}, the range image is {h}x{w}"),
+            Advice::ModelRange { height, width },
         ));
     }
     Ok(())
@@ -205,9 +213,10 @@ fn run_err(path: &Path, e: impl std::fmt::Display) -> Error {
                 .and_then(|rest| rest.split_once(" node"))
                 .map(|(op, _)| format!("its {op} operator"))
                 .unwrap_or_else(|| "the run".into());
-            bad(
+            unfit(
                 path,
-                format!("{node} asked ONNX Runtime for {asked} bytes, over the run budget of {cap} bytes (--max-run-bytes)"),
+                format!("{node} asked ONNX Runtime for {asked} bytes, over the run budget of {cap} bytes"),
+                Advice::RunBudget,
             )
         }
         _ => ort_err(path, text),
@@ -329,9 +338,12 @@ impl Model {
                 let fixed = [shape[0], oshape[0]].into_iter().find(|&b| b >= 0);
                 let batch = match (fixed, want.batch) {
                     (Some(b), Some(w)) if b as usize != w => {
-                        return Err(bad(
+                        return Err(unfit(
                             path,
-                            format!("its batch axis is fixed at {b}, --batch asks for {w}"),
+                            format!(
+                                "its batch axis is fixed at {b}, and batches of {w} were asked for"
+                            ),
+                            Advice::ModelBatch,
                         ))
                     }
                     (Some(b), _) => b as usize,
@@ -349,12 +361,13 @@ impl Model {
                     .saturating_mul((want.height * want.width) as u64)
                     .saturating_mul(4);
                 if bytes > want.max_batch_bytes {
-                    return Err(bad(
+                    return Err(unfit(
                         path,
                         format!(
-                            "a run of its batch of {batch} needs {bytes} bytes of input and output tensors ({planes} planes of {}x{} float32 per image), over the budget of {} bytes (--max-batch-bytes)",
+                            "a run of its batch of {batch} needs {bytes} bytes of input and output tensors ({planes} planes of {}x{} float32 per image), over the budget of {} bytes",
                             want.height, want.width, want.max_batch_bytes
                         ),
+                        Advice::BatchBudget,
                     ));
                 }
                 Ok(Contract {
@@ -470,12 +483,13 @@ impl Model {
             }),
         };
         if fired.load(std::sync::atomic::Ordering::SeqCst) {
-            return Err(bad(
+            return Err(unfit(
                 p,
                 format!(
-                    "a run took longer than the run timeout of {} s (--run-timeout), and ONNX Runtime was stopped",
+                    "a run took longer than the run timeout of {} s, and ONNX Runtime was stopped",
                     self.run_timeout.unwrap_or_default().as_secs_f64()
                 ),
+                Advice::RunTimeout,
             ));
         }
         result

@@ -9,6 +9,7 @@ use super::input::Normalise;
 use super::model::{classes_of, nonfinite_positions, Layout, Logits, Model};
 use super::predictions::PredictionWriter;
 use super::run::{collect, load_gt, Evaluation, Failure, Tally};
+use crate::core::error::Reported;
 use crate::core::error::{Error, Result};
 use crate::core::scan::Scan;
 use crate::geometry::range_image::{project, RangeImage, RangeSpec};
@@ -47,7 +48,7 @@ fn prepare(
             let r = &ds.scans[idx];
             let (scan, gt) = load_gt(ds, r, load).map_err(|e| Failure {
                 id: r.id.clone(),
-                error: e.to_string(),
+                error: Reported::from(&e),
             })?;
             let (mut input, mut mask) = (Vec::new(), Vec::new());
             let img = match layout {
@@ -210,7 +211,7 @@ fn finish(
             let r = &ds.scans[it.idx];
             let fail = |e: Error| Failure {
                 id: r.id.clone(),
-                error: e.to_string(),
+                error: Reported::from(&e),
             };
             // range view: image j of the batch's run, [K, H·W]; points: its own run, [N, K]
             let (logits, part, positions) = match &it.img {

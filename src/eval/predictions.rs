@@ -5,7 +5,7 @@
 //! 1…16, as the devkit's `LidarSegEval` reads them; any `<split>` folder is accepted when
 //! reading), plus `DIR/<split>/submission.json` with the devkit's `meta` block when writing.
 
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use crate::core::kind::Kind;
 use crate::input::dataset::{Dataset, ScanRef};
 use crate::input::labels::ClassIndexing;
@@ -36,10 +36,7 @@ impl PredictionDir {
     /// `root` is refused, as a dataset's are, unless `follow_symlinks`.
     pub fn open(root: &Path, ds: &Dataset, follow_symlinks: bool) -> Result<Self> {
         if !root.is_dir() {
-            return Err(Error::invalid(
-                root,
-                "--predictions: not a folder of prediction files",
-            ));
+            return Err(Error::invalid(root, "not a folder of prediction files"));
         }
         let canonical = if follow_symlinks {
             None
@@ -96,13 +93,14 @@ impl PredictionDir {
         let path = self.layout_path(scan);
         if let (Some(root), Ok(resolved)) = (&self.canonical, std::fs::canonicalize(&path)) {
             if !resolved.starts_with(root) {
-                return Err(Error::invalid(
+                return Err(Error::advised(
                     &path,
                     format!(
-                        "leads outside the prediction folder {} (to {}); pass --follow-symlinks to follow links you trust",
+                        "leads outside the prediction folder {} (to {})",
                         self.root.display(),
                         resolved.display()
                     ),
+                    Advice::FollowSymlinks,
                 ));
             }
         }

@@ -245,7 +245,7 @@ pub fn read(path: &Path) -> Result<Record> {
             .into_iter()
             .map(|f| Failure {
                 id: f.id,
-                error: f.error,
+                error: f.error.into(),
             })
             .collect(),
         list_missing: r.list_missing,
@@ -295,10 +295,10 @@ pub fn merge_dir(dir: &Path) -> Result<Record> {
             return Err(differ("parameters"));
         }
         if r.tally.bins.len() != a.tally.bins.len() {
-            return Err(differ("--by-distance"));
+            return Err(differ("range bins"));
         }
         if r.list_missing != a.list_missing {
-            return Err(differ("--list"));
+            return Err(differ("list entries not found"));
         }
         let sum = std::mem::replace(&mut a.tally, Tally::new(0, false)).try_merge(r.tally);
         let Some(sum) = sum else {

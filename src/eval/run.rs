@@ -6,6 +6,7 @@
 use super::fastscore;
 use super::predictions::PredictionDir;
 use super::score::{distance_bin, Confusion, DISTANCE_BINS};
+use crate::core::error::Reported;
 use crate::core::error::{Error, Result};
 use crate::core::scan::Scan;
 use crate::input::dataset::{Dataset, LoadOptions, ScanRef};
@@ -78,8 +79,10 @@ impl Tally {
 /// A scan that could not be scored.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Failure {
+    /// the scan's id
     pub id: String,
-    pub error: String,
+    /// why it could not be scored
+    pub error: Reported,
 }
 
 /// The result of an evaluation.
@@ -181,7 +184,7 @@ pub fn score_predictions(
             })()
             .map_err(|e| Failure {
                 id: r.id.clone(),
-                error: e.to_string(),
+                error: Reported::from(&e),
             });
             tick();
             out

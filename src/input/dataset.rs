@@ -2,6 +2,7 @@
 //! recordings, or a single point file), listing its scans in a stable order, and loading one scan
 //! with its labels validated against the dataset's label map.
 
+use crate::core::error::Reported;
 use crate::core::error::{Error, Result};
 use crate::core::kind::Kind;
 use crate::core::scan::Scan;
@@ -113,7 +114,7 @@ pub struct Dataset {
     pub problems: Vec<String>,
     /// source files that could not be listed at all (their scans are missing; the commands exit
     /// 1 at the end), each with its error
-    pub failed: Vec<String>,
+    pub failed: Vec<Reported>,
     /// source files listed only in part (a truncated recording: the messages before the damage),
     /// each with its error; every command warns of them
     pub warnings: Vec<String>,
@@ -430,7 +431,7 @@ fn check_label_dir(seq_root: &Path, given: &str) -> Result<()> {
     Err(not_dataset(
         seq_root,
         format!(
-            "--label-dir {:?}: no sequence has a {}/ folder (label folders found: {})",
+            "label folder {:?}: no sequence has a {}/ folder (label folders found: {})",
             crate::input::paths::printable(given, false),
             crate::input::paths::printable(given, false),
             if found.is_empty() {
@@ -491,7 +492,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             return Err(not_dataset(
                 root,
                 format!(
-                    "--version {:?}: no {}/sample_data.json here (found: {})",
+                    "nuScenes version {:?}: no {}/sample_data.json here (found: {})",
                     crate::input::paths::printable(v, false),
                     crate::input::paths::printable(v, false),
                     if found.is_empty() {
@@ -662,7 +663,10 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             .collect()
     };
     if files.is_empty() {
-        return Err(not_dataset(root, "--dataset mcap: no .mcap files here"));
+        return Err(not_dataset(
+            root,
+            "no .mcap files here (MCAP recordings were asked for)",
+        ));
     }
     let many = files.len() > 1;
     let mut scans = Vec::new();
@@ -678,7 +682,7 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         if let Some(e) = err {
             if msgs.is_empty() {
                 // this file fails; the others are listed
-                failed.push(e.to_string());
+                failed.push(Reported::from(&e));
                 problems.push(e.to_string());
                 first_error.get_or_insert(e);
                 continue;
@@ -746,7 +750,7 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         return Err(not_dataset(
             root,
             format!(
-                "--topic {}: no PointCloud2 messages on it (PointCloud2 topics found: {})",
+                "topic {}: no PointCloud2 messages on it (PointCloud2 topics found: {})",
                 missing.join(", "),
                 if topics_found.is_empty() {
                     "none".into()

@@ -7,7 +7,7 @@
 //! `lasermix-labels.yaml` and, with `--cache`, `manifest.json` — are written by [`merge`] from the
 //! shards' files, byte for byte those of one unsharded run.
 
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use crate::output::cache::manifest::ShardRecord;
 use crate::output::shard::{self, Shard};
 use serde::{Deserialize, Serialize};
@@ -188,11 +188,12 @@ pub fn check_out(out: &Path, shard: Option<Shard>, fp: &str) -> Result<()> {
     };
     let Some(s) = shard else {
         if let Some(n) = names.iter().find(|n| shard_file(n).is_some()) {
-            return Err(Error::invalid(
+            return Err(Error::advised(
                 out,
                 format!(
-                    "holds the outputs of a sharded lasermix mix ({n}); a run without --shard would mix its outputs with theirs, and --overwrite never removes shards' outputs: run the shards with --shard I/N, or choose another --out"
+                    "holds the outputs of a sharded lasermix mix ({n}); an unsharded run would mix its outputs with theirs, and replacing outputs never removes shards' outputs"
                 ),
+                Advice::RunAsShardsOrElsewhere,
             ));
         }
         return Ok(());
@@ -204,12 +205,13 @@ pub fn check_out(out: &Path, shard: Option<Shard>, fp: &str) -> Result<()> {
         };
         any_shard = true;
         if m != s.count {
-            return Err(Error::invalid(
+            return Err(Error::advised(
                 out,
                 format!(
-                    "holds shard {j}/{m} of another mix run ({n}); shard {s} of a run into {} shards cannot share its --out (give every shard the same N, or choose another --out)",
+                    "holds shard {j}/{m} of another mix run ({n}); shard {s} of a run into {} shards cannot share its folder",
                     s.count
                 ),
+                Advice::SameShardCountOrElsewhere,
             ));
         }
         if j == s.index || parse_name(n, STEM, "json").is_none() {
@@ -217,18 +219,18 @@ pub fn check_out(out: &Path, shard: Option<Shard>, fp: &str) -> Result<()> {
         }
         let r = read_record(&out.join(n))?;
         if r.fingerprint != fp {
-            return Err(Error::invalid(
+            return Err(Error::advised(
                 out,
-                format!(
-                    "shard {j}/{m} there ({n}) was made with other inputs or options; the shards of one run must be given the same ones (or choose another --out)"
-                ),
+                format!("shard {j}/{m} there ({n}) was made with other inputs or options"),
+                Advice::SameOptionsOrElsewhere,
             ));
         }
     }
     if !any_shard && names.iter().any(|n| n == "mix.jsonl") {
-        return Err(Error::invalid(
+        return Err(Error::advised(
             out,
-            "holds the outputs of a lasermix mix run without --shard (mix.jsonl and no mix.shard-I-of-N files); a shard would mix its outputs with theirs: choose another --out",
+            "holds the outputs of an unsharded lasermix mix run (mix.jsonl and no mix.shard-I-of-N files); a shard would mix its outputs with theirs",
+            Advice::Elsewhere,
         ));
     }
     Ok(())
@@ -274,9 +276,10 @@ pub fn merge(out: &Path) -> Result<Merged> {
             ));
         }
         if !r.finished {
-            return Err(Error::invalid(
+            return Err(Error::advised(
                 p,
-                format!("shard {s} has not finished (it is running, or it was interrupted: rerun it with --overwrite)"),
+                format!("shard {s} has not finished (it is running, or it was interrupted)"),
+                Advice::RerunShard,
             ));
         }
         if let Some(first) = runs.first() {

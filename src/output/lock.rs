@@ -21,7 +21,7 @@
 //! command. Lock files stay in place: deleting a lock file would let two writers lock two
 //! different files.
 
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use std::fs::File;
 use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
@@ -109,7 +109,7 @@ pub const MERGE: Writers = Writers {
 
 /// `eval --write-predictions`' writers of a prediction folder.
 pub const PREDICTIONS: Writers = Writers {
-    command: "eval --write-predictions",
+    command: "eval (prediction files)",
     folder: "prediction folder",
     harm: "would mix the prediction files of two runs",
 };
@@ -247,12 +247,13 @@ fn shards_hold(dir: &Path, w: &Writers, shards: &[(usize, usize, String)]) -> Er
 }
 
 fn refuse(cache: &Path, w: &Writers, what: String) -> Error {
-    Error::invalid(
+    Error::advised(
         cache,
         format!(
-            "{what}; two writers of one {} {}, so this run stops (wait for it to end, or give each writer its own --shard I/N)",
+            "{what}; two writers of one {} {}, so this run stops",
             w.folder, w.harm
         ),
+        Advice::WaitOrShard,
     )
 }
 

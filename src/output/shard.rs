@@ -29,7 +29,7 @@ pub const K8S_VARS: [&str; 2] = ["JOB_COMPLETION_INDEX", "LASERMIX_SHARDS"];
 pub enum ShardError {
     #[error("expected I/N with 0 <= I < N, or auto")]
     Syntax,
-    #[error("--shard auto: {0}")]
+    #[error("the shard from the scheduler: {0}")]
     Auto(String),
 }
 
@@ -73,7 +73,7 @@ impl Shard {
         // both engines' variables: which one placed this process cannot be told, so neither wins
         if let (Some(id), Some(index)) = (env(SLURM_VARS[0]), env(K8S_VARS[0])) {
             return Err(ShardError::Auto(format!(
-                "both {}={id:?} (a Slurm job array) and {}={index:?} (a Kubernetes Indexed Job) are set: unset the one that does not place this process, or give --shard I/N",
+                "both {}={id:?} (a Slurm job array) and {}={index:?} (a Kubernetes Indexed Job) are set: unset the one that does not place this process",
                 SLURM_VARS[0], K8S_VARS[0]
             )));
         }
@@ -102,7 +102,7 @@ impl Shard {
             if let Some(max) = num("SLURM_ARRAY_TASK_MAX")? {
                 if max.checked_sub(min).map(|d| d + 1) != Some(count) {
                     return Err(ShardError::Auto(format!(
-                        "the array {min}-{max} has {count} tasks: use a contiguous --array=A-B without a step or a task list, so that task ids {min}…{max} are the shards"
+                        "the array {min}-{max} has {count} tasks: use a contiguous array A-B without a step or a task list, so that task ids {min}…{max} are the shards"
                     )));
                 }
             }
@@ -127,7 +127,7 @@ impl Shard {
             });
         }
         Err(ShardError::Auto(format!(
-            "none of {} (a Slurm job array) or {} with {} (a Kubernetes Indexed Job) is set; give --shard I/N",
+            "none of {} (a Slurm job array) or {} with {} (a Kubernetes Indexed Job) is set",
             SLURM_VARS.join(", "),
             K8S_VARS[0],
             K8S_VARS[1]

@@ -4,7 +4,7 @@
 
 use super::pickle::{self, Infos, PyInt};
 use super::{Ratio, Split, Track};
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use crate::core::kind::Kind;
 use crate::input::dataset::{Dataset, ScanRef};
 use crate::input::lists;
@@ -395,12 +395,13 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
         "val" => Some(crate::input::subsets::Subset::Val),
         "test" => Some(crate::input::subsets::Subset::Test),
         other => {
-            return Err(Error::invalid(
+            return Err(Error::advised(
                 &json_path,
                 format!(
-                    "subset {:?} is not one of train, val, test, all (give --subset to check against one)",
+                    "subset {:?} is not one of train, val, test, all",
                     crate::input::paths::printable(other, false)
                 ),
+                Advice::GiveSubset,
             ))
         }
     };

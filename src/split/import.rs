@@ -3,7 +3,7 @@
 //! that LaserMix's published (labeled-only) lists lack.
 
 use super::files::{file_name, list_bytes, read_any, Format};
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use crate::input::dataset::Dataset;
 use crate::input::lists;
 use serde::Serialize;
@@ -83,7 +83,7 @@ pub fn import(
                 if name.ends_with("_unlabeled.txt") || name.ends_with("-unlabeled.pkl") {
                     return Err(Error::invalid(
                         f,
-                        "is an unlabeled list already; --complement takes the labeled lists",
+                        "is an unlabeled list already; the complement is taken of labeled lists",
                     ));
                 }
                 let named: HashSet<usize> = resolved.indices.iter().copied().collect();
@@ -125,9 +125,10 @@ pub fn import(
             ));
         }
         if inputs.contains(&crate::output::folder::resolve(&out.join(name))?) {
-            return Err(Error::invalid(
+            return Err(Error::advised(
                 out.join(name),
-                "is one of the lists being imported; writing it would replace it (choose another --out)",
+                "is one of the lists being imported; writing it would replace it",
+                Advice::Elsewhere,
             ));
         }
     }

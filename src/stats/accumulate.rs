@@ -6,6 +6,7 @@
 use super::counts::{merge_heat, Counts};
 use super::source::Source;
 use super::{ClassMeta, PartitionRecord, StatsSpec, Summary, SweepCounts};
+use crate::core::error::Reported;
 use crate::geometry::partition::{Partition, PartitionInput};
 use rayon::prelude::*;
 
@@ -14,7 +15,7 @@ struct Acc {
     scans: u64,
     labeled_scans: u64,
     points: u64,
-    failed: Vec<(usize, String)>,
+    failed: Vec<Failure>,
     counts: Counts,
     sweep: Vec<SweepCounts>,
     heat: Vec<u32>,
@@ -47,7 +48,7 @@ impl Acc {
 }
 
 /// A scan that failed: its index and the error.
-pub type Failure = (usize, String);
+pub type Failure = (usize, Reported);
 
 /// Measures the scans `indices` of `source` under `spec`: the summary, and the scans that could
 /// not be read (in index order). `progress` is called once per scan.
@@ -89,7 +90,7 @@ pub fn run(
                     }
                     None => {
                         if let Err(e) = add_scan(&mut acc, source, i, spec, &sweep_parts) {
-                            acc.failed.push((i, e.to_string()));
+                            acc.failed.push((i, Reported::from(&e)));
                         }
                     }
                 }

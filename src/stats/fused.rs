@@ -369,7 +369,7 @@ mod tests {
         let idx: Vec<usize> = (0..ds.scans.len()).collect();
         let meta = class_meta(&ds.label_map);
         let (s, failed) = accumulate::run(&source, &idx, spec, "semantickitti", meta, &|| {});
-        (s, failed.into_iter().map(|f| f.1).collect())
+        (s, failed.into_iter().map(|f| f.1.message).collect())
     }
 
     /// Points on and within a few ulps of every bound of the partitions the test runs: LaserMix's

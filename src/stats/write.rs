@@ -140,7 +140,7 @@ fn check_shards(parts: &[(PathBuf, Option<super::ShardRecord>)]) -> Result<()> {
         let Some(sh) = *shard else {
             return Err(Error::invalid(
                 dir,
-                "is not a shard (its stats.json records no --shard I/N): only the shards of one run merge",
+                "is not a shard (its stats.json records no shard): only the shards of one run merge",
             ));
         };
         if *n.get_or_insert(sh.count) != sh.count {

@@ -107,7 +107,7 @@ pub enum LayoutError {
         row_step: u32,
         need: usize,
     },
-    #[error("{points} points would decode to {bytes} bytes, over the --max-record-bytes budget of {budget}")]
+    #[error("{points} points would decode to {bytes} bytes, over the record budget of {budget}")]
     OverBudget {
         points: usize,
         bytes: u64,
@@ -138,7 +138,7 @@ pub enum MessageError {
     /// a point with finite coordinates and a non-finite intensity (`point`: its index in the
     /// message, counting the points skipped for non-finite coordinates; `field`: the field read as
     /// the intensity)
-    #[error("point {point} has a non-finite intensity (field `{field}`; pass --drop-invalid to drop such points)")]
+    #[error("point {point} has a non-finite intensity (field `{field}`)")]
     NonFiniteIntensity { point: usize, field: String },
 }
 
@@ -155,7 +155,7 @@ pub enum McapError {
         len: u64,
         available: u64,
     },
-    #[error("record at offset {offset} (opcode {opcode:#04x}) claims {len} bytes, over the --max-record-bytes budget of {budget}")]
+    #[error("record at offset {offset} (opcode {opcode:#04x}) claims {len} bytes, over the record budget of {budget}")]
     RecordOverBudget {
         offset: usize,
         opcode: u8,
@@ -170,7 +170,7 @@ pub enum McapError {
     NoRecordsLength { offset: u64 },
     #[error("chunk at offset {offset} claims {len} bytes of records, but holds {room}")]
     RecordsPastEnd { offset: u64, len: u64, room: u64 },
-    #[error("chunk at offset {offset} declares {uncompressed} uncompressed bytes, over the --max-record-bytes budget of {budget}")]
+    #[error("chunk at offset {offset} declares {uncompressed} uncompressed bytes, over the record budget of {budget}")]
     ChunkOverBudget {
         offset: u64,
         uncompressed: u64,
@@ -182,7 +182,7 @@ pub enum McapError {
         uncompressed: u64,
         compressed: u64,
     },
-    #[error("a record (opcode {opcode:#04x}) in the chunk at offset {chunk} claims {len} bytes, over the --max-record-bytes budget of {budget}")]
+    #[error("a record (opcode {opcode:#04x}) in the chunk at offset {chunk} claims {len} bytes, over the record budget of {budget}")]
     ChunkRecordOverBudget {
         chunk: u64,
         opcode: u8,

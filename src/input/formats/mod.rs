@@ -13,7 +13,7 @@ pub mod npy;
 pub mod nuscenes;
 pub mod pointcloud2;
 
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 pub(crate) use mapped::Mapped;
 use std::path::Path;
 
@@ -184,9 +184,10 @@ impl InsideRoot {
     ) -> Result<std::path::PathBuf> {
         check_relative(table, token, field, rel)?;
         let bad = |why: String| {
-            Error::invalid(
+            Error::advised(
                 table,
                 format!("record {token}: {field} {} {why}", nuscenes::quoted(rel)),
+                Advice::FollowSymlinks,
             )
         };
         let full = self.root.join(rel);
@@ -203,7 +204,7 @@ impl InsideRoot {
         if let Some(cp) = canonical_parent {
             if outside(&cp) {
                 return Err(bad(format!(
-                    "leads outside the dataroot {} (its folder is {}; pass --follow-symlinks to follow links you trust)",
+                    "leads outside the dataroot {} (its folder is {})",
                     self.canonical.display(),
                     cp.display()
                 )));
@@ -214,7 +215,7 @@ impl InsideRoot {
             if let Ok(target) = std::fs::canonicalize(&full) {
                 if outside(&target) {
                     return Err(bad(format!(
-                        "leads outside the dataroot {} (a symbolic link to {}; pass --follow-symlinks to follow links you trust)",
+                        "leads outside the dataroot {} (a symbolic link to {})",
                         self.canonical.display(),
                         target.display()
                     )));

@@ -12,7 +12,7 @@ pub use file::{read as read_sensor_file, SensorDef, MAX_SENSOR_FILE_BYTES};
 
 pub use survey::{estimate_beams, Measured, Survey, BIN_DEG};
 
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use crate::core::kind::Kind;
 use crate::geometry::range_image::{RangeSpec, RingOrder, Rows};
 use crate::input::dataset::{Dataset, LoadOptions};
@@ -263,9 +263,43 @@ pub struct Decided {
     /// dataset's own preset)
     pub sensor: Option<SensorRecord>,
     /// how it was chosen, for the command's output
-    pub how: String,
+    pub how: How,
     /// what `auto` measured, per group (recording topic), when it measured
     pub measured: Vec<(String, Measured)>,
+}
+
+/// How the range image of a command was chosen.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum How {
+    /// the dataset's own preset: no sensor was asked for
+    DatasetPreset(Kind),
+    /// the sensor a mix output records (`mix.jsonl`)
+    Recorded(String),
+    /// the sensor given (a preset or a sensor definition), described
+    Given(String),
+    /// the sensor `auto` surveyed, described
+    Surveyed(String),
+    /// `auto` found no beam count, and the named preset was used
+    NoBeamCount(&'static str),
+}
+
+impl std::fmt::Display for How {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            How::DatasetPreset(k) => write!(f, "the {} preset", k.name()),
+            How::Recorded(d) => write!(f, "the sensor mix.jsonl records: {d}"),
+            How::Given(d) => write!(f, "the sensor given: {d}"),
+            How::Surveyed(d) => write!(f, "the sensor surveyed: {d}"),
+            How::NoBeamCount(p) => write!(f, "the {p} preset (the survey found no beam count)"),
+        }
+    }
+}
+
+impl serde::Serialize for How {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
 }
 
 /// Whether `auto` is the default for `ds`: MCAP recordings and single files. KITTI and nuScenes
@@ -288,7 +322,7 @@ pub fn decide(
         if let Some(rec) = recorded::read(&ds.root)? {
             return Ok(Decided {
                 range: rec.range(),
-                how: format!("the sensor mix.jsonl records: {}", rec.describe()),
+                how: How::Recorded(rec.describe()),
                 sensor: Some(rec),
                 measured: Vec::new(),
             });
@@ -302,7 +336,7 @@ pub fn decide(
             return Ok(Decided {
                 range: preset,
                 sensor: None,
-                how: format!("the {} preset", ds.kind.name()),
+                how: How::DatasetPreset(ds.kind),
                 measured: Vec::new(),
             })
         }
@@ -326,7 +360,7 @@ pub fn decide(
     if let Some(rec) = given {
         return Ok(Decided {
             range: by_ring(rec.range()),
-            how: format!("--sensor {}", rec.describe()),
+            how: How::Given(rec.describe()),
             sensor: Some(rec),
             measured,
         });
@@ -339,35 +373,32 @@ pub fn decide(
         return Ok(Decided {
             range: preset,
             sensor: None,
-            how: format!(
-                "the {} preset (--sensor auto found no beam count; give --sensor)",
-                if ds.kind == Kind::Mcap {
-                    "semantickitti"
-                } else {
-                    ds.kind.name()
-                }
-            ),
+            how: How::NoBeamCount(if ds.kind == Kind::Mcap {
+                "semantickitti"
+            } else {
+                ds.kind.name()
+            }),
             measured,
         });
     };
     if let Some((g, other)) = records.iter().find(|(_, r)| r != first) {
-        return Err(Error::invalid(
+        return Err(Error::advised(
             &ds.root,
             format!(
-                "--sensor auto: the recordings show different sensors ({} in {}, {} in {}); \
-                 convert or mix them separately, or give --sensor",
+                "the survey finds different sensors in the recordings ({} in {}, {} in {})",
                 first.describe(),
                 crate::input::paths::printable(records[0].0, false),
                 other.describe(),
                 crate::input::paths::printable(g, false)
             ),
+            Advice::SeparateOrGiveSensor,
         ));
     }
     let first = first.clone();
     let range = by_ring(first.range());
     Ok(Decided {
         range,
-        how: format!("--sensor auto: {}", first.describe()),
+        how: How::Surveyed(first.describe()),
         sensor: Some(first),
         measured,
     })

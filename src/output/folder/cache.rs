@@ -6,7 +6,7 @@
 use super::contents::files;
 use super::layout::CONVERT;
 use super::prepare::create_writable;
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use std::path::Path;
 
 /// The fingerprints of the manifests in `cache` (`manifest.json` and the shard manifests), or,
@@ -54,11 +54,10 @@ pub fn check_cache(cache: &Path, fingerprint: &str, overwrite: bool) -> Result<(
         .into_iter()
         .find(|(_, fp)| fp != fingerprint);
     if let (Some((file, _)), false) = (&other, overwrite) {
-        return Err(Error::invalid(
+        return Err(Error::advised(
             cache,
-            format!(
-                "holds a cache made with other parameters ({file}); pass --overwrite to replace it, or choose another --out"
-            ),
+            format!("holds a cache made with other parameters ({file})"),
+            Advice::OverwriteOrElsewhere,
         ));
     }
     Ok(())

@@ -3,7 +3,7 @@
 //! not one of the layout's outputs ([`foreign`]), which every guard refuses, named.
 
 use super::layout::{hidden_own, top_owned, untemp, Layout};
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use std::path::Path;
 
 /// Every file under `dir` (relative parts), symlinks counted as files.
@@ -49,15 +49,18 @@ pub(super) fn has_files(layout: &Layout, out: &Path) -> Result<bool> {
 
 /// Refuses `out` when it holds a file that is not one of `layout`'s outputs ([`foreign`]), naming
 /// it: "`before`FILE is not an output of lasermix COMMAND`after`".
-pub(super) fn refuse_foreign(layout: &Layout, out: &Path, before: &str, after: &str) -> Result<()> {
+pub(super) fn refuse_foreign(
+    layout: &Layout,
+    out: &Path,
+    after: &str,
+    advice: Option<Advice>,
+) -> Result<()> {
     match foreign(layout, out)? {
-        Some(f) => Err(Error::invalid(
-            out,
-            format!(
-                "{before}{f} is not an output of lasermix {}{after}",
-                layout.command
-            ),
-        )),
+        Some(f) => Err(Error::Invalid {
+            path: out.to_path_buf(),
+            message: format!("{f} is not an output of lasermix {}{after}", layout.command),
+            advice,
+        }),
         None => Ok(()),
     }
 }

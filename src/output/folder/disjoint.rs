@@ -2,7 +2,7 @@
 //! and [`check_disjoint`] refuses an output folder that equals, contains or lies inside one of the
 //! command's inputs, so that no input is overwritten.
 
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use std::path::{Component, Path, PathBuf};
 
 /// `path` with symlinks resolved: its deepest existing ancestor canonicalised, the rest appended
@@ -44,11 +44,6 @@ pub fn resolve(path: &Path) -> Result<PathBuf> {
 /// Refuses an output `out` that equals, contains or lies inside one of `inputs` (symlinks
 /// resolved); the message names both paths.
 pub fn check_disjoint(out: &Path, inputs: &[&Path]) -> Result<()> {
-    check_disjoint_for("--out", out, inputs)
-}
-
-/// [`check_disjoint`] for an output given by another option than `--out` (named in the message).
-pub fn check_disjoint_for(option: &str, out: &Path, inputs: &[&Path]) -> Result<()> {
     let o = resolve(out)?;
     for input in inputs {
         let i = resolve(input)?;
@@ -61,12 +56,13 @@ pub fn check_disjoint_for(option: &str, out: &Path, inputs: &[&Path]) -> Result<
         } else {
             continue;
         };
-        return Err(Error::invalid(
+        return Err(Error::advised(
             out,
             format!(
-                "the output {how} the input {}; writing there would overwrite it (choose an {option} outside every input)",
+                "the output {how} the input {}; writing there would overwrite it",
                 input.display()
             ),
+            Advice::OutsideInputs,
         ));
     }
     Ok(())

@@ -114,7 +114,7 @@ pub const SYNTH: Layout = Layout {
 /// `eval --write-predictions`: SemanticKITTI's `sequences/SS/predictions/*.label`, nuScenes'
 /// `lidarseg/<split>/*_lidarseg.bin` and `<split>/submission.json`.
 pub const PREDICTIONS: Layout = Layout {
-    command: "eval --write-predictions",
+    command: "eval (prediction files)",
     tops: &["sequences", "lidarseg", "train", "val", "test", "other"],
     file: |p| match p {
         ["sequences", s, "predictions", n] => plain(s) && plain(n) && n.ends_with(".label"),

@@ -27,7 +27,7 @@ mod prepare;
 mod shards;
 
 pub use cache::{check_cache, ready_cache, ShardFiles};
-pub use disjoint::{check_disjoint, check_disjoint_for, resolve};
+pub use disjoint::{check_disjoint, resolve};
 pub use layout::{Layout, EVAL, MIX, PREDICTIONS, SPLIT, STATS, SYNTH};
 pub use locked::{lock_out, ready_locked};
 pub use prepare::{check, prepare};

@@ -5,7 +5,7 @@
 
 use super::contents::{has_files, refuse_foreign};
 use super::layout::{hidden_own, Layout};
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use std::path::Path;
 
 /// Removes `layout`'s outputs from `out` after [`foreign`] found nothing else there.
@@ -65,19 +65,20 @@ pub fn check(out: &Path, overwrite: bool, layout: &Layout) -> Result<bool> {
         }
         Ok(_) if has_files(layout, out)? => {
             if !overwrite {
-                return Err(Error::invalid(
+                return Err(Error::advised(
                     out,
                     format!(
-                        "is not empty; pass --overwrite to replace the previous outputs of lasermix {} there, or choose an empty --out",
+                        "is not empty: it may hold the previous outputs of lasermix {} there",
                         layout.command
                     ),
+                    Advice::OverwriteOrElsewhere,
                 ));
             }
             refuse_foreign(
                 layout,
                 out,
-                "--overwrite: ",
-                "; nothing was removed (move it away or choose another --out)",
+                "; nothing was removed",
+                Some(Advice::MoveAwayOrElsewhere),
             )?;
             Ok(true)
         }

@@ -6,7 +6,7 @@
 use super::contents::{files, refuse_foreign};
 use super::layout::{hidden_own, untemp, Layout};
 use super::prepare::{create_writable, remove_own_but};
-use crate::core::error::{Error, Result};
+use crate::core::error::{Advice, Error, Result};
 use std::path::Path;
 
 /// [`prepare`](super::prepare) for one shard of a run whose shards share `out` (on one host or
@@ -50,7 +50,12 @@ pub fn check_shard(
         Ok(_) => {}
         Err(_) => return Ok(Vec::new()),
     }
-    refuse_foreign(layout, out, "", ": shards share their --out only with the other shards of their run (move it away or choose another --out)")?;
+    refuse_foreign(
+        layout,
+        out,
+        ": shards share their folder only with the other shards of their run",
+        Some(Advice::MoveAwayOrElsewhere),
+    )?;
     let mut all = Vec::new();
     files(out, &mut Vec::new(), &mut all)?;
     let own: Vec<(Vec<String>, bool)> = all
@@ -63,12 +68,13 @@ pub fn check_shard(
         })
         .collect();
     if let (Some((first, _)), false) = (own.first(), overwrite) {
-        return Err(Error::invalid(
+        return Err(Error::advised(
             out,
             format!(
-                "holds outputs of this shard from an earlier run ({}); pass --overwrite to replace them (only this shard's), or choose another --out",
+                "holds outputs of this shard from an earlier run ({})",
                 first.join("/")
             ),
+            Advice::OverwriteShardOrElsewhere,
         ));
     }
     Ok(own)
@@ -93,12 +99,13 @@ pub fn prepare_shard_files(
                 .and_then(|(_, r)| r.split_once('.'))
                 .and_then(|(n, _)| n.parse::<usize>().ok());
             if of.is_some_and(|n| n != shard.count) && (layout.file)(&[untemp(&name)]) {
-                return Err(Error::invalid(
+                return Err(Error::advised(
                     out,
                     format!(
-                        "holds {name}, a shard of a run of {} shards, and this is shard {shard}: the shards of one run share a folder (choose another --out, or remove the other run's shard files)",
+                        "holds {name}, a shard of a run of {} shards, and this is shard {shard}: the shards of one run share a folder",
                         of.unwrap_or(0)
                     ),
+                    Advice::ElsewhereOrRemoveShards,
                 ));
             }
         }
@@ -111,8 +118,8 @@ pub fn prepare_shard_files(
             refuse_foreign(
                 layout,
                 out,
-                "",
-                ": the shards of a run share a folder of their own (choose another --out)",
+                ": the shards of a run share a folder of their own",
+                Some(Advice::Elsewhere),
             )?;
         }
         Err(_) => {}
@@ -123,14 +130,14 @@ pub fn prepare_shard_files(
 /// Refuses a folder of shards that holds anything not one of `layout`'s outputs, naming it;
 /// nothing is removed (for a merge that replaces its outputs in place).
 pub fn check_merge(out: &Path, layout: &Layout) -> Result<()> {
-    refuse_foreign(layout, out, "", "; nothing was merged (move it away)")
+    refuse_foreign(layout, out, "; nothing was merged (move it away)", None)
 }
 
 /// Readies the folder of a finished set of shards for their merge: anything that is not one of
 /// `layout`'s outputs is refused, named; a previous merge's outputs are removed (the shard files
 /// are kept), so that the merge leaves exactly what one unsharded run writes beside them.
 pub fn prepare_merge(out: &Path, layout: &Layout) -> Result<()> {
-    refuse_foreign(layout, out, "", "; nothing was merged (move it away)")?;
+    refuse_foreign(layout, out, "; nothing was merged (move it away)", None)?;
     // the shards' files stay: the merge reads them
     remove_own_but(layout, out, |name| name.contains(".shard-"))?;
     create_writable(out)

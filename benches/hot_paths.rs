@@ -174,8 +174,7 @@ fn lasermix_pair(bencher: divan::Bencher, n: usize) {
             divan::black_box(a),
             divan::black_box(b),
             n,
-            -25.0,
-            3.0,
+            lasermix::geometry::areas::PitchRange::SEMANTICKITTI,
         );
         (p1.gather(a, b), p2.gather(a, b))
     });
@@ -267,8 +266,7 @@ fn stats_one_scan(bencher: divan::Bencher) {
             kind: PartitionKind::Beam,
             areas: 8,
             azimuth_areas: 1,
-            pitch_down: -25.0,
-            pitch_up: 3.0,
+            pitch: lasermix::geometry::areas::PitchRange::SEMANTICKITTI,
             radius_max: 50.0,
             seed: 0,
         },

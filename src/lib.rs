@@ -24,7 +24,7 @@
 //! let cells = lasermix::geometry::voxel::voxelize(&scan.x, &scan.y, &scan.z, None, &voxels);
 //! assert_eq!(cells.point_cell[0], [47, 89, 12]);
 //! // LaserMix with 4 areas, bounds [3, -4, -11, -18, -25]°: 0° is in the top area, -45° in the bottom one
-//! assert_eq!(lasermix::geometry::areas::areas(&scan, 4, -25.0, 3.0), vec![0, 3]);
+//! assert_eq!(lasermix::geometry::areas::areas(&scan, 4, lasermix::geometry::areas::PitchRange::SEMANTICKITTI), vec![0, 3]);
 //! ```
 
 pub mod core;

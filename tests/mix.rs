@@ -159,8 +159,11 @@ fn a_point_at_minus_45_degrees_lands_in_the_bottom_area_from_b_in_output_1() {
     let mut b = a.clone();
     b.intensity = vec![0.9, 0.9];
     b.labels = Some(vec![48, 48]);
-    assert_eq!(areas::areas(&a, 4, -25.0, 3.0), vec![3, 0]);
-    let (p1, p2) = lm::lasermix(&a, &b, 4, -25.0, 3.0);
+    assert_eq!(
+        areas::areas(&a, 4, areas::PitchRange::SEMANTICKITTI),
+        vec![3, 0]
+    );
+    let (p1, p2) = lm::lasermix(&a, &b, 4, areas::PitchRange::SEMANTICKITTI);
     let o1 = p1.gather(&a, &b);
     let o2 = p2.gather(&a, &b);
     // output 1: area 0 from A (the (5, 0, 0) point), area 3 from B (the (10, 0, -10) point)
@@ -175,12 +178,12 @@ fn a_point_at_minus_45_degrees_lands_in_the_bottom_area_from_b_in_output_1() {
     a.z[0] = -1000.0;
     b.z[0] = 1000.0;
     assert_eq!(
-        areas::areas(&a, 4, -25.0, 3.0)[0],
+        areas::areas(&a, 4, areas::PitchRange::SEMANTICKITTI)[0],
         3,
         "beyond the range: joins the bottom area"
     );
     assert_eq!(
-        areas::areas(&b, 4, -25.0, 3.0)[0],
+        areas::areas(&b, 4, areas::PitchRange::SEMANTICKITTI)[0],
         0,
         "beyond the range: joins the top area"
     );
@@ -201,10 +204,10 @@ fn tiny_pair() -> (Scan, Scan) {
 fn lasermix_grid_alternates_like_a_checkerboard() {
     let (a, b) = tiny_pair();
     let (n, sectors) = (3, 4);
-    let (p1, p2) = lm::lasermix_grid(&a, &b, n, sectors, -25.0, 3.0);
+    let (p1, p2) = lm::lasermix_grid(&a, &b, n, sectors, areas::PitchRange::SEMANTICKITTI);
     let (aa, ab) = (
-        areas::areas(&a, n, -25.0, 3.0),
-        areas::areas(&b, n, -25.0, 3.0),
+        areas::areas(&a, n, areas::PitchRange::SEMANTICKITTI),
+        areas::areas(&b, n, areas::PitchRange::SEMANTICKITTI),
     );
     let (sa, sb) = (areas::sectors(&a, sectors), areas::sectors(&b, sectors));
     for (p, first_from_a) in [(&p1, true), (&p2, false)] {

@@ -106,8 +106,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     let mspec = lasermix::mix::MixSpec {
         strategy: lasermix::mix::Strategy::Lasermix,
         areas: lasermix::input::presets::AREAS.to_vec(),
-        pitch_down: down,
-        pitch_up: up,
+        pitch: lasermix::geometry::areas::PitchRange { up, down },
         azimuth_areas: 2,
         range,
         polarmix: lasermix::mix::polarmix::PolarMixParams::mmdet3d(
@@ -156,8 +155,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
             kind: lasermix::geometry::partition::PartitionKind::Beam,
             areas: 8,
             azimuth_areas: 2,
-            pitch_down: down,
-            pitch_up: up,
+            pitch: lasermix::geometry::areas::PitchRange { up, down },
             radius_max: voxel.max[0],
             seed: 1205,
         },

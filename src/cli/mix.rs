@@ -329,8 +329,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     let spec = MixSpec {
         strategy: a.strategy.into(),
         areas: areas(a),
-        pitch_down: down,
-        pitch_up: up,
+        pitch: lasermix::geometry::areas::PitchRange { up, down },
         azimuth_areas: azimuth_areas(a),
         range: sensor.range,
         polarmix: PolarMixParams {

@@ -173,8 +173,7 @@ fn partition(a: &StatsArgs, pitch: (f64, f64), radius: f64) -> Partition {
         kind: a.partition.into(),
         areas: a.areas,
         azimuth_areas: a.azimuth_areas,
-        pitch_down: down,
-        pitch_up: up,
+        pitch: lasermix::geometry::areas::PitchRange { up, down },
         radius_max: a.radius_max.unwrap_or(radius),
         seed: a.seed,
     }

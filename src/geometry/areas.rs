@@ -10,8 +10,32 @@ use super::angles::{azimuth, inclination, rho};
 use super::fastmath::{any_flagged, fast_atan2, floor_near, ATAN2_MAX_ERR};
 use crate::core::scan::Scan;
 
+/// LaserMix's pitch range in degrees: the inclination of its top bound (`up`) and of its bottom
+/// bound (`down`), in the order `--pitch UP,DOWN` and mmdet3d's `pitch_angles` reversed name
+/// them. A range is valid when both are finite and `up > down`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PitchRange {
+    /// the top bound, degrees
+    pub up: f64,
+    /// the bottom bound, degrees
+    pub down: f64,
+}
+
+impl PitchRange {
+    /// SemanticKITTI's range in LaserMix's configs: +3° to −25°.
+    pub const SEMANTICKITTI: PitchRange = PitchRange {
+        up: 3.0,
+        down: -25.0,
+    };
+    /// The range from `up` down to `down`, when both are finite and `up > down`.
+    pub fn new(up: f64, down: f64) -> Option<PitchRange> {
+        (up.is_finite() && down.is_finite() && up > down).then_some(PitchRange { up, down })
+    }
+}
+
 /// numpy's `linspace(up, down, n + 1)`, in degrees.
-pub fn bounds_deg(n: usize, down: f64, up: f64) -> Vec<f64> {
+pub fn bounds_deg(n: usize, pitch: PitchRange) -> Vec<f64> {
+    let PitchRange { up, down } = pitch;
     let step = (down - up) / n as f64;
     let mut b: Vec<f64> = (0..=n).map(|i| i as f64 * step + up).collect();
     b[n] = down;
@@ -34,16 +58,16 @@ pub fn pitch_f32(x: f32, y: f32, z: f32, lo: f32, hi: f32) -> f32 {
 }
 
 /// Area index (0 = top) of every point for `n` areas between `down` and `up` degrees (n < 128).
-pub fn areas(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
+pub fn areas(scan: &Scan, n: usize, pitch: PitchRange) -> Vec<u8> {
     super::fastmath::vectorised(
         #[inline(always)]
-        || areas_impl(scan, n, down, up),
+        || areas_impl(scan, n, pitch),
     )
 }
 
 #[inline(always)]
-fn areas_impl(scan: &Scan, n: usize, down: f64, up: f64) -> Vec<u8> {
-    let bands = Bands::new(n, down, up);
+fn areas_impl(scan: &Scan, n: usize, pitch: PitchRange) -> Vec<u8> {
+    let bands = Bands::new(n, pitch);
     let mut out = vec![0u8; scan.len()];
     for (k, block) in out.chunks_mut(Bands::BLOCK).enumerate() {
         let (base, m) = (k * Bands::BLOCK, block.len());
@@ -73,9 +97,9 @@ impl Bands {
     /// The most points [`Bands::block`] takes at once.
     pub const BLOCK: usize = 512;
 
-    pub fn new(n: usize, down: f64, up: f64) -> Bands {
+    pub fn new(n: usize, pitch: PitchRange) -> Bands {
         assert!((1..128).contains(&n), "1 to 127 areas");
-        let rad = bounds_rad(&bounds_deg(n, down, up));
+        let rad = bounds_rad(&bounds_deg(n, pitch));
         // a point whose z/ρ lies within a relative MARGIN of tan(b) (f32 rounding of the
         // quotient, of tan(b) and of atan2 are ~1e-7) is decided by the exact rule instead
         const MARGIN: f32 = 1e-5;
@@ -90,8 +114,8 @@ impl Bands {
         Bands {
             n,
             rad,
-            lo: (down / 180.0 * std::f64::consts::PI + 1e-5) as f32,
-            hi: (up / 180.0 * std::f64::consts::PI - 1e-5) as f32,
+            lo: (pitch.down / 180.0 * std::f64::consts::PI + 1e-5) as f32,
+            hi: (pitch.up / 180.0 * std::f64::consts::PI - 1e-5) as f32,
             tans,
         }
     }
@@ -214,7 +238,7 @@ mod tests {
     #[test]
     fn bounds_for_four_areas() {
         assert_eq!(
-            bounds_deg(4, -25.0, 3.0),
+            bounds_deg(4, PitchRange::SEMANTICKITTI),
             vec![3.0, -4.0, -11.0, -18.0, -25.0]
         );
     }
@@ -242,8 +266,8 @@ mod tests {
                 (f64::to_radians(up) - 1e-5) as f32,
             );
             for n in 2..=8 {
-                let rad = bounds_rad(&bounds_deg(n, down, up));
-                let fast = areas(&scan, n, down, up);
+                let rad = bounds_rad(&bounds_deg(n, PitchRange { up, down }));
+                let fast = areas(&scan, n, PitchRange { up, down });
                 for (i, &f) in fast.iter().enumerate() {
                     let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
                     let exact = rad[1..n].iter().filter(|&&r| p <= r).count() as u8;
@@ -302,7 +326,7 @@ mod tests {
     #[test]
     fn fast_areas_equal_the_exact_rule_near_every_bound() {
         // points placed on, just above and just below each bound, and far outside the range
-        let b = bounds_deg(5, -25.0, 3.0);
+        let b = bounds_deg(5, PitchRange::SEMANTICKITTI);
         let mut scan = Scan::default();
         for &deg in &b {
             for d in [-1e-4, -1e-6, 0.0, 1e-6, 1e-4] {
@@ -326,7 +350,7 @@ mod tests {
             scan.z.push(z);
             scan.intensity.push(0.0);
         }
-        let fast = areas(&scan, 5, -25.0, 3.0);
+        let fast = areas(&scan, 5, PitchRange::SEMANTICKITTI);
         let rad = bounds_rad(&b);
         let (lo, hi) = (
             (-25f64.to_radians() + 1e-5) as f32,

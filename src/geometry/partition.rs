@@ -58,9 +58,8 @@ pub struct Partition {
     pub areas: usize,
     /// I: the grid's azimuth sectors (grid only)
     pub azimuth_areas: usize,
-    /// LaserMix's pitch range in degrees (inclination, grid)
-    pub pitch_down: f64,
-    pub pitch_up: f64,
+    /// LaserMix's pitch range (inclination, grid)
+    pub pitch: super::areas::PitchRange,
     /// R: the outer radius of the rings in metres (radius)
     pub radius_max: f64,
     /// the seed of `random`
@@ -98,11 +97,11 @@ impl<'a> PartitionInput<'a> {
         }
     }
     /// LaserMix's `m` inclination bands of every point ([`super::areas::areas`]), once per `m`.
-    fn bands(&self, m: usize, down: f64, up: f64) -> Rc<Vec<u8>> {
+    fn bands(&self, m: usize, pitch: super::areas::PitchRange) -> Rc<Vec<u8>> {
         let mut cache = self.bands.borrow_mut();
         cache
             .entry(m)
-            .or_insert_with(|| Rc::new(super::areas::areas(self.points(), m, down, up)))
+            .or_insert_with(|| Rc::new(super::areas::areas(self.points(), m, pitch)))
             .clone()
     }
     /// The `m` azimuth sectors of every point ([`super::areas::sectors`]), once per `m`.
@@ -171,7 +170,7 @@ impl Partition {
         let m = self.areas;
         match self.kind {
             PartitionKind::Inclination => input
-                .bands(m, self.pitch_down, self.pitch_up)
+                .bands(m, self.pitch)
                 .iter()
                 .map(|&b| u16::from(b))
                 .collect(),
@@ -189,7 +188,7 @@ impl Partition {
             }
             PartitionKind::Azimuth => input.sectors(m).to_vec(),
             PartitionKind::Grid => {
-                let bands = input.bands(m, self.pitch_down, self.pitch_up);
+                let bands = input.bands(m, self.pitch);
                 let sectors = input.sectors(self.azimuth_areas);
                 sectors
                     .iter()
@@ -262,12 +261,12 @@ mod tests {
             kind: PartitionKind::Grid,
             areas: 4,
             azimuth_areas: 2,
-            pitch_down: -25.0,
-            pitch_up: 3.0,
+            pitch: crate::geometry::areas::PitchRange::SEMANTICKITTI,
             radius_max: 50.0,
             seed: 0,
         };
-        let bands = super::super::areas::areas(&scan, 4, -25.0, 3.0);
+        let bands =
+            super::super::areas::areas(&scan, 4, super::super::areas::PitchRange::SEMANTICKITTI);
         let sectors = super::super::areas::sectors(&scan, 2);
         let want: Vec<u16> = (0..3).map(|i| sectors[i] * 4 + bands[i] as u16).collect();
         assert_eq!(p.assign(&input), want);

@@ -441,7 +441,9 @@ mod tests {
             assert_eq!(channels, plain);
         }
         let scan = synth(Kind::SemanticKitti);
-        let areas = |s: &Scan| crate::geometry::areas::areas(s, 5, -25.0, 3.0);
+        let areas = |s: &Scan| {
+            crate::geometry::areas::areas(s, 5, crate::geometry::areas::PitchRange::SEMANTICKITTI)
+        };
         assert_eq!(
             areas(&scan),
             crate::geometry::fastmath::with_baseline(|| areas(&scan))

@@ -5,7 +5,7 @@
 
 use super::Picks;
 use crate::core::scan::Scan;
-use crate::geometry::areas::{areas, sectors};
+use crate::geometry::areas::{areas, sectors, PitchRange};
 
 /// The end of the run of equal groups that starts at `start`: whole 16-group chunks are compared
 /// branch-free (the compiler vectorises it), the last one group by group.
@@ -41,9 +41,9 @@ pub fn group_runs<G: Copy + PartialEq + Into<u32>>(
 }
 
 /// LaserMix of A and B with `n` areas: the picks of output 1 and output 2.
-pub fn lasermix(a: &Scan, b: &Scan, n: usize, down: f64, up: f64) -> (Picks, Picks) {
-    let ga = group_runs(&areas(a, n, down, up), n, false);
-    let gb = group_runs(&areas(b, n, down, up), n, true);
+pub fn lasermix(a: &Scan, b: &Scan, n: usize, pitch: PitchRange) -> (Picks, Picks) {
+    let ga = group_runs(&areas(a, n, pitch), n, false);
+    let gb = group_runs(&areas(b, n, pitch), n, true);
     let mut out1 = Picks::default();
     let mut out2 = Picks::default();
     for area in 0..n {
@@ -66,11 +66,10 @@ pub fn lasermix_grid(
     b: &Scan,
     n: usize,
     sector_count: usize,
-    down: f64,
-    up: f64,
+    pitch: PitchRange,
 ) -> (Picks, Picks) {
     let cells = |s: &Scan| -> Vec<u32> {
-        let ar = areas(s, n, down, up);
+        let ar = areas(s, n, pitch);
         let se = sectors(s, sector_count);
         ar.iter()
             .zip(&se)

@@ -16,6 +16,7 @@ use crate::core::error::{Error, Result};
 use crate::core::kind::Kind;
 use crate::core::rng::{Rng, Stream};
 use crate::core::scan::Scan;
+use crate::geometry::areas::PitchRange;
 use crate::geometry::range_image::{project, RangeSpec, Rows};
 use crate::input::dataset::{Dataset, LoadOptions};
 use crate::input::formats::kitti;
@@ -68,9 +69,8 @@ pub struct MixSpec {
     pub strategy: Strategy,
     /// numbers of areas to draw from
     pub areas: Vec<usize>,
-    /// inclination range, degrees
-    pub pitch_down: f64,
-    pub pitch_up: f64,
+    /// LaserMix's inclination range
+    pub pitch: PitchRange,
     pub azimuth_areas: usize,
     /// range view used by CutMix/Cutout boxes and previews
     pub range: RangeSpec,
@@ -155,23 +155,15 @@ pub fn mix_scans(
     let mut m = Mixed {
         outputs: Vec::new(),
         n,
-        bounds_deg: n
-            .map(|n| crate::geometry::areas::bounds_deg(n, spec.pitch_down, spec.pitch_up)),
+        bounds_deg: n.map(|n| crate::geometry::areas::bounds_deg(n, spec.pitch)),
         range_box: None,
         polarmix: Vec::new(),
     };
     let pair = match spec.strategy {
-        Strategy::Lasermix => {
-            lasermix::lasermix(a, b, n.unwrap_or(2), spec.pitch_down, spec.pitch_up)
+        Strategy::Lasermix => lasermix::lasermix(a, b, n.unwrap_or(2), spec.pitch),
+        Strategy::LasermixGrid => {
+            lasermix::lasermix_grid(a, b, n.unwrap_or(2), spec.azimuth_areas, spec.pitch)
         }
-        Strategy::LasermixGrid => lasermix::lasermix_grid(
-            a,
-            b,
-            n.unwrap_or(2),
-            spec.azimuth_areas,
-            spec.pitch_down,
-            spec.pitch_up,
-        ),
         Strategy::Cutmix | Strategy::Cutout => {
             let bx = baselines::RangeBox::random(&spec.range, rng);
             m.range_box = Some(bx);

@@ -77,16 +77,12 @@ impl<'a> Fused<'a> {
         let (h, w) = (spec.range.height, spec.range.width);
         let (rule, keys) = match p.kind {
             PartitionKind::Beam => (Rule::Beam, h),
-            PartitionKind::Inclination => (
-                Rule::Inclination(Bands::new(p.areas, p.pitch_down, p.pitch_up)),
-                p.count(),
-            ),
+            PartitionKind::Inclination => {
+                (Rule::Inclination(Bands::new(p.areas, p.pitch)), p.count())
+            }
             PartitionKind::Azimuth => (Rule::Azimuth(Sectors::new(p.areas)), p.count()),
             PartitionKind::Grid => (
-                Rule::Grid(
-                    Sectors::new(p.azimuth_areas),
-                    Bands::new(p.areas, p.pitch_down, p.pitch_up),
-                ),
+                Rule::Grid(Sectors::new(p.azimuth_areas), Bands::new(p.areas, p.pitch)),
                 p.count(),
             ),
             PartitionKind::Radius => (Rule::Radius, p.count()),
@@ -350,8 +346,7 @@ mod tests {
                 kind,
                 areas,
                 azimuth_areas: 3,
-                pitch_down: -25.0,
-                pitch_up: 3.0,
+                pitch: crate::geometry::areas::PitchRange::SEMANTICKITTI,
                 radius_max: 50.0,
                 seed: 1,
             },
@@ -388,7 +383,10 @@ mod tests {
         };
         let mut p = Vec::new();
         for n in [5usize, 8] {
-            let deg = crate::geometry::areas::bounds_deg(n, -25.0, 3.0);
+            let deg = crate::geometry::areas::bounds_deg(
+                n,
+                crate::geometry::areas::PitchRange::SEMANTICKITTI,
+            );
             let mut rad: Vec<f64> = deg.iter().map(|d| (d / 180.0 * PI) as f32 as f64).collect();
             rad.extend([-25f64.to_radians() + 1e-5, 3f64.to_radians() - 1e-5]);
             for r in rad {

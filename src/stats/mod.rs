@@ -146,7 +146,7 @@ impl PartitionRecord {
             kind: k,
             areas: p.areas,
             azimuth_areas: (k == K::Grid).then_some(p.azimuth_areas),
-            pitch_deg: matches!(k, K::Inclination | K::Grid).then_some([p.pitch_down, p.pitch_up]),
+            pitch_deg: matches!(k, K::Inclination | K::Grid).then_some([p.pitch.down, p.pitch.up]),
             radius_max_m: (k == K::Radius).then_some(p.radius_max),
             seed: (k == K::Random).then_some(p.seed),
             range: RangeRecord {

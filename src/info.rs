@@ -13,64 +13,93 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::collections::BTreeMap;
 
+/// Points per scan over the scans read, counted after non-finite and origin points are dropped.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct PointStats {
+    /// the points of every scan read
     pub total: u64,
+    /// the fewest points in one scan (0 when no scan was read)
     pub min: usize,
+    /// the median points per scan (the lower one for an even count; 0 when no scan was read)
     pub median: usize,
+    /// the most points in one scan (0 when no scan was read)
     pub max: usize,
 }
 
+/// The inclination (angle above the sensor's horizontal plane) of every point read, in degrees.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Inclination {
+    /// the smallest inclination, rounded to 0.001°
     pub min_deg: f64,
+    /// the largest inclination, rounded to 0.001°
     pub max_deg: f64,
+    /// the 0.5th percentile, rounded to 0.001°
     pub p0_5_deg: f64,
+    /// the 99.5th percentile, rounded to 0.001°
     pub p99_5_deg: f64,
     /// the percentiles are the centres of 0.01° histogram bins: within half of this of the exact
     /// values (the minimum and maximum are exact)
     pub percentile_resolution_deg: f64,
 }
 
+/// The beam count and vertical FOV estimated over all the scans read.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Beams {
     /// estimated number of beams, when an estimate could be made
     pub count: Option<usize>,
     /// "ring" (from the ring column) or "scan-order" (from azimuth wrap-arounds in point order)
     pub source: String,
+    /// the 99.5th inclination percentile in degrees, rounded to 0.1°
     pub fov_up_deg: f64,
+    /// the 0.5th inclination percentile in degrees, rounded to 0.1°
     pub fov_down_deg: f64,
 }
 
+/// What `lasermix info` reports of a dataset.
 #[derive(Clone, Debug, Serialize)]
 pub struct Info {
+    /// the dataset kind: `semantickitti`, `scribblekitti`, `nuscenes` or `mcap`
     pub kind: String,
+    /// the dataset's root path, as displayed
     pub root: String,
+    /// the scans listed, including those that failed to load
     pub scans: usize,
+    /// scans per sequence (sequence number, scene name or topic)
     pub sequences: BTreeMap<String, usize>,
+    /// scans per subset (`train`, `val`, `test`, `other`)
     pub subsets: BTreeMap<String, usize>,
+    /// points per scan, over the scans read
     pub points: PointStats,
     /// raw semantic id -> point count
     pub labels: BTreeMap<u32, u64>,
+    /// raw semantic id of `labels` -> its name in the label map (`?` for an id it lacks)
     pub label_names: BTreeMap<u32, String>,
     /// the scans that have labels (a label file), whatever their classes
     pub labeled_scans: usize,
     /// the points whose label is a class other than the ignore class, as `stats` counts its
     /// labeled points (all-`unlabeled` scans have labels but no labeled point)
     pub labeled_points: u64,
+    /// the distinct non-zero instance ids of each labeled scan, summed over the scans
     pub instances: usize,
+    /// the points' inclination (None when no point was read)
     pub inclination: Option<Inclination>,
+    /// the beam estimate over all scans (None when no point was read)
     pub beams: Option<Beams>,
     /// each sensor: one per recording topic (MCAP), one for a KITTI or nuScenes dataset
     pub sensors: Vec<SensorGroup>,
     /// the range image `convert` and `mix` would use (None where `--sensor auto` found recordings
     /// of different sensors: see `sensors`)
     pub range_image: Option<RangeUsed>,
+    /// points dropped for non-finite values (with `drop_invalid`)
     pub dropped_points: usize,
+    /// NaN points of non-dense PointCloud2 clouds, skipped as the format intends
     pub skipped_nan_points: usize,
     /// returns at the origin (x = y = z = 0, no-return points), dropped before anything else
     pub origin_points: usize,
+    /// the scans that failed to load
     pub failed: usize,
+    /// the dataset's listing problems, then each failed scan's error, the non-finite points
+    /// dropped, and why no range image could be chosen
     pub problems: Vec<String>,
 }
 
@@ -79,7 +108,9 @@ pub struct Info {
 pub struct SensorGroup {
     /// the recording's topic (MCAP; `<file stem><topic>` in a folder), empty for a dataset
     pub group: String,
+    /// the scans of this sensor that were read
     pub scans: usize,
+    /// the points of those scans (after origin points are dropped)
     pub points: u64,
     /// the beam count, when it could be estimated
     pub beams: Option<usize>,
@@ -88,7 +119,9 @@ pub struct SensorGroup {
     /// the top and bottom beams' elevations: the ring column's highest and lowest median
     /// inclination, or else the 99.5th and 0.5th inclination percentiles
     pub fov_up_deg: f64,
+    /// the bottom beam's elevation in degrees (see `fov_up_deg`)
     pub fov_down_deg: f64,
+    /// the ring order, when the ring column shows it (absent otherwise)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ring_order: Option<RingOrder>,
     /// the sensor preset it matches (`--sensor auto` would take it)
@@ -98,14 +131,20 @@ pub struct SensorGroup {
 /// The range image the other commands would use, and how it was chosen.
 #[derive(Clone, Debug, Serialize)]
 pub struct RangeUsed {
+    /// the image's rows
     pub height: usize,
+    /// the image's columns
     pub width: usize,
+    /// the image's upper FOV edge, in degrees
     pub fov_up_deg: f64,
+    /// the image's lower FOV edge, in degrees (negative below the horizon)
     pub fov_down_deg: f64,
+    /// how points get their row: from the inclination or from the ring column
     pub rows: crate::geometry::range_image::Rows,
     /// the sensor (a preset, or `measured`); absent where the dataset's preset decides
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sensor: Option<crate::input::sensor::SensorRecord>,
+    /// how the image was chosen (written as its description)
     pub how: crate::input::sensor::How,
 }
 

@@ -18,13 +18,22 @@ pub const DEFAULT_SCAN_BYTES: u64 = 1 << 30;
 pub enum RangeLimit {
     /// a side of 0 or over [`MAX_SIDE`]
     #[error("a range image of {height}x{width}: each side must be 1 to {MAX_SIDE}")]
-    Side { height: usize, width: usize },
+    Side {
+        /// the rows of the range image
+        height: usize,
+        /// the columns of the range image
+        width: usize,
+    },
     /// more bytes per scan than the budget
     #[error("a range image of {height}x{width} needs {bytes} bytes per scan ({RANGE_BYTES_PER_PIXEL} bytes per pixel), over the budget of {budget} bytes")]
     Bytes {
+        /// the rows of the range image
         height: usize,
+        /// the columns of the range image
         width: usize,
+        /// the bytes it needs per scan: height × width × [`RANGE_BYTES_PER_PIXEL`] (saturating)
         bytes: u64,
+        /// the most bytes per scan allowed
         budget: u64,
     },
 }

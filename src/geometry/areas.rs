@@ -97,6 +97,7 @@ impl Bands {
     /// The most points [`Bands::block`] takes at once.
     pub const BLOCK: usize = 512;
 
+    /// The rule for `n` areas over `pitch`; panics unless `n` is 1 to 127.
     pub fn new(n: usize, pitch: PitchRange) -> Bands {
         assert!((1..128).contains(&n), "1 to 127 areas");
         let rad = bounds_rad(&bounds_deg(n, pitch));
@@ -198,6 +199,7 @@ impl Sectors {
     /// The most points [`Sectors::block`] takes at once.
     pub const BLOCK: usize = 512;
 
+    /// The rule for `m` equal sectors; panics unless `m` is 1 to 32767.
     pub fn new(m: usize) -> Sectors {
         assert!((1..1 << 15).contains(&m), "1 to 32767 sectors");
         let scale = (m as f64 / std::f64::consts::TAU) as f32;

@@ -16,11 +16,17 @@ use std::rc::Rc;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PartitionKind {
+    /// LaserMix's inclination bands between the pitch range's bounds (0 = top)
     Inclination,
+    /// groups of consecutive range-image rows, i.e. laser beams (0 = top)
     Beam,
+    /// equal azimuth sectors (0 = the sector from −π)
     Azimuth,
+    /// azimuth sector × inclination band: area = sector · M + band
     Grid,
+    /// rings of equal width in ρ over [0, R] m (0 = innermost; beyond R, the last)
     Radius,
+    /// areas drawn uniformly per point from a seeded stream (the control)
     Random,
 }
 
@@ -34,6 +40,7 @@ impl PartitionKind {
         PartitionKind::Radius,
         PartitionKind::Random,
     ];
+    /// The kind's name, as serialised (`inclination`, `beam`, ...).
     pub fn name(self) -> &'static str {
         match self {
             PartitionKind::Inclination => "inclination",
@@ -53,6 +60,7 @@ impl PartitionKind {
 /// One partition and every parameter it depends on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Partition {
+    /// the rule
     pub kind: PartitionKind,
     /// M: inclination bands, beam groups, sectors, rings or random areas (1 to 127)
     pub areas: usize,
@@ -73,9 +81,13 @@ pub const MAX_AREAS: usize = 127;
 /// (row, col) of every point, the image height, and the scan's index in its dataset (the item of
 /// the `random` stream, so that a scan draws the same areas whatever else is run with it).
 pub struct PartitionInput<'a> {
+    /// the scan's points; None where only the pixels are known (enough for `beam` and `random`)
     pub scan: Option<&'a Scan>,
+    /// the range-image pixel (row, col) of every point
     pub pixels: &'a [[i32; 2]],
+    /// the range image's rows
     pub height: usize,
+    /// the scan's index in its dataset: its item in the `random` stream
     pub item: u64,
     rho: OnceCell<Vec<f32>>,
     /// the inclination bands and azimuth sectors already computed, by their count (the sweep's
@@ -85,6 +97,7 @@ pub struct PartitionInput<'a> {
 }
 
 impl<'a> PartitionInput<'a> {
+    /// The input of one scan; ρ, the bands and the sectors are computed when first needed.
     pub fn new(scan: Option<&'a Scan>, pixels: &'a [[i32; 2]], height: usize, item: u64) -> Self {
         PartitionInput {
             scan,
@@ -112,9 +125,11 @@ impl<'a> PartitionInput<'a> {
             .or_insert_with(|| Rc::new(super::areas::sectors(self.points(), m)))
             .clone()
     }
+    /// The number of points (of `pixels`).
     pub fn len(&self) -> usize {
         self.pixels.len()
     }
+    /// Whether the scan has no points.
     pub fn is_empty(&self) -> bool {
         self.pixels.is_empty()
     }

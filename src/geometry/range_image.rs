@@ -36,6 +36,7 @@ pub enum RingOrder {
 }
 
 impl RingOrder {
+    /// The order's name, as serialised (`bottom-first`, `top-first`).
     pub fn name(self) -> &'static str {
         match self {
             RingOrder::BottomFirst => "bottom-first",
@@ -57,12 +58,15 @@ impl RingOrder {
 /// Range image geometry.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct RangeSpec {
+    /// rows of the image (H)
     pub height: usize,
+    /// columns of the image (W), covering the full 360° of azimuth
     pub width: usize,
     /// degrees, e.g. 3.0
     pub fov_up: f64,
     /// degrees, e.g. -25.0
     pub fov_down: f64,
+    /// how each point's row is chosen
     pub rows: Rows,
     /// the ring column's order, for [`Rows::Ring`]
     pub ring_order: RingOrder,
@@ -71,7 +75,9 @@ pub struct RangeSpec {
 /// The projection of one scan.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RangeImage {
+    /// rows (H)
     pub height: usize,
+    /// columns (W)
     pub width: usize,
     /// (row, col) of every point, out-of-FOV points clamped into the image
     pub point_pixel: Vec<[i32; 2]>,
@@ -92,17 +98,24 @@ fn clamp_index(f: f32, n: usize) -> i32 {
 pub struct Consts {
     /// the image's width and height, as the f32 factors of the formulas and as sizes
     pub w: f32,
+    /// the image's height as an f32 factor
     pub h: f32,
+    /// the image's width, in columns
     pub width: usize,
+    /// the image's height, in rows
     pub height: usize,
+    /// |fov_down|, in radians
     pub fov_down_abs: f32,
+    /// the vertical FOV |fov_down| + |fov_up|, in radians
     pub fov: f32,
     /// how close to a column/row boundary the fast estimate must not come
     pub col_margin: f32,
+    /// the same margin for a row boundary, in rows (`col_margin` is in columns)
     pub row_margin: f32,
 }
 
 impl Consts {
+    /// The constants of `spec`'s image: its FOV from degrees to radians in f64, then to f32.
     pub fn new(spec: &RangeSpec) -> Self {
         // the reference computes these as Python floats (f64); numpy casts them to f32 when
         // they meet the f32 arrays
@@ -327,6 +340,7 @@ impl RangeImage {
         let value = |&o: &i32| per_point.get(o as usize).copied().unwrap_or(empty);
         self.index.iter().map(value).collect()
     }
+    /// The number of pixels a point owns (those not empty).
     pub fn filled(&self) -> usize {
         self.index.iter().filter(|&&o| o >= 0).count()
     }

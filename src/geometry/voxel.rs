@@ -21,9 +21,11 @@ pub struct VoxelSpec {
 /// The cell of every point, and the occupied cells with their labels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Voxels {
+    /// the (rho, phi, z) cell of every point, in point order
     pub point_cell: Vec<[i32; 3]>,
     /// occupied cells, sorted lexicographically
     pub cells: Vec<[i32; 3]>,
+    /// the class each of `cells` wins (0 = ignore; all 0 for an unlabeled scan)
     pub labels: Vec<u8>,
 }
 
@@ -36,6 +38,7 @@ pub struct CellConsts {
 }
 
 impl CellConsts {
+    /// The constants of `spec`: each axis's interval in f64, phi's also in f32, and its margin.
     pub fn new(spec: &VoxelSpec) -> Self {
         let interval = [0, 1, 2].map(|a| (spec.max[a] - spec.min[a]) / (spec.grid[a] as f64 - 1.0));
         let phi_interval = interval[1] as f32;

@@ -15,11 +15,17 @@ use std::path::{Path, PathBuf};
 /// Where a scan's points are and how they are encoded.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Points {
+    /// a KITTI `.bin` (f32 x, y, z, remission per point)
     KittiBin(PathBuf),
+    /// a nuScenes `.pcd.bin` (f32 x, y, z, intensity, ring per point)
     PcdBin(PathBuf),
+    /// a point-cloud message of an MCAP recording
     Mcap {
+        /// the `.mcap` recording
         file: PathBuf,
+        /// the message's topic
         topic: String,
+        /// index among the point-cloud messages of its topic (0-based, in file order)
         index: usize,
         /// where the message lies, noted when the recording was listed: reading it then unpacks
         /// only its own chunk (None: the recording is streamed up to it)
@@ -36,11 +42,16 @@ pub struct ScanRef {
     pub sequence: String,
     /// order inside its sequence (0-based)
     pub frame: usize,
+    /// where its points are
     pub points: Points,
+    /// its label file (`.label` or `_lidarseg.bin`); None: unlabeled
     pub labels: Option<PathBuf>,
     /// nuScenes sample token (the LaserMix lists name these)
     pub sample_token: Option<String>,
+    /// capture time in nanoseconds (nuScenes tables, MCAP log time); None: not known (KITTI,
+    /// bare `.pcd.bin` files)
     pub log_time: Option<u64>,
+    /// the standard subset of its sequence or scene
     pub subset: Subset,
 }
 
@@ -55,6 +66,7 @@ impl ScanRef {
             .map(|p| p.display().to_string())
             .collect()
     }
+    /// The file holding the points (for MCAP, the recording).
     pub fn points_path(&self) -> &Path {
         match &self.points {
             Points::KittiBin(p) | Points::PcdBin(p) | Points::Mcap { file: p, .. } => p,
@@ -65,6 +77,7 @@ impl ScanRef {
 /// How to open a ROOT.
 #[derive(Clone, Debug, Default)]
 pub struct OpenOptions {
+    /// the dataset kind; None: detected from the layout ([`detect`])
     pub kind: Option<Kind>,
     /// KITTI label folder (default `labels`, `scribbles` for ScribbleKITTI)
     pub label_dir: Option<String>,
@@ -95,6 +108,7 @@ pub struct LoadOptions {
 /// A loaded scan and what was dropped on the way.
 #[derive(Clone, Debug)]
 pub struct Loaded {
+    /// the points, with their labels where the scan has a label file
     pub scan: Scan,
     /// points dropped for non-finite values (only with `drop_invalid`)
     pub dropped: usize,
@@ -104,11 +118,17 @@ pub struct Loaded {
     pub origin: usize,
 }
 
+/// A dataset opened and listed: its scans, in a stable order, and its label map.
 #[derive(Clone, Debug)]
 pub struct Dataset {
+    /// what the root holds (given or detected)
     pub kind: Kind,
+    /// the ROOT opened: a folder or a single point file
     pub root: PathBuf,
+    /// every scan listed, in a stable order (sequences, scenes and recordings sorted by name)
     pub scans: Vec<ScanRef>,
+    /// the map labels are checked against (built in, the root's `lasermix-labels.yaml`, or
+    /// [`OpenOptions::label_config`])
     pub label_map: LabelMap,
     /// things found wrong while listing (reported by `info`)
     pub problems: Vec<String>,

@@ -11,8 +11,10 @@ use std::path::Path;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ClassIndexing {
+    /// 0 = ignore, classes 1..C
     #[default]
     Ignore0,
+    /// classes 0..C-1, ignore = C
     Mmdet3d,
 }
 
@@ -27,8 +29,10 @@ pub const MAX_RAW_ID: u32 = u16::MAX as u32;
 /// The largest class index: 255 (classes are stored as bytes).
 pub const MAX_CLASS: u32 = u8::MAX as u32;
 
+/// A label map: raw semantic ids to training classes, the names of both, and each raw id's colour.
 #[derive(Clone, Debug)]
 pub struct LabelMap {
+    /// `semantickitti`, `nuscenes`, or the configuration file's stem (named in errors)
     pub name: String,
     /// raw semantic id -> class (0 = ignore)
     pub learning_map: BTreeMap<u32, u8>,
@@ -36,6 +40,7 @@ pub struct LabelMap {
     pub learning_map_inv: Vec<u32>,
     /// class names; index 0 is the ignore class
     pub class_names: Vec<String>,
+    /// name per raw id
     pub raw_names: BTreeMap<u32, String>,
     /// RGB colour per raw id
     pub raw_colors: BTreeMap<u32, [u8; 3]>,
@@ -532,6 +537,7 @@ impl LabelMap {
         y
     }
 
+    /// The name of a raw id, `?` where the map names none.
     pub fn raw_name(&self, raw: u32) -> String {
         self.raw_names
             .get(&raw)

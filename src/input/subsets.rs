@@ -5,13 +5,18 @@
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Subset {
+    /// the training split (nuScenes v1.0-mini: mini_train)
     Train,
+    /// the validation split (nuScenes v1.0-mini: mini_val)
     Val,
+    /// the test split (SemanticKITTI sequences 11–21, nuScenes test scenes)
     Test,
+    /// in no standard split (MCAP recordings, single files, unknown sequences or scenes)
     Other,
 }
 
 impl Subset {
+    /// The lowercase name: `train`, `val`, `test` or `other`.
     pub fn name(self) -> &'static str {
         match self {
             Subset::Train => "train",

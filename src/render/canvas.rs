@@ -16,8 +16,11 @@ fn font() -> FontRef<'static> {
 /// An RGB image being drawn.
 #[derive(Clone)]
 pub struct Canvas {
+    /// pixels across
     pub width: usize,
+    /// pixels down
     pub height: usize,
+    /// the pixels row by row from the top, 3 bytes (R, G, B) each
     pub rgb: Vec<u8>,
     /// (keyword, text) chunks written with the PNG
     pub texts: Vec<(String, String)>,
@@ -25,11 +28,15 @@ pub struct Canvas {
     pub adaptive: bool,
 }
 
+/// White, as RGB.
 pub const WHITE: [u8; 3] = [255, 255, 255];
+/// Black, as RGB.
 pub const BLACK: [u8; 3] = [0, 0, 0];
+/// Mid grey, as RGB.
 pub const GREY: [u8; 3] = [150, 150, 150];
 
 impl Canvas {
+    /// A `width` × `height` canvas filled with `background`, without texts, adaptive filters on.
     pub fn new(width: usize, height: usize, background: [u8; 3]) -> Self {
         Canvas {
             width,
@@ -40,6 +47,7 @@ impl Canvas {
         }
     }
 
+    /// Sets pixel (x, y), from the top-left corner, to `c`; a pixel outside the canvas is skipped.
     #[inline]
     pub fn put(&mut self, x: i64, y: i64, c: [u8; 3]) {
         if x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height {
@@ -58,6 +66,7 @@ impl Canvas {
         }
     }
 
+    /// Fills the `w` × `h` rectangle whose top-left pixel is (x, y), clipped to the canvas.
     pub fn fill_rect(&mut self, x: i64, y: i64, w: i64, h: i64, c: [u8; 3]) {
         for yy in y.max(0)..(y + h).min(self.height as i64) {
             for xx in x.max(0)..(x + w).min(self.width as i64) {
@@ -66,6 +75,7 @@ impl Canvas {
         }
     }
 
+    /// The 1-pixel outline of the rectangle [`Canvas::fill_rect`] fills.
     pub fn rect_outline(&mut self, x: i64, y: i64, w: i64, h: i64, c: [u8; 3]) {
         self.fill_rect(x, y, w, 1, c);
         self.fill_rect(x, y + h - 1, w, 1, c);

@@ -20,17 +20,21 @@ const TICKS: usize = 5;
 /// One entry: a swatch of a colour (none: text only) and its text.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Entry {
+    /// the swatch's RGB colour; None: no swatch
     pub colour: Option<[u8; 3]>,
+    /// the words drawn after the swatch
     pub text: String,
 }
 
 impl Entry {
+    /// An entry of a swatch of `colour` and its text.
     pub fn swatch(colour: [u8; 3], text: impl Into<String>) -> Entry {
         Entry {
             colour: Some(colour),
             text: text.into(),
         }
     }
+    /// An entry of text only.
     pub fn text(text: impl Into<String>) -> Entry {
         Entry {
             colour: None,
@@ -47,7 +51,9 @@ impl Entry {
 /// range scale bar under them.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Legend {
+    /// the entries, in the order they are drawn
     pub entries: Vec<Entry>,
+    /// the range scale bar drawn under them; None: no bar
     pub scale: Option<RangeScale>,
 }
 
@@ -56,7 +62,9 @@ pub struct Legend {
 /// empty pixels [`super::EMPTY`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RangeScale {
+    /// the near end of the scale, in metres
     pub lo: f32,
+    /// the far end of the scale, in metres
     pub hi: f32,
 }
 

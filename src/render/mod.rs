@@ -130,6 +130,7 @@ pub fn class_legend(
 
 /// The colours of a source picture: pixels from scan A orange, from B blue.
 pub const SOURCE_A: [u8; 3] = [255, 150, 40];
+/// Blue: the pixels from scan B.
 pub const SOURCE_B: [u8; 3] = [60, 120, 255];
 
 /// The legend of a source picture.

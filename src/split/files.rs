@@ -13,6 +13,7 @@ use sha2::Digest;
 use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
+/// The file format of split lists.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Format {
@@ -24,6 +25,7 @@ pub enum Format {
     Mmdet3d,
 }
 
+/// The SHA-256 of `bytes`, as 64 lowercase hex digits.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     sha2::Sha256::digest(bytes)
         .iter()
@@ -178,26 +180,41 @@ pub fn list_bytes(ds: &Dataset, idx: &[usize], format: Format) -> Result<Vec<u8>
     Ok(out.into_bytes())
 }
 
+/// One ratio's scan counts, as `split.json` records them.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RatioCounts {
+    /// scans in the labeled list
     pub labeled: usize,
+    /// scans in the unlabeled list
     pub unlabeled: usize,
+    /// labeled scans per sequence (sequence number, scene name or topic)
     pub labeled_per_sequence: BTreeMap<String, usize>,
 }
 
 /// `split.json`: how a split directory was made, and the sha256 of each list.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SplitJson {
+    /// the tool that wrote it: `lasermix <version>`
     pub tool: String,
+    /// the dataset kind (`semantickitti`, …), also the prefix of the list file names
     pub dataset: String,
+    /// the subset split: `train`, `val`, `test` or `all`
     pub subset: String,
+    /// how the labeled scans were picked
     pub track: Track,
+    /// the seed of the permutation (uniform) or of the block anchors (sequential)
     pub seed: u64,
+    /// contiguous labeled blocks per sequence (sequential track only; None for uniform)
     pub blocks: Option<usize>,
+    /// the format of the lists
     pub format: Format,
+    /// the ratios in percent, as in file names (`10`, `0.5`)
     pub ratios: Vec<String>,
+    /// the scans of the subset: the N of floor(N·p/100)
     pub scans_in_subset: usize,
+    /// each ratio's counts, by ratio as in `ratios`
     pub counts: BTreeMap<String, RatioCounts>,
+    /// file name -> sha256 of the list (lowercase hex)
     pub files: BTreeMap<String, String>,
 }
 
@@ -255,19 +272,30 @@ pub fn write(
 /// The report of `split check`.
 #[derive(Clone, Debug, Serialize)]
 pub struct CheckReport {
+    /// true when no problem was found, here or in any ratio
     pub ok: bool,
+    /// the subset checked against: the override, else split.json's, else `train`
     pub subset: String,
+    /// the scans of that subset
     pub scans_in_subset: usize,
+    /// each ratio's check, in split.json's order (ascending without a split.json)
     pub ratios: Vec<RatioCheck>,
+    /// problems of the directory as a whole: split.json's file names and checksums
     pub problems: Vec<String>,
 }
 
+/// One ratio's lists, as `split check` found them.
 #[derive(Clone, Debug, Serialize)]
 pub struct RatioCheck {
+    /// the ratio in percent, as in file names (`10`, `0.5`)
     pub ratio: String,
+    /// the labeled list's entries found in the dataset (duplicates counted)
     pub labeled: usize,
+    /// the unlabeled list's entries found in the dataset (duplicates counted; 0 when it is missing)
     pub unlabeled: usize,
+    /// floor(N·p/100) for the subset's N scans
     pub expected_labeled: usize,
+    /// what is wrong with this ratio's lists
     pub problems: Vec<String>,
 }
 

@@ -13,9 +13,13 @@ use std::path::{Path, PathBuf};
 /// What `import` did with one file.
 #[derive(Clone, Debug, Serialize)]
 pub struct Imported {
+    /// the list read, as given
     pub file: String,
+    /// the file name it was written under in the output folder
     pub written: String,
+    /// the scans written: the list's entries found in the dataset
     pub scans: usize,
+    /// the entries that name no scan of the dataset (left out): ids, tokens or `SS/FFFFFF`
     pub missing: Vec<String>,
     /// with a complement: the unlabeled list written beside it
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -25,7 +29,9 @@ pub struct Imported {
 /// The unlabeled list `import` wrote for a labeled one: every scan of the subset it does not name.
 #[derive(Clone, Debug, Serialize)]
 pub struct Complement {
+    /// the file name it was written under in the output folder
     pub written: String,
+    /// the scans it lists
     pub scans: usize,
 }
 

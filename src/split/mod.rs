@@ -36,6 +36,7 @@ impl Ratio {
     fn micro(&self) -> u64 {
         self.num * 10u64.pow(6 - self.scale)
     }
+    /// Parses a percentage such as `10`, `0.5` or `10%`: above 0, at most 100, at most 6 decimals.
     pub fn parse(s: &str) -> Result<Ratio> {
         let bad = || Error::BadRatio {
             value: s.to_string(),
@@ -81,18 +82,24 @@ impl std::str::FromStr for Ratio {
     }
 }
 
+/// How a split picks its labeled scans.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Track {
+    /// the first floor(N·p/100) scans of one seeded permutation of the subset
     Uniform,
+    /// contiguous blocks grown from seeded anchors in each sequence or scene
     Sequential,
 }
 
 /// One ratio's split, as indices into the dataset's scans, in dataset order.
 #[derive(Clone, Debug)]
 pub struct Split {
+    /// the share of the subset labeled, in percent
     pub ratio: Ratio,
+    /// the labeled scans
     pub labeled: Vec<usize>,
+    /// the subset's other scans
     pub unlabeled: Vec<usize>,
 }
 

@@ -23,6 +23,7 @@ impl Serialize for PyInt {
 /// `metainfo` of a SemanticKITTI or ScribbleKITTI info file.
 #[derive(Clone, Debug, Serialize)]
 pub struct KittiMeta {
+    /// `DATASET`: `SemanticKITTI` or `ScribbleKITTI`
     #[serde(rename = "DATASET")]
     pub dataset: &'static str,
 }
@@ -30,40 +31,55 @@ pub struct KittiMeta {
 /// `metainfo` of a nuScenes info file.
 #[derive(Clone, Debug, Serialize)]
 pub struct NuScenesMeta {
+    /// `nuscenes`
     pub dataset: &'static str,
+    /// the nuScenes release: `v1.0-trainval`
     pub version: &'static str,
+    /// the mmdet3d info format's version: `1.1`
     pub info_version: &'static str,
 }
 
 /// `lidar_points` of a KITTI entry (this field order).
 #[derive(Clone, Debug, Serialize)]
 pub struct KittiPoints {
+    /// the point file, relative to the dataset root
     pub lidar_path: String,
+    /// values per point: 4 (x, y, z, remission)
     pub num_pts_feats: PyInt,
 }
 
 /// `lidar_points` of a nuScenes entry (this field order).
 #[derive(Clone, Debug, Serialize)]
 pub struct NuScenesPoints {
+    /// values per point: 5 (x, y, z, intensity, ring)
     pub num_pts_feats: PyInt,
+    /// the point file's name, without its folder
     pub lidar_path: String,
 }
 
 /// One `data_list` entry of a KITTI info file.
 #[derive(Clone, Debug, Serialize)]
 pub struct KittiEntry {
+    /// the point file
     pub lidar_points: KittiPoints,
+    /// the label file relative to the dataset root (where it would be, for a scan without one)
     pub pts_semantic_mask_path: String,
+    /// sequence and frame numbers run together, without leading zeros (`08`, `000123` → `8123`)
     pub sample_id: String,
 }
 
 /// One `data_list` entry of a nuScenes info file.
 #[derive(Clone, Debug, Serialize)]
 pub struct NuScenesEntry {
+    /// the scan's index in the dataset (0-based)
     pub sample_idx: PyInt,
+    /// the sample token (empty where the scan has none)
     pub token: String,
+    /// the scan's time in seconds (0 where unknown)
     pub timestamp: f64,
+    /// the point file
     pub lidar_points: NuScenesPoints,
+    /// the lidarseg label file relative to the dataset root; None (left out) without labels
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pts_semantic_mask_path: Option<String>,
 }
@@ -71,7 +87,9 @@ pub struct NuScenesEntry {
 /// An info file: `{'metainfo': ..., 'data_list': [...]}`.
 #[derive(Clone, Debug, Serialize)]
 pub struct Infos<M, E> {
+    /// the dataset's `metainfo` dict
     pub metainfo: M,
+    /// one entry per scan, in list order
     pub data_list: Vec<E>,
 }
 
@@ -93,13 +111,16 @@ pub fn dumps<M: Serialize, E: Serialize>(infos: &Infos<M, E>) -> Vec<u8> {
 /// `lidar_points` as read: only the path matters.
 #[derive(Clone, Debug, Deserialize)]
 pub struct PointsIn {
+    /// the point file's path, as stored
     pub lidar_path: String,
 }
 
 /// A `data_list` entry as read, of any dataset; other fields are ignored.
 #[derive(Clone, Debug, Deserialize)]
 pub struct EntryIn {
+    /// the point file
     pub lidar_points: PointsIn,
+    /// the nuScenes sample token; None where the entry has none (KITTI)
     #[serde(default)]
     pub token: Option<String>,
 }

@@ -14,10 +14,15 @@ use crate::input::presets::SensorPreset;
 pub struct Sensor {
     /// beam elevations in degrees, top first
     pub elevations: Vec<f32>,
+    /// azimuth columns per revolution (firings per beam)
     pub columns: usize,
+    /// mounting height above the ground, in metres
     pub height: f32,
+    /// the farthest return, in metres; anything beyond is missing
     pub max_range: f32,
+    /// standard deviation of the Gaussian range noise, in metres
     pub range_noise: f32,
+    /// the chance that a return goes missing, scaled by 1 + range / 40 m
     pub drop_rate: f64,
     /// how the ring column numbers the beams
     pub ring_order: RingOrder,
@@ -87,9 +92,13 @@ impl Sensor {
 /// One return.
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
+    /// position in metres relative to the sensor (x forward, z up); the origin for a missing return
     pub p: [f32; 3],
+    /// remission in [0, 0.99] (0 for a missing return)
     pub remission: f32,
+    /// the surface hit: the object's, or the ground zone's
     pub material: Material,
+    /// the object's instance id; 0 for the ground and for stuff
     pub instance: u16,
     /// the beam's ring: counted from the lowest beam, or from the top one for a
     /// [`RingOrder::TopFirst`] sensor

@@ -15,9 +15,13 @@ use crate::core::scan::Scan;
 /// What to generate.
 #[derive(Clone, Debug)]
 pub struct SynthOptions {
+    /// the dataset layout to write; it also picks the sensor, the frame interval and the label ids
     pub kind: Kind,
+    /// the sequences (KITTI), scenes (nuScenes) or recordings (MCAP) to write
     pub sequences: usize,
+    /// the scans of each sequence
     pub scans_per_sequence: usize,
+    /// the seed every scene and scan is derived from
     pub seed: u64,
     /// azimuth columns per revolution (default: the sensor's, 2048 or 1084); fewer make tiny fixtures
     pub columns: Option<usize>,

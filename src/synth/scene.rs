@@ -7,20 +7,35 @@ use crate::core::rng::Rng;
 /// What a surface is; it decides the label (KITTI raw id or nuScenes fine id) and the remission.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Material {
+    /// the road surface
     Road,
+    /// the parking lane beside the road (+y side)
     Parking,
+    /// sidewalk
     Sidewalk,
+    /// unpaved ground
     Terrain,
+    /// building
     Building,
+    /// fence
     Fence,
+    /// hedges and tree canopies
     Vegetation,
+    /// tree trunk
     Trunk,
+    /// pole at the kerb
     Pole,
+    /// traffic sign
     TrafficSign,
+    /// parked car
     Car,
+    /// car driving in either lane
     MovingCar,
+    /// truck driving in either lane
     Truck,
+    /// cyclist riding at the road edge
     Bicyclist,
+    /// pedestrian on the sidewalk
     Person,
 }
 
@@ -78,22 +93,32 @@ impl Material {
     }
 }
 
+/// A primitive solid, in world coordinates (metres, z up from the ground).
 #[derive(Clone, Copy, Debug)]
 pub enum Shape {
     /// axis-aligned box
     Box {
+        /// the corner of smallest x, y and z
         min: [f32; 3],
+        /// the corner of largest x, y and z
         max: [f32; 3],
     },
     /// vertical cylinder
     Cylinder {
+        /// the axis's position (x, y)
         c: [f32; 2],
+        /// radius
         r: f32,
+        /// bottom height
         z0: f32,
+        /// top height
         z1: f32,
     },
+    /// sphere
     Sphere {
+        /// centre (x, y, z)
         c: [f32; 3],
+        /// radius
         r: f32,
     },
 }
@@ -110,6 +135,7 @@ impl Shape {
             Shape::Sphere { c, r } => ([c[0], c[1]], r),
         }
     }
+    /// The shape moved by `dx`, `dy` in the ground plane (heights unchanged).
     pub fn shifted(&self, dx: f32, dy: f32) -> Shape {
         match *self {
             Shape::Box { min, max } => Shape::Box {
@@ -130,10 +156,14 @@ impl Shape {
     }
 }
 
+/// One primitive of the scene, what it is made of, and how it moves.
 #[derive(Clone, Copy, Debug)]
 pub struct Object {
+    /// the solid at time 0
     pub shape: Shape,
+    /// what the surface is
     pub material: Material,
+    /// the instance id its thing's primitives share (from 1); 0 for stuff
     pub instance: u16,
     /// speed along +x in m/s (0 for static objects)
     pub speed: f32,
@@ -160,9 +190,12 @@ pub fn ground_material(y: f32) -> Material {
 /// The ego vehicle's lane (world y) and speed (m/s).
 pub const EGO_Y: f32 = -2.0;
 
+/// A generated street: its primitives and the ego vehicle's speed.
 #[derive(Clone, Debug)]
 pub struct Scene {
+    /// every primitive, at time 0
     pub objects: Vec<Object>,
+    /// the ego vehicle's speed along +x, in m/s
     pub ego_speed: f32,
 }
 

@@ -16,7 +16,9 @@ use std::path::Path;
 /// Totals of a generated dataset.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct Summary {
+    /// the scans written
     pub scans: usize,
+    /// the points of all scans written, missing returns at the origin included
     pub points: u64,
 }
 

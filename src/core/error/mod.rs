@@ -256,6 +256,7 @@ impl<'de> serde::Deserialize<'de> for Reported {
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 impl Error {
+    /// A file or folder that could not be read or written ([`Error::Io`]).
     pub fn io(path: impl AsRef<Path>, cause: std::io::Error) -> Self {
         Error::Io {
             path: path.as_ref().to_path_buf(),

@@ -10,35 +10,58 @@ use crate::core::scan::Scan;
 
 /// PointField datatypes (sensor_msgs/PointField constants).
 pub const INT8: u8 = 1;
+/// `uint8`: 1 byte, unsigned.
 pub const UINT8: u8 = 2;
+/// `int16`: 2 bytes, signed.
 pub const INT16: u8 = 3;
+/// `uint16`: 2 bytes, unsigned.
 pub const UINT16: u8 = 4;
+/// `int32`: 4 bytes, signed.
 pub const INT32: u8 = 5;
+/// `uint32`: 4 bytes, unsigned.
 pub const UINT32: u8 = 6;
+/// `float32`: 4 bytes.
 pub const FLOAT32: u8 = 7;
+/// `float64`: 8 bytes.
 pub const FLOAT64: u8 = 8;
 
+/// One field of a point (sensor_msgs/PointField).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PointField {
+    /// the field's name (`x`, `intensity`, `ring`, ...)
     pub name: String,
+    /// its offset in bytes from the start of a point
     pub offset: u32,
+    /// its datatype, one of [`INT8`]..=[`FLOAT64`]
     pub datatype: u8,
+    /// the number of elements it holds (only the first is read)
     pub count: u32,
 }
 
 /// A decoded point cloud message (a PointCloud2, or a foxglove.PointCloud in the same structure).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PointCloud2 {
+    /// the header stamp's whole seconds
     pub stamp_sec: i64,
+    /// the header stamp's nanoseconds within the second
     pub stamp_nsec: u32,
+    /// the coordinate frame of the points (the header's `frame_id`)
     pub frame_id: String,
+    /// rows of points (1 for an unorganised cloud)
     pub height: u32,
+    /// points per row
     pub width: u32,
+    /// the fields of each point
     pub fields: Vec<PointField>,
+    /// whether multi-byte field values are big-endian
     pub is_bigendian: bool,
+    /// bytes per point
     pub point_step: u32,
+    /// bytes per row (at least `width` × `point_step`)
     pub row_step: u32,
+    /// the points' bytes, row by row
     pub data: Vec<u8>,
+    /// whether the message declares that it holds no invalid (NaN) points
     pub is_dense: bool,
 }
 
@@ -46,7 +69,9 @@ pub struct PointCloud2 {
 /// [`crate::input::formats::mcap::decode_message`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Encoding {
+    /// a ROS 2 `sensor_msgs/msg/PointCloud2` in CDR (`cdr`)
     Cdr,
+    /// a ROS 1 `sensor_msgs/PointCloud2` in ROS 1 serialization (`ros1`)
     Ros1,
     /// `foxglove.PointCloud` in protobuf (see [`crate::input::formats::foxglove`])
     FoxgloveProtobuf,
@@ -238,6 +263,7 @@ const INTENSITY_NAMES: [&str; 4] = ["intensity", "i", "remission", "reflectivity
 /// A cloud converted to a scan ([`PointCloud2::decode_within`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Decoded {
+    /// the points kept
     pub scan: Scan,
     /// points skipped for a non-finite coordinate
     pub skipped: usize,

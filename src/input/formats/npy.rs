@@ -12,7 +12,9 @@ mod sealed {
 
 /// An element type lasermix writes: a primitive number (see [`write`]).
 pub trait Element: Copy + sealed::Sealed {
+    /// its NumPy dtype descriptor (`<f4`, `|u1`, ...)
     const DESCR: &'static str;
+    /// Appends its little-endian bytes to `out`.
     fn put(self, out: &mut Vec<u8>);
 }
 macro_rules! element {
@@ -89,8 +91,11 @@ pub fn write<T: Element>(path: &Path, shape: &[usize], data: &[T]) -> Result<()>
 /// A parsed `.npy` header: dtype descriptor, shape and where the data start.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Header {
+    /// the dtype descriptor, as written (`<f4`, `|u1`, ...)
     pub descr: String,
+    /// the array's dimensions (empty for a 0-d array)
     pub shape: Vec<usize>,
+    /// the byte offset of the data from the start of the file
     pub data_offset: usize,
 }
 

@@ -72,50 +72,86 @@ pub fn write_lidarseg(path: &Path, labels: &[u32]) -> Result<()> {
     crate::core::atomic::write(path, &bytes)
 }
 
+/// A record of `scene.json`: one scene, a chain of samples.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SceneRec {
+    /// the scene's token
     pub token: String,
+    /// the token of its log (`log.json`)
     pub log_token: String,
+    /// the number of samples in the scene
     pub nbr_samples: usize,
+    /// the token of its first sample
     pub first_sample_token: String,
+    /// the token of its last sample
     pub last_sample_token: String,
+    /// the scene's name (`scene-0001`), which decides its subset
     pub name: String,
+    /// a free-text description of the scene
     pub description: String,
 }
+/// A record of `sample.json`: one annotated key frame of a scene.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SampleRec {
+    /// the sample's token
     pub token: String,
+    /// Unix time in microseconds
     pub timestamp: i64,
+    /// the token of the previous sample of the scene (empty for the first)
     pub prev: String,
+    /// the token of the next sample of the scene (empty for the last)
     pub next: String,
+    /// the token of its scene
     pub scene_token: String,
 }
+/// A record of `sample_data.json`: one sensor file (a LiDAR sweep, a camera image, ...).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SampleDataRec {
+    /// the record's token (lasermix's scan id for a LIDAR_TOP key frame)
     pub token: String,
+    /// the token of the sample it is associated with
     pub sample_token: String,
+    /// the token of the ego vehicle's pose at its time (`ego_pose.json`)
     pub ego_pose_token: String,
+    /// the token of the sensor's calibration (`calibrated_sensor.json`)
     pub calibrated_sensor_token: String,
+    /// Unix time in microseconds
     pub timestamp: i64,
+    /// the file's format (`pcd` for LiDAR, `jpg` for cameras)
     pub fileformat: String,
+    /// whether it is the sample's key frame (otherwise an intermediate sweep)
     pub is_key_frame: bool,
+    /// image height in pixels (0 for a point cloud)
     pub height: u32,
+    /// image width in pixels (0 for a point cloud)
     pub width: u32,
+    /// its path relative to the dataroot (key frames under `samples/`, sweeps under `sweeps/`)
     pub filename: String,
+    /// the token of the same sensor's previous record (empty for the first)
     pub prev: String,
+    /// the token of the same sensor's next record (empty for the last)
     pub next: String,
 }
+/// A record of `lidarseg.json`: the label file of one LiDAR key frame.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct LidarsegRec {
+    /// the record's token
     pub token: String,
+    /// the token of the labelled `sample_data` record
     pub sample_data_token: String,
+    /// the `_lidarseg.bin` file's path relative to the dataroot
     pub filename: String,
 }
+/// A record of `category.json`: one fine class.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CategoryRec {
+    /// the category's token
     pub token: String,
+    /// the category's name (`vehicle.car`)
     pub name: String,
+    /// a free-text description of the category
     pub description: String,
+    /// its nuScenes-lidarseg fine id; None: the record has no `index`
     #[serde(default)]
     pub index: Option<u32>,
 }

@@ -12,9 +12,11 @@ pub struct SensorPreset {
     pub name: &'static str,
     /// the model, as its maker names it
     pub model: &'static str,
+    /// the number of beams (the range image's rows)
     pub beams: usize,
     /// the elevation of the top and the bottom beam in degrees (the datasheet's vertical FOV)
     pub up: f64,
+    /// the elevation of the bottom beam in degrees (negative below the horizontal)
     pub down: f64,
     /// the range image width (azimuth columns)
     pub width: usize,

@@ -22,6 +22,7 @@ pub struct SensorDef {
     pub elevations: Vec<f64>,
     /// range image columns
     pub width: usize,
+    /// how the ring column numbers the beams (the file's `ring`; top first for Ouster metadata)
     pub ring_order: RingOrder,
     /// missing returns come as points at the origin (Ouster's organised clouds)
     pub origin_returns: bool,

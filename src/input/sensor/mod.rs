@@ -113,12 +113,15 @@ fn distance(s: &SensorPreset, m: &Measured) -> f64 {
 pub struct SensorRecord {
     /// the preset's name (`os1-64`, …), or `measured` for a sensor that matches none
     pub name: String,
+    /// the number of beams (the range image's rows)
     pub beams: usize,
     /// the top and bottom beams' elevations, degrees (the datasheet's FOV, or the measured one)
     pub up_deg: f64,
+    /// the bottom beam's elevation in degrees
     pub down_deg: f64,
     /// range image columns
     pub width: usize,
+    /// how the ring column numbers the beams
     pub ring_order: RingOrder,
     /// every beam's elevation in degrees, top first, for a sensor defined by a file
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -248,7 +251,9 @@ pub fn record_of(m: &Measured) -> Option<SensorRecord> {
 /// What `--sensor` asks for.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Choice {
+    /// `auto`: the sensor measured from the scans, snapped to a preset where one matches
     Auto,
+    /// a preset named by `--sensor NAME`
     Preset(&'static SensorPreset),
     /// a sensor defined by a file (`--sensor FILE`, [`read_sensor_file`])
     Defined(std::sync::Arc<SensorDef>),

@@ -55,7 +55,9 @@ pub fn estimate_beams(scan: &Scan) -> Option<(usize, &'static str)> {
 /// seen, never on the number of scans: scans are added one at a time and surveys merge.
 #[derive(Clone, Debug, Default)]
 pub struct Survey {
+    /// the number of scans surveyed
     pub scans: usize,
+    /// the points of those scans (returns at the origin, dropped when loading, not counted)
     pub points: u64,
     /// inclination histogram: bin (0.01° from −90°) → points
     hist: BTreeMap<u16, u64>,
@@ -82,6 +84,7 @@ pub struct Measured {
     /// the top and bottom beams' elevations in degrees: the ring column's highest and lowest
     /// median inclination, or else the 99.5th and 0.5th inclination percentiles
     pub up_deg: f64,
+    /// the bottom beam's elevation in degrees (see `up_deg`)
     pub down_deg: f64,
     /// the ring order, when the ring column shows it
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -18,7 +18,9 @@ pub struct MessageAt {
     pub chunk: Option<u64>,
     /// the offset of the Message record: in the chunk's unpacked records, or in the file
     pub record: u64,
+    /// the id of the message's channel, as its record gave it
     pub channel: u16,
+    /// the message's log time in nanoseconds, as its record gave it
     pub log_time: u64,
     /// the bytes of its payload
     pub len: u64,

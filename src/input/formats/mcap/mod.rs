@@ -32,6 +32,7 @@ pub use write::{write, write_chunked, write_compressed};
 /// One PointCloud2 message of a recording.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CloudMessage {
+    /// the topic of the message's channel
     pub topic: String,
     /// index among the messages of its topic
     pub index: usize,

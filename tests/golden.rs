@@ -284,8 +284,7 @@ fn outputs() -> BTreeMap<String, String> {
 /// (modification times, which differ on every fresh copy of the fixtures); docs/cache-format.md.
 fn machine_local(rel: &str) -> bool {
     let name = rel.rsplit('/').next().unwrap_or(rel);
-    lasermix::output::lock::is_lock_file(name)
-        || name == lasermix::output::cache::sources::SOURCES_FILE
+    lasermix::output::lock::is_lock_file(name) || name == lasermix::output::cache::files::SOURCES
 }
 
 #[test]

@@ -68,7 +68,7 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
     let all: Vec<usize> = (0..ds.scans.len()).collect();
     let report = lasermix::convert::run(&ds, &all, &spec, &cache, &|_, _| {});
     lasermix::output::cache::manifest::write_manifest(
-        &cache.join("manifest.json"),
+        &cache.join(lasermix::output::cache::files::MANIFEST),
         &lasermix::convert::manifest(&ds, &spec, &report),
     )?;
     lasermix::convert::preview::write_preview(&ds, &ds.scans[0], &spec, &cache)?;

@@ -136,7 +136,9 @@ fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
         "merged {} scans ({} failed) into {}",
         m.scans.len(),
         m.failed.len(),
-        cache.join("manifest.json").display()
+        cache
+            .join(lasermix::output::cache::files::MANIFEST)
+            .display()
     ));
     Ok(Outcome::of(m.failed.is_empty()))
 }

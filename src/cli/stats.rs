@@ -188,7 +188,9 @@ fn run_stats(a: StatsArgs) -> anyhow::Result<Outcome> {
         bail!("give ROOT and --out DIR");
     };
     lasermix::output::folder::check_disjoint(&out, &[&root])?;
-    let is_cache = root.join("manifest.json").is_file();
+    let is_cache = root
+        .join(lasermix::output::cache::files::MANIFEST)
+        .is_file();
     if is_cache {
         run_cache(&a, &p, &root, &out)
     } else {
@@ -306,7 +308,11 @@ fn run_cache(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Res
     let classes = lasermix::stats::cache_class_meta(&cache);
     let indices: Vec<usize> = (0..cache.manifest().scans.len()).collect();
     if indices.is_empty() {
-        bail!("{} lists no scans", root.join("manifest.json").display());
+        bail!(
+            "{} lists no scans",
+            root.join(lasermix::output::cache::files::MANIFEST)
+                .display()
+        );
     }
     let dataset = cache.params().dataset.clone();
     let source = Source::Cache(&cache);

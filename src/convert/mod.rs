@@ -11,6 +11,7 @@ use crate::geometry::range_image::{project, RangeSpec, Rows};
 use crate::geometry::voxel::{voxelize, VoxelSpec};
 use crate::input::dataset::{Dataset, LoadOptions, ScanRef};
 use crate::input::labels::ClassIndexing;
+use crate::output::cache::files;
 use crate::output::cache::manifest::{
     fingerprint, Failure, LabelRecord, Manifest, Params, RangeSpecJson, ScanEntry, VoxelSpecJson,
 };
@@ -123,30 +124,30 @@ pub fn convert_scan(
         }
         let img = project(scan, rs);
         let (h, w) = (rs.height, rs.width);
-        folder.array("range.npy", &[5, h, w], &img.channels(scan))?;
-        folder.array("range_index.npy", &[h, w], &img.index)?;
-        folder.array("point_pixel.npy", &[n, 2], img.point_pixel.as_flattened())?;
+        folder.array(files::RANGE, &[5, h, w], &img.channels(scan))?;
+        folder.array(files::RANGE_INDEX, &[h, w], &img.index)?;
+        folder.array(files::POINT_PIXEL, &[n, 2], img.point_pixel.as_flattened())?;
         if let Some(c) = &classes {
             let out: Vec<u8> = c.iter().map(|&c| out_index(c)).collect();
-            folder.array("range_label.npy", &[h, w], &img.gather(&out, out_index(0)))?;
+            folder.array(files::RANGE_LABEL, &[h, w], &img.gather(&out, out_index(0)))?;
         }
         entry.filled_pixels = Some(img.filled());
     }
     if let Some(vs) = &spec.voxel {
         let vox = voxelize(&scan.x, &scan.y, &scan.z, classes.as_deref(), vs);
         let coord = vox.point_cell.as_flattened();
-        folder.array("voxel_coord.npy", &[n, 3], coord)?;
+        folder.array(files::VOXEL_COORD, &[n, 3], coord)?;
         let cells = vox.cells.as_flattened();
-        folder.array("voxel_cells.npy", &[vox.cells.len(), 3], cells)?;
+        folder.array(files::VOXEL_CELLS, &[vox.cells.len(), 3], cells)?;
         if classes.is_some() {
             let labels: Vec<u8> = vox.labels.iter().map(|&c| out_index(c)).collect();
-            folder.array("voxel_label.npy", &[labels.len()], &labels)?;
+            folder.array(files::VOXEL_LABEL, &[labels.len()], &labels)?;
         }
         entry.occupied_voxels = Some(vox.cells.len());
     }
     if let Some(c) = &classes {
         let out: Vec<u8> = c.iter().map(|&c| out_index(c)).collect();
-        folder.array("point_label.npy", &[n], &out)?;
+        folder.array(files::POINT_LABEL, &[n], &out)?;
     }
     folder.finish(fp, &entry, &stamps)?;
     Ok(entry)

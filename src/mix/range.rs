@@ -2,6 +2,7 @@
 //! edges linspace(0, H, n + 1) truncated, as range-view LaserMix code does it.
 
 use crate::core::error::{Error, Result};
+use crate::output::cache::files;
 use crate::output::cache::reader::CachedScan;
 
 /// numpy's `linspace(0, H, n + 1).astype(int)`.
@@ -27,14 +28,14 @@ pub fn read(scan: &CachedScan) -> Result<CachedRange> {
     let (c, height, width) = range.dim();
     if c != 5 {
         return Err(Error::invalid(
-            scan.dir.join("range.npy"),
+            scan.dir.join(files::RANGE),
             format!("expected float32 [5, H, W], found {:?}", range.shape()),
         ));
     }
     let label = match scan.range_label()? {
         Some(l) if l.dim() != (height, width) => {
             return Err(Error::invalid(
-                scan.dir.join("range_label.npy"),
+                scan.dir.join(files::RANGE_LABEL),
                 format!("expected uint8 [{height}, {width}], found {:?}", l.shape()),
             ))
         }

@@ -8,6 +8,7 @@
 //! shards' files, byte for byte those of one unsharded run.
 
 use crate::core::error::{Advice, Error, Result};
+use crate::output::cache::files;
 use crate::output::cache::manifest::ShardRecord;
 use crate::output::shard::{self, Shard};
 use serde::{Deserialize, Serialize};
@@ -152,7 +153,7 @@ pub fn owns(s: Shard, parts: &[&str]) -> bool {
     match parts {
         [n] if matches!(
             *n,
-            "mix.jsonl" | "manifest.json" | crate::input::labels::OWN_CONFIG
+            "mix.jsonl" | files::MANIFEST | crate::input::labels::OWN_CONFIG
         ) =>
         {
             true

@@ -8,6 +8,7 @@ use crate::core::error::{Error, Result};
 use crate::core::scan::Scan;
 use crate::geometry::range_image::{self, RangeSpec, Rows};
 use crate::input::dataset::{Dataset, LoadOptions};
+use crate::output::cache::files;
 use crate::output::cache::reader::Cache;
 
 /// The scans' source.
@@ -104,7 +105,7 @@ fn read_cached(cache: &Cache, i: usize, range: &RangeSpec, classes: usize) -> Re
         }
         Ok(c)
     };
-    let pp = cs.dir.join("point_pixel.npy");
+    let pp = cs.dir.join(files::POINT_PIXEL);
     let (pixels, labels, label_path) = if std::fs::symlink_metadata(&pp).is_ok() {
         let px = cs.point_pixel()?;
         if px.ncols() != 2 {
@@ -112,7 +113,7 @@ fn read_cached(cache: &Cache, i: usize, range: &RangeSpec, classes: usize) -> Re
         }
         let pixels: Vec<[i32; 2]> = px.rows().into_iter().map(|r| [r[0], r[1]]).collect();
         let labels = cs.point_label()?.map(|l| l.to_vec());
-        (pixels, labels, cs.dir.join("point_label.npy"))
+        (pixels, labels, cs.dir.join(files::POINT_LABEL))
     } else {
         // range images only (`mix --cache`): every filled pixel is one point
         let img = cs.range()?;
@@ -131,7 +132,7 @@ fn read_cached(cache: &Cache, i: usize, range: &RangeSpec, classes: usize) -> Re
             }
         }
         let labels = label.is_some().then_some(labels);
-        (pixels, labels, cs.dir.join("range_label.npy"))
+        (pixels, labels, cs.dir.join(files::RANGE_LABEL))
     };
     for p in &pixels {
         if p[0] < 0 || p[1] < 0 || p[0] as usize >= range.height || p[1] as usize >= range.width {

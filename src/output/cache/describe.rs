@@ -5,6 +5,7 @@
 //! folders are complete, those listed whose folders are not, those that failed, and shard
 //! manifests not yet merged).
 
+use super::files;
 use super::manifest::{LabelRecord, Params};
 use super::reader::Cache;
 use crate::core::error::Result;
@@ -50,7 +51,7 @@ pub struct CacheInfo {
 
 /// Whether `root` is a cache folder (it has a `manifest.json`).
 pub fn is_cache(root: &Path) -> bool {
-    root.join("manifest.json").is_file()
+    root.join(files::MANIFEST).is_file()
 }
 
 /// The shard manifests in `root` (`manifest.shard-I-of-N.json`), by name: a sharded `convert` or

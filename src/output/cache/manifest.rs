@@ -3,6 +3,7 @@
 //! [`merge`] joins. A manifest is data: [`read_manifest`] refuses entries whose folder could lead
 //! outside the cache.
 
+use super::files;
 use crate::core::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use sha2::Digest;
@@ -123,7 +124,7 @@ pub(crate) fn sort(m: &mut Manifest) {
 pub fn manifest_path(cache: &Path, shard: Option<(usize, usize)>) -> PathBuf {
     match shard {
         Some((i, n)) => cache.join(format!("manifest.shard-{i}-of-{n}.json")),
-        None => cache.join("manifest.json"),
+        None => cache.join(files::MANIFEST),
     }
 }
 

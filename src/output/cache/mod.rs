@@ -6,6 +6,7 @@
 //! [`describe`] says what a cache holds (`lasermix info CACHE`).
 
 pub mod describe;
+pub mod files;
 pub mod manifest;
 pub mod reader;
 pub mod sources;

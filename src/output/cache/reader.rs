@@ -3,6 +3,7 @@
 //! arrays come back typed, through `ndarray-npy`: dtype, rank and size are checked against the
 //! file, and Fortran-ordered arrays are read in their logical order.
 
+use super::files;
 use super::manifest::{read_manifest, Manifest, Params, ScanEntry};
 use crate::core::error::{Error, Result};
 use ndarray::{Array, Array1, Array2, Array3, Dimension};
@@ -23,7 +24,7 @@ impl Cache {
     /// image over the limits ([`crate::core::limits`], the default budget of one scan) is refused here,
     /// before any reader sizes anything by it.
     pub fn open(root: &Path) -> Result<Cache> {
-        let path = root.join("manifest.json");
+        let path = root.join(files::MANIFEST);
         let manifest = read_manifest(&path)?;
         if let Some(r) = &manifest.params.range {
             crate::core::limits::check_range(
@@ -84,7 +85,7 @@ impl Cache {
         let entry = self.entry(id).ok_or_else(|| {
             Error::invalid(&self.root, format!("{id} is not in this cache's manifest"))
         })?;
-        let manifest = self.root.join("manifest.json");
+        let manifest = self.root.join(files::MANIFEST);
         let dir = self
             .root
             .join(crate::input::paths::relative(&manifest, &entry.dir)?);
@@ -114,35 +115,35 @@ impl CachedScan {
     }
     /// `range.npy`: float32 [5, H, W] (range, x, y, z, intensity; −1 where empty).
     pub fn range(&self) -> Result<Array3<f32>> {
-        read_array(&self.file("range.npy")?)
+        read_array(&self.file(files::RANGE)?)
     }
     /// `range_index.npy`: int32 [H, W], the point owning each pixel (−1 where empty).
     pub fn range_index(&self) -> Result<Array2<i32>> {
-        read_array(&self.file("range_index.npy")?)
+        read_array(&self.file(files::RANGE_INDEX)?)
     }
     /// `point_pixel.npy`: int32 [N, 2], (row, col) of every point.
     pub fn point_pixel(&self) -> Result<Array2<i32>> {
-        read_array(&self.file("point_pixel.npy")?)
+        read_array(&self.file(files::POINT_PIXEL)?)
     }
     /// `range_label.npy`: uint8 [H, W], when the scan is labeled.
     pub fn range_label(&self) -> Result<Option<Array2<u8>>> {
-        self.optional("range_label.npy")
+        self.optional(files::RANGE_LABEL)
     }
     /// `point_label.npy`: uint8 [N], when the scan is labeled.
     pub fn point_label(&self) -> Result<Option<Array1<u8>>> {
-        self.optional("point_label.npy")
+        self.optional(files::POINT_LABEL)
     }
     /// `voxel_coord.npy`: int32 [N, 3], the (rho, phi, z) cell of every point.
     pub fn voxel_coord(&self) -> Result<Array2<i32>> {
-        read_array(&self.file("voxel_coord.npy")?)
+        read_array(&self.file(files::VOXEL_COORD)?)
     }
     /// `voxel_cells.npy`: int32 [V, 3], the occupied cells.
     pub fn voxel_cells(&self) -> Result<Array2<i32>> {
-        read_array(&self.file("voxel_cells.npy")?)
+        read_array(&self.file(files::VOXEL_CELLS)?)
     }
     /// `voxel_label.npy`: uint8 [V], when the scan is labeled.
     pub fn voxel_label(&self) -> Result<Option<Array1<u8>>> {
-        self.optional("voxel_label.npy")
+        self.optional(files::VOXEL_LABEL)
     }
 
     fn optional<T: ViewElement + Clone, D: Dimension>(

@@ -11,7 +11,6 @@ use std::path::Path;
 use std::sync::Mutex;
 
 /// The stamps' file name in a scan folder.
-pub const SOURCES_FILE: &str = ".lasermix-sources.json";
 
 /// One source file as it was when its scan was converted.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -120,13 +119,16 @@ pub fn write(dir: &Path, stamps: &[SourceStamp]) -> Result<()> {
     let mut bytes =
         serde_json::to_vec_pretty(stamps).map_err(|e| Error::invalid(dir, e.to_string()))?;
     bytes.push(b'\n');
-    crate::core::atomic::write(&dir.join(SOURCES_FILE), &bytes)
+    crate::core::atomic::write(&dir.join(super::files::SOURCES), &bytes)
 }
 
 /// Reads the stamps of a scan folder (None when absent or unreadable).
 pub fn read(dir: &Path) -> Option<Vec<SourceStamp>> {
-    let bytes =
-        crate::input::formats::read_regular(&dir.join(SOURCES_FILE), 1 << 20, "source stamps")
-            .ok()?;
+    let bytes = crate::input::formats::read_regular(
+        &dir.join(super::files::SOURCES),
+        1 << 20,
+        "source stamps",
+    )
+    .ok()?;
     serde_json::from_slice(&bytes).ok()
 }

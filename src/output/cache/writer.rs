@@ -5,6 +5,7 @@
 //! it when its sources changed ([`super::sources`]). Also the clean-up of a killed run's temporary
 //! files.
 
+use super::files;
 use super::manifest::ScanEntry;
 use crate::core::error::{Error, Result};
 use crate::core::kind::Kind;
@@ -69,7 +70,7 @@ impl ScanWriter {
         };
         let bytes = serde_json::to_vec_pretty(&meta)
             .map_err(|e| Error::invalid(&self.dir, e.to_string()))?;
-        crate::core::atomic::write(&self.dir.join("meta.json"), &bytes)
+        crate::core::atomic::write(&self.dir.join(files::META), &bytes)
     }
 }
 
@@ -95,19 +96,19 @@ struct Meta {
 pub fn expected_files(params: &super::manifest::Params, labeled: bool) -> Vec<&'static str> {
     let mut v = Vec::new();
     if params.range.is_some() {
-        v.extend(["range.npy", "range_index.npy", "point_pixel.npy"]);
+        v.extend([files::RANGE, files::RANGE_INDEX, files::POINT_PIXEL]);
         if labeled {
-            v.push("range_label.npy");
+            v.push(files::RANGE_LABEL);
         }
     }
     if params.voxel.is_some() {
-        v.extend(["voxel_coord.npy", "voxel_cells.npy"]);
+        v.extend([files::VOXEL_COORD, files::VOXEL_CELLS]);
         if labeled {
-            v.push("voxel_label.npy");
+            v.push(files::VOXEL_LABEL);
         }
     }
     if labeled {
-        v.push("point_label.npy");
+        v.push(files::POINT_LABEL);
     }
     v
 }
@@ -143,7 +144,7 @@ pub fn folder_entry(
     fp: &str,
 ) -> Option<ScanEntry> {
     let bytes =
-        crate::input::formats::read_regular(&dir.join("meta.json"), 1 << 20, "meta.json").ok()?;
+        crate::input::formats::read_regular(&dir.join(files::META), 1 << 20, files::META).ok()?;
     let meta: Meta = serde_json::from_slice(&bytes).ok()?;
     if meta.fingerprint != fp || meta.entry.id != id {
         return None;

@@ -7,6 +7,7 @@ use super::contents::files;
 use super::layout::CONVERT;
 use super::prepare::create_writable;
 use crate::core::error::{Advice, Error, Result};
+use crate::output::cache::files;
 use std::path::Path;
 
 /// The fingerprints of the manifests in `cache` (`manifest.json` and the shard manifests), or,
@@ -18,7 +19,7 @@ fn cache_fingerprints(cache: &Path) -> Vec<(String, String)> {
     };
     for e in rd.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        if name == "manifest.json"
+        if name == files::MANIFEST
             || (name.starts_with("manifest.shard-") && name.ends_with(".json"))
         {
             if let Ok(m) = crate::output::cache::manifest::read_manifest(&e.path()) {
@@ -30,7 +31,7 @@ fn cache_fingerprints(cache: &Path) -> Vec<(String, String)> {
         let mut all = Vec::new();
         let _ = files(&cache.join("scans"), &mut Vec::new(), &mut all);
         for (parts, _) in all.iter().filter(|(_, marked)| *marked) {
-            let meta = cache.join("scans").join(parts.join("/")).join("meta.json");
+            let meta = cache.join("scans").join(parts.join("/")).join(files::META);
             let fp = std::fs::read(&meta)
                 .ok()
                 .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())

@@ -38,13 +38,13 @@ pub const MIX: Layout = Layout {
         "scans",
         "preview",
         "mix.jsonl",
-        "manifest.json",
+        crate::output::cache::files::MANIFEST,
         crate::input::labels::OWN_CONFIG,
         "mix.shard-*",
         "manifest.shard-*",
     ],
     file: |p| match p {
-        ["mix.jsonl" | "manifest.json"] => true,
+        ["mix.jsonl" | crate::output::cache::files::MANIFEST] => true,
         [n] if n.starts_with("mix.shard-") => n.ends_with(".json") || n.ends_with(".jsonl"),
         [n] if n.starts_with("manifest.shard-") => n.ends_with(".json"),
         [n] => *n == crate::input::labels::OWN_CONFIG,
@@ -57,9 +57,9 @@ pub const MIX: Layout = Layout {
                 && (n.ends_with(".npy")
                     || matches!(
                         *n,
-                        "meta.json"
+                        crate::output::cache::files::META
                             | crate::input::paths::MARKER
-                            | crate::output::cache::sources::SOURCES_FILE
+                            | crate::output::cache::files::SOURCES
                     ))
         }
         _ => false,
@@ -186,9 +186,14 @@ fn shard_file(name: &str, stem: &str, ext: &str) -> bool {
 /// folders are those under `scans/` that carry [`crate::input::paths::MARKER`].
 pub(super) const CONVERT: Layout = Layout {
     command: "convert",
-    tops: &["manifest.json", "manifest.shard-*", "scans", "preview"],
+    tops: &[
+        crate::output::cache::files::MANIFEST,
+        "manifest.shard-*",
+        "scans",
+        "preview",
+    ],
     file: |p| match p {
-        ["manifest.json"] => true,
+        [crate::output::cache::files::MANIFEST] => true,
         [n] => n.starts_with("manifest.shard-") && n.ends_with(".json"),
         ["preview", n] => n.ends_with(".png"),
         _ => false,

@@ -461,3 +461,31 @@ fn no_library_string_names_a_flag() {
         vec!["give --out".to_string()]
     );
 }
+
+/// The cache contract's file names are written once, in `output::cache::files`; every other
+/// module names the constant.
+#[test]
+fn the_cache_file_names_are_written_once() {
+    let all: Vec<(Module, String)> = modules(&src()).into_iter().collect();
+    let names = [
+        "manifest.json",
+        "meta.json",
+        ".lasermix-sources.json",
+        "range.npy",
+        "range_index.npy",
+        "point_pixel.npy",
+        "range_label.npy",
+        "point_label.npy",
+        "voxel_coord.npy",
+        "voxel_cells.npy",
+        "voxel_label.npy",
+    ];
+    for name in names {
+        let at: Vec<String> = all
+            .iter()
+            .filter(|(_, src)| literals(src).iter().any(|l| l == name))
+            .map(|(m, _)| m.join("::"))
+            .collect();
+        assert_eq!(at, ["output::cache::files"], "{name:?} is written in {at:?}");
+    }
+}

@@ -584,18 +584,18 @@ fn write_scan(
     img: &mix::range::CachedRange,
     fp: &str,
 ) -> anyhow::Result<lasermix::output::cache::manifest::ScanEntry> {
-    use lasermix::output::cache::writer::ScanWriter;
+    use lasermix::output::cache::{files, writer::ScanWriter};
     // a one-part id: its folder is `scans/<id>` (the nuScenes rule of `paths::scan_dir`)
     let mut w = ScanWriter::begin(out, lasermix::core::kind::Kind::NuScenes, id)?;
     let (h, wd) = (img.height, img.width);
-    w.array("range.npy", &[5, h, wd], &img.range)?;
+    w.array(files::RANGE, &[5, h, wd], &img.range)?;
     // convert's layout: the point list is the filled pixels (docs/cache-format.md)
     let pts = mix::range::PointArrays::of(img);
-    w.array("range_index.npy", &[h, wd], &pts.range_index)?;
-    w.array("point_pixel.npy", &[pts.len(), 2], &pts.point_pixel)?;
+    w.array(files::RANGE_INDEX, &[h, wd], &pts.range_index)?;
+    w.array(files::POINT_PIXEL, &[pts.len(), 2], &pts.point_pixel)?;
     if let (Some(l), Some(pl)) = (&img.label, &pts.point_label) {
-        w.array("range_label.npy", &[h, wd], l)?;
-        w.array("point_label.npy", &[pts.len()], pl)?;
+        w.array(files::RANGE_LABEL, &[h, wd], l)?;
+        w.array(files::POINT_LABEL, &[pts.len()], pl)?;
     }
     let filled = mix::range::filled_pixels(img);
     let entry = lasermix::output::cache::manifest::ScanEntry {

@@ -486,6 +486,10 @@ fn the_cache_file_names_are_written_once() {
             .filter(|(_, src)| literals(src).iter().any(|l| l == name))
             .map(|(m, _)| m.join("::"))
             .collect();
-        assert_eq!(at, ["output::cache::files"], "{name:?} is written in {at:?}");
+        assert_eq!(
+            at,
+            ["output::cache::files"],
+            "{name:?} is written in {at:?}"
+        );
     }
 }

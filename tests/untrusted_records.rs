@@ -320,7 +320,7 @@ fn cache_shard_manifests_that_disagree_are_refused_before_the_merge_writes() {
             Box::new(|v| v["shard"]["index"] = 0.into()),
         ),
         (
-            "another label map",
+            "its label map differs",
             Box::new(|v| v["labels"]["name"] = "other".into()),
         ),
         // a scan of the other shard listed again, under another sequence's place in the order

@@ -134,7 +134,7 @@ pub fn print(
 /// (byte for byte the unsharded run's) and prints what eval prints.
 pub fn merge(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
     let r = lasermix::eval::report::merge_dir(dir)?;
-    let n = lasermix::output::shard::complete_set(dir, "eval", "json")?.len();
+    let n = lasermix::output::merge::complete_set(dir, "eval", "json")?.len();
     if r.tally.scans == 0 {
         anyhow::bail!(
             "{}: no scan could be scored in any of the {n} shards ({} failed)",

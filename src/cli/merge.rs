@@ -1,7 +1,7 @@
 //! `lasermix merge DIR`: find out what the shards of a job array wrote into DIR and join them
 //! exactly. Each kind of sharded output names its shard files `STEM.shard-I-of-N.EXT`
 //! ([`lasermix::output::shard::file_name`]); the first kind whose files DIR holds is merged, after
-//! [`lasermix::output::shard::complete_set`] has checked that all N are there.
+//! [`lasermix::output::merge::complete_set`] has checked that all N are there.
 
 use super::{Outcome, Printer};
 use std::path::{Path, PathBuf};

@@ -255,67 +255,50 @@ pub fn read(path: &Path) -> Result<Record> {
 }
 
 /// Joins the shard records `eval.shard-I-of-N.json` in `dir`: all N must be there
-/// ([`crate::output::shard::complete_set`] names the missing), each recording the shard its name says,
+/// ([`crate::output::merge::complete_set`] names the missing), each recording the shard its name says,
 /// all of one protocol, class list, parameters and distance binning. The matrices and counts are
 /// added; the failures joined and sorted by id. The result records no shard: its
 /// [`Record::to_json`] is byte for byte that of one unsharded run.
 pub fn merge_dir(dir: &Path) -> Result<Record> {
-    let mut acc: Option<(PathBuf, Record)> = None;
-    for (shard, path) in crate::output::shard::complete_set(dir, "eval", "json")? {
-        let r = read(&path)?;
-        if r.shard != Some(shard) {
-            return Err(Error::invalid(
-                &path,
-                format!(
-                    "records shard {}, but its name says {shard}",
-                    r.shard.map_or("none".into(), |s| s.to_string())
-                ),
-            ));
-        }
-        let Some((first, a)) = acc.as_mut() else {
-            acc = Some((path, r));
-            continue;
-        };
-        let differ = |what: &str| {
-            Error::invalid(
-                &path,
-                format!(
-                    "its {what} differs from that of {}: only the shards of one eval run merge",
-                    first.display()
-                ),
-            )
-        };
-        if r.protocol != a.protocol {
-            return Err(differ("protocol"));
-        }
-        if r.classes != a.classes {
-            return Err(differ("class list"));
-        }
-        if r.parameters != a.parameters {
-            return Err(differ("parameters"));
-        }
-        if r.tally.bins.len() != a.tally.bins.len() {
-            return Err(differ("range bins"));
-        }
-        if r.list_missing != a.list_missing {
-            return Err(differ("list entries not found"));
-        }
-        let sum = std::mem::replace(&mut a.tally, Tally::new(0, false)).try_merge(r.tally);
-        let Some(sum) = sum else {
-            return Err(Error::invalid(
-                &path,
-                "its counts (scans, points or the confusion matrix) added to the other shards' pass 2^64 − 1: not the record of a real run",
-            ));
-        };
-        a.tally = sum;
-        a.failed.extend(r.failed);
-    }
-    let Some((_, mut merged)) = acc else {
-        return Err(Error::invalid(
-            dir,
-            "no eval.shard-I-of-N.json files to merge",
-        ));
-    };
+    use crate::output::merge::{differs, fold_set};
+    let mut merged = fold_set(
+        dir,
+        "eval",
+        "json",
+        |_, path| read(path),
+        |r| r.shard,
+        |acc, _, path, r| {
+            let Some((mut a, first)) = acc else {
+                return Ok(r);
+            };
+            let differ = |what: &str| differs(path, first, what, "eval");
+            if r.protocol != a.protocol {
+                return Err(differ("protocol"));
+            }
+            if r.classes != a.classes {
+                return Err(differ("class list"));
+            }
+            if r.parameters != a.parameters {
+                return Err(differ("parameters"));
+            }
+            if r.tally.bins.len() != a.tally.bins.len() {
+                return Err(differ("range bins"));
+            }
+            if r.list_missing != a.list_missing {
+                return Err(differ("list entries not found"));
+            }
+            let sum = std::mem::replace(&mut a.tally, Tally::new(0, false)).try_merge(r.tally);
+            let Some(sum) = sum else {
+                return Err(Error::invalid(
+                    path,
+                    "its counts (scans, points or the confusion matrix) added to the other shards' pass 2^64 − 1: not the record of a real run",
+                ));
+            };
+            a.tally = sum;
+            a.failed.extend(r.failed);
+            Ok(a)
+        },
+    )?;
     merged.shard = None;
     merged.sort_failures();
     Ok(merged)

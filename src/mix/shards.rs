@@ -252,50 +252,45 @@ pub struct Merged {
 /// of one N and one fingerprint; writes `mix.jsonl` (the shards' lines in pair order), the label
 /// configuration from the summed label counts, and with `--cache` the merged `manifest.json`.
 pub fn merge(out: &Path) -> Result<Merged> {
-    let lines = shard::complete_set(out, STEM, "jsonl")?;
-    let records = shard::complete_set(out, STEM, "json")?;
+    use crate::output::merge::{complete_set, differs, fold_set};
+    let lines = complete_set(out, STEM, "jsonl")?;
+    let runs: Vec<ShardRun> = fold_set(
+        out,
+        STEM,
+        "json",
+        |_, p| read_record(p),
+        |r| Some(r.shard.shard()),
+        |acc, s, p, r| {
+            if !r.finished {
+                return Err(Error::advised(
+                    p,
+                    format!("shard {s} has not finished (it is running, or it was interrupted)"),
+                    Advice::RerunShard,
+                ));
+            }
+            let Some((mut runs, first)) = acc else {
+                return Ok(vec![r]);
+            };
+            let run0: &ShardRun = &runs[0];
+            if r.fingerprint != run0.fingerprint || r.cache != run0.cache {
+                return Err(differs(p, first, "inputs or options", "mix"));
+            }
+            if r.pairs != run0.pairs {
+                return Err(differs(p, first, "pair count", "mix"));
+            }
+            runs.push(r);
+            Ok(runs)
+        },
+    )?;
     let n = lines[0].0.count;
-    if records[0].0.count != n {
+    if runs[0].shard.count != n {
         return Err(Error::invalid(
             out,
             format!(
                 "the shard lines are of {n} shards (mix.shard-I-of-{n}.jsonl) but the records of {} (mix.shard-I-of-{}.json); not merging",
-                records[0].0.count, records[0].0.count
+                runs[0].shard.count, runs[0].shard.count
             ),
         ));
-    }
-    let mut runs = Vec::new();
-    for (s, p) in &records {
-        let r = read_record(p)?;
-        if (r.shard.index, r.shard.count) != (s.index, s.count) {
-            return Err(Error::invalid(
-                p,
-                format!(
-                    "records shard {}/{}, not the {s} its name says",
-                    r.shard.index, r.shard.count
-                ),
-            ));
-        }
-        if !r.finished {
-            return Err(Error::advised(
-                p,
-                format!("shard {s} has not finished (it is running, or it was interrupted)"),
-                Advice::RerunShard,
-            ));
-        }
-        if let Some(first) = runs.first() {
-            let first: &ShardRun = first;
-            if r.fingerprint != first.fingerprint
-                || r.pairs != first.pairs
-                || r.cache != first.cache
-            {
-                return Err(Error::invalid(
-                    p,
-                    format!("shard {s} was made with other inputs or options than shard 0/{n}; not merging"),
-                ));
-            }
-        }
-        runs.push(r);
     }
     // the shards' lines, each checked to be of a pair its shard takes and to name an output of
     // that pair, every output once, in pair order

@@ -5,7 +5,6 @@
 //! k mod N), so the union of the N shards is the whole set, each item exactly once.
 
 use std::fmt;
-use std::path::{Path, PathBuf};
 
 /// Shard `index` of `count` (0 ≤ index < count).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -159,92 +158,6 @@ impl Shard {
 /// `manifest.shard-3-of-16.json`): per-shard names, so shards share one folder, on one host or many.
 pub fn file_name(stem: &str, s: Shard, ext: &str) -> String {
     format!("{stem}.shard-{}-of-{}.{ext}", s.index, s.count)
-}
-
-/// The shard files `STEM.shard-I-of-N.EXT` in `dir`, checked to make one complete set of N
-/// (each of 0…N−1 exactly once, one N, each a regular file, not a link), in shard order. An incomplete set is an error naming
-/// the shards found and, at most 20 of them, those missing.
-pub fn complete_set(
-    dir: &Path,
-    stem: &str,
-    ext: &str,
-) -> crate::core::error::Result<Vec<(Shard, PathBuf)>> {
-    use crate::core::error::Error;
-    let prefix = format!("{stem}.shard-");
-    let suffix = format!(".{ext}");
-    let mut found: Vec<(usize, usize, PathBuf)> = Vec::new();
-    for e in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
-        let p = e.map_err(|e| Error::io(dir, e))?.path();
-        let name = p
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let Some(rest) = name
-            .strip_prefix(&prefix)
-            .and_then(|r| r.strip_suffix(&suffix))
-        else {
-            continue;
-        };
-        if let Some((i, n)) = rest.split_once("-of-") {
-            if let (Ok(i), Ok(n)) = (i.parse(), n.parse()) {
-                // a shard's files are written by lasermix in place, never links: a link could
-                // bring another folder's (or anyone's) file into the set
-                let meta = std::fs::symlink_metadata(&p).map_err(|e| Error::io(&p, e))?;
-                if !meta.is_file() {
-                    return Err(Error::invalid(
-                        &p,
-                        "is not a regular file (a link, or a folder); the files of a shard are written in place by lasermix: not merging",
-                    ));
-                }
-                found.push((i, n, p));
-            }
-        }
-    }
-    if found.is_empty() {
-        return Err(Error::invalid(
-            dir,
-            format!("no {stem}.shard-I-of-N.{ext} files to merge"),
-        ));
-    }
-    found.sort();
-    // N comes from file names: compared with the files found, never allocated from
-    let n = found[0].1;
-    let complete = found.len() == n && found.iter().enumerate().all(|(k, s)| s.0 == k && s.1 == n);
-    if !complete {
-        let listed: Vec<String> = found.iter().map(|s| format!("{}/{}", s.0, s.1)).collect();
-        let missing: Vec<String> = if found.iter().all(|s| s.1 == n) {
-            let mut v: Vec<String> = (0..n)
-                .filter(|k| !found.iter().any(|s| s.0 == *k))
-                .take(21)
-                .map(|k| format!("{k}/{n}"))
-                .collect();
-            if v.len() > 20 {
-                v[20] = "…".into();
-            }
-            v
-        } else {
-            Vec::new()
-        };
-        let missing = if missing.is_empty() {
-            String::new()
-        } else {
-            format!(
-                "; missing: shard {} ({stem}.shard-I-of-{n}.{ext}; rerun those shards)",
-                missing.join(", ")
-            )
-        };
-        return Err(Error::invalid(
-            dir,
-            format!(
-                "the {stem}.shard-I-of-N.{ext} files do not make one complete set of {n} (found shard {}){missing}",
-                listed.join(", ")
-            ),
-        ));
-    }
-    Ok(found
-        .into_iter()
-        .map(|(index, count, p)| (Shard { index, count }, p))
-        .collect())
 }
 
 #[cfg(test)]

@@ -226,8 +226,20 @@ pub struct Summary {
 /// Shard I of N, as `stats.json` records it (`"shard": {"index", "count"}`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ShardRecord {
+    /// the shard's index I
     pub index: usize,
+    /// the shard count N
     pub count: usize,
+}
+
+impl ShardRecord {
+    /// The shard recorded (as read: not checked to be one of 0…N−1).
+    pub fn shard(self) -> crate::output::shard::Shard {
+        crate::output::shard::Shard {
+            index: self.index,
+            count: self.count,
+        }
+    }
 }
 
 impl Summary {

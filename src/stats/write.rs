@@ -4,7 +4,7 @@
 //! (`stats.shard-I-of-N.json`, `heatmaps.shard-I-of-N.npy`) in the folder its run's shards share;
 //! reading them back, and merging the summaries of shards.
 
-use super::Summary;
+use super::{ShardRecord, Summary};
 use crate::core::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -60,39 +60,28 @@ pub fn write_shard(
 }
 
 /// Joins the shard files of one run in `dir` ([`write_shard`]): all N must be there
-/// ([`crate::output::shard::complete_set`] names the missing), each recording the shard its name says,
+/// ([`crate::output::merge::complete_set`] names the missing), each recording the shard its name says,
 /// and of one dataset, class list, partition and sweep ([`merge`]).
 pub fn merge_dir(dir: &Path) -> Result<Summary> {
+    use crate::output::merge::fold_set;
     // one shard in memory at a time beside the sum: the peak does not grow with the shard count
-    let mut merged: Option<(PathBuf, Summary)> = None;
-    let mut shards = Vec::new();
-    for (shard, path) in crate::output::shard::complete_set(dir, "stats", "json")? {
-        let npy = dir.join(crate::output::shard::file_name("heatmaps", shard, "npy"));
-        let s = read_files(&path, &npy)?;
-        let want = super::ShardRecord {
-            index: shard.index,
-            count: shard.count,
-        };
-        if s.shard != Some(want) {
-            return Err(Error::invalid(
-                &path,
-                format!(
-                    "records shard {}, but its name says {shard}",
-                    s.shard
-                        .map_or("none".into(), |r| format!("{}/{}", r.index, r.count))
-                ),
-            ));
-        }
-        shards.push((path.clone(), s.shard));
-        match &mut merged {
-            None => merged = Some((path, s)),
-            Some((first, acc)) => add(acc, first, &path, s)?,
-        }
-    }
-    let Some((_, mut acc)) = merged else {
-        return Err(Error::invalid(dir, "no stats shard to merge"));
-    };
-    check_shards(&shards)?;
+    let mut acc = fold_set(
+        dir,
+        "stats",
+        "json",
+        |shard, path| {
+            let npy = dir.join(crate::output::shard::file_name("heatmaps", shard, "npy"));
+            read_files(path, &npy)
+        },
+        |s| s.shard.map(ShardRecord::shard),
+        |acc, _, path, s| {
+            let Some((mut acc, first)) = acc else {
+                return Ok(s);
+            };
+            add(&mut acc, first, path, s)?;
+            Ok(acc)
+        },
+    )?;
     acc.failed.sort();
     acc.shard = None;
     Ok(acc)
@@ -127,69 +116,13 @@ fn read_files(path: &Path, hp: &Path) -> Result<Summary> {
     Ok(s)
 }
 
-/// The parts must be the N shards of one sharded run, each once: every part records its shard
-/// (`--shard I/N`), all with one N, and the indices are 0…N−1 exactly. Missing and repeated shards
-/// are named.
-fn check_shards(parts: &[(PathBuf, Option<super::ShardRecord>)]) -> Result<()> {
-    let Some(first) = parts.first() else {
-        return Ok(());
-    };
-    let mut n = None;
-    let mut seen: std::collections::BTreeMap<usize, &Path> = Default::default();
-    for (dir, shard) in parts {
-        let Some(sh) = *shard else {
-            return Err(Error::invalid(
-                dir,
-                "is not a shard (its stats.json records no shard): only the shards of one run merge",
-            ));
-        };
-        if *n.get_or_insert(sh.count) != sh.count {
-            return Err(Error::invalid(
-                dir,
-                format!(
-                    "is shard {}/{}, but {} is a shard of {}: only the shards of one run merge",
-                    sh.index,
-                    sh.count,
-                    first.0.display(),
-                    n.unwrap_or(0)
-                ),
-            ));
-        }
-        if let Some(other) = seen.insert(sh.index, dir) {
-            return Err(Error::invalid(
-                dir,
-                format!(
-                    "is shard {}/{}, as {} is: each shard merges once",
-                    sh.index,
-                    sh.count,
-                    other.display()
-                ),
-            ));
-        }
-    }
-    let n = n.unwrap_or(0);
-    if seen.len() != n {
-        let missing: Vec<String> = (0..n)
-            .filter(|k| !seen.contains_key(k))
-            .take(20)
-            .map(|k| format!("{k}/{n}"))
-            .collect();
-        return Err(Error::invalid(
-            &first.0,
-            format!(
-                "the shards do not make one complete set of {n}; missing: shard {}",
-                missing.join(", ")
-            ),
-        ));
-    }
-    Ok(())
-}
-
 /// Adds up the summaries of shards (`dirs` name them in messages): they must be of one dataset,
 /// class list, partition and sweep. Failed scans are joined and sorted.
 pub fn merge(parts: Vec<(PathBuf, Summary)>) -> Result<Summary> {
-    let shards: Vec<(PathBuf, Option<super::ShardRecord>)> =
-        parts.iter().map(|(d, s)| (d.clone(), s.shard)).collect();
+    let shards: Vec<(PathBuf, Option<crate::output::shard::Shard>)> = parts
+        .iter()
+        .map(|(d, s)| (d.clone(), s.shard.map(ShardRecord::shard)))
+        .collect();
     let mut it = parts.into_iter();
     let Some((first_dir, mut acc)) = it.next() else {
         return Err(Error::invalid(Path::new("."), "no stats folder to merge"));
@@ -198,7 +131,7 @@ pub fn merge(parts: Vec<(PathBuf, Summary)>) -> Result<Summary> {
         add(&mut acc, &first_dir, &dir, s)?;
     }
     // after the parts are known to be of one run: then whether they are its whole set of shards
-    check_shards(&shards)?;
+    crate::output::merge::check_records(&shards)?;
     acc.failed.sort();
     acc.shard = None;
     Ok(acc)
@@ -207,15 +140,7 @@ pub fn merge(parts: Vec<(PathBuf, Summary)>) -> Result<Summary> {
 /// Adds the summary `s` (read from `dir`) into `acc` (first read from `first_dir`): they must be
 /// of one dataset, class list, partition and sweep, and no sum may pass u64::MAX.
 fn add(acc: &mut Summary, first_dir: &Path, dir: &Path, s: Summary) -> Result<()> {
-    let differ = |what: &str| {
-        Error::invalid(
-            dir,
-            format!(
-                "its {what} differs from that of {}; only shards of one stats run merge",
-                first_dir.display()
-            ),
-        )
-    };
+    let differ = |what: &str| crate::output::merge::differs(dir, first_dir, what, "stats");
     if s.dataset != acc.dataset {
         return Err(differ("dataset"));
     }

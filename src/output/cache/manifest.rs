@@ -96,11 +96,23 @@ pub struct Manifest {
     pub shard: Option<ShardRecord>,
 }
 
-/// Shard I of N, as `--shard` named it.
+/// Shard I of N, as a shard's run recorded it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ShardRecord {
+    /// the shard's index I
     pub index: usize,
+    /// the shard count N
     pub count: usize,
+}
+
+impl ShardRecord {
+    /// The shard recorded (as read: not checked to be one of 0…N−1).
+    pub fn shard(self) -> crate::output::shard::Shard {
+        crate::output::shard::Shard {
+            index: self.index,
+            count: self.count,
+        }
+    }
 }
 
 /// The classes of a cache: the label map's name, its class names (index 0 is the ignore class),
@@ -171,43 +183,31 @@ pub fn merge(cache: &Path) -> Result<Manifest> {
 
 /// The manifest [`merge`] would write, every check made, nothing written.
 pub fn merged(cache: &Path) -> Result<Manifest> {
-    let shards = crate::output::shard::complete_set(cache, "manifest", "json")?;
-    let mut merged: Option<Manifest> = None;
-    for (shard, p) in &shards {
-        let i = shard.index;
-        let m = read_manifest(p)?;
-        // the shard its name says, recorded by the run that wrote it
-        let recorded = m.shard.as_ref().map(|r| (r.index, r.count));
-        if recorded != Some((shard.index, shard.count)) {
-            return Err(Error::invalid(
-                p,
-                format!(
-                    "records shard {}, but its name says {shard}; not merging",
-                    recorded.map_or("none".into(), |(i, n)| format!("{i}/{n}"))
-                ),
-            ));
-        }
-        match &mut merged {
-            None => merged = Some(m),
-            Some(acc) => {
-                if acc.params != m.params || acc.root != m.root {
-                    return Err(Error::invalid(
-                        p,
-                        format!("shard {i} was made with other parameters or another root"),
-                    ));
-                }
-                if acc.labels != m.labels {
-                    return Err(Error::invalid(
-                        p,
-                        format!("shard {i} records another label map; not merging"),
-                    ));
-                }
-                acc.scans.extend(m.scans);
-                acc.failed.extend(m.failed);
+    use crate::output::merge::{differs, fold_set};
+    let mut m = fold_set(
+        cache,
+        "manifest",
+        "json",
+        |_, p| read_manifest(p),
+        |m| m.shard.map(ShardRecord::shard),
+        |acc, _, p, m| {
+            let Some((mut acc, first)) = acc else {
+                return Ok(m);
+            };
+            if acc.params != m.params {
+                return Err(differs(p, first, "parameters", "convert"));
             }
-        }
-    }
-    let mut m = merged.expect("at least one shard");
+            if acc.root != m.root {
+                return Err(differs(p, first, "dataset root", "convert"));
+            }
+            if acc.labels != m.labels {
+                return Err(differs(p, first, "label map", "convert"));
+            }
+            acc.scans.extend(m.scans);
+            acc.failed.extend(m.failed);
+            Ok(acc)
+        },
+    )?;
     m.shard = None;
     sort(&mut m);
     // a scan listed twice (in one shard, or by two), or two scans in one folder, is a crafted or

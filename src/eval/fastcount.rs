@@ -5,21 +5,47 @@
 //! and without a branch; where they differ (a run starts) the pair and its place are stored, and
 //! each run is then counted at once, its length the distance to the next start. Without either,
 //! pair by pair. All give the same counts (`counting_in_runs_equals_counting_each_pair`).
+//!
+//! The module is private to `eval`, and what its unchecked accesses rely on is in its types: a
+//! [`Simd`] is made only by detection, and a [`Lookup`] measures its largest entry itself.
 
 /// The interleaved confusion matrices of one scan.
-pub const LANES: usize = 8;
+pub(super) const LANES: usize = 8;
 
-/// The entry of raw id `id` in a table of [`Table`](super::fastscore::Table): past its end, the
-/// last (the spill area).
+/// The entry of raw id `id` in a table of a [`Lookup`]: past its end, the last (the spill area).
 #[inline(always)]
 fn at(table: &[u32], id: usize) -> u32 {
-    // SAFETY: `count` asserts that the tables are not empty; the index is clamped below len
+    // SAFETY: a Lookup's tables are not empty (`Lookup::new`); the index is clamped below len
     unsafe { *table.get_unchecked(id.min(table.len() - 1)) }
 }
 
-/// The instructions [`count`] uses: what the CPU has (the tests take each in turn).
+/// The two tables [`count`] reads (raw id → row offset, raw id → column) and their largest
+/// entry, measured when they are made, so that `count` can bound every cell it writes.
+pub(super) struct Lookup {
+    rows: Vec<u32>,
+    cols: Vec<u32>,
+    max: u32,
+}
+
+impl Lookup {
+    /// The tables, when neither is empty.
+    pub(super) fn new(rows: Vec<u32>, cols: Vec<u32>) -> Option<Lookup> {
+        let max = rows.iter().chain(&cols).copied().max()?;
+        (!rows.is_empty() && !cols.is_empty()).then_some(Lookup { rows, cols, max })
+    }
+    /// The largest entry of either table.
+    pub(super) fn max(&self) -> usize {
+        self.max as usize
+    }
+}
+
+/// The instructions [`count`] uses. Only [`Simd::detect`] makes one, so a value names
+/// instructions the CPU has.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Simd {
+pub(super) struct Simd(Isa);
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Isa {
     /// run starts found sixteen pairs at a time
     Avx512,
     /// run starts found eight pairs at a time
@@ -29,51 +55,50 @@ pub enum Simd {
 }
 
 impl Simd {
-    pub fn detect() -> Simd {
+    /// The widest instructions this CPU has (pair by pair where the fast maths is off).
+    pub(super) fn detect() -> Simd {
         #[cfg(target_arch = "x86_64")]
         if crate::geometry::fastmath::wide() {
             if std::is_x86_feature_detected!("avx512f") {
-                return Simd::Avx512;
+                return Simd(Isa::Avx512);
             }
-            return Simd::Avx2;
+            return Simd(Isa::Avx2);
         }
-        Simd::Baseline
+        Simd(Isa::Baseline)
     }
 }
 
 /// Counts the (gt, pred) pairs of one scan (u32 labels, raw id in the low 16 bits) into
-/// the `LANES` matrices of `counts`, `stride` apart; `max`: the largest entry of the tables.
-#[allow(clippy::too_many_arguments)]
+/// the `LANES` matrices of `counts`, `stride` apart, through `lookup`.
 #[inline(always)]
-pub fn count(
+pub(super) fn count(
     simd: Simd,
-    rows: &[u32],
-    cols: &[u32],
-    max: usize,
+    lookup: &Lookup,
     stride: usize,
     gt: &[u32],
     pr: &[u32],
     counts: &mut [u32],
 ) {
+    let (rows, cols) = (&lookup.rows[..], &lookup.cols[..]);
     // every id has an entry (`at`), each at most `max`, so that a cell is at most 2 max <
     // stride and lane l's index l · stride + cell is inside `counts`
-    assert!(!rows.is_empty() && !cols.is_empty() && gt.len() == pr.len());
-    assert!(2 * max < stride && counts.len() == LANES * stride);
+    assert!(gt.len() == pr.len());
+    assert!(2 * lookup.max() < stride && counts.len() == LANES * stride);
     #[cfg(target_arch = "x86_64")]
-    let done = match simd {
-        Simd::Avx512 => {
+    let done = match simd.0 {
+        Isa::Avx512 => {
             let whole = gt.len() / 16 * 16;
             // SAFETY: the CPU has AVX-512F (`detect`); the bounds are asserted above
             unsafe { count_runs_avx512(rows, cols, stride, &gt[..whole], &pr[..whole], counts) };
             whole
         }
-        Simd::Avx2 => {
+        Isa::Avx2 => {
             let whole = gt.len() / LANES * LANES;
             // SAFETY: the CPU has AVX2; the bounds are asserted above
             unsafe { count_runs_avx2(rows, cols, stride, &gt[..whole], &pr[..whole], counts) };
             whole
         }
-        Simd::Baseline => 0,
+        Isa::Baseline => 0,
     };
     #[cfg(not(target_arch = "x86_64"))]
     let done = {
@@ -358,14 +383,14 @@ mod tests {
 
     /// The instructions this CPU can run, the widest first; a CI machine without them says so.
     fn available() -> Vec<Simd> {
-        let mut all = vec![Simd::Baseline];
+        let mut all = vec![Simd(Isa::Baseline)];
         #[cfg(target_arch = "x86_64")]
         {
             if std::is_x86_feature_detected!("avx2") {
-                all.insert(0, Simd::Avx2);
+                all.insert(0, Simd(Isa::Avx2));
             }
             if std::is_x86_feature_detected!("avx512f") {
-                all.insert(0, Simd::Avx512);
+                all.insert(0, Simd(Isa::Avx512));
             }
         }
         if all.len() < 3 {
@@ -376,7 +401,7 @@ mod tests {
                 "SKIP [cpu]: this CPU lacks some of AVX-512F and AVX2; {all:?} tested"
             );
         }
-        assert_eq!(with_baseline(Simd::detect), Simd::Baseline);
+        assert_eq!(with_baseline(Simd::detect), Simd(Isa::Baseline));
         all
     }
 
@@ -415,6 +440,8 @@ mod tests {
             .collect();
         let cols: Vec<u32> = (0..21).map(|id| if id < 20 { id } else { spill }).collect();
         let stride = 2 * (size * size + size) + 1;
+        let lookup = Lookup::new(rows, cols).unwrap();
+        assert_eq!(lookup.max(), spill as usize);
         // and one run over three blocks and more (of 4096 pairs), an unknown id at its end
         let n = 3 * BLOCK + 21;
         let long = |v: u32| (0..n).map(move |i| v | (i as u32) << 16);
@@ -441,16 +468,7 @@ mod tests {
             }
             for simd in available() {
                 let mut counts = vec![0u32; LANES * stride];
-                count(
-                    simd,
-                    &rows,
-                    &cols,
-                    spill as usize,
-                    stride,
-                    &gt,
-                    &pr,
-                    &mut counts,
-                );
+                count(simd, &lookup, stride, &gt, &pr, &mut counts);
                 let mut got = vec![0u64; size * size + 1];
                 for l in 0..LANES {
                     for (c, &v) in counts[l * stride..(l + 1) * stride].iter().enumerate() {

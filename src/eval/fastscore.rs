@@ -10,7 +10,7 @@
 //! `drop_invalid` (which drops such points, and so changes the count) the points are read and
 //! checked, and a scan with one is left to the general path.
 
-use super::fastcount::{count, Simd, LANES};
+use super::fastcount::{count, Lookup, Simd, LANES};
 use super::score::Confusion;
 use crate::core::kind::Kind;
 use crate::geometry::fastmath::vectorised;
@@ -26,10 +26,8 @@ use std::path::Path;
 pub struct Table {
     /// the confusion matrix's side: the classes and the ignore class
     size: usize,
-    rows: Vec<u32>,
-    cols: Vec<u32>,
-    /// the largest entry of `rows` and `cols`
-    max: u32,
+    /// raw id → row offset and → column
+    lookup: Lookup,
 }
 
 impl Table {
@@ -58,12 +56,9 @@ impl Table {
                 cols[id] = c as u32;
             }
         }
-        let max = rows.iter().chain(&cols).copied().max().unwrap_or(0);
         Some(Table {
             size,
-            rows,
-            cols,
-            max,
+            lookup: Lookup::new(rows, cols)?,
         })
     }
 }
@@ -143,8 +138,7 @@ pub fn score_scan(
     // case, do not wait on one counter
     buf.counts.clear();
     buf.counts.resize(LANES * stride, 0);
-    let (rows, cols, counts) = (&table.rows[..], &table.cols[..], &mut buf.counts[..]);
-    let max = table.max as usize;
+    let counts = &mut buf.counts[..];
     // both files mapped (page-aligned, so that their bytes are u32s), read once by the count
     let gt_map = map_streamed(lp, &gt_file, gt_len).ok()?;
     let pr_map = map_streamed(pred_path, &pred_file, pred_len).ok()?;
@@ -157,7 +151,7 @@ pub fn score_scan(
     if gt.len() != n || pr.len() != n {
         return None;
     }
-    count(Simd::detect(), rows, cols, max, stride, gt, pr, counts);
+    count(Simd::detect(), &table.lookup, stride, gt, pr, counts);
     // a file that shrank while counted: the general path reads it again and names it
     if gt_map.intact(lp).is_err() || pr_map.intact(pred_path).is_err() {
         return None;

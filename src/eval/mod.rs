@@ -8,7 +8,7 @@
 //! means are added in numpy's order ([`numpy_sum`]).
 
 pub mod backproject;
-pub mod fastcount;
+mod fastcount;
 pub mod fastscore;
 pub mod input;
 pub mod model;

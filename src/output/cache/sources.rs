@@ -10,8 +10,6 @@ use std::io::Read;
 use std::path::Path;
 use std::sync::Mutex;
 
-/// The stamps' file name in a scan folder.
-
 /// One source file as it was when its scan was converted.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SourceStamp {

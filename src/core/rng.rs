@@ -13,7 +13,10 @@ pub enum Stream {
     /// synth: the street scene of each sequence (item: the sequence); id 1
     SynthScene,
     /// synth: the scans of one sequence (item: the frame); id `SYNTH_SCANS_BASE + sequence`
-    SynthScans { sequence: u32 },
+    SynthScans {
+        /// the sequence whose scans the stream draws
+        sequence: u32,
+    },
     /// mix: the labeled scan drawn for each unlabeled one (item: the pair); id 3
     MixPick,
     /// mix: the randomness of mixing each pair (item: the pair); id 5
@@ -48,6 +51,7 @@ impl Stream {
     }
 }
 
+/// The seeded generator: xoshiro256** with its state seeded by SplitMix64.
 #[derive(Clone, Debug)]
 pub struct Rng {
     s: [u64; 4],
@@ -62,6 +66,7 @@ fn splitmix(state: &mut u64) -> u64 {
 }
 
 impl Rng {
+    /// A generator seeded with `seed` (SplitMix64 from `seed` fills the four state words).
     pub fn new(seed: u64) -> Self {
         let mut st = seed;
         Rng {
@@ -81,6 +86,7 @@ impl Rng {
         splitmix(&mut st);
         Rng::new(splitmix(&mut st))
     }
+    /// The next 64 uniformly random bits (one xoshiro256** step).
     pub fn next_u64(&mut self) -> u64 {
         let r = self.s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);
         let t = self.s[1] << 17;
@@ -96,11 +102,15 @@ impl Rng {
     pub fn f64(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
+    /// Uniform in [lo, hi): `lo + (hi − lo)·f64()`, one draw.
     pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.f64()
     }
-    /// Uniform integer in [0, n), unbiased (Lemire's method); n must be > 0.
+    /// Uniform integer in [0, n), unbiased (Lemire's method); 0 when n is 0 (drawing nothing).
     pub fn below(&mut self, n: u64) -> u64 {
+        if n == 0 {
+            return 0;
+        }
         loop {
             let m = (self.next_u64() as u128) * (n as u128);
             let lo = m as u64;
@@ -109,6 +119,7 @@ impl Rng {
             }
         }
     }
+    /// True with probability `p`: one [`Rng::f64`] draw below `p`.
     pub fn chance(&mut self, p: f64) -> bool {
         self.f64() < p
     }

@@ -5,8 +5,11 @@
 /// One LiDAR sweep, column by column.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Scan {
+    /// x of every point, metres (forward)
     pub x: Vec<f32>,
+    /// y of every point, metres (left)
     pub y: Vec<f32>,
+    /// z of every point, metres (up)
     pub z: Vec<f32>,
     /// KITTI remission (0..1) or nuScenes intensity (0..255), as stored.
     pub intensity: Vec<f32>,
@@ -31,12 +34,55 @@ pub fn instance(raw: u32) -> u32 {
 }
 
 impl Scan {
+    /// A scan of the points `x`, `y`, `z` and their `intensity`, which must be as many each.
+    pub fn new(
+        x: Vec<f32>,
+        y: Vec<f32>,
+        z: Vec<f32>,
+        intensity: Vec<f32>,
+    ) -> Result<Scan, crate::core::error::Error> {
+        let scan = Scan {
+            x,
+            y,
+            z,
+            intensity,
+            ..Default::default()
+        };
+        scan.check()?;
+        Ok(scan)
+    }
+    /// Whether every column has one value per point (the optional ones when present): the
+    /// readers make scans that pass; a scan built field by field should be checked before use.
+    pub fn check(&self) -> Result<(), crate::core::error::Error> {
+        let n = self.x.len();
+        let lens = [
+            ("y", Some(self.y.len())),
+            ("z", Some(self.z.len())),
+            ("intensity", Some(self.intensity.len())),
+            ("ring", self.ring.as_ref().map(Vec::len)),
+            ("time", self.time.as_ref().map(Vec::len)),
+            ("labels", self.labels.as_ref().map(Vec::len)),
+        ];
+        for (column, len) in lens {
+            if let Some(len) = len.filter(|&l| l != n) {
+                return Err(crate::core::error::Error::Mismatch {
+                    what: "a scan's columns",
+                    left: format!("{n} x values"),
+                    right: format!("{len} {column} values"),
+                });
+            }
+        }
+        Ok(())
+    }
+    /// The number of points.
     pub fn len(&self) -> usize {
         self.x.len()
     }
+    /// Whether the scan has no point.
     pub fn is_empty(&self) -> bool {
         self.x.is_empty()
     }
+    /// An empty scan with room for `n` points in its four columns.
     pub fn with_capacity(n: usize) -> Self {
         Scan {
             x: Vec::with_capacity(n),

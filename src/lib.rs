@@ -1,31 +1,59 @@
-//! lasermix: prepares LiDAR segmentation datasets for semi-supervised training.
+//! lasermix prepares LiDAR segmentation datasets for semi-supervised training: it reads
+//! SemanticKITTI, ScribbleKITTI, nuScenes-lidarseg and MCAP recordings, projects range images as
+//! semantic-kitti-api does, voxelises as Cylinder3D does, splits, mixes LaserMix pairs and their
+//! baselines, measures per-area class statistics, and scores predictions as the benchmarks do.
 //!
-//! The pipeline reads top to bottom as data flows: [`dataset`] lists and loads scans through the
-//! readers in [`formats`]; [`geometry`] holds every per-point rule (angles, LaserMix's areas, the
-//! range image, the cylindrical voxels) under the defaults of [`presets`]; [`convert`] caches range
-//! images and voxels; [`split`] chooses labeled scans; [`mix`] makes LaserMix pairs and its
-//! baselines; [`stats`] measures the per-area class distribution and the spatial prior of a
-//! partition; [`render`] draws range-view pictures and charts; [`synth`] generates realistic scenes for tests
-//! and demos.
+//! The library is layered, each layer importing only those above it in this list:
+//! [`core`] (the scan, the dataset kind, errors, the seeded generator, size limits, atomic
+//! writes); [`geometry`] (angles, LaserMix's areas, the range image, the cylindrical voxels,
+//! partitions); [`input`] (untrusted paths, formats, datasets, label maps, presets, sensors);
+//! [`output`] (locks, output folders, shards and their one merge rule, the cache contract);
+//! [`render`] (pictures of what it is given); and the verbs, which do not import one another:
+//! [`convert`], [`split`], [`mix`], [`stats`], [`eval`], [`info`], [`synth`]. The items a user
+//! needs most are re-exported here.
+//!
+//! Open a dataset, load a scan, and project and mix it:
 //!
 //! ```
-//! use lasermix::core::kind::Kind;
-//! use lasermix::core::scan::Scan;
+//! use lasermix::{Dataset, LoadOptions, OpenOptions, PitchRange};
 //!
-//! // a scan of two points: straight ahead, and 45° down
-//! let scan = Scan { x: vec![10.0, 10.0], y: vec![0.0, 0.0], z: vec![0.0, -10.0], intensity: vec![0.5, 0.5], ..Default::default() };
-//! // semantic-kitti-api's projection with SemanticKITTI's preset (64×2048, +3°/−25°)
+//! let ds = Dataset::open("fixtures/semantickitti-tiny".as_ref(), &OpenOptions::default())?;
+//! let a = ds.load(&ds.scans[0], LoadOptions::default())?.scan;
+//! let b = ds.load(&ds.scans[1], LoadOptions::default())?.scan;
+//!
+//! // semantic-kitti-api's projection with SemanticKITTI's preset (64 × 2048, +3° / −25°)
+//! let image = lasermix::project(&a, &lasermix::input::presets::range(ds.kind));
+//! assert_eq!(image.point_pixel.len(), a.len());
+//!
+//! // LaserMix with 4 areas between +3° and −25°: output 1 takes areas 0 and 2 from A
+//! let (one, two) = lasermix::lasermix(&a, &b, 4, PitchRange::SEMANTICKITTI);
+//! assert_eq!(one.len() + two.len(), a.len() + b.len());
+//! # Ok::<(), lasermix::Error>(())
+//! ```
+//!
+//! A scan can also be made from its columns, and voxelised as Cylinder3D does:
+//!
+//! ```
+//! use lasermix::{Kind, Scan};
+//!
+//! // two points: straight ahead, and 45° down
+//! let scan = Scan::new(vec![10.0, 10.0], vec![0.0, 0.0], vec![0.0, -10.0], vec![0.5, 0.5])?;
 //! let range = lasermix::input::presets::range(Kind::SemanticKitti);
-//! let image = lasermix::geometry::range_image::project(&scan, &range);
+//! let image = lasermix::project(&scan, &range);
 //! assert_eq!(image.point_pixel[0], [6, 1024]);
 //! assert_eq!(image.point_pixel[1][0], 63, "below the FOV: clamped into the last row");
-//! // Cylinder3D's cell of each point on [240, 180, 20]
 //! let voxels = lasermix::input::presets::voxel(Kind::SemanticKitti);
-//! let cells = lasermix::geometry::voxel::voxelize(&scan.x, &scan.y, &scan.z, None, &voxels);
+//! let cells = lasermix::voxelize(&scan.x, &scan.y, &scan.z, None, &voxels);
 //! assert_eq!(cells.point_cell[0], [47, 89, 12]);
-//! // LaserMix with 4 areas, bounds [3, -4, -11, -18, -25]°: 0° is in the top area, -45° in the bottom one
-//! assert_eq!(lasermix::geometry::areas::areas(&scan, 4, lasermix::geometry::areas::PitchRange::SEMANTICKITTI), vec![0, 3]);
+//! // bounds [3, -4, -11, -18, -25]°: 0° is in the top area, -45° in the bottom one
+//! assert_eq!(lasermix::areas(&scan, 4, lasermix::PitchRange::SEMANTICKITTI), vec![0, 3]);
+//! # Ok::<(), lasermix::Error>(())
 //! ```
+//!
+//! The `examples/` folder has whole programs: a range image of a dataset's scan, a LaserMix pair
+//! written as KITTI files, scoring predictions, and reading a cache.
+
+#![deny(missing_docs)]
 
 pub mod core;
 pub mod geometry;
@@ -41,4 +69,19 @@ pub mod split;
 pub mod stats;
 pub mod synth;
 
-pub use crate::core::error::{Error, Result};
+pub use crate::core::error::{Advice, Error, Reported, Result};
+pub use crate::core::kind::Kind;
+pub use crate::core::rng::Rng;
+pub use crate::core::scan::Scan;
+pub use crate::eval::score::{Confusion, Protocol, Scores};
+pub use crate::geometry::areas::{areas, PitchRange};
+pub use crate::geometry::range_image::{project, RangeImage, RangeSpec, Rows};
+pub use crate::geometry::voxel::{voxelize, VoxelSpec, Voxels};
+pub use crate::input::dataset::{Dataset, LoadOptions, Loaded, OpenOptions, ScanRef};
+pub use crate::input::labels::LabelMap;
+pub use crate::mix::lasermix::{lasermix, lasermix_grid};
+
+pub use crate::mix::{mix_scans, MixSpec, Mixed, Picks, Strategy};
+pub use crate::output::cache::reader::{Cache, CachedScan};
+pub use crate::split::{sequential, uniform, Ratio, Split};
+pub use crate::stats::{StatsSpec, Summary};

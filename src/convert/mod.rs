@@ -24,15 +24,20 @@ use std::path::Path;
 /// What to compute for each scan.
 #[derive(Clone, Debug)]
 pub struct ConvertSpec {
+    /// the range image; None: no range arrays (`--no-range`)
     pub range: Option<RangeSpec>,
+    /// the voxel grid; None: no voxel arrays (`--no-voxel`)
     pub voxel: Option<VoxelSpec>,
+    /// how classes are numbered in the label arrays
     pub indexing: ClassIndexing,
+    /// how each scan is loaded
     pub load: LoadOptions,
     /// the sensor the range image is made for (None: the dataset's preset)
     pub sensor: Option<crate::input::sensor::SensorRecord>,
 }
 
 impl ConvertSpec {
+    /// The manifest's parameters for a dataset of `kind` (the sensor kept only with a range image).
     pub fn params(&self, kind: Kind) -> Params {
         Params {
             dataset: kind.name().into(),
@@ -156,11 +161,16 @@ pub fn convert_scan(
 /// The outcome of a run.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Report {
+    /// scans converted in this run
     pub done: usize,
+    /// scans already complete with unchanged sources, left as they were
     pub skipped: usize,
+    /// scans that failed
     pub failed: usize,
+    /// the manifest entries of the scans converted or skipped, in the order of `indices`
     #[serde(skip)]
     pub entries: Vec<ScanEntry>,
+    /// the scans that failed, each with its error, in the order of `indices`
     #[serde(skip)]
     pub failures: Vec<Failure>,
 }

@@ -23,11 +23,13 @@ use crate::geometry::range_image::RangeImage;
 /// RangeNet++'s KNN parameters (its defaults: k 5, search 5, sigma 1.0, cutoff 1.0).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Knn {
+    /// the number of nearest window positions that vote
     pub k: usize,
     /// the window side, odd
     pub search: usize,
     /// a Python float in the reference (f64 until it meets the f32 tensors)
     pub sigma: f64,
+    /// the largest weighted range difference (metres) of a vote that counts; 0: no cutoff
     pub cutoff: f32,
 }
 
@@ -46,8 +48,11 @@ impl Default for Knn {
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Rule {
+    /// each point takes the class of its own pixel
     Direct,
+    /// FIDNet's nearest label assignment over the [`NLA_WINDOW`]-sided window
     Nla,
+    /// RangeNet++'s KNN vote with these parameters
     Knn(Knn),
 }
 
@@ -115,7 +120,7 @@ fn window(img: &RangeImage, p: &[i32; 2], side: usize, mut f: impl FnMut(usize, 
 /// torch computes it on the CPU: the Python floats (`mean`, `sigma**2`, `2 * variance`,
 /// `1 / (2π·variance)`) in f64 and rounded to f32 where they meet the f32 tensors, `exp` in f32
 /// (correctly rounded; torch's is within 1 ulp), the normalising sum in torch's order
-/// ([`torch_sum_f32`]).
+/// (`torch_sum_f32`).
 pub fn knn_weights(search: usize, sigma: f64) -> Vec<f32> {
     let mean = (search as f64 - 1.0) / 2.0;
     let variance = sigma * sigma;

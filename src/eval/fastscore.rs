@@ -2,7 +2,7 @@
 //! read — the label and prediction files, and of the point file only its size (the number of
 //! points), as semantic-kitti-api's `evaluate_semantics.py`, which never opens it. The two files
 //! are mapped and read once, raw ids are mapped to the matrix through two tables made once, and
-//! the pairs are counted straight into it, a run of equal pairs at once ([`super::fastcount`]).
+//! the pairs are counted straight into it, a run of equal pairs at once (`super::fastcount`).
 //! It gives the counts of the general path (load the scan, map its labels, read the
 //! predictions) or declines: any file or value that path would refuse sends the scan back to it,
 //! so that its errors stay the only ones. The one difference: the point values are not read, so
@@ -22,7 +22,7 @@ use std::path::Path;
 /// of a scan, as two tables made once and shared by the threads: raw id → row offset (g · size)
 /// and → column (p), an unknown id → an offset past the matrix, so that a pair with one lands in
 /// the spill area after it and no per-point test is needed. The tables end at the largest known
-/// id and one entry more, of the spill area, that every id past them reads ([`at`]).
+/// id and one entry more, of the spill area, that every id past them reads (`at`).
 pub struct Table {
     /// the confusion matrix's side: the classes and the ignore class
     size: usize,

@@ -10,14 +10,21 @@ use crate::geometry::range_image::RangeImage;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Channel {
+    /// the range ‖(x, y, z)‖ in metres (the range image's depth)
     Range,
+    /// x in metres (forward)
     X,
+    /// y in metres (left)
     Y,
+    /// z in metres (up)
     Z,
+    /// the intensity as stored (KITTI remission 0..1, nuScenes 0..255)
     Intensity,
 }
 
 impl Channel {
+    /// The channel named `s` (`range` or `depth`, `x`, `y`, `z`, `intensity` or `remission`;
+    /// surrounding spaces ignored), or None for any other name.
     pub fn parse(s: &str) -> Option<Channel> {
         Some(match s.trim() {
             "range" | "depth" => Channel::Range,
@@ -33,6 +40,7 @@ impl Channel {
 /// The channels and their normalisation.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Normalise {
+    /// the model's input channels, in their order
     pub channels: Vec<Channel>,
     /// one per channel (0 for raw values)
     pub mean: Vec<f32>,
@@ -43,8 +51,10 @@ pub struct Normalise {
 /// RangeNet++'s published SemanticKITTI sensor means and stds (its `arch_cfg.yaml`
 /// `img_means` / `img_stds`), channels range, x, y, z, remission.
 pub const RANGENET_MEAN: [f32; 5] = [12.12, 10.88, 0.23, -1.04, 0.21];
+/// RangeNet++'s stds, in the channel order of [`RANGENET_MEAN`].
 pub const RANGENET_STD: [f32; 5] = [12.32, 11.47, 6.91, 0.86, 0.16];
 
+/// Every channel, in the order of the planes of [`RangeImage::channels`] and of `rangenet`.
 pub const ALL_CHANNELS: [Channel; 5] = [
     Channel::Range,
     Channel::X,

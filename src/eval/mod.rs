@@ -4,7 +4,7 @@
 //! through ONNX Runtime ([`model`], [`runtime`], [`input`], [`backproject`]); [`run`] drives a
 //! whole evaluation over a dataset, a model run through [`pipeline`]; [`report`] builds its
 //! report and record (`eval.json`) and merges shards' records. Prediction files of SemanticKITTI
-//! layouts are scored by a fast path ([`fastscore`], counting with [`fastcount`]) where it can;
+//! layouts are scored by a fast path ([`fastscore`], counting with `fastcount`) where it can;
 //! means are added in numpy's order ([`numpy_sum`]).
 
 pub mod backproject;

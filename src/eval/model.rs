@@ -18,7 +18,9 @@ use std::path::{Path, PathBuf};
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Layout {
+    /// range view: input [B, C, H, W] (and optionally `mask` [B, H, W]), output [B, K, H, W]
     Range,
+    /// point-wise: input [N, C] or [1, N, C], output [N, K] or [1, N, K]
     Points,
 }
 
@@ -27,13 +29,17 @@ pub enum Layout {
 pub struct Expect {
     /// None: from the input's rank
     pub layout: Option<Layout>,
+    /// the input channels (the C of [B, C, H, W] or [N, C])
     pub channels: usize,
+    /// the range image's rows (H), which a range-view model's H must be
     pub height: usize,
+    /// the range image's columns (W), which a range-view model's W must be
     pub width: usize,
     /// C, the dataset's classes (ignore not counted)
     pub classes: usize,
     /// the batch asked for (range view); None: the model's own, else 1
     pub batch: Option<usize>,
+    /// ONNX Runtime's intra-op threads (0 = its default)
     pub threads: usize,
     /// the most bytes the input and output tensors of one run may take (range view, where the
     /// model fixes their shapes): a model whose shapes need more is refused before any scan
@@ -45,9 +51,13 @@ pub struct Expect {
 /// What was read from the model and checked.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct Contract {
+    /// the contract it follows
     pub layout: Layout,
+    /// the name of the data input (the one not named `mask`)
     pub input: String,
+    /// the name of the optional float32 `mask` input [B, H, W] (range view); None: it has none
     pub mask: Option<String>,
+    /// the name of the logits output
     pub output: String,
     /// K, when the model fixes it
     pub logits: Option<usize>,
@@ -113,8 +123,11 @@ impl Opened {
     }
 }
 
+/// A model checked against the evaluation's configuration, ready to run.
 pub struct Model {
+    /// the ONNX file
     pub path: PathBuf,
+    /// what its inputs and output were found to be
     pub contract: Contract,
     session: Session,
     /// the options of every run, through which a run that takes too long is stopped

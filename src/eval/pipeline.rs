@@ -1,6 +1,6 @@
 //! The model run of an evaluation, a three-stage pipeline over batches of scans: while batch i
-//! is inferred, the other rayon workers read and project batch i + 1 ([`prepare`]) and finish
-//! batch i − 1 ([`finish`]: the argmax of its logits, the back-projection to every point, the
+//! is inferred, the other rayon workers read and project batch i + 1 (`prepare`) and finish
+//! batch i − 1 (`finish`: the argmax of its logits, the back-projection to every point, the
 //! prediction files, the counts). The inference thread does only ONNX Runtime's run and the check
 //! of the logits' shape; the logits stay in ONNX Runtime's buffer, owned, until they are finished.
 
@@ -18,10 +18,15 @@ use rayon::prelude::*;
 
 /// How a model's inputs are made and its outputs read.
 pub struct RunConfig {
+    /// the input channels and their normalisation
     pub norm: Normalise,
+    /// the range image scans are projected onto (range-view models)
     pub range: RangeSpec,
+    /// how pixel classes reach every point (range-view models)
     pub rule: Rule,
+    /// whether logit 0 (ignore) takes part in the argmax of a K = C + 1 model
     pub predict_ignore: bool,
+    /// C, the dataset's classes (ignore not counted)
     pub classes: usize,
 }
 

@@ -179,6 +179,8 @@ pub fn submission_json() -> serde_json::Value {
 }
 
 impl PredictionWriter {
+    /// A writer for a dataset of kind `kind` under `root` (nothing is created yet); MCAP, which
+    /// has no prediction layout, is refused.
     pub fn new(root: &Path, kind: Kind) -> Result<Self> {
         if kind == Kind::Mcap {
             return Err(Error::Unsupported {

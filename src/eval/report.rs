@@ -15,9 +15,11 @@ use std::path::{Path, PathBuf};
 /// What one evaluation (a whole run, a shard, or a merge of shards) found, and how it was run.
 #[derive(Clone, Debug)]
 pub struct Record {
+    /// the protocol the metrics are computed under
     pub protocol: Protocol,
     /// the names of classes 1..C
     pub classes: Vec<String>,
+    /// the confusion matrices and counts, in lasermix's class indexing
     pub tally: Tally,
     /// the scans that could not be scored, sorted by id
     pub failed: Vec<Failure>,

@@ -16,14 +16,19 @@ use rayon::prelude::*;
 /// The counts of an evaluation.
 #[derive(Clone, Debug)]
 pub struct Tally {
+    /// the confusion matrix of all points counted (ignore ground truth included)
     pub all: Confusion,
     /// one per [`DISTANCE_BINS`] entry (empty unless asked)
     pub bins: Vec<Confusion>,
+    /// the scans counted
     pub scans: usize,
+    /// the points of those scans (ignore ground truth included)
     pub points: u64,
 }
 
 impl Tally {
+    /// An empty tally for C = `classes` classes (plus ignore), with the [`DISTANCE_BINS`]
+    /// matrices when `by_distance`.
     pub fn new(classes: usize, by_distance: bool) -> Self {
         Tally {
             all: Confusion::new(classes),
@@ -50,6 +55,7 @@ impl Tally {
         self.scans += 1;
         self.points += gt.len() as u64;
     }
+    /// The sum of `self` and `other` (of the same classes and bins).
     pub fn merge(mut self, other: Tally) -> Tally {
         self.all.merge(&other.all);
         for (a, b) in self.bins.iter_mut().zip(&other.bins) {
@@ -88,7 +94,9 @@ pub struct Failure {
 /// The result of an evaluation.
 #[derive(Debug)]
 pub struct Evaluation {
+    /// the counts of the scans scored
     pub tally: Tally,
+    /// the scans that could not be scored
     pub failed: Vec<Failure>,
     /// a model's logits that were NaN or infinite (zero when scoring prediction files)
     pub nonfinite: NonFinite,
@@ -99,7 +107,9 @@ pub struct Evaluation {
 /// infinities), most likely not what the model meant.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct NonFinite {
+    /// the scans with at least one such position
     pub scans: usize,
+    /// the pixels (range view) or points (point-wise models) whose logits held one
     pub positions: u64,
 }
 

@@ -17,6 +17,7 @@ pub const INSTALL_HINT: &str = "install it with `pip install onnxruntime` (laser
 /// Where the library was found, and how.
 #[derive(Clone, Debug)]
 pub struct Found {
+    /// the ONNX Runtime shared library: a file, or the bare name `dlopen` finds on the system path
     pub path: PathBuf,
     /// `ORT_DYLIB_PATH`, `python package (…)`, or `system library path`
     pub how: String,

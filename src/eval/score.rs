@@ -23,12 +23,16 @@ use serde::Serialize;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Protocol {
+    /// semantic-kitti-api's `iouEval`: mIoU over classes 1..C, an absent class counting 0
     SemanticKitti,
+    /// nuscenes-devkit's lidarseg `ConfusionMatrix`: NaN for an absent class, mIoU = nanmean
     NuScenes,
+    /// mmdet3d's `seg_eval`: a prediction of ignore is a miss, mIoU = nanmean
     Mmdet3d,
 }
 
 impl Protocol {
+    /// The protocol's name, as `--protocol` takes it and the report records it.
     pub fn name(self) -> &'static str {
         match self {
             Protocol::SemanticKitti => "semantickitti",
@@ -70,6 +74,7 @@ impl Confusion {
             self.counts[g as usize * n + p as usize] += 1;
         }
     }
+    /// Adds `other` (of the same size) into `self`.
     pub fn merge(&mut self, other: &Confusion) {
         for (a, b) in self.counts.iter_mut().zip(&other.counts) {
             *a += b;
@@ -89,6 +94,7 @@ impl Confusion {
         }
         true
     }
+    /// The points of ground-truth class `gt` predicted as class `pred`.
     #[inline]
     pub fn at(&self, gt: usize, pred: usize) -> u64 {
         self.counts[gt * self.size + pred]
@@ -104,7 +110,9 @@ impl Confusion {
 pub struct Scores {
     /// IoU of classes 1..C; None where the protocol gives NaN
     pub iou: Vec<Option<f64>>,
+    /// the mean IoU as the protocol averages it; None where the protocol gives NaN
     pub miou: Option<f64>,
+    /// the point accuracy as the protocol computes it; None where the protocol gives NaN
     pub accuracy: Option<f64>,
     /// nuScenes' frequency-weighted IoU
     #[serde(skip_serializing_if = "Option::is_none")]

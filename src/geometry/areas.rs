@@ -1,6 +1,6 @@
 //! LaserMix's partition of a scan: n + 1 inclination bounds evenly spaced from up to down (numpy's
 //! linspace), the area of every point (pitch clamped into [down + 1e-5, up − 1e-5] rad; area i =
-//! (b[i+1], b[i]], 0 at the top), and equal azimuth sectors from −π.
+//! (`b[i+1]`, `b[i]`], 0 at the top), and equal azimuth sectors from −π.
 //!
 //! The area of a point is decided by comparing z with tan(b)·ρ, and only points whose z/ρ lies
 //! within a relative 1e-5 of tan(b) go through the exact pitch ([`pitch_f32`]): the result is the

@@ -13,7 +13,12 @@ pub enum Entry {
     /// a lasermix scan id
     Id(String),
     /// a KITTI path naming sequence and frame
-    KittiPath { sequence: String, frame: String },
+    KittiPath {
+        /// the sequence folder's name (`SS`)
+        sequence: String,
+        /// the file's stem (`FFFFFF`)
+        frame: String,
+    },
     /// a 32-hex token: a nuScenes sample or sample_data token
     Token(String),
 }
@@ -129,7 +134,9 @@ pub fn read(path: &Path) -> Result<Vec<Entry>> {
 
 /// Entries resolved to dataset scan indices, plus those not found (as written).
 pub struct Resolved {
+    /// indices into the dataset's `scans` of the entries found, in list order
     pub indices: Vec<usize>,
+    /// the entries not found, as written (a KITTI path as `SS/FFFFFF`)
     pub missing: Vec<String>,
 }
 

@@ -10,9 +10,13 @@ use crate::geometry::range_image::{project, RangeSpec};
 /// A range-view box: rows [r0, r1), columns [c0, c1).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct RangeBox {
+    /// the first row, 0-based
     pub r0: usize,
+    /// one past the last row
     pub r1: usize,
+    /// the first column, 0-based
     pub c0: usize,
+    /// one past the last column
     pub c1: usize,
 }
 
@@ -31,6 +35,7 @@ impl RangeBox {
             c1: clip(cx + bw / 2.0, w),
         }
     }
+    /// Whether pixel `[row, col]` (as [`project`]'s `point_pixel` gives it) lies in the box.
     pub fn contains(&self, px: [i32; 2]) -> bool {
         let (r, c) = (px[0] as usize, px[1] as usize);
         r >= self.r0 && r < self.r1 && c >= self.c0 && c < self.c1

@@ -26,6 +26,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// How the two scans of a pair are mixed (`--strategy`; docs/mixing.md describes each).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Strategy {
@@ -46,6 +47,7 @@ pub enum Strategy {
 }
 
 impl Strategy {
+    /// The name `--strategy` takes and `mix.jsonl` records (kebab case, e.g. `lasermix-grid`).
     pub fn name(self) -> &'static str {
         match self {
             Strategy::Lasermix => "lasermix",
@@ -66,16 +68,19 @@ impl Strategy {
 /// Everything that decides a mix, resolved from the command line.
 #[derive(Clone, Debug)]
 pub struct MixSpec {
+    /// how each pair is mixed
     pub strategy: Strategy,
-    /// numbers of areas to draw from
+    /// the numbers of areas to draw from (none: 2, LaserMix's fewest)
     pub areas: Vec<usize>,
     /// LaserMix's inclination range
     pub pitch: PitchRange,
+    /// LaserMix-grid's number of equal azimuth sectors (`--azimuth-areas`)
     pub azimuth_areas: usize,
     /// range view used by CutMix/Cutout boxes and previews
     pub range: RangeSpec,
     /// PolarMix: mmdet3d's swap_ratio, rotate_paste_ratio and instance classes
     pub polarmix: polarmix::PolarMixParams,
+    /// the run's seed: pair k draws from (seed, k)
     pub seed: u64,
     /// the sensor `range` and the pitch range were taken from (None: the dataset's preset)
     pub sensor: Option<crate::input::sensor::SensorRecord>,
@@ -84,8 +89,11 @@ pub struct MixSpec {
 /// One pair of scans (dataset indices) and an optional fixed number of areas.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pair {
+    /// A's index in the dataset's scans
     pub a: usize,
+    /// B's index in the dataset's scans
     pub b: usize,
+    /// the number of areas fixed for this pair (None: drawn from [`MixSpec::areas`])
     pub n: Option<usize>,
     /// B's labels come from pseudo-labels (or are ignore) rather than its own
     pub b_unlabeled: bool,
@@ -94,24 +102,38 @@ pub struct Pair {
 /// What one mix did, for `mix.jsonl`.
 #[derive(Clone, Debug, Serialize)]
 pub struct MixRecord {
+    /// the output's id, six digits: 2k for output 1 of pair k, 2k + 1 for output 2
     pub output: String,
+    /// the pair number k
     pub pair: usize,
+    /// A's scan id
     pub a: String,
+    /// B's scan id
     pub b: String,
+    /// the strategy's name ([`Strategy::name`])
     pub strategy: String,
+    /// the number of inclination areas (LaserMix and LaserMix-grid only)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub n: Option<usize>,
+    /// the n + 1 area bounds in degrees, from the top (up) to the bottom (down)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub bounds_deg: Option<Vec<f64>>,
+    /// LaserMix-grid's number of azimuth sectors (LaserMix-grid only)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub azimuth_areas: Option<usize>,
+    /// CutMix and Cutout: the range-view box
     #[serde(skip_serializing_if = "Option::is_none")]
     pub range_box: Option<baselines::RangeBox>,
+    /// PolarMix: what this output drew and did
     #[serde(skip_serializing_if = "Option::is_none")]
     pub polarmix: Option<polarmix::PolarRecord>,
+    /// the output's point count
     pub points: usize,
+    /// the output's points taken from A
     pub from_a: usize,
+    /// the output's points taken from B
     pub from_b: usize,
+    /// the run's seed (the pair drew from (seed, pair))
     pub seed: u64,
     /// points per raw semantic id written (for the label configuration's `content`)
     #[serde(skip)]
@@ -130,9 +152,13 @@ fn is_zero(v: &usize) -> bool {
 
 /// The two outputs of a pair, with their provenance.
 pub struct Mixed {
+    /// output 1 and output 2, each scan with its provenance
     pub outputs: Vec<(Scan, Picks)>,
+    /// the number of inclination areas (None: a strategy without areas)
     pub n: Option<usize>,
+    /// the n + 1 area bounds in degrees, top first (None: a strategy without areas)
     pub bounds_deg: Option<Vec<f64>>,
+    /// CutMix and Cutout: the range-view box (None otherwise)
     pub range_box: Option<baselines::RangeBox>,
     /// PolarMix: what each output drew
     pub polarmix: Vec<polarmix::PolarRecord>,
@@ -148,10 +174,12 @@ pub fn mix_scans(
     rng: &mut Rng,
     class_of: &dyn Fn(u32) -> Option<u8>,
 ) -> Mixed {
-    let n = spec
-        .strategy
-        .uses_areas()
-        .then(|| n.unwrap_or_else(|| spec.areas[rng.below(spec.areas.len() as u64) as usize]));
+    let n = spec.strategy.uses_areas().then(|| {
+        n.unwrap_or_else(|| {
+            let k = rng.below(spec.areas.len() as u64) as usize;
+            spec.areas.get(k).copied().unwrap_or(2)
+        })
+    });
     let mut m = Mixed {
         outputs: Vec::new(),
         n,
@@ -264,11 +292,17 @@ impl LabelSpace {
 
 /// Options of a mixing run.
 pub struct RunOptions<'a> {
+    /// the output folder OUT
     pub out: &'a Path,
+    /// how the dataset's scans are loaded
     pub load: LoadOptions,
+    /// the pseudo-label folder of unlabeled B scans (None: their labels are raw 0, ignored)
     pub pseudo_labels: Option<&'a Path>,
+    /// write output 1 of each pair only (`--first-only`)
     pub first_only: bool,
+    /// preview PNGs for the outputs of pairs 0..preview (0: none)
     pub preview: usize,
+    /// the label ids written into the `.label` files
     pub label_space: LabelSpace,
 }
 

@@ -26,9 +26,11 @@ impl Picks {
         }
         self.segs.push((from_b, i, n));
     }
+    /// Appends input point `i` of A.
     pub fn push_a(&mut self, i: usize) {
         self.push(false, i as u32, 1);
     }
+    /// Appends input point `i` of B.
     pub fn push_b(&mut self, i: usize) {
         self.push(true, i as u32, 1);
     }
@@ -42,9 +44,11 @@ impl Picks {
             self.push(b, i, n);
         }
     }
+    /// The number of output points.
     pub fn len(&self) -> usize {
         self.len
     }
+    /// Whether the output has no points.
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }

@@ -42,8 +42,11 @@ impl PolarMixParams {
 /// What one PolarMix output drew and did, for `mix.jsonl` (enough to replay it).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PolarRecord {
+    /// the swap probability used ([`PolarMixParams::swap_ratio`])
     pub swap_ratio: f64,
+    /// the rotate-paste probability used ([`PolarMixParams::rotate_paste_ratio`])
     pub rotate_paste_ratio: f64,
+    /// the class indices rotate-pasted, in paste order
     pub instance_classes: Vec<u8>,
     /// every number drawn for this output, in draw order (the reference's `np.random.random()`)
     pub draws: Vec<f64>,
@@ -60,6 +63,7 @@ pub struct PolarRecord {
     /// the rotation draws (only drawn when pasted)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub u1: Option<f64>,
+    /// the second rotation draw, after u1: ω₂ = (u₂ + 1)·π·2/3 (only drawn when pasted)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub u2: Option<f64>,
     /// [u₁·π·2/3, (u₂ + 1)·π·2/3] in radians (f64, rounded to f32 before use)

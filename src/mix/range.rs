@@ -16,9 +16,13 @@ pub fn band_edges(h: usize, n: usize) -> Vec<usize> {
 /// One cached range image: [5, H, W] channels and the optional [H, W] labels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CachedRange {
+    /// H, the image's rows
     pub height: usize,
+    /// W, the image's columns
     pub width: usize,
+    /// the [5, H, W] channels (range, x, y, z, intensity), row-major; −1 where empty
     pub range: Vec<f32>,
+    /// the [H, W] class of each pixel, row-major (None: the scan has no `range_label.npy`)
     pub label: Option<Vec<u8>>,
 }
 
@@ -94,9 +98,13 @@ pub fn mix_rows(
 /// A rectangle of pixels: rows `row0..row0 + rows`, columns `col0..col0 + cols`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub struct Rect {
+    /// the top row, 0-based
     pub row0: usize,
+    /// the height in rows
     pub rows: usize,
+    /// the left column, 0-based
     pub col0: usize,
+    /// the width in columns
     pub cols: usize,
 }
 
@@ -116,6 +124,7 @@ impl Rect {
             cols,
         }
     }
+    /// Whether pixel (`row`, `col`), 0-based, lies in the rectangle.
     pub fn contains(&self, row: usize, col: usize) -> bool {
         (self.row0..self.row0 + self.rows).contains(&row)
             && (self.col0..self.col0 + self.cols).contains(&col)
@@ -234,14 +243,18 @@ pub fn filled_pixels(img: &CachedRange) -> usize {
 /// The point list of a mixed range image, in convert's layout: a mixed image keeps one point per
 /// filled pixel (the pixel's owner in its source scan), so its points are its filled pixels in
 /// row-major order. `range_index` [H, W] is each pixel's point (−1 where empty), `point_pixel`
-/// [N, 2] each point's (row, col), `point_label` [N] each point's class (when labeled).
+/// [N, 2] each point's (row, col), `point_label` `[N]` each point's class (when labeled).
 pub struct PointArrays {
+    /// [H, W], row-major: each pixel's point number, −1 where empty
     pub range_index: Vec<i32>,
+    /// [N, 2], row-major: each point's (row, col)
     pub point_pixel: Vec<i32>,
+    /// `[N]`: each point's class (None: the image has no labels)
     pub point_label: Option<Vec<u8>>,
 }
 
 impl PointArrays {
+    /// The point arrays of `img`: its filled pixels (range ≥ 0) as points, in row-major order.
     pub fn of(img: &CachedRange) -> PointArrays {
         let (h, w) = (img.height, img.width);
         let mut range_index = vec![-1i32; h * w];
@@ -270,6 +283,7 @@ impl PointArrays {
         self.point_pixel.len() / 2
     }
 
+    /// Whether there are no points (no filled pixel).
     pub fn is_empty(&self) -> bool {
         self.point_pixel.is_empty()
     }

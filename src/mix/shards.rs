@@ -27,9 +27,11 @@ const MAX_LINES_BYTES: u64 = 4 << 30;
 /// A pair a shard could not make.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PairFailure {
+    /// the pair number k
     pub pair: usize,
     /// the item as the run reported it (`pair 3 (00/000001 00/000002)`)
     pub item: String,
+    /// why the pair failed, as reported
     pub error: String,
 }
 
@@ -37,8 +39,11 @@ pub struct PairFailure {
 /// `content`), the raw ids `content` lists, and the points written per raw id.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LabelsRecord {
+    /// the text of `lasermix-labels.yaml` without `content` ([`super::labels_yaml`])
     pub yaml: String,
+    /// the raw ids `content` lists (the keys of the map's `learning_map`)
     pub ids: Vec<u32>,
+    /// the points this shard wrote per raw semantic id
     pub counts: BTreeMap<u32, u64>,
 }
 
@@ -46,8 +51,11 @@ pub struct LabelsRecord {
 /// again when it ends.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShardRun {
+    /// the program that wrote the record: `lasermix`
     pub tool: String,
+    /// its version (the crate's)
     pub version: String,
+    /// which shard of how many (I of N)
     pub shard: ShardRecord,
     /// sha256 of `params`: shards of one run have the same
     pub fingerprint: String,
@@ -55,9 +63,13 @@ pub struct ShardRun {
     pub params: serde_json::Value,
     /// the pairs of the whole run, and those this shard takes
     pub pairs: usize,
+    /// the pairs this shard takes (pair k where k mod N = I)
     pub taken: usize,
+    /// whether the shard ended (false while it runs, or after it was interrupted)
     pub finished: bool,
+    /// the outputs the shard wrote (its jsonl lines)
     pub outputs: usize,
+    /// the pairs the shard could not make
     pub failed: Vec<PairFailure>,
     /// points mode: what `lasermix-labels.yaml` is made of (absent with `--cache`)
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -108,6 +120,7 @@ pub fn record_path(out: &Path, s: Shard) -> PathBuf {
     out.join(shard::file_name(STEM, s, "json"))
 }
 
+/// Writes `r` to its shard's `OUT/mix.shard-I-of-N.json`, atomically, as pretty JSON.
 pub fn write_record(out: &Path, r: &ShardRun) -> Result<()> {
     let s = Shard {
         index: r.shard.index,
@@ -120,6 +133,7 @@ pub fn write_record(out: &Path, r: &ShardRun) -> Result<()> {
     crate::core::atomic::write(&path, &bytes)
 }
 
+/// Reads a shard record `mix.shard-I-of-N.json` (a regular file of at most 64 MiB).
 pub fn read_record(path: &Path) -> Result<ShardRun> {
     let bytes = crate::input::formats::read_regular(path, MAX_RECORD_BYTES, "a mix shard record")?;
     serde_json::from_slice(&bytes).map_err(|e| Error::Json {
@@ -240,9 +254,13 @@ pub fn check_out(out: &Path, shard: Option<Shard>, fp: &str) -> Result<()> {
 /// What [`merge`] joined.
 #[derive(Debug)]
 pub struct Merged {
+    /// the shard count N
     pub shards: usize,
+    /// the pairs of the whole run
     pub pairs: usize,
+    /// the lines written to `mix.jsonl` (one per output)
     pub lines: usize,
+    /// the pairs the shards could not make, in pair order
     pub failed: Vec<PairFailure>,
     /// with `--cache`: the scans the merged manifest lists
     pub cache: bool,

@@ -9,7 +9,9 @@ use std::fmt;
 /// Shard `index` of `count` (0 ≤ index < count).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Shard {
+    /// this shard's index I, 0-based
     pub index: usize,
+    /// the number of shards N
     pub count: usize,
 }
 
@@ -26,8 +28,10 @@ pub const K8S_VARS: [&str; 2] = ["JOB_COMPLETION_INDEX", "LASERMIX_SHARDS"];
 /// Why a shard could not be named.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum ShardError {
+    /// the text is neither `I/N` with integers 0 ≤ I < N nor `auto`
     #[error("expected I/N with 0 <= I < N, or auto")]
     Syntax,
+    /// `--shard auto` found no valid shard in the scheduler's environment (its text says why)
     #[error("the shard from the scheduler: {0}")]
     Auto(String),
 }
@@ -50,6 +54,7 @@ impl Shard {
         Shard::new(index, count).ok_or(ShardError::Syntax)
     }
 
+    /// Shard `index` of `count`; None unless `index < count`.
     pub fn new(index: usize, count: usize) -> Option<Shard> {
         (index < count).then_some(Shard { index, count })
     }

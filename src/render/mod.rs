@@ -2,7 +2,7 @@
 //! on a scale fitted to the data, near is bright, with a scale bar; labels in the dataset's colours;
 //! any per-pixel colouring; empty pixels always [`EMPTY`], white) that
 //! [`range_view`] draws with, and the legends ([`legend`]) drawn under them; the charts of `stats`
-//! ([`charts`]). Both draw on one canvas with anti-aliased text ([`canvas`]).
+//! (`stats::charts`). Both draw on one canvas with anti-aliased text ([`canvas`]).
 
 pub mod canvas;
 

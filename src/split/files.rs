@@ -125,7 +125,7 @@ pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Vec<u8> {
     }
 }
 
-/// The scans a list file of a split folder names ([`entries_of`]): a regular file, as every file of
+/// The scans a list file of a split folder names (`entries_of`): a regular file, as every file of
 /// a folder lasermix reads must be.
 pub fn read_any(path: &Path) -> Result<Vec<lists::Entry>> {
     entries_of(

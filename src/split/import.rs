@@ -60,7 +60,7 @@ fn complement_name(written: &str) -> String {
 /// Rewrites existing lists (any format) as `out/<same name>` in `format`, in their order. With
 /// `complement` (the dataset indices of a subset), each list is taken as a labeled list and the
 /// scans of the subset it does not name are written beside it as its unlabeled list, in dataset
-/// order ([`complement_name`]): what LaserMix's published lists, which name only the labeled scans,
+/// order (`complement_name`): what LaserMix's published lists, which name only the labeled scans,
 /// lack for `split check`. Every list is read and every name checked before anything is written:
 /// two outputs of one name, an output that would replace an input list, or (with `complement`) an
 /// input that is itself an unlabeled list are refused.

@@ -361,7 +361,7 @@ fn heatmap_stem(name: &str, c: usize) -> String {
     base
 }
 
-/// The file names of the single heatmaps ([`heatmap_stem`]); a repeated name gets its class
+/// The file names of the single heatmaps (`heatmap_stem`); a repeated name gets its class
 /// index appended.
 pub fn heatmap_names(s: &Summary) -> Vec<(usize, String)> {
     let mut seen = std::collections::HashSet::new();

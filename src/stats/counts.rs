@@ -1,4 +1,4 @@
-//! The integer tables `stats` accumulates: counts[class][area] (class 0 = ignore, counted in its
+//! The integer tables `stats` accumulates: `counts[class][area]` (class 0 = ignore, counted in its
 //! own row) and the per-class range-view heatmaps [C+1, H, W]. Being integers, tables of shards
 //! add up to the table of one run exactly, in any order and with any number of threads.
 
@@ -7,11 +7,14 @@
 pub struct Counts {
     /// rows: the ignore class 0 and classes 1…C
     pub classes: usize,
+    /// columns: the partition's areas (M; I · M for the grid)
     pub areas: usize,
+    /// the counts, `classes` × `areas`, row-major: cell (c, a) at `c * areas + a`
     pub data: Vec<u64>,
 }
 
 impl Counts {
+    /// A table of zeros with `classes` rows (class 0 included) and `areas` columns.
     pub fn new(classes: usize, areas: usize) -> Self {
         Counts {
             classes,
@@ -19,10 +22,12 @@ impl Counts {
             data: vec![0; classes * areas],
         }
     }
+    /// The points of class `class` in area `area`.
     #[inline]
     pub fn get(&self, class: usize, area: usize) -> u64 {
         self.data[class * self.areas + area]
     }
+    /// Adds `n` points to the cell (`class`, `area`).
     pub fn add(&mut self, class: usize, area: usize, n: u64) {
         self.data[class * self.areas + area] += n;
     }

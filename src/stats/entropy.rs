@@ -22,8 +22,11 @@ pub fn entropy(counts: impl Iterator<Item = u64> + Clone) -> f64 {
 /// H(Y), H(Y|A) and I(Y; A) of a table.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Entropies {
+    /// H(Y): the entropy of the class totals, in bits
     pub h_y: f64,
+    /// H(Y|A) = Σₐ p(a)·H(Y | A = a), in bits
     pub h_y_given_a: f64,
+    /// I(Y; A) = H(Y) − H(Y|A), in bits
     pub mutual_information: f64,
 }
 

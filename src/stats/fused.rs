@@ -31,7 +31,9 @@ const COPIES: usize = 4;
 /// What a scan added.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Added {
+    /// the points counted (those at the origin left out, as loading drops them)
     pub points: u64,
+    /// whether the scan has a label file
     pub labeled: bool,
 }
 

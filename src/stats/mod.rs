@@ -1,8 +1,8 @@
 //! `lasermix stats`: the per-area class distribution of a dataset and the spatial prior of a
 //! partition, measured. One streaming pass over the scans ([`accumulate`]) fills integer tables
-//! ([`counts`]): counts[class][area] for the chosen partition (and, with the sweep, for every
+//! ([`counts`]): `counts[class][area]` for the chosen partition (and, with the sweep, for every
 //! partition kind and size, [`sweep`]) and a range-view heatmap per class. From the tables come
-//! the entropies ([`entropy`]) and every output file ([`report`], [`write`]); shards' tables add up
+//! the entropies ([`entropy`]) and every output file ([`report`], [`write`](mod@write)); shards' tables add up
 //! to one run's exactly ([`write::merge`]). docs/stats.md describes the partitions and the files.
 
 pub mod accumulate;
@@ -23,6 +23,7 @@ use counts::Counts;
 /// What one run measures.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StatsSpec {
+    /// the partition whose table and entropies are reported
     pub partition: Partition,
     /// the range image of the beams and the heatmaps (its rows: the ring column where a scan has
     /// one, else the inclination)
@@ -34,6 +35,7 @@ pub struct StatsSpec {
 /// One class (index 0 = ignore) as the outputs name and draw it.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ClassMeta {
+    /// the class's name in the label map (e.g. `car`)
     pub name: String,
     /// `dynamic` (a class that moves: vehicles, riders and people), `static`, or `ignore` for
     /// class 0 (unlabeled and whatever the map ignores, neither)
@@ -113,15 +115,20 @@ pub fn cache_class_meta(cache: &crate::output::cache::reader::Cache) -> Vec<Clas
 /// the range image always: the heatmaps are drawn on it).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PartitionRecord {
+    /// the partition's rule
     pub kind: PartitionKind,
+    /// M: the areas (the grid: its inclination bands per sector)
     pub areas: usize,
+    /// the grid's I, its azimuth sectors; None for the other kinds
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub azimuth_areas: Option<usize>,
     /// [down, up] in degrees
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pitch_deg: Option<[f64; 2]>,
+    /// R: the rings' outer radius in metres; None for kinds other than `radius`
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub radius_max_m: Option<f64>,
+    /// the seed of the areas' draws; None for kinds other than `random`
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seed: Option<u64>,
     /// the range image: height, width, fov
@@ -130,15 +137,22 @@ pub struct PartitionRecord {
     pub area_0: String,
 }
 
+/// The range image of the heatmaps and the beams as `stats.json` records it.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RangeRecord {
+    /// rows (H)
     pub height: usize,
+    /// columns (W), covering the full 360° of azimuth
     pub width: usize,
+    /// the top of the vertical field of view, in degrees (e.g. 3.0)
     pub fov_up_deg: f64,
+    /// the bottom of the vertical field of view, in degrees (e.g. -25.0)
     pub fov_down_deg: f64,
 }
 
 impl PartitionRecord {
+    /// The record of partition `p` on the range image `range` (None for the parameters its kind
+    /// does not use).
     pub fn new(p: &Partition, range: &RangeSpec) -> Self {
         use PartitionKind as K;
         let k = p.kind;
@@ -191,10 +205,13 @@ pub fn area_0(p: &Partition, range: &RangeSpec) -> String {
 /// One sweep entry's table: the partition's kind and size and its counts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SweepCounts {
+    /// the partition's rule
     pub kind: PartitionKind,
+    /// M: the areas (the grid: its inclination bands per sector)
     pub areas: usize,
     /// the grid's I; None for the other kinds
     pub azimuth_areas: Option<usize>,
+    /// `counts[class][area]` under this partition (I · M areas for the grid)
     pub counts: Counts,
 }
 
@@ -205,7 +222,9 @@ pub struct Summary {
     pub dataset: String,
     /// index 0 = ignore
     pub classes: Vec<ClassMeta>,
+    /// the partition measured and its range image
     pub partition: PartitionRecord,
+    /// the scans counted (those that could not be read left out)
     pub scans: u64,
     /// scans that had labels
     pub labeled_scans: u64,
@@ -213,11 +232,15 @@ pub struct Summary {
     pub points: u64,
     /// the scans that could not be read, by id, sorted
     pub failed: Vec<String>,
+    /// `counts[class][area]` under `partition`, class 0 (ignore) included
     pub counts: Counts,
+    /// the sweep's tables in the sweep's canonical order, not ranked (empty without the sweep)
     pub sweep: Vec<SweepCounts>,
     /// [C+1, H, W]
     pub heat: Vec<u32>,
+    /// the heatmaps' rows (H of the range image)
     pub height: usize,
+    /// the heatmaps' columns (W of the range image)
     pub width: usize,
     /// the shard (`--shard I/N`) this summary covers; None for a whole or merged run
     pub shard: Option<ShardRecord>,
@@ -243,6 +266,7 @@ impl ShardRecord {
 }
 
 impl Summary {
+    /// The labeled points: those of classes 1…C over all areas (class 0 left out).
     pub fn labeled_points(&self) -> u64 {
         (1..self.counts.classes)
             .map(|c| self.counts.class_total(c))

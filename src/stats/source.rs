@@ -13,7 +13,14 @@ use crate::output::cache::reader::Cache;
 
 /// The scans' source.
 pub enum Source<'a> {
-    Dataset { ds: &'a Dataset, load: LoadOptions },
+    /// a dataset, whose points are loaded and projected
+    Dataset {
+        /// the dataset (its scans and label map)
+        ds: &'a Dataset,
+        /// how each scan is loaded
+        load: LoadOptions,
+    },
+    /// a `convert` cache, whose pixels and labels are read as stored
     Cache(&'a Cache),
 }
 
@@ -35,6 +42,7 @@ impl Source<'_> {
             Source::Cache(c) => c.manifest().scans.len(),
         }
     }
+    /// Whether the source has no scan.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
     }

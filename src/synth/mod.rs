@@ -1,7 +1,7 @@
 //! `lasermix synth`: realistic synthetic datasets in the exact layout of the real ones, so that
 //! every feature can be tested, shown and benchmarked without a download. A seeded street scene
 //! per sequence (see [`scene`]) is scanned by a simulated spinning LiDAR ([`lidar`]) as the ego
-//! vehicle drives along it; [`write`] lays the scans out as SemanticKITTI, ScribbleKITTI or nuScenes.
+//! vehicle drives along it; [`write`](mod@write) lays the scans out as SemanticKITTI, ScribbleKITTI or nuScenes.
 
 pub mod lidar;
 pub mod mcap;

@@ -10,7 +10,7 @@ mod sealed {
     pub trait Sealed {}
 }
 
-/// An element type lasermix writes: a primitive number (see [`write`]).
+/// An element type lasermix writes: a primitive number (see [`write`](fn@write)).
 pub trait Element: Copy + sealed::Sealed {
     /// its NumPy dtype descriptor (`<f4`, `|u1`, ...)
     const DESCR: &'static str;

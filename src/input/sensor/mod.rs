@@ -1,5 +1,5 @@
 //! Which sensor scans come from: its beam count, vertical FOV and ring order measured from the
-//! scans ([`survey`]: a [`Survey`] folded scan by scan in memory independent of their number), snapped
+//! scans (`survey`: a [`Survey`] folded scan by scan in memory independent of their number), snapped
 //! to a preset of [`crate::input::presets::SENSORS`] when one matches ([`snap`]), and the range image
 //! that `convert`, `mix` and `info` use ([`decide`], [`detect`]): a preset given with `--sensor`,
 //! the one `auto` finds, or the dataset's own preset.

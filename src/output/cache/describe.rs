@@ -18,13 +18,17 @@ use std::path::Path;
 pub struct CacheInfo {
     /// `cache` (convert) or `mix-cache` (mix --cache)
     pub kind: String,
+    /// the cache folder described, as given
     pub root: String,
     /// the dataset the scans come from (the root `convert` or `mix --cache` read, and its kind)
     pub source: String,
+    /// that dataset's kind, as `params.dataset` records it (`semantickitti`, `nuscenes`, ...)
     pub dataset: String,
     /// lasermix's version that wrote it
     pub version: String,
+    /// scans the manifest lists
     pub scans: usize,
+    /// scans listed per sequence, by sequence name
     pub sequences: BTreeMap<String, usize>,
     /// scans with labels (their label arrays written)
     pub labeled_scans: usize,
@@ -32,11 +36,13 @@ pub struct CacheInfo {
     pub points: u64,
     /// the range image, voxel grid, class indexing and sensor (`params.sensor`) it was made with
     pub params: Params,
+    /// the label map the classes come from (None: a cache of lasermix before 0.1.1)
     pub labels: Option<LabelRecord>,
     /// the listed scans whose folders are complete
     pub finished: usize,
     /// the listed scans whose folders are missing or incomplete (first 20)
     pub incomplete: Vec<String>,
+    /// how many listed scans' folders are missing or incomplete (all, not only the 20 named)
     pub incomplete_count: usize,
     /// the scans that failed when it was written (`id: error`)
     pub failed: Vec<String>,

@@ -12,10 +12,15 @@ use std::path::{Path, PathBuf};
 /// Everything that decides a cache's bytes; recorded in the manifest and fingerprinted.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Params {
+    /// the dataset kind: `semantickitti`, `scribblekitti`, `nuscenes` or `mcap`
     pub dataset: String,
+    /// the range image; None: no range arrays (`--no-range`)
     pub range: Option<RangeSpecJson>,
+    /// the voxel grid; None: no voxel arrays (`--no-voxel`, and every `mix --cache` output)
     pub voxel: Option<VoxelSpecJson>,
+    /// `ignore0` (0 = ignore, classes 1..C) or `mmdet3d` (classes 0..C−1, ignore = C)
     pub class_indexing: String,
+    /// `--drop-invalid`: points with non-finite values dropped instead of failing their scan
     pub drop_invalid: bool,
     /// the sensor the range images are made for: a preset given or found by `--sensor auto`, or
     /// a measured sensor; absent where the dataset's own preset decides
@@ -23,20 +28,31 @@ pub struct Params {
     pub sensor: Option<crate::input::sensor::SensorRecord>,
 }
 
+/// The range image, as the manifest records it ([`crate::geometry::range_image::RangeSpec`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RangeSpecJson {
+    /// rows (H)
     pub height: usize,
+    /// columns (W), covering the full 360° of azimuth
     pub width: usize,
+    /// upper edge of the vertical FOV, in degrees (e.g. 3.0)
     pub fov_up_deg: f64,
+    /// lower edge of the vertical FOV, in degrees (e.g. -25.0)
     pub fov_down_deg: f64,
+    /// how each point's row is chosen: `inclination` (by the vertical FOV) or `ring` (ring column)
     pub rows: String,
 }
 
+/// The cylindrical voxel grid, as the manifest records it ([`crate::geometry::voxel::VoxelSpec`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct VoxelSpecJson {
+    /// cells along rho, phi, z
     pub grid: [usize; 3],
+    /// lower bounds [rho (m), phi (rad), z (m)]
     pub min: [f64; 3],
+    /// upper bounds [rho (m), phi (rad), z (m)]; values outside the bounds are clamped into them
     pub max: [f64; 3],
+    /// Cylinder3D's vote: ignore (0) votes like a class; false: it wins only all-ignore cells
     pub vote_ignore: bool,
 }
 
@@ -52,16 +68,25 @@ pub fn fingerprint(p: &Params) -> String {
 /// One converted scan, as the manifest lists it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ScanEntry {
+    /// `SS/FFFFFF` (KITTI), the sample_data token (nuScenes), `<topic>/<index>` (MCAP)
     pub id: String,
+    /// sequence number, scene name, or topic
     pub sequence: String,
+    /// order inside its sequence (0-based)
     pub frame: usize,
     /// folder under the cache, relative
     pub dir: String,
+    /// the source files read: the points file (for MCAP the recording), then the labels file if any
     pub sources: Vec<String>,
+    /// points in the per-point arrays (N, dropped ones not counted); a mix cache: its filled pixels
     pub points: usize,
+    /// range-image pixels that a point owns; None without range arrays (`--no-range`)
     pub filled_pixels: Option<usize>,
+    /// occupied voxel cells (V); None without voxel arrays (`--no-voxel`)
     pub occupied_voxels: Option<usize>,
+    /// whether the scan has labels (and so its label arrays)
     pub labeled: bool,
+    /// points dropped on loading for non-finite values (only with `drop_invalid`)
     pub dropped_points: usize,
     /// returns at the origin (x = y = z = 0) dropped before projection; the per-point arrays
     /// hold the other points, in order
@@ -73,20 +98,31 @@ fn is_zero(v: &usize) -> bool {
     *v == 0
 }
 
+/// A scan that could not be converted, and why.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Failure {
+    /// the scan's id
     pub id: String,
+    /// the error's message
     pub error: String,
 }
 
+/// A cache's manifest: `manifest.json`, or `manifest.shard-I-of-N.json` for one shard.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Manifest {
+    /// the program that wrote it: `lasermix`
     pub tool: String,
+    /// the version of lasermix that wrote it
     pub version: String,
+    /// where the scans were read from: the dataset (`convert`) or the input cache (`mix --cache`)
     pub root: String,
+    /// the parameters the scans were made with
     pub params: Params,
+    /// sha256 of the parameters' JSON, in lowercase hex ([`fingerprint`])
     pub fingerprint: String,
+    /// one entry per converted scan, sorted by sequence, frame, id
     pub scans: Vec<ScanEntry>,
+    /// the scans that could not be converted, each with its error (sorted by id)
     pub failed: Vec<Failure>,
     /// the label map the class indices come from (absent in caches of lasermix before 0.1.1)
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -120,9 +156,13 @@ impl ShardRecord {
 /// class indexing (0, or C with `--mmdet3d-labels`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct LabelRecord {
+    /// the label map's name (`semantickitti`, `nuscenes`, or the configuration file's stem)
     pub name: String,
+    /// the class names, by class index; index 0 is the ignore class
     pub class_names: Vec<String>,
+    /// raw semantic id → class (0 = ignore)
     pub learning_map: std::collections::BTreeMap<u32, u8>,
+    /// the value written for ignore and for empty pixels: 0, or C with `--mmdet3d-labels`
     pub ignore_index: u8,
 }
 
@@ -140,6 +180,7 @@ pub fn manifest_path(cache: &Path, shard: Option<(usize, usize)>) -> PathBuf {
     }
 }
 
+/// Writes `m` to `path` atomically, as pretty-printed JSON with a trailing newline.
 pub fn write_manifest(path: &Path, m: &Manifest) -> Result<()> {
     let mut bytes =
         serde_json::to_vec_pretty(m).map_err(|e| Error::invalid(path, e.to_string()))?;

@@ -47,12 +47,15 @@ impl Cache {
         })
     }
 
+    /// The cache folder, as given to [`Cache::open`].
     pub fn root(&self) -> &Path {
         &self.root
     }
+    /// The manifest, as read and checked by [`Cache::open`].
     pub fn manifest(&self) -> &Manifest {
         &self.manifest
     }
+    /// The parameters the cache was made with (the manifest's `params`).
     pub fn params(&self) -> &Params {
         &self.manifest.params
     }
@@ -101,6 +104,7 @@ impl Cache {
 /// read only where it lies inside the cache once links are resolved: a cache is untrusted input,
 /// and a link out of it (`point_pixel.npy → /elsewhere`) is refused, naming it.
 pub struct CachedScan {
+    /// the scan's folder (the cache joined with its entry's `dir`)
     pub dir: PathBuf,
     root: PathBuf,
 }
@@ -129,7 +133,7 @@ impl CachedScan {
     pub fn range_label(&self) -> Result<Option<Array2<u8>>> {
         self.optional(files::RANGE_LABEL)
     }
-    /// `point_label.npy`: uint8 [N], when the scan is labeled.
+    /// `point_label.npy`: uint8 `[N]`, when the scan is labeled.
     pub fn point_label(&self) -> Result<Option<Array1<u8>>> {
         self.optional(files::POINT_LABEL)
     }
@@ -141,7 +145,7 @@ impl CachedScan {
     pub fn voxel_cells(&self) -> Result<Array2<i32>> {
         read_array(&self.file(files::VOXEL_CELLS)?)
     }
-    /// `voxel_label.npy`: uint8 [V], when the scan is labeled.
+    /// `voxel_label.npy`: uint8 `[V]`, when the scan is labeled.
     pub fn voxel_label(&self) -> Result<Option<Array1<u8>>> {
         self.optional(files::VOXEL_LABEL)
     }

@@ -13,7 +13,9 @@ use std::sync::Mutex;
 /// One source file as it was when its scan was converted.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct SourceStamp {
+    /// the file's path, as the scan's manifest entry lists it in `sources`
     pub path: String,
+    /// size in bytes
     pub size: u64,
     /// modification time, nanoseconds since the Unix epoch
     pub mtime_ns: i64,
@@ -24,6 +26,7 @@ pub struct SourceStamp {
 
 /// Takes stamps, and with `verify` hashes each source once per run (an MCAP file holds many scans).
 pub struct Stamper {
+    /// whether each source's sha256 is recorded and compared too (`--verify`)
     pub verify: bool,
     memo: Mutex<HashMap<String, String>>,
 }
@@ -54,6 +57,7 @@ fn sha256_file(path: &str) -> Result<String> {
 }
 
 impl Stamper {
+    /// A stamper; with `verify`, stamps record each source's sha256 and checks compare it.
     pub fn new(verify: bool) -> Stamper {
         Stamper {
             verify,

@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 pub struct ScanWriter {
     /// the folder, relative to the cache (`scans/…`), as the manifest records it
     pub rel: String,
+    /// the folder's path: the cache joined with `rel`
     pub dir: PathBuf,
     /// the arrays written so far and their sizes in bytes
     files: BTreeMap<String, u64>,

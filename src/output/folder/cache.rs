@@ -67,8 +67,11 @@ pub fn check_cache(cache: &Path, fingerprint: &str, overwrite: bool) -> Result<(
 /// What one shard of a `convert` run owns in a cache that its shards share: its manifest's file
 /// name, its scans' folders (relative to `scans/`) and its previews' file names.
 pub struct ShardFiles<'a> {
+    /// its manifest's file name (`manifest.shard-I-of-N.json`)
     pub manifest: &'a str,
+    /// its scans' folders, relative to `scans/`
     pub scan_dirs: &'a [String],
+    /// its previews' file names, in `preview/`
     pub previews: &'a [String],
 }
 

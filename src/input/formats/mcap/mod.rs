@@ -1,11 +1,11 @@
 //! MCAP recordings: PointCloud2 messages (`cdr` or `ros1` encoded) and `foxglove.PointCloud`
 //! (protobuf) on chosen topics, one scan per message, in compressed (zstd, lz4) or plain chunks.
 //! Corruption is an error naming the file. Nothing a file declares chooses what is allocated:
-//! before the `mcap` crate parses anything, the layout is checked ([`layout`]: every
+//! before the `mcap` crate parses anything, the layout is checked (`layout`: every
 //! record must fit the file and the record budget, every chunk its declared sizes and a
 //! compression-ratio bound, and the records inside chunks likewise). Listing a recording walks it
 //! once and notes each message's place ([`MessageAt`]); reading a listed message checks and
-//! unpacks its own chunk only ([`index`]). Messages are decoded by their channel's
+//! unpacks its own chunk only (`index`). Messages are decoded by their channel's
 //! schema and encoding ([`decode_message`]): PointCloud2 by [`super::pointcloud2`],
 //! foxglove.PointCloud by [`super::foxglove`], both into the shared cloud of [`super::fields`].
 

@@ -134,11 +134,21 @@ pub fn check_record(opcode: u8, body: &[u8]) -> Result<(), FieldError> {
 #[derive(Debug)]
 pub enum ChunkProblem {
     /// the record at `at` claims `len` bytes, more than the chunk holds after it
-    RecordTooLong { at: usize, opcode: u8, len: u64 },
+    RecordTooLong {
+        /// the record's start, in bytes from the start of the chunk's records
+        at: usize,
+        /// the record's opcode
+        opcode: u8,
+        /// the body length its header declares, in bytes
+        len: u64,
+    },
     /// a field of the record at `at` does not fit it
     Field {
+        /// the record's start, in bytes from the start of the chunk's records
         at: usize,
+        /// the record's opcode
         opcode: u8,
+        /// the field that does not fit, and where it lies in the record's body
         error: FieldError,
     },
 }

@@ -1,7 +1,6 @@
 //! The writers' locks of a cache (and of any output folder that shards share, e.g. `mix`'s OUT):
-//! advisory `flock(2)` locks (through `libc`, as std's `File::try_lock` needs Rust 1.89 and this
-//! crate supports 1.85), released by the kernel when the process ends however it ends, so a killed
-//! run never leaves a folder locked.
+//! advisory locks (std's `File::try_lock`, `flock(2)` on Linux), released by the kernel when the
+//! process ends however it ends, so a killed run never leaves a folder locked.
 //!
 //! - An unsharded writer (`convert`, `mix`, `stats`) holds `DIR/.lasermix.lock` exclusively.
 //! - A `--shard I/N` run holds `DIR/.lasermix.lock` shared and `DIR/.lasermix.shard-I-of-N.lock`
@@ -146,19 +145,15 @@ fn open(path: &Path) -> Result<File> {
 
 /// Tries an exclusive (`shared == false`) or shared lock: Ok(true) locked, Ok(false) held by another.
 fn try_lock(f: &File, path: &Path, shared: bool) -> Result<bool> {
-    use std::os::unix::io::AsRawFd;
-    let op = if shared { libc::LOCK_SH } else { libc::LOCK_EX } | libc::LOCK_NB;
-    loop {
-        // SAFETY: flock on a file descriptor that `f` owns for the duration of the call
-        if unsafe { libc::flock(f.as_raw_fd(), op) } == 0 {
-            return Ok(true);
-        }
-        let e = std::io::Error::last_os_error();
-        match e.raw_os_error() {
-            Some(libc::EWOULDBLOCK) => return Ok(false),
-            Some(libc::EINTR) => continue,
-            _ => return Err(Error::io(path, e)),
-        }
+    let r = if shared {
+        f.try_lock_shared()
+    } else {
+        f.try_lock()
+    };
+    match r {
+        Ok(()) => Ok(true),
+        Err(std::fs::TryLockError::WouldBlock) => Ok(false),
+        Err(std::fs::TryLockError::Error(e)) => Err(Error::io(path, e)),
     }
 }
 

@@ -17,6 +17,79 @@ pub fn read_bin(path: &Path) -> Result<Scan> {
     })
 }
 
+/// Decodes the bytes of a KITTI `.bin` (`name` names them in errors, e.g. a member of an
+/// archive): a length that is not a multiple of the 16-byte record is an error.
+pub fn decode_bin(name: &Path, bytes: &[u8]) -> Result<Scan> {
+    if !bytes.len().is_multiple_of(16) {
+        return Err(Error::BadSize {
+            path: name.to_path_buf(),
+            size: bytes.len() as u64,
+            record: 16,
+        });
+    }
+    let mut scan = Scan::with_capacity(bytes.len() / 16);
+    let f = |b: &[u8]| f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+    for r in bytes.chunks_exact(16) {
+        scan.x.push(f(&r[0..4]));
+        scan.y.push(f(&r[4..8]));
+        scan.z.push(f(&r[8..12]));
+        scan.intensity.push(f(&r[12..16]));
+    }
+    Ok(scan)
+}
+
+/// Reads a KITTI `.bin` from `reader` (a stream, an archive member), at most
+/// [`MAX_POINT_FILE_BYTES`](super::MAX_POINT_FILE_BYTES); `name` names it in errors.
+pub fn read_bin_from(name: &Path, reader: impl std::io::Read) -> Result<Scan> {
+    decode_bin(
+        name,
+        &read_capped(name, reader, super::MAX_POINT_FILE_BYTES)?,
+    )
+}
+
+/// Decodes the bytes of a `.label` file of a scan of `points` points (`name` names them in errors).
+pub fn decode_label(name: &Path, bytes: &[u8], points: usize) -> Result<Vec<u32>> {
+    if !bytes.len().is_multiple_of(4) {
+        return Err(Error::BadSize {
+            path: name.to_path_buf(),
+            size: bytes.len() as u64,
+            record: 4,
+        });
+    }
+    if bytes.len() / 4 != points {
+        return Err(Error::CountMismatch {
+            path: name.to_path_buf(),
+            points,
+            labels: bytes.len() / 4,
+        });
+    }
+    Ok(bytes
+        .chunks_exact(4)
+        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+        .collect())
+}
+
+/// Reads a `.label` file of a scan of `points` points from `reader`; `name` names it in errors.
+pub fn read_label_from(name: &Path, reader: impl std::io::Read, points: usize) -> Result<Vec<u32>> {
+    // four bytes a point, and one more to tell a longer file
+    let cap = (points as u64).saturating_mul(4).saturating_add(1);
+    decode_label(name, &read_capped(name, reader, cap)?, points)
+}
+
+/// At most `cap` bytes of `reader`, and one more to tell that it holds more.
+fn read_capped(name: &Path, reader: impl std::io::Read, cap: u64) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    reader
+        .take(cap.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| Error::io(name, e))?;
+    if bytes.len() as u64 > cap {
+        return Err(Error::invalid(name, format!("holds more than {cap} bytes")));
+    }
+    Ok(bytes)
+}
+
 /// Reads a `.label` file; its count must equal `points`. The size is compared with the expected
 /// `points` × 4 bytes from the file's metadata, before anything is mapped.
 pub fn read_label(path: &Path, points: usize) -> Result<Vec<u32>> {
@@ -139,4 +212,42 @@ fn decode_xyz_avx2(bytes: &[u8], x: &mut [f32], y: &mut [f32], z: &mut [f32]) ->
         }
     }
     _mm256_testz_si256(bad, bad) == 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scan_read_from_bytes_or_a_stream_equals_the_file_read() {
+        let scan = Scan::new(
+            vec![1.0, -2.5, 3.25],
+            vec![0.5, 0.0, -7.0],
+            vec![-1.0, 2.0, 0.125],
+            vec![0.1, 0.9, 0.0],
+        )
+        .unwrap();
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("000000.bin");
+        write_bin(&p, &scan).unwrap();
+        let bytes = encode_bin(&scan);
+        assert_eq!(read_bin(&p).unwrap(), scan);
+        assert_eq!(decode_bin(&p, &bytes).unwrap(), scan);
+        assert_eq!(read_bin_from(&p, &bytes[..]).unwrap(), scan);
+        assert!(matches!(
+            decode_bin(&p, &bytes[..bytes.len() - 1]),
+            Err(Error::BadSize { record: 16, .. })
+        ));
+        let labels = vec![10, 40 | 7 << 16, 0];
+        let lb = encode_label(&labels);
+        assert_eq!(read_label_from(&p, &lb[..], 3).unwrap(), labels);
+        assert!(matches!(
+            read_label_from(&p, &lb[..], 2),
+            Err(Error::Invalid { .. }) | Err(Error::CountMismatch { .. })
+        ));
+        assert!(matches!(
+            decode_label(&p, &lb, 4),
+            Err(Error::CountMismatch { labels: 3, .. })
+        ));
+    }
 }

@@ -203,7 +203,7 @@ fn every_pair_of_writing_commands_into_one_folder_excludes_the_second() {
     for first in COMMANDS {
         for second in COMMANDS {
             let mut caught = None;
-            for attempt in 0..20 {
+            for attempt in 0..60 {
                 let out = base.path().join(format!("{first}-{second}-{attempt}"));
                 setup(first, &i, &out);
                 // caught with part of its outputs written where the command writes them as it

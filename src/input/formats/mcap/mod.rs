@@ -223,8 +223,10 @@ fn for_each_cloud(
 }
 
 /// The work the MCAP reader has done since the process started, over all threads: a cheap,
-/// time-independent measure of what reading a recording costs (tests and benchmarks compare it
-/// between recordings of different lengths).
+/// time-independent measure of what reading a recording costs (tests compare it between
+/// recordings of different lengths). Counted only with the `work-counters` feature, which
+/// `scripts/test` enables; no build for use has it.
+#[cfg(feature = "work-counters")]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Work {
     /// chunks unpacked (decompressed, or copied when stored plain), by lasermix's checks or by the
@@ -235,6 +237,7 @@ pub struct Work {
 }
 
 /// See [`Work`].
+#[cfg(feature = "work-counters")]
 pub fn work() -> Work {
     let (chunks_decompressed, bytes_decompressed) = record_fields::chunks_counted();
     Work {

@@ -179,19 +179,28 @@ pub fn check_chunk_records(records: &[u8]) -> Result<(), ChunkProblem> {
     Ok(())
 }
 
+#[cfg(feature = "work-counters")]
 static CHUNKS_DECOMPRESSED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+#[cfg(feature = "work-counters")]
 static BYTES_DECOMPRESSED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// Counts one chunk's decompression (or, for an uncompressed chunk, its records' copy) of `bytes`
-/// bytes: ours in [`decompress`], and the `mcap` crate's while it streams a chunk.
+/// bytes: ours in [`decompress`], and the `mcap` crate's while it streams a chunk. Only with the
+/// `work-counters` feature (the tests' measure of work); a no-op otherwise.
+#[inline(always)]
 pub(crate) fn count_chunk(bytes: u64) {
-    use std::sync::atomic::Ordering::Relaxed;
-    CHUNKS_DECOMPRESSED.fetch_add(1, Relaxed);
-    BYTES_DECOMPRESSED.fetch_add(bytes, Relaxed);
+    #[cfg(feature = "work-counters")]
+    {
+        use std::sync::atomic::Ordering::Relaxed;
+        CHUNKS_DECOMPRESSED.fetch_add(1, Relaxed);
+        BYTES_DECOMPRESSED.fetch_add(bytes, Relaxed);
+    }
+    let _ = bytes;
 }
 
 /// The chunks (and their uncompressed bytes) unpacked since the process started, over all
 /// threads: [`crate::input::formats::mcap::work`].
+#[cfg(feature = "work-counters")]
 pub(crate) fn chunks_counted() -> (u64, u64) {
     use std::sync::atomic::Ordering::Relaxed;
     (

@@ -100,7 +100,7 @@ pub struct Info {
     pub failed: usize,
     /// the dataset's listing problems, then each failed scan's error, the non-finite points
     /// dropped, and why no range image could be chosen
-    pub problems: Vec<String>,
+    pub problems: Vec<crate::core::error::Reported>,
 }
 
 /// One sensor's beams and FOV, as its scans show them.
@@ -159,7 +159,7 @@ struct Acc {
     /// per recording topic (MCAP only)
     groups: BTreeMap<String, Survey>,
     failed: usize,
-    errors: Vec<String>,
+    errors: Vec<crate::core::error::Reported>,
     dropped: usize,
     skipped: usize,
     origin: usize,
@@ -241,14 +241,15 @@ pub fn collect_with(
                 }
                 Err(e) => {
                     acc.failed += 1;
-                    acc.errors.push(e.to_string());
+                    acc.errors.push((&e).into());
                 }
             }
             progress();
             acc
         })
         .reduce(Acc::default, Acc::merge);
-    let mut problems = ds.problems.clone();
+    let mut problems: Vec<crate::core::error::Reported> =
+        ds.problems.iter().cloned().map(Into::into).collect();
     problems.extend(acc.errors);
     let (failed, labeled, instances, dropped, skipped) = (
         acc.failed,
@@ -259,7 +260,7 @@ pub fn collect_with(
     );
     let labels = acc.labels;
     if dropped > 0 {
-        problems.push(format!("{dropped} points with non-finite values dropped"));
+        problems.push(format!("{dropped} points with non-finite values dropped").into());
     }
     let mut counts = acc.counts;
     counts.sort_unstable();
@@ -326,7 +327,7 @@ pub fn collect_with(
             how: d.how,
         }),
         Err(e) => {
-            problems.push(e.to_string());
+            problems.push((&e).into());
             None
         }
     };

@@ -474,3 +474,24 @@ fn lists_are_read_from_pipes_and_stdin() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("not a regular file"), "{err}");
 }
+
+/// The advice a library error carries reaches every place the binary prints it: a scan `info`
+/// cannot read, and the same scan failing `convert`.
+#[test]
+fn every_printed_error_carries_its_advice() {
+    let d = tempfile::tempdir().unwrap();
+    let bin = d.path().join("nan.bin");
+    let mut bytes = Vec::new();
+    for v in [1.0f32, 2.0, 3.0, 0.5, f32::NAN, 1.0, 1.0, 1.0] {
+        bytes.extend_from_slice(&v.to_le_bytes());
+    }
+    std::fs::write(&bin, bytes).unwrap();
+    let advice = "point 1 has a non-finite coordinate; pass --drop-invalid to drop such points";
+    let (code, _, err) = common::run(&["info", common::s(&bin)]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains(advice), "info: {err}");
+    let out = d.path().join("cache");
+    let (code, _, err) = common::run(&["convert", common::s(&bin), "--out", common::s(&out)]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains(advice), "convert: {err}");
+}

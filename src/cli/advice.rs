@@ -11,7 +11,7 @@ pub fn advice(a: Advice) -> String {
         Advice::FollowSymlinks => "pass --follow-symlinks to follow links you trust".into(),
         Advice::RecordBudget => "--max-record-bytes raises the budget".into(),
         Advice::OverwriteOrElsewhere => {
-            "pass --overwrite to replace them, or choose another --out".into()
+            "pass --overwrite to replace the previous outputs, or choose another --out".into()
         }
         Advice::OverwriteShardOrElsewhere => {
             "pass --overwrite to replace them (only this shard's), or choose another --out".into()

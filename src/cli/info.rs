@@ -152,12 +152,10 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         ));
     }
     // the files failed or listed in part were reported when the dataset was opened
-    for prob in info
-        .problems
-        .iter()
-        .filter(|q| !ds.failed.iter().any(|f| &f.message == *q) && !ds.warnings.contains(q))
-    {
-        p.warn(prob);
+    for prob in info.problems.iter().filter(|q| {
+        !ds.failed.iter().any(|f| f.message == q.message) && !ds.warnings.contains(&q.message)
+    }) {
+        p.warn(super::advice::explain_reported(prob));
     }
     if info.failed > 0 {
         p.warn(format!(

@@ -156,6 +156,28 @@ fn entries(dir: &Path) -> usize {
 /// Starts `a` and stops it (SIGSTOP) in the middle of its work: once it holds `out`'s lock (its
 /// name written there) and, with `written`, has written something there; None where it finished
 /// before it was caught.
+/// Waits until every thread of process `pid` is stopped (state `T` in /proc), or it has ended.
+fn stopped(pid: u32) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while Instant::now() < deadline {
+        let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+            return;
+        };
+        let all = tasks.flatten().all(|t| {
+            std::fs::read_to_string(t.path().join("stat")).map_or(true, |s| {
+                // the state follows the command name, which is in parentheses
+                s.rsplit_once(") ").is_none_or(|(_, rest)| {
+                    matches!(rest.as_bytes().first(), Some(b'T' | b't' | b'Z' | b'X'))
+                })
+            })
+        });
+        if all {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 fn start_and_catch(a: &[String], out: &Path, written: bool) -> Option<std::process::Child> {
     let before = entries(out);
     let mut child = Command::new(bin())
@@ -172,6 +194,9 @@ fn start_and_catch(a: &[String], out: &Path, written: bool) -> Option<std::proce
         if named && (!written || entries(out) > before) {
             // SAFETY: kill(2) on the pid of a child not yet waited for
             unsafe { libc::kill(child.id() as i32, libc::SIGSTOP) };
+            // SIGSTOP is delivered asynchronously: every thread stopped first, so that the check
+            // below cannot race a writer that empties its lock file as it ends
+            stopped(child.id());
             // still named once stopped: it holds the lock (it empties the file before letting go)
             if std::fs::read_to_string(&lock).is_ok_and(|t| t.contains(&want)) {
                 return Some(child);

@@ -222,12 +222,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     });
     pb.finish_and_clear();
     let mut manifest = convert::manifest(&ds, &spec, &report);
-    manifest.shard = a
-        .shard
-        .map(|s| lasermix::output::cache::manifest::ShardRecord {
-            index: s.index,
-            count: s.count,
-        });
+    manifest.shard = a.shard.map(lasermix::output::shard::ShardRecord::from);
     let ran: std::collections::HashSet<&str> =
         indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
     convert::keep_previous(&mut manifest, &manifest_path, &a.out, ds.kind, &ran);

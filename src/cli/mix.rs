@@ -557,10 +557,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         scans: entries,
         failed: Vec::new(),
         labels: cache_r.manifest().labels.clone(),
-        shard: a.shard.map(|s| mf::ShardRecord {
-            index: s.index,
-            count: s.count,
-        }),
+        shard: a.shard.map(lasermix::output::shard::ShardRecord::from),
     };
     let shard = a.shard.map(|s| (s.index, s.count));
     mf::write_manifest(&mf::manifest_path(&a.out, shard), &manifest)?;

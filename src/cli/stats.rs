@@ -350,10 +350,7 @@ fn measure(
     let (mut summary, failed) = super::pool(a.jobs)?.install(|| {
         lasermix::stats::accumulate::run(source, &indices, spec, dataset, classes, &|| pb.inc(1))
     });
-    summary.shard = a.shard.map(|s| lasermix::stats::ShardRecord {
-        index: s.index,
-        count: s.count,
-    });
+    summary.shard = a.shard.map(lasermix::output::shard::ShardRecord::from);
     pb.finish_and_clear();
     for (i, e) in &failed {
         p.warn(format!(

@@ -9,7 +9,7 @@
 
 use crate::core::error::{Advice, Error, Result};
 use crate::output::cache::files;
-use crate::output::cache::manifest::ShardRecord;
+use crate::output::shard::ShardRecord;
 use crate::output::shard::{self, Shard};
 use serde::{Deserialize, Serialize};
 use sha2::Digest;
@@ -84,10 +84,7 @@ impl ShardRun {
         ShardRun {
             tool: "lasermix".into(),
             version: env!("CARGO_PKG_VERSION").into(),
-            shard: ShardRecord {
-                index: s.index,
-                count: s.count,
-            },
+            shard: s.into(),
             fingerprint: fingerprint(&params),
             params,
             pairs,

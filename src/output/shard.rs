@@ -15,6 +15,35 @@ pub struct Shard {
     pub count: usize,
 }
 
+/// Shard I of N as a shard's run records it in its files (a cache manifest, a mix record, a
+/// stats summary): `{"index": I, "count": N}`, read back unchecked.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ShardRecord {
+    /// the shard's index I
+    pub index: usize,
+    /// the shard count N
+    pub count: usize,
+}
+
+impl ShardRecord {
+    /// The shard recorded (as read: not checked to be one of 0…N−1).
+    pub fn shard(self) -> Shard {
+        Shard {
+            index: self.index,
+            count: self.count,
+        }
+    }
+}
+
+impl From<Shard> for ShardRecord {
+    fn from(s: Shard) -> Self {
+        ShardRecord {
+            index: s.index,
+            count: s.count,
+        }
+    }
+}
+
 /// The environment variables `--shard auto` reads, in the order it tries them.
 pub const SLURM_VARS: [&str; 3] = [
     "SLURM_ARRAY_TASK_ID",

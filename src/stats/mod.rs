@@ -243,26 +243,7 @@ pub struct Summary {
     /// the heatmaps' columns (W of the range image)
     pub width: usize,
     /// the shard (`--shard I/N`) this summary covers; None for a whole or merged run
-    pub shard: Option<ShardRecord>,
-}
-
-/// Shard I of N, as `stats.json` records it (`"shard": {"index", "count"}`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub struct ShardRecord {
-    /// the shard's index I
-    pub index: usize,
-    /// the shard count N
-    pub count: usize,
-}
-
-impl ShardRecord {
-    /// The shard recorded (as read: not checked to be one of 0…N−1).
-    pub fn shard(self) -> crate::output::shard::Shard {
-        crate::output::shard::Shard {
-            index: self.index,
-            count: self.count,
-        }
-    }
+    pub shard: Option<crate::output::shard::ShardRecord>,
 }
 
 impl Summary {

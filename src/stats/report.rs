@@ -74,7 +74,7 @@ struct StatsOut<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     sweep: Option<Vec<SweepJson>>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    shard: Option<super::ShardRecord>,
+    shard: Option<crate::output::shard::ShardRecord>,
 }
 
 #[derive(serde::Deserialize)]
@@ -90,7 +90,7 @@ struct StatsIn {
     counts: Vec<Vec<u64>>,
     sweep: Option<Vec<SweepJson>>,
     #[serde(default)]
-    shard: Option<super::ShardRecord>,
+    shard: Option<crate::output::shard::ShardRecord>,
 }
 
 /// Said in `stats.json` and `stats.md` when no point had a label.

@@ -4,8 +4,9 @@
 //! (`stats.shard-I-of-N.json`, `heatmaps.shard-I-of-N.npy`) in the folder its run's shards share;
 //! reading them back, and merging the summaries of shards.
 
-use super::{ShardRecord, Summary};
+use super::Summary;
 use crate::core::error::{Error, Result};
+use crate::output::shard::ShardRecord;
 use std::path::{Path, PathBuf};
 
 /// The files written, relative to the output folder, in the order written.

@@ -129,26 +129,7 @@ pub struct Manifest {
     pub labels: Option<LabelRecord>,
     /// the shard this manifest covers (`manifest.shard-I-of-N.json`); absent in a whole or merged one
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub shard: Option<ShardRecord>,
-}
-
-/// Shard I of N, as a shard's run recorded it.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ShardRecord {
-    /// the shard's index I
-    pub index: usize,
-    /// the shard count N
-    pub count: usize,
-}
-
-impl ShardRecord {
-    /// The shard recorded (as read: not checked to be one of 0…N−1).
-    pub fn shard(self) -> crate::output::shard::Shard {
-        crate::output::shard::Shard {
-            index: self.index,
-            count: self.count,
-        }
-    }
+    pub shard: Option<crate::output::shard::ShardRecord>,
 }
 
 /// The classes of a cache: the label map's name, its class names (index 0 is the ignore class),
@@ -230,7 +211,7 @@ pub fn merged(cache: &Path) -> Result<Manifest> {
         "manifest",
         "json",
         |_, p| read_manifest(p),
-        |m| m.shard.map(ShardRecord::shard),
+        |m| m.shard.map(crate::output::shard::ShardRecord::shard),
         |acc, _, p, m| {
             let Some((mut acc, first)) = acc else {
                 return Ok(m);

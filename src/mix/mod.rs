@@ -174,12 +174,10 @@ pub fn mix_scans(
     rng: &mut Rng,
     class_of: &dyn Fn(u32) -> Option<u8>,
 ) -> Mixed {
-    let n = spec.strategy.uses_areas().then(|| {
-        n.unwrap_or_else(|| {
-            let k = rng.below(spec.areas.len() as u64) as usize;
-            spec.areas.get(k).copied().unwrap_or(2)
-        })
-    });
+    let n = spec
+        .strategy
+        .uses_areas()
+        .then(|| n.unwrap_or_else(|| draw_areas(&spec.areas, rng)));
     let mut m = Mixed {
         outputs: Vec::new(),
         n,
@@ -216,6 +214,13 @@ pub fn mix_scans(
     };
     m.outputs = vec![(pair.0.gather(a, b), pair.0), (pair.1.gather(a, b), pair.1)];
     m
+}
+
+/// The number of areas of a pair, drawn uniformly from `areas` (none given: 2, LaserMix's fewest):
+/// the first draw of the pair's stream, as `mix` makes it.
+pub fn draw_areas(areas: &[usize], rng: &mut Rng) -> usize {
+    let k = rng.below(areas.len() as u64) as usize;
+    areas.get(k).copied().unwrap_or(2)
 }
 
 /// Where a scan's pseudo-labels are: `DIR/sequences/SS/predictions/FFFFFF.label` (semantic-kitti-api's

@@ -57,6 +57,23 @@ impl Picks {
         let b: usize = self.segs.iter().filter(|s| s.0).map(|s| s.2 as usize).sum();
         (self.len - b, b)
     }
+    /// The output as (from B, first input index, length) segments, in output order.
+    pub fn segments(&self) -> impl Iterator<Item = (bool, usize, usize)> + '_ {
+        self.segs
+            .iter()
+            .map(|&(b, i, n)| (b, i as usize, n as usize))
+    }
+    /// Materialises the output of row-major arrays of `width` values per point (A's and B's
+    /// points as `[N, width]` arrays, every column kept): segment by segment, one copy each.
+    /// Panics where a segment lies outside its array.
+    pub fn gather_rows<T: Copy>(&self, a: &[T], b: &[T], width: usize) -> Vec<T> {
+        let mut out = Vec::with_capacity(self.len * width);
+        for &(from_b, i, n) in &self.segs {
+            let src = if from_b { b } else { a };
+            out.extend_from_slice(&src[i as usize * width..(i + n) as usize * width]);
+        }
+        out
+    }
     /// Every output point as (from_b, input index).
     pub fn iter(&self) -> impl Iterator<Item = (bool, usize)> + '_ {
         self.segs

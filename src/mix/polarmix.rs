@@ -98,6 +98,20 @@ pub fn polarmix_one(
     rng: &mut Rng,
     input_is_a: bool,
 ) -> (Scan, Picks, PolarRecord) {
+    polarmix_drawn(input, mix, params, class_of, &mut || rng.f64(), input_is_a)
+}
+
+/// [`polarmix_one`] drawing its uniform numbers in [0, 1) from `draw`, in the reference's order
+/// (the swap draw, its sector draw when swapped, the paste draw, its two rotation draws when
+/// pasted): given `np.random.random`'s numbers, it is mmdet3d's transform for the same state.
+pub fn polarmix_drawn(
+    input: &Scan,
+    mix: &Scan,
+    params: &PolarMixParams,
+    class_of: &dyn Fn(u32) -> Option<u8>,
+    draw: &mut dyn FnMut() -> f64,
+    input_is_a: bool,
+) -> (Scan, Picks, PolarRecord) {
     let mut rec = PolarRecord {
         swap_ratio: params.swap_ratio,
         rotate_paste_ratio: params.rotate_paste_ratio,
@@ -113,7 +127,7 @@ pub fn polarmix_one(
         instance_points: 0,
     };
     let mut draw = |rec: &mut PolarRecord| {
-        let v = rng.f64();
+        let v = draw();
         rec.draws.push(v);
         v
     };

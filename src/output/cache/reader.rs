@@ -161,8 +161,9 @@ impl CachedScan {
         read_array(&self.file(name)?).map(Some)
     }
 
-    /// The path of array `name`, refused where it leads out of the cache.
-    fn file(&self, name: &str) -> Result<PathBuf> {
+    /// The path of array `name` (one of [`files`]' names) in this folder, refused where it leads
+    /// out of the cache once links are resolved.
+    pub fn file(&self, name: &str) -> Result<PathBuf> {
         crate::input::paths::inside(&self.root, &self.dir.join(name), "the cache")
     }
 }

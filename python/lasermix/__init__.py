@@ -1,0 +1,58 @@
+"""lasermix for Python: LiDAR segmentation data for semi-supervised training, from Rust.
+
+Open a dataset and read its scans (:func:`open`), project them as semantic-kitti-api does
+(:func:`range_image`) and voxelise them as Cylinder3D does (:func:`voxelize`), mix a labeled and
+an unlabeled scan online (:func:`lasermix`, and the baselines :func:`polarmix`, :func:`cutmix`,
+:func:`cutout`, :func:`mixup`, :func:`mix3d`), read convert's cache without copying
+(:class:`Cache`), and score predictions as the benchmarks do (:class:`Confusion`).
+:mod:`lasermix.mmdet3d` has mmdet3d's ``LaserMix`` and ``PolarMix`` transforms on the same core.
+
+Every function releases the GIL while it works; the package is safe in forked DataLoader
+workers. Errors are :class:`Error` (:class:`InputError`, :class:`FileError`), with the library's
+messages. The API is documented in ``python/README.md`` and in the type stubs.
+"""
+
+from ._native import (
+    Cache,
+    Confusion,
+    Dataset,
+    Error,
+    FileError,
+    InputError,
+    Scan,
+    __version__,
+    cutmix,
+    cutout,
+    lasermix,
+    mix3d,
+    mixup,
+    open,
+    polarmix,
+    range_image,
+    voxelize,
+)
+
+__all__ = [
+    "Cache",
+    "Confusion",
+    "Dataset",
+    "Error",
+    "FileError",
+    "InputError",
+    "Scan",
+    "__version__",
+    "cutmix",
+    "cutout",
+    "lasermix",
+    "mix3d",
+    "mixup",
+    "open",
+    "polarmix",
+    "range_image",
+    "voxelize",
+]
+
+
+def _restore_confusion(protocol, names, ignore_index, counts, scans, points):
+    """Rebuilds a pickled :class:`Confusion` (its ``__reduce__``)."""
+    return Confusion._from_state(protocol, names, ignore_index, counts, scans, points)

@@ -1,0 +1,237 @@
+//! `lasermix.open`: a dataset (SemanticKITTI, ScribbleKITTI, nuScenes-lidarseg, MCAP) opened and
+//! listed by the library, its scans loaded one at a time as numpy arrays. The sensor and the
+//! range image it decides are the library's (`input::sensor::detect`), surveyed in parallel on
+//! this process's pool for recordings.
+
+use crate::arrays::{vec1, vec2};
+use crate::errors::{invalid, OrRaise};
+use lasermix::input::sensor::Decided;
+use lasermix::{Dataset, LoadOptions, OpenOptions};
+use numpy::{PyArray1, PyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::PathBuf;
+use std::sync::{Arc, OnceLock};
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyDataset>()?;
+    m.add_class::<PyScan>()?;
+    m.add_function(wrap_pyfunction!(open, m)?)?;
+    Ok(())
+}
+
+/// A dataset opened for reading: `len(ds)`, `ds.ids`, `ds[i]` or `ds["00/000000"]`.
+#[pyclass(name = "Dataset", module = "lasermix", frozen)]
+pub struct PyDataset {
+    ds: Arc<Dataset>,
+    load: LoadOptions,
+    by_id: std::collections::HashMap<String, usize>,
+    decided: OnceLock<Result<Decided, String>>,
+}
+
+/// One scan: `points` (N × 4 float32: x, y, z, intensity), `labels` (uint32 raw ids, or None),
+/// `ring` (uint16, or None), `id`, and the `sensor` the dataset's range image is made for.
+#[pyclass(name = "Scan", module = "lasermix", frozen)]
+pub struct PyScan {
+    /// N × 4 float32: x, y, z, intensity
+    #[pyo3(get)]
+    points: Py<PyArray2<f32>>,
+    /// uint32 raw label ids (semantic in the low 16 bits, instance above), or None
+    #[pyo3(get)]
+    labels: Option<Py<PyArray1<u32>>>,
+    /// uint16 beam index of every point, or None
+    #[pyo3(get)]
+    ring: Option<Py<PyArray1<u16>>>,
+    /// the scan's id (`00/000000`, a nuScenes sample token, `topic/index`)
+    #[pyo3(get)]
+    id: String,
+    /// the sensor preset's name (`os1-64`, …) or `measured`; None where the dataset's own preset applies
+    #[pyo3(get)]
+    sensor: Option<String>,
+}
+
+#[pymethods]
+impl PyScan {
+    fn __len__(&self, py: Python<'_>) -> usize {
+        use numpy::PyUntypedArrayMethods;
+        self.points.bind(py).shape()[0]
+    }
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!(
+            "Scan(id={:?}, points={}, labeled={}, ring={})",
+            self.id,
+            self.__len__(py),
+            self.labels.is_some(),
+            self.ring.is_some()
+        )
+    }
+}
+
+fn kind_arg(kind: Option<&str>) -> PyResult<Option<lasermix::Kind>> {
+    kind.map(crate::project::kind).transpose()
+}
+
+/// Opens a dataset: a SemanticKITTI or ScribbleKITTI root, a nuScenes dataroot, or an MCAP
+/// recording (a file or a folder of them); the kind is detected unless given.
+#[pyfunction]
+#[pyo3(signature = (root, *, kind=None, label_dir=None, version=None, topics=None, label_config=None, drop_invalid=false, follow_symlinks=false))]
+#[allow(clippy::too_many_arguments)]
+fn open(
+    py: Python<'_>,
+    root: PathBuf,
+    kind: Option<&str>,
+    label_dir: Option<String>,
+    version: Option<String>,
+    topics: Option<Vec<String>>,
+    label_config: Option<PathBuf>,
+    drop_invalid: bool,
+    follow_symlinks: bool,
+) -> PyResult<PyDataset> {
+    let opts = OpenOptions {
+        kind: kind_arg(kind)?,
+        label_dir,
+        version,
+        topics: topics.unwrap_or_default(),
+        label_config,
+        max_record_bytes: None,
+        follow_symlinks,
+    };
+    let ds = py
+        .detach(|| crate::pool::install(|| Dataset::open(&root, &opts)))
+        .or_raise()?;
+    let by_id = ds
+        .scans
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.id.clone(), i))
+        .collect();
+    Ok(PyDataset {
+        ds: Arc::new(ds),
+        load: LoadOptions {
+            drop_invalid,
+            max_record_bytes: None,
+        },
+        by_id,
+        decided: OnceLock::new(),
+    })
+}
+
+impl PyDataset {
+    /// The sensor and range image, decided once (surveying a recording's scans in parallel).
+    fn decided(&self, py: Python<'_>) -> PyResult<&Decided> {
+        let d = self.decided.get_or_init(|| {
+            py.detach(|| {
+                crate::pool::install(|| {
+                    lasermix::input::sensor::detect(&self.ds, None, self.load, 4)
+                        .map_err(|e| e.to_string())
+                })
+            })
+        });
+        d.as_ref()
+            .map_err(|e| crate::errors::InputError::new_err(e.clone()))
+    }
+
+    fn index(&self, key: &Bound<'_, PyAny>) -> PyResult<usize> {
+        let n = self.ds.scans.len();
+        if let Ok(i) = key.extract::<isize>() {
+            let j = if i < 0 { i + n as isize } else { i };
+            return usize::try_from(j).ok().filter(|&j| j < n).ok_or_else(|| {
+                pyo3::exceptions::PyIndexError::new_err(format!("scan {i} of {n}"))
+            });
+        }
+        let id: String = key
+            .extract()
+            .map_err(|_| invalid("a dataset is indexed by a scan's number or its id"))?;
+        self.by_id
+            .get(&id)
+            .copied()
+            .ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(id))
+    }
+}
+
+#[pymethods]
+impl PyDataset {
+    fn __len__(&self) -> usize {
+        self.ds.scans.len()
+    }
+
+    /// The scans' ids, in the dataset's order.
+    #[getter]
+    fn ids(&self) -> Vec<String> {
+        self.ds.scans.iter().map(|s| s.id.clone()).collect()
+    }
+
+    /// The dataset kind: `semantickitti`, `scribblekitti`, `nuscenes` or `mcap`.
+    #[getter]
+    fn kind(&self) -> &'static str {
+        self.ds.kind.name()
+    }
+
+    /// The root, as given.
+    #[getter]
+    fn root(&self) -> PathBuf {
+        self.ds.root.clone()
+    }
+
+    /// How the range image was chosen (`the semantickitti preset`, `the sensor surveyed: …`).
+    #[getter]
+    fn sensor(&self, py: Python<'_>) -> PyResult<String> {
+        Ok(self.decided(py)?.how.to_string())
+    }
+
+    /// The range image `convert` makes for this dataset: the keyword arguments of `range_image`.
+    #[getter]
+    fn range<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let r = self.decided(py)?.range;
+        let d = PyDict::new(py);
+        d.set_item("height", r.height)?;
+        d.set_item("width", r.width)?;
+        d.set_item("fov", (r.fov_up, r.fov_down))?;
+        d.set_item(
+            "rows",
+            match r.rows {
+                lasermix::Rows::Inclination => "inclination",
+                lasermix::Rows::Ring => "ring",
+            },
+        )?;
+        d.set_item("ring_order", r.ring_order.name())?;
+        Ok(d)
+    }
+
+    /// Problems found while listing (scans left out, files without a partner), as text.
+    #[getter]
+    fn problems(&self) -> Vec<String> {
+        let mut p = self.ds.problems.clone();
+        p.extend(self.ds.failed.iter().map(|f| f.to_string()));
+        p
+    }
+
+    fn __getitem__(&self, py: Python<'_>, key: &Bound<'_, PyAny>) -> PyResult<PyScan> {
+        let i = self.index(key)?;
+        let sensor = self.decided(py)?.sensor.as_ref().map(|s| s.name.clone());
+        let r = &self.ds.scans[i];
+        let loaded = py.detach(|| self.ds.load(r, self.load)).or_raise()?;
+        let s = loaded.scan;
+        let n = s.len();
+        let mut rows = Vec::with_capacity(4 * n);
+        for k in 0..n {
+            rows.extend_from_slice(&[s.x[k], s.y[k], s.z[k], s.intensity[k]]);
+        }
+        Ok(PyScan {
+            points: vec2(py, rows, 4).unbind(),
+            labels: s.labels.map(|l| vec1(py, l).unbind()),
+            ring: s.ring.map(|r| vec1(py, r).unbind()),
+            id: r.id.clone(),
+            sensor,
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Dataset(kind={:?}, root={:?}, scans={})",
+            self.ds.kind.name(),
+            self.ds.root,
+            self.ds.scans.len()
+        )
+    }
+}

@@ -1,0 +1,31 @@
+//! `lasermix._native`: the library for Python. Each module binds one part of it: [`dataset`]
+//! (reading datasets), [`project`] (range images and cylinder cells), [`mixing`] (LaserMix and its
+//! baselines), [`cache`] (convert's cache, memory-mapped), [`confusion`] (benchmark scoring). The
+//! Python package `lasermix` (python/lasermix/) re-exports them with type stubs, and adds the
+//! mmdet3d transforms.
+//!
+//! Every call releases the GIL while the library works, and runs its parallel work on
+//! [`pool`]'s thread pool, which a forked child makes again.
+
+use pyo3::prelude::*;
+
+mod arrays;
+mod cache;
+mod confusion;
+mod dataset;
+mod errors;
+mod mixing;
+mod pool;
+mod project;
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    errors::register(m)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    dataset::register(m)?;
+    project::register(m)?;
+    mixing::register(m)?;
+    cache::register(m)?;
+    confusion::register(m)?;
+    Ok(())
+}

@@ -1,0 +1,257 @@
+//! `range_image` and `voxelize`: a scan given as numpy arrays, projected as semantic-kitti-api
+//! does and voxelised as Cylinder3D does, by the library's `project` and `voxelize` — the arrays
+//! `lasermix convert` writes into its cache.
+
+use crate::arrays::{scan_of, vec1, vec2, with_ints, Ints};
+use crate::errors::invalid;
+use lasermix::geometry::range_image::RingOrder;
+use lasermix::{Kind, RangeSpec, Rows, VoxelSpec};
+use numpy::{PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(range_image, m)?)?;
+    m.add_function(wrap_pyfunction!(voxelize, m)?)?;
+    Ok(())
+}
+
+/// A dataset kind by its name (`semantickitti`, `scribblekitti`, `nuscenes`, `mcap`).
+pub fn kind(name: &str) -> PyResult<Kind> {
+    [
+        Kind::SemanticKitti,
+        Kind::ScribbleKitti,
+        Kind::NuScenes,
+        Kind::Mcap,
+    ]
+    .into_iter()
+    .find(|k| k.name() == name)
+    .ok_or_else(|| {
+        invalid(format!(
+            "unknown dataset {name:?}: semantickitti, scribblekitti, nuscenes or mcap"
+        ))
+    })
+}
+
+/// A range image's geometry from a preset and the arguments that override it.
+#[allow(clippy::too_many_arguments)]
+pub fn range_spec(
+    preset: &str,
+    height: Option<usize>,
+    width: Option<usize>,
+    fov: Option<(f64, f64)>,
+    rows: Option<&str>,
+    ring_order: Option<&str>,
+) -> PyResult<RangeSpec> {
+    let mut spec = lasermix::input::presets::range(kind(preset)?);
+    if let Some(h) = height {
+        spec.height = h;
+    }
+    if let Some(w) = width {
+        spec.width = w;
+    }
+    if let Some((up, down)) = fov {
+        if !(up.is_finite() && down.is_finite() && up > down) {
+            return Err(invalid(format!(
+                "fov=({up}, {down}): (up, down) in degrees, both finite and up > down"
+            )));
+        }
+        spec.fov_up = up;
+        spec.fov_down = down;
+    }
+    if let Some(r) = rows {
+        spec.rows = match r {
+            "inclination" => Rows::Inclination,
+            "ring" => Rows::Ring,
+            _ => return Err(invalid(format!("rows={r:?}: \"inclination\" or \"ring\""))),
+        };
+    }
+    if let Some(o) = ring_order {
+        spec.ring_order = match o {
+            "bottom-first" => RingOrder::BottomFirst,
+            "top-first" => RingOrder::TopFirst,
+            _ => {
+                return Err(invalid(format!(
+                    "ring_order={o:?}: \"bottom-first\" (Velodyne, nuScenes) or \"top-first\" (Ouster, Hesai)"
+                )))
+            }
+        };
+    }
+    if spec.height == 0 || spec.width == 0 {
+        return Err(invalid(format!(
+            "a range image of {} × {} pixels: height and width must be at least 1",
+            spec.height, spec.width
+        )));
+    }
+    lasermix::core::limits::check_range(
+        spec.height,
+        spec.width,
+        lasermix::core::limits::DEFAULT_SCAN_BYTES,
+    )
+    .map_err(|e| invalid(format!("height={}, width={}: {e}", spec.height, spec.width)))?;
+    Ok(spec)
+}
+
+/// The range image of a scan, as `lasermix convert` writes it and semantic-kitti-api's
+/// `LaserScan` computes it.
+#[pyfunction]
+#[pyo3(signature = (points, labels=None, *, height=None, width=None, fov=None, rows=None, ring=None, ring_order=None, preset="semantickitti", ignore=0))]
+#[allow(clippy::too_many_arguments)]
+fn range_image<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    labels: Option<&Bound<'py, PyAny>>,
+    height: Option<usize>,
+    width: Option<usize>,
+    fov: Option<(f64, f64)>,
+    rows: Option<&str>,
+    ring: Option<&Bound<'py, PyAny>>,
+    ring_order: Option<&str>,
+    preset: &str,
+    ignore: i64,
+) -> PyResult<Bound<'py, PyDict>> {
+    let spec = range_spec(preset, height, width, fov, rows, ring_order)?;
+    let pts = crate::arrays::points(points, "points")?;
+    let (n, c) = (pts.shape()[0], pts.shape()[1]);
+    let labels = labels.map(|l| Ints::of(l, Some(n), "labels")).transpose()?;
+    let ring = match ring {
+        Some(r) => Some(Ints::of(r, Some(n), "ring")?.to_u32_saturating()?),
+        None => None,
+    };
+    let rows_slice = pts.as_slice()?;
+    let (h, w) = (spec.height, spec.width);
+    let (img, range, xyz, remission) = py.detach(|| -> PyResult<_> {
+        let mut scan = scan_of(rows_slice, c, "points")?;
+        if spec.rows == Rows::Ring {
+            let ring = ring.ok_or_else(|| invalid("rows=\"ring\" needs the ring of every point (ring=...)"))?;
+            let mut r16 = Vec::with_capacity(n);
+            for (i, &v) in ring.iter().enumerate() {
+                if v as usize >= h {
+                    return Err(invalid(format!(
+                        "ring: ring {v} of point {i} does not fit a range image of {h} rows (rows by ring take one row per beam)"
+                    )));
+                }
+                r16.push(v as u16);
+            }
+            scan.ring = Some(r16);
+        }
+        let img = lasermix::project(&scan, &spec);
+        // range, x, y, z, intensity per pixel: the planes of convert's range.npy
+        let hw = h * w;
+        let (mut range, mut xyz, mut remission) = (vec![-1f32; hw], vec![-1f32; 3 * hw], vec![-1f32; hw]);
+        for (p, &o) in img.index.iter().enumerate() {
+            if o >= 0 {
+                let o = o as usize;
+                range[p] = img.depth[o];
+                xyz[3 * p] = scan.x[o];
+                xyz[3 * p + 1] = scan.y[o];
+                xyz[3 * p + 2] = scan.z[o];
+                remission[p] = scan.intensity[o];
+            }
+        }
+        Ok((img, range, xyz, remission))
+    })?;
+    let out = PyDict::new(py);
+    out.set_item("range", vec2(py, range, w))?;
+    out.set_item("xyz", vec1(py, xyz).reshape([h, w, 3])?)?;
+    out.set_item("remission", vec2(py, remission, w))?;
+    let mask: Vec<bool> = img.index.iter().map(|&o| o >= 0).collect();
+    out.set_item("mask", vec2(py, mask, w))?;
+    out.set_item(
+        "point_pixel",
+        vec2(py, img.point_pixel.as_flattened().to_vec(), 2),
+    )?;
+    if let Some(l) = &labels {
+        with_ints!(l, |a: T| {
+            let fill = T::try_from(ignore)
+                .map_err(|_| invalid(format!("ignore={ignore} does not fit the labels' dtype")))?;
+            let label = py.detach(|| img.gather(a, fill));
+            out.set_item("label", vec2(py, label, w))?;
+        });
+    }
+    out.set_item("index", vec2(py, img.index, w))?;
+    Ok(out)
+}
+
+/// A voxel grid's geometry from a preset and the arguments that override it.
+fn voxel_spec(
+    preset: &str,
+    grid: Option<[usize; 3]>,
+    min: Option<[f64; 3]>,
+    max: Option<[f64; 3]>,
+    vote_ignore: bool,
+) -> PyResult<VoxelSpec> {
+    let mut spec = lasermix::input::presets::voxel(kind(preset)?);
+    spec.grid = grid.unwrap_or(spec.grid);
+    spec.min = min.unwrap_or(spec.min);
+    spec.max = max.unwrap_or(spec.max);
+    spec.vote_ignore = vote_ignore;
+    if spec.grid.iter().any(|&g| g < 2) {
+        return Err(invalid(format!(
+            "grid={:?}: at least 2 cells along each axis (Cylinder3D divides by grid − 1)",
+            spec.grid
+        )));
+    }
+    let cells = spec
+        .grid
+        .iter()
+        .try_fold(1u64, |p, &g| p.checked_mul(g as u64));
+    if cells.is_none_or(|c| c > 1 << 40) {
+        return Err(invalid(format!(
+            "grid={:?}: more than 2^40 cells",
+            spec.grid
+        )));
+    }
+    for k in 0..3 {
+        if !(spec.min[k].is_finite() && spec.max[k].is_finite() && spec.min[k] < spec.max[k]) {
+            return Err(invalid(format!(
+                "min={:?}, max={:?}: finite bounds with min < max on each axis",
+                spec.min, spec.max
+            )));
+        }
+    }
+    Ok(spec)
+}
+
+/// Cylindrical voxels of a scan, as `lasermix convert` writes them and Cylinder3D computes them.
+#[pyfunction]
+#[pyo3(signature = (points, labels=None, *, grid=None, min=None, max=None, vote_ignore=false, preset="semantickitti"))]
+fn voxelize<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    labels: Option<&Bound<'py, PyAny>>,
+    grid: Option<[usize; 3]>,
+    min: Option<[f64; 3]>,
+    max: Option<[f64; 3]>,
+    vote_ignore: bool,
+    preset: &str,
+) -> PyResult<Bound<'py, PyDict>> {
+    let spec = voxel_spec(preset, grid, min, max, vote_ignore)?;
+    let pts = crate::arrays::points(points, "points")?;
+    let (n, c) = (pts.shape()[0], pts.shape()[1]);
+    let classes = match labels {
+        Some(l) => Some(Ints::of(l, Some(n), "labels")?.to_classes(256, "labels")?),
+        None => None,
+    };
+    let rows_slice = pts.as_slice()?;
+    let vox = py.detach(|| -> PyResult<_> {
+        let scan = scan_of(rows_slice, c, "points")?;
+        Ok(lasermix::voxelize(
+            &scan.x,
+            &scan.y,
+            &scan.z,
+            classes.as_deref(),
+            &spec,
+        ))
+    })?;
+    let out = PyDict::new(py);
+    out.set_item(
+        "point_cell",
+        vec2(py, vox.point_cell.as_flattened().to_vec(), 3),
+    )?;
+    out.set_item("cells", vec2(py, vox.cells.as_flattened().to_vec(), 3))?;
+    if classes.is_some() {
+        out.set_item("label", vec1(py, vox.labels))?;
+    }
+    Ok(out)
+}

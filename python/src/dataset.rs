@@ -26,6 +26,7 @@ pub struct PyDataset {
     ds: Arc<Dataset>,
     load: LoadOptions,
     by_id: std::collections::HashMap<String, usize>,
+    sensor: Option<lasermix::input::sensor::Choice>,
     decided: OnceLock<Result<Decided, String>>,
 }
 
@@ -72,9 +73,10 @@ fn kind_arg(kind: Option<&str>) -> PyResult<Option<lasermix::Kind>> {
 }
 
 /// Opens a dataset: a SemanticKITTI or ScribbleKITTI root, a nuScenes dataroot, or an MCAP
-/// recording (a file or a folder of them); the kind is detected unless given.
+/// recording (a file or a folder of them); the kind is detected unless given. `sensor` is as
+/// `--sensor`: a preset's name, a sensor file, or `auto` (measured from the scans).
 #[pyfunction]
-#[pyo3(signature = (root, *, kind=None, label_dir=None, version=None, topics=None, label_config=None, drop_invalid=false, follow_symlinks=false))]
+#[pyo3(signature = (root, *, kind=None, label_dir=None, version=None, topics=None, label_config=None, drop_invalid=false, follow_symlinks=false, sensor=None))]
 #[allow(clippy::too_many_arguments)]
 fn open(
     py: Python<'_>,
@@ -86,7 +88,11 @@ fn open(
     label_config: Option<PathBuf>,
     drop_invalid: bool,
     follow_symlinks: bool,
+    sensor: Option<&str>,
 ) -> PyResult<PyDataset> {
+    let sensor = sensor
+        .map(|s| lasermix::input::sensor::choice(s).map_err(|e| invalid(format!("sensor: {e}"))))
+        .transpose()?;
     let opts = OpenOptions {
         kind: kind_arg(kind)?,
         label_dir,
@@ -112,6 +118,7 @@ fn open(
             max_record_bytes: None,
         },
         by_id,
+        sensor,
         decided: OnceLock::new(),
     })
 }
@@ -122,7 +129,7 @@ impl PyDataset {
         let d = self.decided.get_or_init(|| {
             py.detach(|| {
                 crate::pool::install(|| {
-                    lasermix::input::sensor::detect(&self.ds, None, self.load, 4)
+                    lasermix::input::sensor::detect(&self.ds, self.sensor.clone(), self.load, 4)
                         .map_err(|e| e.to_string())
                 })
             })

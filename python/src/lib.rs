@@ -7,6 +7,10 @@
 //! Every call releases the GIL while the library works, and runs its parallel work on
 //! [`pool`]'s thread pool, which a forked child makes again.
 
+// `arrays::with_ints!` instantiates one body for each of numpy's integer types: a conversion
+// that is fallible for i64 is infallible (or the identity) for u8
+#![allow(clippy::useless_conversion, clippy::unnecessary_fallible_conversions)]
+
 use pyo3::prelude::*;
 
 mod arrays;

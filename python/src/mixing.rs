@@ -405,10 +405,13 @@ type Args<'a, 'py> = (
     Option<&'a Bound<'py, PyAny>>,
 );
 
+/// The range-view box's image: height, width, fov and the preset they override.
+type BoxImage<'a> = (Option<usize>, Option<usize>, Option<(f64, f64)>, &'a str);
+
 fn boxed<'py>(
     py: Python<'py>,
     (pa, la, pb, lb): Args<'_, 'py>,
-    (height, width, fov, preset): (Option<usize>, Option<usize>, Option<(f64, f64)>, &str),
+    (height, width, fov, preset): BoxImage<'_>,
     seed: Option<u64>,
     pair: u64,
     paste: bool,

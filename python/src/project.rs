@@ -216,6 +216,7 @@ fn voxel_spec(
 /// Cylindrical voxels of a scan, as `lasermix convert` writes them and Cylinder3D computes them.
 #[pyfunction]
 #[pyo3(signature = (points, labels=None, *, grid=None, min=None, max=None, vote_ignore=false, preset="semantickitti"))]
+#[allow(clippy::too_many_arguments)]
 fn voxelize<'py>(
     py: Python<'py>,
     points: &Bound<'py, PyAny>,

@@ -434,30 +434,7 @@ impl From<StrategyArg> for Strategy {
 /// `--sensor`: a preset of [`lasermix::input::presets::SENSORS`] by name, or `auto`.
 pub fn sensor_choice(
 ) -> impl clap::builder::TypedValueParser<Value = lasermix::input::sensor::Choice> {
-    |s: &str| -> Result<lasermix::input::sensor::Choice, String> {
-        use lasermix::input::sensor::Choice;
-        if s == "auto" {
-            return Ok(Choice::Auto);
-        }
-        if let Some(p) = lasermix::input::presets::sensor(s) {
-            return Ok(Choice::Preset(p));
-        }
-        let path = std::path::Path::new(s);
-        if path.exists() {
-            return lasermix::input::sensor::read_sensor_file(path)
-                .map(|d| Choice::Defined(std::sync::Arc::new(d)))
-                .map_err(|e| e.to_string());
-        }
-        let names: Vec<&str> = lasermix::input::presets::SENSORS
-            .iter()
-            .map(|p| p.name)
-            .collect();
-        Err(format!(
-            "{s:?} is neither a sensor preset ({}), auto, nor a sensor file (YAML or JSON, or \
-             Ouster's metadata JSON; docs/formats.md \"Sensors\")",
-            names.join(", ")
-        ))
-    }
+    |s: &str| lasermix::input::sensor::choice(s)
 }
 
 #[cfg(test)]

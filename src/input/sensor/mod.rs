@@ -259,6 +259,32 @@ pub enum Choice {
     Defined(std::sync::Arc<SensorDef>),
 }
 
+/// A sensor by what names it: `auto`, a preset's name ([`crate::input::presets::SENSORS`]), or
+/// the path of a sensor file ([`read_sensor_file`]); an error says which names exist.
+pub fn choice(s: &str) -> std::result::Result<Choice, String> {
+    if s == "auto" {
+        return Ok(Choice::Auto);
+    }
+    if let Some(p) = crate::input::presets::sensor(s) {
+        return Ok(Choice::Preset(p));
+    }
+    let path = std::path::Path::new(s);
+    if path.exists() {
+        return read_sensor_file(path)
+            .map(|d| Choice::Defined(std::sync::Arc::new(d)))
+            .map_err(|e| e.to_string());
+    }
+    let names: Vec<&str> = crate::input::presets::SENSORS
+        .iter()
+        .map(|p| p.name)
+        .collect();
+    Err(format!(
+        "{s:?} is neither a sensor preset ({}), auto, nor a sensor file (YAML or JSON, or \
+         Ouster's metadata JSON; docs/formats.md \"Sensors\")",
+        names.join(", ")
+    ))
+}
+
 /// The range image a command uses, and where it came from.
 #[derive(Clone, Debug)]
 pub struct Decided {

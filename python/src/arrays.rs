@@ -63,19 +63,54 @@ fn check_points<'py>(
 /// there is none); an error names the first point that is not finite.
 pub fn scan_of(rows: &[f32], c: usize, what: &str) -> PyResult<Scan> {
     let n = rows.len() / c;
-    let mut s = Scan::with_capacity(n);
-    for r in rows.chunks_exact(c) {
-        s.x.push(r[0]);
-        s.y.push(r[1]);
-        s.z.push(r[2]);
-        s.intensity.push(if c > 3 { r[3] } else { 0.0 });
+    let (mut x, mut y, mut z) = (vec![0f32; n], vec![0f32; n], vec![0f32; n]);
+    let mut intensity = vec![0f32; n];
+    // one pass over the rows; x, y, z (and intensity) checked finite on the way, branch-free
+    let mut finite = true;
+    let columns = x
+        .iter_mut()
+        .zip(&mut y)
+        .zip(z.iter_mut().zip(&mut intensity));
+    for (r, ((x, y), (z, i))) in rows.chunks_exact(c).zip(columns) {
+        (*x, *y, *z) = (r[0], r[1], r[2]);
+        *i = if c > 3 { r[3] } else { 0.0 };
+        finite &= x.is_finite() & y.is_finite() & z.is_finite() & i.is_finite();
     }
-    if let Some((i, column)) = s.first_non_finite() {
-        return Err(invalid(format!(
-            "{what}: point {i} has a {column} that is not finite"
-        )));
+    let s = Scan {
+        x,
+        y,
+        z,
+        intensity,
+        ring: None,
+        time: None,
+        labels: None,
+    };
+    if !finite {
+        if let Some((i, column)) = s.first_non_finite() {
+            return Err(invalid(format!(
+                "{what}: point {i} has a {column} that is not finite"
+            )));
+        }
     }
     Ok(s)
+}
+
+/// Scans of A's and B's rows, made side by side on the pool when they are large.
+pub fn scans_of(a: (&[f32], usize), b: (&[f32], usize)) -> PyResult<(Scan, Scan)> {
+    const PARALLEL: usize = 1 << 16;
+    if a.0.len() + b.0.len() < PARALLEL {
+        return Ok((
+            scan_of(a.0, a.1, "points_a")?,
+            scan_of(b.0, b.1, "points_b")?,
+        ));
+    }
+    let (sa, sb) = crate::pool::install(|| {
+        rayon::join(
+            || scan_of(a.0, a.1, "points_a"),
+            || scan_of(b.0, b.1, "points_b"),
+        )
+    });
+    Ok((sa?, sb?))
 }
 
 /// A one-dimensional integer array of any of numpy's integer types, borrowed.

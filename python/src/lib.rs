@@ -22,6 +22,11 @@ mod mixing;
 mod pool;
 mod project;
 
+// The CLI's allocator: a call's buffers (a scan's columns, an output's rows) come from memory it
+// keeps, where the system allocator maps and faults in fresh pages for each one.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     errors::register(m)?;

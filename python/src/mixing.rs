@@ -53,12 +53,17 @@ impl<'py> Side<'py> {
     fn width(&self) -> usize {
         self.points.shape()[1]
     }
+    /// The library's scan of the points (labels left out: only PolarMix reads them).
     fn scan(&self, name: &str) -> PyResult<Scan> {
-        let mut s = scan_of(
+        scan_of(
             self.points.as_slice()?,
             self.width(),
             &format!("points_{name}"),
-        )?;
+        )
+    }
+    /// [`Side::scan`] with the labels, as u32 (values that do not fit match no class).
+    fn labeled_scan(&self, name: &str) -> PyResult<Scan> {
+        let mut s = self.scan(name)?;
         if let Some(l) = &self.labels {
             s.labels = Some(l.to_u32_saturating()?);
         }
@@ -132,44 +137,68 @@ fn gather_labels<'py>(
     arms!(U8, U16, U32, U64, I8, I16, I32, I64)
 }
 
-/// One output as (points, labels).
+/// An output's rows: A's and B's rows gathered by its picks, every column kept; with `xyz`
+/// (PolarMix's rotated copies) the coordinates are that scan's.
+fn rows_of(picks: &Picks, ra: &[f32], rb: &[f32], c: usize, xyz: Option<&Scan>) -> Vec<f32> {
+    let mut rows = picks.gather_rows(ra, rb, c);
+    if let Some(s) = xyz {
+        for (j, r) in rows.chunks_exact_mut(c).enumerate() {
+            r[0] = s.x[j];
+            r[1] = s.y[j];
+            r[2] = s.z[j];
+        }
+    }
+    rows
+}
+
+/// One output as (points, labels), its rows made.
 fn output<'py>(
     py: Python<'py>,
+    rows: Vec<f32>,
     picks: &Picks,
     a: &Side<'py>,
     b: &Side<'py>,
-    xyz: Option<&Scan>,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let (ra, rb, c) = (a.points.as_slice()?, b.points.as_slice()?, a.width());
-    let rows = py.detach(|| {
-        let mut rows = picks.gather_rows(ra, rb, c);
-        // PolarMix: the rotated copies' coordinates are the library's scan
-        if let Some(s) = xyz {
-            for (j, r) in rows.chunks_exact_mut(c).enumerate() {
-                r[0] = s.x[j];
-                r[1] = s.y[j];
-                r[2] = s.z[j];
-            }
-        }
-        rows
-    });
     let labels = match (&a.labels, &b.labels) {
         (Some(la), Some(lb)) => gather_labels(py, picks, la, lb)?,
         _ => py.None().into_bound(py),
     };
-    PyTuple::new(py, [vec2(py, rows, c).into_any(), labels])
+    PyTuple::new(py, [vec2(py, rows, a.width()).into_any(), labels])
 }
 
+/// Both outputs, their rows gathered side by side on the pool when they are large.
 fn outputs<'py>(
     py: Python<'py>,
     (one, two): (Picks, Picks),
     a: &Side<'py>,
     b: &Side<'py>,
+    xyz: Option<(&Scan, &Scan)>,
 ) -> PyResult<Bound<'py, PyTuple>> {
+    let (ra, rb, c) = (a.points.as_slice()?, b.points.as_slice()?, a.width());
+    let (x1, x2) = (xyz.map(|x| x.0), xyz.map(|x| x.1));
+    let (r1, r2) = py.detach(|| {
+        if (one.len() + two.len()) * c < 1 << 18 {
+            (rows_of(&one, ra, rb, c, x1), rows_of(&two, ra, rb, c, x2))
+        } else {
+            crate::pool::install(|| {
+                rayon::join(
+                    || rows_of(&one, ra, rb, c, x1),
+                    || rows_of(&two, ra, rb, c, x2),
+                )
+            })
+        }
+    });
     PyTuple::new(
         py,
-        [output(py, &one, a, b, None)?, output(py, &two, a, b, None)?],
+        [output(py, r1, &one, a, b)?, output(py, r2, &two, a, b)?],
     )
+}
+
+/// The library's scans of A and B, made without the GIL (side by side when large).
+fn scans(py: Python<'_>, a: &Side<'_>, b: &Side<'_>) -> PyResult<(Scan, Scan)> {
+    let (ra, rb) = (a.points.as_slice()?, b.points.as_slice()?);
+    let (wa, wb) = (a.width(), b.width());
+    py.detach(|| crate::arrays::scans_of((ra, wa), (rb, wb)))
 }
 
 /// The generator of pair `pair` under `seed` (`mix`'s), or of a fresh seed.
@@ -233,12 +262,12 @@ fn py_lasermix<'py>(
     };
     let pitch = pitch_arg(pitch)?;
     let (a, b) = self::pair(points_a, labels_a, points_b, labels_b)?;
-    let (sa, sb) = (a.scan("a")?, b.scan("b")?);
+    let (sa, sb) = scans(py, &a, &b)?;
     let picks = py.detach(|| {
         let n = fixed.unwrap_or_else(|| ::lasermix::mix::draw_areas(&list, &mut rng(seed, pair)));
         lm::lasermix(&sa, &sb, n, pitch)
     });
-    outputs(py, picks, &a, &b)
+    outputs(py, picks, &a, &b, None)
 }
 
 fn polar_params(
@@ -283,7 +312,7 @@ fn py_polarmix<'py>(
 ) -> PyResult<Bound<'py, PyTuple>> {
     let params = polar_params(instance_classes, swap_ratio, rotate_paste_ratio)?;
     let (a, b) = self::pair(points_a, labels_a, points_b, labels_b)?;
-    let (sa, sb) = (a.scan("a")?, b.scan("b")?);
+    let (sa, sb) = (a.labeled_scan("a")?, b.labeled_scan("b")?);
     let class_of = |l: u32| u8::try_from(l).ok();
     let ((s1, p1, _), (s2, p2, _)) = py.detach(|| {
         let mut rng = rng(seed, pair);
@@ -291,13 +320,7 @@ fn py_polarmix<'py>(
         let two = polarmix::polarmix_one(&sb, &sa, &params, &class_of, &mut rng, false);
         (one, two)
     });
-    PyTuple::new(
-        py,
-        [
-            output(py, &p1, &a, &b, Some(&s1))?,
-            output(py, &p2, &a, &b, Some(&s2))?,
-        ],
-    )
+    outputs(py, (p1, p2), &a, &b, Some((&s1, &s2)))
 }
 
 /// One PolarMix output, `points` (mmdet3d's input) mixed with `mix_points`, its uniform draws
@@ -319,7 +342,7 @@ fn py_polarmix_one<'py>(
 ) -> PyResult<Bound<'py, PyTuple>> {
     let params = polar_params(Some(instance_classes), swap_ratio, rotate_paste_ratio)?;
     let (a, b) = self::pair(points, labels, mix_points, mix_labels)?;
-    let (sa, sb) = (a.scan("a")?, b.scan("b")?);
+    let (sa, sb) = (a.labeled_scan("a")?, b.labeled_scan("b")?);
     let class_of = |l: u32| u8::try_from(l).ok();
     let mut failed: Option<PyErr> = None;
     let (s, p, _) = py.detach(|| {
@@ -339,7 +362,9 @@ fn py_polarmix_one<'py>(
     if let Some(e) = failed {
         return Err(e);
     }
-    output(py, &p, &a, &b, Some(&s))
+    let (ra, rb, c) = (a.points.as_slice()?, b.points.as_slice()?, a.width());
+    let rows = py.detach(|| rows_of(&p, ra, rb, c, Some(&s)));
+    output(py, rows, &p, &a, &b)
 }
 
 /// CutMix: a random range-view box of B pasted into A (output 1), and of A into B (output 2).
@@ -418,7 +443,7 @@ fn boxed<'py>(
 ) -> PyResult<Bound<'py, PyTuple>> {
     let spec = crate::project::range_spec(preset, height, width, fov, Some("inclination"), None)?;
     let (a, b) = self::pair(pa, la, pb, lb)?;
-    let (sa, sb) = (a.scan("a")?, b.scan("b")?);
+    let (sa, sb) = scans(py, &a, &b)?;
     let picks = py.detach(|| {
         let bx = baselines::RangeBox::random(&spec, &mut rng(seed, pair));
         if paste {
@@ -427,7 +452,7 @@ fn boxed<'py>(
             baselines::cutout(&sa, &sb, &spec, &bx)
         }
     });
-    outputs(py, picks, &a, &b)
+    outputs(py, picks, &a, &b, None)
 }
 
 /// Mixup as a random point partition: every point of A, then of B, goes to output 1 or 2 with
@@ -445,9 +470,9 @@ fn py_mixup<'py>(
     pair: u64,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let (a, b) = self::pair(points_a, labels_a, points_b, labels_b)?;
-    let (sa, sb) = (a.scan("a")?, b.scan("b")?);
+    let (sa, sb) = scans(py, &a, &b)?;
     let picks = py.detach(|| baselines::mixup(&sa, &sb, &mut rng(seed, pair)));
-    outputs(py, picks, &a, &b)
+    outputs(py, picks, &a, &b, None)
 }
 
 /// Mix3D: the union of A and B (both outputs; output 2 lists B first).
@@ -462,7 +487,7 @@ fn py_mix3d<'py>(
     labels_b: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let (a, b) = self::pair(points_a, labels_a, points_b, labels_b)?;
-    let (sa, sb) = (a.scan("a")?, b.scan("b")?);
+    let (sa, sb) = scans(py, &a, &b)?;
     let picks = py.detach(|| baselines::mix3d(&sa, &sb));
-    outputs(py, picks, &a, &b)
+    outputs(py, picks, &a, &b, None)
 }

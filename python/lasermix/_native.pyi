@@ -1,0 +1,260 @@
+"""Type stubs of lasermix's Rust extension (python/src/); the package re-exports every name."""
+
+from os import PathLike
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+Points = npt.ArrayLike
+"""An ``N × C`` array of points, C ≥ 3 (x, y, z, then intensity and any other column); float32
+arrays are used as they are, others converted once."""
+Labels = Optional[npt.ArrayLike]
+"""One integer per point, of any integer dtype (kept in the outputs), or None."""
+Output = Tuple[np.ndarray, Optional[np.ndarray]]
+"""One mixed scan: its points (``M × C`` float32, every column kept) and labels (or None)."""
+
+class Error(Exception):
+    """Any error of lasermix; its message names the file (or argument) and the problem."""
+
+class InputError(Error):
+    """Input lasermix cannot use: a truncated or malformed file, a count mismatch, a NaN, an
+    unknown label id, a bad argument."""
+
+class FileError(Error):
+    """A file or folder that cannot be read or written."""
+
+class Scan:
+    """One scan of a :class:`Dataset`."""
+
+    points: np.ndarray
+    """``N × 4`` float32: x, y, z, intensity."""
+    labels: Optional[np.ndarray]
+    """uint32 raw label ids (semantic in the low 16 bits, instance above), or None."""
+    ring: Optional[np.ndarray]
+    """uint16 beam index of every point, or None."""
+    id: str
+    """The scan's id (``00/000000``, a nuScenes sample token, ``topic/index``)."""
+    sensor: Optional[str]
+    """The sensor preset's name (``os1-64``, …) or ``measured``; None where the dataset's own
+    preset applies."""
+    def __len__(self) -> int: ...
+
+class Dataset:
+    """A dataset opened by :func:`open`: ``len(ds)``, ``ds.ids``, ``ds[i]`` or ``ds["00/000000"]``."""
+
+    ids: List[str]
+    """The scans' ids, in the dataset's order."""
+    kind: str
+    """``semantickitti``, ``scribblekitti``, ``nuscenes`` or ``mcap``."""
+    root: str
+    sensor: str
+    """How the range image was chosen (``the semantickitti preset``, ``the sensor surveyed: …``)."""
+    range: Dict[str, Any]
+    """The range image ``convert`` makes for this dataset, as :func:`range_image`'s keyword
+    arguments (height, width, fov, rows, ring_order)."""
+    problems: List[str]
+    """Problems found while listing (scans left out, files without a partner)."""
+    def __len__(self) -> int: ...
+    def __getitem__(self, key: Union[int, str]) -> Scan: ...
+
+def open(
+    root: Union[str, PathLike],
+    *,
+    kind: Optional[str] = None,
+    label_dir: Optional[str] = None,
+    version: Optional[str] = None,
+    topics: Optional[Sequence[str]] = None,
+    label_config: Optional[Union[str, PathLike]] = None,
+    drop_invalid: bool = False,
+    follow_symlinks: bool = False,
+    sensor: Optional[str] = None,
+) -> Dataset:
+    """Opens a SemanticKITTI or ScribbleKITTI root, a nuScenes dataroot, or an MCAP recording
+    (a file or a folder). The options are the CLI's reader options (``--dataset``,
+    ``--label-dir``, ``--version``, ``--topic``, ``--label-config``, ``--drop-invalid``,
+    ``--follow-symlinks``, ``--sensor``: a preset's name, a sensor file or ``auto``)."""
+
+def range_image(
+    points: Points,
+    labels: Labels = None,
+    *,
+    height: Optional[int] = None,
+    width: Optional[int] = None,
+    fov: Optional[Tuple[float, float]] = None,
+    rows: Optional[str] = None,
+    ring: Optional[npt.ArrayLike] = None,
+    ring_order: Optional[str] = None,
+    preset: str = "semantickitti",
+    ignore: int = 0,
+) -> Dict[str, np.ndarray]:
+    """The range image of a scan, as ``lasermix convert`` writes it and semantic-kitti-api's
+    ``LaserScan`` computes it (arctan2 and arcsin correctly rounded).
+
+    ``preset`` (``semantickitti``: 64 × 2048, +3°/−25°; ``nuscenes``: 32 × 1920, +10°/−30°, rows
+    by ring) gives what is not given; ``fov`` is (up, down) in degrees; ``rows`` is
+    ``"inclination"`` or ``"ring"`` (then ``ring`` is needed, ``ring_order`` ``"bottom-first"`` or
+    ``"top-first"``). Returns ``range`` (H × W float32), ``xyz`` (H × W × 3), ``remission``
+    (H × W), ``mask`` (H × W bool, index ≥ 0; semantic-kitti-api's ``proj_mask`` is index > 0),
+    ``index`` (H × W int32, the closest point, −1 where empty), ``point_pixel`` (N × 2 int32,
+    row and column), and ``label`` (H × W, the labels' dtype, ``ignore`` where empty) when labels
+    are given. Empty pixels hold −1."""
+
+def voxelize(
+    points: Points,
+    labels: Labels = None,
+    *,
+    grid: Optional[Tuple[int, int, int]] = None,
+    min: Optional[Tuple[float, float, float]] = None,
+    max: Optional[Tuple[float, float, float]] = None,
+    vote_ignore: bool = False,
+    preset: str = "semantickitti",
+) -> Dict[str, np.ndarray]:
+    """Cylindrical voxels as Cylinder3D computes them and ``convert`` writes them: ``point_cell``
+    (N × 3 int32: rho, phi, z), ``cells`` (V × 3, the occupied cells sorted) and ``label`` (V
+    uint8, each cell's majority class; labels are class indices 0–255, 0 = ignore) when labels
+    are given. ``vote_ignore`` is Cylinder3D's vote, where ignore wins its ties."""
+
+def lasermix(
+    points_a: Points,
+    labels_a: Labels,
+    points_b: Points,
+    labels_b: Labels,
+    *,
+    areas: Union[int, Sequence[int], None] = None,
+    pitch: Tuple[float, float] = (3.0, -25.0),
+    seed: Optional[int] = None,
+    pair: int = 0,
+) -> Tuple[Output, Output]:
+    """LaserMix of A and B: output 1 takes the even inclination areas (0 at the top) from A and
+    the odd ones from B, output 2 the rest, as mmdet3d's transform and ``lasermix mix`` do.
+    ``areas``: an int fixes the number of areas, a sequence is drawn from (default 3, 4, 5, 6);
+    ``pitch`` is (up, down) in degrees. With ``seed``, the draw is ``lasermix mix --seed``'s for
+    pair ``pair``; None draws a fresh seed."""
+
+def polarmix(
+    points_a: Points,
+    labels_a: Labels,
+    points_b: Points,
+    labels_b: Labels,
+    *,
+    instance_classes: Optional[Sequence[int]] = None,
+    swap_ratio: float = 0.5,
+    rotate_paste_ratio: float = 1.0,
+    seed: Optional[int] = None,
+    pair: int = 0,
+) -> Tuple[Output, Output]:
+    """PolarMix as mmdet3d's transform computes it: output 1 is A with B's half plane swapped in
+    and B's points of ``instance_classes`` (label values; default SemanticKITTI's 1–8) pasted
+    three times, output 2 the same of B with A, drawing after output 1."""
+
+def polarmix_one(
+    points: Points,
+    labels: Labels,
+    mix_points: Points,
+    mix_labels: Labels,
+    *,
+    instance_classes: Sequence[int],
+    swap_ratio: float = 0.5,
+    rotate_paste_ratio: float = 1.0,
+    random: Callable[[], float],
+) -> Output:
+    """One PolarMix output, its uniform draws taken from ``random()`` in mmdet3d's order (the
+    core of :class:`lasermix.mmdet3d.PolarMix`)."""
+
+def cutmix(
+    points_a: Points,
+    labels_a: Labels,
+    points_b: Points,
+    labels_b: Labels,
+    *,
+    height: Optional[int] = None,
+    width: Optional[int] = None,
+    fov: Optional[Tuple[float, float]] = None,
+    preset: str = "semantickitti",
+    seed: Optional[int] = None,
+    pair: int = 0,
+) -> Tuple[Output, Output]:
+    """CutMix: output 1 is A outside a random range-view box, then B inside it; output 2 the
+    other way round."""
+
+def cutout(
+    points_a: Points,
+    labels_a: Labels,
+    points_b: Points,
+    labels_b: Labels,
+    *,
+    height: Optional[int] = None,
+    width: Optional[int] = None,
+    fov: Optional[Tuple[float, float]] = None,
+    preset: str = "semantickitti",
+    seed: Optional[int] = None,
+    pair: int = 0,
+) -> Tuple[Output, Output]:
+    """Cutout: the same random range-view box emptied in A (output 1) and in B (output 2)."""
+
+def mixup(
+    points_a: Points,
+    labels_a: Labels,
+    points_b: Points,
+    labels_b: Labels,
+    *,
+    seed: Optional[int] = None,
+    pair: int = 0,
+) -> Tuple[Output, Output]:
+    """Mixup as a random point partition: every point of A, then of B, goes to output 1 or 2
+    with p = 0.5."""
+
+def mix3d(
+    points_a: Points, labels_a: Labels, points_b: Points, labels_b: Labels
+) -> Tuple[Output, Output]:
+    """Mix3D: the union of A and B (output 1: A then B; output 2: B then A)."""
+
+class Cache:
+    """A cache written by ``lasermix convert``: ``len(cache)``, ``cache.ids``, ``cache[i]`` or
+    ``cache["00/000000"]`` → a dict of read-only numpy arrays mapped from its files (no copy:
+    ``range`` 5 × H × W float32, ``range_index``, ``point_pixel``, ``range_label``,
+    ``point_label``, ``voxel_coord``, ``voxel_cells``, ``voxel_label``, those present) with
+    ``id`` and ``meta`` (the manifest's entry). A map-style ``torch.utils.data.Dataset`` as it is."""
+
+    ids: List[str]
+    params: Dict[str, Any]
+    """The parameters the cache was made with (the manifest's ``params``)."""
+    ignore_index: int
+    """The class index of ignore (and of empty pixels) in the label arrays."""
+    root: str
+    def __init__(self, path: Union[str, PathLike]) -> None: ...
+    def __len__(self) -> int: ...
+    def __getitem__(self, key: Union[int, str]) -> Dict[str, Any]: ...
+
+class Confusion:
+    """A confusion matrix under a benchmark's protocol: ``semantickitti`` (semantic-kitti-api's
+    ``iouEval``), ``nuscenes`` (the devkit's lidarseg ``ConfusionMatrix``) or ``mmdet3d``
+    (``seg_eval``). ``classes`` is their number or their names (default: the protocol's dataset);
+    indices are 0 = ignore, 1..C, or under ``mmdet3d`` 0..C − 1 with ignore = ``ignore_index``
+    (default C)."""
+
+    counts: np.ndarray
+    """(C + 1) × (C + 1) uint64, ground truth × prediction, 0 = ignore."""
+    protocol: str
+    classes: List[str]
+    def __init__(
+        self,
+        protocol: str = "semantickitti",
+        classes: Union[int, Sequence[str], None] = None,
+        *,
+        ignore_index: Optional[int] = None,
+    ) -> None: ...
+    def add(self, pred: npt.ArrayLike, gt: npt.ArrayLike) -> None:
+        """Adds predictions and ground truth of the same number of points (any shape or integer
+        dtype)."""
+    def merge(self, other: "Confusion") -> None:
+        """Adds another matrix of the same protocol and classes (from a worker or a rank)."""
+    def __add__(self, other: "Confusion") -> "Confusion": ...
+    def __iadd__(self, other: "Confusion") -> "Confusion": ...
+    def result(self) -> Dict[str, Any]:
+        """The object ``lasermix eval --json`` prints: ``miou``, ``iou``, ``accuracy``,
+        ``classes``, ``confusion`` (the protocol's own matrix), ``points``, ``scored_points``, and
+        ``fw_iou`` (nuscenes) or ``class_accuracy`` (mmdet3d)."""

@@ -145,3 +145,17 @@ def test_outputs_keep_every_column_and_dtype():
     assert l1 is None
     (p1, l1), _ = lasermix.lasermix(a, la, b, None, areas=2)
     assert l1.dtype == np.int64
+
+
+def test_every_name_is_typed_and_documented():
+    import ast
+    from pathlib import Path
+
+    stub = ast.parse((Path(lasermix.__file__).parent / "_native.pyi").read_text())
+    typed = {n.name for n in stub.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    for name in lasermix.__all__:
+        if name == "__version__":
+            continue
+        assert name in typed, f"{name} has no stub in _native.pyi"
+        assert (getattr(lasermix, name).__doc__ or "").strip(), f"{name} has no docstring"
+    assert typed - set(lasermix.__all__) <= {"polarmix_one"}

@@ -3,13 +3,13 @@
 Open a dataset and read its scans (:func:`open`), project them as semantic-kitti-api does
 (:func:`range_image`) and voxelise them as Cylinder3D does (:func:`voxelize`), mix a labeled and
 an unlabeled scan online (:func:`lasermix`, and the baselines :func:`polarmix`, :func:`cutmix`,
-:func:`cutout`, :func:`mixup`, :func:`mix3d`), read convert's cache without copying
-(:class:`Cache`), and score predictions as the benchmarks do (:class:`Confusion`).
+:func:`cutout`, :func:`mixup`, :func:`mix3d`; on cached range images :func:`mix_range_images`),
+read convert's cache without copying (:class:`Cache`), and score predictions as the benchmarks do (:class:`Confusion`).
 :mod:`lasermix.mmdet3d` has mmdet3d's ``LaserMix`` and ``PolarMix`` transforms on the same core.
 
 Every function releases the GIL while it works; the package is safe in forked DataLoader
 workers. Errors are :class:`Error` (:class:`InputError`, :class:`FileError`), with the library's
-messages. The API is documented in ``python/README.md`` and in the type stubs.
+messages. Every name is documented in its docstring and in the type stubs (``_native.pyi``).
 """
 
 from ._native import (
@@ -25,6 +25,7 @@ from ._native import (
     cutout,
     lasermix,
     mix3d,
+    mix_range_images,
     mixup,
     open,
     polarmix,
@@ -45,6 +46,7 @@ __all__ = [
     "cutout",
     "lasermix",
     "mix3d",
+    "mix_range_images",
     "mixup",
     "open",
     "polarmix",

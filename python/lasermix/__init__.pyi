@@ -11,6 +11,7 @@ from ._native import (
     cutout as cutout,
     lasermix as lasermix,
     mix3d as mix3d,
+    mix_range_images as mix_range_images,
     mixup as mixup,
     open as open,
     polarmix as polarmix,

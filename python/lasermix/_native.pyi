@@ -258,3 +258,24 @@ class Confusion:
         """The object ``lasermix eval --json`` prints: ``miou``, ``iou``, ``accuracy``,
         ``classes``, ``confusion`` (the protocol's own matrix), ``points``, ``scored_points``, and
         ``fw_iou`` (nuscenes) or ``class_accuracy`` (mmdet3d)."""
+
+def mix_range_images(
+    a: Dict[str, Any],
+    b: Dict[str, Any],
+    *,
+    strategy: str = "lasermix",
+    areas: Union[int, Sequence[int], None] = None,
+    azimuth_areas: int = 2,
+    seed: Optional[int] = None,
+    pair: int = 0,
+    ignore: int = 0,
+) -> Tuple[Dict[str, Any], Dict[str, Any]]:
+    """The range-view mixes of cached images (dicts with ``range``, 5 × H × W float32, and
+    optionally ``range_label``, H × W uint8, as :class:`Cache` items are), as ``lasermix mix
+    --cache`` makes them: ``lasermix`` (A's even row bands and B's odd ones), ``lasermix-grid``
+    (bands × ``azimuth_areas`` column sectors, a checkerboard), ``cutmix`` (a box of half the
+    height and width from B) and ``cutout`` (that box emptied). Each output is the scan folder
+    ``mix --cache`` writes: ``range``, ``range_label``, and the point arrays of its filled pixels
+    (``range_index``, ``point_pixel``, ``point_label``), plus ``draw`` (the number of bands and
+    their edges, or the box). ``ignore`` fills the labels of an image without them (the cache's
+    ``ignore_index``)."""

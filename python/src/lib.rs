@@ -1,6 +1,6 @@
 //! `lasermix._native`: the library for Python. Each module binds one part of it: [`dataset`]
 //! (reading datasets), [`project`] (range images and cylinder cells), [`mixing`] (LaserMix and its
-//! baselines), [`cache`] (convert's cache, memory-mapped), [`confusion`] (benchmark scoring). The
+//! baselines), [`range_mix`] (their range-view forms on cached images), [`cache`] (convert's cache, memory-mapped), [`confusion`] (benchmark scoring). The
 //! Python package `lasermix` (python/lasermix/) re-exports them with type stubs, and adds the
 //! mmdet3d transforms.
 //!
@@ -21,6 +21,7 @@ mod errors;
 mod mixing;
 mod pool;
 mod project;
+mod range_mix;
 
 // The CLI's allocator: a call's buffers (a scan's columns, an output's rows) come from memory it
 // keeps, where the system allocator maps and faults in fresh pages for each one.
@@ -34,6 +35,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dataset::register(m)?;
     project::register(m)?;
     mixing::register(m)?;
+    range_mix::register(m)?;
     cache::register(m)?;
     confusion::register(m)?;
     Ok(())

@@ -202,7 +202,7 @@ fn scans(py: Python<'_>, a: &Side<'_>, b: &Side<'_>) -> PyResult<(Scan, Scan)> {
 }
 
 /// The generator of pair `pair` under `seed` (`mix`'s), or of a fresh seed.
-fn rng(seed: Option<u64>, pair: u64) -> Rng {
+pub fn rng(seed: Option<u64>, pair: u64) -> Rng {
     let seed = seed.unwrap_or_else(|| {
         use std::hash::{BuildHasher, Hasher};
         std::collections::hash_map::RandomState::new()
@@ -213,7 +213,7 @@ fn rng(seed: Option<u64>, pair: u64) -> Rng {
 }
 
 /// `areas`: an int fixes the number of areas, a sequence is drawn from.
-fn areas_arg(areas: &Bound<'_, PyAny>) -> PyResult<(Option<usize>, Vec<usize>)> {
+pub fn areas_arg(areas: &Bound<'_, PyAny>) -> PyResult<(Option<usize>, Vec<usize>)> {
     let (fixed, list) = match areas.extract::<usize>() {
         Ok(n) => (Some(n), vec![n]),
         Err(_) => {

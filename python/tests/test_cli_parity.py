@@ -172,3 +172,28 @@ def test_same_seed_same_bytes():
     # every point of A and B is in exactly one of the two outputs
     n = sum(len(p) for p, _ in one)
     assert n == len(a) + len(b)
+
+
+@pytest.mark.parametrize("strategy", ["lasermix", "lasermix-grid", "cutmix", "cutout"])
+def test_range_view_mixes_equal_mix_cache(cli, kitti_cache, tmp_path, strategy):
+    cache = lasermix.Cache(kitti_cache)
+    ids = cache.ids
+    pairs = tmp_path / "pairs.txt"
+    pairs.write_text(f"{ids[0]} {ids[1]}\n{ids[2]} {ids[3]}\n{ids[5]} {ids[0]} 3\n")
+    out = tmp_path / "out"
+    run(cli, "mix", "--cache", kitti_cache, "--out", out, "--pairs", pairs, "--strategy",
+        strategy, "--seed", "5", "--quiet")
+    written = lasermix.Cache(out)
+    records = [json.loads(l) for l in (out / "mix.jsonl").read_text().splitlines()]
+    assert len(records) == 6
+    for rec in records:
+        k, o = rec["pair"], int(rec["output"]) - 2 * rec["pair"]
+        n = 3 if k == 2 else None
+        kwargs = {"areas": n if n else [2, 3, 4, 5, 6]} if "lasermix" in strategy else {}
+        outs = lasermix.mix_range_images(cache[rec["a"]], cache[rec["b"]], strategy=strategy,
+                                         seed=5, pair=k, ignore=cache.ignore_index, **kwargs)
+        got, want = outs[o], written[rec["output"]]
+        for key in ("range", "range_label", "range_index", "point_pixel", "point_label"):
+            assert got[key].tobytes() == np.asarray(want[key]).tobytes(), (strategy, k, o, key)
+        for key, value in got["draw"].items():
+            assert rec[key] == value, (strategy, key)

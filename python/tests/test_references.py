@@ -159,3 +159,86 @@ def test_confusion_equals_iou_eval_to_the_bit():
     merged = halves[0] + halves[1]
     assert merged.result()["miou"] == float(miou)
     assert np.array_equal(merged.counts, ours.counts)
+
+
+def synthetic_predictions(classes, n, seed):
+    """Ground truth over 0..classes (0 = ignore, one class left absent) and predictions of
+    classes 1..classes, right about two points in three."""
+    rng = np.random.default_rng(seed)
+    gt = rng.integers(0, classes + 1, n)
+    gt[gt == classes - 1] = 1
+    pred = np.where(rng.random(n) < 0.67, gt, rng.integers(1, classes + 1, n))
+    pred[pred == 0] = rng.integers(1, classes + 1, (pred == 0).sum())  # a model predicts a class
+    return pred, gt
+
+
+def test_confusion_nuscenes_equals_the_devkit():
+    import importlib
+    import sys
+    import types
+
+    for name in ("cv2", "sklearn", "sklearn.metrics"):  # the devkit's rendering imports
+        try:
+            importlib.import_module(name)
+        except ImportError:
+            sys.modules[name] = types.ModuleType(name)
+    sys.modules["sklearn"].metrics = sys.modules["sklearn.metrics"]
+    try:
+        from nuscenes.eval.lidarseg.utils import ConfusionMatrix
+    except ImportError:
+        need("devkit", "the nuScenes devkit is not installed (scripts/test installs it)")
+    ref, ours = ConfusionMatrix(17, 0), lasermix.Confusion("nuscenes")
+    for seed in range(3):
+        pred, gt = synthetic_predictions(16, 50_000, seed)
+        ref.update(gt, pred)
+        ours.add(pred, gt)
+    got = ours.result()
+    assert got["miou"] == float(ref.get_mean_iou())
+    assert got["fw_iou"] == float(ref.get_freqweighted_iou())
+    iou = ref.get_per_class_iou()
+    assert got["iou"] == [None if v != v else float(v) for v in iou[1:]]
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # seg_eval divides 0 by 0 for absent classes
+def test_confusion_mmdet3d_equals_seg_eval():
+    import importlib.util
+    import sys
+    import types
+
+    spec = importlib.util.find_spec("mmdet3d")
+    if spec is None or not spec.submodule_search_locations:
+        need("mmdet3d", "mmdet3d's files are not installed (scripts/test installs them)")
+    saved = {k: sys.modules.get(k) for k in ("mmengine", "mmengine.logging")}
+    mmengine, logging = types.ModuleType("mmengine"), types.ModuleType("mmengine.logging")
+    logging.print_log = lambda *args, **kwargs: None
+    sys.modules["mmengine"], sys.modules["mmengine.logging"] = mmengine, logging
+    try:
+        path = spec.submodule_search_locations[0] + "/evaluation/functional/seg_eval.py"
+        loader = importlib.util.spec_from_file_location("seg_eval", path)
+        seg_eval = importlib.util.module_from_spec(loader)
+        loader.loader.exec_module(seg_eval)
+        C = 19
+        label2cat = {i: f"class {i}" for i in range(C)}
+        label2cat[C] = "unlabeled"
+        gts, preds = [], []
+        ours = lasermix.Confusion("mmdet3d")
+        for seed in range(3):
+            pred, gt = synthetic_predictions(C, 40_000, seed)
+            # mmdet3d's indexing: classes 0..C-1, ignore = C
+            gt, pred = np.where(gt == 0, C, gt - 1), np.where(pred == 0, C, pred - 1)
+            gts.append(gt)
+            preds.append(pred)
+            ours.add(pred, gt)
+        ret = seg_eval.seg_eval(gts, preds, label2cat, C)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                sys.modules.pop(k, None)
+            else:
+                sys.modules[k] = v
+    got = ours.result()
+    nan = lambda v: None if v != v else float(v)  # noqa: E731
+    assert got["miou"] == nan(ret["miou"])
+    assert got["accuracy"] == nan(ret["acc"])
+    assert got["class_accuracy"] == nan(ret["acc_cls"])
+    assert got["iou"] == [nan(ret[label2cat[i]]) for i in range(C)]

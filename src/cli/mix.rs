@@ -127,7 +127,7 @@ pub enum LabelSpaceArg {
 }
 
 /// The default of `--areas`.
-const DEFAULT_AREAS: [usize; 5] = [2, 3, 4, 5, 6];
+const DEFAULT_AREAS: [usize; 5] = lasermix::input::presets::AREAS;
 /// The default of `--azimuth-areas`.
 const DEFAULT_AZIMUTH_AREAS: usize = 2;
 
@@ -435,7 +435,7 @@ fn finish(
 
 fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     use lasermix::output::cache::manifest as mf;
-    use mix::range::{self as rv, Rect};
+    use mix::range as rv;
     let p = Printer {
         json: a.json,
         quiet: a.quiet,
@@ -475,52 +475,19 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
                 rb.label = None;
             }
             let mut rng = Rng::derive(seed(a), lasermix::core::rng::Stream::MixPair, k as u64);
-            let (h, w) = (ra.height, ra.width);
-            let draw_n = |rng: &mut Rng| {
-                let areas = areas(a);
-                n.unwrap_or_else(|| areas[rng.below(areas.len() as u64) as usize])
-            };
-            let (o1, o2, extra) = match a.strategy {
-                StrategyArg::Lasermix => {
-                    let n = draw_n(&mut rng);
-                    let (o1, o2) = rv::mix_rows(&ra, &rb, n, ignore)?;
-                    (
-                        o1,
-                        o2,
-                        serde_json::json!({"n": n, "band_edges": rv::band_edges(h, n)}),
-                    )
-                }
-                StrategyArg::LasermixGrid => {
-                    let n = draw_n(&mut rng);
-                    let (o1, o2) = rv::mix_grid(&ra, &rb, n, azimuth_areas(a), ignore)?;
-                    (
-                        o1,
-                        o2,
-                        serde_json::json!({
-                            "n": n, "band_edges": rv::band_edges(h, n),
-                            "azimuth_areas": azimuth_areas(a),
-                            "column_edges": rv::band_edges(w, azimuth_areas(a)),
-                        }),
-                    )
-                }
-                StrategyArg::Cutmix | StrategyArg::Cutout => {
-                    if (h, w) != (rb.height, rb.width) {
-                        bail!(
-                            "range image sizes differ: {h}x{w} and {}x{}",
-                            rb.height,
-                            rb.width
-                        );
-                    }
-                    let rect = Rect::draw(h, w, &mut rng);
-                    let (o1, o2) = if a.strategy == StrategyArg::Cutmix {
-                        rv::cutmix(&ra, &rb, rect, ignore)?
-                    } else {
-                        (rv::cutout(&ra, rect, ignore), rv::cutout(&rb, rect, ignore))
-                    };
-                    (o1, o2, serde_json::json!({"box": rect}))
-                }
-                _ => bail!("--strategy {name} has no range-view form"),
-            };
+            let strategy = rv::RangeStrategy::of(a.strategy.into())
+                .ok_or_else(|| anyhow::anyhow!("--strategy {name} has no range-view form"))?;
+            let (o1, o2, draw) = rv::mix_images(
+                &ra,
+                &rb,
+                strategy,
+                &areas(a),
+                *n,
+                azimuth_areas(a),
+                ignore,
+                &mut rng,
+            )?;
+            let extra = serde_json::to_value(&draw)?;
             for (o, img) in [o1, o2]
                 .iter()
                 .enumerate()

@@ -1,9 +1,12 @@
 //! The range-view variant: LaserMix on cached range images (convert's cache), by row bands with
 //! edges linspace(0, H, n + 1) truncated, as range-view LaserMix code does it.
 
+use super::Strategy;
 use crate::core::error::{Error, Result};
+use crate::core::rng::Rng;
 use crate::output::cache::files;
 use crate::output::cache::reader::CachedScan;
+use serde::Serialize;
 
 /// numpy's `linspace(0, H, n + 1).astype(int)`.
 pub fn band_edges(h: usize, n: usize) -> Vec<usize> {
@@ -219,6 +222,96 @@ pub fn cutout(img: &CachedRange, rect: Rect, ignore: u8) -> CachedRange {
         }
     }
     o
+}
+
+/// The strategies that have a range-view form: LaserMix by row bands, its grid, and the box of
+/// CutMix and Cutout.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RangeStrategy {
+    /// [`mix_rows`]
+    Lasermix,
+    /// [`mix_grid`]
+    LasermixGrid,
+    /// [`cutmix`]
+    Cutmix,
+    /// [`cutout`] of both images
+    Cutout,
+}
+
+impl RangeStrategy {
+    /// The range-view form of `strategy`, if it has one.
+    pub fn of(strategy: Strategy) -> Option<RangeStrategy> {
+        match strategy {
+            Strategy::Lasermix => Some(RangeStrategy::Lasermix),
+            Strategy::LasermixGrid => Some(RangeStrategy::LasermixGrid),
+            Strategy::Cutmix => Some(RangeStrategy::Cutmix),
+            Strategy::Cutout => Some(RangeStrategy::Cutout),
+            Strategy::Mixup | Strategy::Mix3d | Strategy::Polarmix => None,
+        }
+    }
+}
+
+/// What a range-view mix drew, as `mix.jsonl` records it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RangeDraw {
+    /// the number of row bands (LaserMix and its grid)
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n: Option<usize>,
+    /// the bands' row edges ([`band_edges`])
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub band_edges: Option<Vec<usize>>,
+    /// the grid's column sectors
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub azimuth_areas: Option<usize>,
+    /// the sectors' column edges
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub column_edges: Option<Vec<usize>>,
+    /// CutMix's and Cutout's box
+    #[serde(rename = "box", skip_serializing_if = "Option::is_none")]
+    pub rect: Option<Rect>,
+}
+
+/// Mixes two cached range images as `mix --cache` does pair by pair: the number of bands is `n`,
+/// else drawn from `areas` ([`super::draw_areas`]), the box drawn by [`Rect::draw`], both from
+/// the pair's `rng`. `ignore` fills the labels of an image without them.
+#[allow(clippy::too_many_arguments)]
+pub fn mix_images(
+    a: &CachedRange,
+    b: &CachedRange,
+    strategy: RangeStrategy,
+    areas: &[usize],
+    n: Option<usize>,
+    azimuth_areas: usize,
+    ignore: u8,
+    rng: &mut Rng,
+) -> Result<(CachedRange, CachedRange, RangeDraw)> {
+    check_sizes(a, b)?;
+    let (h, w) = (a.height, a.width);
+    let mut draw = RangeDraw::default();
+    let (o1, o2) = match strategy {
+        RangeStrategy::Lasermix | RangeStrategy::LasermixGrid => {
+            let n = n.unwrap_or_else(|| super::draw_areas(areas, rng));
+            draw.n = Some(n);
+            draw.band_edges = Some(band_edges(h, n));
+            if strategy == RangeStrategy::Lasermix {
+                mix_rows(a, b, n, ignore)?
+            } else {
+                draw.azimuth_areas = Some(azimuth_areas);
+                draw.column_edges = Some(band_edges(w, azimuth_areas));
+                mix_grid(a, b, n, azimuth_areas, ignore)?
+            }
+        }
+        RangeStrategy::Cutmix | RangeStrategy::Cutout => {
+            let rect = Rect::draw(h, w, rng);
+            draw.rect = Some(rect);
+            if strategy == RangeStrategy::Cutmix {
+                cutmix(a, b, rect, ignore)?
+            } else {
+                (cutout(a, rect, ignore), cutout(b, rect, ignore))
+            }
+        }
+    };
+    Ok((o1, o2, draw))
 }
 
 /// For every index `0..len`, the part of `edges` it falls in.

@@ -27,15 +27,6 @@ except ImportError:  # numpy alone: plain Python iteration below
 ROOT = Path(sys.argv[1]) if len(sys.argv) > 1 else (
     Path(__file__).resolve().parents[2] / "fixtures" / "semantickitti-tiny")
 
-# Raw SemanticKITTI ids (low 16 bits of a .label word) -> the 19 classes, 0 = ignore.
-RAW_TO_CLASS = {0: 0, 1: 0, 10: 1, 11: 2, 13: 5, 15: 3, 16: 5, 18: 4, 20: 5, 30: 6, 31: 7,
-                32: 8, 40: 9, 44: 10, 48: 11, 49: 12, 50: 13, 51: 14, 52: 0, 60: 9, 70: 15,
-                71: 16, 72: 17, 80: 18, 81: 19, 99: 0, 252: 1, 253: 7, 254: 6, 255: 8,
-                256: 5, 257: 5, 258: 4, 259: 5}
-LUT = np.zeros(1 << 16, np.uint8)  # applied as LUT[labels & 0xFFFF]
-LUT[list(RAW_TO_CLASS)] = list(RAW_TO_CLASS.values())
-
-
 class TableModel:
     """A STAND-IN for a segmentation network: per-beam majority class, in (beam row, range bin)
     cells. A real loop uses the teacher and student networks (e.g. FIDNet, Cylinder3D) here."""
@@ -63,26 +54,22 @@ class TableModel:
 
 
 class Scans(tud.Dataset if tud else object):
-    """Scans `indices` of the dataset at `root` with class-index labels; the Dataset is opened
-    lazily and never pickled (forked workers share the parent's, spawned ones open their own)."""
+    """Scans `indices` of a lasermix Dataset, with class-index labels from the dataset's label
+    map (raw SemanticKITTI ids -> 19 classes, 0 = ignore). A lasermix Dataset pickles, so
+    spawned workers open it again; forked ones share the parent's."""
 
-    def __init__(self, root, indices):
-        self.root, self.indices, self._ds = str(root), list(indices), None
+    def __init__(self, ds, indices):
+        self.ds, self.indices = ds, list(indices)
 
     def __len__(self):
         return len(self.indices)
 
     def scan(self, i):
-        if self._ds is None:
-            self._ds = lasermix.open(self.root)
-        return self._ds[self.indices[i]]
-
-    def __getstate__(self):
-        return {**self.__dict__, "_ds": None}
+        return self.ds[self.indices[i]]
 
     def __getitem__(self, i):
         s = self.scan(i)
-        return {"id": s.id, "points": s.points, "labels": LUT[s.labels & 0xFFFF]}
+        return {"id": s.id, "points": s.points, "labels": self.ds.classes(s.labels)}
 
 
 class MixedScans(Scans):
@@ -91,8 +78,8 @@ class MixedScans(Scans):
     copy of the teacher made when the epoch's iterator starts; a real loop with a teacher
     network on the GPU would load here and predict + mix in the main process instead."""
 
-    def __init__(self, root, indices, labeled, teacher):
-        super().__init__(root, indices)
+    def __init__(self, ds, indices, labeled, teacher):
+        super().__init__(ds, indices)
         self.labeled, self.teacher, self.epoch = labeled, teacher, 0
 
     def __getitem__(self, i):
@@ -137,13 +124,14 @@ def validate(model, dataset):
 
 
 def main():
-    n = len(lasermix.open(ROOT))
-    labeled = Scans(ROOT, range(0, n, 3))  # 1 in 3 labeled: 2 of the fixture's 6 scans
+    ds = lasermix.open(ROOT)
+    n = len(ds)
+    labeled = Scans(ds, range(0, n, 3))  # 1 in 3 labeled: 2 of the fixture's 6 scans
     student, teacher = TableModel(), TableModel()
     for scan in (labeled[i] for i in range(len(labeled))):  # warm-up on the labeled set,
         student.fit(scan["points"], scan["labels"])  # so the first pseudo-labels mean something
     teacher.follow(student, momentum=0.0)  # the teacher starts as a copy of the student
-    unlabeled = MixedScans(ROOT, [i for i in range(n) if i % 3], labeled, teacher)
+    unlabeled = MixedScans(ds, [i for i in range(n) if i % 3], labeled, teacher)
     print(f"{ROOT}: {len(labeled)} labeled, {len(unlabeled)} unlabeled scans, "
           f"{'torch DataLoader, 2 workers' if tud else 'plain Python (no torch)'}")
     step, labeled_batches = 0, cycle(labeled, 2)

@@ -29,6 +29,7 @@ from ._native import (
     mixup,
     open,
     polarmix,
+    polarmix_one,
     range_image,
     voxelize,
 )
@@ -50,6 +51,7 @@ __all__ = [
     "mixup",
     "open",
     "polarmix",
+    "polarmix_one",
     "range_image",
     "voxelize",
 ]
@@ -58,3 +60,8 @@ __all__ = [
 def _restore_confusion(protocol, names, ignore_index, counts, scans, points):
     """Rebuilds a pickled :class:`Confusion` (its ``__reduce__``)."""
     return Confusion._from_state(protocol, names, ignore_index, counts, scans, points)
+
+
+def _restore_scan(points, labels, ring, id, sensor):
+    """Rebuilds a pickled :class:`Scan` (its ``__reduce__``)."""
+    return Scan._from(points, labels, ring, id, sensor)

@@ -15,6 +15,7 @@ from ._native import (
     mixup as mixup,
     open as open,
     polarmix as polarmix,
+    polarmix_one as polarmix_one,
     range_image as range_image,
     voxelize as voxelize,
 )

@@ -10,21 +10,23 @@ __version__: str
 
 Points = npt.ArrayLike
 """An ``N × C`` array of points, C ≥ 3 (x, y, z, then intensity and any other column); float32
-arrays are used as they are, others converted once."""
+arrays are used as they are, others converted once (float64 points are computed in float32)."""
 Labels = Optional[npt.ArrayLike]
-"""One integer per point, of any integer dtype (kept in the outputs), or None."""
+"""One integer per point, of any integer dtype, or None. A mix's outputs keep the dtype; A's and
+B's labels of different dtypes are both taken in numpy's ``result_type`` of the two (an error
+where no integer dtype holds both), and a side without labels gives zeros of the other's dtype."""
 Output = Tuple[np.ndarray, Optional[np.ndarray]]
 """One mixed scan: its points (``M × C`` float32, every column kept) and labels (or None)."""
 
 class Error(Exception):
     """Any error of lasermix; its message names the file (or argument) and the problem."""
 
-class InputError(Error):
+class InputError(Error, ValueError):
     """Input lasermix cannot use: a truncated or malformed file, a count mismatch, a NaN, an
-    unknown label id, a bad argument."""
+    unknown label id, a bad argument. Also a ``ValueError``."""
 
-class FileError(Error):
-    """A file or folder that cannot be read or written."""
+class FileError(Error, OSError):
+    """A file or folder that cannot be read or written. Also an ``OSError``."""
 
 class Scan:
     """One scan of a :class:`Dataset`."""
@@ -41,6 +43,8 @@ class Scan:
     """The sensor preset's name (``os1-64``, …) or ``measured``; None where the dataset's own
     preset applies."""
     def __len__(self) -> int: ...
+    # a Scan and a Dataset pickle (a DataLoader's workers return scans; ``spawn`` workers get the
+    # dataset, opened again with the same options)
 
 class Dataset:
     """A dataset opened by :func:`open`: ``len(ds)``, ``ds.ids``, ``ds[i]`` or ``ds["00/000000"]``."""
@@ -57,8 +61,15 @@ class Dataset:
     arguments (height, width, fov, rows, ring_order)."""
     problems: List[str]
     """Problems found while listing (scans left out, files without a partner)."""
+    class_names: List[str]
+    """The label map's class names; index 0 is ignore."""
     def __len__(self) -> int: ...
     def __getitem__(self, key: Union[int, str]) -> Scan: ...
+    def classes(self, labels: npt.ArrayLike, *, indexing: str = "ignore0") -> np.ndarray:
+        """The class indices (uint8) of raw label ids, as ``Scan.labels`` holds them, under the
+        dataset's label map: 0 = ignore and 1..C, or with ``indexing="mmdet3d"`` 0..C − 1 and
+        ignore = C. What :func:`voxelize`, :func:`polarmix` and :class:`Confusion` take. An id
+        the map does not know is an :class:`InputError` naming it."""
 
 def open(
     root: Union[str, PathLike],
@@ -93,8 +104,11 @@ def range_image(
     """The range image of a scan, as ``lasermix convert`` writes it and semantic-kitti-api's
     ``LaserScan`` computes it (arctan2 and arcsin correctly rounded).
 
-    ``preset`` (``semantickitti``: 64 × 2048, +3°/−25°; ``nuscenes``: 32 × 1920, +10°/−30°, rows
-    by ring) gives what is not given; ``fov`` is (up, down) in degrees; ``rows`` is
+    ``preset`` gives what is not given: a dataset's image (``semantickitti``: 64 × 2048,
+    +3°/−25°; ``nuscenes``: 32 × 1920, +10°/−30°, rows by ring) or a sensor preset's
+    (``os1-64``, ``vlp16``, ``pandar64``, …: one row per beam, as ``--sensor`` makes it).
+    ``Dataset.range`` holds a dataset's own (``range_image(scan.points, ring=scan.ring,
+    **ds.range)``); ``fov`` is (up, down) in degrees; ``rows`` is
     ``"inclination"`` or ``"ring"`` (then ``ring`` is needed, ``ring_order`` ``"bottom-first"`` or
     ``"top-first"``). Returns ``range`` (H × W float32), ``xyz`` (H × W × 3), ``remission``
     (H × W), ``mask`` (H × W bool, index ≥ 0; semantic-kitti-api's ``proj_mask`` is index > 0),
@@ -114,8 +128,8 @@ def voxelize(
 ) -> Dict[str, np.ndarray]:
     """Cylindrical voxels as Cylinder3D computes them and ``convert`` writes them: ``point_cell``
     (N × 3 int32: rho, phi, z), ``cells`` (V × 3, the occupied cells sorted) and ``label`` (V
-    uint8, each cell's majority class; labels are class indices 0–255, 0 = ignore) when labels
-    are given. ``vote_ignore`` is Cylinder3D's vote, where ignore wins its ties."""
+    uint8, each cell's majority class) when labels are given. Labels are class indices 0–255,
+    0 = ignore (``Dataset.classes`` maps raw ids). ``vote_ignore`` is Cylinder3D's vote, where ignore wins its ties."""
 
 def lasermix(
     points_a: Points,
@@ -147,8 +161,10 @@ def polarmix(
     pair: int = 0,
 ) -> Tuple[Output, Output]:
     """PolarMix as mmdet3d's transform computes it: output 1 is A with B's half plane swapped in
-    and B's points of ``instance_classes`` (label values; default SemanticKITTI's 1–8) pasted
-    three times, output 2 the same of B with A, drawing after output 1."""
+    and B's points of ``instance_classes`` pasted three times, output 2 the same of B with A,
+    drawing after output 1. The labels are compared with ``instance_classes`` as class indices
+    (0–255; default SemanticKITTI's vehicles and humans, 1–8): pass class indices
+    (``Dataset.classes(scan.labels)``), not raw ids, whose instance bits match no class."""
 
 def polarmix_one(
     points: Points,
@@ -217,7 +233,12 @@ class Cache:
     ``cache["00/000000"]`` → a dict of read-only numpy arrays mapped from its files (no copy:
     ``range`` 5 × H × W float32, ``range_index``, ``point_pixel``, ``range_label``,
     ``point_label``, ``voxel_coord``, ``voxel_cells``, ``voxel_label``, those present) with
-    ``id`` and ``meta`` (the manifest's entry). A map-style ``torch.utils.data.Dataset`` as it is."""
+    ``id`` and ``meta`` (the manifest's entry). A map-style ``torch.utils.data.Dataset`` as it is,
+    and it pickles (a ``spawn`` worker opens it again).
+
+    The arrays map the files, as ``np.load(path, mmap_mode="r")`` does: a file rewritten in place
+    and cut short while an array of it is in use ends the process (SIGBUS). ``convert`` never
+    does that (it replaces files by rename); other tools writing into a cache in use must not."""
 
     ids: List[str]
     params: Dict[str, Any]
@@ -232,9 +253,11 @@ class Cache:
 class Confusion:
     """A confusion matrix under a benchmark's protocol: ``semantickitti`` (semantic-kitti-api's
     ``iouEval``), ``nuscenes`` (the devkit's lidarseg ``ConfusionMatrix``) or ``mmdet3d``
-    (``seg_eval``). ``classes`` is their number or their names (default: the protocol's dataset);
-    indices are 0 = ignore, 1..C, or under ``mmdet3d`` 0..C − 1 with ignore = ``ignore_index``
-    (default C)."""
+    (``seg_eval``). ``classes`` is their number or their names (default: the protocol's dataset).
+    Indices are 0 = ignore and 1..C where ``ignore_index`` is 0 (the default of
+    ``semantickitti`` and ``nuscenes``), else 0..C − 1 with ignore = ``ignore_index`` (at least
+    C; the default of ``mmdet3d`` is C). Threads may share a matrix; it pickles, and matrices from
+    workers or ranks add up."""
 
     counts: np.ndarray
     """(C + 1) × (C + 1) uint64, ground truth × prediction, 0 = ignore."""
@@ -255,9 +278,11 @@ class Confusion:
     def __add__(self, other: "Confusion") -> "Confusion": ...
     def __iadd__(self, other: "Confusion") -> "Confusion": ...
     def result(self) -> Dict[str, Any]:
-        """The object ``lasermix eval --json`` prints: ``miou``, ``iou``, ``accuracy``,
-        ``classes``, ``confusion`` (the protocol's own matrix), ``points``, ``scored_points``, and
-        ``fw_iou`` (nuscenes) or ``class_accuracy`` (mmdet3d)."""
+        """The object ``lasermix eval --json`` prints: ``protocol``, ``scans`` (batches added),
+        ``points``, ``scored_points``, ``classes``, ``iou`` (None where the protocol gives NaN),
+        ``miou``, ``accuracy``, ``confusion`` (the protocol's own matrix), and ``fw_iou``
+        (nuscenes) or ``class_accuracy`` (mmdet3d). Under ``semantickitti`` a class absent from
+        both counts 0 in the mean, as ``iouEval`` does."""
 
 def mix_range_images(
     a: Dict[str, Any],

@@ -190,9 +190,21 @@ impl<'py> Ints<'py> {
         let ints = match Self::cast(obj) {
             Some(i) => i,
             None => {
-                let arr = numpy(obj.py())?
+                let np = numpy(obj.py())?;
+                let mut arr = np
                     .call_method1("ascontiguousarray", (obj,))
                     .map_err(|e| invalid(format!("{what}: not an array ({e})")))?;
+                // booleans as uint8, integers of the other byte order as native ones
+                let dtype = arr.getattr("dtype")?;
+                let kind: String = dtype.getattr("kind")?.extract()?;
+                if kind == "b" {
+                    arr = arr.call_method1("view", ("uint8",))?;
+                } else if (kind == "i" || kind == "u")
+                    && !dtype.getattr("isnative")?.extract::<bool>()?
+                {
+                    arr =
+                        arr.call_method1("astype", (dtype.call_method1("newbyteorder", ("=",))?,))?;
+                }
                 Self::cast(&arr).ok_or_else(|| {
                     let dtype = arr
                         .getattr("dtype")
@@ -270,6 +282,14 @@ impl<'py> Ints<'py> {
             Ints::I32(a) => a.as_any().clone(),
             Ints::I64(a) => a.as_any().clone(),
         }
+    }
+
+    /// The values as i64 (u64 values above i64::MAX as i64::MAX).
+    pub fn to_i64_saturating(&self) -> PyResult<Vec<i64>> {
+        with_ints!(self, |a: T| Ok(a
+            .iter()
+            .map(|&v| i64::try_from(v).unwrap_or(i64::MAX))
+            .collect()))
     }
 
     /// The values as u32 where they fit; others (negative, too large) as `u32::MAX`.

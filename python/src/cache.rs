@@ -10,7 +10,7 @@ use lasermix::output::cache::files;
 use numpy::ndarray::{ArrayViewD, IxDyn};
 use numpy::{Element, PyArray};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use std::path::{Path, PathBuf};
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -211,9 +211,16 @@ impl PyCache {
                     pyo3::exceptions::PyIndexError::new_err(format!("scan {i} of {n}"))
                 })?
         } else {
-            let id: String = key
-                .extract()
-                .map_err(|_| invalid("a cache is indexed by a scan's number or its id"))?;
+            if key.is_instance_of::<pyo3::types::PyInt>() {
+                return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                    "scan {key} of {n}"
+                )));
+            }
+            let id: String = key.extract().map_err(|_| {
+                pyo3::exceptions::PyTypeError::new_err(
+                    "a cache is indexed by a scan's number or its id",
+                )
+            })?;
             self.cache
                 .entry(&id)
                 .ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(id))?
@@ -230,6 +237,19 @@ impl PyCache {
         out.set_item("id", &entry.id)?;
         out.set_item("meta", to_python(py, entry)?)?;
         Ok(out)
+    }
+
+    /// Pickling (a DataLoader's `spawn` workers): the cache is opened again from its folder.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
+        let py = slf.py();
+        let root = slf.get().cache.root().to_path_buf();
+        PyTuple::new(
+            py,
+            [
+                slf.get_type().into_any(),
+                PyTuple::new(py, [root])?.into_any(),
+            ],
+        )
     }
 
     fn __repr__(&self) -> String {

@@ -10,20 +10,21 @@ use lasermix::eval::run::Tally;
 use lasermix::Protocol;
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
+use std::sync::Mutex;
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyConfusion>()?;
     Ok(())
 }
 
-/// A confusion matrix under a benchmark's protocol.
-#[pyclass(name = "Confusion", module = "lasermix")]
-#[derive(Clone)]
+/// A confusion matrix under a benchmark's protocol. Threads may share one: a batch is counted
+/// without the GIL into a matrix of its own, then added under the matrix's lock.
+#[pyclass(name = "Confusion", module = "lasermix", frozen)]
 pub struct PyConfusion {
     protocol: Protocol,
     names: Vec<String>,
     ignore_index: u32,
-    tally: Tally,
+    tally: Mutex<Tally>,
 }
 
 fn protocol(name: &str) -> PyResult<Protocol> {
@@ -42,6 +43,43 @@ fn protocol(name: &str) -> PyResult<Protocol> {
 }
 
 impl PyConfusion {
+    /// The counts so far (a copy, taken under the lock).
+    fn snapshot(&self) -> Tally {
+        self.tally.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// A matrix of the same protocol and classes holding `tally`.
+    fn with(&self, tally: Tally) -> PyConfusion {
+        PyConfusion {
+            protocol: self.protocol,
+            names: self.names.clone(),
+            ignore_index: self.ignore_index,
+            tally: Mutex::new(tally),
+        }
+    }
+
+    /// Adds `other`'s counts (a snapshot of them: a matrix may be added to itself).
+    fn add_tally(&self, other: &PyConfusion) -> PyResult<()> {
+        if other.protocol != self.protocol
+            || other.names != self.names
+            || other.ignore_index != self.ignore_index
+        {
+            return Err(invalid(
+                "the matrices differ in protocol, classes or ignore index: they do not add",
+            ));
+        }
+        let theirs = other.snapshot();
+        let mut mine = self.tally.lock().unwrap_or_else(|e| e.into_inner());
+        let mut sum = mine.clone();
+        if !sum.all.try_merge(&theirs.all) {
+            return Err(invalid("the counts overflow"));
+        }
+        sum.scans += theirs.scans;
+        sum.points += theirs.points;
+        *mine = sum;
+        Ok(())
+    }
+
     /// The values of one array as lasermix's classes (0 = ignore, 1..C).
     fn class_indices(
         &self,
@@ -129,7 +167,7 @@ impl PyConfusion {
                 names.len()
             )));
         }
-        let tally = Tally::new(names.len(), false);
+        let tally = Mutex::new(Tally::new(names.len(), false));
         Ok(PyConfusion {
             protocol,
             names,
@@ -140,55 +178,47 @@ impl PyConfusion {
 
     /// Adds one batch: `pred` and `gt` of the same number of points (any shape, any integer
     /// dtype, numpy arrays or anything `numpy.asarray` takes).
-    fn add(
-        &mut self,
-        py: Python<'_>,
-        pred: &Bound<'_, PyAny>,
-        gt: &Bound<'_, PyAny>,
-    ) -> PyResult<()> {
+    fn add(&self, py: Python<'_>, pred: &Bound<'_, PyAny>, gt: &Bound<'_, PyAny>) -> PyResult<()> {
         let gt = self.class_indices(gt, None, "gt")?;
         let pred = self.class_indices(pred, Some(gt.len()), "pred")?;
-        let all = &mut self.tally.all;
-        py.detach(|| all.add(&gt, &pred));
-        self.tally.scans += 1;
-        self.tally.points += gt.len() as u64;
+        let size = self.names.len();
+        let batch = py.detach(|| {
+            let mut c = lasermix::Confusion::new(size);
+            c.add(&gt, &pred);
+            c
+        });
+        let mut t = self.tally.lock().unwrap_or_else(|e| e.into_inner());
+        if !t.all.try_merge(&batch) {
+            return Err(invalid("the counts overflow"));
+        }
+        t.scans += 1;
+        t.points += gt.len() as u64;
         Ok(())
     }
 
     /// Adds another matrix of the same protocol and classes (from a worker or a rank).
-    fn merge(&mut self, other: &PyConfusion) -> PyResult<()> {
-        if other.protocol != self.protocol
-            || other.names != self.names
-            || other.ignore_index != self.ignore_index
-        {
-            return Err(invalid(
-                "the matrices differ in protocol, classes or ignore index: they do not add",
-            ));
-        }
-        if !self.tally.all.try_merge(&other.tally.all) {
-            return Err(invalid("the counts overflow"));
-        }
-        self.tally.scans += other.tally.scans;
-        self.tally.points += other.tally.points;
-        Ok(())
+    fn merge(&self, other: &Bound<'_, PyConfusion>) -> PyResult<()> {
+        self.add_tally(other.get())
     }
 
-    fn __add__(&self, other: &PyConfusion) -> PyResult<PyConfusion> {
-        let mut sum = self.clone();
-        sum.merge(other)?;
+    fn __add__(&self, other: &Bound<'_, PyConfusion>) -> PyResult<PyConfusion> {
+        let sum = self.with(self.snapshot());
+        sum.add_tally(other.get())?;
         Ok(sum)
     }
 
-    fn __iadd__(&mut self, other: &PyConfusion) -> PyResult<()> {
-        self.merge(other)
+    fn __iadd__(&self, other: &Bound<'_, PyConfusion>) -> PyResult<()> {
+        self.add_tally(other.get())
     }
 
-    /// The scores: the object `lasermix eval --json` prints (`miou`, `iou`, `accuracy`, ...).
+    /// The scores: the object `lasermix eval --json` prints (`protocol`, `scans`, `points`,
+    /// `scored_points`, `classes`, `iou`, `miou`, `accuracy`, `confusion`, and `fw_iou` or
+    /// `class_accuracy`).
     fn result<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         let record = Record {
             protocol: self.protocol,
             classes: self.names.clone(),
-            tally: self.tally.clone(),
+            tally: self.snapshot(),
             failed: Vec::new(),
             list_missing: 0,
             parameters: serde_json::Value::Null,
@@ -205,8 +235,8 @@ impl PyConfusion {
     /// The (C + 1) × (C + 1) matrix, ground truth × prediction, in lasermix's indexing (0 = ignore).
     #[getter]
     fn counts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let c = &self.tally.all;
-        Ok(crate::arrays::vec2(py, c.counts.clone(), c.size).into_any())
+        let c = self.snapshot().all;
+        Ok(crate::arrays::vec2(py, c.counts, c.size).into_any())
     }
 
     /// The protocol's name.
@@ -224,14 +254,15 @@ impl PyConfusion {
     /// Pickling (to send a matrix from a DataLoader worker or a rank).
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
-        let me = slf.borrow();
+        let me = slf.get();
+        let t = me.snapshot();
         let state = (
             me.protocol.name(),
             me.names.clone(),
             me.ignore_index,
-            me.tally.all.counts.clone(),
-            me.tally.scans,
-            me.tally.points,
+            t.all.counts,
+            t.scans,
+            t.points,
         );
         let restore = py.import("lasermix")?.getattr("_restore_confusion")?;
         PyTuple::new(py, [restore, state.into_pyobject(py)?.into_any()])
@@ -239,6 +270,7 @@ impl PyConfusion {
 
     #[staticmethod]
     fn _from_state(
+        py: Python<'_>,
         protocol: &str,
         names: Vec<String>,
         ignore_index: u32,
@@ -246,21 +278,17 @@ impl PyConfusion {
         scans: usize,
         points: u64,
     ) -> PyResult<PyConfusion> {
-        let names_obj = Python::attach(|py| {
-            names
-                .clone()
-                .into_pyobject(py)
-                .map(|o| o.into_any().unbind())
-        })?;
-        let mut c = Python::attach(|py| {
-            PyConfusion::new(protocol, Some(names_obj.bind(py)), Some(ignore_index))
-        })?;
-        if counts.len() != c.tally.all.counts.len() {
-            return Err(invalid("a pickled matrix of the wrong size"));
+        let names_obj = names.into_pyobject(py)?.into_any();
+        let c = PyConfusion::new(protocol, Some(&names_obj), Some(ignore_index))?;
+        {
+            let mut t = c.tally.lock().unwrap_or_else(|e| e.into_inner());
+            if counts.len() != t.all.counts.len() {
+                return Err(invalid("a pickled matrix of the wrong size"));
+            }
+            t.all.counts = counts;
+            t.scans = scans;
+            t.points = points;
         }
-        c.tally.all.counts = counts;
-        c.tally.scans = scans;
-        c.tally.points = points;
         Ok(c)
     }
 
@@ -269,7 +297,7 @@ impl PyConfusion {
             "Confusion(protocol={:?}, classes={}, points={})",
             self.protocol.name(),
             self.names.len(),
-            self.tally.points
+            self.snapshot().points
         )
     }
 }

@@ -9,7 +9,7 @@ use lasermix::input::sensor::Decided;
 use lasermix::{Dataset, LoadOptions, OpenOptions};
 use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use std::path::PathBuf;
 use std::sync::{Arc, OnceLock};
 
@@ -27,6 +27,10 @@ pub struct PyDataset {
     load: LoadOptions,
     by_id: std::collections::HashMap<String, usize>,
     sensor: Option<lasermix::input::sensor::Choice>,
+    /// the keyword arguments it was opened with, to pickle it as `open(root, **options)`
+    options: Vec<(&'static str, Option<String>)>,
+    flags: (bool, bool),
+    topics: Option<Vec<String>>,
     decided: OnceLock<Result<Decided, String>>,
 }
 
@@ -57,6 +61,36 @@ impl PyScan {
         use numpy::PyUntypedArrayMethods;
         self.points.bind(py).shape()[0]
     }
+    /// Pickling (a scan returned by a DataLoader worker).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let restore = py.import("lasermix")?.getattr("_restore_scan")?;
+        let state = (
+            self.points.clone_ref(py),
+            self.labels.as_ref().map(|l| l.clone_ref(py)),
+            self.ring.as_ref().map(|r| r.clone_ref(py)),
+            self.id.clone(),
+            self.sensor.clone(),
+        );
+        PyTuple::new(py, [restore, state.into_pyobject(py)?.into_any()])
+    }
+
+    #[staticmethod]
+    fn _from(
+        points: Py<PyArray2<f32>>,
+        labels: Option<Py<PyArray1<u32>>>,
+        ring: Option<Py<PyArray1<u16>>>,
+        id: String,
+        sensor: Option<String>,
+    ) -> PyScan {
+        PyScan {
+            points,
+            labels,
+            ring,
+            id,
+            sensor,
+        }
+    }
+
     fn __repr__(&self, py: Python<'_>) -> String {
         format!(
             "Scan(id={:?}, points={}, labeled={}, ring={})",
@@ -90,6 +124,17 @@ fn open(
     follow_symlinks: bool,
     sensor: Option<&str>,
 ) -> PyResult<PyDataset> {
+    let options = vec![
+        ("kind", kind.map(str::to_string)),
+        ("label_dir", label_dir.clone()),
+        ("version", version.clone()),
+        ("sensor", sensor.map(str::to_string)),
+        (
+            "label_config",
+            label_config.as_ref().map(|p| p.display().to_string()),
+        ),
+    ];
+    let topics_given = topics.clone();
     let sensor = sensor
         .map(|s| lasermix::input::sensor::choice(s).map_err(|e| invalid(format!("sensor: {e}"))))
         .transpose()?;
@@ -119,6 +164,9 @@ fn open(
         },
         by_id,
         sensor,
+        options,
+        topics: topics_given,
+        flags: (drop_invalid, follow_symlinks),
         decided: OnceLock::new(),
     })
 }
@@ -134,8 +182,7 @@ impl PyDataset {
                 })
             })
         });
-        d.as_ref()
-            .map_err(|e| crate::errors::InputError::new_err(e.clone()))
+        d.as_ref().map_err(|e| crate::errors::input(e.clone()))
     }
 
     fn index(&self, key: &Bound<'_, PyAny>) -> PyResult<usize> {
@@ -146,9 +193,16 @@ impl PyDataset {
                 pyo3::exceptions::PyIndexError::new_err(format!("scan {i} of {n}"))
             });
         }
-        let id: String = key
-            .extract()
-            .map_err(|_| invalid("a dataset is indexed by a scan's number or its id"))?;
+        if key.is_instance_of::<pyo3::types::PyInt>() {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "scan {key} of {n}"
+            )));
+        }
+        let id: String = key.extract().map_err(|_| {
+            pyo3::exceptions::PyTypeError::new_err(
+                "a dataset is indexed by a scan's number or its id",
+            )
+        })?;
         self.by_id
             .get(&id)
             .copied()
@@ -205,6 +259,53 @@ impl PyDataset {
         Ok(d)
     }
 
+    /// The class indices of raw label ids (as `Scan.labels` holds them) under the dataset's label
+    /// map: 0 = ignore and 1..C, or with `indexing="mmdet3d"` 0..C − 1 and ignore = C. An id the
+    /// map does not know is an error naming it.
+    #[pyo3(signature = (labels, *, indexing="ignore0"))]
+    fn classes<'py>(
+        &self,
+        py: Python<'py>,
+        labels: &Bound<'py, PyAny>,
+        indexing: &str,
+    ) -> PyResult<Bound<'py, PyArray1<u8>>> {
+        use lasermix::input::labels::ClassIndexing;
+        let indexing = match indexing {
+            "ignore0" => ClassIndexing::Ignore0,
+            "mmdet3d" => ClassIndexing::Mmdet3d,
+            _ => {
+                return Err(invalid(format!(
+                    "indexing={indexing:?}: \"ignore0\" (0 = ignore) or \"mmdet3d\" (ignore = C)"
+                )))
+            }
+        };
+        let raw = crate::arrays::Ints::of(labels, None, "labels")?;
+        let raw = crate::arrays::with_ints!(&raw, |a: T| a
+            .iter()
+            .map(|&v| u32::try_from(v)
+                .map_err(|_| invalid(format!("labels: {v} is not a label id"))))
+            .collect::<PyResult<Vec<u32>>>())?;
+        let map = &self.ds.label_map;
+        let root = self.ds.root.clone();
+        let classes = py
+            .detach(|| {
+                map.map_labels(&raw, &root, ClassIndexing::Ignore0)
+                    .map(|c| {
+                        c.iter()
+                            .map(|&c| map.index(c, indexing))
+                            .collect::<Vec<u8>>()
+                    })
+            })
+            .or_raise()?;
+        Ok(vec1(py, classes))
+    }
+
+    /// The class names of the dataset's label map (index 0 is ignore).
+    #[getter]
+    fn class_names(&self) -> Vec<String> {
+        self.ds.label_map.class_names.clone()
+    }
+
     /// Problems found while listing (scans left out, files without a partner), as text.
     #[getter]
     fn problems(&self) -> Vec<String> {
@@ -231,6 +332,27 @@ impl PyDataset {
             id: r.id.clone(),
             sensor,
         })
+    }
+
+    /// Pickling (a DataLoader's `spawn` workers): the dataset is opened again from its root with
+    /// the same options.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let kwargs = PyDict::new(py);
+        for (k, v) in &self.options {
+            kwargs.set_item(k, v)?;
+        }
+        kwargs.set_item("topics", &self.topics)?;
+        kwargs.set_item("drop_invalid", self.flags.0)?;
+        kwargs.set_item("follow_symlinks", self.flags.1)?;
+        let open = py.import("lasermix._native")?.getattr("open")?;
+        let reopen = py
+            .import("functools")?
+            .getattr("partial")?
+            .call((open,), Some(&kwargs))?;
+        PyTuple::new(
+            py,
+            [reopen, PyTuple::new(py, [self.ds.root.clone()])?.into_any()],
+        )
     }
 
     fn __repr__(&self) -> String {

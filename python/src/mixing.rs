@@ -89,27 +89,38 @@ fn pair<'py>(
         )));
     }
     let np = numpy(points_a.py())?;
-    let like = |other: &Ints<'py>,
-                n: usize,
-                values: Option<&Ints<'py>>,
-                what: &str|
-     -> PyResult<Ints<'py>> {
+    // a side without labels: zeros (ignore) of the other side's dtype
+    let zeros = |other: &Ints<'py>, n: usize, what: &str| -> PyResult<Ints<'py>> {
         let dtype = other.object().getattr("dtype")?;
-        let arr = match values {
-            Some(v) => np.call_method1("ascontiguousarray", (v.object(), dtype))?,
-            None => np.call_method1("zeros", (n, dtype))?,
-        };
-        Ints::of(&arr, Some(n), what)
+        Ints::of(&np.call_method1("zeros", (n, dtype))?, Some(n), what)
     };
     match (&a.labels, &b.labels) {
         (Some(la), Some(lb)) => {
             let (ta, tb) = (la.object().getattr("dtype")?, lb.object().getattr("dtype")?);
             if !ta.eq(&tb)? {
-                b.labels = Some(like(la, b.len(), Some(lb), "labels_b")?);
+                // both in the integer dtype that holds every value of either (numpy's
+                // result_type), never one cast into the other's range
+                let common = np.call_method1("result_type", (&ta, &tb))?;
+                let kind: String = common.getattr("kind")?.extract()?;
+                if kind != "i" && kind != "u" {
+                    return Err(invalid(format!(
+                        "labels_a ({ta}) and labels_b ({tb}): no integer dtype holds the values of both"
+                    )));
+                }
+                let cast = |l: &Ints<'py>, n: usize, what: &str| -> PyResult<Ints<'py>> {
+                    let arr = np.call_method1("ascontiguousarray", (l.object(), &common))?;
+                    Ints::of(&arr, Some(n), what)
+                };
+                let (ca, cb) = (
+                    cast(la, a.len(), "labels_a")?,
+                    cast(lb, b.len(), "labels_b")?,
+                );
+                a.labels = Some(ca);
+                b.labels = Some(cb);
             }
         }
-        (Some(la), None) => b.labels = Some(like(la, b.len(), None, "labels_b")?),
-        (None, Some(lb)) => a.labels = Some(like(lb, a.len(), None, "labels_a")?),
+        (Some(la), None) => b.labels = Some(zeros(la, b.len(), "labels_b")?),
+        (None, Some(lb)) => a.labels = Some(zeros(lb, a.len(), "labels_a")?),
         (None, None) => {}
     }
     Ok((a, b))
@@ -271,10 +282,25 @@ fn py_lasermix<'py>(
 }
 
 fn polar_params(
-    instance_classes: Option<Vec<u8>>,
+    instance_classes: Option<Vec<i64>>,
     swap_ratio: f64,
     rotate_paste_ratio: f64,
 ) -> PyResult<polarmix::PolarMixParams> {
+    // the pasted classes are label values compared as class indices 0..=255 (a raw SemanticKITTI
+    // label, with its instance in the high bits, is no class: map it with Dataset.classes)
+    let instance_classes = instance_classes
+        .map(|v| {
+            v.iter()
+                .map(|&c| {
+                    u8::try_from(c).map_err(|_| {
+                        invalid(format!(
+                            "instance_classes: {c} is not a class index 0..255 (the labels are compared as class indices)"
+                        ))
+                    })
+                })
+                .collect::<PyResult<Vec<u8>>>()
+        })
+        .transpose()?;
     for (name, v) in [
         ("swap_ratio", swap_ratio),
         ("rotate_paste_ratio", rotate_paste_ratio),
@@ -304,7 +330,7 @@ fn py_polarmix<'py>(
     labels_a: Option<&Bound<'py, PyAny>>,
     points_b: &Bound<'py, PyAny>,
     labels_b: Option<&Bound<'py, PyAny>>,
-    instance_classes: Option<Vec<u8>>,
+    instance_classes: Option<Vec<i64>>,
     swap_ratio: f64,
     rotate_paste_ratio: f64,
     seed: Option<u64>,
@@ -335,7 +361,7 @@ fn py_polarmix_one<'py>(
     labels: Option<&Bound<'py, PyAny>>,
     mix_points: &Bound<'py, PyAny>,
     mix_labels: Option<&Bound<'py, PyAny>>,
-    instance_classes: Vec<u8>,
+    instance_classes: Vec<i64>,
     swap_ratio: f64,
     rotate_paste_ratio: f64,
     random: Py<PyAny>,

@@ -33,6 +33,25 @@ pub fn kind(name: &str) -> PyResult<Kind> {
     })
 }
 
+/// The range image of a preset: a dataset's (`semantickitti`, `nuscenes`, ...) or a sensor's
+/// (`os1-64`, `vlp16`, ...: one row per beam, as `--sensor` makes it).
+fn preset_range(name: &str) -> PyResult<RangeSpec> {
+    if let Ok(k) = kind(name) {
+        return Ok(lasermix::input::presets::range(k));
+    }
+    if let Some(p) = lasermix::input::presets::sensor(name) {
+        return Ok(lasermix::input::sensor::SensorRecord::preset(p, p.width).range());
+    }
+    let sensors: Vec<&str> = lasermix::input::presets::SENSORS
+        .iter()
+        .map(|p| p.name)
+        .collect();
+    Err(invalid(format!(
+        "preset={name:?}: a dataset (semantickitti, scribblekitti, nuscenes) or a sensor ({})",
+        sensors.join(", ")
+    )))
+}
+
 /// A range image's geometry from a preset and the arguments that override it.
 #[allow(clippy::too_many_arguments)]
 pub fn range_spec(
@@ -43,7 +62,7 @@ pub fn range_spec(
     rows: Option<&str>,
     ring_order: Option<&str>,
 ) -> PyResult<RangeSpec> {
-    let mut spec = lasermix::input::presets::range(kind(preset)?);
+    let mut spec = preset_range(preset)?;
     if let Some(h) = height {
         spec.height = h;
     }
@@ -115,7 +134,7 @@ fn range_image<'py>(
     let (n, c) = (pts.shape()[0], pts.shape()[1]);
     let labels = labels.map(|l| Ints::of(l, Some(n), "labels")).transpose()?;
     let ring = match ring {
-        Some(r) => Some(Ints::of(r, Some(n), "ring")?.to_u32_saturating()?),
+        Some(r) => Some(Ints::of(r, Some(n), "ring")?.to_i64_saturating()?),
         None => None,
     };
     let rows_slice = pts.as_slice()?;
@@ -126,7 +145,7 @@ fn range_image<'py>(
             let ring = ring.ok_or_else(|| invalid("rows=\"ring\" needs the ring of every point (ring=...)"))?;
             let mut r16 = Vec::with_capacity(n);
             for (i, &v) in ring.iter().enumerate() {
-                if v as usize >= h {
+                if !(0..h as i64).contains(&v) {
                     return Err(invalid(format!(
                         "ring: ring {v} of point {i} does not fit a range image of {h} rows (rows by ring take one row per beam)"
                     )));

@@ -158,4 +158,129 @@ def test_every_name_is_typed_and_documented():
             continue
         assert name in typed, f"{name} has no stub in _native.pyi"
         assert (getattr(lasermix, name).__doc__ or "").strip(), f"{name} has no docstring"
-    assert typed - set(lasermix.__all__) <= {"polarmix_one"}
+    assert typed <= set(lasermix.__all__)
+
+
+def first_scan_points(ds, queue):
+    queue.put(ds[0].points.tobytes())
+
+
+def test_datasets_caches_and_scans_pickle_for_spawned_workers(cli, tmp_path):
+    from conftest import run
+
+    root = FIXTURES / "semantickitti-tiny"
+    ds = lasermix.open(root, drop_invalid=True, sensor="auto")
+    again = pickle.loads(pickle.dumps(ds))
+    assert again.ids == ds.ids and again.sensor == ds.sensor
+    scan = pickle.loads(pickle.dumps(ds[2]))
+    assert scan.id == ds[2].id and scan.points.tobytes() == ds[2].points.tobytes()
+    assert scan.labels.tobytes() == ds[2].labels.tobytes()
+    run(cli, "convert", root, "--out", tmp_path / "cache", "--quiet")
+    cache = pickle.loads(pickle.dumps(lasermix.Cache(tmp_path / "cache")))
+    assert cache.ids == ds.ids and cache[0]["range"].flags.owndata is False
+    # a worker started by `spawn` (macOS's and Windows' default) gets the dataset by pickle
+    ctx = mp.get_context("spawn")
+    queue = ctx.Queue()
+    worker = ctx.Process(target=first_scan_points, args=(ds, queue))
+    worker.start()
+    got = queue.get(timeout=120)
+    worker.join(timeout=60)
+    assert worker.exitcode == 0 and got == ds[0].points.tobytes()
+
+
+def test_a_confusion_shared_by_threads_counts_every_batch():
+    shared = lasermix.Confusion("semantickitti")
+    gt = np.arange(200_000) % 20
+    errors = []
+
+    def worker():
+        try:
+            for _ in range(10):
+                shared.add(gt, gt)
+                shared.result()
+        except Exception as e:  # noqa: BLE001 - the test reports any
+            errors.append(e)
+
+    threads = [threading.Thread(target=worker) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    assert shared.counts.sum() == 40 * len(gt) and shared.result()["scans"] == 40
+    shared += shared  # a matrix added to itself doubles
+    assert shared.counts.sum() == 80 * len(gt)
+
+
+def test_labels_of_two_dtypes_keep_their_values():
+    rng = np.random.default_rng(3)
+    a = (rng.normal(size=(3000, 4)) * 10).astype(np.float32)
+    b = (rng.normal(size=(2000, 4)) * 10).astype(np.float32)
+    la = np.full(3000, 4_000_000_000, np.uint32)
+    lb = np.full(2000, -1, np.int64)
+    (p1, l1), (p2, l2) = lasermix.lasermix(a, la, b, lb, areas=4)
+    assert l1.dtype == np.int64
+    got = set(np.concatenate([l1, l2]).tolist())
+    assert got == {4_000_000_000, -1}
+    with pytest.raises(lasermix.InputError, match="no integer dtype"):
+        lasermix.mix3d(a, la.astype(np.uint64), b, lb)
+    # big-endian and boolean labels are integers too
+    (_, l1), _ = lasermix.mix3d(a, la.astype(">u4"), b, None)
+    assert l1.dtype == np.uint32 and l1[0] == 4_000_000_000
+    img = lasermix.range_image(a, np.ones(3000, bool))
+    assert img["label"].dtype == np.uint8
+
+
+def test_raw_labels_map_to_classes_for_polarmix_and_voxels():
+    ds = lasermix.open(FIXTURES / "semantickitti-tiny")
+    a, b = ds[0], ds[1]
+    ca, cb = ds.classes(a.labels), ds.classes(b.labels)
+    assert ca.dtype == np.uint8 and ca.max() <= 19 and ds.class_names[0] == "unlabeled"
+    mm = ds.classes(a.labels, indexing="mmdet3d")
+    assert np.array_equal(mm, np.where(ca == 0, 19, ca - 1))
+    # vehicles and humans of B are pasted three times when the labels are classes
+    pasted = lasermix.polarmix(a.points, ca, b.points, cb, swap_ratio=0.0, seed=1)[0][1]
+    instances = np.isin(cb, range(1, 9)).sum()
+    assert len(pasted) == len(a) + 3 * instances and instances > 0
+    lasermix.voxelize(a.points, ca)
+    with pytest.raises(lasermix.InputError, match="300 is not a class index"):
+        lasermix.polarmix(a.points, ca, b.points, cb, instance_classes=[300])
+    with pytest.raises(lasermix.InputError, match="indexing"):
+        ds.classes(a.labels, indexing="kitti")
+    with pytest.raises(lasermix.InputError, match="12345"):
+        ds.classes(np.array([12345], np.uint32))
+
+
+def test_exceptions_are_the_python_kinds_users_catch(tmp_path):
+    assert issubclass(lasermix.InputError, ValueError) and issubclass(lasermix.InputError, lasermix.Error)
+    assert issubclass(lasermix.FileError, OSError) and issubclass(lasermix.FileError, lasermix.Error)
+    with pytest.raises(OSError):
+        lasermix.Cache(tmp_path / "missing")
+    with pytest.raises(lasermix.InputError, match="not a lasermix cache"):
+        lasermix.Cache(FIXTURES / "semantickitti-tiny")
+    ds = lasermix.open(FIXTURES / "semantickitti-tiny")
+    with pytest.raises(IndexError):
+        ds[10**30]
+    with pytest.raises(TypeError):
+        ds[1.0]
+    points = np.ones((4, 4), np.float32)
+    with pytest.raises(lasermix.InputError, match="ring -1 of point 0"):
+        lasermix.range_image(points, rows="ring", ring=np.full(4, -1))
+    with pytest.raises(lasermix.InputError, match="os1-64"):
+        lasermix.range_image(points, preset="kitti")
+    img = lasermix.range_image(points, preset="os1-64", rows="inclination")
+    assert img["index"].shape[0] == 64
+
+
+def test_the_online_loop_example_runs_with_numpy_alone():
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    p = subprocess.run([sys.executable, str(ROOT / "examples/python/online_loop.py")],
+                       capture_output=True, text=True, timeout=300, cwd="/")
+    assert p.returncode == 0, p.stderr
+    assert "LaserMix" in (ROOT / "examples/python/online_loop.py").read_text()
+    last = p.stdout.strip().splitlines()[-1]
+    assert last.startswith("validation on 2 labeled scans") and "mIoU" in last, p.stdout

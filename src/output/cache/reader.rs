@@ -25,6 +25,16 @@ impl Cache {
     /// before any reader sizes anything by it.
     pub fn open(root: &Path) -> Result<Cache> {
         let path = root.join(files::MANIFEST);
+        // a folder or file that exists but holds no manifest (a missing one keeps its I/O error)
+        if root.exists() && (!root.is_dir() || std::fs::symlink_metadata(&path).is_err()) {
+            return Err(Error::invalid(
+                root,
+                format!(
+                    "not a lasermix cache: a cache is a folder with a {} (written by convert)",
+                    files::MANIFEST
+                ),
+            ));
+        }
         let manifest = read_manifest(&path)?;
         if let Some(r) = &manifest.params.range {
             crate::core::limits::check_range(

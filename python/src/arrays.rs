@@ -8,6 +8,7 @@ use numpy::{
     Element, IntoPyArray, PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2,
     PyUntypedArrayMethods,
 };
+use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 
@@ -331,4 +332,33 @@ pub fn vec2<T: Element>(py: Python<'_>, values: Vec<T>, cols: usize) -> Bound<'_
     ndarray::Array2::from_shape_vec((rows, cols), values)
         .expect("rows × cols values")
         .into_pyarray(py)
+}
+
+/// A non-negative integer argument (a size, a count, a seed). PyO3's own conversion of a negative
+/// or too large value raises a bare `OverflowError`; this one raises a `TypeError`, which PyO3
+/// prefixes with the argument's name (`argument 'height': expected an integer from 0 to ...`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Unsigned<T>(pub T);
+
+macro_rules! unsigned {
+    ($($t:ty),*) => {$(
+        impl<'a, 'py> FromPyObject<'a, 'py> for Unsigned<$t> {
+            type Error = PyErr;
+            fn extract(obj: Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+                obj.extract::<$t>().map(Unsigned).map_err(|_| {
+                    let shown = obj.repr().map(|r| r.to_string()).unwrap_or_default();
+                    PyTypeError::new_err(format!(
+                        "expected an integer from 0 to {}, not {shown}",
+                        <$t>::MAX
+                    ))
+                })
+            }
+        }
+    )*};
+}
+unsigned!(u8, u32, u64, usize);
+
+/// The value of an optional [`Unsigned`] argument.
+pub fn opt<T>(v: Option<Unsigned<T>>) -> Option<T> {
+    v.map(|u| u.0)
 }

@@ -3,7 +3,7 @@
 //! and `result()` is the object `lasermix eval --json` prints, computed by the library's
 //! `eval::report` from the integer matrix: exact to the benchmark's reference as `eval` is.
 
-use crate::arrays::{numpy, Ints};
+use crate::arrays::{numpy, Ints, Unsigned};
 use crate::errors::invalid;
 use lasermix::eval::report::Record;
 use lasermix::eval::run::Tally;
@@ -133,8 +133,9 @@ impl PyConfusion {
     fn new(
         protocol: &str,
         classes: Option<&Bound<'_, PyAny>>,
-        ignore_index: Option<u32>,
+        ignore_index: Option<Unsigned<u32>>,
     ) -> PyResult<Self> {
+        let ignore_index = crate::arrays::opt(ignore_index);
         let protocol = self::protocol(protocol)?;
         let builtin = match protocol {
             Protocol::NuScenes => lasermix::LabelMap::nuscenes(),
@@ -279,7 +280,7 @@ impl PyConfusion {
         points: u64,
     ) -> PyResult<PyConfusion> {
         let names_obj = names.into_pyobject(py)?.into_any();
-        let c = PyConfusion::new(protocol, Some(&names_obj), Some(ignore_index))?;
+        let c = PyConfusion::new(protocol, Some(&names_obj), Some(Unsigned(ignore_index)))?;
         {
             let mut t = c.tally.lock().unwrap_or_else(|e| e.into_inner());
             if counts.len() != t.all.counts.len() {

@@ -4,7 +4,7 @@
 //! them. A `seed` draws as `lasermix mix --seed` draws for pair `pair`, so the outputs are those
 //! `mix` writes; `seed=None` draws a fresh seed.
 
-use crate::arrays::{numpy, scan_of, vec1, vec2, Ints};
+use crate::arrays::{numpy, opt, scan_of, vec1, vec2, Ints, Unsigned};
 use crate::errors::invalid;
 use ::lasermix::core::rng::{Rng, Stream};
 use ::lasermix::mix::{baselines, lasermix as lm, polarmix, Picks};
@@ -213,7 +213,8 @@ fn scans(py: Python<'_>, a: &Side<'_>, b: &Side<'_>) -> PyResult<(Scan, Scan)> {
 }
 
 /// The generator of pair `pair` under `seed` (`mix`'s), or of a fresh seed.
-pub fn rng(seed: Option<u64>, pair: u64) -> Rng {
+pub fn rng(seed: Option<Unsigned<u64>>, pair: Unsigned<u64>) -> Rng {
+    let (seed, pair) = (opt(seed), pair.0);
     let seed = seed.unwrap_or_else(|| {
         use std::hash::{BuildHasher, Hasher};
         std::collections::hash_map::RandomState::new()
@@ -254,7 +255,7 @@ fn pitch_arg((up, down): (f64, f64)) -> PyResult<PitchRange> {
 /// odd ones from B, output 2 the rest; points keep their order inside an area.
 #[pyfunction]
 #[pyo3(name = "lasermix")]
-#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, areas=None, pitch=(3.0, -25.0), seed=None, pair=0))]
+#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, areas=None, pitch=(3.0, -25.0), seed=None, pair=Unsigned(0)))]
 #[allow(clippy::too_many_arguments)]
 fn py_lasermix<'py>(
     py: Python<'py>,
@@ -264,8 +265,8 @@ fn py_lasermix<'py>(
     labels_b: Option<&Bound<'py, PyAny>>,
     areas: Option<&Bound<'py, PyAny>>,
     pitch: (f64, f64),
-    seed: Option<u64>,
-    pair: u64,
+    seed: Option<Unsigned<u64>>,
+    pair: Unsigned<u64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let (fixed, list) = match areas {
         Some(a) => areas_arg(a)?,
@@ -322,7 +323,7 @@ fn polar_params(
 /// B mixed with A, drawing after output 1.
 #[pyfunction]
 #[pyo3(name = "polarmix")]
-#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, instance_classes=None, swap_ratio=0.5, rotate_paste_ratio=1.0, seed=None, pair=0))]
+#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, instance_classes=None, swap_ratio=0.5, rotate_paste_ratio=1.0, seed=None, pair=Unsigned(0)))]
 #[allow(clippy::too_many_arguments)]
 fn py_polarmix<'py>(
     py: Python<'py>,
@@ -333,8 +334,8 @@ fn py_polarmix<'py>(
     instance_classes: Option<Vec<i64>>,
     swap_ratio: f64,
     rotate_paste_ratio: f64,
-    seed: Option<u64>,
-    pair: u64,
+    seed: Option<Unsigned<u64>>,
+    pair: Unsigned<u64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let params = polar_params(instance_classes, swap_ratio, rotate_paste_ratio)?;
     let (a, b) = self::pair(points_a, labels_a, points_b, labels_b)?;
@@ -396,7 +397,7 @@ fn py_polarmix_one<'py>(
 /// CutMix: a random range-view box of B pasted into A (output 1), and of A into B (output 2).
 #[pyfunction]
 #[pyo3(name = "cutmix")]
-#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, height=None, width=None, fov=None, preset="semantickitti", seed=None, pair=0))]
+#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, height=None, width=None, fov=None, preset="semantickitti", seed=None, pair=Unsigned(0)))]
 #[allow(clippy::too_many_arguments)]
 fn py_cutmix<'py>(
     py: Python<'py>,
@@ -404,12 +405,12 @@ fn py_cutmix<'py>(
     labels_a: Option<&Bound<'py, PyAny>>,
     points_b: &Bound<'py, PyAny>,
     labels_b: Option<&Bound<'py, PyAny>>,
-    height: Option<usize>,
-    width: Option<usize>,
+    height: Option<Unsigned<usize>>,
+    width: Option<Unsigned<usize>>,
     fov: Option<(f64, f64)>,
     preset: &str,
-    seed: Option<u64>,
-    pair: u64,
+    seed: Option<Unsigned<u64>>,
+    pair: Unsigned<u64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     boxed(
         py,
@@ -424,7 +425,7 @@ fn py_cutmix<'py>(
 /// Cutout: the same random range-view box emptied in A (output 1) and in B (output 2).
 #[pyfunction]
 #[pyo3(name = "cutout")]
-#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, height=None, width=None, fov=None, preset="semantickitti", seed=None, pair=0))]
+#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, height=None, width=None, fov=None, preset="semantickitti", seed=None, pair=Unsigned(0)))]
 #[allow(clippy::too_many_arguments)]
 fn py_cutout<'py>(
     py: Python<'py>,
@@ -432,12 +433,12 @@ fn py_cutout<'py>(
     labels_a: Option<&Bound<'py, PyAny>>,
     points_b: &Bound<'py, PyAny>,
     labels_b: Option<&Bound<'py, PyAny>>,
-    height: Option<usize>,
-    width: Option<usize>,
+    height: Option<Unsigned<usize>>,
+    width: Option<Unsigned<usize>>,
     fov: Option<(f64, f64)>,
     preset: &str,
-    seed: Option<u64>,
-    pair: u64,
+    seed: Option<Unsigned<u64>>,
+    pair: Unsigned<u64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     boxed(
         py,
@@ -457,17 +458,29 @@ type Args<'a, 'py> = (
 );
 
 /// The range-view box's image: height, width, fov and the preset they override.
-type BoxImage<'a> = (Option<usize>, Option<usize>, Option<(f64, f64)>, &'a str);
+type BoxImage<'a> = (
+    Option<Unsigned<usize>>,
+    Option<Unsigned<usize>>,
+    Option<(f64, f64)>,
+    &'a str,
+);
 
 fn boxed<'py>(
     py: Python<'py>,
     (pa, la, pb, lb): Args<'_, 'py>,
     (height, width, fov, preset): BoxImage<'_>,
-    seed: Option<u64>,
-    pair: u64,
+    seed: Option<Unsigned<u64>>,
+    pair: Unsigned<u64>,
     paste: bool,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let spec = crate::project::range_spec(preset, height, width, fov, Some("inclination"), None)?;
+    let spec = crate::project::range_spec(
+        preset,
+        opt(height),
+        opt(width),
+        fov,
+        Some("inclination"),
+        None,
+    )?;
     let (a, b) = self::pair(pa, la, pb, lb)?;
     let (sa, sb) = scans(py, &a, &b)?;
     let picks = py.detach(|| {
@@ -485,15 +498,15 @@ fn boxed<'py>(
 /// p = 0.5.
 #[pyfunction]
 #[pyo3(name = "mixup")]
-#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, seed=None, pair=0))]
+#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, seed=None, pair=Unsigned(0)))]
 fn py_mixup<'py>(
     py: Python<'py>,
     points_a: &Bound<'py, PyAny>,
     labels_a: Option<&Bound<'py, PyAny>>,
     points_b: &Bound<'py, PyAny>,
     labels_b: Option<&Bound<'py, PyAny>>,
-    seed: Option<u64>,
-    pair: u64,
+    seed: Option<Unsigned<u64>>,
+    pair: Unsigned<u64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let (a, b) = self::pair(points_a, labels_a, points_b, labels_b)?;
     let (sa, sb) = scans(py, &a, &b)?;

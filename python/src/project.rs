@@ -2,7 +2,7 @@
 //! does and voxelised as Cylinder3D does, by the library's `project` and `voxelize` — the arrays
 //! `lasermix convert` writes into its cache.
 
-use crate::arrays::{scan_of, vec1, vec2, with_ints, Ints};
+use crate::arrays::{opt, scan_of, vec1, vec2, with_ints, Ints, Unsigned};
 use crate::errors::invalid;
 use lasermix::geometry::range_image::RingOrder;
 use lasermix::{Kind, RangeSpec, Rows, VoxelSpec};
@@ -120,8 +120,8 @@ fn range_image<'py>(
     py: Python<'py>,
     points: &Bound<'py, PyAny>,
     labels: Option<&Bound<'py, PyAny>>,
-    height: Option<usize>,
-    width: Option<usize>,
+    height: Option<Unsigned<usize>>,
+    width: Option<Unsigned<usize>>,
     fov: Option<(f64, f64)>,
     rows: Option<&str>,
     ring: Option<&Bound<'py, PyAny>>,
@@ -129,7 +129,7 @@ fn range_image<'py>(
     preset: &str,
     ignore: i64,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let spec = range_spec(preset, height, width, fov, rows, ring_order)?;
+    let spec = range_spec(preset, opt(height), opt(width), fov, rows, ring_order)?;
     let pts = crate::arrays::points(points, "points")?;
     let (n, c) = (pts.shape()[0], pts.shape()[1]);
     let labels = labels.map(|l| Ints::of(l, Some(n), "labels")).transpose()?;
@@ -240,13 +240,13 @@ fn voxelize<'py>(
     py: Python<'py>,
     points: &Bound<'py, PyAny>,
     labels: Option<&Bound<'py, PyAny>>,
-    grid: Option<[usize; 3]>,
+    grid: Option<[Unsigned<usize>; 3]>,
     min: Option<[f64; 3]>,
     max: Option<[f64; 3]>,
     vote_ignore: bool,
     preset: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let spec = voxel_spec(preset, grid, min, max, vote_ignore)?;
+    let spec = voxel_spec(preset, grid.map(|g| g.map(|u| u.0)), min, max, vote_ignore)?;
     let pts = crate::arrays::points(points, "points")?;
     let (n, c) = (pts.shape()[0], pts.shape()[1]);
     let classes = match labels {

@@ -3,7 +3,7 @@
 //! Each output comes back as `mix --cache` writes its scan folder: the image, its labels, and
 //! the point arrays of its filled pixels.
 
-use crate::arrays::{numpy, vec1, vec2};
+use crate::arrays::{numpy, vec1, vec2, Unsigned};
 use crate::errors::{invalid, OrRaise};
 use crate::mixing::{areas_arg, rng};
 use lasermix::mix::range::{mix_images, CachedRange, PointArrays, RangeStrategy};
@@ -97,7 +97,7 @@ fn output<'py>(py: Python<'py>, img: CachedRange) -> PyResult<Bound<'py, PyDict>
 /// (CutMix: from B; Cutout: emptied). `ignore` fills the labels of an image without them (the
 /// cache's `ignore_index`).
 #[pyfunction]
-#[pyo3(signature = (a, b, *, strategy="lasermix", areas=None, azimuth_areas=2, seed=None, pair=0, ignore=0))]
+#[pyo3(signature = (a, b, *, strategy="lasermix", areas=None, azimuth_areas=Unsigned(2), seed=None, pair=Unsigned(0), ignore=Unsigned(0)))]
 #[allow(clippy::too_many_arguments)]
 fn mix_range_images<'py>(
     py: Python<'py>,
@@ -105,11 +105,12 @@ fn mix_range_images<'py>(
     b: &Bound<'py, PyAny>,
     strategy: &str,
     areas: Option<&Bound<'py, PyAny>>,
-    azimuth_areas: usize,
-    seed: Option<u64>,
-    pair: u64,
-    ignore: u8,
+    azimuth_areas: Unsigned<usize>,
+    seed: Option<Unsigned<u64>>,
+    pair: Unsigned<u64>,
+    ignore: Unsigned<u8>,
 ) -> PyResult<Bound<'py, PyTuple>> {
+    let (azimuth_areas, ignore) = (azimuth_areas.0, ignore.0);
     let strategy = self::strategy(strategy)?;
     let (fixed, list) = match areas {
         Some(a) => areas_arg(a)?,

@@ -284,3 +284,15 @@ def test_the_online_loop_example_runs_with_numpy_alone():
     assert "LaserMix" in (ROOT / "examples/python/online_loop.py").read_text()
     last = p.stdout.strip().splitlines()[-1]
     assert last.startswith("validation on 2 labeled scans") and "mIoU" in last, p.stdout
+
+
+def test_a_negative_or_huge_integer_argument_is_named():
+    p = np.ones((4, 4), np.float32)
+    with pytest.raises(TypeError, match="argument 'height': expected an integer from 0"):
+        lasermix.range_image(p, height=-1)
+    with pytest.raises(TypeError, match="argument 'seed'"):
+        lasermix.lasermix(p, None, p, None, seed=2**64)
+    with pytest.raises(TypeError, match="argument 'pair'"):
+        lasermix.mixup(p, None, p, None, pair=-1)
+    with pytest.raises(TypeError, match="argument 'ignore_index'"):
+        lasermix.Confusion("mmdet3d", 3, ignore_index=-1)

@@ -71,6 +71,24 @@ def _as_array(points: Any) -> "tuple[np.ndarray, Callable[[np.ndarray], Any]]":
     return array, points.new_point
 
 
+def _mixed_rows(mix: Callable[..., Any], rows: np.ndarray, mix_rows: np.ndarray, *args, **kwargs):
+    """`mix(rows, ..., mix_rows, ...)` on float32 points, with the output rows of the inputs'
+    own dtype: float32 rows as lasermix returns them; rows of another dtype (float64) gathered
+    from the inputs by an index column carried through the mix, so that their values are kept
+    (the mixing itself decides on the float32 coordinates, as mmdet3d's float32 tensors do)."""
+    if rows.dtype == np.float32 and mix_rows.dtype == np.float32:
+        return mix(rows, *args[:1], mix_rows, *args[1:], **kwargs)
+    n = len(rows)
+    if n + len(mix_rows) > 1 << 24:
+        raise ValueError("points: more than 2**24 points of a dtype other than float32")
+    carry = lambda r, start: np.hstack(  # noqa: E731
+        [r[:, :3].astype(np.float32), np.arange(start, start + len(r), dtype=np.float32)[:, None]]
+    )
+    points, labels = mix(carry(rows, 0), *args[:1], carry(mix_rows, n), *args[1:], **kwargs)
+    both = np.concatenate([rows, mix_rows.astype(rows.dtype, copy=False)])
+    return both[points[:, 3].astype(np.int64)], labels
+
+
 def _pick_mix(transform: Any, input_dict: dict, name: str) -> dict:
     """mmdet3d's ``transform`` up to the mix: the index drawn, ``pre_transform`` applied."""
     assert "dataset" in input_dict, (
@@ -126,15 +144,15 @@ class LaserMix(BaseTransform):
         rows, make = _as_array(input_dict["points"])
         mix_rows, _ = _as_array(mix_results["points"])
         num_areas = np.random.choice(self.num_areas, size=1)[0]
-        (points, mask), _ = _native.lasermix(
-            rows,
-            input_dict["pts_semantic_mask"],
-            mix_rows,
-            mix_results["pts_semantic_mask"],
-            areas=int(num_areas),
-            pitch=(float(self.pitch_angles[1]), float(self.pitch_angles[0])),
+        pitch = (float(self.pitch_angles[1]), float(self.pitch_angles[0]))
+
+        def first(a, la, b, lb):
+            return _native.lasermix(a, la, b, lb, areas=int(num_areas), pitch=pitch)[0]
+
+        points, mask = _mixed_rows(
+            first, rows, mix_rows, input_dict["pts_semantic_mask"], mix_results["pts_semantic_mask"]
         )
-        input_dict["points"] = make(points.astype(rows.dtype, copy=False))
+        input_dict["points"] = make(points)
         input_dict["pts_semantic_mask"] = mask
         return input_dict
 
@@ -190,6 +208,10 @@ class PolarMix(BaseTransform):
         """Mixes ``input_dict`` with ``mix_results`` (mmdet3d's ``polar_mix_transform``)."""
         rows, make = _as_array(input_dict["points"])
         mix_rows, _ = _as_array(mix_results["points"])
+        if rows.dtype != np.float32 or mix_rows.dtype != np.float32:
+            # PolarMix rotates the pasted copies: their coordinates are computed, in float32
+            rows = rows.astype(np.float32)
+            mix_rows = mix_rows.astype(np.float32)
         points, mask = _native.polarmix_one(
             rows,
             input_dict["pts_semantic_mask"],
@@ -200,7 +222,7 @@ class PolarMix(BaseTransform):
             rotate_paste_ratio=float(self.rotate_paste_ratio),
             random=np.random.random,
         )
-        input_dict["points"] = make(points.astype(rows.dtype, copy=False))
+        input_dict["points"] = make(points)
         input_dict["pts_semantic_mask"] = mask
         return input_dict
 

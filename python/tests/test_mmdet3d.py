@@ -289,3 +289,26 @@ def test_transform_arguments_checked_as_mmdet3d_does():
     t = lm_mmdet3d.LaserMix(num_areas=[4], pitch_angles=[-25, 3])
     out = t({"points": rows, "pts_semantic_mask": mask, "dataset": Scans([(rows[::-1].copy(), mask)])})
     assert out["points"].shape[1] == 5 and len(out["points"]) == len(out["pts_semantic_mask"])
+
+
+def test_float64_points_keep_their_values_through_lasermix():
+    rng = np.random.default_rng(5)
+    rows = rng.normal(size=(800, 4)) * 10  # float64, values float32 cannot hold
+    mix = rng.normal(size=(600, 4)) * 10
+    mask, mix_mask = np.arange(800) % 5, np.arange(600) % 3
+    class Arrays(Scans):  # a dataset of plain float64 arrays
+        def get_data_info(self, i):
+            return {"points": mix.copy(), "pts_semantic_mask": mix_mask.copy()}
+
+    t = lm_mmdet3d.LaserMix(num_areas=[4], pitch_angles=[-25, 3])
+    out = t({"points": rows, "pts_semantic_mask": mask, "dataset": Arrays([None])})
+    points = out["points"]
+    assert points.dtype == np.float64 and len(points) == len(out["pts_semantic_mask"])
+    # every output row is an input row, bit for bit, with its own label
+    index = {r.tobytes(): l for r, l in zip(np.concatenate([rows, mix]), np.concatenate([mask, mix_mask]))}
+    assert all(index[r.tobytes()] == l for r, l in zip(points, out["pts_semantic_mask"]))
+    # the same mix as of the float32 points
+    same = lm_mmdet3d.LaserMix(num_areas=[4], pitch_angles=[-25, 3])
+    out32 = same({"points": rows.astype(np.float32), "pts_semantic_mask": mask,
+                  "dataset": Scans([(mix, mix_mask)])})  # Points: float32
+    assert np.array_equal(out32["pts_semantic_mask"], out["pts_semantic_mask"])

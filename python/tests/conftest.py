@@ -2,8 +2,10 @@
 and the rule for what a missing need does (a skip, or under LASERMIX_REQUIRE a failure, as the
 Rust tests do)."""
 
+import contextlib
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -74,3 +76,18 @@ def rotated(points: np.ndarray, degrees: float) -> np.ndarray:
     out[:, 0] = points[:, 0] * c - points[:, 1] * s
     out[:, 1] = points[:, 0] * s + points[:, 1] * c
     return out
+
+
+@contextlib.contextmanager
+def stood_in(modules: dict):
+    """`sys.modules` with `modules` standing in for the imports they name, restored after."""
+    saved = {k: sys.modules.get(k) for k in modules}
+    sys.modules.update(modules)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                sys.modules.pop(k, None)
+            else:
+                sys.modules[k] = v

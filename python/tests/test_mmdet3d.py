@@ -14,7 +14,6 @@ a minimal class with mmdet3d's `coord`, indexing, `cat`, `clone`, `new_point` an
 
 import importlib
 import importlib.util
-import sys
 import types
 
 import numpy as np
@@ -22,7 +21,7 @@ import pytest
 
 import lasermix
 import lasermix.mmdet3d as lm_mmdet3d
-from conftest import FIXTURES, SHARED, need, rotated
+from conftest import FIXTURES, SHARED, need, rotated, stood_in
 
 
 class Tensor(np.ndarray):
@@ -164,20 +163,12 @@ def reference():
     if spec is None or not spec.submodule_search_locations:
         need("mmdet3d", "mmdet3d's files are not installed (scripts/test installs them)")
     path = f"{spec.submodule_search_locations[0]}/datasets/transforms/transforms_3d.py"
-    saved = {k: sys.modules.get(k) for k in stand_ins()}
-    sys.modules.update(stand_ins())
     name = "mmdet3d.datasets.transforms.transforms_3d"
-    try:
+    with stood_in(stand_ins()):
         loader = importlib.util.spec_from_file_location(name, path)
         module = importlib.util.module_from_spec(loader)
         loader.loader.exec_module(module)
         yield module
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                sys.modules.pop(k, None)
-            else:
-                sys.modules[k] = v
 
 
 class Scans:
@@ -256,21 +247,16 @@ def test_polarmix_equals_mmdet3d(reference):
 
 def test_registered_in_mmdet3d_transforms_when_importable():
     registry = Registry()
-    saved = {k: sys.modules.get(k) for k in ("mmdet3d", "mmdet3d.registry")}
-    sys.modules["mmdet3d"] = types.ModuleType("mmdet3d")
-    sys.modules["mmdet3d"].__path__ = []
-    sys.modules["mmdet3d.registry"] = types.ModuleType("mmdet3d.registry")
-    sys.modules["mmdet3d.registry"].TRANSFORMS = registry
+    mmdet3d = types.ModuleType("mmdet3d")
+    mmdet3d.__path__ = []
+    registry_module = types.ModuleType("mmdet3d.registry")
+    registry_module.TRANSFORMS = registry
     try:
-        module = importlib.reload(lm_mmdet3d)
-        assert registry.get("LasermixLaserMix") is module.LaserMix
-        assert registry.get("LasermixPolarMix") is module.PolarMix
+        with stood_in({"mmdet3d": mmdet3d, "mmdet3d.registry": registry_module}):
+            module = importlib.reload(lm_mmdet3d)
+            assert registry.get("LasermixLaserMix") is module.LaserMix
+            assert registry.get("LasermixPolarMix") is module.PolarMix
     finally:
-        for k, v in saved.items():
-            if v is None:
-                sys.modules.pop(k, None)
-            else:
-                sys.modules[k] = v
         importlib.reload(lm_mmdet3d)
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import lasermix
-from conftest import need, read_bin, rotated, run, shared, write_kitti
+from conftest import need, read_bin, rotated, run, shared, stood_in, write_kitti
 
 SCAN = "semantickitti/sequences/00/velodyne/000000.bin"
 LABEL = "semantickitti/sequences/00/labels/000000.label"
@@ -208,34 +208,26 @@ def test_confusion_mmdet3d_equals_seg_eval():
     spec = importlib.util.find_spec("mmdet3d")
     if spec is None or not spec.submodule_search_locations:
         need("mmdet3d", "mmdet3d's files are not installed (scripts/test installs them)")
-    saved = {k: sys.modules.get(k) for k in ("mmengine", "mmengine.logging")}
     mmengine, logging = types.ModuleType("mmengine"), types.ModuleType("mmengine.logging")
     logging.print_log = lambda *args, **kwargs: None
-    sys.modules["mmengine"], sys.modules["mmengine.logging"] = mmengine, logging
-    try:
+    with stood_in({"mmengine": mmengine, "mmengine.logging": logging}):
         path = spec.submodule_search_locations[0] + "/evaluation/functional/seg_eval.py"
         loader = importlib.util.spec_from_file_location("seg_eval", path)
         seg_eval = importlib.util.module_from_spec(loader)
         loader.loader.exec_module(seg_eval)
-        C = 19
-        label2cat = {i: f"class {i}" for i in range(C)}
-        label2cat[C] = "unlabeled"
-        gts, preds = [], []
-        ours = lasermix.Confusion("mmdet3d")
-        for seed in range(3):
-            pred, gt = synthetic_predictions(C, 40_000, seed)
-            # mmdet3d's indexing: classes 0..C-1, ignore = C
-            gt, pred = np.where(gt == 0, C, gt - 1), np.where(pred == 0, C, pred - 1)
-            gts.append(gt)
-            preds.append(pred)
-            ours.add(pred, gt)
-        ret = seg_eval.seg_eval(gts, preds, label2cat, C)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                sys.modules.pop(k, None)
-            else:
-                sys.modules[k] = v
+    C = 19
+    label2cat = {i: f"class {i}" for i in range(C)}
+    label2cat[C] = "unlabeled"
+    gts, preds = [], []
+    ours = lasermix.Confusion("mmdet3d")
+    for seed in range(3):
+        pred, gt = synthetic_predictions(C, 40_000, seed)
+        # mmdet3d's indexing: classes 0..C-1, ignore = C
+        gt, pred = np.where(gt == 0, C, gt - 1), np.where(pred == 0, C, pred - 1)
+        gts.append(gt)
+        preds.append(pred)
+        ours.add(pred, gt)
+    ret = seg_eval.seg_eval(gts, preds, label2cat, C)
     got = ours.result()
     nan = lambda v: None if v != v else float(v)  # noqa: E731
     assert got["miou"] == nan(ret["miou"])

@@ -189,12 +189,18 @@ def cutmix(
     height: Optional[int] = None,
     width: Optional[int] = None,
     fov: Optional[Tuple[float, float]] = None,
+    rows: Optional[str] = None,
+    ring_order: Optional[str] = None,
+    ring_a: Optional[npt.ArrayLike] = None,
+    ring_b: Optional[npt.ArrayLike] = None,
     preset: str = "semantickitti",
     seed: Optional[int] = None,
     pair: int = 0,
 ) -> Tuple[Output, Output]:
     """CutMix: output 1 is A outside a random range-view box, then B inside it; output 2 the
-    other way round."""
+    other way round. The range view is as :func:`range_image`'s (``preset``, ``height``,
+    ``width``, ``fov``, ``rows``, ``ring_order``); rows by ring (``preset="nuscenes"``) need
+    ``ring_a`` and ``ring_b``, as ``mix`` uses the rings."""
 
 def cutout(
     points_a: Points,
@@ -205,11 +211,16 @@ def cutout(
     height: Optional[int] = None,
     width: Optional[int] = None,
     fov: Optional[Tuple[float, float]] = None,
+    rows: Optional[str] = None,
+    ring_order: Optional[str] = None,
+    ring_a: Optional[npt.ArrayLike] = None,
+    ring_b: Optional[npt.ArrayLike] = None,
     preset: str = "semantickitti",
     seed: Optional[int] = None,
     pair: int = 0,
 ) -> Tuple[Output, Output]:
-    """Cutout: the same random range-view box emptied in A (output 1) and in B (output 2)."""
+    """Cutout: the same random range-view box emptied in A (output 1) and in B (output 2); the
+    range view as :func:`cutmix`'s."""
 
 def mixup(
     points_a: Points,

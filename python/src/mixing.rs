@@ -395,9 +395,10 @@ fn py_polarmix_one<'py>(
 }
 
 /// CutMix: a random range-view box of B pasted into A (output 1), and of A into B (output 2).
+/// The range view is `preset`'s unless given; rows by ring need `ring_a` and `ring_b`.
 #[pyfunction]
 #[pyo3(name = "cutmix")]
-#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, height=None, width=None, fov=None, preset="semantickitti", seed=None, pair=Unsigned(0)))]
+#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, height=None, width=None, fov=None, rows=None, ring_order=None, ring_a=None, ring_b=None, preset="semantickitti", seed=None, pair=Unsigned(0)))]
 #[allow(clippy::too_many_arguments)]
 fn py_cutmix<'py>(
     py: Python<'py>,
@@ -408,24 +409,31 @@ fn py_cutmix<'py>(
     height: Option<Unsigned<usize>>,
     width: Option<Unsigned<usize>>,
     fov: Option<(f64, f64)>,
+    rows: Option<&str>,
+    ring_order: Option<&str>,
+    ring_a: Option<&Bound<'py, PyAny>>,
+    ring_b: Option<&Bound<'py, PyAny>>,
     preset: &str,
     seed: Option<Unsigned<u64>>,
     pair: Unsigned<u64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    boxed(
-        py,
-        (points_a, labels_a, points_b, labels_b),
-        (height, width, fov, preset),
-        seed,
-        pair,
-        true,
-    )
+    let image = BoxImage {
+        height: opt(height),
+        width: opt(width),
+        fov,
+        rows,
+        ring_order,
+        preset,
+    };
+    let scans = (points_a, labels_a, points_b, labels_b);
+    boxed(py, scans, image, (ring_a, ring_b), seed, pair, true)
 }
 
 /// Cutout: the same random range-view box emptied in A (output 1) and in B (output 2).
+/// The range view is `preset`'s unless given; rows by ring need `ring_a` and `ring_b`.
 #[pyfunction]
 #[pyo3(name = "cutout")]
-#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, height=None, width=None, fov=None, preset="semantickitti", seed=None, pair=Unsigned(0)))]
+#[pyo3(signature = (points_a, labels_a, points_b, labels_b, *, height=None, width=None, fov=None, rows=None, ring_order=None, ring_a=None, ring_b=None, preset="semantickitti", seed=None, pair=Unsigned(0)))]
 #[allow(clippy::too_many_arguments)]
 fn py_cutout<'py>(
     py: Python<'py>,
@@ -436,18 +444,24 @@ fn py_cutout<'py>(
     height: Option<Unsigned<usize>>,
     width: Option<Unsigned<usize>>,
     fov: Option<(f64, f64)>,
+    rows: Option<&str>,
+    ring_order: Option<&str>,
+    ring_a: Option<&Bound<'py, PyAny>>,
+    ring_b: Option<&Bound<'py, PyAny>>,
     preset: &str,
     seed: Option<Unsigned<u64>>,
     pair: Unsigned<u64>,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    boxed(
-        py,
-        (points_a, labels_a, points_b, labels_b),
-        (height, width, fov, preset),
-        seed,
-        pair,
-        false,
-    )
+    let image = BoxImage {
+        height: opt(height),
+        width: opt(width),
+        fov,
+        rows,
+        ring_order,
+        preset,
+    };
+    let scans = (points_a, labels_a, points_b, labels_b);
+    boxed(py, scans, image, (ring_a, ring_b), seed, pair, false)
 }
 
 type Args<'a, 'py> = (
@@ -457,32 +471,38 @@ type Args<'a, 'py> = (
     Option<&'a Bound<'py, PyAny>>,
 );
 
-/// The range-view box's image: height, width, fov and the preset they override.
-type BoxImage<'a> = (
-    Option<Unsigned<usize>>,
-    Option<Unsigned<usize>>,
-    Option<(f64, f64)>,
-    &'a str,
-);
+/// The range view of CutMix's and Cutout's box: a preset and what overrides it.
+struct BoxImage<'a> {
+    height: Option<usize>,
+    width: Option<usize>,
+    fov: Option<(f64, f64)>,
+    rows: Option<&'a str>,
+    ring_order: Option<&'a str>,
+    preset: &'a str,
+}
 
 fn boxed<'py>(
     py: Python<'py>,
     (pa, la, pb, lb): Args<'_, 'py>,
-    (height, width, fov, preset): BoxImage<'_>,
+    image: BoxImage<'_>,
+    (ring_a, ring_b): (Option<&Bound<'py, PyAny>>, Option<&Bound<'py, PyAny>>),
     seed: Option<Unsigned<u64>>,
     pair: Unsigned<u64>,
     paste: bool,
 ) -> PyResult<Bound<'py, PyTuple>> {
     let spec = crate::project::range_spec(
-        preset,
-        opt(height),
-        opt(width),
-        fov,
-        Some("inclination"),
-        None,
+        image.preset,
+        image.height,
+        image.width,
+        image.fov,
+        image.rows,
+        image.ring_order,
     )?;
     let (a, b) = self::pair(pa, la, pb, lb)?;
-    let (sa, sb) = scans(py, &a, &b)?;
+    let ring_a = crate::project::ring_rows(&spec, ring_a, a.len(), "ring_a")?;
+    let ring_b = crate::project::ring_rows(&spec, ring_b, b.len(), "ring_b")?;
+    let (mut sa, mut sb) = scans(py, &a, &b)?;
+    (sa.ring, sb.ring) = (ring_a, ring_b);
     let picks = py.detach(|| {
         let bx = baselines::RangeBox::random(&spec, &mut rng(seed, pair));
         if paste {

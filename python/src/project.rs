@@ -111,6 +111,36 @@ pub fn range_spec(
     Ok(spec)
 }
 
+/// The ring column a range image by ring rows needs (None for rows by inclination): one ring per
+/// point, each a row of the image; an error names the argument (`what`) and the first that is not.
+pub fn ring_rows(
+    spec: &RangeSpec,
+    ring: Option<&Bound<'_, PyAny>>,
+    n: usize,
+    what: &str,
+) -> PyResult<Option<Vec<u16>>> {
+    if spec.rows != Rows::Ring {
+        return Ok(None);
+    }
+    let ring = ring.ok_or_else(|| {
+        invalid(format!(
+            "rows=\"ring\" needs the ring of every point ({what}=...)"
+        ))
+    })?;
+    let h = spec.height;
+    let values = Ints::of(ring, Some(n), what)?.to_i64_saturating()?;
+    let mut out = Vec::with_capacity(n);
+    for (i, &v) in values.iter().enumerate() {
+        if !(0..h as i64).contains(&v) {
+            return Err(invalid(format!(
+                "{what}: ring {v} of point {i} does not fit a range image of {h} rows (rows by ring take one row per beam)"
+            )));
+        }
+        out.push(v as u16);
+    }
+    Ok(Some(out))
+}
+
 /// The range image of a scan, as `lasermix convert` writes it and semantic-kitti-api's
 /// `LaserScan` computes it.
 #[pyfunction]
@@ -133,31 +163,17 @@ fn range_image<'py>(
     let pts = crate::arrays::points(points, "points")?;
     let (n, c) = (pts.shape()[0], pts.shape()[1]);
     let labels = labels.map(|l| Ints::of(l, Some(n), "labels")).transpose()?;
-    let ring = match ring {
-        Some(r) => Some(Ints::of(r, Some(n), "ring")?.to_i64_saturating()?),
-        None => None,
-    };
+    let ring = ring_rows(&spec, ring, n, "ring")?;
     let rows_slice = pts.as_slice()?;
     let (h, w) = (spec.height, spec.width);
     let (img, range, xyz, remission) = py.detach(|| -> PyResult<_> {
         let mut scan = scan_of(rows_slice, c, "points")?;
-        if spec.rows == Rows::Ring {
-            let ring = ring.ok_or_else(|| invalid("rows=\"ring\" needs the ring of every point (ring=...)"))?;
-            let mut r16 = Vec::with_capacity(n);
-            for (i, &v) in ring.iter().enumerate() {
-                if !(0..h as i64).contains(&v) {
-                    return Err(invalid(format!(
-                        "ring: ring {v} of point {i} does not fit a range image of {h} rows (rows by ring take one row per beam)"
-                    )));
-                }
-                r16.push(v as u16);
-            }
-            scan.ring = Some(r16);
-        }
+        scan.ring = ring;
         let img = lasermix::project(&scan, &spec);
         // range, x, y, z, intensity per pixel: the planes of convert's range.npy
         let hw = h * w;
-        let (mut range, mut xyz, mut remission) = (vec![-1f32; hw], vec![-1f32; 3 * hw], vec![-1f32; hw]);
+        let (mut range, mut xyz, mut remission) =
+            (vec![-1f32; hw], vec![-1f32; 3 * hw], vec![-1f32; hw]);
         for (p, &o) in img.index.iter().enumerate() {
             if o >= 0 {
                 let o = o as usize;

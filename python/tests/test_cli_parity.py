@@ -197,3 +197,26 @@ def test_range_view_mixes_equal_mix_cache(cli, kitti_cache, tmp_path, strategy):
             assert got[key].tobytes() == np.asarray(want[key]).tobytes(), (strategy, k, o, key)
         for key, value in got["draw"].items():
             assert rec[key] == value, (strategy, key)
+
+
+@pytest.mark.parametrize("strategy", ["cutmix", "cutout"])
+def test_range_view_boxes_by_ring_equal_mix_on_nuscenes(cli, tmp_path, strategy):
+    ds = lasermix.open(NUSCENES)
+    ids = ds.ids
+    pairs = tmp_path / "pairs.txt"
+    pairs.write_text(f"{ids[0]} {ids[1]}\n{ids[1]} {ids[0]}\n")
+    out = tmp_path / "out"
+    run(cli, "mix", NUSCENES, "--out", out, "--pairs", pairs, "--strategy", strategy,
+        "--seed", "9", "--label-space", "nuscenes", "--quiet")
+    seq = out / "sequences" / "00"
+    records = [json.loads(l) for l in (out / "mix.jsonl").read_text().splitlines()]
+    assert ds.range["rows"] == "ring"
+    for rec in records:
+        k, o = rec["pair"], int(rec["output"]) - 2 * rec["pair"]
+        a, b = ds[rec["a"]], ds[rec["b"]]
+        f = lasermix.cutmix if strategy == "cutmix" else lasermix.cutout
+        outs = f(a.points, a.labels, b.points, b.labels, preset="nuscenes", ring_a=a.ring,
+                 ring_b=b.ring, seed=9, pair=k)
+        assert_output(seq, k, o, *outs[o])
+    with pytest.raises(lasermix.InputError, match="ring_a"):
+        lasermix.cutmix(a.points, None, b.points, None, preset="nuscenes")

@@ -201,30 +201,7 @@ impl PyCache {
         key: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let scans = &self.cache.manifest().scans;
-        let n = scans.len();
-        let entry = if let Ok(i) = key.extract::<isize>() {
-            let j = if i < 0 { i + n as isize } else { i };
-            usize::try_from(j)
-                .ok()
-                .and_then(|j| scans.get(j))
-                .ok_or_else(|| {
-                    pyo3::exceptions::PyIndexError::new_err(format!("scan {i} of {n}"))
-                })?
-        } else {
-            if key.is_instance_of::<pyo3::types::PyInt>() {
-                return Err(pyo3::exceptions::PyIndexError::new_err(format!(
-                    "scan {key} of {n}"
-                )));
-            }
-            let id: String = key.extract().map_err(|_| {
-                pyo3::exceptions::PyTypeError::new_err(
-                    "a cache is indexed by a scan's number or its id",
-                )
-            })?;
-            self.cache
-                .entry(&id)
-                .ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(id))?
-        };
+        let entry = crate::keys::scan_key(key, scans, "cache", |id| self.cache.entry(id))?;
         let scan = self.cache.scan(&entry.id).or_raise()?;
         let out = PyDict::new(py);
         for (name, key, dtype, rank) in ARRAYS {

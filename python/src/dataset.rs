@@ -184,30 +184,6 @@ impl PyDataset {
         });
         d.as_ref().map_err(|e| crate::errors::input(e.clone()))
     }
-
-    fn index(&self, key: &Bound<'_, PyAny>) -> PyResult<usize> {
-        let n = self.ds.scans.len();
-        if let Ok(i) = key.extract::<isize>() {
-            let j = if i < 0 { i + n as isize } else { i };
-            return usize::try_from(j).ok().filter(|&j| j < n).ok_or_else(|| {
-                pyo3::exceptions::PyIndexError::new_err(format!("scan {i} of {n}"))
-            });
-        }
-        if key.is_instance_of::<pyo3::types::PyInt>() {
-            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
-                "scan {key} of {n}"
-            )));
-        }
-        let id: String = key.extract().map_err(|_| {
-            pyo3::exceptions::PyTypeError::new_err(
-                "a dataset is indexed by a scan's number or its id",
-            )
-        })?;
-        self.by_id
-            .get(&id)
-            .copied()
-            .ok_or_else(|| pyo3::exceptions::PyKeyError::new_err(id))
-    }
 }
 
 #[pymethods]
@@ -315,9 +291,11 @@ impl PyDataset {
     }
 
     fn __getitem__(&self, py: Python<'_>, key: &Bound<'_, PyAny>) -> PyResult<PyScan> {
-        let i = self.index(key)?;
+        let scans = &self.ds.scans;
+        let r = crate::keys::scan_key(key, scans, "dataset", |id| {
+            self.by_id.get(id).map(|&i| &scans[i])
+        })?;
         let sensor = self.decided(py)?.sensor.as_ref().map(|s| s.name.clone());
-        let r = &self.ds.scans[i];
         let loaded = py.detach(|| self.ds.load(r, self.load)).or_raise()?;
         let s = loaded.scan;
         let n = s.len();

@@ -18,6 +18,7 @@ mod cache;
 mod confusion;
 mod dataset;
 mod errors;
+mod keys;
 mod mixing;
 mod pool;
 mod project;

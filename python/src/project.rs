@@ -70,9 +70,9 @@ pub fn range_spec(
         spec.width = w;
     }
     if let Some((up, down)) = fov {
-        if !(up.is_finite() && down.is_finite() && up > down) {
+        if !lasermix::geometry::range_image::valid_fov(up, down) {
             return Err(invalid(format!(
-                "fov=({up}, {down}): (up, down) in degrees, both finite and up > down"
+                "fov=({up}, {down}): (up, down) in degrees, -90 <= down < up <= 90"
             )));
         }
         spec.fov_up = up;
@@ -221,20 +221,12 @@ fn voxel_spec(
     spec.min = min.unwrap_or(spec.min);
     spec.max = max.unwrap_or(spec.max);
     spec.vote_ignore = vote_ignore;
-    if spec.grid.iter().any(|&g| g < 2) {
+    let side = 2..=lasermix::core::limits::MAX_SIDE;
+    if !spec.grid.iter().all(|g| side.contains(g)) {
         return Err(invalid(format!(
-            "grid={:?}: at least 2 cells along each axis (Cylinder3D divides by grid − 1)",
-            spec.grid
-        )));
-    }
-    let cells = spec
-        .grid
-        .iter()
-        .try_fold(1u64, |p, &g| p.checked_mul(g as u64));
-    if cells.is_none_or(|c| c > 1 << 40) {
-        return Err(invalid(format!(
-            "grid={:?}: more than 2^40 cells",
-            spec.grid
+            "grid={:?}: 2 to {} cells along each axis (Cylinder3D divides by grid − 1)",
+            spec.grid,
+            side.end()
         )));
     }
     for k in 0..3 {

@@ -99,6 +99,8 @@ def test_errors_name_the_problem(tmp_path):
         lasermix.range_image(good, height=0)
     with pytest.raises(lasermix.InputError, match="fov"):
         lasermix.range_image(good, fov=(-25.0, 3.0))
+    with pytest.raises(lasermix.InputError, match="-90 <= down < up <= 90"):
+        lasermix.range_image(good, fov=(200.0, -200.0))  # the rule of the CLI's --fov
     with pytest.raises(lasermix.InputError, match="rows"):
         lasermix.range_image(good, rows="beams")
     with pytest.raises(lasermix.InputError, match="ring="):
@@ -113,6 +115,8 @@ def test_errors_name_the_problem(tmp_path):
         lasermix.lasermix(good, None, good[:, :3], None)
     with pytest.raises(lasermix.InputError, match="grid"):
         lasermix.voxelize(good, grid=(1, 1, 1))
+    with pytest.raises(lasermix.InputError, match="2 to 65536 cells"):
+        lasermix.voxelize(good, grid=(70000, 2, 2))  # the rule of the CLI's --voxel
     with pytest.raises(lasermix.InputError, match="labels"):
         lasermix.voxelize(good, np.full(10, 300))
     with pytest.raises(lasermix.Error, match="nowhere"):

@@ -124,7 +124,7 @@ impl FromStr for Fov {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let v = numbers(s, 2, "UP,DOWN in degrees")?;
-        if !(-90.0 <= v[1] && v[1] < v[0] && v[0] <= 90.0) {
+        if !lasermix::geometry::range_image::valid_fov(v[0], v[1]) {
             let hint = if v[0] < v[1] {
                 format!(" (UP comes first: {},{})", v[1], v[0])
             } else {

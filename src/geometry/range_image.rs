@@ -55,6 +55,11 @@ impl RingOrder {
     }
 }
 
+/// Whether (`up`, `down`) in degrees is a vertical field of view: −90 ≤ down < up ≤ 90.
+pub fn valid_fov(up: f64, down: f64) -> bool {
+    -90.0 <= down && down < up && up <= 90.0
+}
+
 /// Range image geometry.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct RangeSpec {

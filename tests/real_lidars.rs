@@ -319,3 +319,36 @@ fn nuscenes_and_mcap_mixes_read_back_with_their_own_sensor() {
         );
     }
 }
+
+/// The real nuScenes keyframe (HDL-32E): rows by ring give row 0 to ring 31, the top beam, and to
+/// nothing else. nuScenes keeps every firing, so each of its 32 rings holds 1,084 of the 34,688
+/// points (numpy: `np.bincount(ring)` of the `.pcd.bin`), and row 0 holds 3.125 % whatever the
+/// projection: one beam of 32 is more than the 2 % issue 24 asks of row 0.
+#[test]
+fn rows_by_ring_on_the_real_nuscenes_keyframe_give_row_0_to_the_top_beam_alone() {
+    let Some(dir) = common::shared("nuscenes/samples/LIDAR_TOP") else {
+        return;
+    };
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let ds = Dataset::open(&file, &OpenOptions::default()).unwrap();
+    let decided = lasermix::input::sensor::detect(&ds, None, LoadOptions::default(), 4).unwrap();
+    let range = decided.range;
+    assert_eq!(range.rows, lasermix::geometry::range_image::Rows::Ring);
+    assert_eq!(range.height, 32);
+    let scan = ds.load(&ds.scans[0], LoadOptions::default()).unwrap().scan;
+    let ring = scan.ring.as_ref().unwrap();
+    let pixels = lasermix::geometry::range_image::pixels(&scan, &range);
+    for r in 0..32u16 {
+        assert_eq!(ring.iter().filter(|&&x| x == r).count(), 1084, "ring {r}");
+    }
+    // row r' = 31 - ring: ring 31 alone in row 0, each ring its own row
+    assert!(pixels
+        .iter()
+        .zip(ring)
+        .all(|(px, &r)| px[0] == 31 - r as i32));
+}

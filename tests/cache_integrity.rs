@@ -188,7 +188,9 @@ fn a_subset_run_keeps_the_other_scans_in_the_manifest() {
     let (parts, whole) = (d.path().join("parts"), d.path().join("whole"));
     convert_json(&[s(&root), "--out", s(&parts), "--sequences", "00"]);
     assert_eq!(manifest_ids(&parts).len(), 3);
-    convert_json(&[s(&root), "--out", s(&parts), "--sequences", "01"]);
+    // the same root spelled another way (a trailing slash, as a shell's completion writes it)
+    let slash = format!("{}/", s(&root));
+    convert_json(&[&slash, "--out", s(&parts), "--sequences", "01"]);
     assert_eq!(
         manifest_ids(&parts),
         [
@@ -206,6 +208,23 @@ fn a_subset_run_keeps_the_other_scans_in_the_manifest() {
         std::fs::read(whole.join("manifest.json")).unwrap(),
         "two subset runs make the manifest of one run"
     );
+    // a run from another root with the same parameters starts the manifest afresh, and says so
+    let other = d.path().join("other");
+    copy_tree(&root, &other);
+    let (code, _, err) = run(&[
+        "convert",
+        s(&other),
+        "--out",
+        s(&parts),
+        "--sequences",
+        "01",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("another dataset root") && err.contains("its 3 scans"),
+        "{err}"
+    );
+    assert_eq!(manifest_ids(&parts).len(), 3);
     // other parameters are refused into this cache; with --overwrite they start the manifest
     // afresh: it lists only what they made
     let (code, _, err) = run(&["convert", s(&root), "--out", s(&parts), "--no-voxel"]);

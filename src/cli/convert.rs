@@ -225,7 +225,17 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     manifest.shard = a.shard.map(lasermix::output::shard::ShardRecord::from);
     let ran: std::collections::HashSet<&str> =
         indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
-    convert::keep_previous(&mut manifest, &manifest_path, &a.out, ds.kind, &ran);
+    if let convert::Previous::OtherRoot { root, scans } =
+        convert::keep_previous(&mut manifest, &manifest_path, &a.out, ds.kind, &ran)
+    {
+        p.warn(format!(
+            "the previous manifest of {} was made from another dataset root ({}): its {scans} \
+             scans that this run did not convert are no longer listed (convert them again, from \
+             this root)",
+            a.out.display(),
+            lasermix::input::paths::printable(&root, false)
+        ));
+    }
     lasermix::output::cache::manifest::write_manifest(&manifest_path, &manifest)?;
     // a scan that failed was reported once above; its preview would only fail again
     let failed: std::collections::HashSet<&str> =

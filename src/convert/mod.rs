@@ -248,7 +248,7 @@ pub fn manifest(ds: &Dataset, spec: &ConvertSpec, report: &Report) -> Manifest {
     let mut m = Manifest {
         tool: "lasermix".into(),
         version: env!("CARGO_PKG_VERSION").into(),
-        root: ds.root.display().to_string(),
+        root: crate::input::paths::tidy(&ds.root),
         fingerprint: fingerprint(&params),
         params,
         scans: report.entries.clone(),
@@ -268,27 +268,55 @@ pub fn manifest(ds: &Dataset, spec: &ConvertSpec, report: &Report) -> Manifest {
     m
 }
 
+/// What [`keep_previous`] did with the previous manifest.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Previous {
+    /// none, or one of other parameters or classes: the manifest starts afresh
+    Afresh,
+    /// its entries for this many other scans were kept
+    Kept(usize),
+    /// it was made from another dataset root, `root`, and listed `scans` scans this run did not
+    /// convert: they are not kept (the command says so)
+    OtherRoot {
+        /// the root the previous manifest records
+        root: String,
+        /// its scans that this run left out
+        scans: usize,
+    },
+}
+
 /// Keeps in `m` what the previous manifest at `previous` listed of the scans this run did not
 /// touch (`ran`: the ids of this run), so that a subset run (`--sequences 00` on a cache holding
-/// more) loses none: when it was made from the same root with the same parameters and classes, its
-/// entries for other scans whose folders are still complete stay, and so do its failures of other
-/// scans. Returns how many entries were kept.
+/// more) loses none: when it was made from the same root (however spelled: `data`, `data/`,
+/// `$PWD/data`) with the same parameters and classes, its entries for other scans whose folders
+/// are still complete stay, and so do its failures of other scans.
 pub fn keep_previous(
     m: &mut Manifest,
     previous: &Path,
     cache: &Path,
     kind: Kind,
     ran: &std::collections::HashSet<&str>,
-) -> usize {
+) -> Previous {
     let Ok(old) = crate::output::cache::manifest::read_manifest(previous) else {
-        return 0;
+        return Previous::Afresh;
     };
-    if old.fingerprint != m.fingerprint
-        || old.params != m.params
-        || old.root != m.root
-        || old.labels != m.labels
-    {
-        return 0;
+    if old.fingerprint != m.fingerprint || old.params != m.params || old.labels != m.labels {
+        return Previous::Afresh;
+    }
+    if !crate::input::paths::same_root(&old.root, &m.root) {
+        let scans = old
+            .scans
+            .iter()
+            .filter(|e| !ran.contains(e.id.as_str()))
+            .count();
+        return if scans == 0 {
+            Previous::Afresh
+        } else {
+            Previous::OtherRoot {
+                root: old.root,
+                scans,
+            }
+        };
     }
     let mut kept = 0;
     let mut have: std::collections::HashSet<String> =
@@ -310,5 +338,5 @@ pub fn keep_previous(
         }
     }
     crate::output::cache::manifest::sort(m);
-    kept
+    Previous::Kept(kept)
 }

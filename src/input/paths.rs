@@ -12,6 +12,27 @@ use crate::core::kind::Kind;
 use std::borrow::Cow;
 use std::path::{Component, Path, PathBuf};
 
+/// `path` as a manifest records it: as typed, less `.` components and a trailing `/` (`data/`
+/// and `./data` are `data`), so that the same command gives the same bytes wherever it runs.
+pub fn tidy(path: &Path) -> String {
+    let p: PathBuf = path
+        .components()
+        .filter(|c| *c != Component::CurDir)
+        .collect();
+    if p.as_os_str().is_empty() {
+        ".".into()
+    } else {
+        p.display().to_string()
+    }
+}
+
+/// Whether two recorded roots name one place: the same text, or the same folder once symlinks
+/// and relative paths are resolved from here (`data` and `$PWD/data`).
+pub fn same_root(a: &str, b: &str) -> bool {
+    let resolved = |s: &str| Path::new(s).canonicalize().ok();
+    a == b || resolved(a).is_some_and(|r| Some(r) == resolved(b))
+}
+
 /// The file that marks a folder as a scan folder lasermix made (and may therefore delete).
 pub const MARKER: &str = ".lasermix-scan";
 

@@ -219,7 +219,7 @@ pub fn merged(cache: &Path) -> Result<Manifest> {
             if acc.params != m.params {
                 return Err(differs(p, first, "parameters", "convert"));
             }
-            if acc.root != m.root {
+            if !crate::input::paths::same_root(&acc.root, &m.root) {
                 return Err(differs(p, first, "dataset root", "convert"));
             }
             if acc.labels != m.labels {

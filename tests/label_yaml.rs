@@ -132,3 +132,43 @@ fn numbers_beyond_any_id_are_refused_without_allocating() {
         .to_string();
     assert!(err.contains("no `learning_map` section"), "{err}");
 }
+
+/// A learning_map that sends a raw id past the classes learning_map_inv names (the trial's
+/// semantic-kitti.yaml with car's class edited from 1 to 25) is refused when the config is read,
+/// by every command, instead of the scores' and counts' tables being indexed past their end
+/// (stats and eval panicked; convert wrote class 25 into a cache of 20 classes).
+#[test]
+fn a_class_beyond_learning_map_inv_is_refused_by_every_command() {
+    let t = tempfile::tempdir().unwrap();
+    let base = LabelMap::semantickitti().to_yaml();
+    let at = base.find("learning_map:\n").unwrap();
+    let bad = format!(
+        "{}{}",
+        &base[..at],
+        base[at..].replacen("\n  10: 1\n", "\n  10: 25\n", 1)
+    );
+    assert_ne!(bad, base);
+    let err = load(t.path(), "gap.yaml", &bad).unwrap_err().to_string();
+    assert!(
+        err.contains("maps raw id 10 to class 25")
+            && err.contains("classes 0 to 19 only")
+            && err.contains("gap.yaml"),
+        "{err}"
+    );
+    let cfg = t.path().join("gap.yaml");
+    let root = common::fixture("semantickitti-tiny");
+    let (r, c) = (common::s(&root), common::s(&cfg));
+    let out = t.path().join("out");
+    let o = common::s(&out);
+    for args in [
+        &["stats", r, "--label-config", c, "--out", o][..],
+        &["convert", r, "--label-config", c, "--out", o],
+        &["info", r, "--label-config", c],
+        &["eval", r, "--predictions", r, "--label-config", c],
+    ] {
+        let (code, _, err) = common::run(args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains("to class 25"), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?}");
+    }
+}

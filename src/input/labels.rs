@@ -389,6 +389,21 @@ impl LabelMap {
             inv_pairs.insert(class_id(k)?, raw_id(v)?);
         }
         let classes = inv_pairs.keys().max().map_or(0, |m| *m as usize + 1);
+        // every class a raw id maps to is one of the classes learning_map_inv names: the class
+        // count, the tables and the scores are sized by it
+        if let Some((raw, c)) = lm.iter().find(|(_, &c)| c as usize >= classes) {
+            return Err(Error::invalid(
+                path,
+                match classes {
+                    0 => format!("learning_map maps raw id {raw} to class {c}, but learning_map_inv names no class"),
+                    _ => format!(
+                        "learning_map maps raw id {raw} to class {c}, but learning_map_inv names \
+                         classes 0 to {} only",
+                        classes - 1
+                    ),
+                },
+            ));
+        }
         let mut inv = vec![0u32; classes];
         for (c, r) in inv_pairs {
             inv[c as usize] = r;

@@ -352,3 +352,56 @@ fn rows_by_ring_on_the_real_nuscenes_keyframe_give_row_0_to_the_top_beam_alone()
         .zip(ring)
         .all(|(px, &r)| px[0] == 31 - r as i32));
 }
+
+/// A mix of scans with a ring column (a VLP-32C recording, whose beams are unevenly spaced, and
+/// nuScenes) keeps rows by ring: `mix` writes the rings beside the outputs (`ring/*.ring`), and
+/// `info`, `convert` and a mix of the mix read them back. Before, the readers put the rows by
+/// inclination: 15 of a VLP-32C mix's 32 rows came out empty and 46 % of its points shared a
+/// pixel. A ring file of the wrong length fails its scan, naming the file.
+#[test]
+fn mixes_of_ring_scans_keep_rows_by_ring() {
+    let d = tempfile::tempdir().unwrap();
+    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 2, None, 5);
+    let rec = d.path().join("vlp32");
+    synth("vlp32", &rec, 2, None);
+    for (name, root) in [("vlp32", rec), ("nuscenes", nus.path().to_path_buf())] {
+        let out = d.path().join(format!("mix-{name}"));
+        mix_first_two(&root, &out, &d.path().join("pairs.txt"), &[]);
+        assert_eq!(info_json(&out)["range_image"]["rows"], "ring", "{name}");
+        let cache = d.path().join(format!("cache-{name}"));
+        let (code, _, err) = run(&["convert", s(&out), "--out", s(&cache), "--quiet"]);
+        assert_eq!(code, 0, "{name}: {err}");
+        let m =
+            lasermix::output::cache::manifest::read_manifest(&cache.join("manifest.json")).unwrap();
+        assert_eq!(m.scans.len(), 2);
+        for e in &m.scans {
+            let own = e.filled_pixels.unwrap() as f64 / e.points as f64;
+            assert!(
+                own >= 0.98,
+                "{name} {}: {:.1} % own pixels",
+                e.id,
+                100.0 * own
+            );
+        }
+        // a mix of the mix keeps the rings
+        let again = d.path().join(format!("mix2-{name}"));
+        mix_first_two(&out, &again, &d.path().join("pairs.txt"), &[]);
+        assert!(
+            again.join("sequences/00/ring/000000.ring").is_file(),
+            "{name}"
+        );
+        assert_eq!(info_json(&again)["range_image"]["rows"], "ring", "{name}");
+    }
+    // one ring too few
+    let out = d.path().join("mix-vlp32");
+    let ring = out.join("sequences/00/ring/000001.ring");
+    let bytes = std::fs::read(&ring).unwrap();
+    std::fs::write(&ring, &bytes[..bytes.len() - 2]).unwrap();
+    let cache = d.path().join("cache-short");
+    let (code, _, err) = run(&["convert", s(&out), "--out", s(&cache), "--quiet"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("000001.ring") && err.contains("rings but its scan has"),
+        "{err}"
+    );
+}

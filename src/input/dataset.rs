@@ -33,6 +33,9 @@ pub enum Points {
     },
 }
 
+/// The folder of a KITTI-layout sequence that holds ring files ([`ScanRef::ring`]).
+pub const RING_DIR: &str = "ring";
+
 /// One scan of a dataset, not yet loaded.
 #[derive(Clone, Debug)]
 pub struct ScanRef {
@@ -46,6 +49,10 @@ pub struct ScanRef {
     pub points: Points,
     /// its label file (`.label` or `_lidarseg.bin`); None: unlabeled
     pub labels: Option<PathBuf>,
+    /// its ring file, in the KITTI layout: `sequences/SS/ring/FFFFFF.ring` (u16 per point,
+    /// little-endian), which `mix` writes beside the outputs of scans with a ring column
+    /// (nuScenes, recordings), so that they keep rows by ring; None elsewhere
+    pub ring: Option<PathBuf>,
     /// nuScenes sample token (the LaserMix lists name these)
     pub sample_token: Option<String>,
     /// capture time in nanoseconds (nuScenes tables, MCAP log time); None: not known (KITTI,
@@ -63,6 +70,7 @@ impl ScanRef {
         };
         std::iter::once(p)
             .chain(self.labels.as_ref())
+            .chain(self.ring.as_ref())
             .map(|p| p.display().to_string())
             .collect()
     }
@@ -208,6 +216,9 @@ impl Dataset {
                 (d.scan, d.skipped)
             }
         };
+        if let Some(rp) = &r.ring {
+            scan.ring = Some(kitti::read_ring(rp, scan.len())?);
+        }
         if let Some(lp) = &r.labels {
             let labels = match self.kind {
                 Kind::NuScenes => nuscenes::read_lidarseg(lp, scan.len())?,
@@ -336,12 +347,18 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
             .and_then(Path::parent)
             .map(|seq| seq.join("labels").join(format!("{id}.label")))
             .filter(|p| p.is_file());
+        let ring = root
+            .parent()
+            .and_then(Path::parent)
+            .map(|seq| seq.join(RING_DIR).join(format!("{id}.ring")))
+            .filter(|p| std::fs::symlink_metadata(p).is_ok());
         scans.push(ScanRef {
             id,
             sequence: String::new(),
             frame: 0,
             points: Points::KittiBin(root.to_path_buf()),
             labels: label,
+            ring,
             sample_token: None,
             log_time: None,
             subset: Subset::Other,
@@ -395,12 +412,15 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
             // when it is read, instead of making the scan silently unlabeled
             let labels = std::fs::symlink_metadata(&label).is_ok().then_some(label);
             unlabeled += labels.is_none() as usize;
+            let ring = seq_dir.join(RING_DIR).join(format!("{stem}.ring"));
+            let ring = std::fs::symlink_metadata(&ring).is_ok().then_some(ring);
             scans.push(ScanRef {
                 id: format!("{seq}/{stem}"),
                 sequence: seq.clone(),
                 frame,
                 points: Points::KittiBin(bin),
                 labels,
+                ring,
                 sample_token: None,
                 log_time: None,
                 subset: subsets::kitti_subset(&seq),
@@ -494,6 +514,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             frame: 0,
             points: Points::PcdBin(p),
             labels: None,
+            ring: None,
             sample_token: None,
             log_time: None,
             subset: Subset::Other,
@@ -659,6 +680,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
                         frame,
                         points: Points::PcdBin(points),
                         labels: labels.filter(|l| l.is_file()),
+                        ring: None,
                         sample_token: Some(sample.token.clone()),
                         log_time: Some(sd.timestamp.max(0) as u64 * 1000),
                         subset,
@@ -749,6 +771,7 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
                     at: m.at,
                 },
                 labels: None,
+                ring: None,
                 sample_token: None,
                 log_time: Some(m.log_time),
                 subset: Subset::Other,

@@ -398,11 +398,8 @@ pub fn run_numbered(
                             .or_insert(0) += 1;
                     }
                     if let Some(ring) = &scan.ring {
-                        let bytes: Vec<u8> = ring.iter().flat_map(|r| r.to_le_bytes()).collect();
-                        crate::core::atomic::write(
-                            &seq.join("ring").join(format!("{id}.ring")),
-                            &bytes,
-                        )?;
+                        let dir = seq.join(crate::input::dataset::RING_DIR);
+                        kitti::write_ring(&dir.join(format!("{id}.ring")), ring)?;
                     }
                     if k < opts.preview {
                         let labeled = scan.labels.is_some().then_some(&labels[..]);

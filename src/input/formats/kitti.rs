@@ -117,6 +117,38 @@ pub fn read_label(path: &Path, points: usize) -> Result<Vec<u32>> {
     Ok(labels)
 }
 
+/// Reads a `.ring` file (u16 per point, little-endian, as `mix` writes it beside a scan of a
+/// sensor with a ring column); its count must equal `points`.
+pub fn read_ring(path: &Path, points: usize) -> Result<Vec<u16>> {
+    let (file, len) = super::open_regular(path)?;
+    if len % 2 != 0 {
+        return Err(Error::BadSize {
+            path: path.to_path_buf(),
+            size: len,
+            record: 2,
+        });
+    }
+    if len / 2 != points as u64 {
+        return Err(Error::invalid(
+            path,
+            format!("holds {} rings but its scan has {points} points", len / 2),
+        ));
+    }
+    let bytes = super::map_whole_file(path, &file, len)?;
+    let ring = bytes
+        .chunks_exact(2)
+        .map(|b| u16::from_le_bytes([b[0], b[1]]))
+        .collect();
+    bytes.intact(path)?;
+    Ok(ring)
+}
+
+/// Writes a `.ring` file atomically (see [`read_ring`]).
+pub fn write_ring(path: &Path, ring: &[u16]) -> Result<()> {
+    let bytes: Vec<u8> = ring.iter().flat_map(|r| r.to_le_bytes()).collect();
+    crate::core::atomic::write(path, &bytes)
+}
+
 /// The bytes of a KITTI `.bin` for `scan`.
 pub fn encode_bin(scan: &Scan) -> Vec<u8> {
     let mut out = Vec::with_capacity(scan.len() * 16);

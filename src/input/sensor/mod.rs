@@ -348,11 +348,16 @@ pub fn decide(
     choice: Option<Choice>,
     groups: &[(String, Survey)],
 ) -> Result<Decided> {
-    // a mix output keeps the sensor it was made for (its scans no longer have a ring column)
+    // a mix output keeps the sensor it was made for, and its rows by ring where `mix` wrote
+    // its scans' rings beside them (`ring/*.ring`, for inputs with a ring column)
     if choice.is_none() {
         if let Some(rec) = recorded::read(&ds.root)? {
+            let mut range = rec.range();
+            if ds.scans.iter().all(|s| s.ring.is_some()) {
+                range.rows = Rows::Ring;
+            }
             return Ok(Decided {
-                range: rec.range(),
+                range,
                 how: How::Recorded(rec.describe()),
                 sensor: Some(rec),
                 measured: Vec::new(),

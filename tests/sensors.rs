@@ -433,3 +433,53 @@ fn stats_beam_groups_of_the_ouster_recording_are_its_inclination_bands_top_first
     // no group is empty: the image spans the sensor's FOV, not SemanticKITTI's +3°/−25°
     assert!(beam.iter().all(|&n| n > 0), "{beam:?}");
 }
+
+/// The range image a sensor gives is held to the same budget as a `--range`: a sensor file
+/// whose beams × width would need 2.2 GB a scan is refused when it is read, by every command, and
+/// `convert --max-scan-bytes` holds a sensor's image to its budget. (Before, `convert` and
+/// `stats` ran such a file and wrote gigabytes; `mix` recorded it, and its readers then refused
+/// the output.)
+#[test]
+fn a_sensors_range_image_is_held_to_the_scan_budget() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("rec");
+    std::fs::create_dir(&root).unwrap();
+    recording(&root, "vlp16", 1, 1);
+    let huge = d.path().join("huge.yaml");
+    std::fs::write(
+        &huge,
+        "name: huge\nbeams: 1024\nfov_deg: [45, -45]\nwidth: 65536\nring: bottom-first\n",
+    )
+    .unwrap();
+    let out = d.path().join("out");
+    for cmd in ["convert", "stats", "mix", "info"] {
+        let mut args = vec![cmd, s(&root), "--sensor", s(&huge)];
+        if cmd != "info" {
+            args.extend(["--out", s(&out)]);
+        }
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{cmd}: {err}");
+        assert!(
+            err.contains("huge.yaml") && err.contains("over the budget"),
+            "{cmd}: {err}"
+        );
+        assert!(!out.exists(), "{cmd}");
+    }
+    // a VLP-16's 16x1800 image needs 950,400 bytes a scan
+    let (code, _, err) = run(&[
+        "convert",
+        s(&root),
+        "--out",
+        s(&out),
+        "--sensor",
+        "vlp16",
+        "--max-scan-bytes",
+        "512K",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("16x1800") && err.contains("--max-scan-bytes"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}

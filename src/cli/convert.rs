@@ -112,6 +112,17 @@ fn resolve(
     if let Some(r) = a.rows {
         rs.rows = r.into();
     }
+    // the image the sensor gives (a sensor file, a recorded sensor) within --max-scan-bytes too
+    if a.range.is_none() && !a.no_range {
+        lasermix::core::limits::check_range(rs.height, rs.width, a.max_scan_bytes).map_err(
+            |e| {
+                anyhow::anyhow!(
+                    "{}: {e}; give a smaller --range or raise --max-scan-bytes",
+                    super::advice::how(&decided.how)
+                )
+            },
+        )?;
+    }
     if let Some(g) = a.voxel {
         vs.grid = g.0;
     }

@@ -44,20 +44,37 @@ struct RawDef {
 }
 
 /// The fields lasermix reads of Ouster's metadata, in the flat (firmware ≤ 2.x) or the nested
-/// (`beam_intrinsics`, `config_params`, `sensor_info`) layout.
+/// (`beam_intrinsics`, `config_params`, `sensor_info`) layout; the counts it also gives
+/// (`data_format` / `lidar_data_format`, `beam_azimuth_angles`, `prod_line`) must agree.
 #[derive(Deserialize)]
 struct RawOuster {
     beam_altitude_angles: Option<Vec<f64>>,
+    beam_azimuth_angles: Option<Vec<f64>>,
     lidar_mode: Option<String>,
     prod_line: Option<String>,
+    data_format: Option<RawFormat>,
+    lidar_data_format: Option<RawFormat>,
     beam_intrinsics: Option<Box<RawOuster>>,
     config_params: Option<Box<RawOuster>>,
     sensor_info: Option<Box<RawOuster>>,
 }
 
+/// Ouster's `data_format`: the image its packets fill.
+#[derive(Clone, Deserialize)]
+struct RawFormat {
+    pixels_per_column: Option<usize>,
+    columns_per_frame: Option<usize>,
+}
+
+/// The lidar modes Ouster sensors run in (columns × rotation rate in Hz), from Ouster's
+/// software user manual, "lidar_mode".
+const OUSTER_MODES: [&str; 6] = [
+    "512x10", "512x20", "1024x10", "1024x20", "2048x10", "4096x5",
+];
+
 impl RawOuster {
-    fn pick<T: Clone>(&self, f: &dyn Fn(&RawOuster) -> Option<T>) -> Option<T> {
-        f(self).or_else(|| {
+    fn nested(&self) -> impl Iterator<Item = &RawOuster> {
+        std::iter::once(self).chain(
             [
                 &self.beam_intrinsics,
                 &self.config_params,
@@ -65,9 +82,97 @@ impl RawOuster {
             ]
             .into_iter()
             .flatten()
-            .find_map(|r| f(r))
-        })
+            .map(|b| &**b),
+        )
     }
+    /// Every value the file gives of one field, in the flat layout then the nested ones.
+    fn all<T: Clone>(&self, f: &dyn Fn(&RawOuster) -> Option<T>) -> Vec<T> {
+        self.nested().filter_map(f).collect()
+    }
+    /// The one value of a field: a file that gives two different ones is refused.
+    fn one<T: Clone + PartialEq>(
+        &self,
+        field: &str,
+        f: &dyn Fn(&RawOuster) -> Option<T>,
+    ) -> std::result::Result<Option<T>, String> {
+        let all = self.all(f);
+        match all.iter().skip(1).find(|v| **v != all[0]) {
+            Some(_) => Err(format!("{field} is given twice, with different values")),
+            None => Ok(all.into_iter().next()),
+        }
+    }
+}
+
+/// Ouster's metadata checked into a definition: the beams from `beam_altitude_angles`, the width
+/// from `lidar_mode`, each count the file also gives equal to them.
+fn ouster(path: &Path, text: &str) -> Result<SensorDef> {
+    let bad = |m: String| Error::invalid(path, m);
+    let raw: RawOuster = serde_json::from_str(text)
+        .map_err(|e| bad(format!("not Ouster sensor metadata JSON: {e}")))?;
+    let elevations = raw
+        .one("beam_altitude_angles", &|r| r.beam_altitude_angles.clone())
+        .map_err(bad)?
+        .ok_or_else(|| bad("Ouster metadata without beam_altitude_angles".into()))?;
+    let mode = raw
+        .one("lidar_mode", &|r| r.lidar_mode.clone())
+        .map_err(bad)?
+        .ok_or_else(|| bad("Ouster metadata without lidar_mode".into()))?;
+    if !OUSTER_MODES.contains(&mode.as_str()) {
+        return Err(bad(format!(
+            "lidar_mode {:?} is not an Ouster mode ({})",
+            crate::input::paths::printable(&mode, false),
+            OUSTER_MODES.join(", ")
+        )));
+    }
+    let width: usize = mode
+        .split('x')
+        .next()
+        .and_then(|w| w.parse().ok())
+        .unwrap_or(0);
+    let beams = elevations.len();
+    let formats = raw.all(&|r| {
+        r.data_format
+            .clone()
+            .or_else(|| r.lidar_data_format.clone())
+    });
+    for f in &formats {
+        if let Some(p) = f.pixels_per_column.filter(|&p| p != beams) {
+            return Err(bad(format!(
+                "pixels_per_column {p} but beam_altitude_angles lists {beams} beams"
+            )));
+        }
+        if let Some(c) = f.columns_per_frame.filter(|&c| c != width) {
+            return Err(bad(format!(
+                "columns_per_frame {c} but lidar_mode {mode} has {width} columns"
+            )));
+        }
+    }
+    if let Some(a) = raw
+        .one("beam_azimuth_angles", &|r| r.beam_azimuth_angles.clone())
+        .map_err(bad)?
+        .filter(|a| a.len() != beams)
+    {
+        return Err(bad(format!(
+            "beam_azimuth_angles lists {} beams but beam_altitude_angles {beams}",
+            a.len()
+        )));
+    }
+    let prod = raw
+        .one("prod_line", &|r| r.prod_line.clone())
+        .map_err(bad)?;
+    // a product line names its beams last: OS-1-64, OS-0-128
+    let named = prod
+        .as_deref()
+        .and_then(|p| p.rsplit('-').next())
+        .and_then(|n| n.parse::<usize>().ok());
+    if let Some(n) = named.filter(|&n| n != beams) {
+        return Err(bad(format!(
+            "prod_line {:?} has {n} beams but beam_altitude_angles lists {beams}",
+            crate::input::paths::printable(prod.as_deref().unwrap_or_default(), false)
+        )));
+    }
+    let name = prod.map_or("ouster".to_string(), |p| p.to_lowercase());
+    check(path, name, elevations, width, RingOrder::TopFirst, true)
 }
 
 /// Reads and checks the sensor definition at `path`.
@@ -77,26 +182,9 @@ pub fn read(path: &Path) -> Result<SensorDef> {
     let text = std::str::from_utf8(&bytes)
         .map_err(|_| Error::invalid(path, "a sensor definition is UTF-8 text (YAML or JSON)"))?;
     let bad = |m: String| Error::invalid(path, m);
-    // Ouster's metadata is recognised by its beam angles
-    if text.contains("beam_altitude_angles") {
-        let raw: RawOuster = serde_json::from_str(text)
-            .map_err(|e| bad(format!("not Ouster sensor metadata JSON: {e}")))?;
-        let elevations = raw
-            .pick(&|r| r.beam_altitude_angles.clone())
-            .ok_or_else(|| bad("beam_altitude_angles is not a list of numbers".into()))?;
-        let mode = raw.pick(&|r| r.lidar_mode.clone()).unwrap_or_default();
-        let width = mode
-            .split_once('x')
-            .and_then(|(w, _)| w.parse::<usize>().ok())
-            .ok_or_else(|| {
-                bad(format!(
-                    "lidar_mode {mode:?} is not COLUMNSxRATE (e.g. 2048x10)"
-                ))
-            })?;
-        let name = raw
-            .pick(&|r| r.prod_line.clone())
-            .map_or("ouster".to_string(), |p| p.to_lowercase());
-        return check(path, name, elevations, width, RingOrder::TopFirst, true);
+    // Ouster's metadata is recognised by its beam angles or its lidar mode
+    if text.contains("beam_altitude_angles") || text.contains("lidar_mode") {
+        return ouster(path, text);
     }
     let raw: RawDef = serde_norway::from_str(text).map_err(|e| {
         bad(format!(
@@ -119,6 +207,11 @@ pub fn read(path: &Path) -> Result<SensorDef> {
             return Err(bad(format!(
                 "beams {b} but elevations_deg lists {}",
                 e.len()
+            )))
+        }
+        (None, Some([up, down]), _) if !(up.is_finite() && down.is_finite()) => {
+            return Err(bad(format!(
+                "fov_deg [{up}, {down}] is not two finite angles"
             )))
         }
         (None, Some([up, down]), Some(b)) if (2..=MAX_BEAMS).contains(&b) => {
@@ -179,6 +272,15 @@ fn check(
             "width {width}: 1 to {} columns",
             crate::core::limits::MAX_SIDE
         ));
+    }
+    // the range image it gives within the budget of one scan (as a --range is; a recorded
+    // sensor is held to the same)
+    if let Err(e) = crate::core::limits::check_range(
+        elevations.len(),
+        width,
+        crate::core::limits::DEFAULT_SCAN_BYTES,
+    ) {
+        return bad(format!("{} beams x width {width}: {e}", elevations.len()));
     }
     Ok(SensorDef {
         name,
@@ -251,8 +353,76 @@ mod tests {
                 r#"{"beam_altitude_angles": [1, 0], "lidar_mode": "fast"}"#,
                 "lidar_mode",
             ),
+            (
+                "name: x\nbeams: 4\nfov_deg: [.inf, -2]\nwidth: 8\nring: top-first\n",
+                "not two finite angles",
+            ),
+            (
+                "name: huge\nbeams: 1024\nfov_deg: [45, -45]\nwidth: 65536\nring: top-first\n",
+                "over the budget",
+            ),
         ] {
             let (_d, p) = write(text);
+            let e = read(&p).unwrap_err().to_string();
+            assert!(
+                e.contains(needle) && e.contains("sensor.yaml"),
+                "{text}: {e}"
+            );
+        }
+    }
+
+    /// Ouster metadata whose counts disagree (the trial's files) is refused, naming the field.
+    #[test]
+    fn ouster_metadata_whose_counts_disagree_is_refused() {
+        let angles = |n: usize| -> String {
+            let a: Vec<String> = (0..n)
+                .map(|i| format!("{}", 16.6 - 0.5 * i as f64))
+                .collect();
+            format!("[{}]", a.join(","))
+        };
+        let a64 = angles(64);
+        let ok = format!(
+            r#"{{"beam_altitude_angles": {a64}, "lidar_mode": "1024x10", "prod_line": "OS-1-64", "data_format": {{"pixels_per_column": 64, "columns_per_frame": 1024}}, "beam_azimuth_angles": {a64}}}"#
+        );
+        let (_d, p) = write(&ok);
+        assert_eq!(read(&p).unwrap().width, 1024);
+        for (text, needle) in [
+            (
+                ok.replace("\"pixels_per_column\": 64", "\"pixels_per_column\": 128"),
+                "pixels_per_column 128",
+            ),
+            (
+                ok.replace("\"columns_per_frame\": 1024", "\"columns_per_frame\": 2048"),
+                "columns_per_frame 2048",
+            ),
+            (ok.replace("OS-1-64", "OS-1-32"), "has 32 beams"),
+            (
+                ok.replace(
+                    &format!("\"beam_azimuth_angles\": {a64}"),
+                    &format!("\"beam_azimuth_angles\": {}", angles(10)),
+                ),
+                "beam_azimuth_angles lists 10",
+            ),
+            (ok.replace("1024x10", "1000x10"), "not an Ouster mode"),
+            (ok.replace("1024x10", "1024x10x"), "not an Ouster mode"),
+            (ok.replace("1024x10", "1024x7"), "not an Ouster mode"),
+            (
+                ok.replace("\"lidar_mode\": \"1024x10\", ", ""),
+                "without lidar_mode",
+            ),
+            (
+                format!(r#"{{"lidar_mode": "1024x10"}}"#),
+                "without beam_altitude_angles",
+            ),
+            (
+                format!(
+                    r#"{{"beam_altitude_angles": {a64}, "lidar_mode": "1024x10", "beam_intrinsics": {{"beam_altitude_angles": {}}}}}"#,
+                    angles(63)
+                ),
+                "given twice",
+            ),
+        ] {
+            let (_d, p) = write(&text);
             let e = read(&p).unwrap_err().to_string();
             assert!(
                 e.contains(needle) && e.contains("sensor.yaml"),

@@ -411,7 +411,7 @@ mod tests {
                 "without lidar_mode",
             ),
             (
-                format!(r#"{{"lidar_mode": "1024x10"}}"#),
+                r#"{"lidar_mode": "1024x10"}"#.to_string(),
                 "without beam_altitude_angles",
             ),
             (

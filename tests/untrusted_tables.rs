@@ -334,6 +334,30 @@ fn a_chain_crossing_into_another_scene_or_looping_is_an_error_naming_the_scene()
     }
 }
 
+/// A record repeated with one field the same (a second lidarseg record for a scan, a second
+/// sample_data under one token, a scene name twice) used to let the later one silently win: the
+/// trial's second lidarseg record gave a scan another file's labels (5,428 "cars" instead of
+/// 1,835). Each is refused, naming the table, the field and the value.
+#[test]
+fn a_record_twice_under_one_token_or_name_is_refused() {
+    for (table, field) in [
+        ("lidarseg", "sample_data_token"),
+        ("sample_data", "token"),
+        ("sample", "token"),
+        ("scene", "token"),
+        ("scene", "name"),
+    ] {
+        let c = Crafted::new("nuscenes-tiny");
+        let mut recs = c.read_table(table);
+        let k = recs.len() - 1;
+        recs[k][field] = recs[0][field].clone();
+        let value = recs[0][field].as_str().unwrap().to_string();
+        c.write_table(table, &recs);
+        let needle = format!("{table}.json: two records have the {field} \"{value}\"");
+        c.all_commands_fail(2, &needle);
+    }
+}
+
 // ---- case 12: special and oversized files --------------------------------------------------
 
 fn mkfifo(p: &Path) {

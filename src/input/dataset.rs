@@ -483,6 +483,24 @@ fn check_label_dir(seq_root: &Path, given: &str) -> Result<()> {
     ))
 }
 
+/// Refuses a table whose records give one value of `field` twice, naming the table, the field
+/// and the value.
+fn unique<'a>(table: &Path, field: &str, values: impl Iterator<Item = &'a str>) -> Result<()> {
+    let mut seen = std::collections::HashSet::new();
+    for v in values {
+        if !seen.insert(v) {
+            return Err(Error::invalid(
+                table,
+                format!(
+                    "two records have the {field} {:?}; each must be unique",
+                    crate::input::paths::printable(v, false)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn version_dir(root: &Path, version: Option<&str>) -> Option<PathBuf> {
     let candidates: Vec<&str> = match version {
         Some(v) => vec![v],
@@ -608,6 +626,36 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
             false,
         )?;
     }
+    // a token (or scene name) twice would let the later record silently replace the earlier
+    unique(
+        &scene_json,
+        "token",
+        scenes.iter().map(|s| s.token.as_str()),
+    )?;
+    unique(&scene_json, "name", scenes.iter().map(|s| s.name.as_str()))?;
+    unique(
+        &sample_json,
+        "token",
+        samples.iter().map(|s| s.token.as_str()),
+    )?;
+    unique(
+        &sample_data_json,
+        "token",
+        sample_data.iter().map(|s| s.token.as_str()),
+    )?;
+    unique(
+        &sample_data_json,
+        "sample_token of a LIDAR_TOP key frame",
+        sample_data
+            .iter()
+            .filter(|sd| sd.is_key_frame && sd.filename.starts_with("samples/LIDAR_TOP/"))
+            .map(|s| s.sample_token.as_str()),
+    )?;
+    unique(
+        &lidarseg_json,
+        "sample_data_token",
+        lidarseg.iter().map(|l| l.sample_data_token.as_str()),
+    )?;
     let mut inside = crate::input::formats::InsideRoot::new(root, opts.follow_symlinks)?;
     let sample_by_token: HashMap<&str, &nuscenes::SampleRec> =
         samples.iter().map(|s| (s.token.as_str(), s)).collect();

@@ -131,3 +131,41 @@ fn three_shards_of_nuscenes_merge_into_the_unsharded_cache_and_a_missing_one_is_
     merged.retain(|k, _| !k.starts_with("manifest.shard-") && !k.starts_with(".lasermix.shard-"));
     assert_eq!(merged, common::tree_bytes(&whole));
 }
+
+/// Shard folders copied together that lost a scan folder are not merged as if whole: `merge`
+/// names the folder (before, it merged and `stats` then failed on the missing arrays). A cache
+/// manifest that lists one scan twice is refused when the cache is opened (before, `stats`
+/// counted the scan twice).
+#[test]
+fn a_merge_with_a_scan_folder_missing_and_a_scan_listed_twice_are_refused() {
+    let data = common::synth(Kind::SemanticKitti, 2, 3, Some(64), 4);
+    let d = tempfile::tempdir().unwrap();
+    let sharded = d.path().join("sharded");
+    for i in 0..3 {
+        let (code, err) = convert_shard(data.path(), &sharded, &format!("{i}/3"), &[]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let lost = sharded.join("scans/00/000001");
+    let kept = d.path().join("kept");
+    std::fs::rename(&lost, &kept).unwrap();
+    let (code, _, err) = run(&["merge", s(&sharded)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("1 of the 6 scan folders") && err.contains("scans/00/000001"),
+        "{err}"
+    );
+    assert!(!sharded.join("manifest.json").exists());
+    std::fs::rename(&kept, &lost).unwrap();
+    let (code, _, err) = run(&["merge", s(&sharded)]);
+    assert_eq!(code, 0, "{err}");
+    // one entry twice
+    let path = sharded.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let first = m["scans"][0].clone();
+    m["scans"].as_array_mut().unwrap().push(first);
+    std::fs::write(&path, serde_json::to_vec(&m).unwrap()).unwrap();
+    let out = d.path().join("stats");
+    let (code, _, err) = run(&["stats", s(&sharded), "--out", s(&out), "--quiet"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("more than once"), "{err}");
+}

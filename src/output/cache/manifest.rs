@@ -234,28 +234,65 @@ pub fn merged(cache: &Path) -> Result<Manifest> {
     sort(&mut m);
     // a scan listed twice (in one shard, or by two), or two scans in one folder, is a crafted or
     // mixed-up set: every id and every folder once, wherever they stand after sorting
-    let (mut ids, mut dirs) = (
-        std::collections::HashSet::new(),
-        std::collections::HashSet::new(),
-    );
-    for e in &m.scans {
-        let twice = if !ids.insert(e.id.as_str()) {
-            format!(
-                "list scan {:?} more than once",
-                crate::input::paths::printable(&e.id, false)
-            )
-        } else if !dirs.insert(e.dir.as_str()) {
-            format!(
-                "put two scans in the folder {:?}",
-                crate::input::paths::printable(&e.dir, false)
-            )
-        } else {
-            continue;
-        };
+    if let Some(twice) = listed_twice(&m) {
         return Err(Error::invalid(
             cache,
             format!("the shard manifests {twice}; not merging"),
         ));
     }
+    // shard folders copied together (one per machine) may have lost one: every scan listed has
+    // its complete folder here, as an unsharded run leaves it
+    let missing: Vec<&str> = m
+        .scans
+        .iter()
+        .filter(|e| {
+            let complete = crate::input::paths::relative(cache, &e.dir)
+                .ok()
+                .map(|rel| cache.join(rel))
+                .filter(|dir| crate::input::paths::inside(cache, dir, "the cache").is_ok())
+                .and_then(|dir| {
+                    super::writer::folder_entry(&dir, &e.id, &m.params, &m.fingerprint)
+                });
+            complete.is_none()
+        })
+        .map(|e| e.dir.as_str())
+        .collect();
+    if let Some(first) = missing.first() {
+        return Err(Error::invalid(
+            cache,
+            format!(
+                "{} of the {} scan folders the shard manifests list are missing or incomplete \
+                 (the first: {}); copy them from their shard's output, or convert that shard \
+                 again; not merging",
+                missing.len(),
+                m.scans.len(),
+                crate::input::paths::printable(first, false)
+            ),
+        ));
+    }
     Ok(m)
+}
+
+/// What is listed twice in a manifest, if anything: a scan id, or two scans' folder (the error's
+/// words, "list scan … more than once" or "put two scans in the folder …").
+pub fn listed_twice(m: &Manifest) -> Option<String> {
+    let (mut ids, mut dirs) = (
+        std::collections::HashSet::new(),
+        std::collections::HashSet::new(),
+    );
+    for e in &m.scans {
+        if !ids.insert(e.id.as_str()) {
+            return Some(format!(
+                "list scan {:?} more than once",
+                crate::input::paths::printable(&e.id, false)
+            ));
+        }
+        if !dirs.insert(e.dir.as_str()) {
+            return Some(format!(
+                "put two scans in the folder {:?}",
+                crate::input::paths::printable(&e.dir, false)
+            ));
+        }
+    }
+    None
 }

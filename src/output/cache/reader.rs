@@ -44,6 +44,9 @@ impl Cache {
             )
             .map_err(|e| Error::invalid(&path, format!("params.range: {e}")))?;
         }
+        if let Some(twice) = super::manifest::listed_twice(&manifest) {
+            return Err(Error::invalid(&path, format!("a manifest may not {twice}")));
+        }
         let by_id = manifest
             .scans
             .iter()

@@ -698,6 +698,89 @@ fn import_never_replaces_its_inputs() {
     );
 }
 
+/// `split import` into a folder that holds a list of the same name refuses, advising
+/// `--overwrite` (before, it replaced the list silently and had no `--overwrite`); with it, the
+/// list is replaced and the folder's other files stay.
+#[test]
+fn import_replaces_a_list_of_the_same_name_only_with_overwrite() {
+    let root = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 4, Some(64), 5);
+    let d = tempfile::tempdir().unwrap();
+    let list = d.path().join("semantickitti_50pct.txt");
+    let out = d.path().join("out");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("semantickitti_50pct.txt"), "old\n").unwrap();
+    std::fs::write(out.join("notes.md"), "mine\n").unwrap();
+    std::fs::write(&list, "00/000000\n00/000001\n").unwrap();
+    let args = [
+        "split",
+        "import",
+        s(root.path()),
+        s(&list),
+        "--out",
+        s(&out),
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--overwrite"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("semantickitti_50pct.txt")).unwrap(),
+        "old\n"
+    );
+    let (code, _, err) = run(&[&args[..], &["--overwrite"]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(
+        lines(&out.join("semantickitti_50pct.txt")),
+        ["00/000000", "00/000001"]
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.md")).unwrap(),
+        "mine\n"
+    );
+}
+
+/// MCAP recordings have no mmdet3d dataset: `--format mmdet3d` is refused as `--format lasermix`
+/// is, leaving no folder (before, it wrote SemanticKITTI pickles whose lidar_path was a whole
+/// recording).
+#[test]
+fn mmdet3d_pickles_of_recordings_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let rec = d.path().join("rec");
+    let (code, _, err) = run(&[
+        "synth",
+        "--dataset",
+        "mcap",
+        "--out",
+        s(&rec),
+        "--sequences",
+        "1",
+        "--scans-per-sequence",
+        "3",
+        "--columns",
+        "64",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let out = d.path().join("out");
+    for format in ["mmdet3d", "lasermix"] {
+        let (code, _, err) = run(&[
+            "split",
+            "uniform",
+            s(&rec),
+            "--out",
+            s(&out),
+            "--subset",
+            "all",
+            "--format",
+            format,
+            "--ratios",
+            "50",
+        ]);
+        assert_eq!(code, 2, "{format}: {err}");
+        assert!(err.contains("not for mcap"), "{format}: {err}");
+        assert!(!out.exists(), "{format}");
+    }
+}
+
 /// A subset that `split check` does not know (a typo in a hand-edited split.json) is an error,
 /// not the training set.
 #[test]

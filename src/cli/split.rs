@@ -121,6 +121,9 @@ pub struct ImportArgs {
     /// The subset the unlabeled lists of --complement cover
     #[arg(long, value_enum, requires = "complement")]
     pub subset: Option<SubsetArg>,
+    /// Replace lists of the same names already in OUT (the folder's other files stay)
+    #[arg(long)]
+    pub overwrite: bool,
     /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
@@ -297,6 +300,7 @@ fn import(a: ImportArgs) -> anyhow::Result<Outcome> {
         &a.out,
         a.format.into(),
         universe.as_deref(),
+        a.overwrite,
     )?;
     let mut missing = 0;
     for r in &report {

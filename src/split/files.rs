@@ -101,9 +101,18 @@ fn kitti_entry(ds: &Dataset, i: usize) -> pickle::KittiEntry {
     }
 }
 
-/// The bytes of an mmdet3d info pickle over scans `idx`.
-pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Vec<u8> {
-    match ds.kind {
+/// The bytes of an mmdet3d info pickle over scans `idx`: mmdet3d's SemanticKITTI and nuScenes
+/// datasets read them; MCAP recordings have no mmdet3d dataset (its `lidar_path` would name a
+/// whole recording), and are refused as for LaserMix's lists.
+pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Result<Vec<u8>> {
+    Ok(match ds.kind {
+        Kind::Mcap => {
+            return Err(Error::Unsupported {
+                what: "mmdet3d info pickles",
+                dataset: ds.kind,
+                supported: "SemanticKITTI, ScribbleKITTI and nuScenes",
+            })
+        }
         Kind::NuScenes => pickle::dumps(&Infos {
             metainfo: pickle::NuScenesMeta {
                 dataset: "nuscenes",
@@ -122,7 +131,7 @@ pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Vec<u8> {
             },
             data_list: idx.iter().map(|&i| kitti_entry(ds, i)).collect(),
         }),
-    }
+    })
 }
 
 /// The scans a list file of a split folder names (`entries_of`): a regular file, as every file of
@@ -170,7 +179,7 @@ pub fn file_names(dataset: &str, ratio: &Ratio, format: Format) -> (String, Stri
 /// The bytes of a list of scans in `format`.
 pub fn list_bytes(ds: &Dataset, idx: &[usize], format: Format) -> Result<Vec<u8>> {
     if format == Format::Mmdet3d {
-        return Ok(mmdet3d_pickle(ds, idx));
+        return mmdet3d_pickle(ds, idx);
     }
     let mut out = String::new();
     for &i in idx {

@@ -63,13 +63,15 @@ fn complement_name(written: &str) -> String {
 /// order (`complement_name`): what LaserMix's published lists, which name only the labeled scans,
 /// lack for `split check`. Every list is read and every name checked before anything is written:
 /// two outputs of one name, an output that would replace an input list, or (with `complement`) an
-/// input that is itself an unlabeled list are refused.
+/// input that is itself an unlabeled list are refused. A list of the same name already in `out`
+/// is replaced only with `overwrite` (the folder's other files are left as they are).
 pub fn import(
     ds: &Dataset,
     files: &[PathBuf],
     out: &Path,
     format: Format,
     complement: Option<&[usize]>,
+    overwrite: bool,
 ) -> Result<Vec<Imported>> {
     let mut report = Vec::new();
     let mut writes: Vec<(String, Vec<u8>, &PathBuf)> = Vec::new();
@@ -141,6 +143,17 @@ pub fn import(
     // everything is checked: the folder is created and held under its writers' lock (as every
     // command that writes a folder holds it) from the first list to the last
     let _lock = crate::output::folder::lock_out(out, None, &crate::output::lock::SPLIT)?;
+    // a list of the same name already there is replaced only when asked (other files stay)
+    if let Some((name, _, _)) = writes
+        .iter()
+        .find(|(name, _, _)| !overwrite && std::fs::symlink_metadata(out.join(name)).is_ok())
+    {
+        return Err(Error::advised(
+            out.join(name),
+            "exists; split import replaces the lists it writes only with --overwrite",
+            Advice::OverwriteOrElsewhere,
+        ));
+    }
     for (name, bytes, _) in &writes {
         crate::core::atomic::write(&out.join(name), bytes)?;
     }

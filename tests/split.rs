@@ -829,3 +829,48 @@ fn check_refuses_an_unknown_subset() {
     ]);
     assert_eq!(code, 0, "{out}{err}");
 }
+
+/// A second writer of a split folder (or of a synth folder) is told to wait or choose another
+/// `--out`; neither command has the `--shard I/N` that the advice used to give.
+#[test]
+fn a_busy_split_or_synth_folder_advises_waiting_not_shards() {
+    let root = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 4, Some(64), 5);
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    for (writers, args) in [
+        (
+            &lasermix::output::lock::SPLIT,
+            vec![
+                "split",
+                "uniform",
+                s(root.path()),
+                "--out",
+                s(&out),
+                "--ratios",
+                "50",
+            ],
+        ),
+        (
+            &lasermix::output::lock::SYNTH,
+            vec![
+                "synth",
+                "--out",
+                s(&out),
+                "--sequences",
+                "1",
+                "--scans-per-sequence",
+                "1",
+            ],
+        ),
+    ] {
+        let held = lasermix::output::folder::lock_out(&out, None, writers).unwrap();
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains("wait for it to end, or choose another --out") && !err.contains("--shard"),
+            "{err}"
+        );
+        drop(held);
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}

@@ -36,6 +36,7 @@ pub fn advice(a: Advice) -> String {
         Advice::WaitOrShard => {
             "wait for it to end, or give each writer its own --shard I/N".into()
         }
+        Advice::WaitOrElsewhere => "wait for it to end, or choose another --out".into(),
         Advice::GiveShard => "give --shard I/N".into(),
         Advice::GiveSensor => "give --sensor".into(),
         Advice::SeparateOrGiveSensor => "convert or mix them separately, or give --sensor".into(),

@@ -55,6 +55,8 @@ pub struct Writers {
     pub folder: &'static str,
     /// what two writers would do to each other
     pub harm: &'static str,
+    /// whether the command runs as shards (`--shard I/N`), which may share the folder
+    pub shards: bool,
 }
 
 /// `convert`'s writers of a cache.
@@ -62,6 +64,7 @@ pub const CONVERT: Writers = Writers {
     command: "convert",
     folder: "cache",
     harm: "would delete each other's scans",
+    shards: true,
 };
 
 /// `mix`'s writers of an output folder (its shards share one).
@@ -69,6 +72,7 @@ pub const MIX: Writers = Writers {
     command: "mix",
     folder: "output folder",
     harm: "would overwrite each other's outputs",
+    shards: true,
 };
 
 /// `stats`'s writers of an output folder.
@@ -76,6 +80,7 @@ pub const STATS: Writers = Writers {
     command: "stats",
     folder: "output folder",
     harm: "would mix the files of two measurements",
+    shards: true,
 };
 
 /// `eval`'s writers of an `--out` folder (its shards share one).
@@ -83,6 +88,7 @@ pub const EVAL: Writers = Writers {
     command: "eval",
     folder: "output folder",
     harm: "would replace each other's records",
+    shards: true,
 };
 
 /// `synth`'s writer of an output folder.
@@ -90,6 +96,7 @@ pub const SYNTH: Writers = Writers {
     command: "synth",
     folder: "output folder",
     harm: "would overwrite each other's scans",
+    shards: false,
 };
 
 /// `split`'s writer of an output folder.
@@ -97,6 +104,7 @@ pub const SPLIT: Writers = Writers {
     command: "split",
     folder: "output folder",
     harm: "would mix the lists of two splits",
+    shards: false,
 };
 
 /// `merge`'s writer of a folder of shard outputs (exclusive: no shard runs while it merges).
@@ -104,6 +112,7 @@ pub const MERGE: Writers = Writers {
     command: "merge",
     folder: "folder",
     harm: "would join outputs that are still being written",
+    shards: false,
 };
 
 /// `eval --write-predictions`' writers of a prediction folder.
@@ -111,6 +120,7 @@ pub const PREDICTIONS: Writers = Writers {
     command: "eval (prediction files)",
     folder: "prediction folder",
     harm: "would mix the prediction files of two runs",
+    shards: false,
 };
 
 /// The locks a writer holds; released when dropped (or when the process dies).
@@ -248,7 +258,11 @@ fn refuse(cache: &Path, w: &Writers, what: String) -> Error {
             "{what}; two writers of one {} {}, so this run stops",
             w.folder, w.harm
         ),
-        Advice::WaitOrShard,
+        if w.shards {
+            Advice::WaitOrShard
+        } else {
+            Advice::WaitOrElsewhere
+        },
     )
 }
 

@@ -175,6 +175,8 @@ pub enum Advice {
     RerunShard,
     /// Wait for the other writer to end, or give each writer its own shard.
     WaitOrShard,
+    /// Wait for the other writer to end, or write into another folder (a command without shards).
+    WaitOrElsewhere,
     /// Name the shard of this process explicitly.
     GiveShard,
     /// Name the sensor the recordings were made with.

@@ -2,7 +2,7 @@
 //! the paper's spatial prior, and determinism for a seed.
 
 mod common;
-use common::s;
+use common::{run, s};
 use lasermix::core::kind::Kind;
 use lasermix::core::scan::semantic;
 use lasermix::geometry::angles::inclination;
@@ -374,4 +374,53 @@ fn synth_overwrite_replaces_a_nuscenes_output() {
             .count(),
         2
     );
+}
+
+/// A recording named after a sensor file whose name needs encoding (`synth-%2E.%2F…-00.mcap`) is
+/// synth's own output: a later `synth --overwrite` replaces it (before, it was refused as "not an
+/// output of lasermix synth").
+#[test]
+fn synth_overwrites_its_recordings_of_encoded_sensor_names() {
+    let d = tempfile::tempdir().unwrap();
+    let def = d.path().join("odd.yaml");
+    std::fs::write(
+        &def,
+        "name: \"../../etc/x\"\nbeams: 16\nfov_deg: [15, -15]\nwidth: 256\nring: bottom-first\n",
+    )
+    .unwrap();
+    let out = d.path().join("out");
+    let base = [
+        "synth",
+        "--dataset",
+        "mcap",
+        "--out",
+        s(&out),
+        "--sequences",
+        "1",
+    ];
+    let (code, _, err) = run(&[
+        &base[..],
+        &["--scans-per-sequence", "1", "--sensor", s(&def)],
+    ]
+    .concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(out.join("synth-%2E.%2F..%2Fetc%2Fx-00.mcap").is_file());
+    let (code, _, err) = run(&[
+        &base[..],
+        &[
+            "--scans-per-sequence",
+            "1",
+            "--sensor",
+            "vlp16",
+            "--overwrite",
+        ],
+    ]
+    .concat());
+    assert_eq!(code, 0, "{err}");
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| !n.starts_with('.'))
+        .collect();
+    assert_eq!(names, ["synth-vlp16-00.mcap"]);
 }

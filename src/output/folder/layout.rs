@@ -95,7 +95,8 @@ pub const SYNTH: Layout = Layout {
         "synth-*",
     ],
     file: |p| match p {
-        [n] if n.starts_with("synth-") => plain(n) && n.ends_with(".mcap"),
+        // the sensor's name as `paths::component` writes it: plain, or `%`-encoded
+        [n] if n.starts_with("synth-") => plain(&n.replace('%', "")) && n.ends_with(".mcap"),
         ["sequences", s, rest @ ..] if digits(s, &[""]) => match rest {
             ["velodyne", n] => digits(n, &[".bin"]),
             ["labels" | "scribbles", n] => digits(n, &[".label"]),

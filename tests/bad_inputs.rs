@@ -275,3 +275,28 @@ proptest! {
         }
     }
 }
+
+/// A nuScenes ring that is not a whole laser index (2.5, 7.99) fails the scan, as -1, NaN and 1e9
+/// do (docs/formats.md: "ring must be a non-negative integer value"); before, it was truncated.
+#[test]
+fn a_fractional_nuscenes_ring_fails_the_scan() {
+    for bad in [2.5f32, 7.99] {
+        let dir = tempfile::tempdir().unwrap();
+        copy_tree(&fixture("nuscenes-tiny"), dir.path());
+        let lidar = dir.path().join("samples/LIDAR_TOP");
+        let mut files: Vec<_> = std::fs::read_dir(&lidar)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        files.sort();
+        let mut b = std::fs::read(&files[0]).unwrap();
+        b[16..20].copy_from_slice(&bad.to_le_bytes());
+        std::fs::write(&files[0], &b).unwrap();
+        let name = files[0].file_name().unwrap().to_string_lossy().into_owned();
+        assert_fails(
+            &["info", s(dir.path())],
+            &name,
+            &format!("point 0 has ring {bad}, not a laser index"),
+        );
+    }
+}

@@ -12,7 +12,7 @@ pub fn read_pcd_bin(path: &Path) -> Result<Scan> {
     let [x, y, z, intensity, ring_f] = super::read_f32_records::<5>(path)?;
     let mut ring = Vec::with_capacity(ring_f.len());
     for (i, r) in ring_f.iter().enumerate() {
-        if !(r.is_finite() && *r >= 0.0 && *r <= u16::MAX as f32) {
+        if !(r.is_finite() && *r >= 0.0 && *r <= u16::MAX as f32 && r.fract() == 0.0) {
             return Err(Error::invalid(
                 path,
                 format!("point {i} has ring {r}, not a laser index"),

@@ -14,11 +14,11 @@ pub struct SynthArgs {
     /// Layout to write
     #[arg(long = "dataset", value_enum, default_value = "semantickitti")]
     pub kind: LayoutArg,
-    /// Number of sequences (KITTI, numbered 00, 01, …) or scenes (nuScenes)
-    #[arg(long, default_value_t = 2, value_parser = count(1..))]
+    /// Number of sequences (KITTI, numbered 00 to 99), scenes (nuScenes) or recordings (MCAP)
+    #[arg(long, default_value_t = 2, value_parser = count(1..=100))]
     pub sequences: usize,
-    /// Scans per sequence or scene
-    #[arg(long, default_value_t = 10, value_parser = count(1..))]
+    /// Scans per sequence or scene (KITTI's frames are numbered 000000 to 999999)
+    #[arg(long, default_value_t = 10, value_parser = count(1..=1_000_000))]
     pub scans_per_sequence: usize,
     /// Seed of the scenes and of the sensor noise (same seed, same bytes)
     #[arg(long, default_value_t = 1205)]

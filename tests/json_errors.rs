@@ -137,6 +137,32 @@ fn failed_scans_and_pairs_are_listed_in_the_json_summary() {
         .map(|f| f["item"].as_str().unwrap())
         .collect();
     assert_eq!(items, ["pair 1 (00/000000 00/000099)", "pair 2"], "{v}");
+
+    // stats lists its failed scans as convert does (before: a stderr warning, and no
+    // `failures` or `warnings` in its JSON)
+    let (code, out, err) = run(&[
+        "stats",
+        s(root.path()),
+        "--out",
+        s(&d.path().join("stats")),
+        "--json",
+    ]);
+    assert_eq!(code, 1, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["failures"][0]["item"], "scan 00/000001", "{v}");
+    assert!(v["warnings"].is_array(), "{v}");
+    assert!(err.contains("error: scan 00/000001: "), "{err}");
+
+    // info's warnings are in its JSON (before: printed after the document, `warnings` empty)
+    let (code, out, err) = run(&["info", s(root.path()), "--json"]);
+    assert_eq!(code, 1, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let w = v["warnings"].to_string();
+    assert!(w.contains("1 of 4 scans could not be read"), "{v}");
+    assert!(
+        err.contains("warning: 1 of 4 scans could not be read"),
+        "{err}"
+    );
 }
 
 /// A warning printed on stderr is in the JSON document as well.

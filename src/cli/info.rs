@@ -52,7 +52,32 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         })
     });
     pb.finish_and_clear();
-    p.emit_json(&info)?;
+    // the files failed or listed in part were reported when the dataset was opened; the rest
+    // is warned of here, before the JSON document that repeats the warnings
+    let mut warnings: Vec<String> = info
+        .problems
+        .iter()
+        .filter(|q| {
+            !ds.failed.iter().any(|f| f.message == q.message) && !ds.warnings.contains(&q.message)
+        })
+        .map(super::advice::explain_reported)
+        .collect();
+    if info.failed > 0 {
+        warnings.push(format!(
+            "{} of {} scans could not be read",
+            info.failed, info.scans
+        ));
+    }
+    let outcome = if info.failed > 0 {
+        Outcome::Partial
+    } else {
+        Outcome::Ok
+    };
+    if a.json {
+        warnings.iter().for_each(|w| p.warn(w));
+        p.emit_json(&info)?;
+        return Ok(outcome);
+    }
     p.line(format!("{} dataset at {}", info.kind, info.root));
     p.line(format!(
         "scans: {} in {} sequences/scenes ({} with labels)",
@@ -151,20 +176,8 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
             info.skipped_nan_points
         ));
     }
-    // the files failed or listed in part were reported when the dataset was opened
-    for prob in info.problems.iter().filter(|q| {
-        !ds.failed.iter().any(|f| f.message == q.message) && !ds.warnings.contains(&q.message)
-    }) {
-        p.warn(super::advice::explain_reported(prob));
-    }
-    if info.failed > 0 {
-        p.warn(format!(
-            "{} of {} scans could not be read",
-            info.failed, info.scans
-        ));
-        return Ok(Outcome::Partial);
-    }
-    Ok(Outcome::Ok)
+    warnings.iter().for_each(|w| p.warn(w));
+    Ok(outcome)
 }
 
 /// `64 beams (from ring), +22.42° / -22.41°, ring 0 at the top; matches os1-64`

@@ -353,11 +353,10 @@ fn measure(
     summary.shard = a.shard.map(lasermix::output::shard::ShardRecord::from);
     pb.finish_and_clear();
     for (i, e) in &failed {
-        p.warn(format!(
-            "scan {}: {}",
-            source.id(*i),
-            super::advice::explain_reported(e)
-        ));
+        p.fail(
+            format!("scan {}", source.id(*i)),
+            super::advice::explain_reported(e),
+        );
     }
     match a.shard {
         Some(s) => super::stats_out::finish_shard(p, out, &summary, s, start)?,

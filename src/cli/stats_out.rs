@@ -6,6 +6,15 @@ use super::Printer;
 use lasermix::stats::Summary;
 use std::path::Path;
 
+/// With `--json`, stats.json's document on stdout, with the `warnings` and `failures` printed.
+fn emit(p: &Printer, s: &Summary) -> anyhow::Result<()> {
+    if p.json {
+        let v: serde_json::Value = serde_json::from_str(&lasermix::stats::report::stats_json(s))?;
+        p.emit_json(&v)?;
+    }
+    Ok(())
+}
+
 /// A shard's two files, and where the merge is.
 pub(super) fn finish_shard(
     p: &Printer,
@@ -15,9 +24,7 @@ pub(super) fn finish_shard(
     start: std::time::Instant,
 ) -> anyhow::Result<()> {
     let files = lasermix::stats::write::write_shard(out, s, shard)?;
-    if p.json {
-        super::out_line(lasermix::stats::report::stats_json(s).trim_end());
-    }
+    emit(p, s)?;
     let names: Vec<String> = files.iter().map(|f| f.display().to_string()).collect();
     p.line(format!(
         "shard {shard}: {} scans ({} with labels), {} points ({} labeled) in {:.2} s; wrote {} -> {}; when all {} shards are done: lasermix merge {}",
@@ -43,9 +50,7 @@ pub(super) fn finish(
     start: std::time::Instant,
 ) -> anyhow::Result<()> {
     let files = lasermix::stats::write::write(out, s)?;
-    if p.json {
-        super::out_line(lasermix::stats::report::stats_json(s).trim_end());
-    }
+    emit(p, s)?;
     let secs = start.elapsed().as_secs_f64();
     p.line(format!(
         "{} scans ({} with labels), {} points ({} labeled), partition {} with {} areas, in {secs:.2} s",

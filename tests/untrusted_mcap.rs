@@ -522,3 +522,68 @@ proptest! {
         }
     }
 }
+
+/// The file offset of the first Chunk record of an MCAP file (top-level records after the magic).
+fn first_chunk(bytes: &[u8]) -> usize {
+    let mut at = MAGIC.len();
+    while at + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        if bytes[at] == 0x06 {
+            return at;
+        }
+        at += 9 + len;
+    }
+    panic!("no chunk")
+}
+
+/// A chunk whose records are not those its `uncompressed_crc` was taken of (a damaged copy) is
+/// refused, naming the chunk: flipped bits in the stored CRC of a zstd chunk, and in the records
+/// of an uncompressed chunk whose CRC was kept. Before, both were read as good data (the trial's
+/// convert of such a copy exited 0 with every array different).
+#[test]
+fn a_chunk_whose_crc_does_not_match_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let scan = lasermix::core::scan::Scan {
+        x: (0..1000).map(|i| 1.0 + i as f32 * 0.01).collect(),
+        y: vec![2.0; 1000],
+        z: vec![0.5; 1000],
+        intensity: vec![0.1; 1000],
+        ..Default::default()
+    };
+    let messages = [("/p".to_string(), 1, from_scan_xyzi(&scan, "v", 1))];
+    for (name, compression) in [("zstd", Some(::mcap::Compression::Zstd)), ("none", None)] {
+        let good = d.path().join(format!("{name}.mcap"));
+        mcap::write_compressed(&good, Encoding::Cdr, compression, &messages).unwrap();
+        let (code, _, err) = common::run(&["info", s(&good)]);
+        assert_eq!(code, 0, "{err}");
+        let mut bad = std::fs::read(&good).unwrap();
+        let chunk = first_chunk(&bad);
+        let crc_at = chunk + 9 + 24;
+        let stored = u32::from_le_bytes(bad[crc_at..crc_at + 4].try_into().unwrap());
+        assert_ne!(stored, 0, "the writer records a CRC");
+        // zstd: the CRC itself; none: a byte of the records near the chunk's end
+        let at = match compression {
+            Some(_) => crc_at,
+            None => {
+                let len = u64::from_le_bytes(bad[chunk + 1..chunk + 9].try_into().unwrap());
+                chunk + 9 + len as usize - 100
+            }
+        };
+        bad[at] ^= 0x40;
+        let path = d.path().join(format!("bad-{name}.mcap"));
+        std::fs::write(&path, &bad).unwrap();
+        let needle = format!("chunk at offset {chunk}: its records' CRC-32");
+        // the one recording is unreadable: nothing to run on (exit 2)
+        fails_limited(&["info", s(&path)], 2, &needle);
+        fails_limited(
+            &[
+                "convert",
+                s(&path),
+                "--out",
+                s(&d.path().join(format!("o-{name}"))),
+            ],
+            2,
+            &needle,
+        );
+    }
+}

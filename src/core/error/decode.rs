@@ -388,6 +388,16 @@ pub enum McapError {
         /// what went wrong (unknown compression, a zstd or lz4 error, no memory, the size)
         message: String,
     },
+    /// a chunk whose records are not those its `uncompressed_crc` was taken of
+    #[error("chunk at offset {chunk}: its records' CRC-32 is {computed:#010x}, the chunk records {stored:#010x} (the file is damaged)")]
+    ChunkCrc {
+        /// where the Chunk record starts
+        chunk: u64,
+        /// the CRC the chunk records
+        stored: u32,
+        /// the CRC of the records unpacked
+        computed: u32,
+    },
     /// the parser's error while it read the chunk at `chunk`
     #[error("chunk at offset {chunk}: {error}")]
     InChunk {

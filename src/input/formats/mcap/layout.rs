@@ -251,6 +251,18 @@ fn open_chunk(offset: u64, body: &[u8], budget: u64) -> Result<Vec<u8>, McapErro
             message,
         }
     })?;
+    // the MCAP specification: a CRC-32 of the uncompressed records, 0 where none was taken
+    let stored = le_u32(body, 24);
+    if stored != 0 {
+        let computed = crc32fast::hash(&plain);
+        if computed != stored {
+            return Err(McapError::ChunkCrc {
+                chunk: offset,
+                stored,
+                computed,
+            });
+        }
+    }
     use super::record_fields::ChunkProblem;
     super::record_fields::check_chunk_records(&plain).map_err(|p| match p {
         ChunkProblem::RecordTooLong { opcode, len, .. } if len > budget => {

@@ -241,3 +241,43 @@ fn a_subset_run_keeps_the_other_scans_in_the_manifest() {
     ]);
     assert_eq!(manifest_ids(&parts).len(), 3);
 }
+
+/// A dataset under a path that is not UTF-8 converts, and a rerun finds its scans done: the
+/// sources are stamped by their paths, not by their text (before, every scan failed with "No such
+/// file or directory" on the path's lossy text, though `info` and `stats` read it).
+#[test]
+fn a_dataset_under_a_non_utf8_path_converts_and_resumes() {
+    use std::os::unix::ffi::OsStrExt;
+    let d = tempfile::tempdir().unwrap();
+    let root = d
+        .path()
+        .join(std::ffi::OsStr::from_bytes(b"bad\xff\xfename"));
+    copy_tree(&fixture("semantickitti-tiny"), &root);
+    let cache = d.path().join("cache");
+    let out = common::lasermix()
+        .arg("convert")
+        .arg(&root)
+        .args(["--out", s(&cache), "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(
+        (v["done"].as_u64(), v["failed"].as_u64()),
+        (Some(6), Some(0)),
+        "{v}"
+    );
+    let again = common::lasermix()
+        .arg("convert")
+        .arg(&root)
+        .args(["--out", s(&cache), "--json"])
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert_eq!(v["skipped"].as_u64(), Some(6), "{v}");
+}

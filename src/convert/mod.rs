@@ -78,7 +78,7 @@ pub fn convert_scan(
     stamper: &Stamper,
 ) -> Result<ScanEntry> {
     // stamped before reading: a source replaced while it is read is redone by the next run
-    let stamps = stamper.stamp(&r.sources())?;
+    let stamps = stamper.stamp(&r.source_paths())?;
     let loaded = ds.load(r, spec.load)?;
     let mut folder = ScanWriter::begin(cache, ds.kind, &r.id)?;
     let scan = &loaded.scan;

@@ -63,14 +63,17 @@ pub struct ScanRef {
 }
 
 impl ScanRef {
-    /// The source files, for manifests.
+    /// The source files: the points, then the labels and the ring file where there are.
+    pub fn source_paths(&self) -> Vec<&Path> {
+        std::iter::once(self.points_path())
+            .chain(self.labels.as_deref())
+            .chain(self.ring.as_deref())
+            .collect()
+    }
+    /// The source files as manifests list them ([`ScanRef::source_paths`] as text).
     pub fn sources(&self) -> Vec<String> {
-        let p = match &self.points {
-            Points::KittiBin(p) | Points::PcdBin(p) | Points::Mcap { file: p, .. } => p,
-        };
-        std::iter::once(p)
-            .chain(self.labels.as_ref())
-            .chain(self.ring.as_ref())
+        self.source_paths()
+            .iter()
             .map(|p| p.display().to_string())
             .collect()
     }

@@ -7,7 +7,7 @@ use crate::core::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 /// One source file as it was when its scan was converted.
@@ -28,10 +28,10 @@ pub struct SourceStamp {
 pub struct Stamper {
     /// whether each source's sha256 is recorded and compared too (`--verify`)
     pub verify: bool,
-    memo: Mutex<HashMap<String, String>>,
+    memo: Mutex<HashMap<PathBuf, String>>,
 }
 
-fn size_mtime(path: &str) -> Result<(u64, i64)> {
+fn size_mtime(path: &Path) -> Result<(u64, i64)> {
     use std::os::unix::fs::MetadataExt;
     let m = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     let ns = m
@@ -41,7 +41,7 @@ fn size_mtime(path: &str) -> Result<(u64, i64)> {
     Ok((m.len(), ns))
 }
 
-fn sha256_file(path: &str) -> Result<String> {
+fn sha256_file(path: &Path) -> Result<String> {
     use sha2::Digest;
     let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     let mut h = sha2::Sha256::new();
@@ -65,7 +65,7 @@ impl Stamper {
         }
     }
 
-    fn sha256(&self, path: &str) -> Result<String> {
+    fn sha256(&self, path: &Path) -> Result<String> {
         if let Some(h) = self
             .memo
             .lock()
@@ -78,18 +78,19 @@ impl Stamper {
         self.memo
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .insert(path.to_string(), h.clone());
+            .insert(path.to_path_buf(), h.clone());
         Ok(h)
     }
 
-    /// The stamps of `sources` now (taken before a conversion reads them).
-    pub fn stamp(&self, sources: &[String]) -> Result<Vec<SourceStamp>> {
+    /// The stamps of `sources` now (taken before a conversion reads them). The files are found
+    /// by their paths as they are (not as text: a path that is not UTF-8 is still the file).
+    pub fn stamp(&self, sources: &[&Path]) -> Result<Vec<SourceStamp>> {
         sources
             .iter()
-            .map(|p| {
+            .map(|&p| {
                 let (size, mtime_ns) = size_mtime(p)?;
                 Ok(SourceStamp {
-                    path: p.clone(),
+                    path: p.display().to_string(),
                     size,
                     mtime_ns,
                     sha256: if self.verify {
@@ -104,9 +105,9 @@ impl Stamper {
 
     /// Whether `sources` are what `recorded` says (by position: the points file, then the labels):
     /// same count, size and modification time, and with `verify` a recorded, equal sha256.
-    pub fn unchanged(&self, recorded: &[SourceStamp], sources: &[String]) -> bool {
+    pub fn unchanged(&self, recorded: &[SourceStamp], sources: &[&Path]) -> bool {
         recorded.len() == sources.len()
-            && recorded.iter().zip(sources).all(|(r, p)| {
+            && recorded.iter().zip(sources).all(|(r, &p)| {
                 size_mtime(p).is_ok_and(|now| now == (r.size, r.mtime_ns))
                     && (!self.verify
                         || r.sha256

@@ -172,7 +172,9 @@ pub fn completed(
 ) -> Option<ScanEntry> {
     let (dir, entry) = complete_folder(cache, kind, &r.id, params, fp)?;
     let recorded = super::sources::read(&dir)?;
-    stamper.unchanged(&recorded, &r.sources()).then_some(entry)
+    stamper
+        .unchanged(&recorded, &r.source_paths())
+        .then_some(entry)
 }
 
 /// Removes the temporary files that an interrupted run left for the files `targets` (names of

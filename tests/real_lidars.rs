@@ -59,6 +59,48 @@ fn every_preset_is_detected_as_itself_and_a_made_up_sensor_as_measured() {
         assert_eq!(info["range_image"]["height"], p.beams, "{}", p.name);
         assert_eq!(sensors[0]["preset"], p.name, "{}: {}", p.name, sensors[0]);
         assert_eq!(info["range_image"]["rows"], "ring", "{}", p.name);
+        // the sensor given as itself: nothing to warn of
+        let cache = d.path().join(format!("cache-{}", p.name));
+        let (code, _, err) = run(&[
+            "convert",
+            s(&out),
+            "--out",
+            s(&cache),
+            "--sensor",
+            p.name,
+            "--no-voxel",
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{}: {err}", p.name);
+        assert!(!err.contains("--sensor:"), "{}: {err}", p.name);
+    }
+    // a sensor given that the scans contradict is warned of (before: silently upside down,
+    // half empty, or clamped)
+    for (rec, given, says) in [
+        (
+            "vlp16",
+            "os1-16-gen1",
+            "number their rings bottom-first, os1-16-gen1 top-first",
+        ),
+        ("os1-64-gen1", "os1-128", "show 64 beams, os1-128 has 128"),
+        ("vlp32", "hdl32", "outside hdl32's +10.67° / -30.67°"),
+    ] {
+        let cache = d.path().join(format!("wrong-{rec}"));
+        let (code, _, err) = run(&[
+            "convert",
+            s(&d.path().join(rec)),
+            "--out",
+            s(&cache),
+            "--sensor",
+            given,
+            "--no-voxel",
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{rec}: {err}");
+        assert!(
+            err.contains("warning: --sensor: the scans in ") && err.contains(says),
+            "{rec}: {err}"
+        );
     }
     // the Ouster: a first-generation OS1-64 (±16.6°, ring 0 at the top) was taken for a
     // Pandar64 (+15° / -25°), whose FOV does not hold its top beams

@@ -95,3 +95,11 @@ pub fn how(h: &How) -> String {
         other => other.to_string(),
     }
 }
+
+/// Warns where the sensor given contradicts the scans' ring column
+/// ([`lasermix::input::sensor::Decided::disagreements`]).
+pub fn warn_sensor(p: &super::Printer, decided: &lasermix::input::sensor::Decided) {
+    for d in decided.disagreements() {
+        p.warn(format!("--sensor: {d}"));
+    }
+}

@@ -156,6 +156,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     }
     let (spec, decided) = resolve(&a, &ds)?;
     guard(&a, &spec, ds.kind)?;
+    super::advice::warn_sensor(&p, &decided);
     if spec.sensor.is_some() {
         p.line(format!(
             "range image for {}",

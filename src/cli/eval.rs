@@ -167,13 +167,14 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             .expect("clap requires --model or --predictions");
         // the range image: the sensor's (`--sensor`, `auto` on recordings, the one a mix output
         // records), else the dataset's preset, as convert makes it
-        let mut range = lasermix::input::sensor::detect(
+        let decided = lasermix::input::sensor::detect(
             &ds,
             a.sensor.sensor.clone(),
             a.dataset.load_options(),
             4,
-        )?
-        .range;
+        )?;
+        super::advice::warn_sensor(&p, &decided);
+        let mut range = decided.range;
         if let Some(r) = a.range {
             (range.height, range.width) = (r.height, r.width);
         }

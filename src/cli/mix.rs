@@ -314,6 +314,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     // pitch range and the range view of the boxes and previews
     let sensor =
         lasermix::input::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
+    super::advice::warn_sensor(&p, &sensor);
     if sensor.sensor.is_some() {
         p.line(format!(
             "range view for {}",

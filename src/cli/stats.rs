@@ -205,6 +205,7 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
     // choose it) gives the range image, its ring order, and the inclination range
     let sensor =
         lasermix::input::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
+    super::advice::warn_sensor(p, &sensor);
     if sensor.sensor.is_some() {
         p.line(format!(
             "range view for {}",

@@ -299,6 +299,50 @@ pub struct Decided {
     pub measured: Vec<(String, Measured)>,
 }
 
+impl Decided {
+    /// Where a sensor given (`--sensor PRESET` or a sensor file) contradicts what the scans'
+    /// ring column shows, one sentence each: another ring order (the image comes out upside
+    /// down), more beams or under 7/8 of them (rings past the image, or rows left empty), or beams measured
+    /// outside the sensor's FOV by more than a beam (clamped onto the edge rows). Empty when the
+    /// sensor was not given, or nothing was measured by ring.
+    pub fn disagreements(&self) -> Vec<String> {
+        let (How::Given(_), Some(s)) = (&self.how, &self.sensor) else {
+            return Vec::new();
+        };
+        let spacing = (s.up_deg - s.down_deg) / (s.beams.max(2) - 1) as f64;
+        let mut out = Vec::new();
+        for (group, m) in self.measured.iter().filter(|(_, m)| m.source == "ring") {
+            let at = if group.is_empty() {
+                String::new()
+            } else {
+                format!(" in {}", crate::input::paths::printable(group, false))
+            };
+            if let Some(o) = m.ring_order.filter(|&o| o != s.ring_order) {
+                out.push(format!(
+                    "the scans{at} number their rings {}, {} {}: its range image comes out upside down",
+                    o.name(),
+                    s.name,
+                    s.ring_order.name()
+                ));
+            }
+            // (a few rings fewer is a sensor whose top beams met nothing: the sky)
+            if let Some(b) = m.beams.filter(|&b| b > s.beams || b * 8 < s.beams * 7) {
+                out.push(format!(
+                    "the scans{at} show {b} beams, {} has {}",
+                    s.name, s.beams
+                ));
+            }
+            if m.up_deg > s.up_deg + spacing || m.down_deg < s.down_deg - spacing {
+                out.push(format!(
+                    "the scans{at} have beams from {:+.2}° to {:+.2}°, outside {}'s {:+.2}° / {:+.2}°",
+                    m.up_deg, m.down_deg, s.name, s.up_deg, s.down_deg
+                ));
+            }
+        }
+        out
+    }
+}
+
 /// How the range image of a command was chosen.
 #[derive(Clone, Debug, PartialEq)]
 #[non_exhaustive]

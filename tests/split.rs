@@ -874,3 +874,74 @@ fn a_busy_split_or_synth_folder_advises_waiting_not_shards() {
         std::fs::remove_dir_all(&out).unwrap();
     }
 }
+
+/// `split check` reads what `split import --format mmdet3d --complement` writes
+/// (`<name>_<p>pct.pkl` and `…pct-unlabeled.pkl`), takes `--subset test`, and finds a split.json
+/// whose counts disagree with its lists (before: "no split lists found", an unknown `--subset`,
+/// and "all checks passed").
+#[test]
+fn check_reads_imported_pickles_takes_test_and_compares_split_json_counts() {
+    let root = common::synth(lasermix::core::kind::Kind::SemanticKitti, 2, 4, Some(64), 5);
+    let d = tempfile::tempdir().unwrap();
+    let (ids, pkl) = (d.path().join("ids"), d.path().join("pkl"));
+    let (code, _, err) = run(&[
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(&ids),
+        "--ratios",
+        "50",
+        "--subset",
+        "all",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = run(&[
+        "split",
+        "import",
+        s(root.path()),
+        s(&ids.join("semantickitti_50pct.txt")),
+        "--out",
+        s(&pkl),
+        "--format",
+        "mmdet3d",
+        "--complement",
+        "--subset",
+        "all",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(pkl.join("semantickitti_50pct-unlabeled.pkl").is_file());
+    let v = json(&[
+        "split",
+        "check",
+        s(root.path()),
+        s(&pkl),
+        "--subset",
+        "all",
+        "--json",
+    ]);
+    assert_eq!(v["ok"], true, "{v}");
+    assert_eq!(v["ratios"][0]["labeled"], 4, "{v}");
+    // --subset test is a subset check knows (synth's sequences 00 and 01 are training ones)
+    let (code, out, err) = run(&[
+        "split",
+        "check",
+        s(root.path()),
+        s(&ids),
+        "--subset",
+        "test",
+    ]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(out.contains("outside the test subset"), "{out}");
+    // split.json's counts against its lists
+    let path = ids.join("split.json");
+    let mut sj: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    sj["counts"]["50"]["labeled"] = serde_json::json!(3);
+    std::fs::write(&path, serde_json::to_vec(&sj).unwrap()).unwrap();
+    let (code, out, _) = run(&["split", "check", s(root.path()), s(&ids), "--json"]);
+    assert_eq!(code, 1, "{out}");
+    assert!(
+        out.contains("split.json counts 3 labeled and 4 unlabeled scans, the lists hold 4 and 4"),
+        "{out}"
+    );
+}

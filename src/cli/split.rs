@@ -24,6 +24,7 @@ pub enum SplitCommand {
 pub enum SubsetArg {
     Train,
     Val,
+    Test,
     All,
 }
 
@@ -32,6 +33,7 @@ impl SubsetArg {
         match self {
             SubsetArg::Train => Some(Subset::Train),
             SubsetArg::Val => Some(Subset::Val),
+            SubsetArg::Test => Some(Subset::Test),
             SubsetArg::All => None,
         }
     }
@@ -39,6 +41,7 @@ impl SubsetArg {
         match self {
             SubsetArg::Train => "train",
             SubsetArg::Val => "val",
+            SubsetArg::Test => "test",
             SubsetArg::All => "all",
         }
     }

@@ -399,6 +399,18 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
                         }
                     }
                 }
+                // what `split import --format mmdet3d` writes: <name>_<p>pct.pkl, …pct-unlabeled.pkl
+                if let Some(stem) = name.strip_suffix("pct.pkl") {
+                    if let Some((prefix, p)) = stem.rsplit_once('_') {
+                        if let Ok(r) = Ratio::parse(p) {
+                            found.push((
+                                r,
+                                e.path(),
+                                dir.join(format!("{prefix}_{p}pct-unlabeled.pkl")),
+                            ));
+                        }
+                    }
+                }
                 if let Some(stem) = name.strip_suffix("pct.txt") {
                     if let Some((prefix, p)) = stem.rsplit_once('_') {
                         if let Ok(r) = Ratio::parse(p) {
@@ -497,6 +509,18 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
                 "{uncovered} scans of the {subset_name} subset are in neither list"
             ));
         }
+        // split.json's counts are the lists'
+        if let Some(c) = json.as_ref().and_then(|j| j.counts.get(&ratio.label())) {
+            if (c.labeled, c.unlabeled) != (lab.len(), unl.len()) {
+                rp.push(format!(
+                    "split.json counts {} labeled and {} unlabeled scans, the lists hold {} and {}",
+                    c.labeled,
+                    c.unlabeled,
+                    lab.len(),
+                    unl.len()
+                ));
+            }
+        }
         let expected = ratio.count(universe.len());
         if lab.len() != expected {
             rp.push(format!(
@@ -521,6 +545,16 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
             expected_labeled: expected,
             problems: rp,
         });
+    }
+    if let Some(j) = json.as_ref().filter(|j| {
+        j.scans_in_subset != universe.len() && subset_override.is_none_or(|s| s == j.subset)
+    }) {
+        problems.push(format!(
+            "split.json counts {} scans in the {} subset, the dataset has {}",
+            j.scans_in_subset,
+            subset_name,
+            universe.len()
+        ));
     }
     let ok = problems.is_empty() && out.iter().all(|r| r.problems.is_empty());
     Ok(CheckReport {

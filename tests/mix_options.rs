@@ -166,3 +166,59 @@ fn defaults_still_apply_when_the_options_are_not_given() {
         assert!(help.contains(d), "{d} in mix --help");
     }
 }
+
+/// `--labeled` / `--unlabeled` lists are checked against ROOT before pairing: a labeled list that
+/// names no scan of ROOT (a nuScenes token list given for KITTI) or an unlabeled list that names
+/// none is refused, leaving no OUT; a labeled list's unknown ids are left out of the draw, with a
+/// warning, so that no pair fails for them. (Before, OUT was made, every pair drawn from the
+/// unknown ids failed, and the command exited 1.)
+#[test]
+fn split_lists_naming_no_scan_are_refused_and_unknown_labeled_ids_not_drawn() {
+    let root = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 6, Some(64), 5);
+    let d = tempfile::tempdir().unwrap();
+    let (token, partly, unl) = (
+        d.path().join("token.txt"),
+        d.path().join("partly.txt"),
+        d.path().join("unl.txt"),
+    );
+    std::fs::write(&token, "a60d523946261600fc1375b656067ac6\n").unwrap();
+    std::fs::write(&partly, "00/000000\n07/000123\n").unwrap();
+    std::fs::write(&unl, "00/000001\n00/000002\n00/000003\n00/000004\n").unwrap();
+    let out = d.path().join("out");
+    let mix = |l: &std::path::Path, u: &std::path::Path| {
+        common::run(&[
+            "mix",
+            s(root.path()),
+            "--labeled",
+            s(l),
+            "--unlabeled",
+            s(u),
+            "--out",
+            s(&out),
+            "--json",
+        ])
+    };
+    for (l, u, says) in [
+        (&token, &unl, "--labeled"),
+        (&partly, &token, "--unlabeled"),
+    ] {
+        let (code, _, err) = mix(l, u);
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains(&format!("{says} ")) && err.contains("none of its"),
+            "{err}"
+        );
+        assert!(!out.exists());
+    }
+    let (code, stdout, err) = mix(&partly, &unl);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("1 of its 2 scans are not in"), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["failed"], 0, "{v}");
+    let lines = std::fs::read_to_string(out.join("mix.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 8);
+    assert!(
+        lines.lines().all(|l| l.contains("\"a\":\"00/000000\"")),
+        "{lines}"
+    );
+}

@@ -166,7 +166,14 @@ type PairEntry = (Entry, Entry, Option<usize>, bool);
 /// The most areas a pair may be split into, by `--areas` or a pairs file's N.
 const MAX_AREAS: usize = 64;
 
-fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
+/// `known`: whether each entry names a scan of the input (ROOT, or the cache); a `--labeled`
+/// list's entries that name none are left out of the draw (with a warning), and lists that name
+/// no scan at all are refused before anything is written.
+fn pair_ids(
+    a: &MixArgs,
+    p: &Printer,
+    known: &dyn Fn(&[Entry]) -> Vec<bool>,
+) -> anyhow::Result<Vec<PairEntry>> {
     if let Some(path) = &a.pairs {
         let text = lists::read_text(path)?;
         let mut out = Vec::new();
@@ -204,10 +211,52 @@ fn pair_ids(a: &MixArgs) -> anyhow::Result<Vec<PairEntry>> {
     let (Some(l), Some(u)) = (&a.labeled, &a.unlabeled) else {
         bail!("give --pairs FILE or --labeled L.txt --unlabeled U.txt")
     };
-    let labeled = lists::read(l)?;
+    let listed = lists::read(l)?;
     let unlabeled = lists::read(u)?;
-    if labeled.is_empty() {
+    if listed.is_empty() {
         bail!("{} lists no scans", l.display());
+    }
+    let is_known = known(&listed);
+    let labeled: Vec<Entry> = listed
+        .iter()
+        .zip(&is_known)
+        .filter(|(_, &k)| k)
+        .map(|(e, _)| e.clone())
+        .collect();
+    let input = a
+        .cache
+        .as_ref()
+        .or(a.root.as_ref())
+        .map(|r| r.display().to_string());
+    let input = input.unwrap_or_default();
+    if labeled.is_empty() {
+        bail!(
+            "--labeled {}: none of its {} scans is in {input} (first: {})",
+            l.display(),
+            listed.len(),
+            entry_id(&listed[0])
+        );
+    }
+    if labeled.len() < listed.len() {
+        let first = listed
+            .iter()
+            .zip(&is_known)
+            .find(|(_, &k)| !k)
+            .map(|(e, _)| entry_id(e))
+            .unwrap_or_default();
+        p.warn(format!(
+            "--labeled {}: {} of its {} scans are not in {input} (first: {first}); the others are drawn from",
+            l.display(),
+            listed.len() - labeled.len(),
+            listed.len()
+        ));
+    }
+    if !known(&unlabeled).contains(&true) {
+        bail!(
+            "--unlabeled {}: none of its {} scans is in {input}",
+            u.display(),
+            unlabeled.len()
+        );
     }
     Ok(unlabeled
         .into_iter()
@@ -279,7 +328,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         .context("ROOT is required without --cache")?;
     let ds = a.dataset.open(root)?;
     let label_space = label_space(a, &ds)?;
-    let ids = pair_ids(a)?;
+    let ids = pair_ids(a, &p, &|entries| lists::found(&ds, entries))?;
     let mut ready = sharded::ready(a, &ids)?;
     let taken = sharded::shard_line(&p, a, ids.len());
     // the maps are built once for all pairs (`lists::resolve_pairs`); pair k is always the k-th
@@ -452,7 +501,12 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         );
     }
     let ignore = cache_r.ignore_index();
-    let ids = pair_ids(a)?;
+    let ids = pair_ids(a, &p, &|entries| {
+        entries
+            .iter()
+            .map(|e| cache_r.entry(&entry_id(e)).is_some())
+            .collect()
+    })?;
     let mut ready = sharded::ready(a, &ids)?;
     let taken = sharded::shard_line(&p, a, ids.len());
     // the output is a cache of range images only: the input's parameters without the voxels

@@ -203,6 +203,12 @@ pub fn resolve_pairs<'e>(
         .collect()
 }
 
+/// Whether each entry names a scan of `ds` ([`resolve`]'s rule; the maps built once).
+pub fn found(ds: &Dataset, entries: &[Entry]) -> Vec<bool> {
+    let r = Resolver::new(ds);
+    entries.iter().map(|e| r.find(e).is_some()).collect()
+}
+
 /// Resolves entries against `ds`: ids and KITTI paths by scan id, tokens by sample_data token
 /// or by sample token.
 pub fn resolve(ds: &Dataset, entries: &[Entry]) -> Resolved {

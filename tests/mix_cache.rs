@@ -309,3 +309,57 @@ fn outputs_have_converts_layout_with_the_filled_pixels_as_points() {
         assert_eq!(owned, n);
     }
 }
+
+/// A damaged cached array is named, not mixed into the output: a `range_label.npy` holding class
+/// 250 (the cache has 19 classes) fails its pair naming that file (before, the 250s were copied
+/// into OUT, whose readers then refused it), and a `range.npy` of another size than the cache's
+/// images fails naming `range.npy` (before, `range_label.npy` was blamed).
+#[test]
+fn damaged_cached_arrays_fail_their_pair_naming_the_file() {
+    let d = tempfile::tempdir().unwrap();
+    let cache = convert(d.path());
+    let scan = cache.join("scans/01/000001");
+    let npy_data = |b: &[u8]| 10 + u16::from_le_bytes([b[8], b[9]]) as usize;
+    let pairs = d.path().join("pairs.txt");
+    let run_mix = |out: &str| {
+        run(&[
+            "mix",
+            "--cache",
+            s(&cache),
+            "--pairs",
+            s(&pairs),
+            "--out",
+            s(&d.path().join(out)),
+            "--quiet",
+        ])
+    };
+    let label = scan.join("range_label.npy");
+    let good = std::fs::read(&label).unwrap();
+    let mut bad = good.clone();
+    let at = npy_data(&bad);
+    bad[at + 5] = 250;
+    std::fs::write(&label, &bad).unwrap();
+    let (code, _, err) = run_mix("out-label");
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("range_label.npy") && err.contains("class index 250 is not a class"),
+        "{err}"
+    );
+    std::fs::write(&label, &good).unwrap();
+    // range.npy's header with H and W swapped: the same bytes, another shape
+    let range = scan.join("range.npy");
+    let mut b = std::fs::read(&range).unwrap();
+    let (from, to) = (format!("(5, {H}, {W})"), format!("(5, {W}, {H})"));
+    let at = b
+        .windows(from.len())
+        .position(|w| w == from.as_bytes())
+        .expect("the shape in the header");
+    b[at..at + to.len()].copy_from_slice(to.as_bytes());
+    std::fs::write(&range, &b).unwrap();
+    let (code, _, err) = run_mix("out-range");
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("range.npy: an image of 2048x64, but the cache's range images are 64x2048"),
+        "{err}"
+    );
+}

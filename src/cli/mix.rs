@@ -524,8 +524,8 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         }
         let (ia, ib) = (entry_id(ea), entry_id(eb));
         let res = (|| -> anyhow::Result<()> {
-            let ra = rv::read(&cache_r.scan(&ia)?)?;
-            let mut rb = rv::read(&cache_r.scan(&ib)?)?;
+            let ra = rv::read_in(&cache_r, &ia)?;
+            let mut rb = rv::read_in(&cache_r, &ib)?;
             if *unl {
                 rb.label = None;
             }

@@ -31,12 +31,23 @@ pub struct CachedRange {
 
 /// Reads `range.npy` (and `range_label.npy` when present) of a cached scan.
 pub fn read(scan: &CachedScan) -> Result<CachedRange> {
+    read_sized(scan, None)
+}
+
+/// [`read`], with the image's size (H, W) checked against `expect` before the labels are read.
+fn read_sized(scan: &CachedScan, expect: Option<(usize, usize)>) -> Result<CachedRange> {
     let range = scan.range()?;
     let (c, height, width) = range.dim();
     if c != 5 {
         return Err(Error::invalid(
             scan.dir.join(files::RANGE),
             format!("expected float32 [5, H, W], found {:?}", range.shape()),
+        ));
+    }
+    if let Some((h, w)) = expect.filter(|&e| e != (height, width)) {
+        return Err(Error::invalid(
+            scan.dir.join(files::RANGE),
+            format!("an image of {height}x{width}, but the cache's range images are {h}x{w}"),
         ));
     }
     let label = match scan.range_label()? {
@@ -55,6 +66,27 @@ pub fn read(scan: &CachedScan) -> Result<CachedRange> {
         range: range.into_raw_vec_and_offset().0,
         label,
     })
+}
+
+/// Reads scan `id` of `cache` ([`read`]) and checks it against the cache: its image the size the
+/// manifest records (`params.range`), and every label at most the cache's class count (a class or
+/// the ignore index), so that a damaged array is named rather than mixed into the output.
+pub fn read_in(cache: &crate::output::cache::reader::Cache, id: &str) -> Result<CachedRange> {
+    let scan = cache.scan(id)?;
+    let expect = cache.params().range.as_ref().map(|r| (r.height, r.width));
+    let img = read_sized(&scan, expect)?;
+    let classes = cache.num_classes();
+    if let Some(l) = img
+        .label
+        .as_ref()
+        .and_then(|l| l.iter().find(|&&l| l as usize > classes))
+    {
+        return Err(Error::invalid(
+            scan.dir.join(files::RANGE_LABEL),
+            format!("class index {l} is not a class of this cache's label map ({classes} classes)"),
+        ));
+    }
+    Ok(img)
 }
 
 /// Mixes A and B by `n` row bands: output 1 takes even bands from A, odd from B; output 2 the rest.

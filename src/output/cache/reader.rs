@@ -80,15 +80,24 @@ impl Cache {
         if let Some(l) = &self.manifest.labels {
             return l.ignore_index;
         }
-        let map = match self.manifest.params.dataset.as_str() {
-            "nuscenes" => crate::input::labels::LabelMap::nuscenes(),
-            _ => crate::input::labels::LabelMap::semantickitti(),
-        };
         let indexing = match self.manifest.params.class_indexing.as_str() {
             "mmdet3d" => crate::input::labels::ClassIndexing::Mmdet3d,
             _ => crate::input::labels::ClassIndexing::Ignore0,
         };
-        crate::input::presets::ignore_index(indexing, map.num_classes())
+        crate::input::presets::ignore_index(indexing, self.num_classes())
+    }
+
+    /// The class count C of the cache's label map (not counting ignore): so every class index it
+    /// writes is at most C (1..C with ignore 0; 0..C−1 with ignore C under mmdet3d's indexing).
+    pub fn num_classes(&self) -> usize {
+        match &self.manifest.labels {
+            Some(l) => l.class_names.len().saturating_sub(1),
+            None => match self.manifest.params.dataset.as_str() {
+                "nuscenes" => crate::input::labels::LabelMap::nuscenes(),
+                _ => crate::input::labels::LabelMap::semantickitti(),
+            }
+            .num_classes(),
+        }
     }
 
     /// The manifest entry of scan `id`.

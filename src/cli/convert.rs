@@ -35,7 +35,8 @@ pub struct ConvertArgs {
     /// Voxel grid R,A,Z (preset: 240,180,20; Cylinder3D's own is 480,360,32)
     #[arg(long, value_name = "R,A,Z")]
     pub voxel: Option<Grid>,
-    /// Voxel bounds RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX (angles in radians; preset 0,50,-pi,pi,-4,2)
+    /// Voxel bounds RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX (angles in radians; preset 0,50,-pi,pi,-4,2;
+    /// nuScenes 0,50,-pi,pi,-5,3)
     #[arg(
         long,
         value_name = "RMIN,RMAX,AMIN,AMAX,ZMIN,ZMAX",

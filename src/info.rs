@@ -163,6 +163,8 @@ struct Acc {
     dropped: usize,
     skipped: usize,
     origin: usize,
+    /// the scans that hold no point at all, by index
+    empty: Vec<usize>,
 }
 
 impl Acc {
@@ -208,6 +210,7 @@ impl Acc {
         self.dropped += b.dropped;
         self.skipped += b.skipped;
         self.origin += b.origin;
+        self.empty.extend(b.empty);
         self
     }
 }
@@ -235,6 +238,9 @@ pub fn collect_with(
                 Ok(l) => {
                     let group = per_recording.then(|| crate::input::sensor::group_of(ds, i));
                     acc.add(&l.scan, l.origin, group);
+                    if l.scan.is_empty() && l.origin == 0 && l.dropped == 0 {
+                        acc.empty.push(i);
+                    }
                     acc.dropped += l.dropped;
                     acc.skipped += l.skipped_nan;
                     acc.origin += l.origin;
@@ -261,6 +267,19 @@ pub fn collect_with(
     let labels = acc.labels;
     if dropped > 0 {
         problems.push(format!("{dropped} points with non-finite values dropped").into());
+    }
+    // a file of 0 bytes is a valid scan of no points, and most often a download or copy that
+    // failed
+    if let Some(&first) = acc.empty.first() {
+        problems.push(
+            format!(
+                "{} scans hold no points (first: {}, {}); an empty file is most often a download or copy that failed",
+                acc.empty.len(),
+                ds.scans[first].id,
+                ds.scans[first].points_path().display()
+            )
+            .into(),
+        );
     }
     let mut counts = acc.counts;
     counts.sort_unstable();

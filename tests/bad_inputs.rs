@@ -300,3 +300,21 @@ fn a_fractional_nuscenes_ring_fails_the_scan() {
         );
     }
 }
+
+/// A scan file of 0 bytes (with its 0-byte label file) is a valid scan of no points, and most
+/// often a failed download: `info` warns of it, naming the first such scan (before: nothing).
+#[test]
+fn empty_scan_files_are_warned_of() {
+    let d = kitti_copy();
+    std::fs::write(d.path().join("sequences/00/velodyne/000001.bin"), b"").unwrap();
+    std::fs::write(d.path().join("sequences/00/labels/000001.label"), b"").unwrap();
+    let (code, _, err) = run(&["info", s(d.path())]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning: 1 scans hold no points (first: 00/000001")
+            && err.contains("000001.bin"),
+        "{err}"
+    );
+    let v = common::json(&["info", s(d.path()), "--json"]);
+    assert!(v["warnings"].to_string().contains("hold no points"), "{v}");
+}

@@ -392,21 +392,27 @@ fn flags_say_what_they_take_and_every_command_is_quiet() {
     let (code, _, err) = run(&["synth", "--out", "o", "--sequences", "-1"]);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("--sequences takes a whole number from 1 to 100"),
+        err.contains("--sequences takes a whole number from 1 to 10000"),
         "{err}"
     );
     // counts past what the layouts number (sequences 00-99, frames 000000-999999) are refused
     // before anything is generated (before, 2^32 scans a sequence grew to gigabytes unwritten)
-    for (flag, value, range) in [
-        ("--sequences", "101", "1 to 100"),
-        ("--scans-per-sequence", "4294967296", "1 to 1000000"),
+    for (flag, value, says) in [
+        (
+            "--sequences",
+            "4294967296",
+            "--sequences takes a whole number from 1 to 10000",
+        ),
+        ("--sequences", "101", "numbers its sequences 00 to 99"),
+        (
+            "--scans-per-sequence",
+            "4294967296",
+            "--scans-per-sequence takes a whole number from 1 to 1000000",
+        ),
     ] {
         let (code, _, err) = run(&["synth", "--out", "o", flag, value]);
         assert_eq!(code, 2, "{err}");
-        assert!(
-            err.contains(&format!("{flag} takes a whole number from {range}")),
-            "{err}"
-        );
+        assert!(err.contains(says), "{err}");
     }
     // --quiet everywhere split goes
     let root = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 4, Some(64), 8);

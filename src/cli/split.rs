@@ -24,8 +24,28 @@ pub enum SplitCommand {
 pub enum SubsetArg {
     Train,
     Val,
+    All,
+}
+
+/// `split check --subset`: the subsets a split may cover, and `test`, which a split.json may
+/// record (the split commands make no split of the unlabeled test set).
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum CheckSubsetArg {
+    Train,
+    Val,
     Test,
     All,
+}
+
+impl CheckSubsetArg {
+    fn name(self) -> &'static str {
+        match self {
+            CheckSubsetArg::Train => "train",
+            CheckSubsetArg::Val => "val",
+            CheckSubsetArg::Test => "test",
+            CheckSubsetArg::All => "all",
+        }
+    }
 }
 
 impl SubsetArg {
@@ -33,7 +53,6 @@ impl SubsetArg {
         match self {
             SubsetArg::Train => Some(Subset::Train),
             SubsetArg::Val => Some(Subset::Val),
-            SubsetArg::Test => Some(Subset::Test),
             SubsetArg::All => None,
         }
     }
@@ -41,7 +60,6 @@ impl SubsetArg {
         match self {
             SubsetArg::Train => "train",
             SubsetArg::Val => "val",
-            SubsetArg::Test => "test",
             SubsetArg::All => "all",
         }
     }
@@ -94,7 +112,7 @@ pub struct CheckArgs {
     pub dir: PathBuf,
     /// Override the subset recorded in split.json
     #[arg(long, value_enum)]
-    pub subset: Option<SubsetArg>,
+    pub subset: Option<CheckSubsetArg>,
     /// Print the findings as JSON
     #[arg(long)]
     pub json: bool,

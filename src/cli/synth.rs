@@ -14,8 +14,9 @@ pub struct SynthArgs {
     /// Layout to write
     #[arg(long = "dataset", value_enum, default_value = "semantickitti")]
     pub kind: LayoutArg,
-    /// Number of sequences (KITTI, numbered 00 to 99), scenes (nuScenes) or recordings (MCAP)
-    #[arg(long, default_value_t = 2, value_parser = count(1..=100))]
+    /// Number of sequences (KITTI, numbered 00 to 99), scenes (nuScenes, up to 10000) or
+    /// recordings (MCAP, numbered 00 to 99)
+    #[arg(long, default_value_t = 2, value_parser = count(1..=10_000))]
     pub sequences: usize,
     /// Scans per sequence or scene (KITTI's frames are numbered 000000 to 999999)
     #[arg(long, default_value_t = 10, value_parser = count(1..=1_000_000))]
@@ -52,6 +53,14 @@ pub fn run(a: SynthArgs) -> anyhow::Result<Outcome> {
         quiet: a.quiet,
     };
     let kind = Kind::from(a.kind);
+    // KITTI's sequences and MCAP's recordings are numbered with two digits
+    if kind != Kind::NuScenes && a.sequences > 100 {
+        anyhow::bail!(
+            "--sequences {}: the {} layout numbers its sequences 00 to 99 (up to 100; nuScenes takes up to 10000 scenes)",
+            a.sequences,
+            kind.name()
+        );
+    }
     let opts = SynthOptions {
         kind,
         sequences: a.sequences,

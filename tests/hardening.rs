@@ -239,9 +239,9 @@ fn a_non_utf8_out_works_for_every_command() {
             if json {
                 args.push(a("--json"));
                 // the second run writes into the first one's output: the commands that refuse a
-                // non-empty output (all but demo and split import) are told to replace it
+                // non-empty output (all but demo) are told to replace it
                 let cmd: Vec<&str> = args.iter().take(2).filter_map(|x| x.to_str()).collect();
-                if !matches!(cmd[..], ["demo", ..] | ["split", "import"]) {
+                if !matches!(cmd[..], ["demo", ..]) {
                     args.push(a("--overwrite"));
                 }
             }

@@ -124,7 +124,7 @@ fn merge_stats(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
 }
 
 fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
-    let m = lasermix::output::cache::manifest::merge(cache)?;
+    let m = lasermix::output::cache::writer::merge(cache)?;
     // the scans the shards' runs failed, as convert's own summary lists them
     let failures: Vec<serde_json::Value> = m
         .failed

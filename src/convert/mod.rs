@@ -2,7 +2,7 @@
 //! ([`crate::geometry::voxel`]) once, and written to the cache ([`crate::output::cache`]) as `.npy` arrays
 //! that numpy memory-maps. Reruns skip the scans whose folder is complete for the current
 //! parameters and redo the rest; shards write their own manifests, which
-//! [`crate::output::cache::manifest::merge`] joins into one.
+//! [`crate::output::cache::writer::merge`] joins into one.
 
 pub mod preview;
 use crate::core::error::{Advice, Error, Result};

@@ -379,7 +379,7 @@ pub fn merge(out: &Path) -> Result<Merged> {
     };
     let cache = runs[0].cache;
     let manifest = match cache {
-        true => Some(crate::output::cache::manifest::merged(out)?),
+        true => Some(crate::output::cache::writer::merged(out)?),
         false => None,
     };
     // a file no mix writes (notes, another command's outputs) is named, and nothing is written

@@ -150,7 +150,7 @@ pub fn import(
     {
         return Err(Error::advised(
             out.join(name),
-            "exists; split import replaces the lists it writes only with --overwrite",
+            "exists; split import replaces a list of the same name only when told to",
             Advice::OverwriteOrElsewhere,
         ));
     }

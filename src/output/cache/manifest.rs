@@ -195,15 +195,9 @@ pub fn read_manifest(path: &Path) -> Result<Manifest> {
     Ok(m)
 }
 
-/// Joins the shard manifests of `cache` into `manifest.json`: all N shards must be there and agree
-/// on root and parameters.
-pub fn merge(cache: &Path) -> Result<Manifest> {
-    let m = merged(cache)?;
-    write_manifest(&manifest_path(cache, None), &m)?;
-    Ok(m)
-}
-
-/// The manifest [`merge`] would write, every check made, nothing written.
+/// The shard manifests of `cache` joined, nothing written: all N shards must be there and agree
+/// on root, parameters and labels, and list no scan twice. (The scan folders they list are
+/// checked by [`super::writer::merged`], which [`super::writer::merge`] writes.)
 pub fn merged(cache: &Path) -> Result<Manifest> {
     use crate::output::merge::{differs, fold_set};
     let mut m = fold_set(
@@ -238,36 +232,6 @@ pub fn merged(cache: &Path) -> Result<Manifest> {
         return Err(Error::invalid(
             cache,
             format!("the shard manifests {twice}; not merging"),
-        ));
-    }
-    // shard folders copied together (one per machine) may have lost one: every scan listed has
-    // its complete folder here, as an unsharded run leaves it
-    let missing: Vec<&str> = m
-        .scans
-        .iter()
-        .filter(|e| {
-            let complete = crate::input::paths::relative(cache, &e.dir)
-                .ok()
-                .map(|rel| cache.join(rel))
-                .filter(|dir| crate::input::paths::inside(cache, dir, "the cache").is_ok())
-                .and_then(|dir| {
-                    super::writer::folder_entry(&dir, &e.id, &m.params, &m.fingerprint)
-                });
-            complete.is_none()
-        })
-        .map(|e| e.dir.as_str())
-        .collect();
-    if let Some(first) = missing.first() {
-        return Err(Error::invalid(
-            cache,
-            format!(
-                "{} of the {} scan folders the shard manifests list are missing or incomplete \
-                 (the first: {}); copy them from their shard's output, or convert that shard \
-                 again; not merging",
-                missing.len(),
-                m.scans.len(),
-                crate::input::paths::printable(first, false)
-            ),
         ));
     }
     Ok(m)

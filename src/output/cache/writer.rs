@@ -201,3 +201,44 @@ pub fn preview_names(kind: Kind, r: &ScanRef) -> [String; 2] {
     let name = crate::input::paths::scan_dir(kind, &r.id).replace('/', "_");
     [format!("{name}_range.png"), format!("{name}_label.png")]
 }
+
+/// The manifest [`merge`] would write, every check made, nothing written: the shard manifests
+/// joined ([`super::manifest::merged`]), and every scan folder they list here and complete (shard
+/// folders copied together, one per machine, may have lost one), as a rerun finds it.
+pub fn merged(cache: &Path) -> Result<super::manifest::Manifest> {
+    let m = super::manifest::merged(cache)?;
+    let missing: Vec<&str> = m
+        .scans
+        .iter()
+        .filter(|e| {
+            let complete = crate::input::paths::relative(cache, &e.dir)
+                .ok()
+                .map(|rel| cache.join(rel))
+                .filter(|dir| crate::input::paths::inside(cache, dir, "the cache").is_ok())
+                .and_then(|dir| folder_entry(&dir, &e.id, &m.params, &m.fingerprint));
+            complete.is_none()
+        })
+        .map(|e| e.dir.as_str())
+        .collect();
+    if let Some(first) = missing.first() {
+        return Err(Error::invalid(
+            cache,
+            format!(
+                "{} of the {} scan folders the shard manifests list are missing or incomplete \
+                 (the first: {}); copy them from their shard's output, or convert that shard \
+                 again; not merging",
+                missing.len(),
+                m.scans.len(),
+                crate::input::paths::printable(first, false)
+            ),
+        ));
+    }
+    Ok(m)
+}
+
+/// Joins the shard manifests of `cache` into `manifest.json` ([`merged`]'s checks made first).
+pub fn merge(cache: &Path) -> Result<super::manifest::Manifest> {
+    let m = merged(cache)?;
+    super::manifest::write_manifest(&super::manifest::manifest_path(cache, None), &m)?;
+    Ok(m)
+}

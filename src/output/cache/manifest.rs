@@ -1,6 +1,6 @@
 //! The cache's manifest: the parameters that decide a cache's bytes (and their fingerprint), one
 //! entry per converted scan, the label map the classes come from, and the shard manifests that
-//! [`merge`] joins. A manifest is data: [`read_manifest`] refuses entries whose folder could lead
+//! [`super::writer::merge`] joins. A manifest is data: [`read_manifest`] refuses entries whose folder could lead
 //! outside the cache.
 
 use super::files;

@@ -90,57 +90,60 @@ fn read_capped(name: &Path, reader: impl std::io::Read, cap: u64) -> Result<Vec<
     Ok(bytes)
 }
 
-/// Reads a `.label` file; its count must equal `points`. The size is compared with the expected
-/// `points` × 4 bytes from the file's metadata, before anything is mapped.
-pub fn read_label(path: &Path, points: usize) -> Result<Vec<u32>> {
+/// Reads a file of one `R`-byte little-endian record per point of a scan of `points` points,
+/// decoded by `decode`: its size is compared with `points` × R from the file's metadata, before
+/// anything is mapped (`mismatch` words a count that differs).
+fn read_per_point<const R: usize, T>(
+    path: &Path,
+    points: usize,
+    mismatch: impl FnOnce(usize) -> Error,
+    decode: impl Fn([u8; R]) -> T,
+) -> Result<Vec<T>> {
     let (file, len) = super::open_regular(path)?;
-    if len % 4 != 0 {
+    if len % R as u64 != 0 {
         return Err(Error::BadSize {
             path: path.to_path_buf(),
             size: len,
-            record: 4,
+            record: R,
         });
     }
-    if len / 4 != points as u64 {
-        return Err(Error::CountMismatch {
-            path: path.to_path_buf(),
-            points,
-            labels: (len / 4) as usize,
-        });
+    if len / R as u64 != points as u64 {
+        return Err(mismatch((len / R as u64) as usize));
     }
     let bytes = super::map_whole_file(path, &file, len)?;
-    let labels = bytes
-        .chunks_exact(4)
-        .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    let values = bytes
+        .chunks_exact(R)
+        .map(|b| {
+            let mut r = [0u8; R];
+            r.copy_from_slice(b);
+            decode(r)
+        })
         .collect();
     bytes.intact(path)?;
-    Ok(labels)
+    Ok(values)
+}
+
+/// Reads a `.label` file; its count must equal `points`. The size is compared with the expected
+/// `points` × 4 bytes from the file's metadata, before anything is mapped.
+pub fn read_label(path: &Path, points: usize) -> Result<Vec<u32>> {
+    let mismatch = |labels| Error::CountMismatch {
+        path: path.to_path_buf(),
+        points,
+        labels,
+    };
+    read_per_point(path, points, mismatch, u32::from_le_bytes)
 }
 
 /// Reads a `.ring` file (u16 per point, little-endian, as `mix` writes it beside a scan of a
 /// sensor with a ring column); its count must equal `points`.
 pub fn read_ring(path: &Path, points: usize) -> Result<Vec<u16>> {
-    let (file, len) = super::open_regular(path)?;
-    if len % 2 != 0 {
-        return Err(Error::BadSize {
-            path: path.to_path_buf(),
-            size: len,
-            record: 2,
-        });
-    }
-    if len / 2 != points as u64 {
-        return Err(Error::invalid(
+    let mismatch = |rings| {
+        Error::invalid(
             path,
-            format!("holds {} rings but its scan has {points} points", len / 2),
-        ));
-    }
-    let bytes = super::map_whole_file(path, &file, len)?;
-    let ring = bytes
-        .chunks_exact(2)
-        .map(|b| u16::from_le_bytes([b[0], b[1]]))
-        .collect();
-    bytes.intact(path)?;
-    Ok(ring)
+            format!("holds {rings} rings but its scan has {points} points"),
+        )
+    };
+    read_per_point(path, points, mismatch, u16::from_le_bytes)
 }
 
 /// Writes a `.ring` file atomically (see [`read_ring`]).

@@ -222,6 +222,26 @@ fn each_wrong_model_fails_before_the_first_scan() {
             && err.contains("give --range 64x2048 for this model"),
         "{err}"
     );
+    // both sides wrong: the advice names the model's whole image at once, not one side a rerun
+    let (code, _, err) = run_with(
+        &venv,
+        &[
+            "eval",
+            root,
+            "--model",
+            common::s(&m),
+            "--subset",
+            "all",
+            "--range",
+            "32x1024",
+        ],
+    );
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("H (axis 2) is 64, the range image is 32x1024")
+            && err.contains("give --range 64x2048 for this model"),
+        "{err}"
+    );
     // the right model does read the scans, and they fail
     let (code, _, err) = run_with(
         &venv,

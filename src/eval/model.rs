@@ -153,28 +153,42 @@ fn tensor(path: &Path, what: &str, t: &ValueType) -> Result<(TensorElementType, 
 }
 
 /// A range image side of a model's tensor: `got` rows (`Side::H`) or columns (`Side::W`) where
-/// the range image is `want.height` × `want.width`; a mismatch says which `--range` the model needs.
+/// the range image is `want.height` × `want.width`. A mismatch says which `--range` the model
+/// needs, both sides at once: `image` is the tensor's (H, W), −1 where an axis is dynamic.
 #[derive(Clone, Copy)]
 enum Side {
     H,
     W,
 }
 
-fn check_side(path: &Path, what: &str, got: i64, side: Side, want: &Expect) -> Result<()> {
+fn check_side(
+    path: &Path,
+    what: &str,
+    got: i64,
+    side: Side,
+    image: (i64, i64),
+    want: &Expect,
+) -> Result<()> {
     let (h, w) = (want.height, want.width);
     let need = match side {
         Side::H => h,
         Side::W => w,
     };
     if got >= 0 && got as usize != need {
-        let (height, width) = match side {
-            Side::H => (got as usize, w),
-            Side::W => (h, got as usize),
+        let fixed = |axis: i64, image_side: usize| {
+            if axis >= 0 {
+                axis as usize
+            } else {
+                image_side
+            }
         };
         return Err(unfit(
             path,
             format!("{what} is {got}, the range image is {h}x{w}"),
-            Advice::ModelRange { height, width },
+            Advice::ModelRange {
+                height: fixed(image.0, h),
+                width: fixed(image.1, w),
+            },
         ));
     }
     Ok(())
@@ -303,8 +317,23 @@ impl Model {
                     ));
                 }
                 check_dim(path, &format!("{what} C (axis 1)"), shape[1], want.channels)?;
-                check_side(path, &format!("{what} H (axis 2)"), shape[2], Side::H, want)?;
-                check_side(path, &format!("{what} W (axis 3)"), shape[3], Side::W, want)?;
+                let image = (shape[2], shape[3]);
+                check_side(
+                    path,
+                    &format!("{what} H (axis 2)"),
+                    shape[2],
+                    Side::H,
+                    image,
+                    want,
+                )?;
+                check_side(
+                    path,
+                    &format!("{what} W (axis 3)"),
+                    shape[3],
+                    Side::W,
+                    image,
+                    want,
+                )?;
                 if oshape.len() != 4 {
                     return Err(bad(
                         path,
@@ -315,11 +344,13 @@ impl Model {
                     ));
                 }
                 let logits = check_k(path, &out_what, oshape[1], want.classes)?;
+                let image = (oshape[2], oshape[3]);
                 check_side(
                     path,
                     &format!("{out_what} H (axis 2)"),
                     oshape[2],
                     Side::H,
+                    image,
                     want,
                 )?;
                 check_side(
@@ -327,6 +358,7 @@ impl Model {
                     &format!("{out_what} W (axis 3)"),
                     oshape[3],
                     Side::W,
+                    image,
                     want,
                 )?;
                 let mask_name = match mask {
@@ -342,8 +374,23 @@ impl Model {
                                 ),
                             ));
                         }
-                        check_side(path, &format!("{mw} H (axis 1)"), mshape[1], Side::H, want)?;
-                        check_side(path, &format!("{mw} W (axis 2)"), mshape[2], Side::W, want)?;
+                        let image = (mshape[1], mshape[2]);
+                        check_side(
+                            path,
+                            &format!("{mw} H (axis 1)"),
+                            mshape[1],
+                            Side::H,
+                            image,
+                            want,
+                        )?;
+                        check_side(
+                            path,
+                            &format!("{mw} W (axis 2)"),
+                            mshape[2],
+                            Side::W,
+                            image,
+                            want,
+                        )?;
                         Some(m.name().to_string())
                     }
                     None => None,

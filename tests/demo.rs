@@ -25,3 +25,38 @@ fn demo_runs_the_pipeline_on_generated_data() {
     let v = common::json(&["info", out.join("mix").to_str().unwrap(), "--json"]);
     assert_eq!(v["scans"], 16, "8 pairs × 2 outputs");
 }
+
+/// Two demos in one working directory would replace each other's data midway: the second is
+/// refused (exit 2) while the first holds the directory, and nothing of the first is touched.
+#[test]
+fn a_second_demo_in_the_same_directory_waits_for_the_first() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("demo");
+    let held =
+        lasermix::output::folder::lock_out(&out, None, &lasermix::output::lock::DEMO).unwrap();
+    let (code, stdout, err) = common::run(&[
+        "demo",
+        "--out",
+        out.to_str().unwrap(),
+        "--scans-per-sequence",
+        "5",
+    ]);
+    assert_eq!(code, 2, "{stdout}{err}");
+    assert!(
+        err.contains("another lasermix demo") && err.contains("choose another --out"),
+        "{err}"
+    );
+    assert!(
+        !out.join("semantickitti").exists(),
+        "the refused demo wrote data"
+    );
+    drop(held);
+    let (code, _, err) = common::run(&[
+        "demo",
+        "--out",
+        out.to_str().unwrap(),
+        "--scans-per-sequence",
+        "5",
+    ]);
+    assert_eq!(code, 0, "{err}");
+}

@@ -31,6 +31,8 @@ pub fn run(a: DemoArgs) -> anyhow::Result<Outcome> {
         seed: 1205,
         columns: None,
     };
+    // one demo at a time in a working directory, from before its first removal to the end
+    let _lock = lasermix::output::folder::lock_out(&a.out, None, &lasermix::output::lock::DEMO)?;
     // the demo owns its folders: a second run replaces the first one's outputs
     lasermix::output::folder::prepare(&data, true, &lasermix::output::folder::SYNTH)?;
     let s = lasermix::synth::write::generate(&data, &opts, &|| {})?;

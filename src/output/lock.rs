@@ -107,6 +107,14 @@ pub const SPLIT: Writers = Writers {
     shards: false,
 };
 
+/// `demo`'s writer of its working directory (the data and every output under it).
+pub const DEMO: Writers = Writers {
+    command: "demo",
+    folder: "working directory",
+    harm: "would replace each other's data and outputs",
+    shards: false,
+};
+
 /// `merge`'s writer of a folder of shard outputs (exclusive: no shard runs while it merges).
 pub const MERGE: Writers = Writers {
     command: "merge",

@@ -308,10 +308,12 @@ fn many_scenes_sharing_one_long_chain_fail_at_once_naming_the_scene() {
 }
 
 #[test]
-fn a_chain_crossing_into_another_scene_or_looping_is_an_error_naming_the_scene() {
+fn a_chain_crossing_into_another_scene_looping_or_dangling_is_an_error_naming_the_scene() {
     for (what, needle) in [
         ("cross", "whose scene_token is"),
         ("loop", "the sample chain loops"),
+        // a dangling `next` used to end the scene there, with a warning and exit 0
+        ("missing", "which is not in sample.json"),
     ] {
         let c = Crafted::new("nuscenes-tiny");
         let scenes = c.read_table("scene");
@@ -320,10 +322,10 @@ fn a_chain_crossing_into_another_scene_or_looping_is_an_error_naming_the_scene()
             &scenes[0]["first_sample_token"],
             &scenes[0]["last_sample_token"],
         );
-        let target = if what == "cross" {
-            scenes[1]["first_sample_token"].clone()
-        } else {
-            first.clone()
+        let target = match what {
+            "cross" => scenes[1]["first_sample_token"].clone(),
+            "loop" => first.clone(),
+            _ => json!(token(1 << 50)),
         };
         let k = samples.iter().position(|r| &r["token"] == last).unwrap();
         samples[k]["next"] = target;

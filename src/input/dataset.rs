@@ -681,18 +681,17 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         let mut token = scene.first_sample_token.as_str();
         let mut frame = 0;
         while !token.is_empty() {
-            let Some(sample) = sample_by_token.get(token) else {
-                problems.push(format!(
-                    "scene {}: sample {token} is not in sample.json",
-                    scene.name
-                ));
-                break;
-            };
             let chain_error = |why: String| {
                 Error::invalid(
                     &sample_json,
                     format!("scene {} (token {}): {why}", scene.name, scene.token),
                 )
+            };
+            // a broken chain would silently drop the rest of the scene: refused as the loop is
+            let Some(sample) = sample_by_token.get(token) else {
+                return Err(chain_error(format!(
+                    "the sample chain reaches sample {token}, which is not in sample.json"
+                )));
             };
             if let Some(other) = scene_of.insert(token, &scene.name) {
                 return Err(chain_error(if other == scene.name {

@@ -169,6 +169,29 @@ fn converting_the_ouster_recording_uses_its_64_beams_and_projects_no_origin_poin
     );
 }
 
+/// convert says which image it writes: the sensor's, or the one `--range` and `--fov` make of it
+/// (it used to print the sensor's 32×1800 image for a 32×1024 cache).
+#[test]
+fn convert_prints_the_range_image_it_writes() {
+    let d = tempfile::tempdir().unwrap();
+    let rec = recording(d.path(), "vlp32", 1, 5);
+    for (extra, image) in [
+        // the VLP-32C's beams, +15° / -25°, widened by half their mean spacing (40°/31/2)
+        (vec![], "range image 32x1800, FOV +15.65° / -25.65°, rows by ring, for --sensor auto: vlp32"),
+        (
+            vec!["--range", "32x1024", "--fov", "20,-30", "--rows", "inclination"],
+            "range image 32x1024, FOV +20.00° / -30.00°, rows by inclination, for --sensor auto: vlp32",
+        ),
+    ] {
+        let cache = d.path().join(format!("cache{}", extra.len()));
+        let mut args = vec!["convert", s(&rec), "--out", s(&cache), "--no-voxel"];
+        args.extend(extra);
+        let (code, out, err) = run(&args);
+        assert_eq!(code, 0, "{err}");
+        assert!(out.contains(image), "{out}");
+    }
+}
+
 /// Converts `rec` with `--rows ring`, returning each kept point's (ring, row).
 fn ring_rows(rec: &Path, topic: &str, extra: &[&str], out: &Path) -> Vec<(u16, i32)> {
     let mut args = vec![
@@ -342,6 +365,21 @@ fn kitti_and_nuscenes_datasets_keep_their_presets() {
     ]);
     assert_eq!(v["range_image"]["height"], 16);
     assert_eq!(v["range_image"]["sensor"]["name"], "vlp16");
+    // a preset by its model's name, as a person writes it; recorded by the preset's own name
+    for (spelling, name, height) in [
+        ("VLP-32C", "vlp32", 32),
+        ("Ouster OS1-64 gen 1", "os1-64-gen1", 64),
+    ] {
+        let v = common::json(&[
+            "info",
+            s(&common::fixture("semantickitti-tiny")),
+            "--json",
+            "--sensor",
+            spelling,
+        ]);
+        assert_eq!(v["range_image"]["height"], height, "{spelling}");
+        assert_eq!(v["range_image"]["sensor"]["name"], name, "{spelling}");
+    }
     let (code, _, err) = run(&[
         "info",
         s(&common::fixture("semantickitti-tiny")),

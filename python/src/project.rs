@@ -39,7 +39,7 @@ fn preset_range(name: &str) -> PyResult<RangeSpec> {
     if let Ok(k) = kind(name) {
         return Ok(lasermix::input::presets::range(k));
     }
-    if let Some(p) = lasermix::input::presets::sensor(name) {
+    if let Some(p) = lasermix::input::presets::sensor_named(name) {
         return Ok(lasermix::input::sensor::SensorRecord::preset(p, p.width).range());
     }
     let sensors: Vec<&str> = lasermix::input::presets::SENSORS

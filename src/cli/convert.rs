@@ -158,9 +158,15 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     let (spec, decided) = resolve(&a, &ds)?;
     guard(&a, &spec, ds.kind)?;
     super::advice::warn_sensor(&p, &decided);
-    if spec.sensor.is_some() {
+    // the image as written: the sensor's, or what --range, --fov and --rows made of it
+    if let (Some(r), Some(_)) = (&spec.range, &spec.sensor) {
         p.line(format!(
-            "range image for {}",
+            "range image {}x{}, FOV {:+.2}° / {:+.2}°, rows by {}, for {}",
+            r.height,
+            r.width,
+            r.fov_up,
+            r.fov_down,
+            r.rows.name(),
             super::advice::how(&decided.how)
         ));
     }

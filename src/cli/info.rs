@@ -157,10 +157,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
             r.width,
             r.fov_up_deg,
             r.fov_down_deg,
-            match r.rows {
-                lasermix::geometry::range_image::Rows::Ring => "ring",
-                lasermix::geometry::range_image::Rows::Inclination => "inclination",
-            },
+            r.rows.name(),
             super::advice::how(&r.how)
         ));
     }

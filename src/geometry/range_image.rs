@@ -25,6 +25,16 @@ pub enum Rows {
     Ring,
 }
 
+impl Rows {
+    /// `inclination` or `ring`, as outputs and `--rows` write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Rows::Inclination => "inclination",
+            Rows::Ring => "ring",
+        }
+    }
+}
+
 /// How a sensor numbers its beams in the ring column.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]

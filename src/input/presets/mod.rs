@@ -34,7 +34,7 @@ pub fn range(kind: Kind) -> RangeSpec {
 }
 
 mod sensors;
-pub use sensors::{beam_fov, beam_image, evenly, sensor, SensorPreset, SENSORS};
+pub use sensors::{beam_fov, beam_image, evenly, sensor, sensor_named, SensorPreset, SENSORS};
 
 /// The cylindrical voxels: [240, 180, 20] over rho 0…50 m, phi −π…π, z −4…2 m (−5…3 m for
 /// nuScenes), ignore votes only in all-ignore cells.

@@ -317,9 +317,40 @@ pub const SENSORS: &[SensorPreset] = &[
     ),
 ];
 
-/// The preset named `name` (`os1-64`, …).
+/// The preset named `name` exactly (`os1-64`, …), as outputs record it.
 pub fn sensor(name: &str) -> Option<&'static SensorPreset> {
     SENSORS.iter().find(|s| s.name == name)
+}
+
+/// The preset a person means by `spelling`: its name or its model, in any case, with or without
+/// the maker and the dashes, spaces, dots and brackets (`VLP-32C`, `vlp32`, `Ouster OS1-64 gen 1`,
+/// `hdl-64e`, `Pandar XT-32`). No two presets share a spelling (a unit test holds them apart).
+pub fn sensor_named(spelling: &str) -> Option<&'static SensorPreset> {
+    let want = spelling_key(spelling);
+    if want.is_empty() {
+        return None;
+    }
+    SENSORS.iter().find(|s| spellings(s).contains(&want))
+}
+
+/// Lower-case letters and digits only.
+fn spelling_key(s: &str) -> String {
+    s.chars()
+        .filter(char::is_ascii_alphanumeric)
+        .map(|c| c.to_ascii_lowercase())
+        .collect()
+}
+
+/// The keys that name `s`: its name, its model, and its model without the maker (the model's
+/// first word). A model's bracket stays (`OS1-64 (gen 1)` is not `os1-64`, the rev 6).
+fn spellings(s: &SensorPreset) -> Vec<String> {
+    let mut keys = vec![spelling_key(s.name), spelling_key(s.model)];
+    if let Some((_, rest)) = s.model.split_once(' ') {
+        keys.push(spelling_key(rest));
+    }
+    keys.sort();
+    keys.dedup();
+    keys
 }
 
 /// The projection FOV (up, down) of `beams` beams from `up` to `down` degrees: widened by half a
@@ -395,6 +426,40 @@ mod tests {
             assert!(e.windows(2).all(|w| w[0] > w[1]), "{}: top first", s.name);
             assert!(s.column_modes().contains(&s.width), "{}", s.name);
             assert!(!s.source.is_empty());
+        }
+    }
+    #[test]
+    fn every_spelling_names_one_preset() {
+        let mut seen = std::collections::BTreeMap::new();
+        for s in SENSORS {
+            assert_eq!(sensor_named(s.name).map(|p| p.name), Some(s.name));
+            assert_eq!(sensor_named(s.model).map(|p| p.name), Some(s.name));
+            for k in spellings(s) {
+                if let Some(other) = seen.insert(k.clone(), s.name) {
+                    panic!("{k:?} names both {other} and {}", s.name);
+                }
+            }
+        }
+        for (spelling, name) in [
+            ("VLP-32C", "vlp32"),
+            ("hdl-64e", "hdl64"),
+            ("HDL64E", "hdl64"),
+            ("Ouster OS1-64 gen 1", "os1-64-gen1"),
+            ("os1_64_gen1", "os1-64-gen1"),
+            ("OS1-64", "os1-64"),
+            ("Pandar XT-32", "xt32"),
+            ("OS1-64 (rev 6)", "os1-64"),
+            ("RS-LiDAR-32", "rs32"),
+            ("Puck Hi-Res", "vlp16-hires"),
+        ] {
+            assert_eq!(
+                sensor_named(spelling).map(|p| p.name),
+                Some(name),
+                "{spelling}"
+            );
+        }
+        for spelling in ["", "-", "os1", "vlp", "64", "velodyne", "ouster"] {
+            assert!(sensor_named(spelling).is_none(), "{spelling:?}");
         }
     }
 }

@@ -265,7 +265,7 @@ pub fn choice(s: &str) -> std::result::Result<Choice, String> {
     if s == "auto" {
         return Ok(Choice::Auto);
     }
-    if let Some(p) = crate::input::presets::sensor(s) {
+    if let Some(p) = crate::input::presets::sensor_named(s) {
         return Ok(Choice::Preset(p));
     }
     let path = std::path::Path::new(s);
@@ -279,7 +279,8 @@ pub fn choice(s: &str) -> std::result::Result<Choice, String> {
         .map(|p| p.name)
         .collect();
     Err(format!(
-        "{s:?} is neither a sensor preset ({}), auto, nor a sensor file (YAML or JSON, or \
+        "{s:?} is neither a sensor preset ({}; or its model, as VLP-32C), auto, nor a sensor \
+         file (YAML or JSON, or \
          Ouster's metadata JSON; docs/formats.md \"Sensors\")",
         names.join(", ")
     ))

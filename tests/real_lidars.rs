@@ -447,3 +447,157 @@ fn mixes_of_ring_scans_keep_rows_by_ring() {
         "{err}"
     );
 }
+
+/// The class × row × column counts `stats` writes (`heatmaps.npy`, uint32 or wider as its header
+/// says), summed over the classes and the columns: the points per row.
+fn points_per_row(stats: &Path) -> Vec<u64> {
+    let (h, data) = common::npy_raw(&stats.join("heatmaps.npy"));
+    let (rows, cols) = (h.shape[1], h.shape[2]);
+    let width = data.len() / h.shape.iter().product::<usize>();
+    let value = |k: usize| -> u64 {
+        let b = &data[k * width..(k + 1) * width];
+        match width {
+            4 => u32::from_le_bytes(b.try_into().unwrap()).into(),
+            8 => u64::from_le_bytes(b.try_into().unwrap()),
+            w => panic!("{w}-byte counts"),
+        }
+    };
+    let mut per_row = vec![0u64; rows];
+    for k in 0..h.shape.iter().product::<usize>() {
+        per_row[(k / cols) % rows] += value(k);
+    }
+    per_row
+}
+
+/// `stats` of a mix output counts its points in the rows its ring files give, as `convert` does.
+/// Self pairs (A = B) give outputs equal to the scan, so the mix's counts are exactly twice the
+/// recording's, row by row. Before, the KITTI-layout fast path ignored the ring files and took
+/// the rows from the inclination: a Pandar64 mix had rows 1 to 5 empty (trial of 2026-12-24).
+#[test]
+fn stats_of_a_mix_output_count_the_rows_its_rings_give() {
+    let d = tempfile::tempdir().unwrap();
+    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 2, None, 5);
+    let rec = d.path().join("pandar64");
+    synth("pandar64", &rec, 2, None);
+    for (name, root) in [("pandar64", rec), ("nuscenes", nus.path().to_path_buf())] {
+        let ds = Dataset::open(&root, &OpenOptions::default()).unwrap();
+        let pairs = d.path().join(format!("self-{name}.txt"));
+        let lines: String = ds
+            .scans
+            .iter()
+            .map(|r| format!("{0} {0} 2\n", r.id))
+            .collect();
+        std::fs::write(&pairs, lines).unwrap();
+        let out = d.path().join(format!("mix-{name}"));
+        let (code, _, err) = run(&[
+            "mix",
+            s(&root),
+            "--pairs",
+            s(&pairs),
+            "--out",
+            s(&out),
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let (a, b) = (
+            d.path().join(format!("st-{name}")),
+            d.path().join(format!("st-mix-{name}")),
+        );
+        for (input, st) in [(&root, &a), (&out, &b)] {
+            let (code, _, err) = run(&["stats", s(input), "--out", s(st), "--quiet"]);
+            assert_eq!(code, 0, "{name}: {err}");
+        }
+        let (original, mixed) = (points_per_row(&a), points_per_row(&b));
+        assert!(original.iter().all(|&n| n > 0), "{name}: {original:?}");
+        let twice: Vec<u64> = original.iter().map(|n| 2 * n).collect();
+        assert_eq!(mixed, twice, "{name}");
+    }
+}
+
+/// A sensor of fewer rows than the scans' rings: `stats` and `eval` fail each scan, naming the
+/// ring and the rows it needs, as `convert` does (eval, every scan failed, scores none: exit 2) — they used to stack rings 16 to 31 of a
+/// nuScenes scan on row 0 of a VLP-16 image (exit 0).
+#[test]
+fn stats_and_eval_refuse_rings_beyond_the_sensors_rows() {
+    let d = tempfile::tempdir().unwrap();
+    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 2, None, 5);
+    let st = d.path().join("stats");
+    let (code, _, err) = run(&[
+        "stats",
+        s(nus.path()),
+        "--sensor",
+        "vlp16",
+        "--out",
+        s(&st),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("ring 31 does not fit a range image of 16 rows"),
+        "{err}"
+    );
+    let Some(venv) = common::ort::venv() else {
+        return;
+    };
+    if !common::ort::python_has("onnx") {
+        return common::skip(
+            common::Need::Onnx,
+            "the onnx Python package is not installed",
+        );
+    }
+    // a range-view model of any H and W, K = 17 (nuScenes' 16 classes and ignore)
+    let m = d.path().join("any_size_k17.onnx");
+    common::python_json(
+        r#"
+import json, sys
+import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
+W = numpy_helper.from_array(np.zeros((17, 5, 1, 1), dtype=np.float32), "W")
+x = helper.make_tensor_value_info("input", TensorProto.FLOAT, [1, 5, "h", "w"])
+y = helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1, 17, "h", "w"])
+g = helper.make_graph([helper.make_node("Conv", ["input", "W"], ["logits"])], "any", [x], [y], [W])
+m = helper.make_model(g, opset_imports=[helper.make_opsetid("", 17)])
+m.ir_version = 8
+onnx.save(m, sys.argv[1])
+print(json.dumps(True))
+"#,
+        &[s(&m)],
+    );
+    let (code, _, err) = common::ort::run(
+        &venv,
+        &[
+            "eval",
+            s(nus.path()),
+            "--model",
+            s(&m),
+            "--subset",
+            "all",
+            "--sensor",
+            "vlp16",
+        ],
+    );
+    // every scan failed: no score (exit 2)
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("ring 31 does not fit a range image of 16 rows")
+            && err.contains("give --range with at least 32 rows")
+            && err.contains("no scan could be scored (2 failed)"),
+        "{err}"
+    );
+    // the sensor of 32 rows scores every scan
+    let (code, _, err) = common::ort::run(
+        &venv,
+        &[
+            "eval",
+            s(nus.path()),
+            "--model",
+            s(&m),
+            "--subset",
+            "all",
+            "--sensor",
+            "hdl32",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+}

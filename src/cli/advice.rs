@@ -41,7 +41,7 @@ pub fn advice(a: Advice) -> String {
         Advice::GiveSensor => "give --sensor".into(),
         Advice::SeparateOrGiveSensor => "convert or mix them separately, or give --sensor".into(),
         Advice::RingRows { rows } => format!(
-            "--rows ring needs one row per beam: give --range with at least {rows} rows, or the sensor's --sensor preset"
+            "give --range with at least {rows} rows, or the scans' own sensor as --sensor"
         ),
         Advice::ModelRange { height, width } => format!(
             "give --range {height}x{width} for this model; the image is the sensor's or the dataset's preset unless --range is given"

@@ -5,7 +5,7 @@
 //! [`crate::output::cache::writer::merge`] joins into one.
 
 pub mod preview;
-use crate::core::error::{Advice, Error, Result};
+use crate::core::error::Result;
 use crate::core::kind::Kind;
 use crate::geometry::range_image::{project, RangeSpec, Rows};
 use crate::geometry::voxel::{voxelize, VoxelSpec};
@@ -102,31 +102,7 @@ pub fn convert_scan(
         origin_points: loaded.origin,
     };
     if let Some(rs) = &spec.range {
-        if rs.rows == Rows::Ring && scan.ring.is_none() {
-            return Err(Error::invalid(
-                r.points_path(),
-                "rows by ring need a ring column, and this scan has none",
-            ));
-        }
-        if rs.rows == Rows::Ring {
-            // a ring beyond the image's rows would be clamped onto its edge row, silently
-            // stacking beams there: refused instead
-            if let Some(&top) = scan.ring.as_deref().and_then(|r| r.iter().max()) {
-                if usize::from(top) >= rs.height {
-                    return Err(Error::advised(
-                        r.points_path(),
-                        format!(
-                            "ring {top} does not fit a range image of {} rows (rows by ring take \
-                             one row per beam)",
-                            rs.height
-                        ),
-                        Advice::RingRows {
-                            rows: u32::from(top) + 1,
-                        },
-                    ));
-                }
-            }
-        }
+        crate::geometry::range_image::check_rings(scan, rs, r.points_path())?;
         let img = project(scan, rs);
         let (h, w) = (rs.height, rs.width);
         folder.array(files::RANGE, &[5, h, w], &img.channels(scan))?;

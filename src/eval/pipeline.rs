@@ -58,6 +58,11 @@ fn prepare(
             let (mut input, mut mask) = (Vec::new(), Vec::new());
             let img = match layout {
                 Layout::Range => {
+                    crate::geometry::range_image::check_rings(&scan, &run.range, r.points_path())
+                        .map_err(|e| Failure {
+                        id: r.id.clone(),
+                        error: Reported::from(&e),
+                    })?;
                     let img = project(&scan, &run.range);
                     run.norm.range_view(&img, &scan, &mut input, &mut mask);
                     Some(img)

@@ -12,6 +12,7 @@
 
 use super::angles::{asin_f32, atan2_f32};
 use super::fastmath::{any_flagged, fast_atan2, floor_f32, floor_near, ATAN2_MAX_ERR};
+use crate::core::error::{Advice, Error, Result};
 use crate::core::scan::Scan;
 
 /// How rows are chosen.
@@ -182,6 +183,35 @@ impl Consts {
     #[inline]
     pub fn row_exact_index(&self, z: f32, depth: f32) -> i32 {
         clamp_index(floor_f32(self.row_exact(z, depth)), self.height)
+    }
+}
+
+/// Whether `scan` can be projected under `spec`'s rows: rows by ring need a ring column, and
+/// every ring a row of its own (a ring beyond the image's rows would be clamped onto its edge
+/// row, silently stacking beams there). The error names `path`, the scan's points file.
+pub fn check_rings(scan: &Scan, spec: &RangeSpec, path: &std::path::Path) -> Result<()> {
+    if spec.rows != Rows::Ring {
+        return Ok(());
+    }
+    let Some(ring) = scan.ring.as_deref() else {
+        return Err(Error::invalid(
+            path,
+            "rows by ring need a ring column, and this scan has none",
+        ));
+    };
+    match ring.iter().max() {
+        Some(&top) if usize::from(top) >= spec.height => Err(Error::advised(
+            path,
+            format!(
+                "ring {top} does not fit a range image of {} rows (rows by ring take one row \
+                 per beam)",
+                spec.height
+            ),
+            Advice::RingRows {
+                rows: u32::from(top) + 1,
+            },
+        )),
+        _ => Ok(()),
     }
 }
 

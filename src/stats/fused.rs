@@ -107,7 +107,8 @@ impl<'a> Fused<'a> {
             .collect::<Box<[u8]>>()
             .try_into()
             .ok()?;
-        // a KITTI scan has no ring column: its rows come from the inclination
+        // a KITTI scan without a ring file (`add` leaves those to the general path): its rows
+        // come from the inclination
         let mut range = spec.range;
         range.rows = Rows::Inclination;
         Some(Fused {
@@ -133,7 +134,8 @@ impl<'a> Fused<'a> {
             return None;
         }
         let r = &self.ds.scans[i];
-        let Points::KittiBin(bin_path) = &r.points else {
+        // a scan with a ring file (a mix output's) takes its rows from the ring: the general path
+        let (Points::KittiBin(bin_path), None) = (&r.points, &r.ring) else {
             return None;
         };
         let label_path = match (&r.labels, self.ds.kind) {

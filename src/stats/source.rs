@@ -80,6 +80,7 @@ impl Source<'_> {
                 } else {
                     Rows::Inclination
                 };
+                range_image::check_rings(&scan, &spec, r.points_path())?;
                 let pixels = range_image::pixels(&scan, &spec);
                 Ok(ScanData {
                     scan: Some(scan),

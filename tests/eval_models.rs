@@ -869,3 +869,67 @@ fn crafted_models_neither_choose_the_memory_nor_hang() {
     );
     assert!(secs < 60.0, "{secs} s");
 }
+
+/// `--drop-invalid` with `--write-predictions`: a prediction file holds one class per point of
+/// the scan's file, as semantic-kitti-api's evaluate_semantics.py reads it (a label per point of
+/// the .bin), the dropped points as 0 (unlabeled); `--predictions` then scores the same points
+/// and gives the same report. Before, the file held one class per point kept (7,656 for a scan
+/// of 7,658 points) and rescoring it failed.
+#[test]
+fn predictions_of_scans_with_dropped_points_hold_every_point() {
+    let Some(venv) = ort_venv() else { return };
+    let data = common::synth(
+        lasermix::core::kind::Kind::SemanticKitti,
+        1,
+        2,
+        Some(512),
+        4,
+    );
+    let bin = data.path().join("sequences/00/velodyne/000001.bin");
+    let mut bytes = std::fs::read(&bin).unwrap();
+    let points = bytes.len() / 16;
+    // point 5's x and point 9's intensity are not finite
+    bytes[5 * 16..5 * 16 + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    bytes[9 * 16 + 12..9 * 16 + 16].copy_from_slice(&f32::INFINITY.to_le_bytes());
+    std::fs::write(&bin, &bytes).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let root = common::s(data.path());
+    let m = model("range_conv_k20.onnx");
+    let a = json_with(
+        &venv,
+        &[
+            "eval",
+            root,
+            "--model",
+            common::s(&m),
+            "--subset",
+            "all",
+            "--drop-invalid",
+            "--write-predictions",
+            common::s(out.path()),
+            "--json",
+        ],
+    );
+    let pred = std::fs::read(out.path().join("sequences/00/predictions/000001.label")).unwrap();
+    assert_eq!(pred.len(), 4 * points, "one label per point of the .bin");
+    let label = |i: usize| u32::from_le_bytes(pred[4 * i..4 * i + 4].try_into().unwrap());
+    assert_eq!(
+        (label(5), label(9)),
+        (0, 0),
+        "the dropped points are unlabeled"
+    );
+    let b = json_with(
+        &venv,
+        &[
+            "eval",
+            root,
+            "--predictions",
+            common::s(out.path()),
+            "--subset",
+            "all",
+            "--drop-invalid",
+            "--json",
+        ],
+    );
+    same_report(&a, &b);
+}

@@ -276,11 +276,18 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     }
     let secs = start.elapsed().as_secs_f64();
     let origin: usize = report.entries.iter().map(|e| e.origin_points).sum();
+    let invalid: usize = report.entries.iter().map(|e| e.dropped_points).sum();
+    if invalid > 0 {
+        p.warn(format!(
+            "--drop-invalid dropped {invalid} points with a non-finite value (each scan's count is \
+             in the manifest's dropped_points)"
+        ));
+    }
     p.emit_json(&serde_json::json!({
         "done": report.done, "skipped": report.skipped, "failed": report.failed, "seconds": secs,
         "cache": a.out.display().to_string(), "manifest": manifest_path.display().to_string(),
         "shard": a.shard.map(|s| s.to_string()),
-        "origin_points": origin, "sensor": spec.sensor, "sensor_how": super::advice::how(&decided.how),
+        "origin_points": origin, "dropped_points": invalid, "sensor": spec.sensor, "sensor_how": super::advice::how(&decided.how),
     }))?;
     p.line(format!(
         "converted {} scans, skipped {} already complete, {} failed, in {secs:.2} s -> {}",

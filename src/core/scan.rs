@@ -127,28 +127,51 @@ impl Scan {
     }
     /// Drops the points with a non-finite value; returns how many were dropped.
     pub fn drop_non_finite(&mut self) -> usize {
-        let keep: Vec<bool> = (0..self.len())
+        self.drop_tracked(Self::finite_mask, &mut None)
+    }
+    /// Drops the returns at the origin (x = y = z = 0: the no-return pixels of Ouster's organised
+    /// clouds, which have no direction to project); returns how many were dropped.
+    pub fn drop_origin(&mut self) -> usize {
+        self.drop_tracked(Self::off_origin_mask, &mut None)
+    }
+    /// Whether each point's coordinates and intensity are finite.
+    pub fn finite_mask(&self) -> Vec<bool> {
+        (0..self.len())
             .map(|i| {
                 self.x[i].is_finite()
                     && self.y[i].is_finite()
                     && self.z[i].is_finite()
                     && self.intensity[i].is_finite()
             })
-            .collect();
-        let dropped = keep.iter().filter(|k| !**k).count();
-        if dropped > 0 {
-            self.retain(&keep);
-        }
-        dropped
+            .collect()
     }
-    /// Drops the returns at the origin (x = y = z = 0: the no-return pixels of Ouster's organised
-    /// clouds, which have no direction to project); returns how many were dropped.
-    pub fn drop_origin(&mut self) -> usize {
-        let keep: Vec<bool> = (0..self.len())
+    /// Whether each point is off the origin (not x = y = z = 0).
+    pub fn off_origin_mask(&self) -> Vec<bool> {
+        (0..self.len())
             .map(|i| self.x[i] != 0.0 || self.y[i] != 0.0 || self.z[i] != 0.0)
-            .collect();
+            .collect()
+    }
+    /// Keeps the points `mask` keeps; returns how many were dropped. Where some are, `kept`
+    /// becomes the index, in the points before any drop, of each point kept (None: all were
+    /// kept so far), so that a per-point output can be laid back over the original points.
+    pub fn drop_tracked(
+        &mut self,
+        mask: impl Fn(&Scan) -> Vec<bool>,
+        kept: &mut Option<Vec<u32>>,
+    ) -> usize {
+        let keep = mask(self);
         let dropped = keep.iter().filter(|k| !**k).count();
         if dropped > 0 {
+            let before = kept
+                .take()
+                .unwrap_or_else(|| (0..self.len() as u32).collect());
+            *kept = Some(
+                before
+                    .into_iter()
+                    .zip(&keep)
+                    .filter_map(|(i, &k)| k.then_some(i))
+                    .collect(),
+            );
             self.retain(&keep);
         }
         dropped

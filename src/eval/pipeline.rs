@@ -8,7 +8,7 @@ use super::backproject::{backproject, Rule};
 use super::input::Normalise;
 use super::model::{classes_of, nonfinite_positions, Layout, Logits, Model};
 use super::predictions::PredictionWriter;
-use super::run::{collect, load_gt, Evaluation, Failure, Tally};
+use super::run::{collect, load_gt, Evaluation, Failure, Tally, Truth};
 use crate::core::error::Reported;
 use crate::core::error::{Error, Result};
 use crate::core::scan::Scan;
@@ -38,6 +38,8 @@ struct Item {
     img: Option<RangeImage>,
     input: Vec<f32>,
     mask: Vec<f32>,
+    /// where points were dropped on loading: their file indices and the file's count
+    kept: Option<(Vec<u32>, usize)>,
 }
 
 fn prepare(
@@ -51,7 +53,7 @@ fn prepare(
         .par_iter()
         .map(|&idx| {
             let r = &ds.scans[idx];
-            let (scan, gt) = load_gt(ds, r, load).map_err(|e| Failure {
+            let Truth { scan, gt, kept } = load_gt(ds, r, load).map_err(|e| Failure {
                 id: r.id.clone(),
                 error: Reported::from(&e),
             })?;
@@ -79,6 +81,7 @@ fn prepare(
                 img,
                 input,
                 mask,
+                kept,
             })
         })
         .collect()
@@ -257,7 +260,7 @@ fn finish(
                 None => cls,
             };
             if let Some(wr) = writer {
-                wr.write(ds, r, &pred).map_err(fail)?;
+                wr.write(ds, r, &pred, it.kept.as_ref()).map_err(fail)?;
             }
             let mut t = Tally::new(classes, by_distance);
             t.add(&it.scan, &it.gt, &pred);

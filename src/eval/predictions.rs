@@ -161,6 +161,22 @@ impl PredictionDir {
     }
 }
 
+/// The classes of the points a scan kept (`kept`: their indices in the file) laid over the
+/// file's `total` points; a dropped point is 0, the ignore class.
+pub fn spread_over(classes: &[u8], kept: &[u32], total: usize) -> Vec<u8> {
+    let mut all = vec![0u8; total];
+    for (&c, &i) in classes.iter().zip(kept) {
+        all[i as usize] = c;
+    }
+    all
+}
+
+/// The classes of the points a scan kept (`kept`: their indices in the file) from a file's
+/// per-point classes.
+pub fn gather(all: &[u8], kept: &[u32]) -> Vec<u8> {
+    kept.iter().map(|&i| all[i as usize]).collect()
+}
+
 /// Writes prediction files under `root` in the layout [`PredictionDir`] reads.
 pub struct PredictionWriter {
     root: PathBuf,
@@ -196,8 +212,37 @@ impl PredictionWriter {
     }
 
     /// Writes one scan's classes (0..=C): SemanticKITTI raw ids through `learning_map_inv`;
-    /// nuScenes the class byte (never 0: callers predict no ignore for nuScenes).
-    pub fn write(&self, ds: &Dataset, scan: &ScanRef, classes: &[u8]) -> Result<PathBuf> {
+    /// nuScenes the class byte (never 0: callers predict no ignore for nuScenes). `kept` (where
+    /// points were dropped on loading: each point's index in the file, and the file's count)
+    /// lays the classes over the file's points, so that the file holds one per point as the
+    /// benchmarks read it: a dropped point is predicted as the ignore class (SemanticKITTI) —
+    /// nuScenes has none, and such a scan is refused.
+    pub fn write(
+        &self,
+        ds: &Dataset,
+        scan: &ScanRef,
+        classes: &[u8],
+        kept: Option<&(Vec<u32>, usize)>,
+    ) -> Result<PathBuf> {
+        let spread;
+        let classes = match kept {
+            None => classes,
+            Some((kept, total)) => {
+                if self.kind == Kind::NuScenes {
+                    return Err(Error::invalid(
+                        scan.points_path(),
+                        format!(
+                            "{} of its {total} points were dropped on loading (a non-finite value, or \
+                             at the origin) and have no prediction, and a nuScenes prediction file \
+                             holds a class of 1 to 16 for every point",
+                            total - kept.len()
+                        ),
+                    ));
+                }
+                spread = spread_over(classes, kept, *total);
+                &spread
+            }
+        };
         match self.kind {
             Kind::NuScenes => {
                 let path = self

@@ -114,8 +114,9 @@ pub struct NonFinite {
 }
 
 /// Loads a scan and maps its labels to classes (lasermix indexing).
-pub(super) fn load_gt(ds: &Dataset, r: &ScanRef, load: LoadOptions) -> Result<(Scan, Vec<u8>)> {
-    let scan = ds.load(r, load)?.scan;
+pub(super) fn load_gt(ds: &Dataset, r: &ScanRef, load: LoadOptions) -> Result<Truth> {
+    let loaded = ds.load(r, load)?;
+    let (scan, kept) = (loaded.scan, loaded.kept);
     let Some(labels) = scan.labels.as_deref() else {
         return Err(Error::invalid(
             r.points_path(),
@@ -129,7 +130,16 @@ pub(super) fn load_gt(ds: &Dataset, r: &ScanRef, load: LoadOptions) -> Result<(S
     let gt = ds
         .label_map
         .map_labels(labels, &lp, ClassIndexing::Ignore0)?;
-    Ok((scan, gt))
+    Ok(Truth { scan, gt, kept })
+}
+
+/// A scan loaded for scoring: its points, their ground-truth classes, and where points were
+/// dropped on loading, the file index of each point kept and the file's count
+/// ([`crate::input::dataset::Loaded::kept`]).
+pub(super) struct Truth {
+    pub scan: Scan,
+    pub gt: Vec<u8>,
+    pub kept: Option<(Vec<u32>, usize)>,
 }
 
 /// Merges the parts of an evaluation: one tally, and the scans that failed.
@@ -186,8 +196,14 @@ pub fn score_predictions(
                 }
             }
             let out = (|| {
-                let (scan, gt) = load_gt(ds, r, load)?;
-                let pred = dir.read(ds, r, scan.len())?;
+                let Truth { scan, gt, kept } = load_gt(ds, r, load)?;
+                // a prediction file holds every point of the scan's file, dropped ones too
+                let pred = match &kept {
+                    None => dir.read(ds, r, scan.len())?,
+                    Some((kept, total)) => {
+                        super::predictions::gather(&dir.read(ds, r, *total)?, kept)
+                    }
+                };
                 let mut t = Tally::new(classes, by_distance);
                 t.add(&scan, &gt, &pred);
                 Ok::<_, Error>(t)

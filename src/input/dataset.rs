@@ -127,6 +127,9 @@ pub struct Loaded {
     pub skipped_nan: usize,
     /// returns at the origin (x = y = z = 0, a sensor's no-return points), dropped
     pub origin: usize,
+    /// where points were dropped (non-finite or at the origin): the index in the file's points
+    /// of each point of `scan`, and the file's point count; None: `scan` holds every point
+    pub kept: Option<(Vec<u32>, usize)>,
 }
 
 /// A dataset opened and listed: its scans, in a stable order, and its label map.
@@ -230,7 +233,7 @@ impl Dataset {
             self.label_map.check(&labels, lp)?;
             scan.labels = Some(labels);
         }
-        let mut dropped = 0;
+        let (mut dropped, mut kept, total) = (0, None, scan.len());
         if let Some((i, field)) = scan.first_non_finite() {
             if !opts.drop_invalid {
                 return Err(Error::NonFinite {
@@ -239,16 +242,17 @@ impl Dataset {
                     field,
                 });
             }
-            dropped = scan.drop_non_finite();
+            dropped = scan.drop_tracked(Scan::finite_mask, &mut kept);
         }
         // every command projects or mixes what is loaded here: a point at the origin has no
         // direction, so it is dropped (and counted) once, before anything sees it
-        let origin = scan.drop_origin();
+        let origin = scan.drop_tracked(Scan::off_origin_mask, &mut kept);
         Ok(Loaded {
             scan,
             dropped,
             skipped_nan,
             origin,
+            kept: kept.map(|k| (k, total)),
         })
     }
 

@@ -365,8 +365,10 @@ fn jobs_1_and_2_give_identical_bytes_and_shards_merge_to_one_run() {
         ]);
         assert_eq!(code, 0, "{err}");
     }
-    let (code, _, err) = run(&["merge", s(&sharded)]);
+    // --quiet before the subcommand, as every command that prints takes it
+    let (code, out, err) = run(&["--quiet", "merge", s(&sharded)]);
     assert_eq!(code, 0, "{err}");
+    assert!(out.is_empty(), "{out}");
     let mut merged = common::tree_bytes(&sharded);
     // the shard manifests, and the shards' lock files (empty once they ended)
     merged.retain(|k, _| !k.starts_with("manifest.shard-") && !k.starts_with(".lasermix.shard-"));

@@ -150,13 +150,34 @@ fn a_non_finite_point_fails_its_scan_only_where_the_points_are_read() {
     assert_eq!(all["scans"], 3, "{all}");
     assert_eq!(all["accuracy"], 1.0, "{all}");
     // the points are read: the scan with the NaN fails, naming its point file
-    for more in [&["--by-distance"][..], &["--drop-invalid"]] {
-        let some = eval_with(data.path(), out.path(), more);
-        assert_eq!(some["scans"], 2, "{more:?}: {some}");
-        let failed = some["failed"].to_string();
-        assert!(failed.contains("00/000001"), "{more:?}: {failed}");
-        if more == ["--by-distance"] {
-            assert!(failed.contains("000001.bin"), "{failed}");
-        }
-    }
+    let some = eval_with(data.path(), out.path(), &["--by-distance"]);
+    assert_eq!(some["scans"], 2, "{some}");
+    let failed = some["failed"].to_string();
+    assert!(
+        failed.contains("00/000001") && failed.contains("000001.bin"),
+        "{failed}"
+    );
+    // --drop-invalid: a prediction file holds every point of the .bin (as eval
+    // --write-predictions writes it), and the points kept are scored: all 3 scans, one point
+    // fewer than scoring alone, still perfect
+    let (code, stdout, err) = common::run(&[
+        "eval",
+        common::s(data.path()),
+        "--predictions",
+        common::s(out.path()),
+        "--subset",
+        "all",
+        "--json",
+        "--quiet",
+        "--drop-invalid",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let dropped: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(dropped["scans"], 3, "{dropped}");
+    assert_eq!(
+        dropped["points"].as_u64().unwrap() + 1,
+        all["points"].as_u64().unwrap(),
+        "{dropped}"
+    );
+    assert_eq!(dropped["accuracy"], 1.0, "{dropped}");
 }

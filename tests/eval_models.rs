@@ -933,3 +933,33 @@ fn predictions_of_scans_with_dropped_points_hold_every_point() {
     );
     same_report(&a, &b);
 }
+
+/// What a new user tripped on (trial of 2026-12-24): `--model` naming a folder was "no such
+/// model file"; scans whose every label is unlabeled scored mIoU 0 with nothing said.
+#[test]
+fn a_folder_for_a_model_and_scans_with_nothing_to_score_are_said_plainly() {
+    let Some(venv) = ort_venv() else { return };
+    let data = common::synth(
+        lasermix::core::kind::Kind::SemanticKitti,
+        1,
+        2,
+        Some(512),
+        4,
+    );
+    let root = common::s(data.path());
+    let (code, _, err) = run_with(&venv, &["eval", root, "--model", root, "--subset", "all"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("is a folder, not an ONNX model file"), "{err}");
+    for f in ["000000.label", "000001.label"] {
+        let p = data.path().join("sequences/00/labels").join(f);
+        let len = std::fs::metadata(&p).unwrap().len() as usize;
+        std::fs::write(&p, vec![0u8; len]).unwrap();
+    }
+    let m = model("range_conv_k20.onnx");
+    let (code, _, err) = run_with(
+        &venv,
+        &["eval", root, "--model", common::s(&m), "--subset", "all"],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("warning: no point was scored"), "{err}");
+}

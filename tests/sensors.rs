@@ -388,6 +388,18 @@ fn kitti_and_nuscenes_datasets_keep_their_presets() {
     ]);
     assert_eq!(code, 2);
     assert!(err.contains("os1-64") && err.contains("auto"), "{err}");
+    // a sensor file's name that is not there is said to be missing
+    let (code, _, err) = run(&[
+        "info",
+        s(&common::fixture("semantickitti-tiny")),
+        "--sensor",
+        "no-such-sensor.yaml",
+    ]);
+    assert_eq!(code, 2);
+    assert!(
+        err.contains("no-such-sensor.yaml: no such sensor file"),
+        "{err}"
+    );
 }
 
 #[test]

@@ -47,11 +47,12 @@ pub struct DatasetOpts {
 #[derive(clap::Args, Debug, Clone)]
 pub struct SensorOpts {
     /// The sensor the range image is made for: a preset (beams, vertical FOV, width, ring order;
-    /// see docs/formats.md: hdl64, vlp16, vlp32, os1-64, os1-64-gen1, pandar64, xt32, …), a
-    /// sensor file (YAML/JSON definition, or Ouster's metadata JSON) or `auto` (beams and FOV
-    /// measured from the scans, snapped to a preset when one matches) [default: auto for MCAP recordings and single files; a SemanticKITTI,
-    /// ScribbleKITTI or nuScenes dataset keeps its own preset]. --range, --fov, --rows and
-    /// --pitch still override it
+    /// see docs/formats.md: hdl64, vlp16, vlp32, os1-64, os1-64-gen1, pandar64, xt32, …, or the
+    /// model's name, as VLP-32C), a sensor file (YAML/JSON definition, or Ouster's metadata
+    /// JSON) or `auto` (beams and FOV measured from the scans, snapped to a preset when one
+    /// matches) [default: auto for MCAP recordings and single files; a SemanticKITTI,
+    /// ScribbleKITTI or nuScenes dataset keeps its own preset]. Those of --range, --fov, --rows
+    /// and --pitch this command takes still override it
     #[arg(long, value_name = "SENSOR", value_parser = super::values::sensor_choice())]
     pub sensor: Option<lasermix::input::sensor::Choice>,
 }

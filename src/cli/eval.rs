@@ -265,6 +265,15 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     if eval.tally.scans == 0 && a.shard.is_none() {
         anyhow::bail!("no scan could be scored ({} failed)", eval.failed.len());
     }
+    if eval.tally.scans > 0 && eval.tally.all.score(protocol).points == 0 {
+        p.warn(format!(
+            "no point was scored: every label of the {} scans is ignored under {} (scans without \
+             labels, as a mix of unlabeled scans writes them, or only ignored classes); the IoUs \
+             of 0 mean nothing",
+            eval.tally.scans,
+            protocol.name()
+        ));
+    }
     let failed_none = eval.failed.is_empty();
     let mut record = Record {
         protocol,

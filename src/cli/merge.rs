@@ -15,6 +15,9 @@ pub struct MergeArgs {
     /// Print a JSON summary
     #[arg(long)]
     pub json: bool,
+    /// No text summary
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 /// What a folder of shard outputs holds, told by the names of its shard files.
@@ -71,7 +74,7 @@ fn detect(dir: &Path) -> lasermix::core::error::Result<Holds> {
 pub fn run(a: MergeArgs) -> anyhow::Result<Outcome> {
     let p = Printer {
         json: a.json,
-        quiet: false,
+        quiet: a.quiet,
     };
     // a folder another writer holds (a shard still running, another merge) is refused naming it;
     // the merge then holds the folder exclusively from its first write to its last

@@ -76,6 +76,9 @@ pub struct Opened {
 impl Opened {
     /// Loads `path` into an ONNX Runtime session (`threads` intra-op threads, 0 = its default).
     pub fn open(path: &Path, threads: usize) -> Result<Opened> {
+        if path.is_dir() {
+            return Err(Error::invalid(path, "is a folder, not an ONNX model file"));
+        }
         if !path.is_file() {
             return Err(Error::io(
                 path,

@@ -274,6 +274,11 @@ pub fn choice(s: &str) -> std::result::Result<Choice, String> {
             .map(|d| Choice::Defined(std::sync::Arc::new(d)))
             .map_err(|e| e.to_string());
     }
+    // a file's name that is not there: said so, rather than "neither a preset nor a file"
+    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if ["yaml", "yml", "json"].contains(&ext.to_ascii_lowercase().as_str()) {
+        return Err(format!("{s}: no such sensor file"));
+    }
     let names: Vec<&str> = crate::input::presets::SENSORS
         .iter()
         .map(|p| p.name)

@@ -173,15 +173,25 @@ fn open(
 
 impl PyDataset {
     /// The sensor and range image, decided once (surveying a recording's scans in parallel).
+    /// The survey runs without the GIL and outside the cell: a thread blocked in `get_or_init`
+    /// while holding the GIL would wait forever for the one that surveys, which needs the GIL
+    /// back (the hang of the trial of 2026-12-24). Threads that race survey alike; the first
+    /// result is kept.
     fn decided(&self, py: Python<'_>) -> PyResult<&Decided> {
-        let d = self.decided.get_or_init(|| {
-            py.detach(|| {
-                crate::pool::install(|| {
-                    lasermix::input::sensor::detect(&self.ds, self.sensor.clone(), self.load, 4)
-                        .map_err(|e| e.to_string())
-                })
-            })
-        });
+        let d = match self.decided.get() {
+            Some(d) => d,
+            None => {
+                let fresh = py.detach(|| {
+                    crate::pool::install(|| {
+                        lasermix::input::sensor::detect(&self.ds, self.sensor.clone(), self.load, 4)
+                            .map_err(|e| e.to_string())
+                    })
+                });
+                // the closure only moves the value: no thread waits here on one that waits for
+                // the GIL
+                self.decided.get_or_init(|| fresh)
+            }
+        };
         d.as_ref().map_err(|e| crate::errors::input(e.clone()))
     }
 }

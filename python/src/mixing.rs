@@ -212,15 +212,27 @@ fn scans(py: Python<'_>, a: &Side<'_>, b: &Side<'_>) -> PyResult<(Scan, Scan)> {
     py.detach(|| crate::arrays::scans_of((ra, wa), (rb, wb)))
 }
 
+/// A seed no other call draws: the process's id, the clock and a count of the calls, hashed with
+/// a random key. The key alone is not enough: its per-thread state is copied by `fork`, so every
+/// DataLoader worker forked from one parent drew the same "fresh" seeds (trial of 2026-12-24).
+fn fresh_seed() -> u64 {
+    use std::hash::{BuildHasher, Hasher};
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static CALLS: AtomicU64 = AtomicU64::new(0);
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    h.write_u32(std::process::id());
+    h.write_u64(CALLS.fetch_add(1, Ordering::Relaxed));
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    h.write_u128(now);
+    h.finish()
+}
+
 /// The generator of pair `pair` under `seed` (`mix`'s), or of a fresh seed.
 pub fn rng(seed: Option<Unsigned<u64>>, pair: Unsigned<u64>) -> Rng {
     let (seed, pair) = (opt(seed), pair.0);
-    let seed = seed.unwrap_or_else(|| {
-        use std::hash::{BuildHasher, Hasher};
-        std::collections::hash_map::RandomState::new()
-            .build_hasher()
-            .finish()
-    });
+    let seed = seed.unwrap_or_else(fresh_seed);
     Rng::derive(seed, Stream::MixPair, pair)
 }
 

@@ -300,3 +300,50 @@ def test_a_negative_or_huge_integer_argument_is_named():
         lasermix.mixup(p, None, p, None, pair=-1)
     with pytest.raises(TypeError, match="argument 'ignore_index'"):
         lasermix.Confusion("mmdet3d", 3, ignore_index=-1)
+
+
+def fresh_draws(queue):
+    """Six mixup draws with seed=None (a fresh seed each), as a forked worker makes them."""
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(5000, 4)).astype(np.float32)
+    b = a[::-1].copy()
+    queue.put([len(lasermix.mixup(a, None, b, None)[0][0]) for _ in range(6)])
+
+
+def test_seed_none_draws_differ_in_forked_workers():
+    # the fresh seed's random key is copied by fork: every worker drew what the parent drew
+    # (trial of 2026-12-24)
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    fresh_draws(queue)
+    parent = queue.get(timeout=60)
+    workers = [ctx.Process(target=fresh_draws, args=(queue,)) for _ in range(3)]
+    for w in workers:
+        w.start()
+    draws = [queue.get(timeout=60) for _ in workers]
+    for w in workers:
+        w.join(timeout=60)
+    assert len({tuple(d) for d in draws + [parent]}) == 4, draws + [parent]
+
+
+def test_threads_first_touching_a_dataset_do_not_hang():
+    # the sensor was decided under a lock held with the GIL, by a survey that released it: a
+    # second thread waited on the lock holding the GIL, and the process hung
+    for _ in range(5):
+        ds = lasermix.open(FIXTURES / "semantickitti-tiny")
+        errors = []
+
+        def touch():
+            try:
+                _ = ds[0]
+                _ = ds.range
+            except Exception as e:  # noqa: BLE001 - reported below
+                errors.append(e)
+
+        threads = [threading.Thread(target=touch, daemon=True) for _ in range(8)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(timeout=60)
+        assert not any(t.is_alive() for t in threads), "a thread hung"
+        assert not errors, errors

@@ -202,7 +202,7 @@ impl PyCache {
     ) -> PyResult<Bound<'py, PyDict>> {
         let scans = &self.cache.manifest().scans;
         let entry = crate::keys::scan_key(key, scans, "cache", |id| self.cache.entry(id))?;
-        let scan = self.cache.scan(&entry.id).or_raise()?;
+        let scan = self.cache.complete_scan(&entry.id).or_raise()?;
         let out = PyDict::new(py);
         for (name, key, dtype, rank) in ARRAYS {
             if std::fs::symlink_metadata(scan.dir.join(name)).is_err() {

@@ -258,7 +258,7 @@ pub fn areas_arg(areas: &Bound<'_, PyAny>) -> PyResult<(Option<usize>, Vec<usize
 fn pitch_arg((up, down): (f64, f64)) -> PyResult<PitchRange> {
     PitchRange::new(up, down).ok_or_else(|| {
         invalid(format!(
-            "pitch=({up}, {down}): (up, down) in degrees, both finite and up > down"
+            "pitch=({up}, {down}): (up, down) in degrees, with -90 < down < up < 90"
         ))
     })
 }

@@ -7,7 +7,7 @@ use crate::arrays::{numpy, vec1, vec2, Unsigned};
 use crate::errors::{invalid, OrRaise};
 use crate::mixing::{areas_arg, rng};
 use lasermix::mix::range::{mix_images, CachedRange, PointArrays, RangeStrategy};
-use numpy::{PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
@@ -38,17 +38,24 @@ fn image(d: &Bound<'_, PyAny>, name: &str) -> PyResult<CachedRange> {
     let (height, width) = (shape[1], shape[2]);
     let label = match d.get_item("range_label").ok().filter(|l| !l.is_none()) {
         Some(l) => {
-            let l = np.call_method1("ascontiguousarray", (l, "uint8"))?;
-            let l = l
-                .cast::<PyArray2<u8>>()
-                .map_err(|_| invalid(format!("{name}[\"range_label\"]: expected H × W")))?;
-            if l.shape() != [height, width] {
+            // integer class indices 0..=255, as the cache writes them: a value beyond (300, -1)
+            // or a fraction used to wrap or truncate silently
+            let what = format!("{name}[\"range_label\"]");
+            let l = np.call_method1("asarray", (l,))?;
+            let shape: Vec<usize> = l
+                .getattr("shape")?
+                .extract()
+                .map_err(|_| invalid(format!("{what}: expected H × W")))?;
+            if shape != [height, width] {
                 return Err(invalid(format!(
-                    "{name}[\"range_label\"]: {:?}, the image is {height} × {width}",
-                    l.shape()
+                    "{what}: {shape:?}, the image is {height} × {width}"
                 )));
             }
-            Some(l.readonly().as_slice()?.to_vec())
+            let flat = l.call_method1("reshape", (-1,))?;
+            Some(
+                crate::arrays::Ints::of(&flat, Some(height * width), &what)?
+                    .to_classes(256, &what)?,
+            )
         }
         None => None,
     };

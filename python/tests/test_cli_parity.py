@@ -84,10 +84,14 @@ def test_cache_refuses_a_wrong_array(kitti_cache, tmp_path):
     cache = lasermix.Cache(copy)
     folder = copy / cache[0]["meta"]["dir"]
     np.save(folder / "range.npy", np.zeros((5, 2, 2), np.float64))
-    with pytest.raises(lasermix.InputError, match="range.npy.*dtype"):
+    with pytest.raises(lasermix.InputError, match="range.npy is .* bytes, where meta.json records"):
         cache[0]
     (folder / "point_pixel.npy").write_bytes(b"\x93NUMPY\x01\x00")
     with pytest.raises(lasermix.InputError):
+        cache[0]
+    # an unfinished folder (no meta.json: the writer was stopped) is named, not read
+    (folder / "meta.json").unlink()
+    with pytest.raises(lasermix.InputError, match="no readable meta.json.*unfinished"):
         cache[0]
     with pytest.raises(lasermix.Error, match="manifest"):
         lasermix.Cache(tmp_path / "nothing-here")

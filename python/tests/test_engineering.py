@@ -111,6 +111,15 @@ def test_errors_name_the_problem(tmp_path):
         lasermix.lasermix(good, None, good, None, areas=0)
     with pytest.raises(lasermix.InputError, match="pitch"):
         lasermix.lasermix(good, None, good, None, pitch=(1.0, 2.0))
+    # an inclination is within ±90°: a wider range put points in the wrong areas (the trial of
+    # 2026-12-24); refused by the rule of the CLI's --pitch
+    with pytest.raises(lasermix.InputError, match="-90 < down < up < 90"):
+        lasermix.lasermix(good, None, good, None, pitch=(1000.0, -1000.0))
+    image = {"range": np.zeros((5, 4, 8), np.float32)}
+    for label, what in [(300, "value 300"), (-1, "value -1"), (1.7, "integers")]:
+        # class indices of a cached image: a value beyond a byte wrapped, a fraction truncated
+        with pytest.raises(lasermix.InputError, match=what):
+            lasermix.mix_range_images(dict(image, range_label=np.full((4, 8), label)), image, areas=2, seed=1)
     with pytest.raises(lasermix.InputError, match="columns"):
         lasermix.lasermix(good, None, good[:, :3], None)
     with pytest.raises(lasermix.InputError, match="grid"):

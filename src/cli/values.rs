@@ -205,7 +205,7 @@ impl Pitch {
             (v[0], v[1], false)
         };
         // NaN and infinities were refused by `numbers`; equal values give no range
-        if !(-90.0 < down && down < up && up < 90.0) {
+        if lasermix::geometry::areas::PitchRange::new(up, down).is_none() {
             return Err(bad());
         }
         Ok((Pitch { up, down }, old))

@@ -12,7 +12,7 @@ use crate::core::scan::Scan;
 
 /// LaserMix's pitch range in degrees: the inclination of its top bound (`up`) and of its bottom
 /// bound (`down`), in the order `--pitch UP,DOWN` and mmdet3d's `pitch_angles` reversed name
-/// them. A range is valid when both are finite and `up > down`.
+/// them. A range is valid when −90 < down < up < 90 ([`PitchRange::new`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PitchRange {
     /// the top bound, degrees
@@ -27,9 +27,10 @@ impl PitchRange {
         up: 3.0,
         down: -25.0,
     };
-    /// The range from `up` down to `down`, when both are finite and `up > down`.
+    /// The range from `up` down to `down`, when −90 < `down` < `up` < 90 (an inclination is
+    /// within ±90°: a bound beyond would put points in areas the rule does not give them).
     pub fn new(up: f64, down: f64) -> Option<PitchRange> {
-        (up.is_finite() && down.is_finite() && up > down).then_some(PitchRange { up, down })
+        (-90.0 < down && down < up && up < 90.0).then_some(PitchRange { up, down })
     }
 }
 

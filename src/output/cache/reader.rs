@@ -1,5 +1,6 @@
 //! Reading a cache back: [`Cache::open`] reads and checks `manifest.json` (its parameters, scans
-//! and classes), [`Cache::scan`] finds a scan's folder (checked to lie inside the cache), and its
+//! and classes), [`Cache::scan`] finds a scan's folder (checked to lie inside the cache;
+//! [`Cache::complete_scan`] also checks it is complete), and its
 //! arrays come back typed, through `ndarray-npy`: dtype, rank and size are checked against the
 //! file, and Fortran-ordered arrays are read in their logical order.
 
@@ -119,6 +120,23 @@ impl Cache {
             dir,
             root: self.root.clone(),
         })
+    }
+
+    /// [`Cache::scan`], refused unless the folder is complete as the writer left it: its
+    /// `meta.json` of this cache's parameters, listing every array they call for, each of the
+    /// size it records ([`super::writer::check_folder`], what `info` counts as complete). A
+    /// reader that hands the arrays on (the Python `Cache[i]`) calls this, so that an unfinished
+    /// or damaged folder is named rather than read.
+    pub fn complete_scan(&self, id: &str) -> Result<CachedScan> {
+        let scan = self.scan(id)?;
+        let m = &self.manifest;
+        super::writer::check_folder(&scan.dir, id, &m.params, &m.fingerprint).map_err(|why| {
+            Error::invalid(
+                &scan.dir,
+                format!("{why}; rerun the conversion that wrote the cache"),
+            )
+        })?;
+        Ok(scan)
     }
 }
 

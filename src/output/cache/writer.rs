@@ -144,19 +144,46 @@ pub fn folder_entry(
     params: &super::manifest::Params,
     fp: &str,
 ) -> Option<ScanEntry> {
-    let bytes =
-        crate::input::formats::read_regular(&dir.join(files::META), 1 << 20, files::META).ok()?;
-    let meta: Meta = serde_json::from_slice(&bytes).ok()?;
+    check_folder(dir, id, params, fp).ok()
+}
+
+/// [`folder_entry`], or why the folder is not complete.
+pub fn check_folder(
+    dir: &Path,
+    id: &str,
+    params: &super::manifest::Params,
+    fp: &str,
+) -> std::result::Result<ScanEntry, String> {
+    let unfinished = |why: &str| format!("{why}: the scan's folder is unfinished");
+    let bytes = crate::input::formats::read_regular(&dir.join(files::META), 1 << 20, files::META)
+        .map_err(|_| unfinished("no readable meta.json"))?;
+    let meta: Meta = serde_json::from_slice(&bytes)
+        .map_err(|_| unfinished("meta.json is not one lasermix wrote"))?;
     if meta.fingerprint != fp || meta.entry.id != id {
-        return None;
+        return Err(unfinished(
+            "its meta.json is of another scan or of other parameters than the manifest's",
+        ));
     }
-    let listed = expected_files(params, meta.entry.labeled)
-        .iter()
-        .all(|n| meta.files.contains_key(*n));
-    let present = meta.files.iter().all(|(name, &size)| {
-        std::fs::symlink_metadata(dir.join(name)).is_ok_and(|m| m.is_file() && m.len() == size)
-    });
-    (listed && present).then_some(meta.entry)
+    if let Some(n) = expected_files(params, meta.entry.labeled)
+        .into_iter()
+        .find(|n| !meta.files.contains_key(*n))
+    {
+        return Err(unfinished(&format!("meta.json lists no {n}")));
+    }
+    for (name, &size) in &meta.files {
+        match std::fs::symlink_metadata(dir.join(name)) {
+            Ok(m) if m.is_file() && m.len() == size => {}
+            Ok(m) if m.is_file() => {
+                return Err(format!(
+                    "{name} is {} bytes, where meta.json records {size}: the array was changed \
+                     after it was written",
+                    m.len()
+                ))
+            }
+            _ => return Err(unfinished(&format!("{name} is missing or not a file"))),
+        }
+    }
+    Ok(meta.entry)
 }
 
 /// The entry of scan `r`, already converted with `params` (fingerprint `fp`), when its folder is

@@ -963,3 +963,39 @@ fn a_folder_for_a_model_and_scans_with_nothing_to_score_are_said_plainly() {
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("warning: no point was scored"), "{err}");
 }
+
+/// Options that shape a range image are refused for a point-wise model, which never sees one:
+/// each ran silently without effect (trial of 2026-12-24), where `mix` refuses options its
+/// strategy does not use.
+#[test]
+fn range_options_are_refused_for_a_point_wise_model() {
+    let Some(venv) = ort_venv() else { return };
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 2, Some(64), 2);
+    let root = common::s(data.path());
+    let m = model("points_gemm_k19.onnx");
+    for extra in [
+        &["--backproject", "knn"][..],
+        &["--range", "32x512"],
+        &["--fov", "3,-25"],
+        &["--sensor", "vlp16"],
+    ] {
+        let mut args = vec![
+            "eval",
+            root,
+            "--model",
+            common::s(&m),
+            "--subset",
+            "all",
+            "--channels",
+            "x,y,z",
+        ];
+        args.extend(extra);
+        let (code, _, err) = run_with(&venv, &args);
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(
+            err.contains(&format!("{} is for range-view models", extra[0]))
+                && err.contains("points_gemm_k19.onnx is point-wise"),
+            "{extra:?}: {err}"
+        );
+    }
+}

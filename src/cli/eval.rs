@@ -186,6 +186,32 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         lasermix::eval::runtime::cap_arena(a.max_run_bytes)?;
         let opened = Opened::open(model_path, a.threads)?;
         let probe_layout = layout.or(opened.declared_layout());
+        if probe_layout == Some(Layout::Points) {
+            // no option is silently without effect: these shape a range image, which a
+            // point-wise model never sees
+            for (given, what) in [
+                (a.backproject.is_some(), "--backproject"),
+                (a.knn_k.is_some(), "--knn-k"),
+                (a.knn_search.is_some(), "--knn-search"),
+                (a.knn_sigma.is_some(), "--knn-sigma"),
+                (a.knn_cutoff.is_some(), "--knn-cutoff"),
+                (a.sensor.sensor.is_some(), "--sensor"),
+                (a.range.is_some(), "--range"),
+                (a.fov.is_some(), "--fov"),
+            ] {
+                if given {
+                    anyhow::bail!(
+                        "{what} is for range-view models; {} is point-wise ({})",
+                        model_path.display(),
+                        if layout.is_some() {
+                            "--input points"
+                        } else {
+                            "its input is [N, C]"
+                        }
+                    );
+                }
+            }
+        }
         let norm = normalise(&a, probe_layout)?;
         let mut model = opened.check(&Expect {
             layout: probe_layout,

@@ -744,6 +744,11 @@ save("constant_of_shape.onnx",
 # logits 0 / 0: NaN everywhere
 save("nan_logits.onnx", [helper.make_node("Conv", ["input", "W"], ["c"]), helper.make_node("Div", ["c", "c"], ["logits"])],
      [x], [y], [W])
+# a point-wise model of a fixed 1000 points: ONNX Runtime refuses a scan of another count
+G = numpy_helper.from_array(np.zeros((4, 20), dtype=np.float32), "G")
+save("points_fixed_n.onnx", [helper.make_node("MatMul", ["points", "G"], ["logits"])],
+     [helper.make_tensor_value_info("points", TensorProto.FLOAT, [1000, 4])],
+     [helper.make_tensor_value_info("logits", TensorProto.FLOAT, [1000, 20])], [G])
 true = numpy_helper.from_array(np.array(True), "true")
 save("loop_forever.onnx",
      [helper.make_node("Conv", ["input", "W"], ["c"]), helper.make_node("Loop", ["", "true", "c"], ["logits"], body=body)],
@@ -848,6 +853,14 @@ fn crafted_models_neither_choose_the_memory_nor_hang() {
             "warning: {}: {pixels} pixels of 1 scans had a NaN or infinite logit",
             m.display()
         )),
+        "{err}"
+    );
+    // ONNX Runtime's own message, on one plain line (it came Debug-escaped: "\u{a}")
+    let m = d.path().join("points_fixed_n.onnx");
+    let (code, _, err, _) = measured(&["eval", root, "--model", common::s(&m), "--subset", "all"]);
+    assert_ne!(code, 0, "{err}");
+    assert!(
+        err.contains("ONNX Runtime:") && err.contains("Expected: 1000") && !err.contains("\\u{"),
         "{err}"
     );
     // before: no output, forever

@@ -225,7 +225,11 @@ fn check_k(path: &Path, what: &str, got: i64, classes: usize) -> Result<Option<u
 }
 
 fn ort_err(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::invalid(path, format!("ONNX Runtime: {e}"))
+    // ONNX Runtime's status messages reach us Debug-escaped (`\u{a}` for its line breaks):
+    // one line of plain text instead
+    let text = e.to_string().replace("\\u{a}", " ").replace("\\n", " ");
+    let text = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    Error::invalid(path, format!("ONNX Runtime: {text}"))
 }
 
 /// A failed run; one the memory arena refused says which operator asked for how much, and the cap.

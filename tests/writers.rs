@@ -356,3 +356,45 @@ fn a_scans_link_leading_elsewhere_creates_nothing_there() {
         "convert created something outside its cache: {err}"
     );
 }
+
+/// `info` says where a writer stopped before it finished: a lock file that still names its
+/// holder while no one holds it (a `mix` killed midway left outputs and no `mix.jsonl`, and
+/// `info` read the folder as a whole dataset, exit 0). A writer that ended empties its lock file,
+/// and one still running holds it: neither is reported.
+#[test]
+fn info_names_a_writer_that_stopped_before_it_finished() {
+    let inp = inputs();
+    let out = inp._dir.path().join("mixed");
+    let (code, _, err) = common::run(&[
+        "mix",
+        s(&inp.root),
+        "--pairs",
+        s(&inp.pairs),
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let stopped = |err: &str| err.contains("stopped before it finished writing here");
+    let (code, _, err) = common::run(&["info", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!stopped(&err), "a finished mix: {err}");
+    // what a mix killed midway leaves: its name in the lock file, which no one holds
+    let lock = out.join(lasermix::output::lock::LOCK_FILE);
+    std::fs::write(
+        &lock,
+        "lasermix mix: pid 4242@elsewhere since 2026-12-24T10:00:00Z\n",
+    )
+    .unwrap();
+    std::fs::remove_file(out.join("mix.jsonl")).unwrap();
+    let (_, _, err) = common::run(&["info", s(&out)]);
+    assert!(
+        stopped(&err) && err.contains("lasermix mix, pid 4242@elsewhere"),
+        "{err}"
+    );
+    // a writer running now holds the lock: not reported as stopped
+    let held = lasermix::output::lock::lock_as(&out, None, &lasermix::output::lock::MIX).unwrap();
+    let (_, _, err) = common::run(&["info", s(&out)]);
+    assert!(!stopped(&err), "a running mix: {err}");
+    drop(held);
+}

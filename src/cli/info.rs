@@ -25,6 +25,14 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: a.quiet,
     };
+    // a writer killed midway leaves its lock file naming it: its outputs here may be partial
+    for (who, lock) in lasermix::output::lock::stopped_writers(&a.dataset.root) {
+        p.warn(format!(
+            "{who} stopped before it finished writing here (its lock file {} still names it): \
+             what it wrote may be incomplete; rerun it (with --overwrite where it asks)",
+            lock.display()
+        ));
+    }
     // lasermix's own caches (convert, mix --cache) are described from their manifest
     if lasermix::output::cache::describe::is_cache(&a.dataset.root) {
         if a.sensor.sensor.is_some() {

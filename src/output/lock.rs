@@ -225,6 +225,31 @@ fn live_shards(cache: &Path, skip: Option<(usize, usize)>) -> Vec<(usize, usize,
     out
 }
 
+/// The writers of `dir` that stopped before they finished: a lock file that still names its
+/// holder (a writer empties it when it ends, [`CacheLock`]'s drop) while no one holds it — a
+/// run killed, or a machine lost. Each as `lasermix COMMAND, pid P@HOST since TIME` with its lock
+/// file. Nothing is created or written; a lock taken to look is a shared one, dropped at once.
+pub fn stopped_writers(dir: &Path) -> Vec<(String, PathBuf)> {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for e in rd.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name != LOCK_FILE && parse_shard_lock(&name).is_none() {
+            continue;
+        }
+        let path = e.path();
+        let named = std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file() && m.len() > 0);
+        let Ok(f) = File::open(&path) else { continue };
+        if named && matches!(try_lock(&f, &path, true), Ok(true)) {
+            out.push((holder(&path), path));
+        }
+    }
+    out.sort();
+    out
+}
+
 /// The refusal of a writer of `dir` while the holder of `main_path` writes there unsharded
 /// (`unsharded`: said where the refused one is a shard).
 fn held(dir: &Path, w: &Writers, main_path: &Path, unsharded: bool) -> Error {

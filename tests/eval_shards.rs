@@ -349,3 +349,60 @@ fn a_second_eval_into_a_busy_out_is_refused_naming_the_first() {
     assert_eq!(code, 0, "{err}");
     assert!(out.join("eval.json").exists());
 }
+
+/// Shards run on two states of a dataset (scans added between them) do not merge: each records
+/// the count and the sha256 of the ids it dealt among the shards, and merge names the difference.
+/// Before, the merge of shard 0 of 4 scans and shard 1 of 10 gave a record of 7 scans, exit 0.
+#[test]
+fn shards_of_two_states_of_a_dataset_do_not_merge() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    let synth = |scans: &str, overwrite: bool| {
+        let mut args = vec![
+            "synth",
+            "--out",
+            s(&data),
+            "--sequences",
+            "1",
+            "--scans-per-sequence",
+            scans,
+            "--columns",
+            "64",
+            "--quiet",
+        ];
+        if overwrite {
+            args.push("--overwrite");
+        }
+        let (code, _, err) = eval(&args, &[]);
+        assert_eq!(code, 0, "{err}");
+    };
+    let out = t.path().join("shards");
+    let preds = t.path().join("preds");
+    for (k, scans) in [(0, "4"), (1, "10")] {
+        synth(scans, k > 0);
+        let _ = std::fs::remove_dir_all(&preds);
+        predictions(&data, &preds);
+        let shard = format!("{k}/2");
+        let (code, _, err) = eval(
+            &[
+                "eval",
+                s(&data),
+                "--predictions",
+                s(&preds),
+                "--subset",
+                "all",
+                "--out",
+                s(&out),
+                "--shard",
+                &shard,
+                "--quiet",
+            ],
+            &[],
+        );
+        assert_eq!(code, 0, "{err}");
+    }
+    let (code, _, err) = eval(&["merge", s(&out)], &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("parameters"), "{err}");
+    assert!(!out.join("eval.json").exists());
+}

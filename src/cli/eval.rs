@@ -16,12 +16,14 @@ use lasermix::eval::run::Evaluation;
 use lasermix::eval::score::Protocol;
 use lasermix::input::subsets::Subset;
 
-/// The scans chosen by --subset, --sequences and --list; the count of list entries not found.
+/// The scans chosen by --subset, --sequences and --list (this shard's, where sharded); the count
+/// of list entries not found; and the stamp of what all shards share
+/// ([`lasermix::output::shard::selection_stamp`]).
 fn select(
     a: &EvalArgs,
     p: &Printer,
     ds: &lasermix::input::dataset::Dataset,
-) -> anyhow::Result<(Vec<usize>, usize)> {
+) -> anyhow::Result<(Vec<usize>, usize, (usize, String))> {
     let narrowed = a.select.narrowed();
     let subset = match a.subset.unwrap_or(if narrowed {
         SubsetArg::All
@@ -47,10 +49,12 @@ fn select(
             ds.scans.len()
         );
     }
+    let ids: Vec<&str> = indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
+    let stamp = lasermix::output::shard::selection_stamp(&ids);
     if let Some(s) = a.shard {
         indices = super::select::deal(p, ds, indices, s);
     }
-    Ok((indices, missing))
+    Ok((indices, missing, stamp))
 }
 
 /// Checks `--out` against the inputs and readies it under its writers' locks (after every other
@@ -138,7 +142,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         anyhow::bail!("--predict-ignore with --protocol nuscenes: the devkit refuses predictions of the ignore class");
     }
     let classes = ds.label_map.num_classes();
-    let (indices, missing) = select(&a, &p, &ds)?;
+    let (indices, missing, stamp) = select(&a, &p, &ds)?;
     let load = a.dataset.load_options();
     let t = std::time::Instant::now();
     let pb = p.progress(indices.len(), "eval");
@@ -307,7 +311,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         tally: eval.tally,
         failed: eval.failed,
         list_missing: missing,
-        parameters: super::eval_out::parameters(&a, &ds, protocol, model_cfg.as_ref()),
+        parameters: super::eval_out::parameters(&a, &ds, protocol, model_cfg.as_ref(), &stamp),
         shard: a.shard,
     };
     record.sort_failures();

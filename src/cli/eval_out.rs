@@ -25,6 +25,7 @@ pub fn parameters(
     ds: &lasermix::input::dataset::Dataset,
     protocol: Protocol,
     model: Option<&RunConfig>,
+    (scans, ids_sha256): &(usize, String),
 ) -> Value {
     let o = &a.dataset.opts;
     let source = match (&a.predictions, &a.model, model) {
@@ -37,6 +38,7 @@ pub fn parameters(
                 "width": cfg.range.width,
                 "fov_up": cfg.range.fov_up,
                 "fov_down": cfg.range.fov_down,
+                "rows": cfg.range.rows.name(),
             },
             "backproject": cfg.rule,
             "predict_ignore": cfg.predict_ignore,
@@ -58,6 +60,10 @@ pub fn parameters(
             "subset": a.subset.map(|s| format!("{s:?}").to_lowercase()),
             "sequences": a.select.sequences,
             "list": a.select.list.as_deref().map(path),
+            // what the shards of one run share: a shard run on another state of the dataset
+            // records other values, and merge refuses it
+            "scans": scans,
+            "ids_sha256": ids_sha256,
         },
         "by_distance": a.by_distance,
         "source": source,

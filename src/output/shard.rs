@@ -188,6 +188,22 @@ impl Shard {
     }
 }
 
+/// What a run deals among its shards, as each shard records it: the number of items and the
+/// sha256 (lowercase hex) of their ids, sorted, one per line. Shards that record other values
+/// were run on other inputs (a dataset changed between them), and their merge is refused.
+pub fn selection_stamp<S: AsRef<str>>(ids: &[S]) -> (usize, String) {
+    use sha2::Digest;
+    let mut sorted: Vec<&str> = ids.iter().map(AsRef::as_ref).collect();
+    sorted.sort_unstable();
+    let mut h = sha2::Sha256::new();
+    for id in &sorted {
+        h.update(id.as_bytes());
+        h.update(b"\n");
+    }
+    let hex = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    (sorted.len(), hex)
+}
+
 /// The file name shard `s` of a sharded output writes: `STEM.shard-I-of-N.EXT` (e.g.
 /// `manifest.shard-3-of-16.json`): per-shard names, so shards share one folder, on one host or many.
 pub fn file_name(stem: &str, s: Shard, ext: &str) -> String {

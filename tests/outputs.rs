@@ -341,3 +341,79 @@ fn demo_runs_twice_into_its_own_folder() {
     }
     assert!(out.join("mix/mix.jsonl").is_file());
 }
+
+/// `mix --overwrite` into a folder holding a convert cache, or a manifest of one's own: refused,
+/// naming the file, and nothing removed. Before, mix took the cache's manifest, marked scan
+/// folders and previews for those of `mix --cache` and removed them (trial of 2026-12-24).
+/// A `mix --cache` output, rerun with `--overwrite`, is still replaced.
+#[test]
+fn mix_overwrite_leaves_a_convert_cache_alone() {
+    let t = tempfile::tempdir().unwrap();
+    let data = dataset(t.path());
+    let cache = t.path().join("cache");
+    let (code, _, err) = run(&[
+        "convert",
+        s(&data),
+        "--out",
+        s(&cache),
+        "--preview",
+        "1",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let before = tree_bytes(&cache);
+    let p = pairs(t.path());
+    let (code, _, err) = run(&[
+        "mix",
+        s(&data),
+        "--pairs",
+        s(&p),
+        "--out",
+        s(&cache),
+        "--overwrite",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("is not an output of lasermix mix; nothing was removed"),
+        "{err}"
+    );
+    assert_eq!(tree_bytes(&cache), before, "the cache was touched");
+    let mine = t.path().join("mine");
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("manifest.json"), b"{\"mine\": 1}").unwrap();
+    let (code, _, err) = run(&[
+        "mix",
+        s(&data),
+        "--pairs",
+        s(&p),
+        "--out",
+        s(&mine),
+        "--overwrite",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("manifest.json is not an output of lasermix mix"),
+        "{err}"
+    );
+    assert!(mine.join("manifest.json").is_file());
+    // mix --cache's own output is replaced by its rerun
+    let ids = lasermix::output::cache::reader::Cache::open(&cache).unwrap();
+    let ids: Vec<String> = ids.manifest().scans.iter().map(|e| e.id.clone()).collect();
+    std::fs::write(&p, format!("{} {}\n", ids[0], ids[1])).unwrap();
+    let out = t.path().join("mixed");
+    for extra in [&[][..], &["--overwrite"]] {
+        let mut args = vec![
+            "mix",
+            "--cache",
+            s(&cache),
+            "--pairs",
+            s(&p),
+            "--out",
+            s(&out),
+            "--quiet",
+        ];
+        args.extend(extra);
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 0, "{extra:?}: {err}");
+    }
+}

@@ -69,15 +69,32 @@ pub(super) fn refuse_foreign(
 pub(super) fn foreign(layout: &Layout, out: &Path) -> Result<Option<String>> {
     let mut all = Vec::new();
     files(out, &mut Vec::new(), &mut all)?;
+    let mix = layout.command == "mix";
+    // a convert cache is no mix output: a mix's manifests come with its mix.jsonl (or its shards'
+    // records), and `mix --cache` names its scan folders by output number, `scans/NNNNNN`
+    // (`mix --overwrite` removed a convert cache, manifest, scans and previews, as its own)
+    let mix_index = mix
+        && all
+            .iter()
+            .any(|(p, _)| p.len() == 1 && (p[0] == "mix.jsonl" || p[0].starts_with("mix.shard-")));
     for (parts, special) in &all {
         if parts.len() == 1 && hidden_own(layout, &parts[0]) {
             continue;
         }
         // convert's scan folders, and those of `mix --cache`
         let marked_scans = matches!(layout.command, "convert" | "mix");
-        let owned = if marked_scans && parts[0] == "scans" && parts.len() > 1 {
+        let owned = if mix
+            && parts.len() == 1
+            && (parts[0] == crate::output::cache::files::MANIFEST
+                || parts[0].starts_with("manifest.shard-"))
+            && !mix_index
+        {
+            false
+        } else if marked_scans && parts[0] == "scans" && parts.len() > 1 {
             // a folder carrying lasermix's scan marker (`special` for folders)
+            let numbered = parts.len() == 2 && parts[1].bytes().all(|b| b.is_ascii_digit());
             *special
+                && (!mix || numbered)
                 && std::fs::symlink_metadata(out.join(parts.join("/"))).is_ok_and(|m| m.is_dir())
         } else {
             let mut v: Vec<&str> = parts.iter().map(String::as_str).collect();

@@ -597,3 +597,56 @@ fn list_and_sequences_choose_the_scans() {
     assert_eq!(v["done"], 3);
     assert!(!out.join("scans/00").exists());
 }
+
+/// Shards of other selections (or of the dataset before and after it changed) do not merge: each
+/// shard records what its run dealt among the shards (count and ids hash), and merge refuses
+/// shards that differ. Before, convert and stats shards of `--sequences 00` and of everything
+/// merged into a set of 47 of 60 scans, exit 0 (split trial of 2026-12-24).
+#[test]
+fn shards_of_other_selections_do_not_merge() {
+    let data = common::synth(Kind::SemanticKitti, 3, 4, Some(64), 3);
+    let d = tempfile::tempdir().unwrap();
+    for command in ["convert", "stats"] {
+        let out = d.path().join(command);
+        for (i, extra) in [(0, &["--sequences", "00"][..]), (1, &[]), (2, &[])] {
+            let shard = format!("{i}/3");
+            let mut args = vec![
+                command,
+                s(data.path()),
+                "--out",
+                s(&out),
+                "--shard",
+                &shard,
+                "--quiet",
+            ];
+            args.extend(extra);
+            let (code, _, err) = run(&args);
+            assert_eq!(code, 0, "{command} {shard}: {err}");
+        }
+        let (code, _, err) = run(&["merge", s(&out)]);
+        assert_eq!(code, 2, "{command}: {err}");
+        assert!(
+            err.contains("shard-1-of-3")
+                && err.contains("dealt 12 scans")
+                && err.contains("4 scans"),
+            "{command}: {err}"
+        );
+        // the shards of one run still merge
+        let good = d.path().join(format!("{command}-one-run"));
+        for i in 0..3 {
+            let shard = format!("{i}/3");
+            let (code, _, err) = run(&[
+                command,
+                s(data.path()),
+                "--out",
+                s(&good),
+                "--shard",
+                &shard,
+                "--quiet",
+            ]);
+            assert_eq!(code, 0, "{err}");
+        }
+        let (code, _, err) = run(&["merge", s(&good)]);
+        assert_eq!(code, 0, "{command}: {err}");
+    }
+}

@@ -186,7 +186,11 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         );
     }
     let shard = a.shard.map(|s| (s.index, s.count));
+    // what all shards of the run deal, recorded by each so that merge can tell them apart
+    let mut dealt = None;
     if let Some(s) = a.shard {
+        let ids: Vec<&str> = indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
+        dealt = Some(lasermix::output::shard::Dealt::of(&ids));
         indices = super::select::deal(&p, &ds, indices, s);
     }
     // everything is checked: only now is the cache created (a refused run leaves no folder) and
@@ -241,7 +245,10 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     });
     pb.finish_and_clear();
     let mut manifest = convert::manifest(&ds, &spec, &report);
-    manifest.shard = a.shard.map(lasermix::output::shard::ShardRecord::from);
+    manifest.shard = a
+        .shard
+        .zip(dealt)
+        .map(|(s, d)| lasermix::output::shard::ShardRecord::dealing(s, d));
     let ran: std::collections::HashSet<&str> =
         indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
     if let convert::Previous::OtherRoot { root, scans } =

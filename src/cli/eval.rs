@@ -18,12 +18,12 @@ use lasermix::input::subsets::Subset;
 
 /// The scans chosen by --subset, --sequences and --list (this shard's, where sharded); the count
 /// of list entries not found; and the stamp of what all shards share
-/// ([`lasermix::output::shard::selection_stamp`]).
+/// ([`lasermix::output::shard::Dealt`]).
 fn select(
     a: &EvalArgs,
     p: &Printer,
     ds: &lasermix::input::dataset::Dataset,
-) -> anyhow::Result<(Vec<usize>, usize, (usize, String))> {
+) -> anyhow::Result<(Vec<usize>, usize, lasermix::output::shard::Dealt)> {
     let narrowed = a.select.narrowed();
     let subset = match a.subset.unwrap_or(if narrowed {
         SubsetArg::All
@@ -50,7 +50,7 @@ fn select(
         );
     }
     let ids: Vec<&str> = indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
-    let stamp = lasermix::output::shard::selection_stamp(&ids);
+    let stamp = lasermix::output::shard::Dealt::of(&ids);
     if let Some(s) = a.shard {
         indices = super::select::deal(p, ds, indices, s);
     }

@@ -25,7 +25,7 @@ pub fn parameters(
     ds: &lasermix::input::dataset::Dataset,
     protocol: Protocol,
     model: Option<&RunConfig>,
-    (scans, ids_sha256): &(usize, String),
+    dealt: &lasermix::output::shard::Dealt,
 ) -> Value {
     let o = &a.dataset.opts;
     let source = match (&a.predictions, &a.model, model) {
@@ -62,8 +62,7 @@ pub fn parameters(
             "list": a.select.list.as_deref().map(path),
             // what the shards of one run share: a shard run on another state of the dataset
             // records other values, and merge refuses it
-            "scans": scans,
-            "ids_sha256": ids_sha256,
+            "dealt": dealt,
         },
         "by_distance": a.by_distance,
         "source": source,

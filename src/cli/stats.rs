@@ -331,8 +331,11 @@ fn measure(
     classes: Vec<lasermix::stats::ClassMeta>,
     out: &Path,
 ) -> anyhow::Result<Outcome> {
+    // what all shards of the run deal, recorded by each so that merge can tell them apart
+    let mut dealt = None;
     if let Some(s) = a.shard {
         let ids: Vec<String> = indices.iter().map(|&i| source.id(i).to_string()).collect();
+        dealt = Some(lasermix::output::shard::Dealt::of(&ids));
         indices = s.deal(&ids).into_iter().map(|k| indices[k]).collect();
         p.line(format!(
             "shard {s}: {} of the selected scans",
@@ -351,7 +354,10 @@ fn measure(
     let (mut summary, failed) = super::pool(a.jobs)?.install(|| {
         lasermix::stats::accumulate::run(source, &indices, spec, dataset, classes, &|| pb.inc(1))
     });
-    summary.shard = a.shard.map(lasermix::output::shard::ShardRecord::from);
+    summary.shard = a
+        .shard
+        .zip(dealt)
+        .map(|(s, d)| lasermix::output::shard::ShardRecord::dealing(s, d));
     pb.finish_and_clear();
     for (i, e) in &failed {
         p.fail(

@@ -268,7 +268,7 @@ pub fn merge_dir(dir: &Path) -> Result<Record> {
         "eval",
         "json",
         |_, path| read(path),
-        |r| r.shard,
+        |r| r.shard.map(crate::output::shard::ShardRecord::from),
         |acc, _, path, r| {
             let Some((mut a, first)) = acc else {
                 return Ok(r);

@@ -274,7 +274,7 @@ pub fn merge(out: &Path) -> Result<Merged> {
         STEM,
         "json",
         |_, p| read_record(p),
-        |r| Some(r.shard.shard()),
+        |r| Some(r.shard),
         |acc, s, p, r| {
             if !r.finished {
                 return Err(Error::advised(

@@ -5,7 +5,7 @@
 //! not), one shard in memory at a time beside the sum ([`fold_set`]). Shards given as records
 //! rather than by file names (stats folders named one by one) are checked by [`check_records`].
 
-use super::shard::Shard;
+use super::shard::{Dealt, Shard, ShardRecord};
 use crate::core::error::{Error, Result};
 use std::path::{Path, PathBuf};
 
@@ -104,6 +104,41 @@ pub fn check_recorded(path: &Path, named: Shard, recorded: Option<Shard>) -> Res
     ))
 }
 
+/// Every shard of a set must have dealt what the first did (`seen` holds the first's): a shard
+/// run on another selection, or on the dataset after it changed, deals other scans.
+pub fn check_dealt(
+    path: &Path,
+    first: &Path,
+    seen: &mut Option<Option<Dealt>>,
+    dealt: Option<Dealt>,
+) -> Result<()> {
+    match seen {
+        None => {
+            *seen = Some(dealt);
+            Ok(())
+        }
+        Some(d) if *d == dealt => Ok(()),
+        Some(d) => {
+            let scans = |d: Option<Dealt>| {
+                d.map_or("scans it did not record".into(), |d| {
+                    format!("{} scans (ids hash {:016x})", d.items, d.ids_hash)
+                })
+            };
+            Err(Error::invalid(
+                path,
+                format!(
+                    "its run dealt {} among its shards, and that of {} {}: the shards ran on \
+                     other selections, or on the dataset before and after it changed; only the \
+                     shards of one run merge",
+                    scans(dealt),
+                    first.display(),
+                    scans(*d),
+                ),
+            ))
+        }
+    }
+}
+
 /// A shard's record whose `what` differs from that of the first shard's (`first`): only the
 /// shards of one run of `command` merge.
 pub fn differs(path: &Path, first: &Path, what: &str, command: &str) -> Error {
@@ -125,15 +160,18 @@ pub fn fold_set<R, A>(
     stem: &str,
     ext: &str,
     mut read: impl FnMut(Shard, &Path) -> Result<R>,
-    recorded: impl Fn(&R) -> Option<Shard>,
+    recorded: impl Fn(&R) -> Option<ShardRecord>,
     mut fold: impl FnMut(Option<(A, &Path)>, Shard, &Path, R) -> Result<A>,
 ) -> Result<A> {
     let set = complete_set(dir, stem, ext)?;
     let mut acc: Option<A> = None;
+    let mut dealt = None;
     for (shard, path) in &set {
         let r = read(*shard, path)?;
-        check_recorded(path, *shard, recorded(&r))?;
+        let rec = recorded(&r);
+        check_recorded(path, *shard, rec.map(ShardRecord::shard))?;
         let first = set[0].1.as_path();
+        check_dealt(path, first, &mut dealt, rec.and_then(|r| r.dealt))?;
         acc = Some(fold(acc.map(|a| (a, first)), *shard, path, r)?);
     }
     // complete_set returns at least one shard

@@ -16,13 +16,49 @@ pub struct Shard {
 }
 
 /// Shard I of N as a shard's run records it in its files (a cache manifest, a mix record, a
-/// stats summary): `{"index": I, "count": N}`, read back unchecked.
+/// stats summary): `{"index": I, "count": N}` and, where the run deals scans, what it dealt
+/// (`dealt`), read back unchecked.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ShardRecord {
     /// the shard's index I
     pub index: usize,
     /// the shard count N
     pub count: usize,
+    /// the scans the run dealt among its N shards ([`Dealt::of`]); shards that record other
+    /// values were run on other selections or another state of the dataset, and do not merge
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dealt: Option<Dealt>,
+}
+
+/// What a run deals among its shards: the number of items and a hash of their ids (the first 8
+/// bytes of the sha256 of the ids, sorted, one per line, as a big-endian integer).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Dealt {
+    /// the items dealt among all shards
+    pub items: usize,
+    /// the hash of their ids
+    pub ids_hash: u64,
+}
+
+impl Dealt {
+    /// What dealing `ids` among the shards deals.
+    pub fn of<S: AsRef<str>>(ids: &[S]) -> Dealt {
+        use sha2::Digest;
+        let mut sorted: Vec<&str> = ids.iter().map(AsRef::as_ref).collect();
+        sorted.sort_unstable();
+        let mut h = sha2::Sha256::new();
+        for id in &sorted {
+            h.update(id.as_bytes());
+            h.update(b"\n");
+        }
+        let d = h.finalize();
+        let mut first = [0u8; 8];
+        first.copy_from_slice(&d[..8]);
+        Dealt {
+            items: sorted.len(),
+            ids_hash: u64::from_be_bytes(first),
+        }
+    }
 }
 
 impl ShardRecord {
@@ -40,6 +76,17 @@ impl From<Shard> for ShardRecord {
         ShardRecord {
             index: s.index,
             count: s.count,
+            dealt: None,
+        }
+    }
+}
+
+impl ShardRecord {
+    /// Shard `s` of a run that dealt `dealt`.
+    pub fn dealing(s: Shard, dealt: Dealt) -> Self {
+        ShardRecord {
+            dealt: Some(dealt),
+            ..s.into()
         }
     }
 }
@@ -186,22 +233,6 @@ impl Shard {
     pub fn takes(&self, k: usize) -> bool {
         k % self.count == self.index
     }
-}
-
-/// What a run deals among its shards, as each shard records it: the number of items and the
-/// sha256 (lowercase hex) of their ids, sorted, one per line. Shards that record other values
-/// were run on other inputs (a dataset changed between them), and their merge is refused.
-pub fn selection_stamp<S: AsRef<str>>(ids: &[S]) -> (usize, String) {
-    use sha2::Digest;
-    let mut sorted: Vec<&str> = ids.iter().map(AsRef::as_ref).collect();
-    sorted.sort_unstable();
-    let mut h = sha2::Sha256::new();
-    for id in &sorted {
-        h.update(id.as_bytes());
-        h.update(b"\n");
-    }
-    let hex = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
-    (sorted.len(), hex)
 }
 
 /// The file name shard `s` of a sharded output writes: `STEM.shard-I-of-N.EXT` (e.g.

@@ -74,7 +74,7 @@ pub fn merge_dir(dir: &Path) -> Result<Summary> {
             let npy = dir.join(crate::output::shard::file_name("heatmaps", shard, "npy"));
             read_files(path, &npy)
         },
-        |s| s.shard.map(ShardRecord::shard),
+        |s| s.shard,
         |acc, _, path, s| {
             let Some((mut acc, first)) = acc else {
                 return Ok(s);
@@ -128,7 +128,10 @@ pub fn merge(parts: Vec<(PathBuf, Summary)>) -> Result<Summary> {
     let Some((first_dir, mut acc)) = it.next() else {
         return Err(Error::invalid(Path::new("."), "no stats folder to merge"));
     };
+    let mut dealt = Some(acc.shard.and_then(|r| r.dealt));
     for (dir, s) in it {
+        let d = s.shard.and_then(|r| r.dealt);
+        crate::output::merge::check_dealt(&dir, &first_dir, &mut dealt, d)?;
         add(&mut acc, &first_dir, &dir, s)?;
     }
     // after the parts are known to be of one run: then whether they are its whole set of shards

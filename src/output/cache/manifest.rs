@@ -205,7 +205,7 @@ pub fn merged(cache: &Path) -> Result<Manifest> {
         "manifest",
         "json",
         |_, p| read_manifest(p),
-        |m| m.shard.map(crate::output::shard::ShardRecord::shard),
+        |m| m.shard,
         |acc, _, p, m| {
             let Some((mut acc, first)) = acc else {
                 return Ok(m);

@@ -650,3 +650,34 @@ fn shards_of_other_selections_do_not_merge() {
         assert_eq!(code, 0, "{command}: {err}");
     }
 }
+
+/// merge of a cache whose shards failed scans names each on stderr, as convert does, and exits 1
+/// (it printed only "merged 58 scans (2 failed)").
+#[test]
+fn merge_names_the_scans_its_shards_failed() {
+    let data = common::synth(Kind::SemanticKitti, 1, 4, Some(64), 3);
+    let bin = data.path().join("sequences/00/velodyne/000001.bin");
+    let bytes = std::fs::read(&bin).unwrap();
+    std::fs::write(&bin, &bytes[..1001]).unwrap();
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("cache");
+    for i in 0..2 {
+        let shard = format!("{i}/2");
+        let (code, _, err) = run(&[
+            "convert",
+            s(data.path()),
+            "--out",
+            s(&out),
+            "--shard",
+            &shard,
+            "--quiet",
+        ]);
+        assert!(code == 0 || code == 1, "{err}");
+    }
+    let (code, _, err) = run(&["merge", s(&out)]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("error: scan 00/000001") && err.contains("000001.bin"),
+        "{err}"
+    );
+}

@@ -82,7 +82,12 @@ fn auto_under_slurm_and_kubernetes_takes_the_scans_of_i_of_n() {
         // the manifest records the shard it covers
         let m: serde_json::Value =
             serde_json::from_slice(&std::fs::read(&manifest).unwrap()).unwrap();
-        assert_eq!(m["shard"], serde_json::json!({"index": i, "count": 3}));
+        assert_eq!(
+            (&m["shard"]["index"], &m["shard"]["count"]),
+            (&serde_json::json!(i), &serde_json::json!(3))
+        );
+        // and what the run dealt among the shards: every scan of the dataset
+        assert_eq!(m["shard"]["dealt"]["items"], 6);
     }
 }
 

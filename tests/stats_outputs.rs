@@ -450,7 +450,11 @@ fn merge_takes_the_whole_set_of_stats_shards_each_once() {
             &std::fs::read(out.join(format!("stats.shard-{i}-of-3.json"))).unwrap(),
         )
         .unwrap();
-        assert_eq!(v["shard"], serde_json::json!({"index": i, "count": 3}));
+        assert_eq!(
+            (&v["shard"]["index"], &v["shard"]["count"]),
+            (&serde_json::json!(i), &serde_json::json!(3))
+        );
+        assert_eq!(v["shard"]["dealt"]["items"], 9, "what the run dealt");
     };
     let sh = dir("sh");
     shard(&sh, 0);

@@ -134,6 +134,10 @@ fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
         .iter()
         .map(|f| serde_json::json!({"item": format!("scan {}", f.id), "error": f.error}))
         .collect();
+    // named on stderr, as convert names them (the JSON document lists them too)
+    for f in &m.failed {
+        p.fail(format!("scan {}", f.id), &f.error);
+    }
     p.emit_json(&serde_json::json!({"merged": "cache", "scans": m.scans.len(), "failed": m.failed.len(), "failures": failures}))?;
     p.line(format!(
         "merged {} scans ({} failed) into {}",

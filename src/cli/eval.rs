@@ -16,6 +16,21 @@ use lasermix::eval::run::Evaluation;
 use lasermix::eval::score::Protocol;
 use lasermix::input::subsets::Subset;
 
+/// The options that shape the range image a range-view model sees and the back-projection of
+/// its classes, each with whether it was given: refused where no range image is made.
+fn range_view_options(a: &EvalArgs) -> [(bool, &'static str); 8] {
+    [
+        (a.backproject.is_some(), "--backproject"),
+        (a.knn_k.is_some(), "--knn-k"),
+        (a.knn_search.is_some(), "--knn-search"),
+        (a.knn_sigma.is_some(), "--knn-sigma"),
+        (a.knn_cutoff.is_some(), "--knn-cutoff"),
+        (a.sensor.sensor.is_some(), "--sensor"),
+        (a.range.is_some(), "--range"),
+        (a.fov.is_some(), "--fov"),
+    ]
+}
+
 /// The scans chosen by --subset, --sequences and --list (this shard's, where sharded); the count
 /// of list entries not found; and the stamp of what all shards share
 /// ([`lasermix::output::shard::Dealt`]).
@@ -110,15 +125,10 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
             (a.input.is_some(), "--input"),
             (!a.channels.is_empty(), "--channels"),
             (a.preset.is_some(), "--preset"),
-            (a.backproject.is_some(), "--backproject"),
-            (a.knn_k.is_some(), "--knn-k"),
-            (a.knn_search.is_some(), "--knn-search"),
-            (a.knn_sigma.is_some(), "--knn-sigma"),
-            (a.knn_cutoff.is_some(), "--knn-cutoff"),
-            (a.sensor.sensor.is_some(), "--sensor"),
-            (a.range.is_some(), "--range"),
-            (a.fov.is_some(), "--fov"),
-        ] {
+        ]
+        .into_iter()
+        .chain(range_view_options(&a))
+        {
             if given {
                 anyhow::bail!("{what} is for --model runs; --predictions scores files as they are");
             }
@@ -193,16 +203,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         if probe_layout == Some(Layout::Points) {
             // no option is silently without effect: these shape a range image, which a
             // point-wise model never sees
-            for (given, what) in [
-                (a.backproject.is_some(), "--backproject"),
-                (a.knn_k.is_some(), "--knn-k"),
-                (a.knn_search.is_some(), "--knn-search"),
-                (a.knn_sigma.is_some(), "--knn-sigma"),
-                (a.knn_cutoff.is_some(), "--knn-cutoff"),
-                (a.sensor.sensor.is_some(), "--sensor"),
-                (a.range.is_some(), "--range"),
-                (a.fov.is_some(), "--fov"),
-            ] {
+            for (given, what) in range_view_options(&a) {
                 if given {
                     anyhow::bail!(
                         "{what} is for range-view models; {} is point-wise ({})",

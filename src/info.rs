@@ -60,6 +60,10 @@ pub struct Beams {
 pub struct Info {
     /// the dataset kind: `semantickitti`, `scribblekitti`, `nuscenes` or `mcap`
     pub kind: String,
+    /// whose defaults the dataset takes where they are not its kind's own: a mix output's
+    /// source, as its `mix.jsonl` records it
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mixed_from: Option<crate::core::kind::Source>,
     /// the dataset's root path, as displayed
     pub root: String,
     /// the scans listed, including those that failed to load
@@ -367,6 +371,7 @@ pub fn collect_with(
         .collect();
     Info {
         kind: ds.kind.name().into(),
+        mixed_from: (ds.source != crate::core::kind::Source::of(ds.kind)).then_some(ds.source),
         root: ds.root.display().to_string(),
         scans: ds.scans.len(),
         sequences,

@@ -103,7 +103,10 @@ fn resolve(
     } else {
         lasermix::input::sensor::detect(ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?
     };
-    let (mut rs, mut vs) = (decided.range, lasermix::input::presets::voxel(ds.kind));
+    let (mut rs, mut vs) = (
+        decided.range,
+        lasermix::input::presets::voxel(ds.source.scans),
+    );
     if let Some(r) = a.range {
         (rs.height, rs.width) = (r.height, r.width);
     }

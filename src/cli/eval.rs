@@ -146,7 +146,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         Some(ProtocolArg::SemanticKitti) => Protocol::SemanticKitti,
         Some(ProtocolArg::NuScenes) => Protocol::NuScenes,
         Some(ProtocolArg::Mmdet3d) => Protocol::Mmdet3d,
-        None => Protocol::of(ds.kind),
+        None => Protocol::of(ds.source.labels),
     };
     if protocol == Protocol::NuScenes && a.predict_ignore {
         anyhow::bail!("--predict-ignore with --protocol nuscenes: the devkit refuses predictions of the ignore class");

@@ -105,25 +105,33 @@ pub fn print(
         s.points,
         r.protocol.name(),
     ));
-    p.line(format!("{:<22} {:>8}", "class", "IoU"));
+    // the first column as wide as the longest class name (a label configuration's may be long)
+    let w = r
+        .classes
+        .iter()
+        .map(|n| n.chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(22);
+    p.line(format!("{:<w$} {:>8}", "class", "IoU"));
     for (n, v) in r.classes.iter().zip(&s.iou) {
-        p.line(format!("{:<22} {:>8}", n, pct(*v)));
+        p.line(format!("{:<w$} {:>8}", n, pct(*v)));
     }
-    p.line(format!("{:<22} {:>8}", "mIoU", pct(s.miou)));
-    p.line(format!("{:<22} {:>8}", "accuracy", pct(s.accuracy)));
+    p.line(format!("{:<w$} {:>8}", "mIoU", pct(s.miou)));
+    p.line(format!("{:<w$} {:>8}", "accuracy", pct(s.accuracy)));
     if r.protocol == Protocol::NuScenes {
-        p.line(format!("{:<22} {:>8}", "fw IoU", pct(s.fw_iou)));
+        p.line(format!("{:<w$} {:>8}", "fw IoU", pct(s.fw_iou)));
     }
     if r.protocol == Protocol::Mmdet3d {
         p.line(format!(
-            "{:<22} {:>8}",
+            "{:<w$} {:>8}",
             "class accuracy",
             pct(s.class_accuracy)
         ));
     }
     for b in j["by_distance"].as_array().into_iter().flatten() {
         p.line(format!(
-            "{:<22} {:>8}  ({} points)",
+            "{:<w$} {:>8}  ({} points)",
             match b["max_m"].as_f64() {
                 Some(hi) => format!("{:.0}-{hi:.0} m", b["min_m"].as_f64().unwrap_or(0.0)),
                 None => format!("> {:.0} m", b["min_m"].as_f64().unwrap_or(0.0)),

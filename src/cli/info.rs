@@ -87,6 +87,13 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         return Ok(outcome);
     }
     p.line(format!("{} dataset at {}", info.kind, info.root));
+    if let Some(m) = info.mixed_from {
+        p.line(format!(
+            "mixed from {} scans with {} labels: their voxel grid, pitch range and scoring protocol apply",
+            m.scans.name(),
+            m.labels.name()
+        ));
+    }
     p.line(format!(
         "scans: {} in {} sequences/scenes ({} with labels)",
         info.scans,

@@ -370,9 +370,9 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             super::advice::how(&sensor.how)
         ));
     }
-    let (down, up) = pitch(a, ds.kind, &sensor);
+    let (down, up) = pitch(a, ds.source.scans, &sensor);
     let classes = if a.polarmix_classes.is_empty() {
-        lasermix::input::presets::polarmix_classes(ds.kind)
+        lasermix::input::presets::polarmix_classes(ds.source.labels)
     } else {
         a.polarmix_classes.clone()
     };
@@ -394,7 +394,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
         sensor: sensor
             .sensor
             .clone()
-            .or_else(|| lasermix::input::sensor::dataset_record(ds.kind)),
+            .or_else(|| lasermix::input::sensor::dataset_record(ds.source.scans)),
     };
     let opts = mix::RunOptions {
         out: &a.out,
@@ -446,7 +446,7 @@ fn label_space(
     ds: &lasermix::input::dataset::Dataset,
 ) -> anyhow::Result<mix::LabelSpace> {
     use lasermix::core::kind::Kind;
-    match (a.label_space, ds.kind) {
+    match (a.label_space, ds.source.labels) {
         (Some(LabelSpaceArg::Semantickitti), Kind::NuScenes) => Ok(mix::LabelSpace::SemanticKitti),
         (Some(LabelSpaceArg::Nuscenes) | None, Kind::NuScenes) | (None, _) => {
             Ok(mix::LabelSpace::Source)

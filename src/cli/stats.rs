@@ -200,7 +200,7 @@ fn run_stats(a: StatsArgs) -> anyhow::Result<Outcome> {
 
 fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Result<Outcome> {
     let ds = a.dataset.open(root)?;
-    let (_, mut pitch, radius) = presets(ds.kind);
+    let (_, mut pitch, radius) = presets(ds.source.scans);
     // the sensor (`--sensor`, or `auto` on up to 4 scans per recording topic, as convert and mix
     // choose it) gives the range image, its ring order, and the inclination range
     let sensor =

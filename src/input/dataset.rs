@@ -4,7 +4,7 @@
 
 use crate::core::error::Reported;
 use crate::core::error::{Error, Result};
-use crate::core::kind::Kind;
+use crate::core::kind::{Kind, Source};
 use crate::core::scan::Scan;
 use crate::input::formats::{kitti, mcap, nuscenes};
 use crate::input::labels::LabelMap;
@@ -137,6 +137,9 @@ pub struct Loaded {
 pub struct Dataset {
     /// what the root holds (given or detected)
     pub kind: Kind,
+    /// whose defaults apply: `kind`'s own, or for a mix output those of the dataset it was mixed
+    /// from, as its `mix.jsonl` records them ([`crate::input::formats::mix_record::source`])
+    pub source: Source,
     /// the ROOT opened: a folder or a single point file
     pub root: PathBuf,
     /// every scan listed, in a stable order (sequences, scenes and recordings sorted by name)
@@ -196,6 +199,11 @@ impl Dataset {
         };
         if let Some(cfg) = &opts.label_config {
             ds.label_map = LabelMap::from_yaml(cfg)?;
+        }
+        if matches!(kind, Kind::SemanticKitti | Kind::ScribbleKitti) && root.is_dir() {
+            if let Some(o) = crate::input::formats::mix_record::source(root)? {
+                ds.source = o;
+            }
         }
         ds.check_unique_ids()?;
         Ok(ds)
@@ -372,6 +380,7 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
         });
         return Ok(Dataset {
             kind,
+            source: Source::of(kind),
             root: root.into(),
             scans,
             label_map,
@@ -448,6 +457,7 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
     }
     Ok(Dataset {
         kind,
+        source: Source::of(kind),
         root: root.into(),
         scans,
         label_map,
@@ -524,6 +534,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     let mut problems = Vec::new();
     let listed = |scans, label_map, problems| Dataset {
         kind: Kind::NuScenes,
+        source: Source::of(Kind::NuScenes),
         root: root.into(),
         scans,
         label_map,
@@ -863,6 +874,7 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     }
     Ok(Dataset {
         kind: Kind::Mcap,
+        source: Source::of(Kind::Mcap),
         root: root.into(),
         scans,
         label_map: LabelMap::semantickitti(),

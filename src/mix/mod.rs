@@ -13,7 +13,7 @@ pub mod shards;
 pub use picks::Picks;
 
 use crate::core::error::{Error, Result};
-use crate::core::kind::Kind;
+use crate::core::kind::{Kind, Source};
 use crate::core::rng::{Rng, Stream};
 use crate::core::scan::Scan;
 use crate::geometry::areas::PitchRange;
@@ -141,6 +141,9 @@ pub struct MixRecord {
     /// returns at the origin dropped from A and B when they were loaded
     #[serde(skip_serializing_if = "is_zero")]
     pub origin_points: usize,
+    /// the datasets whose defaults the outputs take: the source's scans, and the dataset whose
+    /// ids the labels are written in ([`LabelSpace::source`])
+    pub source: Source,
     /// the sensor whose FOV gave the areas (absent: the dataset's preset)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sensor: Option<crate::input::sensor::SensorRecord>,
@@ -270,6 +273,18 @@ impl LabelSpace {
         match self {
             LabelSpace::Source => ds.label_map.clone(),
             LabelSpace::SemanticKitti => LabelMap::semantickitti(),
+        }
+    }
+
+    /// The source of outputs mixed from `ds` with labels in this space: `ds`'s scans, and labels
+    /// of `ds`'s own source or of SemanticKITTI.
+    pub fn source(self, ds: &Dataset) -> Source {
+        Source {
+            scans: ds.source.scans,
+            labels: match self {
+                LabelSpace::Source => ds.source.labels,
+                LabelSpace::SemanticKitti => Kind::SemanticKitti,
+            },
         }
     }
 
@@ -425,6 +440,7 @@ pub fn run_numbered(
                         seed: spec.seed,
                         label_counts,
                         origin_points: origin_a + origin_b,
+                        source: opts.label_space.source(ds),
                         sensor: spec.sensor.clone(),
                     });
                 }

@@ -9,6 +9,7 @@ pub mod foxglove;
 pub mod kitti;
 mod mapped;
 pub mod mcap;
+pub mod mix_record;
 pub mod npy;
 pub mod nuscenes;
 pub mod pointcloud2;

@@ -414,7 +414,7 @@ pub fn decide(
             });
         }
     }
-    let preset = crate::input::presets::range(ds.kind);
+    let preset = crate::input::presets::range(ds.source.scans);
     let choice = match choice {
         Some(c) => c,
         None if auto_by_default(ds) => Choice::Auto,
@@ -422,7 +422,7 @@ pub fn decide(
             return Ok(Decided {
                 range: preset,
                 sensor: None,
-                how: How::DatasetPreset(ds.kind),
+                how: How::DatasetPreset(ds.source.scans),
                 measured: Vec::new(),
             })
         }
@@ -459,10 +459,10 @@ pub fn decide(
         return Ok(Decided {
             range: preset,
             sensor: None,
-            how: How::NoBeamCount(if ds.kind == Kind::Mcap {
+            how: How::NoBeamCount(if ds.source.scans == Kind::Mcap {
                 "semantickitti"
             } else {
-                ds.kind.name()
+                ds.source.scans.name()
             }),
             measured,
         });

@@ -1,37 +1,19 @@
 //! The sensor a mix output was made for, read back: `mix` writes the sensor into every line of
 //! `OUT/mix.jsonl`, and a reader of OUT (`info`, `stats`, `eval`, `convert`, `mix`) takes it from
-//! the first line, so that a mix of nuScenes or of a recording keeps its own range image instead
-//! of SemanticKITTI's. The line is untrusted: its sizes pass the command line's limits.
+//! the first line ([`crate::input::formats::mix_record`]), so that a mix of nuScenes or of a
+//! recording keeps its own range image instead of SemanticKITTI's. The line is untrusted: its
+//! sizes pass the command line's limits.
 
 use super::SensorRecord;
 use crate::core::error::{Error, Result};
-use std::io::{BufRead, Read};
 use std::path::Path;
-
-/// The file a mix output records its pairs (and sensor) in.
-pub const MIX_RECORD: &str = "mix.jsonl";
-/// The most of its first line read: 1 MiB (a line is about 1 KB).
-const MAX_LINE_BYTES: u64 = 1 << 20;
 
 /// The sensor `root/mix.jsonl`'s first line records, if `root` is a mix output that records one.
 pub fn read(root: &Path) -> Result<Option<SensorRecord>> {
-    let path = root.join(MIX_RECORD);
-    // only a regular file of the folder itself (no link, FIFO or device)
-    match std::fs::symlink_metadata(&path) {
-        Ok(m) if m.file_type().is_file() => {}
-        _ => return Ok(None),
-    }
-    let file = std::fs::File::open(&path).map_err(|e| Error::io(&path, e))?;
-    let mut line = String::new();
-    std::io::BufReader::new(file.take(MAX_LINE_BYTES))
-        .read_line(&mut line)
-        .map_err(|e| Error::io(&path, e))?;
-    let bad = |m: String| Error::invalid(&path, m);
-    if line.trim().is_empty() {
+    let Some((path, v)) = crate::input::formats::mix_record::first_line(root)? else {
         return Ok(None);
-    }
-    let v: serde_json::Value = serde_json::from_str(&line)
-        .map_err(|e| bad(format!("line 1 is not JSON (or longer than 1 MiB): {e}")))?;
+    };
+    let bad = |m: String| Error::invalid(&path, m);
     let Some(s) = v.get("sensor").filter(|s| !s.is_null()) else {
         return Ok(None);
     };
@@ -72,7 +54,7 @@ mod tests {
     fn a_mix_records_sensor_is_read_and_checked() {
         let d = tempfile::tempdir().unwrap();
         assert_eq!(read(d.path()).unwrap(), None, "no mix.jsonl");
-        let p = d.path().join(MIX_RECORD);
+        let p = d.path().join(crate::input::formats::mix_record::MIX_RECORD);
         let line = |sensor: &str| format!("{{\"output\":\"000000\",\"sensor\":{sensor}}}\n{{}}\n");
         let good = r#"{"name":"os1-64-gen1","beams":64,"up_deg":16.611,"down_deg":-16.611,"width":2048,"ring_order":"top-first"}"#;
         std::fs::write(&p, line(good)).unwrap();

@@ -945,3 +945,60 @@ fn check_reads_imported_pickles_takes_test_and_compares_split_json_counts() {
         "{out}"
     );
 }
+
+/// `--subset all` splits every scan but the test set's: SemanticKITTI's sequences 11–21 have no
+/// labels, so none of their scans may be a labeled one (trial of 2026-12-24: `--subset all` drew
+/// test scans into the labeled lists). `split check --subset all` holds the lists to the same
+/// scans, and a scan of the split without a label file is warned of.
+#[test]
+fn subset_all_leaves_out_the_unlabeled_test_set() {
+    let root = tempfile::tempdir().unwrap();
+    // sequences 00–11, as the real layout has them: the test sequence 11 without labels
+    for seq in 0..12 {
+        let dir = root.path().join(format!("sequences/{seq:02}"));
+        std::fs::create_dir_all(dir.join("velodyne")).unwrap();
+        std::fs::create_dir_all(dir.join("labels")).unwrap();
+        for f in 0..10 {
+            std::fs::File::create(dir.join(format!("velodyne/{f:06}.bin"))).unwrap();
+            if seq != 11 {
+                std::fs::File::create(dir.join(format!("labels/{f:06}.label"))).unwrap();
+            }
+        }
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("splits");
+    let args = [
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(&out),
+        "--subset",
+        "all",
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("no label file"), "{err}");
+    let sj: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("split.json")).unwrap()).unwrap();
+    assert_eq!(sj["scans_in_subset"], 110, "{sj}");
+    for ratio in ["1", "10", "20", "50"] {
+        let (lab, unl) = file_names_ids("semantickitti", ratio);
+        let (lab, unl) = (lines(&out.join(lab)), lines(&out.join(unl)));
+        assert_eq!(lab.len() + unl.len(), 110, "{ratio}%");
+        assert!(
+            lab.iter().chain(&unl).all(|id| !id.starts_with("11/")),
+            "{ratio}%: a test scan is listed"
+        );
+    }
+    let v = json(&["split", "check", s(root.path()), s(&out), "--json"]);
+    assert_eq!(v["ok"], true, "{v}");
+    // a training scan without its label file is named
+    std::fs::remove_file(root.path().join("sequences/03/labels/000004.label")).unwrap();
+    let (code, _, err) = run(&[&args[..], &["--overwrite"]].concat());
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("1 of the 110 all scans have no label file (first: 03/000004)"),
+        "{err}"
+    );
+}

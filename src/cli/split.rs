@@ -22,8 +22,11 @@ pub enum SplitCommand {
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
 pub enum SubsetArg {
+    /// the training set
     Train,
+    /// the validation set
     Val,
+    /// every scan but the test set's, which has no labels
     All,
 }
 
@@ -165,10 +168,11 @@ impl SplitCommand {
     }
 }
 
-/// The dataset indices of `subset` (all scans for `all`), in dataset order.
+/// The dataset indices of `subset` (for `all`, every scan but the test subset's:
+/// [`split::covers`]), in dataset order.
 fn subset_indices(ds: &lasermix::input::dataset::Dataset, subset: SubsetArg) -> Vec<usize> {
     (0..ds.scans.len())
-        .filter(|&i| subset.resolve().is_none_or(|s| ds.scans[i].subset == s))
+        .filter(|&i| split::covers(subset.resolve(), ds.scans[i].subset))
         .collect()
 }
 
@@ -244,6 +248,20 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
             s.ratio.label(),
             s.labeled.len(),
             s.unlabeled.len()
+        ));
+    }
+    let no_labels: Vec<&str> = subset
+        .iter()
+        .filter(|&&i| ds.scans[i].labels.is_none())
+        .map(|&i| ds.scans[i].id.as_str())
+        .collect();
+    if let Some(first) = no_labels.first() {
+        p.warn(format!(
+            "{} of the {} {} scans have no label file (first: {}), yet the labeled lists may name them",
+            no_labels.len(),
+            subset.len(),
+            a.subset.name(),
+            lasermix::input::paths::printable(first, false)
         ));
     }
     for s in splits.iter().filter(|s| s.labeled.is_empty()) {

@@ -455,7 +455,7 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
         }
     };
     let universe: HashSet<usize> = (0..ds.scans.len())
-        .filter(|&i| subset.is_none_or(|s| ds.scans[i].subset == s))
+        .filter(|&i| super::covers(subset, ds.scans[i].subset))
         .collect();
     if let Some(j) = &json {
         for (name, sum) in &j.files {

@@ -82,6 +82,20 @@ impl std::str::FromStr for Ratio {
     }
 }
 
+/// Whether a scan of `subset` is in the scans a split of `chosen` covers: those of the subset
+/// chosen, or for `all` (None) every scan but the test subset's, whose scans have no labels
+/// (SemanticKITTI sequences 11–21, the nuScenes test scenes) and so can be no split's labeled
+/// scans. One rule for making, checking and completing splits.
+pub fn covers(
+    chosen: Option<crate::input::subsets::Subset>,
+    subset: crate::input::subsets::Subset,
+) -> bool {
+    match chosen {
+        Some(c) => subset == c,
+        None => subset != crate::input::subsets::Subset::Test,
+    }
+}
+
 /// How a split picks its labeled scans.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]

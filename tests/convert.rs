@@ -681,3 +681,57 @@ fn merge_names_the_scans_its_shards_failed() {
         "{err}"
     );
 }
+
+/// The ids a manifest lists, in its order.
+fn manifest_ids(path: &Path) -> Vec<String> {
+    let m: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+    m["scans"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["id"].as_str().unwrap().to_string())
+        .collect()
+}
+
+/// A scan deleted from the dataset leaves the cache's manifest at the next run, with a warning.
+/// In a sharded cache, each shard's rerun lists only what it is now dealt. Before, the deleted
+/// scan stayed listed, and a scan the new deal moved to another shard was listed by two shards
+/// (trial of 2026-12-24).
+#[test]
+fn a_scan_deleted_from_the_dataset_leaves_the_cache() {
+    let data = common::synth(Kind::SemanticKitti, 1, 6, Some(64), 3);
+    let d = tempfile::tempdir().unwrap();
+    let (whole, sharded) = (d.path().join("whole"), d.path().join("sharded"));
+    let convert = |out: &Path, shard: Option<&str>| {
+        let mut args = vec!["convert", s(data.path()), "--out", s(out)];
+        args.extend(shard.map(|sh| ["--shard", sh]).iter().flatten());
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 0, "{err}");
+        err
+    };
+    convert(&whole, None);
+    convert(&sharded, Some("0/2"));
+    convert(&sharded, Some("1/2"));
+    let seq = data.path().join("sequences/00");
+    std::fs::remove_file(seq.join("velodyne/000002.bin")).unwrap();
+    std::fs::remove_file(seq.join("labels/000002.label")).unwrap();
+    let want: Vec<String> = [0, 1, 3, 4, 5]
+        .iter()
+        .map(|f| format!("00/{f:06}"))
+        .collect();
+
+    let err = convert(&whole, None);
+    assert!(
+        err.contains("listed 1 scans that") && err.contains("(first: 00/000002)"),
+        "{err}"
+    );
+    assert_eq!(manifest_ids(&whole.join("manifest.json")), want);
+
+    // the deal of 5 scans: 0, 3, 5 to shard 0 and 1, 4 to shard 1 (it was 0, 2, 4 and 1, 3, 5)
+    let err = convert(&sharded, Some("0/2"));
+    assert!(err.contains("shard 0/2 is no longer dealt"), "{err}");
+    convert(&sharded, Some("1/2"));
+    let (code, _, err) = run(&["merge", s(&sharded)]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(manifest_ids(&sharded.join("manifest.json")), want);
+}

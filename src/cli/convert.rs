@@ -254,16 +254,43 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         .map(|(s, d)| lasermix::output::shard::ShardRecord::dealing(s, d));
     let ran: std::collections::HashSet<&str> =
         indices.iter().map(|&i| ds.scans[i].id.as_str()).collect();
-    if let convert::Previous::OtherRoot { root, scans } =
-        convert::keep_previous(&mut manifest, &manifest_path, &a.out, ds.kind, &ran)
-    {
-        p.warn(format!(
+    let listed = ds.index_by_id();
+    let may_keep = |id: &str| a.shard.is_none() && listed.contains_key(id);
+    match convert::keep_previous(
+        &mut manifest,
+        &manifest_path,
+        &a.out,
+        ds.kind,
+        &ran,
+        &may_keep,
+    ) {
+        convert::Previous::OtherRoot { root, scans } => p.warn(format!(
             "the previous manifest of {} was made from another dataset root ({}): its {scans} \
              scans that this run did not convert are no longer listed (convert them again, from \
              this root)",
             a.out.display(),
             lasermix::input::paths::printable(&root, false)
-        ));
+        )),
+        convert::Previous::Kept {
+            dropped,
+            first: Some(first),
+            ..
+        } => p.warn(format!(
+            "the previous manifest {} listed {dropped} scans {} (first: {}): they are no longer \
+             listed{}",
+            manifest_path.display(),
+            match a.shard {
+                Some(s) => format!("that shard {s} is no longer dealt"),
+                None => format!("that {} no longer holds", ds.root.display()),
+            },
+            lasermix::input::paths::printable(&first, false),
+            if a.shard.is_some() {
+                ""
+            } else {
+                " (their folders stay until --overwrite)"
+            }
+        )),
+        _ => {}
     }
     lasermix::output::cache::manifest::write_manifest(&manifest_path, &manifest)?;
     // a scan that failed was reported once above; its preview would only fail again

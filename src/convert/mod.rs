@@ -249,8 +249,17 @@ pub fn manifest(ds: &Dataset, spec: &ConvertSpec, report: &Report) -> Manifest {
 pub enum Previous {
     /// none, or one of other parameters or classes: the manifest starts afresh
     Afresh,
-    /// its entries for this many other scans were kept
-    Kept(usize),
+    /// its entries for `kept` other scans were kept, and those of `dropped` scans were not: the
+    /// scans the dataset no longer lists (deleted or moved since), and in a shard's manifest those
+    /// it is no longer dealt (`first`: the first such id)
+    Kept {
+        /// entries kept
+        kept: usize,
+        /// entries dropped
+        dropped: usize,
+        /// the first id dropped
+        first: Option<String>,
+    },
     /// it was made from another dataset root, `root`, and listed `scans` scans this run did not
     /// convert: they are not kept (the command says so)
     OtherRoot {
@@ -265,13 +274,17 @@ pub enum Previous {
 /// touch (`ran`: the ids of this run), so that a subset run (`--sequences 00` on a cache holding
 /// more) loses none: when it was made from the same root (however spelled: `data`, `data/`,
 /// `$PWD/data`) with the same parameters and classes, its entries for other scans whose folders
-/// are still complete stay, and so do its failures of other scans.
+/// are still complete stay, and so do its failures of other scans, if `may_keep` the scan: a
+/// scan the dataset still lists (a scan deleted since is not listed again). A shard keeps none:
+/// its manifest lists what it was dealt, and a scan the deal now gives another shard would be
+/// listed twice. The folders of scans not kept stay on disk, unlisted.
 pub fn keep_previous(
     m: &mut Manifest,
     previous: &Path,
     cache: &Path,
     kind: Kind,
     ran: &std::collections::HashSet<&str>,
+    may_keep: &dyn Fn(&str) -> bool,
 ) -> Previous {
     let Ok(old) = crate::output::cache::manifest::read_manifest(previous) else {
         return Previous::Afresh;
@@ -294,11 +307,16 @@ pub fn keep_previous(
             }
         };
     }
-    let mut kept = 0;
+    let (mut kept, mut dropped, mut first) = (0, 0, None);
     let mut have: std::collections::HashSet<String> =
         m.scans.iter().map(|e| e.id.clone()).collect();
     for e in old.scans {
         if ran.contains(e.id.as_str()) || have.contains(&e.id) {
+            continue;
+        }
+        if !may_keep(&e.id) {
+            dropped += 1;
+            first.get_or_insert(e.id);
             continue;
         }
         if let Some((_, entry)) = complete_folder(cache, kind, &e.id, &m.params, &m.fingerprint) {
@@ -309,10 +327,15 @@ pub fn keep_previous(
     }
     let failed: std::collections::HashSet<String> = m.failed.iter().map(|f| f.id.clone()).collect();
     for f in old.failed {
-        if !ran.contains(f.id.as_str()) && !have.contains(&f.id) && !failed.contains(&f.id) {
+        let other = !ran.contains(f.id.as_str()) && !have.contains(&f.id);
+        if other && !failed.contains(&f.id) && may_keep(&f.id) {
             m.failed.push(f);
         }
     }
     crate::output::cache::manifest::sort(m);
-    Previous::Kept(kept)
+    Previous::Kept {
+        kept,
+        dropped,
+        first,
+    }
 }

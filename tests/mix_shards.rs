@@ -411,3 +411,62 @@ fn a_bad_shard_is_refused_with_exit_2() {
     );
     assert!(!out.exists(), "a refused run made its --out");
 }
+
+/// merge checks the output files its lines list: a missing `.bin` or a `.label` cut short (a shard
+/// whose disk filled, a file deleted since) is named, with the shard to rerun, and nothing is
+/// merged (exit 2). Before, merge wrote a mix.jsonl listing outputs that were not there (trial of
+/// 2026-12-24).
+#[test]
+fn merge_names_an_output_file_missing_or_cut_short() {
+    let (data, d) = data();
+    let pairs = d.path().join("pairs.txt");
+    let out = d.path().join("out");
+    for shard in ["0/3", "1/3", "2/3"] {
+        let (code, _, err) = run_env(
+            &[
+                "mix",
+                s(data.path()),
+                "--pairs",
+                s(&pairs),
+                "--out",
+                s(&out),
+                "--shard",
+                shard,
+                "--quiet",
+            ],
+            &[],
+        );
+        assert!(code == 0 || code == 1, "{err}");
+    }
+    let seq = out.join("sequences/00");
+    // pair 2 is shard 2's (2 mod 3): its output 000005
+    let bin = seq.join("velodyne/000005.bin");
+    let bytes = std::fs::read(&bin).unwrap();
+    std::fs::remove_file(&bin).unwrap();
+    let (code, _, err) = run_env(&["merge", s(&out)], &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("output 000005 is listed, but")
+            && err.contains("000005.bin is missing (rerun shard 2/3 with --overwrite)"),
+        "{err}"
+    );
+    assert!(!out.join("mix.jsonl").exists());
+    std::fs::write(&bin, &bytes).unwrap();
+    let label = seq.join("labels/000001.label");
+    let l = std::fs::read(&label).unwrap();
+    std::fs::write(&label, &l[..l.len() - 4]).unwrap();
+    let (code, _, err) = run_env(&["merge", s(&out)], &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains(&format!(
+            "000001.label holds {} bytes, not the {} points",
+            l.len() - 4,
+            l.len() / 4
+        )),
+        "{err}"
+    );
+    std::fs::write(&label, &l).unwrap();
+    let (code, _, err) = run_env(&["merge", s(&out)], &[]);
+    assert_eq!(code, 1, "pair 4 failed: {err}");
+    assert!(out.join("mix.jsonl").is_file());
+}

@@ -16,6 +16,39 @@ use sha2::Digest;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// A listed output's files in OUT: `sequences/00/velodyne/{id}.bin` of `points` points (16
+/// bytes each) and `labels/{id}.label` (4 bytes each), regular files. A line naming an output whose
+/// files are missing or cut short (deleted, or a shard's disk filled) is not merged.
+fn check_output(
+    out: &Path,
+    s: Shard,
+    output: usize,
+    points: Option<u64>,
+) -> std::result::Result<(), String> {
+    let points = points.ok_or_else(|| format!("output {output:06} has no point count"))?;
+    let seq = out.join("sequences").join("00");
+    for (dir, ext, bytes) in [("velodyne", "bin", 16u64), ("labels", "label", 4)] {
+        let path = seq.join(dir).join(format!("{output:06}.{ext}"));
+        let size = match std::fs::symlink_metadata(&path) {
+            Ok(m) if m.file_type().is_file() => m.len(),
+            Ok(_) => return Err(format!("{} is not a regular file", path.display())),
+            Err(_) => {
+                return Err(format!(
+                    "output {output:06} is listed, but {} is missing (rerun shard {s} with --overwrite)",
+                    path.display()
+                ))
+            }
+        };
+        if Some(size) != points.checked_mul(bytes) {
+            return Err(format!(
+                "{} holds {size} bytes, not the {points} points of its line (rerun shard {s} with --overwrite)",
+                path.display()
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The stem of a shard's files: `mix.shard-I-of-N.jsonl` and `mix.shard-I-of-N.json`.
 pub const STEM: &str = "mix";
 
@@ -342,6 +375,10 @@ pub fn merge(out: &Path) -> Result<Merged> {
             }
             if !seen.insert(output) {
                 return Err(bad(format!("output {output:06} is listed a second time")));
+            }
+            if !runs[0].cache {
+                let points = field("points").and_then(serde_json::Value::as_u64);
+                check_output(out, *s, output, points).map_err(|why| bad(why))?;
             }
             all.push((pair, format!("{line}\n")));
         }

@@ -735,3 +735,50 @@ fn a_scan_deleted_from_the_dataset_leaves_the_cache() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(manifest_ids(&sharded.join("manifest.json")), want);
 }
+
+/// info on a sharded cache: before the merge (and after a shard wrote again) it says that
+/// `lasermix merge` joins the shard manifests; after the merge it says the cache is merged, with
+/// no warning (it used to suggest the merge again; trial of 2026-12-24).
+#[test]
+fn info_tells_a_merged_cache_from_one_to_merge() {
+    let data = common::synth(Kind::SemanticKitti, 1, 4, Some(64), 3);
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("cache");
+    let shard = |i: &str, extra: &[&str]| {
+        let args = [
+            "convert",
+            s(data.path()),
+            "--out",
+            s(&out),
+            "--shard",
+            i,
+            "--quiet",
+        ];
+        let (code, _, err) = run(&[&args[..], extra].concat());
+        assert_eq!(code, 0, "{err}");
+    };
+    shard("0/2", &[]);
+    shard("1/2", &[]);
+    let (code, _, err) = run(&["merge", s(&out), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let (code, stdout, err) = run(&["info", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("merged from the shard manifests"),
+        "{stdout}"
+    );
+    assert!(!err.contains("merge"), "{err}");
+    assert_eq!(common::json(&["info", s(&out), "--json"])["merged"], true);
+    // shard 0 converts again, without voxels: manifest.json no longer joins the shards
+    shard("0/2", &["--no-voxel", "--overwrite"]);
+    // (exit 1: the folders manifest.json lists for shard 0 are no longer its parameters')
+    let (code, _, err) = run(&["info", s(&out)]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("which does not join them as they are now: `lasermix merge"),
+        "{err}"
+    );
+    let (_, stdout, _) = run(&["info", s(&out), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["merged"], false, "{v}");
+}

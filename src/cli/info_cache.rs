@@ -108,9 +108,14 @@ fn report_gaps(c: &CacheInfo, p: &Printer) {
     for f in &c.failed {
         p.warn(format!("failed when written: {f}"));
     }
-    if !c.shard_manifests.is_empty() {
+    if c.merged {
+        p.line(format!(
+            "merged from the shard manifests {}",
+            c.shard_manifests.join(", ")
+        ));
+    } else if !c.shard_manifests.is_empty() {
         p.warn(format!(
-            "shard manifests {} are beside manifest.json: `lasermix merge {}` joins them",
+            "shard manifests {} are beside manifest.json, which does not join them as they are now: `lasermix merge {}` does",
             c.shard_manifests.join(", "),
             c.root
         ));

@@ -51,6 +51,9 @@ pub struct CacheInfo {
     pub pairs: Option<usize>,
     /// shard manifests beside `manifest.json` (`lasermix merge` joins them)
     pub shard_manifests: Vec<String>,
+    /// whether `manifest.json` is the join of those shard manifests as they are now (a merge
+    /// that ran since the last shard wrote); false without shard manifests
+    pub merged: bool,
     /// whether every listed scan is complete and none failed
     pub complete: bool,
 }
@@ -113,6 +116,8 @@ pub fn describe(root: &Path) -> Result<CacheInfo> {
         None
     };
     let shard_manifests = shard_manifests(root);
+    let merged = !shard_manifests.is_empty()
+        && super::manifest::merged(root).is_ok_and(|joined| &joined == m);
     let failed: Vec<String> = m
         .failed
         .iter()
@@ -142,5 +147,6 @@ pub fn describe(root: &Path) -> Result<CacheInfo> {
         failed,
         pairs,
         shard_manifests,
+        merged,
     })
 }

@@ -782,3 +782,67 @@ fn info_tells_a_merged_cache_from_one_to_merge() {
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(v["merged"], false, "{v}");
 }
+
+/// Three convert options that did something else than asked (trial of 2026-12-24):
+/// - `--preview N` with `--shard` drew N per shard: now the first N scans selected, each by the
+///   shard that converts it;
+/// - `--preview` (and `--range`, `--fov`, `--rows`) with `--no-range` were ignored: now refused;
+/// - `--rows ring` on scans without a ring column failed every scan (exit 1): now exit 2, once.
+#[test]
+fn previews_ring_rows_and_no_range_do_what_they_say() {
+    let data = common::synth(Kind::SemanticKitti, 1, 6, Some(64), 3);
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("cache");
+    for i in ["0/3", "1/3", "2/3"] {
+        let (code, _, err) = run(&[
+            "convert",
+            s(data.path()),
+            "--out",
+            s(&out),
+            "--shard",
+            i,
+            "--preview",
+            "2",
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let mut drawn: Vec<String> = std::fs::read_dir(out.join("preview"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with("_range.png"))
+        .collect();
+    drawn.sort();
+    assert_eq!(drawn, ["00_000000_range.png", "00_000001_range.png"]);
+
+    for extra in [
+        &["--preview", "1"][..],
+        &["--range", "32x1024"],
+        &["--fov", "3,-25"],
+        &["--rows", "ring"],
+    ] {
+        let other = d.path().join("no-range");
+        let args = ["convert", s(data.path()), "--out", s(&other), "--no-range"];
+        let (code, _, err) = run(&[&args[..], extra].concat());
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(err.contains("and --no-range writes none"), "{err}");
+        assert!(!other.exists());
+    }
+
+    let ring = d.path().join("ring");
+    let (code, _, err) = run(&[
+        "convert",
+        s(data.path()),
+        "--out",
+        s(&ring),
+        "--rows",
+        "ring",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("rows by ring need a ring column, and the first scan selected, 00/000000"),
+        "{err}"
+    );
+    assert_eq!(err.matches("error").count(), 1, "{err}");
+    assert!(!ring.exists());
+}

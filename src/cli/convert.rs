@@ -68,7 +68,8 @@ pub struct ConvertArgs {
     /// record the sha256 of the sources of every scan converted
     #[arg(long)]
     pub verify: bool,
-    /// Write PNG pictures of the first N scans under CACHE/preview
+    /// Write PNG pictures of the first N scans selected under CACHE/preview (with --shard, those of
+    /// them the shard converts)
     #[arg(long, value_name = "N", default_value_t = 0)]
     pub preview: usize,
     /// No progress bar and no text summary
@@ -88,6 +89,37 @@ pub struct ConvertArgs {
 fn check_sizes(a: &ConvertArgs) -> anyhow::Result<()> {
     if let (Some(r), false) = (a.range, a.no_range) {
         check_range_budget(r.height, r.width, a.max_scan_bytes).map_err(anyhow::Error::msg)?;
+    }
+    Ok(())
+}
+
+/// `--no-range` writes no range image: the options that choose, shape or draw one are refused
+/// with it rather than ignored.
+fn check_no_range(a: &ConvertArgs) -> anyhow::Result<()> {
+    if !a.no_range {
+        return Ok(());
+    }
+    let given: Vec<&str> = [
+        ("--sensor", a.sensor.sensor.is_some()),
+        ("--range", a.range.is_some()),
+        ("--fov", a.fov.is_some()),
+        ("--rows", a.rows.is_some()),
+        ("--preview", a.preview > 0),
+    ]
+    .iter()
+    .filter(|(_, on)| *on)
+    .map(|(flag, _)| *flag)
+    .collect();
+    if !given.is_empty() {
+        anyhow::bail!(
+            "{} {} the range image (--preview draws it), and --no-range writes none",
+            given.join(", "),
+            if given.len() == 1 {
+                "concerns"
+            } else {
+                "concern"
+            }
+        );
     }
     Ok(())
 }
@@ -154,10 +186,8 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         quiet: a.quiet,
     };
     check_sizes(&a)?;
+    check_no_range(&a)?;
     let ds = a.dataset.open()?;
-    if a.no_range && a.sensor.sensor.is_some() {
-        anyhow::bail!("--sensor chooses the range image, and --no-range writes none");
-    }
     let (spec, decided) = resolve(&a, &ds)?;
     guard(&a, &spec, ds.kind)?;
     super::advice::warn_sensor(&p, &decided);
@@ -188,6 +218,24 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
             super::select::found_sequences(&ds)
         );
     }
+    // rows by ring on scans without a ring column would fail every scan: told once, exit 2
+    if let (Some(r), Some(&first)) = (&spec.range, indices.first()) {
+        if r.rows == lasermix::geometry::range_image::Rows::Ring {
+            let scan = &ds.scans[first];
+            if let Ok(l) = ds.load(scan, a.dataset.load_options()) {
+                if l.scan.ring.is_none() {
+                    anyhow::bail!(
+                        "rows by ring need a ring column, and the first scan selected, {} of {}, has none: use --rows inclination",
+                        lasermix::input::paths::printable(&scan.id, false),
+                        ds.root.display()
+                    );
+                }
+            }
+        }
+    }
+    // the previews are of the first N scans selected, whichever shard converts them
+    let preview_of: std::collections::HashSet<usize> =
+        indices.iter().take(a.preview).copied().collect();
     let shard = a.shard.map(|s| (s.index, s.count));
     // what all shards of the run deal, recorded by each so that merge can tell them apart
     let mut dealt = None;
@@ -230,9 +278,13 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         &a.out,
         &own(&manifest_path).into_iter().collect::<Vec<_>>(),
     );
-    let previews: Vec<String> = indices
+    let preview_scans: Vec<usize> = indices
         .iter()
-        .take(a.preview)
+        .copied()
+        .filter(|i| preview_of.contains(i))
+        .collect();
+    let previews: Vec<String> = preview_scans
+        .iter()
         .flat_map(|&i| lasermix::output::cache::writer::preview_names(ds.kind, &ds.scans[i]))
         .collect();
     lasermix::output::cache::writer::clean_stale(&a.out.join("preview"), &previews);
@@ -296,7 +348,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     // a scan that failed was reported once above; its preview would only fail again
     let failed: std::collections::HashSet<&str> =
         report.failures.iter().map(|f| f.id.as_str()).collect();
-    for &i in indices.iter().take(a.preview) {
+    for &i in &preview_scans {
         if failed.contains(ds.scans[i].id.as_str()) {
             continue;
         }

@@ -1002,3 +1002,76 @@ fn subset_all_leaves_out_the_unlabeled_test_set() {
         "{err}"
     );
 }
+
+/// `split import` names each list so that `split check` pairs it in the new format: a pickle
+/// split imported as ids becomes `<dataset>_<p>pct.txt` and `…pct_unlabeled.txt` (it kept its
+/// `.pkl` name, a text file named as a pickle; trial of 2026-12-24), and a text split imported as
+/// mmdet3d pickles becomes `…pct.pkl` and `…pct-unlabeled.pkl`.
+#[test]
+fn imported_lists_are_named_for_their_format() {
+    let root = common::synth(
+        lasermix::core::kind::Kind::SemanticKitti,
+        2,
+        10,
+        Some(64),
+        3,
+    );
+    let d = tempfile::tempdir().unwrap();
+    let (pkl, ids, back) = (
+        d.path().join("pkl"),
+        d.path().join("ids"),
+        d.path().join("back"),
+    );
+    let (code, _, err) = run(&[
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(&pkl),
+        "--format",
+        "mmdet3d",
+        "--ratios",
+        "10",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let import = |out: &Path, format: &str, files: [std::path::PathBuf; 2]| {
+        let args = [
+            "split",
+            "import",
+            s(root.path()),
+            "--out",
+            s(out),
+            "--format",
+            format,
+        ];
+        let (code, _, err) = run(&[&args[..], &[s(&files[0]), s(&files[1])]].concat());
+        assert_eq!(code, 0, "{err}");
+        let v = json(&["split", "check", s(root.path()), s(out), "--json"]);
+        assert_eq!(v["ok"], true, "{v}");
+        assert_eq!(v["ratios"][0]["labeled"], 2, "{v}");
+    };
+    import(
+        &ids,
+        "ids",
+        [
+            pkl.join("semantickitti_infos_train.10.pkl"),
+            pkl.join("semantickitti_infos_train.10-unlabeled.pkl"),
+        ],
+    );
+    assert_eq!(lines(&ids.join("semantickitti_10pct.txt")).len(), 2);
+    assert_eq!(
+        lines(&ids.join("semantickitti_10pct_unlabeled.txt")).len(),
+        18
+    );
+    import(
+        &back,
+        "mmdet3d",
+        [
+            ids.join("semantickitti_10pct.txt"),
+            ids.join("semantickitti_10pct_unlabeled.txt"),
+        ],
+    );
+    assert!(back.join("semantickitti_10pct.pkl").is_file());
+    assert!(back.join("semantickitti_10pct-unlabeled.pkl").is_file());
+}

@@ -35,16 +35,34 @@ pub struct Complement {
     pub scans: usize,
 }
 
-/// The name `import` writes a list `name` under in `format`.
+/// The name `import` writes a list `name` under in `format`, so that `split check` pairs it as
+/// it pairs the lists `split` writes:
+/// - mmdet3d: the stem with `.pkl`, an unlabeled text list's `_unlabeled` as `-unlabeled`
+///   (`X_10pct.txt` → `X_10pct.pkl`, `X_10pct_unlabeled.txt` → `X_10pct-unlabeled.pkl`);
+/// - ids and LaserMix lists from a pickle: `.txt`, mmdet3d's `<dataset>_infos_train.<p>` as the
+///   text split's `<dataset>_<p>pct`, and `-unlabeled` as `_unlabeled`
+///   (`X_infos_train.10-unlabeled.pkl` → `X_10pct_unlabeled.txt`);
+/// - a text list into a text format keeps its name.
 fn imported_name(name: &str, format: Format) -> String {
     if format == Format::Mmdet3d {
-        format!(
-            "{}.pkl",
-            name.trim_end_matches(".txt").trim_end_matches(".pkl")
-        )
-    } else {
-        name.to_string()
+        let stem = name.trim_end_matches(".txt").trim_end_matches(".pkl");
+        return match stem.strip_suffix("_unlabeled") {
+            Some(s) => format!("{s}-unlabeled.pkl"),
+            None => format!("{stem}.pkl"),
+        };
     }
+    let Some(stem) = name.strip_suffix(".pkl") else {
+        return name.to_string();
+    };
+    let (stem, unlabeled) = match stem.strip_suffix("-unlabeled") {
+        Some(s) => (s, "_unlabeled"),
+        None => (stem, ""),
+    };
+    let stem = match stem.rsplit_once("_infos_train.") {
+        Some((prefix, p)) if crate::split::Ratio::parse(p).is_ok() => format!("{prefix}_{p}pct"),
+        _ => stem.to_string(),
+    };
+    format!("{stem}{unlabeled}.txt")
 }
 
 /// The name of the unlabeled list beside the imported labeled list `written`:

@@ -180,4 +180,11 @@ fn a_non_finite_point_fails_its_scan_only_where_the_points_are_read() {
         "{dropped}"
     );
     assert_eq!(dropped["accuracy"], 1.0, "{dropped}");
+    // the point left out is counted and warned of (it was not: trial of 2026-12-24)
+    assert_eq!(dropped["dropped_points"], 1, "{dropped}");
+    assert!(
+        err.contains("1 points of the scans' files were dropped on loading and are not scored"),
+        "{err}"
+    );
+    assert!(all.get("dropped_points").is_none(), "{all}");
 }

@@ -82,6 +82,14 @@ pub fn print(
     merged: Option<usize>,
 ) -> anyhow::Result<()> {
     let mut j = r.report();
+    if r.tally.dropped > 0 {
+        p.warn(format!(
+            "{} points of the scans' files were dropped on loading and are not scored (non-finite \
+             values under --drop-invalid, returns at the origin), where semantic-kitti-api and the \
+             nuScenes devkit score every point of a file",
+            r.tally.dropped
+        ));
+    }
     if let Some(s) = seconds {
         j["seconds"] = json!(s);
     }

@@ -263,7 +263,7 @@ fn finish(
                 wr.write(ds, r, &pred, it.kept.as_ref()).map_err(fail)?;
             }
             let mut t = Tally::new(classes, by_distance);
-            t.add(&it.scan, &it.gt, &pred);
+            t.add_loaded(&it.scan, &it.gt, &pred, it.kept.as_ref());
             Ok(t)
         })
         .collect();

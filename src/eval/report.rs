@@ -63,6 +63,9 @@ impl Record {
             "confusion": s.confusion,
             "failed": self.failed,
         });
+        if self.tally.dropped > 0 {
+            j["dropped_points"] = json!(self.tally.dropped);
+        }
         if p == Protocol::NuScenes {
             j["fw_iou"] = num(s.fw_iou);
         }
@@ -147,6 +150,8 @@ struct RecordIn {
     classes: Vec<String>,
     scans: usize,
     points: u64,
+    #[serde(default)]
+    dropped_points: u64,
     failed: Vec<FailureIn>,
     matrix: MatrixIn,
     parameters: Value,
@@ -241,6 +246,7 @@ pub fn read(path: &Path) -> Result<Record> {
             bins,
             scans: r.scans,
             points: r.points,
+            dropped: r.dropped_points,
         },
         failed: r
             .failed

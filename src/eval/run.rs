@@ -24,6 +24,9 @@ pub struct Tally {
     pub scans: usize,
     /// the points of those scans (ignore ground truth included)
     pub points: u64,
+    /// points of those scans' files dropped on loading and so not scored: non-finite ones under
+    /// `drop_invalid`, and returns at the origin
+    pub dropped: u64,
 }
 
 impl Tally {
@@ -39,6 +42,21 @@ impl Tally {
             },
             scans: 0,
             points: 0,
+            dropped: 0,
+        }
+    }
+    /// Counts one scan, loaded with `kept` ([`crate::input::dataset::Loaded::kept`]): the points
+    /// its file held beyond `scan`'s are counted as dropped.
+    pub fn add_loaded(
+        &mut self,
+        scan: &Scan,
+        gt: &[u8],
+        pred: &[u8],
+        kept: Option<&(Vec<u32>, usize)>,
+    ) {
+        self.add(scan, gt, pred);
+        if let Some((k, total)) = kept {
+            self.dropped += total.saturating_sub(k.len()) as u64;
         }
     }
     /// Counts one scan.
@@ -63,6 +81,7 @@ impl Tally {
         }
         self.scans += other.scans;
         self.points += other.points;
+        self.dropped += other.dropped;
         self
     }
     /// [`Tally::merge`] of tallies read from files: None where a count would pass its type's
@@ -78,6 +97,7 @@ impl Tally {
         }
         self.scans = self.scans.checked_add(other.scans)?;
         self.points = self.points.checked_add(other.points)?;
+        self.dropped = self.dropped.checked_add(other.dropped)?;
         Some(self)
     }
 }
@@ -205,7 +225,7 @@ pub fn score_predictions(
                     }
                 };
                 let mut t = Tally::new(classes, by_distance);
-                t.add(&scan, &gt, &pred);
+                t.add_loaded(&scan, &gt, &pred, kept.as_ref());
                 Ok::<_, Error>(t)
             })()
             .map_err(|e| Failure {

@@ -199,11 +199,26 @@ fn pair_ids(
                 ),
                 _ => bail!("{}:{}: expected `A_ID B_ID [N]`", path.display(), n + 1),
             };
+
             out.push((
                 lists::parse_line(t[0]),
                 lists::parse_line(t[1]),
                 areas,
                 false,
+            ));
+        }
+        if out.is_empty() {
+            bail!("--pairs {}: lists no pairs", path.display());
+        }
+        // one pairs file serves every strategy compared: an N the strategy draws no areas for is
+        // said to be unused (where --areas, given for that strategy alone, is refused)
+        let strategy: mix::Strategy = a.strategy.into();
+        let with_n = out.iter().filter(|e| e.2.is_some()).count();
+        if with_n > 0 && !strategy.uses_areas() {
+            p.warn(format!(
+                "--pairs {}: the N of its {with_n} pairs that give one is unused: --strategy {} draws no areas",
+                path.display(),
+                strategy.name()
             ));
         }
         return Ok(out);
@@ -306,7 +321,15 @@ pub fn run(a: MixArgs) -> anyhow::Result<Outcome> {
 fn guard(a: &MixArgs) -> anyhow::Result<()> {
     if let Some(dir) = &a.pseudo_labels {
         if !dir.is_dir() {
-            bail!("--pseudo-labels {}: no such folder", dir.display());
+            bail!(
+                "--pseudo-labels {}: {}",
+                dir.display(),
+                if dir.exists() {
+                    "not a folder"
+                } else {
+                    "no such folder"
+                }
+            );
         }
     }
     let inputs: Vec<&Path> = [&a.root, &a.cache, &a.pseudo_labels]
@@ -359,6 +382,24 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             ),
         }
     }
+    // a scan mixed as labeled without a label file gives its points the ignore label: said, as
+    // info says it of the dataset (an unlabeled B, or B with pseudo-labels, is not meant to have one)
+    let mut no_labels: Vec<&str> = pairs
+        .iter()
+        .flat_map(|(_, q)| [Some(q.a), (!q.b_unlabeled).then_some(q.b)])
+        .flatten()
+        .filter(|&i| ds.scans[i].labels.is_none())
+        .map(|i| ds.scans[i].id.as_str())
+        .collect();
+    no_labels.sort_unstable();
+    no_labels.dedup();
+    if let Some(first) = no_labels.first() {
+        p.warn(format!(
+            "{} scans of the pairs have no label file (first: {}): their points are written with label 0 (unlabeled)",
+            no_labels.len(),
+            lasermix::input::paths::printable(first, false)
+        ));
+    }
     // the sensor (`--sensor`, or `auto` on up to 4 scans per recording topic) gives the areas'
     // pitch range and the range view of the boxes and previews
     let sensor =
@@ -376,6 +417,18 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     } else {
         a.polarmix_classes.clone()
     };
+    let c = ds.label_map.num_classes();
+    let polar = a.strategy == StrategyArg::Polarmix;
+    if let Some(bad) = classes
+        .iter()
+        .find(|&&k| polar && (k == 0 || k as usize > c))
+    {
+        bail!(
+            "--polarmix-classes {bad}: the classes of {} are 1 to {c} ({} map)",
+            ds.root.display(),
+            ds.label_map.name
+        );
+    }
     let spec = MixSpec {
         strategy: a.strategy.into(),
         areas: areas(a),
@@ -451,10 +504,15 @@ fn label_space(
         (Some(LabelSpaceArg::Nuscenes) | None, Kind::NuScenes) | (None, _) => {
             Ok(mix::LabelSpace::Source)
         }
-        (Some(_), kind) => bail!(
-            "--label-space applies to nuScenes inputs only: {} is a {} dataset, whose labels are written as they are stored",
+        (Some(_), labels) => bail!(
+            "--label-space applies to nuScenes labels only: {} is a {} dataset{}, whose labels are written as they are stored",
             ds.root.display(),
-            kind.name()
+            ds.kind.name(),
+            if labels == ds.kind {
+                String::new()
+            } else {
+                format!(" with {} labels", labels.name())
+            }
         ),
     }
 }
@@ -507,6 +565,28 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             .map(|e| cache_r.entry(&entry_id(e)).is_some())
             .collect()
     })?;
+    // a band is at least one row and a sector one column: more would leave bands empty, and an
+    // image of B's rows only (the mix would not mix)
+    if let Some(r) = &cache_r.params().range {
+        let strategy: mix::Strategy = a.strategy.into();
+        let most = ids.iter().filter_map(|e| e.2).chain(areas(a)).max();
+        if let Some(n) = most.filter(|&n| strategy.uses_areas() && n > r.height) {
+            bail!(
+                "{n} areas do not fit the {} rows of the range images of {}: give --areas (and pair N) of at most {}",
+                r.height,
+                cache.display(),
+                r.height
+            );
+        }
+        let sectors = azimuth_areas(a);
+        if a.strategy == StrategyArg::LasermixGrid && sectors > r.width {
+            bail!(
+                "--azimuth-areas {sectors}: more sectors than the {} columns of the range images of {}",
+                r.width,
+                cache.display()
+            );
+        }
+    }
     let mut ready = sharded::ready(a, &ids)?;
     let taken = sharded::shard_line(&p, a, ids.len());
     // the output is a cache of range images only: the input's parameters without the voxels

@@ -76,9 +76,9 @@ extern "C" fn small_pages(argc: libc::c_int, argv: *const *const libc::c_char) {
 }
 
 /// The message a user sees when they interrupt a run (Ctrl-C: SIGINT) or a scheduler stops it
-/// (SIGTERM): every output is written to a temporary name and renamed when whole, so nothing is
-/// left half-written.
-const INTERRUPTED: &[u8] = b"\nlasermix: interrupted; no file was left half-written: rerun the same command to finish (convert resumes where it stopped; mix, split, synth, stats and eval need --overwrite)\n";
+/// (SIGTERM): every output is written to a temporary name and renamed when whole, so no output is
+/// left half-written; the temporary files of the outputs in flight stay until the rerun.
+const INTERRUPTED: &[u8] = b"\nlasermix: interrupted; no output was left half-written (the temporary files of those in flight, .NAME.*.lasermix.tmp, may remain; they are never read as outputs, and the rerun removes them): rerun the same command to finish (convert resumes where it stopped; mix, split, synth, stats and eval need --overwrite)\n";
 
 /// Says so when the run is interrupted or stopped ([`INTERRUPTED`]), then ends it with the
 /// signal's conventional status (130 for SIGINT, 143 for SIGTERM), as the default action would.

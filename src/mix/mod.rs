@@ -343,13 +343,19 @@ fn load_pair_scan(
                 let path = pseudo_label_path(dir, ds.kind, &r.id)?.ok_or_else(|| {
                     Error::invalid(dir, format!("no pseudo-labels for scan {}", r.id))
                 })?;
+                // one label per point of the scan's file, as `eval --write-predictions` writes
+                // them: those of the points dropped on loading are left out
+                let in_file = loaded.kept.as_ref().map_or(scan.len(), |k| k.1);
                 let labels = if path.to_string_lossy().ends_with("_lidarseg.bin") {
-                    crate::input::formats::nuscenes::read_lidarseg(&path, scan.len())?
+                    crate::input::formats::nuscenes::read_lidarseg(&path, in_file)?
                 } else {
-                    kitti::read_label(&path, scan.len())?
+                    kitti::read_label(&path, in_file)?
                 };
                 ds.label_map.check(&labels, &path)?;
-                labels
+                match &loaded.kept {
+                    Some((kept, _)) => kept.iter().map(|&i| labels[i as usize]).collect(),
+                    None => labels,
+                }
             }
             None => vec![0; scan.len()],
         });

@@ -447,7 +447,8 @@ fn merge_names_an_output_file_missing_or_cut_short() {
     assert_eq!(code, 2, "{err}");
     assert!(
         err.contains("output 000005 is listed, but")
-            && err.contains("000005.bin is missing (rerun shard 2/3 with --overwrite)"),
+            && err.contains("000005.bin is missing (shard 2/3 wrote it); not merging")
+            && err.contains("rerun it with --overwrite"),
         "{err}"
     );
     assert!(!out.join("mix.jsonl").exists());

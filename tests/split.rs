@@ -452,7 +452,7 @@ fn mmdet3d_pickles_read_back_through_check_and_import() {
             "{v}"
         );
         std::fs::copy(d.path().join("unl.pkl"), &unl).unwrap();
-        // split import turns the pickles into the same id lists
+        // split import turns the pickles into the same id lists, named as split names them
         let v = json(&[
             "split",
             "import",
@@ -465,14 +465,8 @@ fn mmdet3d_pickles_read_back_through_check_and_import() {
         ]);
         assert_eq!(v[0]["missing"].as_array().unwrap().len(), 0, "{v}");
         let (l, u) = file_names_ids(dataset, ratio);
-        assert_eq!(
-            lines(&back.join(format!("{dataset}_infos_train.{ratio}.pkl"))),
-            lines(&ids.join(&l))
-        );
-        assert_eq!(
-            lines(&back.join(format!("{dataset}_infos_train.{ratio}-unlabeled.pkl"))),
-            lines(&ids.join(&u))
-        );
+        assert_eq!(lines(&back.join(&l)), lines(&ids.join(&l)));
+        assert_eq!(lines(&back.join(&u)), lines(&ids.join(&u)));
     }
 }
 

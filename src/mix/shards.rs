@@ -34,14 +34,14 @@ fn check_output(
             Ok(_) => return Err(format!("{} is not a regular file", path.display())),
             Err(_) => {
                 return Err(format!(
-                    "output {output:06} is listed, but {} is missing (rerun shard {s} with --overwrite)",
+                    "output {output:06} is listed, but {} is missing (shard {s} wrote it)",
                     path.display()
                 ))
             }
         };
         if Some(size) != points.checked_mul(bytes) {
             return Err(format!(
-                "{} holds {size} bytes, not the {points} points of its line (rerun shard {s} with --overwrite)",
+                "{} holds {size} bytes, not the {points} points of its line (shard {s} wrote it)",
                 path.display()
             ));
         }
@@ -378,7 +378,13 @@ pub fn merge(out: &Path) -> Result<Merged> {
             }
             if !runs[0].cache {
                 let points = field("points").and_then(serde_json::Value::as_u64);
-                check_output(out, *s, output, points).map_err(|why| bad(why))?;
+                check_output(out, *s, output, points).map_err(|why| {
+                    Error::advised(
+                        p,
+                        format!("line {}: {why}; not merging", i + 1),
+                        Advice::RerunShard,
+                    )
+                })?;
             }
             all.push((pair, format!("{line}\n")));
         }

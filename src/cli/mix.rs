@@ -77,7 +77,7 @@ pub struct MixArgs {
     pub rotate_paste_ratio: Option<f64>,
     /// Seed of the pairing, the numbers of areas and the random baselines (same seed, same bytes)
     /// [default: 1205]
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::seed_value)]
     pub seed: Option<u64>,
     /// Labels of the unlabeled scans (prediction .label files); without it they are the ignore class
     #[arg(long, conflicts_with = "cache")]

@@ -79,7 +79,7 @@ pub struct MakeArgs {
     #[arg(long, value_delimiter = ',', default_value = "1,10,20,50")]
     pub ratios: Vec<Ratio>,
     /// Seed of the permutation (uniform) or of the block anchors (sequential)
-    #[arg(long, default_value_t = 1205)]
+    #[arg(long, default_value_t = 1205, value_parser = super::values::seed_value)]
     pub seed: u64,
     /// Which scans are split (default: the training set)
     #[arg(long, value_enum, default_value = "train")]

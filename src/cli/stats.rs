@@ -53,7 +53,7 @@ pub struct StatsArgs {
     #[arg(long, value_name = "R", value_parser = positive, allow_hyphen_values = true)]
     pub radius_max: Option<f64>,
     /// Seed of --partition random
-    #[arg(long, default_value_t = 1205)]
+    #[arg(long, default_value_t = 1205, value_parser = super::values::seed_value)]
     pub seed: u64,
     /// Also measure every partition kind with M = 1..8 and the grid with I, M = 1..6 (entropy.csv, entropy.png)
     #[arg(long)]

@@ -22,7 +22,7 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = 10, value_parser = count(1..=1_000_000))]
     pub scans_per_sequence: usize,
     /// Seed of the scenes and of the sensor noise (same seed, same bytes)
-    #[arg(long, default_value_t = 1205)]
+    #[arg(long, default_value_t = 1205, value_parser = super::values::seed_value)]
     pub seed: u64,
     /// Azimuth columns per revolution, at least 8 (default: 2048 for 64 beams, 1084 for 32); fewer
     /// make tiny files

@@ -71,7 +71,8 @@ impl FromStr for RangeSize {
     }
 }
 
-/// `--max-scan-bytes`: a byte count, plain or with a binary suffix `K`, `M`, `G`, `T` (KiB…TiB).
+/// `--max-scan-bytes`: a byte count, plain or with a binary suffix `K`, `M`, `G`, `T` (KiB…TiB),
+/// whole or a fraction of the unit (`1.5G`, rounded down to bytes).
 pub fn byte_size(s: &str) -> Result<u64, String> {
     let t = s.trim();
     let (num, shift) = match t.char_indices().last() {
@@ -91,11 +92,22 @@ pub fn byte_size(s: &str) -> Result<u64, String> {
         }
         _ => (t, 0),
     };
-    num.parse::<u64>()
+    let whole = num
+        .parse::<u64>()
         .ok()
-        .and_then(|v| v.checked_mul(1 << shift))
-        .filter(|&v| v > 0)
-        .ok_or_else(|| format!("{s:?}: expected a positive byte count such as 1073741824 or 1G"))
+        .and_then(|v| v.checked_mul(1 << shift));
+    // a fraction of a unit (`1.5G`), rounded down to whole bytes
+    let fraction = || {
+        let v = num
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite() && shift > 0)?;
+        let bytes = (v * (1u64 << shift) as f64).floor();
+        (bytes >= 1.0 && bytes < u64::MAX as f64).then_some(bytes as u64)
+    };
+    whole.or_else(fraction).filter(|&v| v > 0).ok_or_else(|| {
+        format!("{s:?}: expected a positive byte count such as 1073741824, 1G or 1.5G")
+    })
 }
 
 pub use lasermix::core::limits::RANGE_BYTES_PER_PIXEL;
@@ -225,6 +237,14 @@ impl FromStr for Pitch {
         }
         Ok(p)
     }
+}
+
+/// `--seed`: a whole number from 0 to 2^64 − 1 (a negative one is named as such, not as
+/// "invalid digit").
+pub fn seed_value(s: &str) -> Result<u64, String> {
+    s.trim()
+        .parse::<u64>()
+        .map_err(|_| format!("a seed is a whole number from 0 to {}", u64::MAX))
 }
 
 /// A probability: a finite number from 0 to 1 (both included), as a clap value parser.
@@ -441,6 +461,19 @@ pub fn sensor_choice(
 mod tests {
     use super::*;
     use clap::ValueEnum;
+
+    #[test]
+    fn byte_counts_take_whole_and_fractional_units() {
+        assert_eq!(byte_size("1073741824"), Ok(1 << 30));
+        assert_eq!(byte_size("1G"), Ok(1 << 30));
+        assert_eq!(byte_size("1.5G"), Ok(3 << 29));
+        assert_eq!(byte_size("0.5k"), Ok(512));
+        for bad in [
+            "0", "0.1", "1.5", "0.0001K", "-1G", "NaNG", "infG", "1X", "", "G",
+        ] {
+            assert!(byte_size(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn values_parse_and_refuse() {

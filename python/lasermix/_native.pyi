@@ -114,7 +114,9 @@ def range_image(
     (H × W), ``mask`` (H × W bool, index ≥ 0; semantic-kitti-api's ``proj_mask`` is index > 0),
     ``index`` (H × W int32, the closest point, −1 where empty), ``point_pixel`` (N × 2 int32,
     row and column), and ``label`` (H × W, the labels' dtype, ``ignore`` where empty) when labels
-    are given. Empty pixels hold −1."""
+    are given. Empty pixels hold −1. Returns at the origin (x = y = z = 0, a sensor's no-returns)
+    are left out, as every command leaves them out: no pixel is theirs, and their
+    ``point_pixel`` is (−1, −1)."""
 
 def voxelize(
     points: Points,
@@ -301,7 +303,7 @@ def mix_range_images(
     *,
     strategy: str = "lasermix",
     areas: Union[int, Sequence[int], None] = None,
-    azimuth_areas: int = 2,
+    azimuth_areas: Optional[int] = None,
     seed: Optional[int] = None,
     pair: int = 0,
     ignore: int = 0,
@@ -314,4 +316,6 @@ def mix_range_images(
     ``mix --cache`` writes: ``range``, ``range_label``, and the point arrays of its filled pixels
     (``range_index``, ``point_pixel``, ``point_label``), plus ``draw`` (the number of bands and
     their edges, or the box). ``ignore`` fills the labels of an image without them (the cache's
-    ``ignore_index``)."""
+    ``ignore_index``). ``areas`` applies to the two LaserMix strategies and ``azimuth_areas``
+    (default 2, at most the image's columns) to ``lasermix-grid`` only: given to another strategy,
+    either is refused (``ValueError``), as the command line refuses an option it would ignore."""

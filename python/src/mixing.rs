@@ -318,8 +318,11 @@ fn polar_params(
         ("swap_ratio", swap_ratio),
         ("rotate_paste_ratio", rotate_paste_ratio),
     ] {
-        if !v.is_finite() {
-            return Err(invalid(format!("{name}={v}: a probability")));
+        if !(0.0..=1.0).contains(&v) {
+            return Err(invalid(format!(
+                "{name}={v}: a probability, from 0 to 1 (as --{} takes it)",
+                name.replace('_', "-")
+            )));
         }
     }
     Ok(polarmix::PolarMixParams {

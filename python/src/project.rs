@@ -166,10 +166,14 @@ fn range_image<'py>(
     let ring = ring_rows(&spec, ring, n, "ring")?;
     let rows_slice = pts.as_slice()?;
     let (h, w) = (spec.height, spec.width);
-    let (img, range, xyz, remission) = py.detach(|| -> PyResult<_> {
+    let (img, range, xyz, remission, point_pixel) = py.detach(|| -> PyResult<_> {
         let mut scan = scan_of(rows_slice, c, "points")?;
         scan.ring = ring;
-        let img = lasermix::project(&scan, &spec);
+        // returns at the origin (a sensor's no-returns) are left out, as every command drops
+        // them on loading: no pixel of theirs, point_pixel (-1, -1)
+        let mut kept = None;
+        scan.drop_tracked(lasermix::core::scan::Scan::off_origin_mask, &mut kept);
+        let mut img = lasermix::project(&scan, &spec);
         // range, x, y, z, intensity per pixel: the planes of convert's range.npy
         let hw = h * w;
         let (mut range, mut xyz, mut remission) =
@@ -184,7 +188,21 @@ fn range_image<'py>(
                 remission[p] = scan.intensity[o];
             }
         }
-        Ok((img, range, xyz, remission))
+        // the index and point_pixel of the points given, origin returns included
+        let point_pixel = match &kept {
+            None => img.point_pixel.as_flattened().to_vec(),
+            Some(k) => {
+                for o in img.index.iter_mut().filter(|o| **o >= 0) {
+                    *o = k[*o as usize] as i32;
+                }
+                let mut all = vec![[-1i32; 2]; n];
+                for (j, &i) in k.iter().enumerate() {
+                    all[i as usize] = img.point_pixel[j];
+                }
+                all.as_flattened().to_vec()
+            }
+        };
+        Ok((img, range, xyz, remission, point_pixel))
     })?;
     let out = PyDict::new(py);
     out.set_item("range", vec2(py, range, w))?;
@@ -192,10 +210,7 @@ fn range_image<'py>(
     out.set_item("remission", vec2(py, remission, w))?;
     let mask: Vec<bool> = img.index.iter().map(|&o| o >= 0).collect();
     out.set_item("mask", vec2(py, mask, w))?;
-    out.set_item(
-        "point_pixel",
-        vec2(py, img.point_pixel.as_flattened().to_vec(), 2),
-    )?;
+    out.set_item("point_pixel", vec2(py, point_pixel, 2))?;
     if let Some(l) = &labels {
         with_ints!(l, |a: T| {
             let fill = T::try_from(ignore)

@@ -104,7 +104,7 @@ fn output<'py>(py: Python<'py>, img: CachedRange) -> PyResult<Bound<'py, PyDict>
 /// (CutMix: from B; Cutout: emptied). `ignore` fills the labels of an image without them (the
 /// cache's `ignore_index`).
 #[pyfunction]
-#[pyo3(signature = (a, b, *, strategy="lasermix", areas=None, azimuth_areas=Unsigned(2), seed=None, pair=Unsigned(0), ignore=Unsigned(0)))]
+#[pyo3(signature = (a, b, *, strategy="lasermix", areas=None, azimuth_areas=None, seed=None, pair=Unsigned(0), ignore=Unsigned(0)))]
 #[allow(clippy::too_many_arguments)]
 fn mix_range_images<'py>(
     py: Python<'py>,
@@ -112,13 +112,29 @@ fn mix_range_images<'py>(
     b: &Bound<'py, PyAny>,
     strategy: &str,
     areas: Option<&Bound<'py, PyAny>>,
-    azimuth_areas: Unsigned<usize>,
+    azimuth_areas: Option<Unsigned<usize>>,
     seed: Option<Unsigned<u64>>,
     pair: Unsigned<u64>,
     ignore: Unsigned<u8>,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let (azimuth_areas, ignore) = (azimuth_areas.0, ignore.0);
+    let name = strategy;
     let strategy = self::strategy(strategy)?;
+    // as the command line: an option the strategy would not use is refused, not ignored
+    let banded = matches!(
+        strategy,
+        RangeStrategy::Lasermix | RangeStrategy::LasermixGrid
+    );
+    if areas.is_some() && !banded {
+        return Err(invalid(format!(
+            "areas: strategy={name:?} draws no bands (areas applies to \"lasermix\" and \"lasermix-grid\")"
+        )));
+    }
+    if azimuth_areas.is_some() && strategy != RangeStrategy::LasermixGrid {
+        return Err(invalid(format!(
+            "azimuth_areas: strategy={name:?} draws no column sectors (azimuth_areas applies to \"lasermix-grid\")"
+        )));
+    }
+    let (azimuth_areas, ignore) = (azimuth_areas.map_or(2, |a| a.0), ignore.0);
     let (fixed, list) = match areas {
         Some(a) => areas_arg(a)?,
         None => (None, vec![3, 4, 5, 6]),
@@ -131,6 +147,12 @@ fn mix_range_images<'py>(
         return Err(invalid(format!(
             "areas={list:?}: more bands than the image's {} rows",
             ia.height
+        )));
+    }
+    if azimuth_areas > ia.width {
+        return Err(invalid(format!(
+            "azimuth_areas={azimuth_areas}: more sectors than the image's {} columns",
+            ia.width
         )));
     }
     let (o1, o2, draw) = py

@@ -356,3 +356,26 @@ def test_threads_first_touching_a_dataset_do_not_hang():
             t.join(timeout=60)
         assert not any(t.is_alive() for t in threads), "a thread hung"
         assert not errors, errors
+
+
+def test_options_a_mix_would_ignore_and_origin_returns_are_handled_as_the_cli_does():
+    """From the trial of 2026-12-24: options that did nothing were taken silently, and
+    range_image projected a sensor's no-returns (points at the origin) into the image."""
+    image = {"range": np.zeros((5, 4, 8), np.float32)}
+    with pytest.raises(lasermix.InputError, match="azimuth_areas applies to \"lasermix-grid\""):
+        lasermix.mix_range_images(image, image, strategy="lasermix", azimuth_areas=4, seed=1)
+    with pytest.raises(lasermix.InputError, match="areas applies to"):
+        lasermix.mix_range_images(image, image, strategy="cutmix", areas=2, seed=1)
+    with pytest.raises(lasermix.InputError, match="more sectors than the image's 8 columns"):
+        lasermix.mix_range_images(image, image, strategy="lasermix-grid", areas=2, azimuth_areas=9, seed=1)
+    lasermix.mix_range_images(image, image, strategy="lasermix-grid", areas=2, azimuth_areas=4, seed=1)
+    pts = np.array([[5, 0, 0, 0.5], [0, 0, 0, 0.0], [0, 5, 0.2, 0.5]], np.float32)
+    for ratio in (1.5, -0.1):
+        with pytest.raises(lasermix.InputError, match="a probability, from 0 to 1"):
+            lasermix.polarmix(pts, np.ones(3, np.int64), pts, np.ones(3, np.int64), swap_ratio=ratio, seed=1)
+    # the return at the origin has no pixel, and the others keep their own point indices
+    img = lasermix.range_image(pts, np.array([1, 2, 3]))
+    assert img["point_pixel"][1].tolist() == [-1, -1]
+    assert sorted(img["index"][img["mask"]].tolist()) == [0, 2]
+    assert sorted(img["label"][img["mask"]].tolist()) == [1, 3]
+    assert (img["range"][img["mask"]] > 4).all()

@@ -126,18 +126,17 @@ fn pseudo_labels_hold_every_point_of_the_file() {
     kitti::write_label(&path, &labels).unwrap();
     std::fs::write(d.path().join("l.txt"), "00/000000\n").unwrap();
     std::fs::write(d.path().join("u.txt"), "00/000001\n").unwrap();
+    let (l, u) = (d.path().join("l.txt"), d.path().join("u.txt"));
     let lists = [
         "--labeled",
-        &s(&d.path().join("l.txt")).to_string(),
+        s(&l),
         "--unlabeled",
-        &s(&d.path().join("u.txt")).to_string(),
+        s(&u),
         "--pseudo-labels",
-        &s(&pseudo).to_string(),
+        s(&pseudo),
         "--strategy",
         "mix3d",
-    ]
-    .map(String::from);
-    let lists: Vec<&str> = lists.iter().map(String::as_str).collect();
+    ];
     let out = d.path().join("out");
     let (code, err) = mix(&root, &out, &lists);
     assert_eq!(code, 0, "{err}");

@@ -162,3 +162,84 @@ fn pseudo_labels_hold_every_point_of_the_file() {
         "{err}"
     );
 }
+
+/// The messages of the trial: a missing list names its option, an empty one is worded alike for
+/// both lists, `--cache` of a folder that is no cache says so, and a scan that is not there shows
+/// the ids the input has, in both modes.
+#[test]
+fn lists_caches_and_missing_scans_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let (l, u, empty) = (
+        d.path().join("l.txt"),
+        d.path().join("u.txt"),
+        d.path().join("empty.txt"),
+    );
+    std::fs::write(&l, "00/000000\n").unwrap();
+    std::fs::write(&u, "00/000001\n").unwrap();
+    std::fs::write(&empty, "").unwrap();
+    let out = d.path().join("out");
+    let missing = d.path().join("none.txt");
+    for (labeled, unlabeled, needle) in [
+        (&missing, &u, "--labeled: "),
+        (&l, &missing, "--unlabeled: "),
+        (&empty, &u, "--labeled "),
+        (&l, &empty, "--unlabeled "),
+    ] {
+        let lists = ["--labeled", s(labeled), "--unlabeled", s(unlabeled)];
+        let (code, err) = mix(&tiny(), &out, &lists);
+        assert_eq!(code, 2, "{err}");
+        assert!(err.contains(needle), "{needle}: {err}");
+    }
+    let folder = d.path().join("not-a-cache");
+    std::fs::create_dir(&folder).unwrap();
+    let (code, _, err) = run(&[
+        "mix",
+        "--cache",
+        s(&folder),
+        "--pairs",
+        s(&l),
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("not a lasermix cache (no manifest.json"),
+        "{err}"
+    );
+    // a pair naming a scan the input lacks: the same words in points and cache mode
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(&pairs, "00/000000 zz/1\n00/000000 00/000001\n").unwrap();
+    let (code, err) = mix(&tiny(), &d.path().join("p"), &["--pairs", s(&pairs)]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("pair 0 (00/000000 zz/1): scan not in")
+            && err.contains("(its ids look like 00/000000)"),
+        "{err}"
+    );
+    let (cache, c_out) = (d.path().join("cache"), d.path().join("c"));
+    let (code, _, err) = run(&[
+        "convert",
+        s(&tiny()),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let args = [
+        "mix",
+        "--cache",
+        s(&cache),
+        "--pairs",
+        s(&pairs),
+        "--out",
+        s(&c_out),
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("pair 0 (00/000000 zz/1): scan not in")
+            && err.contains("(its ids look like 00/000000)"),
+        "{err}"
+    );
+}

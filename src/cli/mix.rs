@@ -175,7 +175,7 @@ fn pair_ids(
     known: &dyn Fn(&[Entry]) -> Vec<bool>,
 ) -> anyhow::Result<Vec<PairEntry>> {
     if let Some(path) = &a.pairs {
-        let text = lists::read_text(path)?;
+        let text = lists::read_text(path).context("--pairs")?;
         let mut out = Vec::new();
         for (n, line) in text.lines().enumerate() {
             let t: Vec<&str> = line.split_whitespace().collect();
@@ -226,10 +226,12 @@ fn pair_ids(
     let (Some(l), Some(u)) = (&a.labeled, &a.unlabeled) else {
         bail!("give --pairs FILE or --labeled L.txt --unlabeled U.txt")
     };
-    let listed = lists::read(l)?;
-    let unlabeled = lists::read(u)?;
-    if listed.is_empty() {
-        bail!("{} lists no scans", l.display());
+    let listed = lists::read(l).context("--labeled")?;
+    let unlabeled = lists::read(u).context("--unlabeled")?;
+    for (option, path, list) in [("--labeled", l, &listed), ("--unlabeled", u, &unlabeled)] {
+        if list.is_empty() {
+            bail!("{option} {}: lists no scans", path.display());
+        }
     }
     let is_known = known(&listed);
     let labeled: Vec<Entry> = listed
@@ -378,7 +380,11 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
                 &p,
                 k,
                 format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)),
-                format!("scan not in {}", root.display()),
+                format!(
+                    "scan not in {} (its ids look like {})",
+                    root.display(),
+                    ds.scans.first().map_or("", |r| r.id.as_str())
+                ),
             ),
         }
     }
@@ -551,6 +557,23 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     if a.sensor.sensor.is_some() {
         bail!("--sensor does not apply to --cache: the cache's range images are already made");
     }
+    if !cache.is_dir() {
+        bail!(
+            "--cache {}: {}",
+            cache.display(),
+            if cache.exists() {
+                "not a folder"
+            } else {
+                "no such folder"
+            }
+        );
+    }
+    if !lasermix::output::cache::describe::is_cache(cache) {
+        bail!(
+            "--cache {}: not a lasermix cache (no manifest.json; `lasermix convert` writes one, and `lasermix merge` joins a sharded one)",
+            cache.display()
+        );
+    }
     let cache_r = lasermix::output::cache::reader::Cache::open(cache)?;
     if cache_r.params().range.is_none() {
         bail!(
@@ -603,6 +626,24 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             continue;
         }
         let (ia, ib) = (entry_id(ea), entry_id(eb));
+        // worded as points mode words it
+        if cache_r.entry(&ia).is_none() || cache_r.entry(&ib).is_none() {
+            failures.add(
+                &p,
+                k,
+                format!("pair {k} ({ia} {ib})"),
+                format!(
+                    "scan not in {} (its ids look like {})",
+                    cache.display(),
+                    cache_r
+                        .manifest()
+                        .scans
+                        .first()
+                        .map_or("", |e| e.id.as_str())
+                ),
+            );
+            continue;
+        }
         let res = (|| -> anyhow::Result<()> {
             let ra = rv::read_in(&cache_r, &ia)?;
             let mut rb = rv::read_in(&cache_r, &ib)?;

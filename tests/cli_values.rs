@@ -442,3 +442,37 @@ fn flags_say_what_they_take_and_every_command_is_quiet() {
         "{err}"
     );
 }
+
+/// A negative `--seed` says what a seed is (it said "invalid digit found in string"), in every
+/// command that takes one; a byte count takes a fraction of its unit (`1.5G`, refused before).
+#[test]
+fn seeds_say_what_they_take_and_byte_counts_take_fractions() {
+    let d = tempfile::tempdir().unwrap();
+    let (root, out) = (d.path().join("no-such-root"), d.path().join("out"));
+    for command in [&["mix"][..], &["split", "uniform"], &["stats"]] {
+        let mut args: Vec<&str> = command.to_vec();
+        args.extend([s(&root), "--out", s(&out), "--seed=-1"]);
+        let (code, _, err) = common::run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains("a seed is a whole number from 0 to 18446744073709551615"),
+            "{args:?}: {err}"
+        );
+    }
+    let (code, _, err) = common::run(&["synth", "--out", s(&out), "--seed=-1"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("a seed is a whole number"), "{err}");
+    // 1.5G passes the parser: the command goes on to the missing ROOT
+    let (code, _, err) = common::run(&[
+        "convert",
+        s(&root),
+        "--out",
+        s(&out),
+        "--max-scan-bytes",
+        "1.5G",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(!err.contains("--max-scan-bytes"), "{err}");
+    assert!(err.contains("no-such-root"), "{err}");
+    assert!(!out.exists());
+}

@@ -318,21 +318,34 @@ pub fn run(a: MixArgs) -> anyhow::Result<Outcome> {
     }
 }
 
+/// `option`'s PATH must be a folder: what it is instead, named.
+fn need_folder(option: &str, path: &Path) -> anyhow::Result<()> {
+    if !path.is_dir() {
+        let what = if path.exists() {
+            "not a folder"
+        } else {
+            "no such folder"
+        };
+        bail!("{option} {}: {what}", path.display());
+    }
+    Ok(())
+}
+
+/// Why a pair naming a scan that `input` lacks fails, in points and cache mode alike, with the
+/// input's first id as the form ids take.
+fn not_in(input: &Path, first_id: Option<&str>) -> String {
+    format!(
+        "scan not in {} (its ids look like {})",
+        input.display(),
+        first_id.unwrap_or("")
+    )
+}
+
 /// The checks that come before anything is read or written: the pseudo-label folder exists, and
 /// OUT is outside every input (ROOT, --cache, --pseudo-labels).
 fn guard(a: &MixArgs) -> anyhow::Result<()> {
     if let Some(dir) = &a.pseudo_labels {
-        if !dir.is_dir() {
-            bail!(
-                "--pseudo-labels {}: {}",
-                dir.display(),
-                if dir.exists() {
-                    "not a folder"
-                } else {
-                    "no such folder"
-                }
-            );
-        }
+        need_folder("--pseudo-labels", dir)?;
     }
     let inputs: Vec<&Path> = [&a.root, &a.cache, &a.pseudo_labels]
         .into_iter()
@@ -380,11 +393,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
                 &p,
                 k,
                 format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)),
-                format!(
-                    "scan not in {} (its ids look like {})",
-                    root.display(),
-                    ds.scans.first().map_or("", |r| r.id.as_str())
-                ),
+                not_in(root, ds.scans.first().map(|r| r.id.as_str())),
             ),
         }
     }
@@ -557,17 +566,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     if a.sensor.sensor.is_some() {
         bail!("--sensor does not apply to --cache: the cache's range images are already made");
     }
-    if !cache.is_dir() {
-        bail!(
-            "--cache {}: {}",
-            cache.display(),
-            if cache.exists() {
-                "not a folder"
-            } else {
-                "no such folder"
-            }
-        );
-    }
+    need_folder("--cache", cache)?;
     if !lasermix::output::cache::describe::is_cache(cache) {
         bail!(
             "--cache {}: not a lasermix cache (no manifest.json; `lasermix convert` writes one, and `lasermix merge` joins a sharded one)",
@@ -632,14 +631,9 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
                 &p,
                 k,
                 format!("pair {k} ({ia} {ib})"),
-                format!(
-                    "scan not in {} (its ids look like {})",
-                    cache.display(),
-                    cache_r
-                        .manifest()
-                        .scans
-                        .first()
-                        .map_or("", |e| e.id.as_str())
+                not_in(
+                    cache,
+                    cache_r.manifest().scans.first().map(|e| e.id.as_str()),
                 ),
             );
             continue;

@@ -363,3 +363,131 @@ fn damaged_cached_arrays_fail_their_pair_naming_the_file() {
         "{err}"
     );
 }
+
+/// `split --format F` of the synthetic nuScenes dataset `root`, 50 % labeled, into `dir`.
+fn nuscenes_lists(root: &Path, dir: &Path, format: &str) -> (PathBuf, PathBuf) {
+    let (code, _, err) = run(&[
+        "split",
+        "uniform",
+        s(root),
+        "--out",
+        s(dir),
+        "--ratios",
+        "50",
+        "--subset",
+        "all",
+        "--format",
+        format,
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    (
+        dir.join("nuscenes_50pct.txt"),
+        dir.join("nuscenes_50pct_unlabeled.txt"),
+    )
+}
+
+/// `mix --cache CACHE --labeled L --unlabeled U --out OUT`: exit code, stderr, and the (a, b)
+/// of each mix.jsonl line.
+fn mix_lists(
+    cache: &Path,
+    lists: &(PathBuf, PathBuf),
+    out: &Path,
+) -> (i32, String, Vec<(String, String)>) {
+    let (code, _, err) = run(&[
+        "mix",
+        "--cache",
+        s(cache),
+        "--labeled",
+        s(&lists.0),
+        "--unlabeled",
+        s(&lists.1),
+        "--out",
+        s(out),
+        "--quiet",
+        "--first-only",
+    ]);
+    let pairs = std::fs::read_to_string(out.join("mix.jsonl"))
+        .unwrap_or_default()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (
+                v["a"].as_str().unwrap().to_string(),
+                v["b"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    (code, err, pairs)
+}
+
+/// LaserMix's nuScenes split lists name scans by *sample* token, and a cache's scans are its
+/// sample_data tokens: the cache records each scan's sample token (the dataset's sample_data
+/// table), so that `mix --cache` takes those lists as points mode does, and draws the same pairs
+/// as from lists of scan ids.
+#[test]
+fn a_nuscenes_cache_takes_lists_of_sample_tokens() {
+    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 2, 4, None, 5);
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let (code, _, err) = run(&[
+        "convert",
+        s(nus.path()),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let tokens = nuscenes_lists(nus.path(), &d.path().join("tokens"), "lasermix");
+    let ids = nuscenes_lists(nus.path(), &d.path().join("ids"), "ids");
+    // the token lists hold no scan id: they are found by sample token or not at all
+    let c = Cache::open(&cache).unwrap();
+    let first = std::fs::read_to_string(&tokens.0).unwrap();
+    let first = first.lines().next().unwrap();
+    assert!(c.entry(first).is_none());
+    assert!(c
+        .find(first)
+        .is_some_and(|e| e.sample_token.as_deref() == Some(first)));
+
+    let (code, err, by_token) = mix_lists(&cache, &tokens, &d.path().join("by-token"));
+    assert_eq!(code, 0, "{err}");
+    let (code, err, by_id) = mix_lists(&cache, &ids, &d.path().join("by-id"));
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(by_token.len(), 4);
+    assert_eq!(
+        by_token, by_id,
+        "the records name the scans by id, whichever list named them"
+    );
+
+    // a cache of an older lasermix recorded no sample tokens: the refusal says to convert again,
+    // and that run (every scan skipped as complete) records them
+    let path = cache.join("manifest.json");
+    let mut m: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    for e in m["scans"].as_array_mut().unwrap() {
+        e.as_object_mut().unwrap().remove("sample_token");
+    }
+    std::fs::write(&path, serde_json::to_vec_pretty(&m).unwrap()).unwrap();
+    let (code, err, _) = mix_lists(&cache, &tokens, &d.path().join("old"));
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("records no nuScenes sample tokens") && err.contains("lasermix convert"),
+        "{err}"
+    );
+    let (code, out, err) = run(&[
+        "convert",
+        s(nus.path()),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("\"skipped\":8") || out.contains("\"skipped\": 8"),
+        "{out}"
+    );
+    let (code, err, again) = mix_lists(&cache, &tokens, &d.path().join("again"));
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(again, by_id);
+}

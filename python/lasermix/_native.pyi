@@ -38,7 +38,7 @@ class Scan:
     ring: Optional[np.ndarray]
     """uint16 beam index of every point, or None."""
     id: str
-    """The scan's id (``00/000000``, a nuScenes sample token, ``topic/index``)."""
+    """The scan's id (``00/000000``, a nuScenes sample_data token, ``topic/index``)."""
     sensor: Optional[str]
     """The sensor preset's name (``os1-64``, …) or ``measured``; None where the dataset's own
     preset applies."""
@@ -47,7 +47,8 @@ class Scan:
     # dataset, opened again with the same options)
 
 class Dataset:
-    """A dataset opened by :func:`open`: ``len(ds)``, ``ds.ids``, ``ds[i]`` or ``ds["00/000000"]``."""
+    """A dataset opened by :func:`open`: ``len(ds)``, ``ds.ids``, ``ds[i]`` or ``ds["00/000000"]``
+    (a nuScenes scan also by its sample token, as LaserMix's nuScenes split lists name it)."""
 
     ids: List[str]
     """The scans' ids, in the dataset's order."""
@@ -243,9 +244,10 @@ def mix3d(
 
 class Cache:
     """A cache written by ``lasermix convert``: ``len(cache)``, ``cache.ids``, ``cache[i]`` or
-    ``cache["00/000000"]`` → a dict of read-only numpy arrays mapped from its files (no copy:
-    ``range`` 5 × H × W float32, ``range_index``, ``point_pixel``, ``range_label``,
-    ``point_label``, ``voxel_coord``, ``voxel_cells``, ``voxel_label``, those present) with
+    ``cache["00/000000"]`` (a nuScenes scan also by its sample token) → a dict of read-only numpy
+    arrays mapped from its files (no copy: ``range`` 5 × H × W float32, ``range_index``,
+    ``point_pixel``, ``range_label``, ``point_label``, ``voxel_coord``, ``voxel_cells``,
+    ``voxel_label``, those present) with
     ``id`` and ``meta`` (the manifest's entry). A map-style ``torch.utils.data.Dataset`` as it is,
     and it pickles (a ``spawn`` worker opens it again).
 

@@ -47,7 +47,7 @@ pub struct PyScan {
     /// uint16 beam index of every point, or None
     #[pyo3(get)]
     ring: Option<Py<PyArray1<u16>>>,
-    /// the scan's id (`00/000000`, a nuScenes sample token, `topic/index`)
+    /// the scan's id (`00/000000`, a nuScenes sample_data token, `topic/index`)
     #[pyo3(get)]
     id: String,
     /// the sensor preset's name (`os1-64`, …) or `measured`; None where the dataset's own preset applies
@@ -150,12 +150,15 @@ fn open(
     let ds = py
         .detach(|| crate::pool::install(|| Dataset::open(&root, &opts)))
         .or_raise()?;
-    let by_id = ds
+    // a scan by its id, or a nuScenes scan by its sample token as LaserMix's lists name it (an
+    // id wins over a token alike)
+    let samples = ds
         .scans
         .iter()
         .enumerate()
-        .map(|(i, s)| (s.id.clone(), i))
-        .collect();
+        .filter_map(|(i, s)| s.sample_token.clone().map(|t| (t, i)));
+    let ids = ds.scans.iter().enumerate().map(|(i, s)| (s.id.clone(), i));
+    let by_id = samples.chain(ids).collect();
     Ok(PyDataset {
         ds: Arc::new(ds),
         load: LoadOptions {

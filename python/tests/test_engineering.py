@@ -379,3 +379,28 @@ def test_options_a_mix_would_ignore_and_origin_returns_are_handled_as_the_cli_do
     assert sorted(img["index"][img["mask"]].tolist()) == [0, 2]
     assert sorted(img["label"][img["mask"]].tolist()) == [1, 3]
     assert (img["range"][img["mask"]] > 4).all()
+
+
+def test_nuscenes_scans_are_found_by_the_sample_tokens_lasermix_lists_hold(cli, tmp_path):
+    """LaserMix's nuScenes split lists name scans by sample token; a scan's id is its
+    sample_data token. A training loop reading those lists indexes the dataset and the cache
+    with them."""
+    from conftest import run
+
+    root = tmp_path / "nus"
+    run(cli, "synth", "--dataset", "nuscenes", "--out", root, "--sequences", "1",
+        "--scans-per-sequence", "3", "--quiet")
+    run(cli, "split", "uniform", root, "--out", tmp_path / "splits", "--ratios", "50",
+        "--subset", "all", "--format", "lasermix", "--quiet")
+    run(cli, "convert", root, "--out", tmp_path / "cache", "--no-voxel", "--quiet")
+    tokens = (tmp_path / "splits" / "nuscenes_50pct.txt").read_text().split()
+    ds = lasermix.open(root)
+    cache = lasermix.Cache(tmp_path / "cache")
+    for token in tokens:
+        assert token not in ds.ids
+        scan = ds[token]
+        assert scan.id in ds.ids
+        item = cache[token]
+        assert item["id"] == scan.id and item["meta"]["sample_token"] == token
+    with pytest.raises(KeyError):
+        ds["0" * 32]

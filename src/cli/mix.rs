@@ -581,12 +581,26 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         );
     }
     let ignore = cache_r.ignore_index();
+    // a nuScenes cache of an older lasermix lists its scans by sample_data token alone
+    let old_nuscenes = cache_r.params().dataset == lasermix::core::kind::Kind::NuScenes.name()
+        && !cache_r.has_sample_tokens();
+    let tokens_hint = |e: anyhow::Error| {
+        if old_nuscenes {
+            anyhow::anyhow!(
+                "{e:#}; {} records no nuScenes sample tokens, the ids of LaserMix's nuScenes lists (it was made by an older lasermix): run `lasermix convert` again into it to record them",
+                cache.display()
+            )
+        } else {
+            e
+        }
+    };
     let ids = pair_ids(a, &p, &|entries| {
         entries
             .iter()
-            .map(|e| cache_r.entry(&entry_id(e)).is_some())
+            .map(|e| cache_r.find(&entry_id(e)).is_some())
             .collect()
-    })?;
+    })
+    .map_err(tokens_hint)?;
     // a band is at least one row and a sector one column: more would leave bands empty, and an
     // image of B's rows only (the mix would not mix)
     if let Some(r) = &cache_r.params().range {
@@ -625,19 +639,23 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             continue;
         }
         let (ia, ib) = (entry_id(ea), entry_id(eb));
-        // worded as points mode words it
-        if cache_r.entry(&ia).is_none() || cache_r.entry(&ib).is_none() {
-            failures.add(
-                &p,
-                k,
-                format!("pair {k} ({ia} {ib})"),
-                not_in(
+        // scans by id or sample token, as points mode finds them; a missing one worded alike
+        let (ia, ib) = match (cache_r.find(&ia), cache_r.find(&ib)) {
+            (Some(ea), Some(eb)) => (ea.id.clone(), eb.id.clone()),
+            _ => {
+                let mut why = not_in(
                     cache,
                     cache_r.manifest().scans.first().map(|e| e.id.as_str()),
-                ),
-            );
-            continue;
-        }
+                );
+                if old_nuscenes {
+                    why.push_str(
+                        "; the cache records no sample tokens: `lasermix convert` again into it records them",
+                    );
+                }
+                failures.add(&p, k, format!("pair {k} ({ia} {ib})"), why);
+                continue;
+            }
+        };
         let res = (|| -> anyhow::Result<()> {
             let ra = rv::read_in(&cache_r, &ia)?;
             let mut rb = rv::read_in(&cache_r, &ib)?;
@@ -744,6 +762,7 @@ fn write_scan(
         labeled: img.label.is_some(),
         dropped_points: 0,
         origin_points: 0,
+        sample_token: None,
     };
     w.finish(fp, &entry, &[])?;
     Ok(entry)

@@ -100,6 +100,7 @@ pub fn convert_scan(
         labeled: classes.is_some(),
         dropped_points: loaded.dropped,
         origin_points: loaded.origin,
+        sample_token: r.sample_token.clone(),
     };
     if let Some(rs) = &spec.range {
         crate::geometry::range_image::check_rings(scan, rs, r.points_path())?;
@@ -181,7 +182,9 @@ pub fn run_with(
         .par_iter()
         .map(|&i| {
             let r = &ds.scans[i];
-            if let Some(e) = completed(cache, ds.kind, r, &params, &fp, &stamper) {
+            if let Some(mut e) = completed(cache, ds.kind, r, &params, &fp, &stamper) {
+                // the dataset's tables are the authority (a folder of an older lasermix lacks it)
+                e.sample_token = r.sample_token.clone();
                 let res = Ok(e);
                 on_scan(r, &res);
                 return (true, res);

@@ -92,6 +92,10 @@ pub struct ScanEntry {
     /// hold the other points, in order
     #[serde(default, skip_serializing_if = "is_zero")]
     pub origin_points: usize,
+    /// the nuScenes sample token of the scan (LaserMix's nuScenes split lists name scans by it);
+    /// absent for other datasets, and in caches made before it was recorded
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample_token: Option<String>,
 }
 
 fn is_zero(v: &usize) -> bool {
@@ -237,14 +241,22 @@ pub fn merged(cache: &Path) -> Result<Manifest> {
     Ok(m)
 }
 
-/// What is listed twice in a manifest, if anything: a scan id, or two scans' folder (the error's
-/// words, "list scan … more than once" or "put two scans in the folder …").
+/// What is listed twice in a manifest, if anything: a scan id, two scans' folder or two scans'
+/// sample token (the error's words, "list scan … more than once", "put two scans in the folder …"
+/// or "give two scans the sample token …").
 pub fn listed_twice(m: &Manifest) -> Option<String> {
-    let (mut ids, mut dirs) = (
+    let (mut ids, mut dirs, mut samples) = (
+        std::collections::HashSet::new(),
         std::collections::HashSet::new(),
         std::collections::HashSet::new(),
     );
     for e in &m.scans {
+        if let Some(t) = e.sample_token.as_deref().filter(|t| !samples.insert(*t)) {
+            return Some(format!(
+                "give two scans the sample token {:?}",
+                crate::input::paths::printable(t, false)
+            ));
+        }
         if !ids.insert(e.id.as_str()) {
             return Some(format!(
                 "list scan {:?} more than once",

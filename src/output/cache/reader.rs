@@ -17,6 +17,7 @@ pub struct Cache {
     root: PathBuf,
     manifest: Manifest,
     by_id: HashMap<String, usize>,
+    by_sample: HashMap<String, usize>,
 }
 
 impl Cache {
@@ -54,10 +55,17 @@ impl Cache {
             .enumerate()
             .map(|(i, e)| (e.id.clone(), i))
             .collect();
+        let by_sample = manifest
+            .scans
+            .iter()
+            .enumerate()
+            .filter_map(|(i, e)| e.sample_token.clone().map(|t| (t, i)))
+            .collect();
         Ok(Cache {
             root: root.to_path_buf(),
             manifest,
             by_id,
+            by_sample,
         })
     }
 
@@ -104,6 +112,20 @@ impl Cache {
     /// The manifest entry of scan `id`.
     pub fn entry(&self, id: &str) -> Option<&ScanEntry> {
         self.by_id.get(id).map(|&i| &self.manifest.scans[i])
+    }
+
+    /// The manifest entry of the scan a split list names `name`: by its id, or by its nuScenes
+    /// sample token (the form of LaserMix's nuScenes lists), as a dataset resolves list entries.
+    pub fn find(&self, name: &str) -> Option<&ScanEntry> {
+        self.by_id
+            .get(name)
+            .or_else(|| self.by_sample.get(name))
+            .map(|&i| &self.manifest.scans[i])
+    }
+
+    /// Whether the manifest records sample tokens (nuScenes caches of this version on).
+    pub fn has_sample_tokens(&self) -> bool {
+        !self.by_sample.is_empty()
     }
 
     /// The folder of scan `id`, which must be listed and lie inside the cache.

@@ -175,14 +175,22 @@ fn nuscenes_space_reads_back_as_the_input_classes() {
     assert_eq!(m.code, 0, "{}", m.err);
     let (classes, names) = read_back(&m.out);
     assert_eq!(classes, m.input_classes, "lasermix with the written YAML");
-    // class c is named after its raw id in `learning_map_inv`, as semantic-kitti.yaml does
+    // lasermix reads the classes back under the devkit's 16 names (the YAML's `class_names`),
+    // where semantic-kitti-api would name each after its raw id in `learning_map_inv`
     let nus = LabelMap::nuscenes();
-    let inv_names: Vec<String> = nus
-        .learning_map_inv
-        .iter()
-        .map(|&r| nus.raw_name(r))
-        .collect();
-    assert_eq!(names, inv_names);
+    assert_eq!(names, nus.class_names);
+    assert_eq!(names[3], "bus");
+    let yaml = std::fs::read_to_string(m.out.join("lasermix-labels.yaml")).unwrap();
+    assert!(
+        yaml.contains("learning_map_inv:\n  0: 0\n  1: 9\n  2: 14\n  3: 15\n"),
+        "{yaml}"
+    );
+    assert!(
+        yaml.contains(
+            "class_names: # lasermix's: class -> name\n  0: \"ignore\"\n  1: \"barrier\"\n"
+        ),
+        "{yaml}"
+    );
     numpy_check(&m.out, &m.input_classes);
     // the default for nuScenes inputs is the same bytes
     let d = mix(&[]);

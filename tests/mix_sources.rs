@@ -73,6 +73,10 @@ fn a_nuscenes_mix_is_scored_voxelised_and_mixed_as_nuscenes() {
     let present = iou.iter().filter(|x| !x.is_null()).count();
     assert!((1..16).contains(&present), "{iou:?}");
     assert_eq!(v["miou"].as_f64(), Some(1.0), "{v}");
+    // under the devkit's class names (its lidarseg challenge classes), not the fine categories
+    // that semantic-kitti.yaml's convention names a class after (`vehicle.bus.bendy`)
+    let nus_names = lasermix::input::labels::LabelMap::nuscenes().class_names;
+    assert_eq!(v["classes"], serde_json::json!(nus_names[1..]), "{v}");
 
     // voxelised over nuScenes' heights
     let cache = d.path().join("cache");
@@ -86,6 +90,19 @@ fn a_nuscenes_mix_is_scored_voxelised_and_mixed_as_nuscenes() {
         (Some(-5.0), Some(3.0)),
         "{voxel}"
     );
+    // the cache (SemanticKITTI's layout) keeps nuScenes' names, and stats colours them as
+    // nuScenes' classes (not the grey of a name SemanticKITTI's map lacks)
+    let st = d.path().join("stats");
+    let (code, _, err) = run(&["stats", s(&cache), "--out", s(&st), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let stats: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(st.join("stats.json")).unwrap()).unwrap();
+    let nus = lasermix::input::labels::LabelMap::nuscenes();
+    for c in stats["classes"].as_array().unwrap() {
+        let i = c["index"].as_u64().unwrap() as u8;
+        assert_eq!(c["name"], nus.class_names[i as usize].as_str(), "{c}");
+        assert_eq!(c["color"], serde_json::json!(nus.class_color(i)), "{c}");
+    }
 
     // a mix of the mix: PolarMix pastes nuScenes' instance classes, and the labels may still be
     // written in SemanticKITTI's ids (refused before: the output read as a SemanticKITTI dataset)

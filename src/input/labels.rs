@@ -228,6 +228,9 @@ struct LabelConfig {
     learning_map: Option<Pairs>,
     #[serde(default, deserialize_with = "present")]
     learning_map_inv: Option<Pairs>,
+    /// lasermix's own: class → name, where a class's name is not its `learning_map_inv` id's
+    #[serde(default, deserialize_with = "present")]
+    class_names: Option<Pairs>,
 }
 
 fn present<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Option<Pairs>, D::Error> {
@@ -432,7 +435,7 @@ impl LabelMap {
                 }
             }
         }
-        let class_names = inv
+        let mut class_names: Vec<String> = inv
             .iter()
             .map(|r| {
                 names
@@ -441,6 +444,23 @@ impl LabelMap {
                     .unwrap_or_else(|| format!("class-{r}"))
             })
             .collect();
+        for (k, v) in &section(&doc.class_names, "class_names", false)? {
+            let c = class_id(k)? as usize;
+            let slot = class_names.get_mut(c).ok_or_else(|| {
+                Error::invalid(
+                    path,
+                    format!("class_names names class {c}, but learning_map_inv has no class {c}"),
+                )
+            })?;
+            *slot = match v {
+                serde_norway::Value::Mapping(_)
+                | serde_norway::Value::Sequence(_)
+                | serde_norway::Value::Tagged(_) => {
+                    return Err(Error::invalid(path, "class_names: expected a scalar"))
+                }
+                v => yaml_text(v),
+            };
+        }
         let name = path
             .file_stem()
             .map_or("custom".into(), |s| s.to_string_lossy().into_owned());
@@ -549,6 +569,20 @@ impl LabelMap {
         for c in 0..self.learning_map_inv.len() {
             y.push_str(&format!("  {c}: {}\n", c == 0));
         }
+        // semantic-kitti-api names class c after its raw id learning_map_inv[c]: where that is
+        // not the class's name (nuScenes' bus is the class of vehicle.bus.bendy and .rigid), the
+        // names are written too, for lasermix's reader
+        let named_by_inv = |c: usize| {
+            let raw = self.learning_map_inv.get(c);
+            raw.and_then(|r| self.raw_names.get(r)) == self.class_names.get(c)
+        };
+        if !(0..self.class_names.len()).all(named_by_inv) {
+            y.push_str("class_names: # lasermix's: class -> name\n");
+            for (c, n) in self.class_names.iter().enumerate() {
+                let quoted = serde_json::to_string(n).expect("a string serializes");
+                y.push_str(&format!("  {c}: {quoted}\n"));
+            }
+        }
         y
     }
 
@@ -634,6 +668,20 @@ mod tests {
         assert_eq!(nuscenes_to_semantickitti(32), None);
     }
     #[test]
+    fn class_names_name_classes_of_the_map_only() {
+        let dir = std::env::temp_dir().join(format!("lasermix-names-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let base = "labels: {0: unlabeled, 10: vehicle.car}\nlearning_map: {0: 0, 10: 1}\nlearning_map_inv: {0: 0, 1: 10}\n";
+        let p = dir.join("named.yaml");
+        std::fs::write(&p, format!("{base}class_names: {{1: car}}\n")).unwrap();
+        let m = LabelMap::from_yaml(&p).unwrap();
+        assert_eq!(m.class_names, ["unlabeled", "car"]);
+        std::fs::write(&p, format!("{base}class_names: {{2: truck}}\n")).unwrap();
+        let e = LabelMap::from_yaml(&p).unwrap_err().to_string();
+        assert!(e.contains("class_names names class 2"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+    #[test]
     fn yaml_round_trip() {
         let dir = std::env::temp_dir().join(format!("lasermix-yaml-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -645,6 +693,7 @@ mod tests {
             assert_eq!(back.learning_map_inv, m.learning_map_inv);
             assert_eq!(back.raw_names, m.raw_names);
             assert_eq!(back.raw_colors, m.raw_colors);
+            assert_eq!(back.class_names, m.class_names);
         }
         std::fs::remove_dir_all(dir).unwrap();
     }

@@ -87,27 +87,46 @@ fn meta(index: usize, name: &str, color: [u8; 3]) -> ClassMeta {
     }
 }
 
-/// The classes of a cache: the names it recorded, the colours of its dataset's built-in map.
+/// The classes of a cache: the names it recorded, the colours of the built-in map that names
+/// most of them (a cache of a nuScenes `mix` output has the SemanticKITTI layout and nuScenes'
+/// classes), or of its dataset's where none is recorded.
 pub fn cache_class_meta(cache: &crate::output::cache::reader::Cache) -> Vec<ClassMeta> {
-    let builtin = match cache.params().dataset.as_str() {
-        "nuscenes" => crate::input::labels::LabelMap::nuscenes(),
-        _ => crate::input::labels::LabelMap::semantickitti(),
+    use crate::input::labels::LabelMap;
+    let own = match cache.params().dataset.as_str() {
+        "nuscenes" => LabelMap::nuscenes(),
+        _ => LabelMap::semantickitti(),
     };
     match &cache.manifest().labels {
-        Some(l) => l
-            .class_names
-            .iter()
-            .enumerate()
-            .map(|(i, n)| {
-                let color = builtin
-                    .class_names
+        Some(l) => {
+            let named = |m: &LabelMap| {
+                l.class_names
                     .iter()
-                    .position(|b| b == n)
-                    .map_or([128, 128, 128], |j| builtin.class_color(j as u8));
-                meta(i, n, color)
-            })
-            .collect(),
-        None => class_meta(&builtin),
+                    .filter(|n| m.class_names.contains(n))
+                    .count()
+            };
+            let other = match own.name.as_str() {
+                "nuscenes" => LabelMap::semantickitti(),
+                _ => LabelMap::nuscenes(),
+            };
+            let builtin = if named(&other) > named(&own) {
+                other
+            } else {
+                own
+            };
+            l.class_names
+                .iter()
+                .enumerate()
+                .map(|(i, n)| {
+                    let color = builtin
+                        .class_names
+                        .iter()
+                        .position(|b| b == n)
+                        .map_or([128, 128, 128], |j| builtin.class_color(j as u8));
+                    meta(i, n, color)
+                })
+                .collect()
+        }
+        None => class_meta(&own),
     }
 }
 

@@ -491,3 +491,97 @@ fn a_nuscenes_cache_takes_lists_of_sample_tokens() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(again, by_id);
 }
+
+/// The (a, b) of each line of OUT/mix.jsonl.
+fn records(out: &Path) -> Vec<(String, String)> {
+    std::fs::read_to_string(out.join("mix.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            (
+                v["a"].as_str().unwrap().into(),
+                v["b"].as_str().unwrap().into(),
+            )
+        })
+        .collect()
+}
+
+/// A pairs file may name nuScenes scans by their `.pcd.bin` (a `samples/LIDAR_TOP/…` path, as
+/// the devkit's tables and mmdet3d's infos give it, or the bare file name): points and cache
+/// mode find them, and record the scans' ids.
+#[test]
+fn nuscenes_pairs_may_name_scans_by_their_files() {
+    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 3, None, 5);
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let (code, _, err) = run(&[
+        "convert",
+        s(nus.path()),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let c = Cache::open(&cache).unwrap();
+    let file = |k: usize| {
+        let src = &c.manifest().scans[k].sources[0];
+        Path::new(src)
+            .file_name()
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .to_string()
+    };
+    let id = |k: usize| c.manifest().scans[k].id.clone();
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(
+        &pairs,
+        format!(
+            "samples/LIDAR_TOP/{} {} 3\n{} ./samples/LIDAR_TOP/{}\n",
+            file(0),
+            file(1),
+            file(2),
+            file(0)
+        ),
+    )
+    .unwrap();
+    let want = vec![(id(0), id(1)), (id(2), id(0))];
+    for (mode, input) in [
+        ("points", vec![s(nus.path())]),
+        ("cache", vec!["--cache", s(&cache)]),
+    ] {
+        let out = d.path().join(format!("out-{mode}"));
+        let mut args = vec!["mix"];
+        args.extend(input);
+        args.extend([
+            "--pairs",
+            s(&pairs),
+            "--out",
+            s(&out),
+            "--quiet",
+            "--first-only",
+        ]);
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 0, "{mode}: {err}");
+        assert_eq!(records(&out), want, "{mode}");
+    }
+    // a name that is no scan's is still refused, naming the pair
+    std::fs::write(&pairs, format!("{} nothing.pcd.bin\n", file(0))).unwrap();
+    let out = d.path().join("missing");
+    let (code, _, err) = run(&[
+        "mix",
+        s(nus.path()),
+        "--pairs",
+        s(&pairs),
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("pair 0") && err.contains("nothing.pcd.bin"),
+        "{err}"
+    );
+}

@@ -145,6 +145,15 @@ pub struct Resolved {
 pub struct Resolver<'a> {
     by_id: HashMap<&'a str, usize>,
     by_sample: HashMap<&'a str, usize>,
+    by_file: HashMap<&'a str, usize>,
+}
+
+/// The file name a list line names a nuScenes scan by: `….pcd.bin` (a `samples/LIDAR_TOP/…`
+/// path, as mmdet3d's infos and the devkit's tables give it, or the bare name), without its
+/// folders; None for any other line.
+pub fn nuscenes_file_name(line: &str) -> Option<&str> {
+    let name = line.rsplit(['/', '\\']).next()?;
+    (name.len() > ".pcd.bin".len() && name.ends_with(".pcd.bin")).then_some(name)
 }
 
 thread_local! {
@@ -170,13 +179,29 @@ impl<'a> Resolver<'a> {
                 .enumerate()
                 .filter_map(|(i, s)| s.sample_token.as_deref().map(|t| (t, i)))
                 .collect(),
+            by_file: match ds.kind {
+                crate::core::kind::Kind::NuScenes => ds
+                    .scans
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, s)| {
+                        let name = s.points_path().file_name()?.to_str()?;
+                        nuscenes_file_name(name).map(|n| (n, i))
+                    })
+                    .collect(),
+                _ => HashMap::new(),
+            },
         }
     }
     /// The scan index of one entry: ids and KITTI paths by scan id, tokens by sample_data token
-    /// or by sample token.
+    /// or by sample token, and a nuScenes `.pcd.bin` path by its file name.
     pub fn find(&self, e: &Entry) -> Option<usize> {
         match e {
-            Entry::Id(id) => self.by_id.get(id.as_str()).copied(),
+            Entry::Id(id) => self
+                .by_id
+                .get(id.as_str())
+                .or_else(|| self.by_file.get(nuscenes_file_name(id)?))
+                .copied(),
             Entry::KittiPath { sequence, frame } => self
                 .by_id
                 .get(format!("{sequence}/{frame}").as_str())
@@ -210,7 +235,7 @@ pub fn found(ds: &Dataset, entries: &[Entry]) -> Vec<bool> {
 }
 
 /// Resolves entries against `ds`: ids and KITTI paths by scan id, tokens by sample_data token
-/// or by sample token.
+/// or by sample token, nuScenes `.pcd.bin` paths by file name ([`Resolver::find`]).
 pub fn resolve(ds: &Dataset, entries: &[Entry]) -> Resolved {
     let r = Resolver::new(ds);
     let mut indices = Vec::new();

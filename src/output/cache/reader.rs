@@ -18,6 +18,7 @@ pub struct Cache {
     manifest: Manifest,
     by_id: HashMap<String, usize>,
     by_sample: HashMap<String, usize>,
+    by_file: HashMap<String, usize>,
 }
 
 impl Cache {
@@ -61,11 +62,24 @@ impl Cache {
             .enumerate()
             .filter_map(|(i, e)| e.sample_token.clone().map(|t| (t, i)))
             .collect();
+        let by_file = match manifest.params.dataset.as_str() {
+            "nuscenes" => manifest
+                .scans
+                .iter()
+                .enumerate()
+                .filter_map(|(i, e)| {
+                    let name = crate::input::lists::nuscenes_file_name(e.sources.first()?)?;
+                    Some((name.to_string(), i))
+                })
+                .collect(),
+            _ => HashMap::new(),
+        };
         Ok(Cache {
             root: root.to_path_buf(),
             manifest,
             by_id,
             by_sample,
+            by_file,
         })
     }
 
@@ -114,12 +128,18 @@ impl Cache {
         self.by_id.get(id).map(|&i| &self.manifest.scans[i])
     }
 
-    /// The manifest entry of the scan a split list names `name`: by its id, or by its nuScenes
-    /// sample token (the form of LaserMix's nuScenes lists), as a dataset resolves list entries.
+    /// The manifest entry of the scan a split list names `name`: by its id, or a nuScenes scan
+    /// by its sample token (the form of LaserMix's nuScenes lists) or its `.pcd.bin` file name,
+    /// as a dataset resolves list entries ([`crate::input::lists::Resolver::find`]).
     pub fn find(&self, name: &str) -> Option<&ScanEntry> {
+        let file = || {
+            self.by_file
+                .get(crate::input::lists::nuscenes_file_name(name)?)
+        };
         self.by_id
             .get(name)
             .or_else(|| self.by_sample.get(name))
+            .or_else(file)
             .map(|&i| &self.manifest.scans[i])
     }
 

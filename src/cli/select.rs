@@ -12,7 +12,7 @@ pub struct SelectArgs {
     /// Only these sequences or scenes (comma-separated)
     #[arg(long, value_delimiter = ',')]
     pub sequences: Vec<String>,
-    /// Only the scans of this list (ids, LaserMix paths or nuScenes tokens)
+    /// Only the scans of this list (ids, LaserMix paths, nuScenes tokens or .pcd.bin files)
     #[arg(long)]
     pub list: Option<PathBuf>,
 }

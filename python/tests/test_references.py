@@ -123,6 +123,23 @@ def test_lasermix_on_the_real_scan_turned_90_degrees(cli, tmp_path):
     assert rec["n"] == 4
 
 
+def test_lasermix_bounds_are_spaced_in_radians_as_mmdet3d_does(cli, tmp_path):
+    # for 28 areas over +3°/-25°, bound 3 spaced in radians is -6.9e-18 rad in float32, not 0:
+    # returns at z = 0 (the real scan plus a ring of them) are above it, in mmdet3d's area 2
+    a = read_bin(shared(SCAN))
+    la = np.fromfile(shared(LABEL), dtype=np.uint32)
+    t = np.linspace(0, 2 * np.pi, 500, endpoint=False)
+    flat = np.stack([20 * np.cos(t), 20 * np.sin(t), 0 * t, 0 * t + 0.5], 1).astype(np.float32)
+    a = np.concatenate([a, flat])
+    la = np.concatenate([la, np.full(len(flat), 40, np.uint32)])
+    b, lb = rotated(a, 90.0), la.copy()
+    (o1, l1), (o2, l2) = lasermix.lasermix(a, la, b, lb, areas=28, pitch=(3.0, -25.0))
+    r1, m1 = mmdet3d_lasermix(a, la, b, lb, 28, [-25, 3])
+    r2, m2 = mmdet3d_lasermix(b, lb, a, la, 28, [-25, 3])
+    assert o1.tobytes() == r1.tobytes() and l1.tobytes() == m1.tobytes()
+    assert o2.tobytes() == r2.tobytes() and l2.tobytes() == m2.tobytes()
+
+
 def learning_map():
     import yaml
 

@@ -1,5 +1,5 @@
 //! LaserMix's partition of a scan: n + 1 inclination bounds evenly spaced from up to down (numpy's
-//! linspace), the area of every point (pitch clamped into [down + 1e-5, up − 1e-5] rad; area i =
+//! linspace, in radians as mmdet3d spaces them), the area of every point (pitch clamped into [down + 1e-5, up − 1e-5] rad; area i =
 //! (`b[i+1]`, `b[i]`], 0 at the top), and equal azimuth sectors from −π.
 //!
 //! The area of a point is decided by comparing z with tan(b)·ρ, and only points whose z/ρ lies
@@ -43,12 +43,18 @@ pub fn bounds_deg(n: usize, pitch: PitchRange) -> Vec<f64> {
     b
 }
 
-/// The bounds in radians as the reference compares them (f32).
-fn bounds_rad(bounds_deg: &[f64]) -> Vec<f32> {
-    bounds_deg
-        .iter()
-        .map(|b| (b / 180.0 * std::f64::consts::PI) as f32)
-        .collect()
+/// The bounds in radians as the reference compares them: mmdet3d's LaserMix converts the range
+/// to radians first (`pitch_angles[1] / 180 * np.pi`) and spaces the bounds there
+/// (`np.linspace(up, down, n + 1)`), and torch compares them in f32. Spacing in degrees and
+/// converting each bound rounds differently: for 28 areas over +3°/−25° one f32 bound moves by
+/// one ulp.
+pub fn bounds_rad(n: usize, pitch: PitchRange) -> Vec<f32> {
+    let rad = |d: f64| d / 180.0 * std::f64::consts::PI;
+    let (up, down) = (rad(pitch.up), rad(pitch.down));
+    let step = (down - up) / n as f64;
+    let mut b: Vec<f64> = (0..=n).map(|i| i as f64 * step + up).collect();
+    b[n] = down;
+    b.into_iter().map(|b| b as f32).collect()
 }
 
 /// The exact pitch of the reference: the [`inclination`] (ρ = sqrt(x² + y²) in f32, atan2
@@ -101,7 +107,7 @@ impl Bands {
     /// The rule for `n` areas over `pitch`; panics unless `n` is 1 to 127.
     pub fn new(n: usize, pitch: PitchRange) -> Bands {
         assert!((1..128).contains(&n), "1 to 127 areas");
-        let rad = bounds_rad(&bounds_deg(n, pitch));
+        let rad = bounds_rad(n, pitch);
         // a point whose z/ρ lies within a relative MARGIN of tan(b) (f32 rounding of the
         // quotient, of tan(b) and of atan2 are ~1e-7) is decided by the exact rule instead
         const MARGIN: f32 = 1e-5;
@@ -246,6 +252,23 @@ mod tests {
         );
     }
     #[test]
+    fn bounds_are_spaced_in_radians_as_mmdet3d_spaces_them() {
+        // numpy 2.4.6: np.linspace(3 / 180 * np.pi, -25 / 180 * np.pi, 29).astype(np.float32)[3]
+        // is -6.938894e-18 (bits 0xa3000000), where spacing in degrees gives 0° exactly: a
+        // return at z = 0 is above that bound in mmdet3d's LaserMix, in area 2 of 28
+        let rad = bounds_rad(28, PitchRange::SEMANTICKITTI);
+        assert_eq!(rad[3].to_bits(), 0xa300_0000);
+        assert_eq!(bounds_deg(28, PitchRange::SEMANTICKITTI)[3], 0.0);
+        let mut scan = Scan::default();
+        for (x, z) in [(10.0, 0.0), (10.0, -1e-6), (10.0, 1e-6)] {
+            scan.x.push(x);
+            scan.y.push(0.0);
+            scan.z.push(z);
+            scan.intensity.push(0.0);
+        }
+        assert_eq!(areas(&scan, 28, PitchRange::SEMANTICKITTI), [2, 3, 2]);
+    }
+    #[test]
     fn fast_areas_equal_the_exact_rule_on_random_points() {
         // both presets (nuScenes' n = 4 has a bound at exactly 0°), every n the CLI offers by default
         let mut rng = crate::core::rng::Rng::new(7);
@@ -269,7 +292,7 @@ mod tests {
                 (f64::to_radians(up) - 1e-5) as f32,
             );
             for n in 2..=8 {
-                let rad = bounds_rad(&bounds_deg(n, PitchRange { up, down }));
+                let rad = bounds_rad(n, PitchRange { up, down });
                 let fast = areas(&scan, n, PitchRange { up, down });
                 for (i, &f) in fast.iter().enumerate() {
                     let p = pitch_f32(scan.x[i], scan.y[i], scan.z[i], lo, hi);
@@ -354,7 +377,7 @@ mod tests {
             scan.intensity.push(0.0);
         }
         let fast = areas(&scan, 5, PitchRange::SEMANTICKITTI);
-        let rad = bounds_rad(&b);
+        let rad = bounds_rad(5, PitchRange::SEMANTICKITTI);
         let (lo, hi) = (
             (-25f64.to_radians() + 1e-5) as f32,
             (3f64.to_radians() - 1e-5) as f32,

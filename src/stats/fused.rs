@@ -387,11 +387,11 @@ mod tests {
         };
         let mut p = Vec::new();
         for n in [5usize, 8] {
-            let deg = crate::geometry::areas::bounds_deg(
+            let bounds = crate::geometry::areas::bounds_rad(
                 n,
                 crate::geometry::areas::PitchRange::SEMANTICKITTI,
             );
-            let mut rad: Vec<f64> = deg.iter().map(|d| (d / 180.0 * PI) as f32 as f64).collect();
+            let mut rad: Vec<f64> = bounds.iter().map(|&b| b as f64).collect();
             rad.extend([-25f64.to_radians() + 1e-5, 3f64.to_radians() - 1e-5]);
             for r in rad {
                 for (k, rho) in [3.0f64, 17.5, 42.0].into_iter().enumerate() {

@@ -441,6 +441,13 @@ fn a_nuscenes_cache_takes_lists_of_sample_tokens() {
     assert_eq!(code, 0, "{err}");
     let tokens = nuscenes_lists(nus.path(), &d.path().join("tokens"), "lasermix");
     let ids = nuscenes_lists(nus.path(), &d.path().join("ids"), "ids");
+    let infos = d.path().join("infos");
+    let _ = nuscenes_lists(nus.path(), &infos, "mmdet3d");
+    // mmdet3d's info pickles, as `split --format mmdet3d` writes them, in both modes
+    let pkl = (
+        infos.join("nuscenes_infos_train.50.pkl"),
+        infos.join("nuscenes_infos_train.50-unlabeled.pkl"),
+    );
     // the token lists hold no scan id: they are found by sample token or not at all
     let c = Cache::open(&cache).unwrap();
     let first = std::fs::read_to_string(&tokens.0).unwrap();
@@ -459,6 +466,24 @@ fn a_nuscenes_cache_takes_lists_of_sample_tokens() {
         by_token, by_id,
         "the records name the scans by id, whichever list named them"
     );
+    let (code, err, by_pkl) = mix_lists(&cache, &pkl, &d.path().join("by-pkl"));
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(by_pkl, by_id);
+    let points = d.path().join("points-pkl");
+    let (code, _, err) = run(&[
+        "mix",
+        s(nus.path()),
+        "--labeled",
+        s(&pkl.0),
+        "--unlabeled",
+        s(&pkl.1),
+        "--out",
+        s(&points),
+        "--quiet",
+        "--first-only",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(records(&points), by_id);
 
     // a cache of an older lasermix recorded no sample tokens: the refusal says to convert again,
     // and that run (every scan skipped as complete) records them
@@ -582,6 +607,44 @@ fn nuscenes_pairs_may_name_scans_by_their_files() {
     assert_eq!(code, 1, "{err}");
     assert!(
         err.contains("pair 0") && err.contains("nothing.pcd.bin"),
+        "{err}"
+    );
+}
+
+/// A cache scan whose folder is unfinished (no `meta.json`: a conversion stopped while writing
+/// it, or a file removed since) is no input: its pair fails (exit 1) naming it, and stats fails
+/// the scan, where both used to read its arrays as if complete.
+#[test]
+fn an_unfinished_cache_scan_fails_its_pair_and_its_stats() {
+    let d = tempfile::tempdir().unwrap();
+    let cache = convert(d.path());
+    std::fs::remove_file(cache.join("scans/01/000001/meta.json")).unwrap();
+    let out = d.path().join("out");
+    let (code, _, err) = run(&[
+        "mix",
+        "--cache",
+        s(&cache),
+        "--pairs",
+        s(&d.path().join("pairs.txt")),
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("pair 0") && err.contains("scans/01/000001") && err.contains("unfinished"),
+        "{err}"
+    );
+    let (code, _, err) = run(&[
+        "stats",
+        s(&cache),
+        "--out",
+        s(&d.path().join("stats")),
+        "--quiet",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("scan 01/000001") && err.contains("unfinished"),
         "{err}"
     );
 }

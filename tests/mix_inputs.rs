@@ -70,6 +70,8 @@ fn polarmix_classes_and_cache_areas_beyond_the_data_are_refused() {
         err.contains("--polarmix-classes 99: the classes of") && err.contains("are 1 to 19"),
         "{err}"
     );
+    // refused before OUT is made (and locked): nothing is left behind
+    assert!(!d.path().join("p").exists());
     let cache = d.path().join("cache");
     let (code, _, err) = run(&[
         "convert",

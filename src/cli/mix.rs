@@ -226,8 +226,8 @@ fn pair_ids(
     let (Some(l), Some(u)) = (&a.labeled, &a.unlabeled) else {
         bail!("give --pairs FILE or --labeled L.txt --unlabeled U.txt")
     };
-    let listed = lists::read(l).context("--labeled")?;
-    let unlabeled = lists::read(u).context("--unlabeled")?;
+    let listed = lasermix::split::files::read_given(l).context("--labeled")?;
+    let unlabeled = lasermix::split::files::read_given(u).context("--unlabeled")?;
     for (option, path, list) in [("--labeled", l, &listed), ("--unlabeled", u, &unlabeled)] {
         if list.is_empty() {
             bail!("{option} {}: lists no scans", path.display());
@@ -367,6 +367,36 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
     let ds = a.dataset.open(root)?;
     let label_space = label_space(a, &ds)?;
     let ids = pair_ids(a, &p, &|entries| lists::found(&ds, entries))?;
+    // every refusal comes before OUT is made (and locked)
+    // the sensor (`--sensor`, or `auto` on up to 4 scans per recording topic) gives the areas'
+    // pitch range and the range view of the boxes and previews
+    let sensor =
+        lasermix::input::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
+    super::advice::warn_sensor(&p, &sensor);
+    if sensor.sensor.is_some() {
+        p.line(format!(
+            "range view for {}",
+            super::advice::how(&sensor.how)
+        ));
+    }
+    let (down, up) = pitch(a, ds.source.scans, &sensor);
+    let classes = if a.polarmix_classes.is_empty() {
+        lasermix::input::presets::polarmix_classes(ds.source.labels)
+    } else {
+        a.polarmix_classes.clone()
+    };
+    let c = ds.label_map.num_classes();
+    let polar = a.strategy == StrategyArg::Polarmix;
+    if let Some(bad) = classes
+        .iter()
+        .find(|&&k| polar && (k == 0 || k as usize > c))
+    {
+        bail!(
+            "--polarmix-classes {bad}: the classes of {} are 1 to {c} ({} map)",
+            ds.root.display(),
+            ds.label_map.name
+        );
+    }
     let mut ready = sharded::ready(a, &ids)?;
     let taken = sharded::shard_line(&p, a, ids.len());
     // the maps are built once for all pairs (`lists::resolve_pairs`); pair k is always the k-th
@@ -414,35 +444,6 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             no_labels.len(),
             lasermix::input::paths::printable(first, false)
         ));
-    }
-    // the sensor (`--sensor`, or `auto` on up to 4 scans per recording topic) gives the areas'
-    // pitch range and the range view of the boxes and previews
-    let sensor =
-        lasermix::input::sensor::detect(&ds, a.sensor.sensor.clone(), a.dataset.load_options(), 4)?;
-    super::advice::warn_sensor(&p, &sensor);
-    if sensor.sensor.is_some() {
-        p.line(format!(
-            "range view for {}",
-            super::advice::how(&sensor.how)
-        ));
-    }
-    let (down, up) = pitch(a, ds.source.scans, &sensor);
-    let classes = if a.polarmix_classes.is_empty() {
-        lasermix::input::presets::polarmix_classes(ds.source.labels)
-    } else {
-        a.polarmix_classes.clone()
-    };
-    let c = ds.label_map.num_classes();
-    let polar = a.strategy == StrategyArg::Polarmix;
-    if let Some(bad) = classes
-        .iter()
-        .find(|&&k| polar && (k == 0 || k as usize > c))
-    {
-        bail!(
-            "--polarmix-classes {bad}: the classes of {} are 1 to {c} ({} map)",
-            ds.root.display(),
-            ds.label_map.name
-        );
     }
     let spec = MixSpec {
         strategy: a.strategy.into(),

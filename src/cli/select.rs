@@ -12,7 +12,8 @@ pub struct SelectArgs {
     /// Only these sequences or scenes (comma-separated)
     #[arg(long, value_delimiter = ',')]
     pub sequences: Vec<String>,
-    /// Only the scans of this list (ids, LaserMix paths, nuScenes tokens or .pcd.bin files)
+    /// Only the scans of this list (ids, LaserMix paths, nuScenes tokens or .pcd.bin files, or an
+    /// mmdet3d info pickle)
     #[arg(long)]
     pub list: Option<PathBuf>,
 }
@@ -38,7 +39,7 @@ impl SelectArgs {
         let Some(list) = &self.list else {
             return Ok(0);
         };
-        let names = lasermix::input::lists::read(list)?;
+        let names = lasermix::split::files::read_given(list)?;
         if names.is_empty() {
             anyhow::bail!("--list {}: the list names no scan", list.display());
         }

@@ -72,7 +72,7 @@ fn read_sized(scan: &CachedScan, expect: Option<(usize, usize)>) -> Result<Cache
 /// manifest records (`params.range`), and every label at most the cache's class count (a class or
 /// the ignore index), so that a damaged array is named rather than mixed into the output.
 pub fn read_in(cache: &crate::output::cache::reader::Cache, id: &str) -> Result<CachedRange> {
-    let scan = cache.scan(id)?;
+    let scan = cache.complete_scan(id)?;
     let expect = cache.params().range.as_ref().map(|r| (r.height, r.width));
     let img = read_sized(&scan, expect)?;
     let classes = cache.num_classes();

@@ -143,6 +143,13 @@ pub fn read_any(path: &Path) -> Result<Vec<lists::Entry>> {
     )
 }
 
+/// The scans a list given on the command line names (`--list`, `--labeled`, `--unlabeled`): a
+/// list in any text format or an mmdet3d info pickle, from a file, a pipe or standard input
+/// ([`lists::read_bytes`]).
+pub fn read_given(path: &Path) -> Result<Vec<lists::Entry>> {
+    entries_of(lists::read_bytes(path)?, path)
+}
+
 /// The scans a list names or, when it holds a pickle, an mmdet3d info pickle: nuScenes entries by
 /// their sample token, others by their `lidar_path` (read like a list line).
 fn entries_of(bytes: Vec<u8>, path: &Path) -> Result<Vec<lists::Entry>> {

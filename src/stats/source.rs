@@ -95,7 +95,7 @@ impl Source<'_> {
 
 fn read_cached(cache: &Cache, i: usize, range: &RangeSpec, classes: usize) -> Result<ScanData> {
     let id = &cache.manifest().scans[i].id;
-    let cs = cache.scan(id)?;
+    let cs = cache.complete_scan(id)?;
     let ignore = cache.ignore_index();
     let to_class = |l: u8, path: &std::path::Path| -> Result<u8> {
         // the cache's indexing (ignore 0, or mmdet3d's 0..C-1 with ignore C) to 0 = ignore, 1…C

@@ -317,9 +317,14 @@ fn missing_wrong_length_and_bad_files_fail_their_scan_naming_the_file() {
         err.contains("000002.label") && err.contains("no prediction file"),
         "{err}"
     );
+    // failures, not warnings: the run exits 1 for them, and --json lists them as every
+    // command lists its failed items
+    assert!(err.contains("error: scan 00/000002: "), "{err}");
+    assert!(!err.contains("warning: scan"), "{err}");
     let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
     assert_eq!(j["scans"], 1);
     assert_eq!(j["failed"].as_array().unwrap().len(), 2);
+    assert_eq!(j["failures"].as_array().unwrap().len(), 2, "{j}");
     // the one file scored is its scan's own labels: every scored point is right
     assert!((j["accuracy"].as_f64().unwrap() - 1.0).abs() < 1e-12, "{j}");
 }

@@ -601,3 +601,123 @@ print(json.dumps(True))
     );
     assert_eq!(code, 0, "{err}");
 }
+
+/// With rows by ring each beam is its own row, so an image of another height leaves rows empty
+/// (or fails every scan) and a vertical FOV changes nothing: convert, stats and eval refuse
+/// both before writing. A sensor turning more columns than the image's width (a VLP-16 at 5 Hz:
+/// 3600) gives half its points no pixel of their own: convert says so. Beam groups beyond the
+/// beams would be empty: stats refuses them.
+#[test]
+fn ring_images_take_their_beams_height_and_say_when_points_share_pixels() {
+    let d = tempfile::tempdir().unwrap();
+    let (vlp, fast) = (d.path().join("vlp16"), d.path().join("vlp16-5hz"));
+    synth("vlp16", &vlp, 1, None);
+    synth("vlp16", &fast, 1, Some(3600));
+    let out = d.path().join("out");
+    for (cmd, extra, needle) in [
+        (
+            "convert",
+            &["--range", "32x1800"][..],
+            "--range 32x1800: rows by ring give each of the sensor's 16 beams its own row",
+        ),
+        (
+            "convert",
+            &["--fov", "15,-15"],
+            "--fov does not apply to rows by ring",
+        ),
+        ("stats", &["--range", "32x1800"], "give --range 16x1800"),
+        (
+            "stats",
+            &["--fov", "15,-15"],
+            "--fov does not apply to rows by ring",
+        ),
+        (
+            "stats",
+            &["--areas", "17"],
+            "--areas 17: more beam groups than the 16 rows",
+        ),
+    ] {
+        let args = [&[cmd, s(&vlp), "--out", s(&out), "--quiet"][..], extra].concat();
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?}");
+    }
+    // the FOV places rows by inclination, and all 16 beams make 16 groups
+    let (code, _, err) = run(&[
+        "convert",
+        s(&vlp),
+        "--out",
+        s(&out),
+        "--fov",
+        "15,-15",
+        "--rows",
+        "inclination",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = run(&[
+        "stats",
+        s(&vlp),
+        "--out",
+        s(&d.path().join("st")),
+        "--areas",
+        "16",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // 3600 columns per turn into the preset's 1800: about half the points share a pixel
+    let (code, _, err) = run(&[
+        "convert",
+        s(&fast),
+        "--out",
+        s(&d.path().join("fast")),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("have a range-image pixel of their own")
+            && err.contains("more columns than the image's 1800"),
+        "{err}"
+    );
+    let (code, _, err) = run(&[
+        "convert",
+        s(&fast),
+        "--out",
+        s(&d.path().join("fast-w")),
+        "--range",
+        "16x3600",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("pixel of their own"), "{err}");
+}
+
+/// info's sensor line says what the range image does with it: a sensor whose top beams saw only
+/// sky (QT64: 61 of its 64 rings return points) matches its preset, and says how many beams
+/// returned nothing; on a nuScenes dataroot, whose image is the nuscenes preset's whatever the
+/// beams, no "using the measured beams" (the real nuScenes-mini scans hold rings 0–30 only,
+/// ../shared/data/README.md).
+#[test]
+fn info_names_one_sensor_and_what_the_image_takes_from_it() {
+    let d = tempfile::tempdir().unwrap();
+    let qt = d.path().join("qt64");
+    synth("qt64", &qt, 1, None);
+    let (code, out, err) = run(&["info", s(&qt)]);
+    assert_eq!(code, 0, "{err}");
+    let line = out.lines().find(|l| l.starts_with("sensor: ")).unwrap();
+    assert!(
+        line.contains("; matches qt64, whose 64 beams include"),
+        "{out}"
+    );
+    assert!(line.contains("that returned no point"), "{out}");
+    let Some(mini) = common::shared("nuscenes-mini") else {
+        return;
+    };
+    let (code, out, err) = run(&["info", s(&mini)]);
+    assert!(code <= 1, "{err}");
+    let line = out.lines().find(|l| l.starts_with("sensor: ")).unwrap();
+    assert!(line.starts_with("sensor: 31 beams (from ring)"), "{out}");
+    assert!(line.ends_with("; no preset matches"), "{out}");
+    assert!(out.contains("rows by ring (the nuscenes preset)"), "{out}");
+}

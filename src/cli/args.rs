@@ -99,3 +99,32 @@ impl DatasetOpts {
         }
     }
 }
+
+/// With rows by ring each beam is its own row: `--range` of another height than the sensor's
+/// `beams` would leave rows empty (or refuse every scan), and `--fov` would change nothing, so
+/// both are refused; `rows`: how the image's rows are chosen once every option is applied.
+pub fn check_ring_rows(
+    rows: lasermix::geometry::range_image::Rows,
+    beams: usize,
+    range: Option<super::values::RangeSize>,
+    fov: bool,
+) -> anyhow::Result<()> {
+    if rows != lasermix::geometry::range_image::Rows::Ring {
+        return Ok(());
+    }
+    if let Some(r) = range.filter(|r| r.height != beams) {
+        anyhow::bail!(
+            "--range {}x{}: rows by ring give each of the sensor's {beams} beams its own row; give --range {beams}x{} (any width), or --rows inclination for {} rows",
+            r.height,
+            r.width,
+            r.width,
+            r.height
+        );
+    }
+    if fov {
+        anyhow::bail!(
+            "--fov does not apply to rows by ring (each beam is its own row, whatever its angle); give --rows inclination to place rows by a vertical FOV"
+        );
+    }
+    Ok(())
+}

@@ -24,8 +24,8 @@ pub struct ConvertArgs {
     /// Most bytes one scan's range image may need (33 per pixel); a larger --range is refused
     #[arg(long, value_name = "BYTES", default_value = "1G", value_parser = byte_size)]
     pub max_scan_bytes: u64,
-    /// Vertical field of view in degrees, UP,DOWN (preset: 3,-25; nuScenes 10,-30; a sensor's
-    /// beams widened by half a beam spacing)
+    /// Vertical field of view in degrees, UP,DOWN, of rows by inclination (preset: 3,-25; a
+    /// sensor's beams widened by half a beam spacing); rows by ring take none
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
     pub fov: Option<Fov>,
     /// How rows are chosen (preset: ring where the scans have a ring column, as nuScenes and
@@ -147,6 +147,9 @@ fn resolve(
     }
     if let Some(r) = a.rows {
         rs.rows = r.into();
+    }
+    if !a.no_range {
+        super::args::check_ring_rows(rs.rows, decided.range.height, a.range, a.fov.is_some())?;
     }
     // the image the sensor gives (a sensor file, a recorded sensor) within --max-scan-bytes too
     if a.range.is_none() && !a.no_range {
@@ -371,6 +374,23 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
             "--drop-invalid dropped {invalid} points with a non-finite value (each scan's count is \
              in the manifest's dropped_points)"
         ));
+    }
+    // rows by ring give each return its own pixel unless the sensor turns more columns than the
+    // image has (a VLP-16 at 5 Hz gives 3600 per ring, a 2048-column Ouster in 1024 mode)
+    if let Some(rs) = spec
+        .range
+        .filter(|r| r.rows == lasermix::geometry::range_image::Rows::Ring)
+    {
+        let points: usize = report.entries.iter().map(|e| e.points).sum();
+        let own: usize = report.entries.iter().filter_map(|e| e.filled_pixels).sum();
+        if points > 0 && (own as f64) < 0.9 * points as f64 {
+            p.warn(format!(
+                "only {own} of the {points} points converted have a range-image pixel of their own ({:.0} %): the scans likely have more columns than the image's {}; give --range {}xW with the sensor's columns per turn (a sensor file's `width`)",
+                100.0 * own as f64 / points as f64,
+                rs.width,
+                rs.height
+            ));
+        }
     }
     p.emit_json(&serde_json::json!({
         "done": report.done, "skipped": report.skipped, "failed": report.failed, "seconds": secs,

@@ -189,6 +189,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         )?;
         super::advice::warn_sensor(&p, &decided);
         let mut range = decided.range;
+        super::args::check_ring_rows(range.rows, range.height, a.range, a.fov.is_some())?;
         if let Some(r) = a.range {
             (range.height, range.width) = (r.height, r.width);
         }
@@ -275,12 +276,12 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
     };
     pb.finish_and_clear();
     let seconds = t.elapsed().as_secs_f64();
+    // scans that could not be scored are failures (exit 1), as in every command
     for f in &eval.failed {
-        p.warn(format!(
-            "scan {}: {}",
-            f.id,
-            super::advice::explain_reported(&f.error)
-        ));
+        p.fail(
+            format!("scan {}", f.id),
+            super::advice::explain_reported(&f.error),
+        );
     }
     if eval.nonfinite.positions > 0 {
         let model = a.model.as_deref().map(std::path::Path::display);

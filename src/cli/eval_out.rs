@@ -166,7 +166,7 @@ pub fn merge(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
     lasermix::output::folder::prepare_merge(dir, &lasermix::output::folder::EVAL)?;
     let written = r.write(dir)?;
     for f in &r.failed {
-        p.warn(format!("scan {}: {}", f.id, f.error));
+        p.fail(format!("scan {}", f.id), &f.error);
     }
     print(p, &r, None, Some(n))?;
     p.line(format!("wrote {}", written.display()));

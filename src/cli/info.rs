@@ -154,16 +154,22 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     if info.sensors.len() > 1 {
         p.line(format!("sensors ({}):", info.sensors.len()));
     }
+    // whether the range image follows the sensor (a preset matched, or the measured beams), or
+    // the dataset's own preset whatever the beams
+    let follows = info
+        .range_image
+        .as_ref()
+        .is_none_or(|r| !matches!(r.how, lasermix::input::sensor::How::DatasetPreset(_)));
     for g in info.sensors.iter().filter(|_| info.sensors.len() > 1) {
         p.line(format!(
             "  {:<34} {} scans: {}",
             lasermix::input::paths::printable(&g.group, false),
             g.scans,
-            describe_group(g)
+            describe_group(g, follows)
         ));
     }
     if let (Some(g), 1) = (info.sensors.first(), info.sensors.len()) {
-        p.line(format!("sensor: {}", describe_group(g)));
+        p.line(format!("sensor: {}", describe_group(g, follows)));
     }
     if let Some(r) = &info.range_image {
         p.line(format!(
@@ -192,8 +198,9 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
     Ok(outcome)
 }
 
-/// `64 beams (from ring), +22.42° / -22.41°, ring 0 at the top; matches os1-64`
-fn describe_group(g: &lasermix::info::SensorGroup) -> String {
+/// `64 beams (from ring), +22.42° / -22.41°, ring 0 at the top; matches os1-64`; `follows`:
+/// whether the range image is made for the sensor (else the dataset's preset makes it)
+fn describe_group(g: &lasermix::info::SensorGroup, follows: bool) -> String {
     let beams = g.beams.map_or("unknown beams".to_string(), |b| {
         format!("{b} beams (from {})", g.source)
     });
@@ -203,11 +210,24 @@ fn describe_group(g: &lasermix::info::SensorGroup) -> String {
         None => "",
     };
     let preset = g.preset.as_ref().map_or(
-        match g.beams {
-            Some(_) => "; no preset matches: using the measured beams".to_string(),
-            None => "; no beam count: give --sensor".to_string(),
+        match (g.beams, follows) {
+            (Some(_), true) => "; no preset matches: using the measured beams".to_string(),
+            (Some(_), false) => "; no preset matches".to_string(),
+            (None, _) => "; no beam count: give --sensor".to_string(),
         },
-        |p| format!("; matches {p}"),
+        |p| {
+            // a preset's beams that returned nothing (a sensor's top rings, seeing only sky)
+            let all = lasermix::input::presets::sensor(p).map(|s| s.beams);
+            match (all, g.beams) {
+                (Some(all), Some(seen)) if all > seen => {
+                    format!(
+                        "; matches {p}, whose {all} beams include {} that returned no point",
+                        all - seen
+                    )
+                }
+                _ => format!("; matches {p}"),
+            }
+        },
     );
     format!(
         "{beams}, {:+.2}° / {:+.2}°{order}{preset}",

@@ -46,7 +46,8 @@ pub struct StatsArgs {
     /// Range image size HxW of the beams and heatmaps (preset: 64x2048, nuScenes 32x1920)
     #[arg(long, value_name = "HxW")]
     pub range: Option<RangeSize>,
-    /// Vertical field of view UP,DOWN in degrees of the range image (preset: 3,-25; nuScenes 10,-30)
+    /// Vertical field of view UP,DOWN in degrees of the range image's rows by inclination (preset:
+    /// 3,-25); rows by ring (nuScenes, recordings with a ring column) take none
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
     pub fov: Option<Fov>,
     /// R: the outer radius in metres of --partition radius (preset: the voxel grid's 50)
@@ -214,6 +215,7 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
         pitch = (sensor.range.fov_down, sensor.range.fov_up);
     }
     let mut range = sensor.range;
+    super::args::check_ring_rows(range.rows, range.height, a.range, a.fov.is_some())?;
     if let Some(r) = a.range {
         super::values::check_range_budget(r.height, r.width, 1 << 30)
             .map_err(anyhow::Error::msg)?;
@@ -331,6 +333,13 @@ fn measure(
     classes: Vec<lasermix::stats::ClassMeta>,
     out: &Path,
 ) -> anyhow::Result<Outcome> {
+    // a beam group is at least one row: more groups than rows leave groups empty
+    let (m, h) = (spec.partition.areas, spec.range.height);
+    if spec.partition.kind == lasermix::geometry::partition::PartitionKind::Beam && m > h {
+        bail!(
+            "--areas {m}: more beam groups than the {h} rows (beams) of the range image; give --areas {h} or fewer"
+        );
+    }
     // what all shards of the run deal, recorded by each so that merge can tell them apart
     let mut dealt = None;
     if let Some(s) = a.shard {

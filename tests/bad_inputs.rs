@@ -123,15 +123,16 @@ fn truncated_mcap() {
     let p = d.path().join("truncated.mcap");
     std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
     // cut inside its only chunk (the real recording) the file fails; cut after the chunk (the small
-    // generated one, whose summary is the second half) its complete message is kept with a warning
-    // (tests/selections.rs pins both rules); either way the file and the damage are named
+    // generated one, whose summary is the second half) its complete message is kept and the file
+    // is a failure, exit 1 (tests/selections.rs pins both rules); either way the file and the
+    // damage are named
     let (code, _, err) = run(&["info", s(&p)]);
     assert!(
         err.contains("truncated.mcap") && err.contains("corrupt MCAP"),
         "{err}"
     );
     assert!(!err.contains("panicked"), "panic: {err}");
-    if code == 0 {
+    if code == 1 {
         assert!(
             err.contains("complete PointCloud2 messages before the damage"),
             "{err}"

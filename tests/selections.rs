@@ -299,9 +299,10 @@ fn a_truncated_recording_keeps_its_complete_messages_with_a_warning() {
     let err = err.expect("the damage is reported");
     assert!(!kept.is_empty() && kept.len() < 6, "kept {}", kept.len());
     assert!(err.to_string().contains("at offset"), "{err}");
+    // the recording has lost scans: a failure (exit 1), its complete messages still read
     let l = run_limited(&["info", s(&cut), "--json"]);
-    assert_eq!(l.code, Some(0), "{l:?}");
-    assert!(l.stderr.contains("warning: "), "{}", l.stderr);
+    assert_eq!(l.code, Some(1), "{l:?}");
+    assert!(l.stderr.contains("error: "), "{}", l.stderr);
     assert!(
         l.stderr
             .contains("cut.mcap: corrupt MCAP: record at offset"),

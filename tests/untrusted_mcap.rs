@@ -177,7 +177,7 @@ fn a_record_claiming_gigabytes_inside_a_chunk_is_refused() {
             &["info", &f],
             2,
             &format!(
-                "{f}: corrupt MCAP: a record (opcode 0x05) in the chunk at offset {CHUNK_OFFSET} claims {len} bytes, over the record budget of 536870912; --max-record-bytes raises the budget"
+                "{f}: MCAP: a record (opcode 0x05) in the chunk at offset {CHUNK_OFFSET} claims {len} bytes, over the record budget of 536870912; --max-record-bytes raises the budget"
             ),
         );
     }
@@ -200,7 +200,7 @@ fn zstd_zero_bombs_are_refused_before_decompressing() {
         &["info", &f],
         2,
         &format!(
-            "{f}: corrupt MCAP: chunk at offset {CHUNK_OFFSET} declares 2000000009 uncompressed bytes, over the record budget of 536870912; --max-record-bytes raises the budget"
+            "{f}: MCAP: chunk at offset {CHUNK_OFFSET} declares 2000000009 uncompressed bytes, over the record budget of 536870912; --max-record-bytes raises the budget"
         ),
     );
     // a lying declaration (64 KiB): the record's own claim is refused

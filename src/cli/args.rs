@@ -68,6 +68,15 @@ impl DatasetArgs {
 
 impl DatasetOpts {
     pub fn open(&self, root: &std::path::Path) -> anyhow::Result<Dataset> {
+        // a missing file or a folder is named with its option (a bad file's content names the file)
+        if let Some(c) = self.label_config.as_ref().filter(|c| !c.is_file()) {
+            let what = if c.exists() {
+                "not a file"
+            } else {
+                "no such file"
+            };
+            anyhow::bail!("--label-config {}: {what} (give a label configuration in the format of semantic-kitti.yaml)", c.display());
+        }
         let opts = OpenOptions {
             kind: self.kind.map(Into::into),
             label_dir: self.label_dir.clone(),
@@ -77,9 +86,12 @@ impl DatasetOpts {
             max_record_bytes: self.max_record_bytes,
             follow_symlinks: self.follow_symlinks,
         };
-        let ds = Dataset::open(root, &opts)?;
+        let ds = Dataset::open(root, &opts).map_err(|e| cache_given(root, e))?;
+        // a damaged recording whose complete messages are kept has still lost scans: a failure
+        // (exit 1), whose scans before the damage are read
         for w in &ds.warnings {
-            super::warning(w);
+            let (file, what) = w.split_once(": ").unwrap_or((w, "damaged"));
+            super::failure(file, what);
         }
         for f in &ds.failed {
             // `FILE: what is wrong`: the file is the item that failed
@@ -87,7 +99,7 @@ impl DatasetOpts {
             let (file, what) = text.split_once(": ").unwrap_or((&text, "cannot be read"));
             super::failure(file, &format!("{what} (its scans are left out)"));
         }
-        if !ds.failed.is_empty() {
+        if !ds.failed.is_empty() || !ds.warnings.is_empty() {
             super::mark_failed();
         }
         Ok(ds)
@@ -127,4 +139,25 @@ pub fn check_ring_rows(
         );
     }
     Ok(())
+}
+
+/// A command that reads datasets given a convert cache: said so, with what reads a cache (or, for
+/// a cache whose conversion stopped before its manifest, how to finish it).
+fn cache_given(root: &std::path::Path, e: lasermix::Error) -> anyhow::Error {
+    let is_dataset_error = matches!(e, lasermix::Error::NotADataset { .. });
+    if !is_dataset_error || !root.join("scans").is_dir() {
+        return e.into();
+    }
+    let manifest = lasermix::output::cache::files::MANIFEST;
+    if lasermix::output::cache::describe::is_cache(root) {
+        anyhow::anyhow!(
+            "{}: a lasermix cache, not a dataset: this command reads datasets (info, stats and mix --cache read caches); give the dataset it was converted from",
+            root.display()
+        )
+    } else {
+        anyhow::anyhow!(
+            "{}: looks like a lasermix cache whose conversion did not finish (scans/, no {manifest}): rerun that convert, which resumes, or `lasermix merge` it if it was sharded",
+            root.display()
+        )
+    }
 }

@@ -70,7 +70,7 @@ pub struct ConvertArgs {
     pub verify: bool,
     /// Write PNG pictures of the first N scans selected under CACHE/preview (with --shard, those of
     /// them the shard converts)
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = super::values::count(0..))]
     pub preview: usize,
     /// No progress bar and no text summary
     #[arg(long)]

@@ -90,7 +90,7 @@ pub struct MixArgs {
     #[arg(long, value_parser = jobs())]
     pub jobs: Option<usize>,
     /// PNGs of the first N pairs (range view by source and by label)
-    #[arg(long, value_name = "N", default_value_t = 0)]
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = super::values::count(0..))]
     pub preview: usize,
     /// No progress bar and no text summary
     #[arg(long)]
@@ -232,6 +232,23 @@ fn pair_ids(
         if list.is_empty() {
             bail!("{option} {}: lists no scans", path.display());
         }
+    }
+    // a scan in both lists is mixed as labeled and as unlabeled: a slip (the same list twice,
+    // a labeled list given for the unlabeled one) that is said, not refused
+    let labeled_ids: std::collections::HashSet<String> = listed.iter().map(entry_id).collect();
+    let both: Vec<String> = unlabeled
+        .iter()
+        .map(entry_id)
+        .filter(|id| labeled_ids.contains(id))
+        .collect();
+    if let Some(first) = both.first() {
+        p.warn(format!(
+            "--labeled {} and --unlabeled {} both list {} scans (first: {}): they are mixed as labeled scans and, with their labels dropped, as unlabeled ones",
+            l.display(),
+            u.display(),
+            both.len(),
+            lasermix::input::paths::printable(first, false)
+        ));
     }
     let is_known = known(&listed);
     let labeled: Vec<Entry> = listed

@@ -57,7 +57,8 @@ pub enum Command {
     Split(split::SplitCommand),
     /// Per-area class distribution, range-view heatmaps and the entropy of a partition (merge: join shards)
     Stats(stats::StatsArgs),
-    /// Generate a synthetic dataset in the layout of SemanticKITTI, ScribbleKITTI or nuScenes
+    /// Generate a synthetic dataset in the layout of SemanticKITTI, ScribbleKITTI or nuScenes, or
+    /// MCAP recordings of a sensor preset
     Synth(synth::SynthArgs),
     /// Generate a small dataset and run the pipeline on it
     Demo(demo::DemoArgs),

@@ -194,6 +194,13 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
     let mut ratios = a.ratios.clone();
     ratios.sort();
     ratios.dedup();
+    if ratios.len() < a.ratios.len() {
+        p.warn(format!(
+            "--ratios: {} of the {} ratios given repeat an earlier one; each list is written once",
+            a.ratios.len() - ratios.len(),
+            a.ratios.len()
+        ));
+    }
     let subset = subset_indices(&ds, a.subset);
     if subset.is_empty() {
         bail!(

@@ -153,7 +153,7 @@ pub struct Dataset {
     /// 1 at the end), each with its error
     pub failed: Vec<Reported>,
     /// source files listed only in part (a truncated recording: the messages before the damage),
-    /// each with its error; every command warns of them
+    /// each with its error; every command reports them as failed (exit 1) and reads the rest
     pub warnings: Vec<String>,
 }
 

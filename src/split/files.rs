@@ -43,12 +43,7 @@ pub fn line(ds: &Dataset, r: &ScanRef, format: Format) -> Result<String> {
                 r.sequence
             ))
         }
-        (Format::Lasermix, Kind::NuScenes) => r.sample_token.clone().ok_or_else(|| {
-            Error::invalid(
-                r.points_path(),
-                "a nuScenes scan without a sample token (no tables?)",
-            )
-        }),
+        (Format::Lasermix, Kind::NuScenes) => sample_token(r),
         (Format::Lasermix, Kind::Mcap) => Err(Error::Unsupported {
             what: "LaserMix lists",
             dataset: ds.kind,
@@ -58,23 +53,34 @@ pub fn line(ds: &Dataset, r: &ScanRef, format: Format) -> Result<String> {
     }
 }
 
+/// The sample token of a nuScenes scan, by which LaserMix's lists and mmdet3d's infos name it;
+/// a dataroot without its tables has none, and such a list could not be read back.
+fn sample_token(r: &ScanRef) -> Result<String> {
+    r.sample_token.clone().ok_or_else(|| {
+        Error::invalid(
+            r.points_path(),
+            "a nuScenes scan without a sample token (no tables?)",
+        )
+    })
+}
+
 fn rel(ds: &Dataset, p: &Path) -> String {
     p.strip_prefix(&ds.root).unwrap_or(p).display().to_string()
 }
 
 /// One nuScenes `data_list` entry.
-fn nuscenes_entry(ds: &Dataset, i: usize) -> pickle::NuScenesEntry {
+fn nuscenes_entry(ds: &Dataset, i: usize) -> Result<pickle::NuScenesEntry> {
     let r = &ds.scans[i];
-    pickle::NuScenesEntry {
+    Ok(pickle::NuScenesEntry {
         sample_idx: PyInt(i as i64),
-        token: r.sample_token.clone().unwrap_or_default(),
+        token: sample_token(r)?,
         timestamp: r.log_time.unwrap_or(0) as f64 / 1e9,
         lidar_points: pickle::NuScenesPoints {
             num_pts_feats: PyInt(5),
             lidar_path: file_name(r.points_path()),
         },
         pts_semantic_mask_path: r.labels.as_ref().map(|l| rel(ds, l)),
-    }
+    })
 }
 
 /// One SemanticKITTI or ScribbleKITTI `data_list` entry.
@@ -119,7 +125,10 @@ pub fn mmdet3d_pickle(ds: &Dataset, idx: &[usize]) -> Result<Vec<u8>> {
                 version: "v1.0-trainval",
                 info_version: "1.1",
             },
-            data_list: idx.iter().map(|&i| nuscenes_entry(ds, i)).collect(),
+            data_list: idx
+                .iter()
+                .map(|&i| nuscenes_entry(ds, i))
+                .collect::<Result<Vec<_>>>()?,
         }),
         kind => pickle::dumps(&Infos {
             metainfo: pickle::KittiMeta {

@@ -436,4 +436,14 @@ impl McapError {
             _ => None,
         }
     }
+    /// Whether the recording is refused for a record over the reader's budget rather than for
+    /// bytes that cannot be a recording: the file may be sound.
+    pub fn over_budget(&self) -> bool {
+        matches!(
+            self,
+            McapError::RecordOverBudget { .. }
+                | McapError::ChunkOverBudget { .. }
+                | McapError::ChunkRecordOverBudget { .. }
+        )
+    }
 }

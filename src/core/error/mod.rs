@@ -62,7 +62,7 @@ pub enum Error {
         map: String,
     },
     /// An MCAP recording whose bytes are not a valid recording.
-    #[error("{}: corrupt MCAP: {cause}", path.display())]
+    #[error("{}: {}{cause}", path.display(), if cause.over_budget() { "MCAP: " } else { "corrupt MCAP: " })]
     Mcap {
         /// the recording
         path: PathBuf,

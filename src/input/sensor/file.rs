@@ -171,7 +171,11 @@ fn ouster(path: &Path, text: &str) -> Result<SensorDef> {
             crate::input::paths::printable(prod.as_deref().unwrap_or_default(), false)
         )));
     }
-    let name = prod.map_or("ouster".to_string(), |p| p.to_lowercase());
+    // the unit's own calibration, not a preset: named so that no one takes it for one
+    let name = format!(
+        "{} (metadata)",
+        prod.map_or("ouster".to_string(), |p| p.to_lowercase())
+    );
     check(path, name, elevations, width, RingOrder::TopFirst, true)
 }
 
@@ -246,7 +250,7 @@ fn check(
     if name.is_empty()
         || name.len() > 64
         || name == "measured"
-        || crate::input::presets::sensor(&name).is_some()
+        || crate::input::presets::sensor_named(&name).is_some()
     {
         return bad(format!(
             "name {name:?}: give 1 to 64 characters, not a preset's name nor \"measured\""
@@ -320,7 +324,7 @@ mod tests {
         let s = read(&p).unwrap();
         assert_eq!(
             (s.name.as_str(), s.width, s.elevations.len()),
-            ("os-1-64", 1024, 64)
+            ("os-1-64 (metadata)", 1024, 64)
         );
         assert!(s.origin_returns && s.ring_order == RingOrder::TopFirst);
         for (text, needle) in [
@@ -342,6 +346,11 @@ mod tests {
             ),
             (
                 "name: os1-64\nbeams: 4\nfov_deg: [1, -2]\nwidth: 8\nring: top-first\n",
+                "preset",
+            ),
+            // any spelling `--sensor` takes for a preset is a preset's name
+            (
+                "name: OS-1-64\nbeams: 4\nfov_deg: [1, -2]\nwidth: 8\nring: top-first\n",
                 "preset",
             ),
             ("name: x\nbeams: 4\nwidth: 8\nring: top-first\n", "either"),

@@ -495,3 +495,117 @@ fn every_printed_error_carries_its_advice() {
     assert_eq!(code, 1, "{err}");
     assert!(err.contains(advice), "convert: {err}");
 }
+
+/// What the new-user trials of 2026-12-25 tripped on, each said plainly: a cache given to a
+/// command that reads datasets (or an unfinished one), a folder given as --label-config, a
+/// ratio given twice, a scan in both the labeled and the unlabeled list, and mmdet3d infos of a
+/// nuScenes dataroot without tables (whose tokens would be empty).
+#[test]
+fn slips_of_a_new_user_are_named() {
+    let d = tempfile::tempdir().unwrap();
+    let tiny = common::fixture("semantickitti-tiny");
+    let cache = d.path().join("cache");
+    let (code, _, err) = run(&[
+        "convert",
+        s(&tiny),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = run(&["eval", s(&cache), "--predictions", s(&tiny)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("a lasermix cache, not a dataset")
+            && err.contains("give the dataset it was converted from"),
+        "{err}"
+    );
+    let half = d.path().join("half");
+    std::fs::create_dir_all(half.join("scans/00")).unwrap();
+    let (code, _, err) = run(&["info", s(&half)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("whose conversion did not finish") && err.contains("rerun that convert"),
+        "{err}"
+    );
+
+    let out = d.path().join("out");
+    let (code, _, err) = run(&[
+        "convert",
+        s(&tiny),
+        "--out",
+        s(&out),
+        "--label-config",
+        s(d.path()),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--label-config") && err.contains("not a file"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    let sp = d.path().join("split");
+    let args = [
+        "split",
+        "uniform",
+        s(&tiny),
+        "--out",
+        s(&sp),
+        "--ratios",
+        "50,50",
+        "--subset",
+        "all",
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("--ratios: 1 of the 2 ratios given repeat an earlier one"),
+        "{err}"
+    );
+    let list = sp.join("semantickitti_50pct.txt");
+    let (code, _, err) = run(&[
+        "mix",
+        s(&tiny),
+        "--labeled",
+        s(&list),
+        "--unlabeled",
+        s(&list),
+        "--out",
+        s(&out),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("both list") && err.contains("mixed as labeled scans and"),
+        "{err}"
+    );
+
+    // a nuScenes dataroot of samples/LIDAR_TOP alone: no sample tokens to write
+    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 2, None, 5);
+    let bare = d.path().join("bare");
+    common::copy_tree(&nus.path().join("samples"), &bare.join("samples"));
+    let infos = d.path().join("infos");
+    for format in ["mmdet3d", "lasermix"] {
+        let (code, _, err) = run(&[
+            "split",
+            "uniform",
+            s(&bare),
+            "--out",
+            s(&infos),
+            "--ratios",
+            "50",
+            "--subset",
+            "all",
+            "--format",
+            format,
+        ]);
+        assert_eq!(code, 2, "{format}: {err}");
+        assert!(
+            err.contains("without a sample token (no tables?)"),
+            "{format}: {err}"
+        );
+        assert!(!infos.exists(), "{format}");
+    }
+}

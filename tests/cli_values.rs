@@ -462,6 +462,14 @@ fn seeds_say_what_they_take_and_byte_counts_take_fractions() {
     let (code, _, err) = common::run(&["synth", "--out", s(&out), "--seed=-1"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("a seed is a whole number"), "{err}");
+    // a count says what it takes too, not Rust's "invalid digit found in string"
+    for command in ["convert", "mix"] {
+        let args = [command, s(&root), "--out", s(&out), "--preview=-1"];
+        let (code, _, err) = common::run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.contains("--preview takes 0 or more"), "{args:?}: {err}");
+        assert!(!err.contains("invalid digit"), "{args:?}: {err}");
+    }
     // 1.5G passes the parser: the command goes on to the missing ROOT
     let (code, _, err) = common::run(&[
         "convert",

@@ -276,7 +276,7 @@ fn one_corrupt_recording_in_a_folder_fails_that_file_only() {
 }
 
 #[test]
-fn a_truncated_recording_keeps_its_complete_messages_with_a_warning() {
+fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
     let d = tempfile::tempdir().unwrap();
     let full = d.path().join("full.mcap");
     // uncompressed chunks of a small size: several chunks, so that a cut leaves complete ones

@@ -609,3 +609,27 @@ fn slips_of_a_new_user_are_named() {
         assert!(!infos.exists(), "{format}");
     }
 }
+
+/// info of a cache some of whose scans failed when converted counts them in its summary line and
+/// prints each as a failure (it exits 1), not as a warning.
+#[test]
+fn info_of_a_cache_prints_its_failed_scans_as_failures() {
+    let d = tempfile::tempdir().unwrap();
+    let root = d.path().join("data");
+    common::copy_tree(&common::fixture("semantickitti-tiny"), &root);
+    // a label file cut short fails its scan
+    let label = root.join("sequences/00/labels/000000.label");
+    let bytes = std::fs::read(&label).unwrap();
+    std::fs::write(&label, &bytes[..bytes.len() - 4]).unwrap();
+    let cache = d.path().join("cache");
+    let (code, _, err) = run(&["convert", s(&root), "--out", s(&cache), "--quiet"]);
+    assert_eq!(code, 1, "{err}");
+    let (code, out, err) = run(&["info", s(&cache)]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(out.contains("; 1 failed when converted"), "{out}");
+    assert!(
+        err.contains("error: scan 00/000000: failed when converted: "),
+        "{err}"
+    );
+    assert!(!err.contains("warning: failed when written"), "{err}");
+}

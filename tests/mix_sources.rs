@@ -90,6 +90,13 @@ fn a_nuscenes_mix_is_scored_voxelised_and_mixed_as_nuscenes() {
         (Some(-5.0), Some(3.0)),
         "{voxel}"
     );
+    // stats of the mix itself names the data for its scans, not for the layout
+    let own = d.path().join("stats-of-mix");
+    let (code, _, err) = run(&["stats", s(&out), "--out", s(&own), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(own.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(v["dataset"], "nuscenes", "{}", v["dataset"]);
     // the cache (SemanticKITTI's layout) keeps nuScenes' names, and stats colours them as
     // nuScenes' classes (not the grey of a name SemanticKITTI's map lacks)
     let st = d.path().join("stats");

@@ -602,11 +602,12 @@ print(json.dumps(True))
     assert_eq!(code, 0, "{err}");
 }
 
-/// With rows by ring each beam is its own row, so an image of another height leaves rows empty
-/// (or fails every scan) and a vertical FOV changes nothing: convert, stats and eval refuse
-/// both before writing. A sensor turning more columns than the image's width (a VLP-16 at 5 Hz:
+/// Rows by ring are one per beam, so an image of another height would leave rows empty (or fail
+/// every scan) and a vertical FOV would change nothing: asked for either, convert, stats and
+/// eval place rows by inclination over the FOV instead (and say so), and `--rows ring` with
+/// either is refused. A sensor turning more columns than the image's width (a VLP-16 at 5 Hz:
 /// 3600) gives half its points no pixel of their own: convert says so. Beam groups beyond the
-/// beams would be empty: stats refuses them.
+/// rows would be empty: stats refuses them.
 #[test]
 fn ring_images_take_their_beams_height_and_say_when_points_share_pixels() {
     let d = tempfile::tempdir().unwrap();
@@ -617,19 +618,13 @@ fn ring_images_take_their_beams_height_and_say_when_points_share_pixels() {
     for (cmd, extra, needle) in [
         (
             "convert",
-            &["--range", "32x1800"][..],
-            "--range 32x1800: rows by ring give each of the sensor's 16 beams its own row",
+            &["--rows", "ring", "--range", "32x1800"][..],
+            "--rows ring: --range 32x1800 asks for 32 rows of the sensor's 16 beams",
         ),
         (
             "convert",
-            &["--fov", "15,-15"],
-            "--fov does not apply to rows by ring",
-        ),
-        ("stats", &["--range", "32x1800"], "give --range 16x1800"),
-        (
-            "stats",
-            &["--fov", "15,-15"],
-            "--fov does not apply to rows by ring",
+            &["--rows", "ring", "--fov", "15,-15"],
+            "--rows ring: --fov places rows by a vertical FOV",
         ),
         (
             "stats",
@@ -643,19 +638,26 @@ fn ring_images_take_their_beams_height_and_say_when_points_share_pixels() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!out.exists(), "{args:?}");
     }
-    // the FOV places rows by inclination, and all 16 beams make 16 groups
-    let (code, _, err) = run(&[
-        "convert",
-        s(&vlp),
-        "--out",
-        s(&out),
-        "--fov",
-        "15,-15",
-        "--rows",
-        "inclination",
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    // without --rows ring, another height or a FOV gives rows by inclination
+    for (k, extra) in [&["--range", "32x1800"][..], &["--fov", "15,-15"]]
+        .into_iter()
+        .enumerate()
+    {
+        let c = d.path().join(format!("inc-{k}"));
+        let (code, _, err) =
+            run(&[&["convert", s(&vlp), "--out", s(&c), "--quiet"][..], extra].concat());
+        assert_eq!(code, 0, "{extra:?}: {err}");
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(c.join("manifest.json")).unwrap()).unwrap();
+        assert_eq!(m["params"]["range"]["rows"], "inclination", "{extra:?}");
+        let st = d.path().join(format!("st-{k}"));
+        let (code, stdout, err) = run(&[&["stats", s(&vlp), "--out", s(&st)][..], extra].concat());
+        assert_eq!(code, 0, "{extra:?}: {err}");
+        assert!(
+            stdout.contains("rows by inclination: "),
+            "{extra:?}: {stdout}"
+        );
+    }
     let (code, _, err) = run(&[
         "stats",
         s(&vlp),

@@ -112,35 +112,38 @@ impl DatasetOpts {
     }
 }
 
-/// With rows by ring each beam is its own row: `--range` of another height than the sensor's
-/// `beams` would leave rows empty (or refuse every scan), and `--fov` would change nothing, so
-/// both are refused; `rows`: how the image's rows are chosen once every option is applied.
-pub fn check_ring_rows(
-    rows: lasermix::geometry::range_image::Rows,
+/// Rows by ring are one per beam: an image of another height than the sensor's `beams` (the
+/// `--range` given) would leave rows empty or refuse every scan, and a vertical FOV (`--fov`)
+/// would change nothing. Asked for either, the image's rows are placed by inclination over the
+/// FOV instead (`rows` becomes Inclination; the returned line says why), unless rows by ring were
+/// asked for by name (`ring_given`, convert's `--rows ring`): that is refused.
+pub fn ring_rows_or_inclination(
+    rows: &mut lasermix::geometry::range_image::Rows,
     beams: usize,
     range: Option<super::values::RangeSize>,
     fov: bool,
-) -> anyhow::Result<()> {
-    if rows != lasermix::geometry::range_image::Rows::Ring {
-        return Ok(());
+    ring_given: bool,
+) -> anyhow::Result<Option<String>> {
+    use lasermix::geometry::range_image::Rows;
+    if *rows != Rows::Ring {
+        return Ok(None);
     }
-    if let Some(r) = range.filter(|r| r.height != beams) {
+    let why = match range.filter(|r| r.height != beams) {
+        Some(r) => format!(
+            "--range {}x{} asks for {} rows of the sensor's {beams} beams (rows by ring are one per beam)",
+            r.height, r.width, r.height
+        ),
+        None if fov => "--fov places rows by a vertical FOV (rows by ring take none)".to_string(),
+        None => return Ok(None),
+    };
+    if ring_given {
         anyhow::bail!(
-            "--range {}x{}: rows by ring give each of the sensor's {beams} beams its own row; give --range {beams}x{} (any width), or --rows inclination for {} rows",
-            r.height,
-            r.width,
-            r.width,
-            r.height
+            "--rows ring: {why}; give --range {beams}xW (any width) without --fov, or --rows inclination"
         );
     }
-    if fov {
-        anyhow::bail!(
-            "--fov does not apply to rows by ring (each beam is its own row, whatever its angle); give --rows inclination to place rows by a vertical FOV"
-        );
-    }
-    Ok(())
+    *rows = Rows::Inclination;
+    Ok(Some(format!("rows by inclination: {why}")))
 }
-
 /// A command that reads datasets given a convert cache: said so, with what reads a cache (or, for
 /// a cache whose conversion stopped before its manifest, how to finish it).
 fn cache_given(root: &std::path::Path, e: lasermix::Error) -> anyhow::Error {

@@ -25,7 +25,8 @@ pub struct ConvertArgs {
     #[arg(long, value_name = "BYTES", default_value = "1G", value_parser = byte_size)]
     pub max_scan_bytes: u64,
     /// Vertical field of view in degrees, UP,DOWN, of rows by inclination (preset: 3,-25; a
-    /// sensor's beams widened by half a beam spacing); rows by ring take none
+    /// sensor's beams widened by half a beam spacing); given where rows would be by ring, they
+    /// are by inclination (refused with --rows ring)
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
     pub fov: Option<Fov>,
     /// How rows are chosen (preset: ring where the scans have a ring column, as nuScenes and
@@ -149,7 +150,16 @@ fn resolve(
         rs.rows = r.into();
     }
     if !a.no_range {
-        super::args::check_ring_rows(rs.rows, decided.range.height, a.range, a.fov.is_some())?;
+        // convert's range-image line says which rows were made
+        let ring_given = a.rows == Some(RowsArg::Ring);
+        let beams = decided.range.height;
+        super::args::ring_rows_or_inclination(
+            &mut rs.rows,
+            beams,
+            a.range,
+            a.fov.is_some(),
+            ring_given,
+        )?;
     }
     // the image the sensor gives (a sensor file, a recorded sensor) within --max-scan-bytes too
     if a.range.is_none() && !a.no_range {

@@ -189,7 +189,15 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         )?;
         super::advice::warn_sensor(&p, &decided);
         let mut range = decided.range;
-        super::args::check_ring_rows(range.rows, range.height, a.range, a.fov.is_some())?;
+        if let Some(why) = super::args::ring_rows_or_inclination(
+            &mut range.rows,
+            range.height,
+            a.range,
+            a.fov.is_some(),
+            false,
+        )? {
+            p.line(why);
+        }
         if let Some(r) = a.range {
             (range.height, range.width) = (r.height, r.width);
         }

@@ -93,8 +93,8 @@ pub struct EvalArgs {
     /// Range image size HxW (preset: 64x2048, nuScenes 32x1920; a sensor's beams x width)
     #[arg(long, value_name = "HxW")]
     pub range: Option<RangeSize>,
-    /// Vertical field of view in degrees, UP,DOWN, of rows by inclination (preset: 3,-25); rows
-    /// by ring (nuScenes, recordings with a ring column) take none
+    /// Vertical field of view in degrees, UP,DOWN, of rows by inclination (preset: 3,-25); given
+    /// where rows would be by ring (nuScenes, ring columns), they are by inclination
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
     pub fov: Option<Fov>,
     /// Range-view classes to points: direct, nla (FIDNet) or knn (RangeNet++) [default: direct]

@@ -54,13 +54,17 @@ pub fn run(root: &Path, p: &Printer) -> anyhow::Result<Outcome> {
         ));
     }
     p.line(format!(
-        "complete: {} of {} scans finished{}",
+        "complete: {} of {} scans finished{}{}",
         c.finished,
         c.scans,
+        match c.failed.len() {
+            0 => String::new(),
+            n => format!("; {n} failed when converted"),
+        },
         if c.complete {
             ""
         } else {
-            " (see the warnings)"
+            " (see the errors and warnings)"
         }
     ));
     report_gaps(&c, p);
@@ -105,8 +109,13 @@ fn report_gaps(c: &CacheInfo, p: &Printer) {
             if more > 0 { format!(", and {more} more") } else { String::new() }
         ));
     }
+    // a scan that failed when the cache was written is missing from it: a failure (exit 1)
     for f in &c.failed {
-        p.warn(format!("failed when written: {f}"));
+        let (id, why) = f.split_once(": ").unwrap_or((f, "failed"));
+        p.fail(
+            format!("scan {id}"),
+            format!("failed when converted: {why}"),
+        );
     }
     if c.merged {
         p.line(format!(

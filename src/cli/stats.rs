@@ -47,7 +47,7 @@ pub struct StatsArgs {
     #[arg(long, value_name = "HxW")]
     pub range: Option<RangeSize>,
     /// Vertical field of view UP,DOWN in degrees of the range image's rows by inclination (preset:
-    /// 3,-25); rows by ring (nuScenes, recordings with a ring column) take none
+    /// 3,-25); given where rows would be by ring (nuScenes, ring columns), they are by inclination
     #[arg(long, value_name = "UP,DOWN", allow_hyphen_values = true)]
     pub fov: Option<Fov>,
     /// R: the outer radius in metres of --partition radius (preset: the voxel grid's 50)
@@ -215,7 +215,15 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
         pitch = (sensor.range.fov_down, sensor.range.fov_up);
     }
     let mut range = sensor.range;
-    super::args::check_ring_rows(range.rows, range.height, a.range, a.fov.is_some())?;
+    if let Some(why) = super::args::ring_rows_or_inclination(
+        &mut range.rows,
+        range.height,
+        a.range,
+        a.fov.is_some(),
+        false,
+    )? {
+        p.line(why);
+    }
     if let Some(r) = a.range {
         super::values::check_range_budget(r.height, r.width, 1 << 30)
             .map_err(anyhow::Error::msg)?;
@@ -254,7 +262,10 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
         ds: &ds,
         load: a.dataset.load_options(),
     };
-    let outcome = measure(a, p, &source, indices, &spec, ds.kind.name(), classes, out)?;
+    // named for the scans measured: a mix output of nuScenes scans (SemanticKITTI's layout) is
+    // nuScenes data
+    let dataset = ds.source.scans.name();
+    let outcome = measure(a, p, &source, indices, &spec, dataset, classes, out)?;
     Ok(if list_missing > 0 {
         Outcome::Partial
     } else {

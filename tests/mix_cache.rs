@@ -364,6 +364,25 @@ fn damaged_cached_arrays_fail_their_pair_naming_the_file() {
     );
 }
 
+/// A synthetic nuScenes dataset of `scenes` × `scans`, a folder, and the dataset's range-image
+/// cache in it.
+fn nuscenes_cache(scenes: usize, scans: usize) -> (tempfile::TempDir, tempfile::TempDir, PathBuf) {
+    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, scenes, scans, None, 5);
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let args = [
+        "convert",
+        s(nus.path()),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--quiet",
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    (nus, d, cache)
+}
+
 /// `split --format F` of the synthetic nuScenes dataset `root`, 50 % labeled, into `dir`.
 fn nuscenes_lists(root: &Path, dir: &Path, format: &str) -> (PathBuf, PathBuf) {
     let (code, _, err) = run(&[
@@ -427,18 +446,7 @@ fn mix_lists(
 /// as from lists of scan ids.
 #[test]
 fn a_nuscenes_cache_takes_lists_of_sample_tokens() {
-    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 2, 4, None, 5);
-    let d = tempfile::tempdir().unwrap();
-    let cache = d.path().join("cache");
-    let (code, _, err) = run(&[
-        "convert",
-        s(nus.path()),
-        "--out",
-        s(&cache),
-        "--no-voxel",
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let (nus, d, cache) = nuscenes_cache(2, 4);
     let tokens = nuscenes_lists(nus.path(), &d.path().join("tokens"), "lasermix");
     let ids = nuscenes_lists(nus.path(), &d.path().join("ids"), "ids");
     let infos = d.path().join("infos");
@@ -537,18 +545,7 @@ fn records(out: &Path) -> Vec<(String, String)> {
 /// mode find them, and record the scans' ids.
 #[test]
 fn nuscenes_pairs_may_name_scans_by_their_files() {
-    let nus = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 3, None, 5);
-    let d = tempfile::tempdir().unwrap();
-    let cache = d.path().join("cache");
-    let (code, _, err) = run(&[
-        "convert",
-        s(nus.path()),
-        "--out",
-        s(&cache),
-        "--no-voxel",
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{err}");
+    let (nus, d, cache) = nuscenes_cache(1, 3);
     let c = Cache::open(&cache).unwrap();
     let file = |k: usize| {
         let src = &c.manifest().scans[k].sources[0];

@@ -112,6 +112,20 @@ impl DatasetOpts {
     }
 }
 
+/// [`ring_rows_or_inclination`] for a command without `--rows` (stats, eval), its line printed.
+pub fn rows_for_image(
+    p: &super::Printer,
+    range: &mut lasermix::geometry::range_image::RangeSpec,
+    given: Option<super::values::RangeSize>,
+    fov: bool,
+) -> anyhow::Result<()> {
+    let beams = range.height;
+    if let Some(why) = ring_rows_or_inclination(&mut range.rows, beams, given, fov, false)? {
+        p.line(why);
+    }
+    Ok(())
+}
+
 /// Rows by ring are one per beam: an image of another height than the sensor's `beams` (the
 /// `--range` given) would leave rows empty or refuse every scan, and a vertical FOV (`--fov`)
 /// would change nothing. Asked for either, the image's rows are placed by inclination over the

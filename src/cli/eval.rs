@@ -189,15 +189,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<Outcome> {
         )?;
         super::advice::warn_sensor(&p, &decided);
         let mut range = decided.range;
-        if let Some(why) = super::args::ring_rows_or_inclination(
-            &mut range.rows,
-            range.height,
-            a.range,
-            a.fov.is_some(),
-            false,
-        )? {
-            p.line(why);
-        }
+        super::args::rows_for_image(&p, &mut range, a.range, a.fov.is_some())?;
         if let Some(r) = a.range {
             (range.height, range.width) = (r.height, r.width);
         }

@@ -215,15 +215,7 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
         pitch = (sensor.range.fov_down, sensor.range.fov_up);
     }
     let mut range = sensor.range;
-    if let Some(why) = super::args::ring_rows_or_inclination(
-        &mut range.rows,
-        range.height,
-        a.range,
-        a.fov.is_some(),
-        false,
-    )? {
-        p.line(why);
-    }
+    super::args::rows_for_image(p, &mut range, a.range, a.fov.is_some())?;
     if let Some(r) = a.range {
         super::values::check_range_budget(r.height, r.width, 1 << 30)
             .map_err(anyhow::Error::msg)?;

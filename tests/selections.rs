@@ -320,4 +320,31 @@ fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
     let v: serde_json::Value = serde_json::from_str(&l.stdout).unwrap();
     assert_eq!(v["scans"], kept.len(), "{v}");
     assert_eq!(v["failed"], 0, "every kept message reads: {v}");
+    // convert converts the kept scans, exits 1, and its summary says what it lost
+    let cache = d.path().join("cache");
+    let (code, out, err) = common::run(&["convert", s(&cut), "--out", s(&cache), "--no-voxel"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        out.contains(&format!("converted {} scans", kept.len())),
+        "{out}"
+    );
+    assert!(
+        out.contains("not converted: the scans after the damage in 1 of the recordings"),
+        "{out}"
+    );
+    let (code, out, _) = common::run(&[
+        "convert",
+        s(&cut),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--json",
+    ]);
+    assert_eq!(code, 1);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(
+        (v["skipped"].as_u64(), v["damaged_sources"].as_u64()),
+        (Some(kept.len() as u64), Some(1)),
+        "{v}"
+    );
 }

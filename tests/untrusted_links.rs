@@ -54,8 +54,10 @@ fn a_cache_array_linked_out_of_the_cache_is_refused() {
     let (code, _, err) = run(&["stats", s(&cache), "--out", s(&out), "--quiet"]);
     // before: read through the link, exit 0
     assert_ne!(code, 0, "{err}");
+    // refused as a link (the completeness check sees it first) or as lying outside the cache
     assert!(
-        err.contains("point_pixel.npy") && err.contains("lies outside the cache"),
+        err.contains("point_pixel.npy")
+            && (err.contains("lies outside the cache") || err.contains("is a symbolic link")),
         "{err}"
     );
 }

@@ -402,8 +402,10 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
             ));
         }
     }
+    let (damaged, unreadable) = (ds.warnings.len(), ds.failed.len());
     p.emit_json(&serde_json::json!({
         "done": report.done, "skipped": report.skipped, "failed": report.failed, "seconds": secs,
+        "damaged_sources": damaged, "unreadable_sources": unreadable,
         "cache": a.out.display().to_string(), "manifest": manifest_path.display().to_string(),
         "shard": a.shard.map(|s| s.to_string()),
         "origin_points": origin, "dropped_points": invalid, "sensor": spec.sensor, "sensor_how": super::advice::how(&decided.how),
@@ -415,6 +417,25 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         report.failed,
         a.out.display()
     ));
+    // source files read only up to their damage, or not at all (reported as failed when the
+    // dataset was opened): their lost scans are in no count above
+    let mut lost = Vec::new();
+    if damaged > 0 {
+        lost.push(format!(
+            "the scans after the damage in {damaged} of the recordings"
+        ));
+    }
+    if unreadable > 0 {
+        lost.push(format!(
+            "the scans of {unreadable} of the source files, which could not be read"
+        ));
+    }
+    if !lost.is_empty() {
+        p.line(format!(
+            "not converted: {} (reported above)",
+            lost.join(", ")
+        ));
+    }
     if origin > 0 {
         p.line(format!(
             "dropped {origin} returns at the origin (x = y = z = 0, no return), never projected"

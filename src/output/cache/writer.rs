@@ -180,6 +180,13 @@ pub fn check_folder(
                     m.len()
                 ))
             }
+            // a cache's arrays are files of its own: a link (out of the cache, or anywhere) is
+            // never read through
+            Ok(m) if m.file_type().is_symlink() => {
+                return Err(format!(
+                    "{name} is a symbolic link, and a cache's arrays are its own files (a link could lead outside the cache)"
+                ))
+            }
             _ => return Err(unfinished(&format!("{name} is missing or not a file"))),
         }
     }

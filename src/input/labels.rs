@@ -545,10 +545,11 @@ impl LabelMap {
             .map(|c| if c.is_control() { '?' } else { c })
             .collect();
         let mut y = format!("# label map {name}, written by lasermix\nlabels:\n");
+        // a JSON string is a YAML double-quoted scalar: quotes, backslashes and control
+        // characters escaped, anything else as it is (a String always serialises)
+        let quote = |n: &String| serde_json::Value::String(n.clone()).to_string();
         for (id, n) in &self.raw_names {
-            // a JSON string is a YAML double-quoted scalar: quotes, backslashes and control
-            // characters escaped, anything else as it is
-            let quoted = serde_json::to_string(n).expect("a string serializes");
+            let quoted = quote(n);
             y.push_str(&format!("  {id}: {quoted}\n"));
         }
         y.push_str("color_map: # bgr\n");
@@ -579,7 +580,7 @@ impl LabelMap {
         if !(0..self.class_names.len()).all(named_by_inv) {
             y.push_str("class_names: # lasermix's: class -> name\n");
             for (c, n) in self.class_names.iter().enumerate() {
-                let quoted = serde_json::to_string(n).expect("a string serializes");
+                let quoted = quote(n);
                 y.push_str(&format!("  {c}: {quoted}\n"));
             }
         }

@@ -330,6 +330,37 @@ fn missing_wrong_length_and_bad_files_fail_their_scan_naming_the_file() {
 }
 
 #[test]
+fn a_missing_nuscenes_prediction_is_named_in_the_split_folder_given() {
+    // predictions written under lidarseg/val/ (the devkit's folder for its eval set) for scans
+    // of every split: the missing one is looked for there, not under its own split's folder
+    let data = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 3, Some(64), 3);
+    let ds = lasermix::input::dataset::Dataset::open(data.path(), &Default::default()).unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let dir = out.path().join("lidarseg/val");
+    std::fs::create_dir_all(&dir).unwrap();
+    for s in &ds.scans[1..] {
+        let n = std::fs::read(s.labels.as_ref().unwrap()).unwrap().len();
+        std::fs::write(dir.join(format!("{}_lidarseg.bin", s.id)), vec![1u8; n]).unwrap();
+    }
+    let missing = &ds.scans[0];
+    assert_ne!(missing.subset.name(), "val", "the scan's own split must differ");
+    let (code, _, err) = common::run(&[
+        "eval",
+        common::s(data.path()),
+        "--predictions",
+        common::s(out.path()),
+        "--subset",
+        "all",
+    ]);
+    assert_eq!(code, 1, "{err}");
+    let want = dir.join(format!("{}_lidarseg.bin", missing.id));
+    assert!(
+        err.contains(&format!("{}: no prediction file", want.display())),
+        "{err}"
+    );
+}
+
+#[test]
 fn nuscenes_prediction_of_ignore_is_an_error() {
     let data = common::synth(lasermix::core::kind::Kind::NuScenes, 1, 1, Some(64), 3);
     let ds = lasermix::input::dataset::Dataset::open(data.path(), &Default::default()).unwrap();

@@ -20,6 +20,8 @@ pub struct PredictionDir {
     kind: Kind,
     /// nuScenes: file name -> path, over every `lidarseg/<split>/` folder
     nuscenes: HashMap<String, PathBuf>,
+    /// nuScenes: the `lidarseg/<split>/` folders, sorted
+    split_dirs: Vec<PathBuf>,
 }
 
 /// `SS` and `FFFFFF` of a KITTI scan id `SS/FFFFFF` (a single-file root has no sequence).
@@ -44,6 +46,7 @@ impl PredictionDir {
             Some(std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?)
         };
         let mut nuscenes = HashMap::new();
+        let mut split_dirs = Vec::new();
         match ds.kind {
             Kind::NuScenes => {
                 let seg = root.join("lidarseg");
@@ -53,9 +56,9 @@ impl PredictionDir {
                     .filter(|p| p.is_dir())
                     .collect();
                 dirs.sort();
-                for d in dirs {
-                    for e in std::fs::read_dir(&d).map_err(|e| Error::io(&d, e))? {
-                        let p = e.map_err(|e| Error::io(&d, e))?.path();
+                for d in &dirs {
+                    for e in std::fs::read_dir(d).map_err(|e| Error::io(d, e))? {
+                        let p = e.map_err(|e| Error::io(d, e))?.path();
                         if let Some(name) = p.file_name().and_then(|n| n.to_str()) {
                             if let Some(first) = nuscenes.insert(name.to_string(), p.clone()) {
                                 return Err(Error::invalid(
@@ -69,6 +72,7 @@ impl PredictionDir {
                         }
                     }
                 }
+                split_dirs = dirs;
             }
             Kind::SemanticKitti | Kind::ScribbleKitti => {}
             Kind::Mcap => {
@@ -84,6 +88,7 @@ impl PredictionDir {
             canonical,
             kind: ds.kind,
             nuscenes,
+            split_dirs,
         })
     }
 
@@ -107,15 +112,19 @@ impl PredictionDir {
         Ok(path)
     }
 
+    /// The scan's file where it exists; a missing nuScenes file is named in the one split folder
+    /// there is, or else in the folder of the scan's own split.
     fn layout_path(&self, scan: &ScanRef) -> PathBuf {
         match self.kind {
             Kind::NuScenes => {
                 let name = format!("{}_lidarseg.bin", scan.id);
-                self.nuscenes.get(&name).cloned().unwrap_or_else(|| {
-                    self.root
+                self.nuscenes.get(&name).cloned().unwrap_or_else(|| match &self.split_dirs[..] {
+                    [only] => only.join(name),
+                    _ => self
+                        .root
                         .join("lidarseg")
                         .join(scan.subset.name())
-                        .join(name)
+                        .join(name),
                 })
             }
             _ => {

@@ -462,7 +462,7 @@ fn a_nuscenes_cache_takes_lists_of_sample_tokens() {
     let first = first.lines().next().unwrap();
     assert!(c.entry(first).is_none());
     assert!(c
-        .find(first)
+        .find(&lasermix::input::lists::parse_line(first))
         .is_some_and(|e| e.sample_token.as_deref() == Some(first)));
 
     let (code, err, by_token) = mix_lists(&cache, &tokens, &d.path().join("by-token"));

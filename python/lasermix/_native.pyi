@@ -48,7 +48,10 @@ class Scan:
 
 class Dataset:
     """A dataset opened by :func:`open`: ``len(ds)``, ``ds.ids``, ``ds[i]`` or ``ds["00/000000"]``
-    (a nuScenes scan also by its sample token, as LaserMix's nuScenes split lists name it)."""
+    (a nuScenes scan also by its sample token, as LaserMix's nuScenes split lists name it, or by
+    its ``.pcd.bin`` name, bare or as ``samples/LIDAR_TOP/…``, as mmdet3d's infos do; a KITTI
+    scan also by its ``sequences/SS/velodyne/FFFFFF.bin`` path): a key is read as a line of a
+    split list is."""
 
     ids: List[str]
     """The scans' ids, in the dataset's order."""
@@ -244,7 +247,7 @@ def mix3d(
 
 class Cache:
     """A cache written by ``lasermix convert``: ``len(cache)``, ``cache.ids``, ``cache[i]`` or
-    ``cache["00/000000"]`` (a nuScenes scan also by its sample token) → a dict of read-only numpy
+    ``cache["00/000000"]`` (a nuScenes scan also by its sample token or ``.pcd.bin`` name) → a dict of read-only numpy
     arrays mapped from its files (no copy: ``range`` 5 × H × W float32, ``range_index``,
     ``point_pixel``, ``range_label``, ``point_label``, ``voxel_coord``, ``voxel_cells``,
     ``voxel_label``, those present) with

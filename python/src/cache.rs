@@ -201,7 +201,9 @@ impl PyCache {
         key: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let scans = &self.cache.manifest().scans;
-        let entry = crate::keys::scan_key(key, scans, "cache", |id| self.cache.find(id))?;
+        let entry = crate::keys::scan_key(key, scans, "cache", |id| {
+            self.cache.find(&lasermix::input::lists::parse_line(id))
+        })?;
         let scan = self.cache.complete_scan(&entry.id).or_raise()?;
         let out = PyDict::new(py);
         for (name, key, dtype, rank) in ARRAYS {

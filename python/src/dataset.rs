@@ -25,7 +25,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
 pub struct PyDataset {
     ds: Arc<Dataset>,
     load: LoadOptions,
-    by_id: std::collections::HashMap<String, usize>,
+    /// a scan by id, sample token or `.pcd.bin` name, as a list names it
+    resolver: lasermix::input::lists::Resolver,
     sensor: Option<lasermix::input::sensor::Choice>,
     /// the keyword arguments it was opened with, to pickle it as `open(root, **options)`
     options: Vec<(&'static str, Option<String>)>,
@@ -150,22 +151,14 @@ fn open(
     let ds = py
         .detach(|| crate::pool::install(|| Dataset::open(&root, &opts)))
         .or_raise()?;
-    // a scan by its id, or a nuScenes scan by its sample token as LaserMix's lists name it (an
-    // id wins over a token alike)
-    let samples = ds
-        .scans
-        .iter()
-        .enumerate()
-        .filter_map(|(i, s)| s.sample_token.clone().map(|t| (t, i)));
-    let ids = ds.scans.iter().enumerate().map(|(i, s)| (s.id.clone(), i));
-    let by_id = samples.chain(ids).collect();
+    let resolver = lasermix::input::lists::Resolver::new(&ds);
     Ok(PyDataset {
         ds: Arc::new(ds),
         load: LoadOptions {
             drop_invalid,
             max_record_bytes: None,
         },
-        by_id,
+        resolver,
         sensor,
         options,
         topics: topics_given,
@@ -306,7 +299,8 @@ impl PyDataset {
     fn __getitem__(&self, py: Python<'_>, key: &Bound<'_, PyAny>) -> PyResult<PyScan> {
         let scans = &self.ds.scans;
         let r = crate::keys::scan_key(key, scans, "dataset", |id| {
-            self.by_id.get(id).map(|&i| &scans[i])
+            let entry = lasermix::input::lists::parse_line(id);
+            self.resolver.find(&entry).map(|i| &scans[i])
         })?;
         let sensor = self.decided(py)?.sensor.as_ref().map(|s| s.name.clone());
         let loaded = py.detach(|| self.ds.load(r, self.load)).or_raise()?;

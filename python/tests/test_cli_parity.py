@@ -27,6 +27,10 @@ def test_range_image_and_voxels_equal_convert(kitti_cache):
     assert len(cache) == len(ds) == 6
     for i, sid in enumerate(ds.ids):
         scan, cached = ds[sid], cache[sid]
+        # a scan is also found by its path, as LaserMix's SemanticKITTI lists name it
+        seq, frame = sid.split("/")
+        path = f"sequences/{seq}/velodyne/{frame}.bin"
+        assert ds[path].id == cache[path]["id"] == sid
         img = lasermix.range_image(scan.points, cached["point_label"], **ds.range)
         planes = np.stack(
             [img["range"], img["xyz"][..., 0], img["xyz"][..., 1], img["xyz"][..., 2], img["remission"]]

@@ -404,3 +404,25 @@ def test_nuscenes_scans_are_found_by_the_sample_tokens_lasermix_lists_hold(cli, 
         assert item["id"] == scan.id and item["meta"]["sample_token"] == token
     with pytest.raises(KeyError):
         ds["0" * 32]
+
+
+def test_nuscenes_scans_are_found_by_the_pcd_bin_names_mmdet3d_infos_hold(cli, tmp_path):
+    """mmdet3d's infos and the devkit's tables name a scan by its samples/LIDAR_TOP/….pcd.bin;
+    the CLI's lists take that name, and so do `ds[key]` and `cache[key]`."""
+    from conftest import run
+
+    root = tmp_path / "nus"
+    run(cli, "synth", "--dataset", "nuscenes", "--out", root, "--sequences", "1",
+        "--scans-per-sequence", "2", "--quiet")
+    run(cli, "convert", root, "--out", tmp_path / "cache", "--no-voxel", "--quiet")
+    ds = lasermix.open(root)
+    cache = lasermix.Cache(tmp_path / "cache")
+    files = sorted((root / "samples" / "LIDAR_TOP").glob("*.pcd.bin"))
+    assert len(files) == 2
+    for f in files:
+        for key in (f.name, f"samples/LIDAR_TOP/{f.name}"):
+            scan = ds[key]
+            assert scan.id in ds.ids and scan.points.shape[0] * 5 * 4 == f.stat().st_size
+            assert cache[key]["id"] == scan.id
+    with pytest.raises(KeyError):
+        ds["missing.pcd.bin"]

@@ -615,7 +615,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     let ids = pair_ids(a, &p, &|entries| {
         entries
             .iter()
-            .map(|e| cache_r.find(&entry_id(e)).is_some())
+            .map(|e| cache_r.find(e).is_some())
             .collect()
     })
     .map_err(tokens_hint)?;
@@ -656,9 +656,8 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         if !sharded::takes(a, k) {
             continue;
         }
-        let (ia, ib) = (entry_id(ea), entry_id(eb));
         // scans by id or sample token, as points mode finds them; a missing one worded alike
-        let (ia, ib) = match (cache_r.find(&ia), cache_r.find(&ib)) {
+        let (ia, ib) = match (cache_r.find(ea), cache_r.find(eb)) {
             (Some(ea), Some(eb)) => (ea.id.clone(), eb.id.clone()),
             _ => {
                 let mut why = not_in(
@@ -670,7 +669,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
                         "; the cache records no sample tokens: `lasermix convert` again into it records them",
                     );
                 }
-                failures.add(&p, k, format!("pair {k} ({ia} {ib})"), why);
+                failures.add(&p, k, format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)), why);
                 continue;
             }
         };

@@ -141,11 +141,22 @@ pub struct Resolved {
 }
 
 /// Resolves entries one by one against a dataset: its maps are built once (by [`Resolver::new`])
-/// and shared by every look-up.
-pub struct Resolver<'a> {
-    by_id: HashMap<&'a str, usize>,
-    by_sample: HashMap<&'a str, usize>,
-    by_file: HashMap<&'a str, usize>,
+/// and shared by every look-up. It owns its keys, so a long-lived reader (Python's `ds[key]`)
+/// keeps one beside its dataset.
+pub struct Resolver {
+    by_id: HashMap<String, usize>,
+    by_sample: HashMap<String, usize>,
+    by_file: HashMap<String, usize>,
+}
+
+/// What a scan may be named by in a list.
+pub struct ScanKeys<'k> {
+    /// its id
+    pub id: &'k str,
+    /// its nuScenes sample token
+    pub sample_token: Option<&'k str>,
+    /// the path of its nuScenes `.pcd.bin` (None elsewhere)
+    pub points_file: Option<&'k str>,
 }
 
 /// The file name a list line names a nuScenes scan by: `….pcd.bin` (a `samples/LIDAR_TOP/…`
@@ -167,32 +178,51 @@ pub fn maps_built() -> usize {
     MAPS_BUILT.with(|c| c.get())
 }
 
-impl<'a> Resolver<'a> {
-    /// Builds the id and sample-token maps of `ds`.
-    pub fn new(ds: &'a Dataset) -> Self {
-        MAPS_BUILT.with(|c| c.set(c.get() + 1));
-        Resolver {
-            by_id: ds.index_by_id(),
-            by_sample: ds
-                .scans
-                .iter()
-                .enumerate()
-                .filter_map(|(i, s)| s.sample_token.as_deref().map(|t| (t, i)))
-                .collect(),
-            by_file: match ds.kind {
-                crate::core::kind::Kind::NuScenes => ds
-                    .scans
-                    .iter()
-                    .enumerate()
-                    .filter_map(|(i, s)| {
-                        let name = s.points_path().file_name()?.to_str()?;
-                        nuscenes_file_name(name).map(|n| (n, i))
-                    })
-                    .collect(),
-                _ => HashMap::new(),
-            },
-        }
+impl Resolver {
+    /// Builds the id, sample-token and file-name maps of `ds`.
+    pub fn new(ds: &Dataset) -> Self {
+        let nuscenes = ds.kind == crate::core::kind::Kind::NuScenes;
+        Self::from_keys(ds.scans.iter().map(|s| ScanKeys {
+            id: &s.id,
+            sample_token: s.sample_token.as_deref(),
+            points_file: nuscenes
+                .then(|| s.points_path().to_str())
+                .flatten(),
+        }))
     }
+
+    /// Builds the maps from each scan's keys, in scan order (a cache's manifest entries give
+    /// them as a dataset's scans do).
+    pub fn from_keys<'k>(scans: impl Iterator<Item = ScanKeys<'k>>) -> Self {
+        MAPS_BUILT.with(|c| c.set(c.get() + 1));
+        let mut r = Resolver {
+            by_id: HashMap::new(),
+            by_sample: HashMap::new(),
+            by_file: HashMap::new(),
+        };
+        for (i, k) in scans.enumerate() {
+            r.by_id.insert(k.id.to_string(), i);
+            if let Some(t) = k.sample_token {
+                r.by_sample.insert(t.to_string(), i);
+            }
+            if let Some(name) = k.points_file.and_then(nuscenes_file_name) {
+                r.by_file.insert(name.to_string(), i);
+            }
+        }
+        r
+    }
+
+    /// The scan index of id `id` (exactly, as written).
+    pub fn by_id(&self, id: &str) -> Option<usize> {
+        self.by_id.get(id).copied()
+    }
+
+    /// Whether any scan has a sample token (a nuScenes dataset, or a cache made from one by
+    /// this version of lasermix).
+    pub fn has_sample_tokens(&self) -> bool {
+        !self.by_sample.is_empty()
+    }
+
     /// The scan index of one entry: ids and KITTI paths by scan id, tokens by sample_data token
     /// or by sample token, and a nuScenes `.pcd.bin` path by its file name.
     pub fn find(&self, e: &Entry) -> Option<usize> {

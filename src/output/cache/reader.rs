@@ -7,18 +7,17 @@
 use super::files;
 use super::manifest::{read_manifest, Manifest, Params, ScanEntry};
 use crate::core::error::{Error, Result};
+use crate::input::lists::{Entry, Resolver, ScanKeys};
 use ndarray::{Array, Array1, Array2, Array3, Dimension};
 use ndarray_npy::{ViewElement, ViewNpyExt};
-use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 /// A cache opened for reading.
 pub struct Cache {
     root: PathBuf,
     manifest: Manifest,
-    by_id: HashMap<String, usize>,
-    by_sample: HashMap<String, usize>,
-    by_file: HashMap<String, usize>,
+    /// the scans by the names a split list gives them, as a dataset's are
+    keys: Resolver,
 }
 
 impl Cache {
@@ -50,36 +49,16 @@ impl Cache {
         if let Some(twice) = super::manifest::listed_twice(&manifest) {
             return Err(Error::invalid(&path, format!("a manifest may not {twice}")));
         }
-        let by_id = manifest
-            .scans
-            .iter()
-            .enumerate()
-            .map(|(i, e)| (e.id.clone(), i))
-            .collect();
-        let by_sample = manifest
-            .scans
-            .iter()
-            .enumerate()
-            .filter_map(|(i, e)| e.sample_token.clone().map(|t| (t, i)))
-            .collect();
-        let by_file = match manifest.params.dataset.as_str() {
-            "nuscenes" => manifest
-                .scans
-                .iter()
-                .enumerate()
-                .filter_map(|(i, e)| {
-                    let name = crate::input::lists::nuscenes_file_name(e.sources.first()?)?;
-                    Some((name.to_string(), i))
-                })
-                .collect(),
-            _ => HashMap::new(),
-        };
+        let nuscenes = manifest.params.dataset == "nuscenes";
+        let keys = Resolver::from_keys(manifest.scans.iter().map(|e| ScanKeys {
+            id: &e.id,
+            sample_token: e.sample_token.as_deref(),
+            points_file: nuscenes.then(|| e.sources.first().map(String::as_str)).flatten(),
+        }));
         Ok(Cache {
             root: root.to_path_buf(),
             manifest,
-            by_id,
-            by_sample,
-            by_file,
+            keys,
         })
     }
 
@@ -125,27 +104,19 @@ impl Cache {
 
     /// The manifest entry of scan `id`.
     pub fn entry(&self, id: &str) -> Option<&ScanEntry> {
-        self.by_id.get(id).map(|&i| &self.manifest.scans[i])
+        self.keys.by_id(id).map(|i| &self.manifest.scans[i])
     }
 
-    /// The manifest entry of the scan a split list names `name`: by its id, or a nuScenes scan
-    /// by its sample token (the form of LaserMix's nuScenes lists) or its `.pcd.bin` file name,
-    /// as a dataset resolves list entries ([`crate::input::lists::Resolver::find`]).
-    pub fn find(&self, name: &str) -> Option<&ScanEntry> {
-        let file = || {
-            self.by_file
-                .get(crate::input::lists::nuscenes_file_name(name)?)
-        };
-        self.by_id
-            .get(name)
-            .or_else(|| self.by_sample.get(name))
-            .or_else(file)
-            .map(|&i| &self.manifest.scans[i])
+    /// The manifest entry of the scan a split list's entry names: by its id (a KITTI path by
+    /// `SS/FFFFFF`), or a nuScenes scan by its sample token (the form of LaserMix's nuScenes
+    /// lists) or its `.pcd.bin` file name, as a dataset's scans are found ([`Resolver::find`]).
+    pub fn find(&self, entry: &Entry) -> Option<&ScanEntry> {
+        self.keys.find(entry).map(|i| &self.manifest.scans[i])
     }
 
     /// Whether the manifest records sample tokens (nuScenes caches of this version on).
     pub fn has_sample_tokens(&self) -> bool {
-        !self.by_sample.is_empty()
+        self.keys.has_sample_tokens()
     }
 
     /// The folder of scan `id`, which must be listed and lie inside the cache.

@@ -347,4 +347,42 @@ fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
         (Some(kept.len() as u64), Some(1)),
         "{v}"
     );
+    // the cache records the loss: info of it fails, naming the recording
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cache.join("manifest.json")).unwrap()).unwrap();
+    let lost = m["lost_sources"].as_array().unwrap();
+    assert_eq!(lost.len(), 1, "{m}");
+    assert!(lost[0]["id"].as_str().unwrap().ends_with("cut.mcap"), "{m}");
+    assert!(lost[0]["error"].as_str().unwrap().contains("at offset"), "{m}");
+    let (code, out, err) = common::run(&["info", s(&cache)]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(
+        out.contains("1 source file was damaged or unreadable when converted"),
+        "{out}"
+    );
+    assert!(
+        err.contains("cut.mcap: corrupt MCAP") && err.contains("not in the cache"),
+        "{err}"
+    );
+    // sharded: each shard records the recording, the merge names it once
+    let sharded = d.path().join("sharded");
+    for i in 0..2 {
+        let shard = format!("{i}/2");
+        let args = ["convert", s(&cut), "--out", s(&sharded), "--no-voxel", "--shard", &shard];
+        assert_eq!(common::run(&args).0, 1);
+    }
+    assert_eq!(common::run(&["merge", s(&sharded)]).0, 0);
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(sharded.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(m["lost_sources"].as_array().unwrap().len(), 1, "{m}");
+    // the whole recording again, into the same cache: nothing is lost any more
+    std::fs::copy(&full, &cut).unwrap();
+    let (code, out, err) = common::run(&["convert", s(&cut), "--out", s(&cache), "--no-voxel"]);
+    assert_eq!(code, 0, "{out}{err}");
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cache.join("manifest.json")).unwrap()).unwrap();
+    assert!(m.get("lost_sources").is_none(), "{m}");
+    assert_eq!(m["scans"].as_array().unwrap().len(), 6);
+    let (code, out, err) = common::run(&["info", s(&cache)]);
+    assert_eq!(code, 0, "{out}{err}");
 }

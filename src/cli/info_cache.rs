@@ -54,12 +54,17 @@ pub fn run(root: &Path, p: &Printer) -> anyhow::Result<Outcome> {
         ));
     }
     p.line(format!(
-        "complete: {} of {} scans finished{}{}",
+        "complete: {} of {} scans finished{}{}{}",
         c.finished,
         c.scans,
         match c.failed.len() {
             0 => String::new(),
             n => format!("; {n} failed when converted"),
+        },
+        match c.lost_sources.len() {
+            0 => String::new(),
+            1 => "; 1 source file was damaged or unreadable when converted".into(),
+            n => format!("; {n} source files were damaged or unreadable when converted"),
         },
         if c.complete {
             ""
@@ -115,6 +120,14 @@ fn report_gaps(c: &CacheInfo, p: &Printer) {
         p.fail(
             format!("scan {id}"),
             format!("failed when converted: {why}"),
+        );
+    }
+    // a source file read in part or not at all: its scans are in no list (exit 1)
+    for f in &c.lost_sources {
+        let (file, why) = f.split_once(": ").unwrap_or((f, "cannot be read"));
+        p.fail(
+            file,
+            format!("{why}, when converted; the scans lost with it are not in the cache"),
         );
     }
     if c.merged {

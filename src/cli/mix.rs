@@ -728,6 +728,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         fingerprint: fp,
         scans: entries,
         failed: Vec::new(),
+        lost_sources: Vec::new(),
         labels: cache_r.manifest().labels.clone(),
         shard: a.shard.map(lasermix::output::shard::ShardRecord::from),
     };

@@ -221,6 +221,24 @@ pub fn run_with(
     report
 }
 
+/// The source files of `ds` read in part (its warnings: a damaged recording) or not at all (its
+/// failures), as `FILE: what was wrong` splits.
+fn lost_sources(ds: &Dataset) -> Vec<Failure> {
+    let failed = ds.failed.iter().map(|r| r.message.as_str());
+    ds.warnings
+        .iter()
+        .map(String::as_str)
+        .chain(failed)
+        .map(|text| {
+            let (file, what) = text.split_once(": ").unwrap_or((text, "cannot be read"));
+            Failure {
+                id: file.to_string(),
+                error: what.to_string(),
+            }
+        })
+        .collect()
+}
+
 /// The manifest of a run.
 pub fn manifest(ds: &Dataset, spec: &ConvertSpec, report: &Report) -> Manifest {
     let params = spec.params(ds.kind);
@@ -232,6 +250,7 @@ pub fn manifest(ds: &Dataset, spec: &ConvertSpec, report: &Report) -> Manifest {
         params,
         scans: report.entries.clone(),
         failed: report.failures.clone(),
+        lost_sources: lost_sources(ds),
         labels: Some(LabelRecord {
             name: ds.label_map.name.clone(),
             class_names: ds.label_map.class_names.clone(),

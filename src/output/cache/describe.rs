@@ -46,6 +46,8 @@ pub struct CacheInfo {
     pub incomplete_count: usize,
     /// the scans that failed when it was written (`id: error`)
     pub failed: Vec<String>,
+    /// the source files read in part or not at all when it was written (`file: error`)
+    pub lost_sources: Vec<String>,
     /// `mix --cache`: the pairs recorded in `mix.jsonl`
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pairs: Option<usize>,
@@ -54,7 +56,7 @@ pub struct CacheInfo {
     /// whether `manifest.json` is the join of those shard manifests as they are now (a merge
     /// that ran since the last shard wrote); false without shard manifests
     pub merged: bool,
-    /// whether every listed scan is complete and none failed
+    /// whether every listed scan is complete, none failed and no source was lost
     pub complete: bool,
 }
 
@@ -141,7 +143,12 @@ pub fn describe(root: &Path) -> Result<CacheInfo> {
         params: m.params.clone(),
         labels: m.labels.clone(),
         finished,
-        complete: incomplete_count == 0 && failed.is_empty(),
+        complete: incomplete_count == 0 && failed.is_empty() && m.lost_sources.is_empty(),
+        lost_sources: m
+            .lost_sources
+            .iter()
+            .map(|f| format!("{}: {}", f.id, f.error))
+            .collect(),
         incomplete,
         incomplete_count,
         failed,

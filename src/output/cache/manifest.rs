@@ -128,6 +128,11 @@ pub struct Manifest {
     pub scans: Vec<ScanEntry>,
     /// the scans that could not be converted, each with its error (sorted by id)
     pub failed: Vec<Failure>,
+    /// the source files read in part (a damaged recording) or not at all when the run that wrote
+    /// it opened the dataset, each with its error; their lost scans are in no other list, as
+    /// they have no id (`id` is the file; sorted)
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub lost_sources: Vec<Failure>,
     /// the label map the class indices come from (absent in caches of lasermix before 0.1.1)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub labels: Option<LabelRecord>,
@@ -155,6 +160,7 @@ pub(crate) fn sort(m: &mut Manifest) {
     m.scans
         .sort_by(|a, b| (&a.sequence, a.frame, &a.id).cmp(&(&b.sequence, b.frame, &b.id)));
     m.failed.sort_by(|a, b| a.id.cmp(&b.id));
+    m.lost_sources.sort_by(|a, b| a.id.cmp(&b.id));
 }
 
 /// The manifest's file name: `manifest.json`, or `manifest.shard-I-of-N.json` for a shard.
@@ -225,6 +231,12 @@ pub fn merged(cache: &Path) -> Result<Manifest> {
             }
             acc.scans.extend(m.scans);
             acc.failed.extend(m.failed);
+            // every shard opened the same dataset: a lost source is named once
+            for f in m.lost_sources {
+                if !acc.lost_sources.iter().any(|g| g.id == f.id) {
+                    acc.lost_sources.push(f);
+                }
+            }
             Ok(acc)
         },
     )?;

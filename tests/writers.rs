@@ -387,14 +387,108 @@ fn info_names_a_writer_that_stopped_before_it_finished() {
     )
     .unwrap();
     std::fs::remove_file(out.join("mix.jsonl")).unwrap();
-    let (_, _, err) = common::run(&["info", s(&out)]);
+    let (code, _, err) = common::run(&["info", s(&out)]);
     assert!(
         stopped(&err) && err.contains("lasermix mix, pid 4242@elsewhere"),
         "{err}"
     );
-    // a writer running now holds the lock: not reported as stopped
+    // its scans are partial and have no record of their sensor: every reader refuses them
+    // (exit 2), naming the writer once
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(err.matches("pid 4242@elsewhere").count(), 1, "{err}");
+    let elsewhere = inp._dir.path().join("elsewhere");
+    for cmd in ["stats", "convert"] {
+        let (code, _, err) = common::run(&[cmd, s(&out), "--out", s(&elsewhere)]);
+        assert_eq!(code, 2, "{cmd}: {err}");
+        assert!(
+            stopped(&err) && err.contains("with --overwrite"),
+            "{cmd}: {err}"
+        );
+        assert!(!elsewhere.exists(), "{cmd} wrote before refusing");
+    }
+    // a writer running now holds the lock: not reported as stopped, but refused while it writes
     let held = lasermix::output::lock::lock_as(&out, None, &lasermix::output::lock::MIX).unwrap();
-    let (_, _, err) = common::run(&["info", s(&out)]);
+    let (code, _, err) = common::run(&["info", s(&out)]);
     assert!(!stopped(&err), "a running mix: {err}");
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("is writing its scans here now"), "{err}");
     drop(held);
+    // a writer that is not one of scans (another command's folder) is only reported
+    std::fs::write(
+        &lock,
+        "lasermix stats: pid 4242@elsewhere since 2026-12-24T10:00:00Z\n",
+    )
+    .unwrap();
+    let (code, _, err) = common::run(&["info", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stopped(&err) && err.contains("lasermix stats, pid"),
+        "{err}"
+    );
+}
+
+/// The shards of a mix not yet merged have no mix.jsonl, the record of their sensor and
+/// source: a mix of a recording was read with SemanticKITTI's range image. Every reader refuses
+/// them, naming the merge; merged, they read with their own sensor.
+#[test]
+fn the_shards_of_a_mix_are_read_only_once_merged() {
+    let d = tempfile::tempdir().unwrap();
+    let rec = d.path().join("rec");
+    let (code, _, err) = common::run(&[
+        "synth",
+        "--dataset",
+        "mcap",
+        "--sensor",
+        "os1-64",
+        "--out",
+        s(&rec),
+        "--sequences",
+        "1",
+        "--scans-per-sequence",
+        "4",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(
+        &pairs,
+        "/ouster/points/0 /ouster/points/1\n/ouster/points/2 /ouster/points/3\n",
+    )
+    .unwrap();
+    let out = d.path().join("mixed");
+    for i in 0..2 {
+        let shard = format!("{i}/2");
+        let args = [
+            "mix",
+            s(&rec),
+            "--pairs",
+            s(&pairs),
+            "--out",
+            s(&out),
+            "--shard",
+            &shard,
+            "--quiet",
+        ];
+        let (code, _, err) = common::run(&args);
+        assert_eq!(code, 0, "{err}");
+    }
+    let st = d.path().join("st");
+    for args in [
+        vec!["info", s(&out)],
+        vec!["stats", s(&out), "--out", s(&st)],
+    ] {
+        let (code, _, err) = common::run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(
+            err.contains("not yet merged") && err.contains("lasermix merge"),
+            "{args:?}: {err}"
+        );
+    }
+    assert_eq!(common::run(&["merge", s(&out)]).0, 0);
+    let (code, stdout, err) = common::run(&["info", s(&out)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("rows by ring (the sensor mix.jsonl records: os1-64"),
+        "{stdout}"
+    );
 }

@@ -25,12 +25,15 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         json: a.json,
         quiet: a.quiet,
     };
+    // scans a mix or synth is writing, or stopped writing, are refused as every reader refuses them
+    super::args::refuse_unfinished(&a.dataset.root)?;
     // a writer killed midway leaves its lock file naming it: its outputs here may be partial
-    for (who, lock) in lasermix::output::lock::stopped_writers(&a.dataset.root) {
+    for w in lasermix::output::lock::stopped_writers(&a.dataset.root) {
         p.warn(format!(
-            "{who} stopped before it finished writing here (its lock file {} still names it): \
+            "{} stopped before it finished writing here (its lock file {} still names it): \
              what it wrote may be incomplete; rerun it (with --overwrite where it asks)",
-            lock.display()
+            w.who,
+            w.lock.display()
         ));
     }
     // lasermix's own caches (convert, mix --cache) are described from their manifest

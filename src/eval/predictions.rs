@@ -118,14 +118,17 @@ impl PredictionDir {
         match self.kind {
             Kind::NuScenes => {
                 let name = format!("{}_lidarseg.bin", scan.id);
-                self.nuscenes.get(&name).cloned().unwrap_or_else(|| match &self.split_dirs[..] {
-                    [only] => only.join(name),
-                    _ => self
-                        .root
-                        .join("lidarseg")
-                        .join(scan.subset.name())
-                        .join(name),
-                })
+                self.nuscenes
+                    .get(&name)
+                    .cloned()
+                    .unwrap_or_else(|| match &self.split_dirs[..] {
+                        [only] => only.join(name),
+                        _ => self
+                            .root
+                            .join("lidarseg")
+                            .join(scan.subset.name())
+                            .join(name),
+                    })
             }
             _ => {
                 let (seq, frame) = kitti_parts(scan);

@@ -172,6 +172,30 @@ pub fn read_record(path: &Path) -> Result<ShardRun> {
     })
 }
 
+/// The shard files of a mix run in `out` (`mix.shard-I-of-N.jsonl` and `.json`), by name, where
+/// `out` holds no `mix.jsonl`: a sharded mix not yet merged, whose scans have no record of the
+/// sensor and source they were made from until [`merge`] writes it. Empty otherwise.
+pub fn unmerged(out: &Path) -> Vec<String> {
+    if out
+        .join(crate::input::formats::mix_record::MIX_RECORD)
+        .exists()
+    {
+        return Vec::new();
+    }
+    let mut names: Vec<String> = std::fs::read_dir(out)
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| {
+                    parse_name(n, STEM, "jsonl").is_some() || parse_name(n, STEM, "json").is_some()
+                })
+                .collect()
+        })
+        .unwrap_or_default();
+    names.sort();
+    names
+}
+
 /// `STEM.shard-I-of-N.EXT` → (I, N).
 fn parse_name(name: &str, stem: &str, ext: &str) -> Option<(usize, usize)> {
     let rest = name

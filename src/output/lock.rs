@@ -225,25 +225,52 @@ fn live_shards(cache: &Path, skip: Option<(usize, usize)>) -> Vec<(usize, usize,
     out
 }
 
+/// A writer of a folder, as its lock file names it.
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub struct Writer {
+    /// `lasermix COMMAND, pid P@HOST since TIME`
+    pub who: String,
+    /// its command (`mix`, `convert`, …), where the lock file names one
+    pub command: Option<String>,
+    /// its lock file
+    pub lock: PathBuf,
+}
+
 /// The writers of `dir` that stopped before they finished: a lock file that still names its
 /// holder (a writer empties it when it ends, [`CacheLock`]'s drop) while no one holds it — a
-/// run killed, or a machine lost. Each as `lasermix COMMAND, pid P@HOST since TIME` with its lock
-/// file. Nothing is created or written; a lock taken to look is a shared one, dropped at once.
-pub fn stopped_writers(dir: &Path) -> Vec<(String, PathBuf)> {
+/// run killed, or a machine lost. Nothing is created or written; a lock taken to look is a shared
+/// one, dropped at once.
+pub fn stopped_writers(dir: &Path) -> Vec<Writer> {
+    writers(dir, false)
+}
+
+/// The writers that hold `dir`'s lock files now (an unsharded writer's, or a shard's), told as
+/// [`stopped_writers`] tells the others.
+pub fn live_writers(dir: &Path) -> Vec<Writer> {
+    writers(dir, true)
+}
+
+fn writers(dir: &Path, live: bool) -> Vec<Writer> {
     let Ok(rd) = std::fs::read_dir(dir) else {
         return Vec::new();
     };
     let mut out = Vec::new();
     for e in rd.flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        if name != LOCK_FILE && parse_shard_lock(&name).is_none() {
+        if !is_lock_file(&name) {
             continue;
         }
         let path = e.path();
         let named = std::fs::symlink_metadata(&path).is_ok_and(|m| m.is_file() && m.len() > 0);
         let Ok(f) = File::open(&path) else { continue };
-        if named && matches!(try_lock(&f, &path, true), Ok(true)) {
-            out.push((holder(&path), path));
+        // a writer holds its lock file exclusively: a shared lock is refused while it runs
+        let held = matches!(try_lock(&f, &path, true), Ok(false));
+        if (live && held) || (!live && named && !held) {
+            out.push(Writer {
+                who: holder(&path),
+                command: holder_of(&path).0,
+                lock: path,
+            });
         }
     }
     out.sort();

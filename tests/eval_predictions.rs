@@ -343,7 +343,11 @@ fn a_missing_nuscenes_prediction_is_named_in_the_split_folder_given() {
         std::fs::write(dir.join(format!("{}_lidarseg.bin", s.id)), vec![1u8; n]).unwrap();
     }
     let missing = &ds.scans[0];
-    assert_ne!(missing.subset.name(), "val", "the scan's own split must differ");
+    assert_ne!(
+        missing.subset.name(),
+        "val",
+        "the scan's own split must differ"
+    );
     let (code, _, err) = common::run(&[
         "eval",
         common::s(data.path()),

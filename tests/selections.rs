@@ -353,7 +353,10 @@ fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
     let lost = m["lost_sources"].as_array().unwrap();
     assert_eq!(lost.len(), 1, "{m}");
     assert!(lost[0]["id"].as_str().unwrap().ends_with("cut.mcap"), "{m}");
-    assert!(lost[0]["error"].as_str().unwrap().contains("at offset"), "{m}");
+    assert!(
+        lost[0]["error"].as_str().unwrap().contains("at offset"),
+        "{m}"
+    );
     let (code, out, err) = common::run(&["info", s(&cache)]);
     assert_eq!(code, 1, "{out}{err}");
     assert!(
@@ -368,7 +371,15 @@ fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
     let sharded = d.path().join("sharded");
     for i in 0..2 {
         let shard = format!("{i}/2");
-        let args = ["convert", s(&cut), "--out", s(&sharded), "--no-voxel", "--shard", &shard];
+        let args = [
+            "convert",
+            s(&cut),
+            "--out",
+            s(&sharded),
+            "--no-voxel",
+            "--shard",
+            &shard,
+        ];
         assert_eq!(common::run(&args).0, 1);
     }
     assert_eq!(common::run(&["merge", s(&sharded)]).0, 0);

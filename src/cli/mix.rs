@@ -613,10 +613,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         }
     };
     let ids = pair_ids(a, &p, &|entries| {
-        entries
-            .iter()
-            .map(|e| cache_r.find(e).is_some())
-            .collect()
+        entries.iter().map(|e| cache_r.find(e).is_some()).collect()
     })
     .map_err(tokens_hint)?;
     // a band is at least one row and a sector one column: more would leave bands empty, and an
@@ -669,7 +666,12 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
                         "; the cache records no sample tokens: `lasermix convert` again into it records them",
                     );
                 }
-                failures.add(&p, k, format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)), why);
+                failures.add(
+                    &p,
+                    k,
+                    format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)),
+                    why,
+                );
                 continue;
             }
         };

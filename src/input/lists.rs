@@ -185,9 +185,7 @@ impl Resolver {
         Self::from_keys(ds.scans.iter().map(|s| ScanKeys {
             id: &s.id,
             sample_token: s.sample_token.as_deref(),
-            points_file: nuscenes
-                .then(|| s.points_path().to_str())
-                .flatten(),
+            points_file: nuscenes.then(|| s.points_path().to_str()).flatten(),
         }))
     }
 

@@ -50,10 +50,14 @@ impl Cache {
             return Err(Error::invalid(&path, format!("a manifest may not {twice}")));
         }
         let nuscenes = manifest.params.dataset == "nuscenes";
-        let keys = Resolver::from_keys(manifest.scans.iter().map(|e| ScanKeys {
-            id: &e.id,
-            sample_token: e.sample_token.as_deref(),
-            points_file: nuscenes.then(|| e.sources.first().map(String::as_str)).flatten(),
+        let keys = Resolver::from_keys(manifest.scans.iter().map(|e| {
+            ScanKeys {
+                id: &e.id,
+                sample_token: e.sample_token.as_deref(),
+                points_file: nuscenes
+                    .then(|| e.sources.first().map(String::as_str))
+                    .flatten(),
+            }
         }));
         Ok(Cache {
             root: root.to_path_buf(),

@@ -231,11 +231,11 @@ fn lasermix_grid_alternates_like_a_checkerboard() {
 fn cutmix_pastes_the_box_of_b_and_cutout_empties_it() {
     let (a, b) = tiny_pair();
     let spec = lasermix::input::presets::range(lasermix::core::kind::Kind::SemanticKitti);
-    let bx = baselines::RangeBox {
-        r0: 10,
-        r1: 40,
-        c0: 100,
-        c1: 900,
+    let bx = lasermix::mix::range::Rect {
+        row0: 10,
+        rows: 30,
+        col0: 100,
+        cols: 800,
     };
     let (ina, inb) = (
         baselines::in_box(&a, &spec, &bx),

@@ -153,6 +153,44 @@ fn cutmix_pastes_a_half_box_of_b() {
     check(&imgs, |row, col| r.contains(row, col));
 }
 
+/// Both modes record their box alike (`box` {row0, rows, col0, cols}), though each draws its own
+/// (points mode CutMix's area fraction, the range view half the image): a points-mode record's
+/// box is the one its B points were taken from.
+#[test]
+fn both_modes_record_the_cutmix_box_alike() {
+    let (d, _, cached, _) = mix(&["--strategy", "cutmix", "--seed", "7"]);
+    let root = common::fixture("semantickitti-tiny");
+    let out = d.path().join("points");
+    let pairs = d.path().join("pairs.txt");
+    let args = [
+        "mix", s(&root), "--pairs", s(&pairs), "--out", s(&out), "--strategy", "cutmix",
+        "--seed", "7", "--quiet",
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let jsonl = std::fs::read_to_string(out.join("mix.jsonl")).unwrap();
+    let rec: serde_json::Value = serde_json::from_str(jsonl.lines().next().unwrap()).unwrap();
+    let keys = |r: &serde_json::Value| -> Vec<String> {
+        r["box"].as_object().unwrap().keys().cloned().collect()
+    };
+    assert_eq!(keys(&rec), keys(&cached), "{rec}");
+    assert!(rec.get("range_box").is_none(), "{rec}");
+    let r = rect(&rec);
+    assert!(r.rows > 0 && r.row0 + r.rows <= H && r.col0 + r.cols <= W, "{r:?}");
+    // output 1 takes exactly B's points whose pixel lies in the recorded box
+    let ds = lasermix::input::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let b = ds.scans.iter().find(|x| x.id == rec["b"]).unwrap();
+    let scan = ds.load(b, Default::default()).unwrap().scan;
+    let spec = lasermix::input::presets::range(lasermix::core::kind::Kind::SemanticKitti);
+    let img = lasermix::geometry::range_image::project(&scan, &spec);
+    let inside = img
+        .point_pixel
+        .iter()
+        .filter(|&&[row, col]| row >= 0 && r.contains(row as usize, col as usize))
+        .count();
+    assert_eq!(rec["from_b"], inside, "{rec}");
+}
+
 #[test]
 fn cutout_empties_the_box_in_both() {
     let (_d, imgs, rec, _out) = mix(&["--strategy", "cutout"]);

@@ -519,7 +519,7 @@ fn boxed<'py>(
     let (mut sa, mut sb) = scans(py, &a, &b)?;
     (sa.ring, sb.ring) = (ring_a, ring_b);
     let picks = py.detach(|| {
-        let bx = baselines::RangeBox::random(&spec, &mut rng(seed, pair));
+        let bx = baselines::random_box(&spec, &mut rng(seed, pair));
         if paste {
             baselines::cutmix(&sa, &sb, &spec, &bx)
         } else {

@@ -5,54 +5,43 @@
 use super::Picks;
 use crate::core::rng::Rng;
 use crate::core::scan::Scan;
+use super::range::Rect;
 use crate::geometry::range_image::{project, RangeSpec};
 
-/// A range-view box: rows [r0, r1), columns [c0, c1).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
-pub struct RangeBox {
-    /// the first row, 0-based
-    pub r0: usize,
-    /// one past the last row
-    pub r1: usize,
-    /// the first column, 0-based
-    pub c0: usize,
-    /// one past the last column
-    pub c1: usize,
-}
-
-impl RangeBox {
-    /// CutMix's box: area fraction 1 − λ with λ ~ U(0, 1), centre uniform, clipped to the image.
-    pub fn random(spec: &RangeSpec, rng: &mut Rng) -> RangeBox {
-        let cut = (1.0 - rng.f64()).sqrt();
-        let (h, w) = (spec.height as f64, spec.width as f64);
-        let (bh, bw) = ((h * cut).floor(), (w * cut).floor());
-        let (cy, cx) = (rng.range(0.0, h), rng.range(0.0, w));
-        let clip = |v: f64, n: f64| v.clamp(0.0, n) as usize;
-        RangeBox {
-            r0: clip(cy - bh / 2.0, h),
-            r1: clip(cy + bh / 2.0, h),
-            c0: clip(cx - bw / 2.0, w),
-            c1: clip(cx + bw / 2.0, w),
-        }
-    }
-    /// Whether pixel `[row, col]` (as [`project`]'s `point_pixel` gives it) lies in the box.
-    pub fn contains(&self, px: [i32; 2]) -> bool {
-        let (r, c) = (px[0] as usize, px[1] as usize);
-        r >= self.r0 && r < self.r1 && c >= self.c0 && c < self.c1
+/// CutMix's box in the range view of a scan: area fraction 1 − λ with λ ~ U(0, 1), centre
+/// uniform, clipped to the image (rows `[row0, row0 + rows)`, columns alike). The range-view
+/// variant draws its own ([`Rect::draw`]); both are recorded in one form.
+pub fn random_box(spec: &RangeSpec, rng: &mut Rng) -> Rect {
+    let cut = (1.0 - rng.f64()).sqrt();
+    let (h, w) = (spec.height as f64, spec.width as f64);
+    let (bh, bw) = ((h * cut).floor(), (w * cut).floor());
+    let (cy, cx) = (rng.range(0.0, h), rng.range(0.0, w));
+    let clip = |v: f64, n: f64| v.clamp(0.0, n) as usize;
+    let (r0, r1) = (clip(cy - bh / 2.0, h), clip(cy + bh / 2.0, h));
+    let (c0, c1) = (clip(cx - bw / 2.0, w), clip(cx + bw / 2.0, w));
+    Rect {
+        row0: r0,
+        rows: r1 - r0,
+        col0: c0,
+        cols: c1 - c0,
     }
 }
 
 /// Whether each point's range-view pixel lies in the box.
-pub fn in_box(scan: &Scan, spec: &RangeSpec, bx: &RangeBox) -> Vec<bool> {
+/// (A point without a pixel, at the origin, is outside it.)
+pub fn in_box(scan: &Scan, spec: &RangeSpec, bx: &Rect) -> Vec<bool> {
     project(scan, spec)
         .point_pixel
         .iter()
-        .map(|&p| bx.contains(p))
+        .map(|&[r, c]| {
+            let pixel = usize::try_from(r).ok().zip(usize::try_from(c).ok());
+            pixel.is_some_and(|(r, c)| bx.contains(r, c))
+        })
         .collect()
 }
 
 /// CutMix: output 1 = A outside the box, then B inside it; output 2 = B outside, then A inside.
-pub fn cutmix(a: &Scan, b: &Scan, spec: &RangeSpec, bx: &RangeBox) -> (Picks, Picks) {
+pub fn cutmix(a: &Scan, b: &Scan, spec: &RangeSpec, bx: &Rect) -> (Picks, Picks) {
     let (ina, inb) = (in_box(a, spec, bx), in_box(b, spec, bx));
     let mut o1 = Picks::default();
     let mut o2 = Picks::default();
@@ -64,7 +53,7 @@ pub fn cutmix(a: &Scan, b: &Scan, spec: &RangeSpec, bx: &RangeBox) -> (Picks, Pi
 }
 
 /// Cutout: output 1 = A with the box emptied; output 2 = B with the same box emptied.
-pub fn cutout(a: &Scan, b: &Scan, spec: &RangeSpec, bx: &RangeBox) -> (Picks, Picks) {
+pub fn cutout(a: &Scan, b: &Scan, spec: &RangeSpec, bx: &Rect) -> (Picks, Picks) {
     let (ina, inb) = (in_box(a, spec, bx), in_box(b, spec, bx));
     let mut o1 = Picks::default();
     let mut o2 = Picks::default();

@@ -121,9 +121,9 @@ pub struct MixRecord {
     /// LaserMix-grid's number of azimuth sectors (LaserMix-grid only)
     #[serde(skip_serializing_if = "Option::is_none")]
     pub azimuth_areas: Option<usize>,
-    /// CutMix and Cutout: the range-view box
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub range_box: Option<baselines::RangeBox>,
+    /// CutMix and Cutout: the range-view box, recorded as `box` as the range-view variant's is
+    #[serde(rename = "box", skip_serializing_if = "Option::is_none")]
+    pub range_box: Option<range::Rect>,
     /// PolarMix: what this output drew and did
     #[serde(skip_serializing_if = "Option::is_none")]
     pub polarmix: Option<polarmix::PolarRecord>,
@@ -162,7 +162,7 @@ pub struct Mixed {
     /// the n + 1 area bounds in degrees, top first (None: a strategy without areas)
     pub bounds_deg: Option<Vec<f64>>,
     /// CutMix and Cutout: the range-view box (None otherwise)
-    pub range_box: Option<baselines::RangeBox>,
+    pub range_box: Option<range::Rect>,
     /// PolarMix: what each output drew
     pub polarmix: Vec<polarmix::PolarRecord>,
 }
@@ -194,7 +194,7 @@ pub fn mix_scans(
             lasermix::lasermix_grid(a, b, n.unwrap_or(2), spec.azimuth_areas, spec.pitch)
         }
         Strategy::Cutmix | Strategy::Cutout => {
-            let bx = baselines::RangeBox::random(&spec.range, rng);
+            let bx = baselines::random_box(&spec.range, rng);
             m.range_box = Some(bx);
             if spec.strategy == Strategy::Cutmix {
                 baselines::cutmix(a, b, &spec.range, &bx)

@@ -163,8 +163,17 @@ fn both_modes_record_the_cutmix_box_alike() {
     let out = d.path().join("points");
     let pairs = d.path().join("pairs.txt");
     let args = [
-        "mix", s(&root), "--pairs", s(&pairs), "--out", s(&out), "--strategy", "cutmix",
-        "--seed", "7", "--quiet",
+        "mix",
+        s(&root),
+        "--pairs",
+        s(&pairs),
+        "--out",
+        s(&out),
+        "--strategy",
+        "cutmix",
+        "--seed",
+        "7",
+        "--quiet",
     ];
     let (code, _, err) = run(&args);
     assert_eq!(code, 0, "{err}");
@@ -176,7 +185,10 @@ fn both_modes_record_the_cutmix_box_alike() {
     assert_eq!(keys(&rec), keys(&cached), "{rec}");
     assert!(rec.get("range_box").is_none(), "{rec}");
     let r = rect(&rec);
-    assert!(r.rows > 0 && r.row0 + r.rows <= H && r.col0 + r.cols <= W, "{r:?}");
+    assert!(
+        r.rows > 0 && r.row0 + r.rows <= H && r.col0 + r.cols <= W,
+        "{r:?}"
+    );
     // output 1 takes exactly B's points whose pixel lies in the recorded box
     let ds = lasermix::input::dataset::Dataset::open(&root, &Default::default()).unwrap();
     let b = ds.scans.iter().find(|x| x.id == rec["b"]).unwrap();

@@ -2,10 +2,10 @@
 //! the range view), Mixup (a random point partition) and Mix3D (the union); PolarMix is in
 //! [`super::polarmix`].
 
+use super::range::Rect;
 use super::Picks;
 use crate::core::rng::Rng;
 use crate::core::scan::Scan;
-use super::range::Rect;
 use crate::geometry::range_image::{project, RangeSpec};
 
 /// CutMix's box in the range view of a scan: area fraction 1 − λ with λ ~ U(0, 1), centre

@@ -362,6 +362,21 @@ fn a_missing_nuscenes_prediction_is_named_in_the_split_folder_given() {
         err.contains(&format!("{}: no prediction file", want.display())),
         "{err}"
     );
+    // the split folder given as DIR: refused, naming the DIR meant
+    let (code, _, err) = common::run(&[
+        "eval",
+        common::s(data.path()),
+        "--predictions",
+        common::s(&dir),
+        "--subset",
+        "all",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("holds no lidarseg/ folder")
+            && err.contains(&format!("here DIR is {}", out.path().display())),
+        "{err}"
+    );
 }
 
 #[test]

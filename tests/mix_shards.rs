@@ -219,8 +219,8 @@ fn merge_names_a_missing_shard_and_refuses_mixed_runs() {
     let (code, _, err) = run_env(&["merge", s(&out)], &[]);
     assert_eq!(code, 2, "{err}");
     assert!(
-        err.contains("missing: shard 1/3"),
-        "merge names the missing shard: {err}"
+        err.contains("missing: shard 1/3 (mix.shard-1-of-3.jsonl); rerun those shards"),
+        "merge names the missing shard and its file: {err}"
     );
     assert!(!out.join("mix.jsonl").exists());
     // another N, other options, or no --shard into the shards' folder: refused, exit 2

@@ -382,7 +382,14 @@ fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
         ];
         assert_eq!(common::run(&args).0, 1);
     }
-    assert_eq!(common::run(&["merge", s(&sharded)]).0, 0);
+    // the merge fails for it (exit 1), as each shard did, naming the recording
+    let (code, out, err) = common::run(&["merge", s(&sharded)]);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(
+        out.contains("1 source file read in part or not at all")
+            && err.contains("cut.mcap: corrupt MCAP"),
+        "{out}{err}"
+    );
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(sharded.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["lost_sources"].as_array().unwrap().len(), 1, "{m}");

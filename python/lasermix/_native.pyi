@@ -90,7 +90,9 @@ def open(
     """Opens a SemanticKITTI or ScribbleKITTI root, a nuScenes dataroot, or an MCAP recording
     (a file or a folder). The options are the CLI's reader options (``--dataset``,
     ``--label-dir``, ``--version``, ``--topic``, ``--label-config``, ``--drop-invalid``,
-    ``--follow-symlinks``, ``--sensor``: a preset's name, a sensor file or ``auto``)."""
+    ``--follow-symlinks``, ``--sensor``: a preset's name, a sensor file or ``auto``). A folder
+    whose scans are unfinished (a ``lasermix mix`` or ``synth`` writing there or stopped midway,
+    or mix shards not yet merged) raises ``InputError``, as the CLI refuses it; so does ``Cache``."""
 
 def range_image(
     points: Points,

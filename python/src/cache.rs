@@ -158,6 +158,7 @@ fn to_python<'py>(py: Python<'py>, value: &impl serde::Serialize) -> PyResult<Bo
 impl PyCache {
     #[new]
     fn new(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        lasermix::output::unfinished::check(&path).or_raise()?;
         let cache = py.detach(|| lasermix::Cache::open(&path)).or_raise()?;
         Ok(PyCache { cache })
     }

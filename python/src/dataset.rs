@@ -148,6 +148,9 @@ fn open(
         max_record_bytes: None,
         follow_symlinks,
     };
+    // scans a mix or synth is writing, stopped writing or has not merged: refused, as the
+    // command line refuses them
+    lasermix::output::unfinished::check(&root).or_raise()?;
     let ds = py
         .detach(|| crate::pool::install(|| Dataset::open(&root, &opts)))
         .or_raise()?;

@@ -426,3 +426,39 @@ def test_nuscenes_scans_are_found_by_the_pcd_bin_names_mmdet3d_infos_hold(cli, t
             assert cache[key]["id"] == scan.id
     with pytest.raises(KeyError):
         ds["missing.pcd.bin"]
+
+
+def test_unfinished_mix_outputs_are_refused_as_the_command_line_refuses_them(cli, tmp_path):
+    """A mix killed midway leaves its name in OUT/.lasermix.lock and no mix.jsonl, and the shards
+    of a mix not yet merged have none either: read as datasets, a mix of a recording took
+    SemanticKITTI's range image. ``open`` and ``Cache`` refuse them, as every command does."""
+    from conftest import run
+
+    rec = tmp_path / "rec"
+    run(cli, "synth", "--dataset", "mcap", "--sensor", "os1-64", "--out", rec, "--sequences", "1",
+        "--scans-per-sequence", "4", "--quiet")
+    pairs = tmp_path / "pairs.txt"
+    pairs.write_text("/ouster/points/0 /ouster/points/1\n/ouster/points/2 /ouster/points/3\n")
+    out = tmp_path / "mixed"
+    run(cli, "mix", rec, "--pairs", pairs, "--out", out, "--quiet")
+    assert lasermix.open(out).range["rows"] == "ring"
+    (out / ".lasermix.lock").write_text("lasermix mix: pid 4242@elsewhere since 2026-12-24T10:00:00Z\n")
+    (out / "mix.jsonl").unlink()
+    with pytest.raises(lasermix.InputError, match="stopped before it finished writing here"):
+        lasermix.open(out)
+    shards = tmp_path / "shards"
+    for i in range(2):
+        run(cli, "mix", rec, "--pairs", pairs, "--out", shards, "--shard", f"{i}/2", "--quiet")
+    with pytest.raises(lasermix.InputError, match="not yet merged"):
+        lasermix.open(shards)
+    run(cli, "merge", shards, "--quiet")
+    assert lasermix.open(shards).range["rows"] == "ring"
+    # a mix --cache output stopped midway: Cache refuses it
+    cache = tmp_path / "cache"
+    run(cli, "convert", rec, "--out", cache, "--no-voxel", "--quiet")
+    ranged = tmp_path / "ranged"
+    run(cli, "mix", "--cache", cache, "--pairs", pairs, "--out", ranged, "--quiet")
+    assert len(lasermix.Cache(ranged)) == 4
+    (ranged / ".lasermix.lock").write_text("lasermix mix: pid 4242@elsewhere since 2026-12-24T10:00:00Z\n")
+    with pytest.raises(lasermix.InputError, match="stopped before it finished writing here"):
+        lasermix.Cache(ranged)

@@ -33,6 +33,7 @@ pub fn advice(a: Advice) -> String {
             "choose another --out, or remove the other run's shard files".into()
         }
         Advice::RerunShard => "rerun it with --overwrite".into(),
+        Advice::RerunOver => "run it again with --overwrite, which starts it over".into(),
         Advice::WaitOrShard => {
             "wait for it to end, or give each writer its own --shard I/N".into()
         }

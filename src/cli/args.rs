@@ -66,47 +66,9 @@ impl DatasetArgs {
     }
 }
 
-/// The commands whose outputs are datasets (their scans): a folder one of them is writing, or
-/// stopped writing, is not one yet.
-const SCAN_WRITERS: [&str; 2] = ["mix", "synth"];
-
-/// Refuses a folder whose scans are unfinished: a `mix` or `synth` writing there now or stopped
-/// midway (its lock file names it), or the shards of a mix not yet merged. Read as a dataset, its
-/// scans would be partial, and a mix's would lack `mix.jsonl`, the record of their sensor and
-/// source (a mix of a recording would be read with SemanticKITTI's range image).
+/// Refuses a folder whose scans are unfinished ([`lasermix::output::unfinished`]).
 pub fn refuse_unfinished(root: &std::path::Path) -> anyhow::Result<()> {
-    use lasermix::output::lock;
-    let writes_scans = |w: &lock::Writer| {
-        w.command
-            .as_deref()
-            .is_some_and(|c| SCAN_WRITERS.contains(&c))
-    };
-    if let Some(w) = lock::live_writers(root).into_iter().find(writes_scans) {
-        anyhow::bail!(
-            "{}: {} is writing its scans here now (it holds {}): read them when it has finished",
-            root.display(),
-            w.who,
-            w.lock.display()
-        );
-    }
-    if let Some(w) = lock::stopped_writers(root).into_iter().find(writes_scans) {
-        anyhow::bail!(
-            "{}: {} stopped before it finished writing here (its lock file {} still names it): the scans here are partial; run it again (mix: with --overwrite) to finish them",
-            root.display(),
-            w.who,
-            w.lock.display()
-        );
-    }
-    let shards = lasermix::mix::shards::unmerged(root);
-    if !shards.is_empty() {
-        anyhow::bail!(
-            "{}: the shards of a mix output ({}), not yet merged: `lasermix merge {}` writes its mix.jsonl, which records the sensor and source of these scans",
-            root.display(),
-            shards.join(", "),
-            root.display()
-        );
-    }
-    Ok(())
+    Ok(lasermix::output::unfinished::check(root)?)
 }
 
 impl DatasetOpts {

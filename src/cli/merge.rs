@@ -129,23 +129,40 @@ fn merge_stats(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
 fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {
     let m = lasermix::output::cache::writer::merge(cache)?;
     // the scans the shards' runs failed, as convert's own summary lists them
-    let failures: Vec<serde_json::Value> = m
+    // and the source files they read in part or not at all, whose lost scans have no id
+    let items: Vec<(String, &str)> = m
         .failed
         .iter()
-        .map(|f| serde_json::json!({"item": format!("scan {}", f.id), "error": f.error}))
+        .map(|f| (format!("scan {}", f.id), f.error.as_str()))
+        .chain(
+            m.lost_sources
+                .iter()
+                .map(|f| (f.id.clone(), f.error.as_str())),
+        )
+        .collect();
+    let failures: Vec<serde_json::Value> = items
+        .iter()
+        .map(|(item, error)| serde_json::json!({"item": item, "error": error}))
         .collect();
     // named on stderr, as convert names them (the JSON document lists them too)
-    for f in &m.failed {
-        p.fail(format!("scan {}", f.id), &f.error);
+    for (item, error) in &items {
+        p.fail(item, *error);
     }
-    p.emit_json(&serde_json::json!({"merged": "cache", "scans": m.scans.len(), "failed": m.failed.len(), "failures": failures}))?;
+    p.emit_json(&serde_json::json!({"merged": "cache", "scans": m.scans.len(), "failed": m.failed.len(), "lost_sources": m.lost_sources.len(), "failures": failures}))?;
     p.line(format!(
-        "merged {} scans ({} failed) into {}",
+        "merged {} scans ({} failed{}) into {}",
         m.scans.len(),
         m.failed.len(),
+        match m.lost_sources.len() {
+            0 => String::new(),
+            1 => "; 1 source file read in part or not at all".into(),
+            n => format!("; {n} source files read in part or not at all"),
+        },
         cache
             .join(lasermix::output::cache::files::MANIFEST)
             .display()
     ));
-    Ok(Outcome::of(m.failed.is_empty()))
+    Ok(Outcome::of(
+        m.failed.is_empty() && m.lost_sources.is_empty(),
+    ))
 }

@@ -50,6 +50,21 @@ impl PredictionDir {
         match ds.kind {
             Kind::NuScenes => {
                 let seg = root.join("lidarseg");
+                if !seg.is_dir() {
+                    // given one folder too deep (`DIR/lidarseg` or `DIR/lidarseg/val`), say which
+                    let dir = root
+                        .ancestors()
+                        .take(2)
+                        .find(|a| a.file_name().is_some_and(|n| n == "lidarseg"))
+                        .and_then(Path::parent);
+                    return Err(Error::invalid(
+                        root,
+                        format!(
+                            "holds no lidarseg/ folder: nuScenes predictions are read from DIR/lidarseg/<split>/<sample_data_token>_lidarseg.bin{}",
+                            dir.map_or(String::new(), |d| format!("; here DIR is {}", d.display()))
+                        ),
+                    ));
+                }
                 let splits = std::fs::read_dir(&seg).map_err(|e| Error::io(&seg, e))?;
                 let mut dirs: Vec<PathBuf> = splits
                     .filter_map(|e| e.ok().map(|e| e.path()))

@@ -172,39 +172,6 @@ pub fn read_record(path: &Path) -> Result<ShardRun> {
     })
 }
 
-/// The shard files of a mix run in `out` (`mix.shard-I-of-N.jsonl` and `.json`), by name, where
-/// `out` holds no `mix.jsonl`: a sharded mix not yet merged, whose scans have no record of the
-/// sensor and source they were made from until [`merge`] writes it. Empty otherwise.
-pub fn unmerged(out: &Path) -> Vec<String> {
-    if out
-        .join(crate::input::formats::mix_record::MIX_RECORD)
-        .exists()
-    {
-        return Vec::new();
-    }
-    let mut names: Vec<String> = std::fs::read_dir(out)
-        .map(|rd| {
-            rd.flatten()
-                .map(|e| e.file_name().to_string_lossy().into_owned())
-                .filter(|n| {
-                    parse_name(n, STEM, "jsonl").is_some() || parse_name(n, STEM, "json").is_some()
-                })
-                .collect()
-        })
-        .unwrap_or_default();
-    names.sort();
-    names
-}
-
-/// `STEM.shard-I-of-N.EXT` → (I, N).
-fn parse_name(name: &str, stem: &str, ext: &str) -> Option<(usize, usize)> {
-    let rest = name
-        .strip_prefix(&format!("{stem}.shard-"))?
-        .strip_suffix(&format!(".{ext}"))?;
-    let (i, n) = rest.split_once("-of-")?;
-    Some((i.parse().ok()?, n.parse().ok()?))
-}
-
 /// The output number of a file name `NNNNNN.EXT` or a preview `NNNNNN_WHAT.png`.
 fn output_number(name: &str) -> Option<usize> {
     let digits: &str = name.split(['.', '_']).next()?;
@@ -228,9 +195,9 @@ pub fn owns(s: Shard, parts: &[&str]) -> bool {
         }
         [n] => {
             let me = Some((s.index, s.count));
-            parse_name(n, STEM, "jsonl") == me
-                || parse_name(n, STEM, "json") == me
-                || parse_name(n, "manifest", "json") == me
+            shard::parse_file_name(n, STEM, "jsonl") == me
+                || shard::parse_file_name(n, STEM, "json") == me
+                || shard::parse_file_name(n, "manifest", "json") == me
         }
         ["sequences", "00", "velodyne" | "labels" | "ring", n] => pair_of(n),
         ["preview", n] | ["scans", n] => pair_of(n),
@@ -251,9 +218,9 @@ pub fn check_out(out: &Path, shard: Option<Shard>, fp: &str) -> Result<()> {
         .collect();
     names.sort();
     let shard_file = |n: &str| {
-        parse_name(n, STEM, "jsonl")
-            .or_else(|| parse_name(n, STEM, "json"))
-            .or_else(|| parse_name(n, "manifest", "json"))
+        shard::parse_file_name(n, STEM, "jsonl")
+            .or_else(|| shard::parse_file_name(n, STEM, "json"))
+            .or_else(|| shard::parse_file_name(n, "manifest", "json"))
     };
     let Some(s) = shard else {
         if let Some(n) = names.iter().find(|n| shard_file(n).is_some()) {
@@ -283,7 +250,7 @@ pub fn check_out(out: &Path, shard: Option<Shard>, fp: &str) -> Result<()> {
                 Advice::SameShardCountOrElsewhere,
             ));
         }
-        if j == s.index || parse_name(n, STEM, "json").is_none() {
+        if j == s.index || shard::parse_file_name(n, STEM, "json").is_none() {
             continue;
         }
         let r = read_record(&out.join(n))?;

@@ -188,7 +188,10 @@ fn holder_of(path: &Path) -> (Option<String>, String) {
     }
     match s.strip_prefix("lasermix ").and_then(|r| r.split_once(": ")) {
         Some((command, rest)) => (Some(command.to_string()), rest.to_string()),
-        None => (None, s),
+        None => (
+            None,
+            format!("an unknown writer (its lock file says {s:?})"),
+        ),
     }
 }
 

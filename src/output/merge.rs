@@ -59,7 +59,13 @@ pub fn complete_set(dir: &Path, stem: &str, ext: &str) -> Result<Vec<(Shard, Pat
             let mut v: Vec<String> = (0..n)
                 .filter(|k| !found.iter().any(|s| s.0 == *k))
                 .take(21)
-                .map(|k| format!("{k}/{n}"))
+                .map(|k| match crate::output::shard::Shard::new(k, n) {
+                    Some(s) => format!(
+                        "{k}/{n} ({})",
+                        crate::output::shard::file_name(stem, s, ext)
+                    ),
+                    None => format!("{k}/{n}"),
+                })
                 .collect();
             if v.len() > 20 {
                 v[20] = "…".into();
@@ -72,7 +78,7 @@ pub fn complete_set(dir: &Path, stem: &str, ext: &str) -> Result<Vec<(Shard, Pat
             String::new()
         } else {
             format!(
-                "; missing: shard {} ({stem}.shard-I-of-{n}.{ext}; rerun those shards)",
+                "; missing: shard {}; rerun those shards",
                 missing.join(", ")
             )
         };

@@ -241,6 +241,15 @@ pub fn file_name(stem: &str, s: Shard, ext: &str) -> String {
     format!("{stem}.shard-{}-of-{}.{ext}", s.index, s.count)
 }
 
+/// `STEM.shard-I-of-N.EXT` → (I, N): the shard a file name of [`file_name`]'s form names.
+pub fn parse_file_name(name: &str, stem: &str, ext: &str) -> Option<(usize, usize)> {
+    let rest = name
+        .strip_prefix(&format!("{stem}.shard-"))?
+        .strip_suffix(&format!(".{ext}"))?;
+    let (i, n) = rest.split_once("-of-")?;
+    Some((i.parse().ok()?, n.parse().ok()?))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

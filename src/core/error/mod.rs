@@ -173,6 +173,8 @@ pub enum Advice {
     ElsewhereOrRemoveShards,
     /// Rerun the unfinished shard, replacing its outputs.
     RerunShard,
+    /// Run the stopped writer again over its outputs, which starts it over.
+    RerunOver,
     /// Wait for the other writer to end, or give each writer its own shard.
     WaitOrShard,
     /// Wait for the other writer to end, or write into another folder (a command without shards).

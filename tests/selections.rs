@@ -275,6 +275,34 @@ fn one_corrupt_recording_in_a_folder_fails_that_file_only() {
     assert!(l.stdout.contains("converted 3 scans"), "{}", l.stdout);
 }
 
+/// A folder none of whose recordings reads cannot run (exit 2), and each bad file is named, not
+/// only the first: the user fixes them in one go.
+#[test]
+fn a_folder_of_unreadable_recordings_names_each() {
+    let d = tempfile::tempdir().unwrap();
+    let folder = d.path().join("rec");
+    std::fs::create_dir(&folder).unwrap();
+    std::fs::write(folder.join("a.mcap"), b"not an mcap file at all").unwrap();
+    std::fs::write(folder.join("b.mcap"), b"").unwrap();
+    for cmd in ["info", "convert"] {
+        let o = d.path().join("cache");
+        let args = if cmd == "info" {
+            vec![cmd, s(&folder)]
+        } else {
+            vec![cmd, s(&folder), "--out", s(&o)]
+        };
+        let l = run_limited(&args);
+        assert_eq!(l.code, Some(2), "{l:?}");
+        assert!(
+            l.stderr.contains("none of its 2 recordings could be read")
+                && l.stderr.contains("a.mcap: ")
+                && l.stderr.contains("b.mcap: "),
+            "{}",
+            l.stderr
+        );
+    }
+}
+
 #[test]
 fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
     let d = tempfile::tempdir().unwrap();

@@ -845,7 +845,29 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     }
     if listed_files == 0 {
         if let Some(e) = first_error {
-            return Err(e);
+            if failed.len() < 2 {
+                return Err(e);
+            }
+            // every recording failed: each is named, not the first alone
+            const NAMED: usize = 10;
+            let mut each: Vec<&str> = failed
+                .iter()
+                .take(NAMED)
+                .map(|r| r.message.as_str())
+                .collect();
+            let more = format!("and {} more", failed.len().saturating_sub(NAMED));
+            if failed.len() > NAMED {
+                each.push(&more);
+            }
+            let message = format!(
+                "none of its {} recordings could be read: {}",
+                failed.len(),
+                each.join("; ")
+            );
+            return Err(match e.advice() {
+                Some(a) => Error::advised(root, message, a),
+                None => Error::invalid(root, message),
+            });
         }
     }
     let missing: Vec<String> = opts

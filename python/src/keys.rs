@@ -20,7 +20,8 @@ pub fn scan_key<'a, T>(
             .and_then(|j| items.get(j))
             .ok_or_else(|| PyIndexError::new_err(format!("scan {i} of {n}")));
     }
-    if key.is_instance_of::<pyo3::types::PyInt>() {
+    // an integer beyond isize (a huge int, numpy's uint64 past 2**63): out of range
+    if key.is_instance_of::<pyo3::types::PyInt>() || key.hasattr("__index__").unwrap_or(false) {
         return Err(PyIndexError::new_err(format!("scan {key} of {n}")));
     }
     let id: String = key.extract().map_err(|_| {

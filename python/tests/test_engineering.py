@@ -274,8 +274,13 @@ def test_exceptions_are_the_python_kinds_users_catch(tmp_path):
     ds = lasermix.open(FIXTURES / "semantickitti-tiny")
     with pytest.raises(IndexError):
         ds[10**30]
+    with pytest.raises(IndexError):
+        ds[np.uint64(2**63)]
+    assert ds[np.uint8(1)].id == ds.ids[1]
     with pytest.raises(TypeError):
         ds[1.0]
+    with pytest.raises(TypeError):
+        ds[np.float64(1.0)]
     points = np.ones((4, 4), np.float32)
     with pytest.raises(lasermix.InputError, match="ring -1 of point 0"):
         lasermix.range_image(points, rows="ring", ring=np.full(4, -1))

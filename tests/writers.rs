@@ -484,6 +484,20 @@ fn the_shards_of_a_mix_are_read_only_once_merged() {
             "{args:?}: {err}"
         );
     }
+    // a shard killed midway is named with its shard
+    let shard_lock = out.join(lasermix::output::lock::shard_lock_file(1, 2));
+    std::fs::write(
+        &shard_lock,
+        "lasermix mix: pid 4242@elsewhere since 2026-12-24T10:00:00Z\n",
+    )
+    .unwrap();
+    let (code, _, err) = common::run(&["stats", s(&out), "--out", s(&st)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("pid 4242@elsewhere since 2026-12-24T10:00:00Z (shard 1/2) stopped before"),
+        "{err}"
+    );
+    std::fs::write(&shard_lock, "").unwrap();
     assert_eq!(common::run(&["merge", s(&out)]).0, 0);
     let (code, stdout, err) = common::run(&["info", s(&out)]);
     assert_eq!(code, 0, "{err}");

@@ -269,8 +269,9 @@ fn writers(dir: &Path, live: bool) -> Vec<Writer> {
         // a writer holds its lock file exclusively: a shared lock is refused while it runs
         let held = matches!(try_lock(&f, &path, true), Ok(false));
         if (live && held) || (!live && named && !held) {
+            let shard = parse_shard_lock(&name).map(|(i, n)| format!(" (shard {i}/{n})"));
             out.push(Writer {
-                who: holder(&path),
+                who: holder(&path) + shard.as_deref().unwrap_or(""),
                 command: holder_of(&path).0,
                 lock: path,
             });

@@ -104,6 +104,19 @@ fn a_nuscenes_mix_is_scored_voxelised_and_mixed_as_nuscenes() {
     assert_eq!(code, 0, "{err}");
     let stats: serde_json::Value =
         serde_json::from_slice(&std::fs::read(st.join("stats.json")).unwrap()).unwrap();
+    // and names the data as stats of the mix does: the cache records what it was mixed from
+    assert_eq!(stats["dataset"], "nuscenes", "{}", stats["dataset"]);
+    let m: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(cache.join("manifest.json")).unwrap()).unwrap();
+    assert_eq!(
+        m["params"]["mixed_from"],
+        serde_json::json!({"scans": "nuscenes", "labels": "nuscenes"}),
+        "{}",
+        m["params"]
+    );
+    let (code, text, err) = run(&["info", s(&cache)]);
+    assert_eq!(code, 0, "{err}");
+    assert!(text.contains("mixed from nuscenes scans with nuscenes labels"), "{text}");
     let nus = lasermix::input::labels::LabelMap::nuscenes();
     for c in stats["classes"].as_array().unwrap() {
         let i = c["index"].as_u64().unwrap() as u8;
@@ -158,6 +171,7 @@ fn a_mix_in_semantickittis_ids_is_scored_as_semantickitti() {
     let m: serde_json::Value =
         serde_json::from_slice(&std::fs::read(cache.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["params"]["voxel"]["min"][2].as_f64(), Some(-5.0));
+    assert_eq!(m["params"]["mixed_from"]["labels"], "semantickitti");
 }
 
 #[test]

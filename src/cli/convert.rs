@@ -202,7 +202,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     check_no_range(&a)?;
     let ds = a.dataset.open()?;
     let (spec, decided) = resolve(&a, &ds)?;
-    guard(&a, &spec, ds.kind)?;
+    guard(&a, &spec, ds.kind, ds.source)?;
     super::advice::warn_sensor(&p, &decided);
     // the image as written: the sensor's, or what --range, --fov and --rows made of it
     if let (Some(r), Some(_)) = (&spec.range, &spec.sensor) {
@@ -262,7 +262,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
     let _lock =
         lasermix::output::folder::lock_out(&a.out, a.shard, &lasermix::output::lock::CONVERT)?;
     // another writer may have written between the check and the lock
-    guard(&a, &spec, ds.kind)?;
+    guard(&a, &spec, ds.kind, ds.source)?;
     let manifest_path = lasermix::output::cache::manifest::manifest_path(&a.out, shard);
     let own = |p: &std::path::Path| p.file_name().map(|n| n.to_string_lossy().into_owned());
     let mine = a.shard.map(|_| {
@@ -455,9 +455,10 @@ fn guard(
     a: &ConvertArgs,
     spec: &ConvertSpec,
     kind: lasermix::core::kind::Kind,
+    source: lasermix::core::kind::Source,
 ) -> anyhow::Result<()> {
     lasermix::output::folder::check_disjoint(&a.out, &[&a.dataset.root])?;
-    let fp = lasermix::output::cache::manifest::fingerprint(&spec.params(kind));
+    let fp = lasermix::output::cache::manifest::fingerprint(&spec.params(kind, source));
     let checked = lasermix::output::folder::check_cache(&a.out, &fp, a.overwrite);
     Ok(lasermix::output::lock::unless_busy(
         &a.out,

@@ -19,6 +19,13 @@ pub fn run(root: &Path, p: &Printer) -> anyhow::Result<Outcome> {
         "{what} at {} (lasermix {}), from the {} dataset {}",
         c.root, c.version, c.dataset, c.source
     ));
+    if let Some(m) = c.params.mixed_from {
+        p.line(format!(
+            "mixed from {} scans with {} labels (the mix output's mix.jsonl records them)",
+            m.scans.name(),
+            m.labels.name()
+        ));
+    }
     if let Some(n) = c.pairs {
         p.line(format!("pairs: {n} (mix.jsonl)"));
     }

@@ -297,11 +297,15 @@ fn run_cache(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Res
             root.display()
         );
     }
-    let dkind = match cache.params().dataset.as_str() {
-        "nuscenes" => Kind::NuScenes,
-        "mcap" => Kind::Mcap,
-        "scribblekitti" => Kind::ScribbleKitti,
-        _ => Kind::SemanticKitti,
+    // a cache of a mix output takes the defaults of the scans it was mixed from
+    let dkind = match cache.params().mixed_from {
+        Some(m) => m.scans,
+        None => match cache.params().dataset.as_str() {
+            "nuscenes" => Kind::NuScenes,
+            "mcap" => Kind::Mcap,
+            "scribblekitti" => Kind::ScribbleKitti,
+            _ => Kind::SemanticKitti,
+        },
     };
     let (mut range, pitch, radius) = presets(dkind);
     (range.height, range.width, range.fov_up, range.fov_down) =
@@ -320,7 +324,7 @@ fn run_cache(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Res
                 .display()
         );
     }
-    let dataset = cache.params().dataset.clone();
+    let dataset = dkind.name().to_string();
     let source = Source::Cache(&cache);
     measure(a, p, &source, indices, &spec, &dataset, classes, out)
 }

@@ -6,7 +6,7 @@
 
 pub mod preview;
 use crate::core::error::Result;
-use crate::core::kind::Kind;
+use crate::core::kind::{Kind, Source};
 use crate::geometry::range_image::{project, RangeSpec, Rows};
 use crate::geometry::voxel::{voxelize, VoxelSpec};
 use crate::input::dataset::{Dataset, LoadOptions, ScanRef};
@@ -37,10 +37,13 @@ pub struct ConvertSpec {
 }
 
 impl ConvertSpec {
-    /// The manifest's parameters for a dataset of `kind` (the sensor kept only with a range image).
-    pub fn params(&self, kind: Kind) -> Params {
+    /// The manifest's parameters for a dataset of `kind` whose scans come from `source` (a mix
+    /// output's, recorded where it is not the layout's own; the sensor kept only with a range
+    /// image).
+    pub fn params(&self, kind: Kind, source: Source) -> Params {
         Params {
             dataset: kind.name().into(),
+            mixed_from: (source != Source::of(kind)).then_some(source),
             range: self.range.map(|r| RangeSpecJson {
                 height: r.height,
                 width: r.width,
@@ -175,7 +178,7 @@ pub fn run_with(
     verify: bool,
     on_scan: &(dyn Fn(&ScanRef, &Result<ScanEntry>) + Sync),
 ) -> Report {
-    let params = spec.params(ds.kind);
+    let params = spec.params(ds.kind, ds.source);
     let fp = fingerprint(&params);
     let stamper = Stamper::new(verify);
     let results: Vec<(bool, Result<ScanEntry>)> = indices
@@ -241,7 +244,7 @@ fn lost_sources(ds: &Dataset) -> Vec<Failure> {
 
 /// The manifest of a run.
 pub fn manifest(ds: &Dataset, spec: &ConvertSpec, report: &Report) -> Manifest {
-    let params = spec.params(ds.kind);
+    let params = spec.params(ds.kind, ds.source);
     let mut m = Manifest {
         tool: "lasermix".into(),
         version: env!("CARGO_PKG_VERSION").into(),

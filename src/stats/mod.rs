@@ -92,9 +92,13 @@ fn meta(index: usize, name: &str, color: [u8; 3]) -> ClassMeta {
 /// classes), or of its dataset's where none is recorded.
 pub fn cache_class_meta(cache: &crate::output::cache::reader::Cache) -> Vec<ClassMeta> {
     use crate::input::labels::LabelMap;
-    let own = match cache.params().dataset.as_str() {
-        "nuscenes" => LabelMap::nuscenes(),
-        _ => LabelMap::semantickitti(),
+    let own = match cache.params().mixed_from.map(|m| m.labels) {
+        Some(crate::core::kind::Kind::NuScenes) => LabelMap::nuscenes(),
+        Some(_) => LabelMap::semantickitti(),
+        None => match cache.params().dataset.as_str() {
+            "nuscenes" => LabelMap::nuscenes(),
+            _ => LabelMap::semantickitti(),
+        },
     };
     match &cache.manifest().labels {
         Some(l) => {

@@ -14,6 +14,10 @@ use std::path::{Path, PathBuf};
 pub struct Params {
     /// the dataset kind: `semantickitti`, `scribblekitti`, `nuscenes` or `mcap`
     pub dataset: String,
+    /// a mix output's source where it is not the layout's own: the dataset its scans were
+    /// recorded in and the one whose ids its labels are in (as its `mix.jsonl` records them)
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mixed_from: Option<crate::core::kind::Source>,
     /// the range image; None: no range arrays (`--no-range`)
     pub range: Option<RangeSpecJson>,
     /// the voxel grid; None: no voxel arrays (`--no-voxel`, and every `mix --cache` output)

@@ -116,7 +116,10 @@ fn a_nuscenes_mix_is_scored_voxelised_and_mixed_as_nuscenes() {
     );
     let (code, text, err) = run(&["info", s(&cache)]);
     assert_eq!(code, 0, "{err}");
-    assert!(text.contains("mixed from nuscenes scans with nuscenes labels"), "{text}");
+    assert!(
+        text.contains("mixed from nuscenes scans with nuscenes labels"),
+        "{text}"
+    );
     let nus = lasermix::input::labels::LabelMap::nuscenes();
     for c in stats["classes"].as_array().unwrap() {
         let i = c["index"].as_u64().unwrap() as u8;

@@ -377,6 +377,24 @@ fn a_missing_nuscenes_prediction_is_named_in_the_split_folder_given() {
             && err.contains(&format!("here DIR is {}", out.path().display())),
         "{err}"
     );
+    // spelled as `..` from below the split folder: the same DIR (its links resolved)
+    let below = dir.join("below");
+    std::fs::create_dir(&below).unwrap();
+    let up = below.join("..");
+    let (code, _, err) = common::run(&[
+        "eval",
+        common::s(data.path()),
+        "--predictions",
+        common::s(&up),
+        "--subset",
+        "all",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    let canonical = std::fs::canonicalize(out.path()).unwrap();
+    assert!(
+        err.contains(&format!("here DIR is {}", canonical.display())),
+        "{err}"
+    );
 }
 
 #[test]

@@ -55,7 +55,7 @@ fn a_missing_scan_in_pairs_renumbers_nothing() {
     let (code, _, err) = run(&["mix", s(&root), "--pairs", s(&holey), "--out", s(&o_holey)]);
     assert_eq!(code, 1, "one pair failed: {err}");
     assert!(
-        err.contains("pair 1 (00/000002 99/999999): scan not in"),
+        err.contains("pair 1 (00/000002 99/999999): scan 99/999999 is not in"),
         "{err}"
     );
     let seq = |o: &Path, f: &str| std::fs::read(o.join("sequences/00").join(f)).unwrap();
@@ -380,11 +380,12 @@ fn pairs_are_resolved_against_maps_built_once() {
         for (k, f) in found.iter().enumerate() {
             if k == 60 {
                 assert_eq!(
-                    *f, None,
-                    "a pair with a scan not in the dataset resolves to none"
+                    f.0, None,
+                    "a pair with a scan not in the dataset resolves to none for that scan"
                 );
+                assert!(f.1.is_some(), "and to its index for the other");
             } else {
-                let (ia, ib) = f.expect("both scans are in the dataset");
+                let (ia, ib) = (f.0.expect("A is in the dataset"), f.1.expect("B is"));
                 assert_eq!(ds.scans[ia].id, ids[k % ids.len()]);
                 assert_eq!(ds.scans[ib].id, ids[(k * 7 + 1) % ids.len()]);
             }

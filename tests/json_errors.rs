@@ -223,3 +223,60 @@ fn usage_errors_carry_claps_whole_message_and_json_may_come_first() {
     assert_eq!(code, 0, "{err}");
     assert!(out.is_empty(), "{out}");
 }
+
+/// Runs `lasermix ARGS` in bash once the reader of its output `streams` (`1`, or `2>&1` for both)
+/// has gone: `true` ends at once and lasermix starts 0.3 s later, so every write meets a closed
+/// pipe. Returns lasermix's own exit code (bash's PIPESTATUS).
+fn with_reader_gone(args: &[&str], streams: &str) -> i32 {
+    let bin = assert_cmd::cargo::cargo_bin("lasermix");
+    let quoted: Vec<String> = args.iter().map(|a| format!("'{a}'")).collect();
+    let script = format!(
+        "(sleep 0.3; exec '{}' {} {streams}) | true; exit ${{PIPESTATUS[0]}}",
+        bin.display(),
+        quoted.join(" ")
+    );
+    std::process::Command::new("bash")
+        .args(["-c", &script])
+        .status()
+        .expect("bash runs")
+        .code()
+        .unwrap_or(-1)
+}
+
+/// A reader that goes (`| head`) ends the command quietly, but not its exit code: a run whose
+/// items failed still exits 1 and one that cannot run 2 (`set -o pipefail` sees them), and a
+/// stderr that is gone is no panic (exit 101).
+#[test]
+fn a_reader_that_goes_keeps_the_exit_code() {
+    let d = tempfile::tempdir().unwrap();
+    let root = common::fixture("semantickitti-tiny");
+    // a list naming 3000 missing scans: 3000 warnings on stderr, then exit 2 (nothing selected)
+    let list = d.path().join("many.txt");
+    let lines: Vec<String> = (0..3000).map(|i| format!("00/9{i:05}")).collect();
+    std::fs::write(&list, lines.join("\n")).unwrap();
+    let out = d.path().join("cache");
+    let convert = ["convert", s(&root), "--out", s(&out), "--list", s(&list)];
+    assert_eq!(common::run(&convert).0, 2);
+    assert_eq!(with_reader_gone(&convert, "2>&1"), 2, "stderr gone");
+    // a scan that fails (a point file cut short): exit 1, with stdout gone
+    let bad = d.path().join("bad");
+    let seq = bad.join("sequences/00/velodyne");
+    std::fs::create_dir_all(&seq).unwrap();
+    std::fs::copy(
+        root.join("sequences/00/velodyne/000000.bin"),
+        seq.join("000000.bin"),
+    )
+    .unwrap();
+    std::fs::write(seq.join("000001.bin"), [0u8; 6]).unwrap();
+    let info = ["info", s(&bad)];
+    assert_eq!(common::run(&info).0, 1);
+    assert_eq!(with_reader_gone(&info, "2>/dev/null"), 1, "stdout gone");
+    // a command that cannot run, its JSON error unread: exit 2
+    let missing = d.path().join("missing");
+    let json = ["info", s(&missing), "--json"];
+    assert_eq!(common::run(&json).0, 2);
+    assert_eq!(with_reader_gone(&json, "2>/dev/null"), 2, "stdout gone");
+    // and a healthy run whose reader goes: 0
+    let fine = ["info", s(&root)];
+    assert_eq!(with_reader_gone(&fine, "2>&1"), 0);
+}

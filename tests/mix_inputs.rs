@@ -214,7 +214,7 @@ fn lists_caches_and_missing_scans_are_named() {
     let (code, err) = mix(&tiny(), &d.path().join("p"), &["--pairs", s(&pairs)]);
     assert_eq!(code, 1, "{err}");
     assert!(
-        err.contains("pair 0 (00/000000 zz/1): scan not in")
+        err.contains("pair 0 (00/000000 zz/1): scan zz/1 is not in")
             && err.contains("(its ids look like 00/000000)"),
         "{err}"
     );
@@ -240,7 +240,7 @@ fn lists_caches_and_missing_scans_are_named() {
     let (code, _, err) = run(&args);
     assert_eq!(code, 1, "{err}");
     assert!(
-        err.contains("pair 0 (00/000000 zz/1): scan not in")
+        err.contains("pair 0 (00/000000 zz/1): scan zz/1 is not in")
             && err.contains("(its ids look like 00/000000)"),
         "{err}"
     );

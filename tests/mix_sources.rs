@@ -117,7 +117,9 @@ fn a_nuscenes_mix_is_scored_voxelised_and_mixed_as_nuscenes() {
     let (code, text, err) = run(&["info", s(&cache)]);
     assert_eq!(code, 0, "{err}");
     assert!(
-        text.contains("mixed from nuscenes scans with nuscenes labels"),
+        text.contains(
+            "mixed from nuscenes scans with nuscenes labels (as its manifest records them)"
+        ),
         "{text}"
     );
     let nus = lasermix::input::labels::LabelMap::nuscenes();

@@ -506,3 +506,68 @@ fn the_shards_of_a_mix_are_read_only_once_merged() {
         "{stdout}"
     );
 }
+
+/// A `mix --cache` output a mix stopped writing (its lock file names it; a kill can leave its
+/// manifest.json before its mix.jsonl) is refused by the readers of caches too, `stats` and
+/// `mix --cache`, naming the writer; they read it once a mix has finished it.
+#[test]
+fn a_stopped_mix_cache_output_is_refused_by_the_cache_readers() {
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let root = common::fixture("semantickitti-tiny");
+    let (code, _, err) = common::run(&[
+        "convert",
+        s(&root),
+        "--out",
+        s(&cache),
+        "--no-voxel",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(&pairs, "00/000000 00/000001\n").unwrap();
+    let out = d.path().join("mixed");
+    let mix = |input: &Path, to: &Path| {
+        common::run(&[
+            "mix",
+            "--cache",
+            s(input),
+            "--pairs",
+            s(&pairs),
+            "--out",
+            s(to),
+            "--quiet",
+        ])
+    };
+    assert_eq!(mix(&cache, &out).0, 0);
+    let st = d.path().join("st");
+    assert_eq!(
+        common::run(&["stats", s(&out), "--out", s(&st), "--quiet"]).0,
+        0
+    );
+    std::fs::write(
+        out.join(lasermix::output::lock::LOCK_FILE),
+        "lasermix mix: pid 4242@elsewhere since 2026-12-24T10:00:00Z\n",
+    )
+    .unwrap();
+    std::fs::remove_file(out.join("mix.jsonl")).unwrap();
+    let st2 = d.path().join("st2");
+    let again = d.path().join("again");
+    for (code, err) in [
+        {
+            let (c, _, e) = common::run(&["stats", s(&out), "--out", s(&st2)]);
+            (c, e)
+        },
+        {
+            let (c, _, e) = mix(&out, &again);
+            (c, e)
+        },
+    ] {
+        assert_eq!(code, 2, "{err}");
+        assert!(
+            err.contains("lasermix mix, pid 4242@elsewhere") && err.contains("stopped before"),
+            "{err}"
+        );
+    }
+    assert!(!st2.exists() && !again.exists());
+}

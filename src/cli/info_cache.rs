@@ -21,7 +21,7 @@ pub fn run(root: &Path, p: &Printer) -> anyhow::Result<Outcome> {
     ));
     if let Some(m) = c.params.mixed_from {
         p.line(format!(
-            "mixed from {} scans with {} labels (the mix output's mix.jsonl records them)",
+            "mixed from {} scans with {} labels (as its manifest records them)",
             m.scans.name(),
             m.labels.name()
         ));

@@ -350,12 +350,26 @@ fn need_folder(option: &str, path: &Path) -> anyhow::Result<()> {
 
 /// Why a pair naming a scan that `input` lacks fails, in points and cache mode alike, with the
 /// input's first id as the form ids take.
-fn not_in(input: &Path, first_id: Option<&str>) -> String {
+/// The failure of a pair whose scans `missing` (A's, B's, or both, as written) are not in
+/// `input`.
+fn not_in(input: &Path, missing: &[String], first_id: Option<&str>) -> String {
+    let names = match missing {
+        [one] => format!("scan {one} is"),
+        many => format!("scans {} are", many.join(" and ")),
+    };
     format!(
-        "scan not in {} (its ids look like {})",
+        "{names} not in {} (its ids look like {})",
         input.display(),
         first_id.unwrap_or("")
     )
+}
+
+/// The entries of a pair that were not found, as written.
+fn missing_of(pair: [(&Entry, bool); 2]) -> Vec<String> {
+    pair.iter()
+        .filter(|(_, found)| !found)
+        .map(|(e, _)| entry_id(e))
+        .collect()
 }
 
 /// The checks that come before anything is read or written: the pseudo-label folder exists, and
@@ -427,7 +441,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             continue;
         }
         match f {
-            Some((ia, ib)) => pairs.push((
+            (Some(ia), Some(ib)) => pairs.push((
                 k,
                 Pair {
                     a: ia,
@@ -436,11 +450,15 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
                     b_unlabeled: *unl,
                 },
             )),
-            None => failures.add(
+            (fa, fb) => failures.add(
                 &p,
                 k,
                 format!("pair {k} ({} {})", entry_id(ea), entry_id(eb)),
-                not_in(root, ds.scans.first().map(|r| r.id.as_str())),
+                not_in(
+                    root,
+                    &missing_of([(ea, fa.is_some()), (eb, fb.is_some())]),
+                    ds.scans.first().map(|r| r.id.as_str()),
+                ),
             ),
         }
     }
@@ -591,6 +609,8 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
             cache.display()
         );
     }
+    // a mix --cache output a mix is writing, stopped writing or has not merged: refused, naming it
+    super::args::refuse_unfinished(cache)?;
     let cache_r = lasermix::output::cache::reader::Cache::open(cache)?;
     if cache_r.params().range.is_none() {
         bail!(
@@ -656,9 +676,10 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
         // scans by id or sample token, as points mode finds them; a missing one worded alike
         let (ia, ib) = match (cache_r.find(ea), cache_r.find(eb)) {
             (Some(ea), Some(eb)) => (ea.id.clone(), eb.id.clone()),
-            _ => {
+            (fa, fb) => {
                 let mut why = not_in(
                     cache,
+                    &missing_of([(ea, fa.is_some()), (eb, fb.is_some())]),
                     cache_r.manifest().scans.first().map(|e| e.id.as_str()),
                 );
                 if old_nuscenes {

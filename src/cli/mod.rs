@@ -149,7 +149,7 @@ pub fn main() -> i32 {
         Ok(_) => 1,
         Err(e) => {
             let msg = lasermix::input::paths::printable(&report(&e), false).into_owned();
-            eprintln!("error: {msg}");
+            err_line(&format!("error: {msg}"));
             if json {
                 json_error(&msg, 2);
             }
@@ -183,7 +183,7 @@ static FAILURES: std::sync::Mutex<Vec<serde_json::Value>> = std::sync::Mutex::ne
 /// Prints a warning on stderr and keeps it for the JSON document (see [`Printer::warn`]).
 pub fn warning(s: &str) {
     let s = lasermix::input::paths::printable(s, false).into_owned();
-    eprintln!("warning: {s}");
+    err_line(&format!("warning: {s}"));
     WARNINGS.lock().unwrap_or_else(|e| e.into_inner()).push(s);
 }
 
@@ -194,7 +194,7 @@ pub fn failure(item: &str, error: &str) {
         lasermix::input::paths::printable(item, false).into_owned(),
         lasermix::input::paths::printable(error, false).into_owned(),
     );
-    eprintln!("error: {item}: {error}");
+    err_line(&format!("error: {item}: {error}"));
     FAILURES
         .lock()
         .unwrap_or_else(|e| e.into_inner())
@@ -228,19 +228,33 @@ fn report(e: &anyhow::Error) -> String {
     }
 }
 
-/// Writes one line to stdout. When the reader has gone (`lasermix … --json | head`), the process
-/// ends quietly, as a Unix tool does on SIGPIPE; every file written so far is complete, since
-/// writes are atomic.
+/// Set once stdout's reader has gone: nothing more is written there.
+static STDOUT_GONE: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Writes one line to stdout. When the reader has gone (`lasermix … --json | head`), the rest of
+/// stdout is dropped and the command goes on to its end, so its files are whole and its exit code
+/// says what happened (`set -o pipefail` sees a failure), where `println!` would panic.
 fn out_line(s: &str) {
     use std::io::Write;
+    if STDOUT_GONE.load(std::sync::atomic::Ordering::Relaxed) {
+        return;
+    }
     let mut stdout = std::io::stdout().lock();
     if let Err(e) = writeln!(stdout, "{s}").and_then(|_| stdout.flush()) {
         if e.kind() == std::io::ErrorKind::BrokenPipe {
-            std::process::exit(0);
+            STDOUT_GONE.store(true, std::sync::atomic::Ordering::Relaxed);
+            return;
         }
-        eprintln!("error: cannot write to stdout: {e}");
+        err_line(&format!("error: cannot write to stdout: {e}"));
         std::process::exit(2);
     }
+}
+
+/// Writes one line to stderr. A stderr that is gone (`2>&1 | head`) is ignored: the command goes
+/// on, and its exit code still tells (`eprintln!` would panic).
+fn err_line(s: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr().lock(), "{s}");
 }
 
 /// All output goes through here: human text on stdout, or one JSON document with `--json`.

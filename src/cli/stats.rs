@@ -266,6 +266,7 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
 }
 
 fn run_cache(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Result<Outcome> {
+    super::args::refuse_unfinished(root)?;
     let cache = lasermix::output::cache::reader::Cache::open(root)?;
     let Some(r) = cache.params().range.clone() else {
         bail!(

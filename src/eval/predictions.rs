@@ -51,8 +51,11 @@ impl PredictionDir {
             Kind::NuScenes => {
                 let seg = root.join("lidarseg");
                 if !seg.is_dir() {
-                    // given one folder too deep (`DIR/lidarseg` or `DIR/lidarseg/val`), say which
-                    let dir = root
+                    // given one folder too deep (`DIR/lidarseg` or `DIR/lidarseg/val`, however
+                    // spelled: `.`, `..`, a link), say which
+                    let resolved =
+                        std::fs::canonicalize(root).unwrap_or_else(|_| root.to_path_buf());
+                    let dir = resolved
                         .ancestors()
                         .take(2)
                         .find(|a| a.file_name().is_some_and(|n| n == "lidarseg"))

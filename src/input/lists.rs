@@ -244,15 +244,16 @@ impl Resolver {
 }
 
 /// Resolves pairs of entries against `ds` with one [`Resolver`]: the k-th result is the k-th
-/// pair's two scan indices, `None` where either scan is missing (so pair k keeps its number).
+/// pair's two scan indices, each `None` where that scan is missing (so pair k keeps its number,
+/// and its failure names the scan missing).
 pub fn resolve_pairs<'e>(
     ds: &Dataset,
     pairs: impl IntoIterator<Item = (&'e Entry, &'e Entry)>,
-) -> Vec<Option<(usize, usize)>> {
+) -> Vec<(Option<usize>, Option<usize>)> {
     let r = Resolver::new(ds);
     pairs
         .into_iter()
-        .map(|(a, b)| Some((r.find(a)?, r.find(b)?)))
+        .map(|(a, b)| (r.find(a), r.find(b)))
         .collect()
 }
 

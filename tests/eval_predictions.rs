@@ -363,14 +363,17 @@ fn a_missing_nuscenes_prediction_is_named_in_the_split_folder_given() {
         "{err}"
     );
     // the split folder given as DIR: refused, naming the DIR meant
-    let (code, _, err) = common::run(&[
-        "eval",
-        common::s(data.path()),
-        "--predictions",
-        common::s(&dir),
-        "--subset",
-        "all",
-    ]);
+    let eval_of = |predictions: &std::path::Path| {
+        common::run(&[
+            "eval",
+            common::s(data.path()),
+            "--predictions",
+            common::s(predictions),
+            "--subset",
+            "all",
+        ])
+    };
+    let (code, _, err) = eval_of(&dir);
     assert_eq!(code, 2, "{err}");
     assert!(
         err.contains("holds no lidarseg/ folder")
@@ -381,14 +384,7 @@ fn a_missing_nuscenes_prediction_is_named_in_the_split_folder_given() {
     let below = dir.join("below");
     std::fs::create_dir(&below).unwrap();
     let up = below.join("..");
-    let (code, _, err) = common::run(&[
-        "eval",
-        common::s(data.path()),
-        "--predictions",
-        common::s(&up),
-        "--subset",
-        "all",
-    ]);
+    let (code, _, err) = eval_of(&up);
     assert_eq!(code, 2, "{err}");
     let canonical = std::fs::canonicalize(out.path()).unwrap();
     assert!(

@@ -197,9 +197,14 @@ fn holder_of(path: &Path) -> (Option<String>, String) {
 
 /// What a lock file says of its holder, for a shard list: `lasermix COMMAND, pid …`.
 fn holder(path: &Path) -> String {
-    match holder_of(path) {
-        (Some(c), rest) => format!("lasermix {c}, {rest}"),
-        (None, rest) => rest,
+    who(holder_of(path))
+}
+
+/// `lasermix COMMAND, pid …` of what [`holder_of`] read.
+fn who((command, rest): (Option<String>, String)) -> String {
+    match command {
+        Some(c) => format!("lasermix {c}, {rest}"),
+        None => rest,
     }
 }
 
@@ -270,9 +275,11 @@ fn writers(dir: &Path, live: bool) -> Vec<Writer> {
         let held = matches!(try_lock(&f, &path, true), Ok(false));
         if (live && held) || (!live && named && !held) {
             let shard = parse_shard_lock(&name).map(|(i, n)| format!(" (shard {i}/{n})"));
+            // the lock file read once, for its command and its words
+            let (command, rest) = holder_of(&path);
             out.push(Writer {
-                who: holder(&path) + shard.as_deref().unwrap_or(""),
-                command: holder_of(&path).0,
+                who: who((command.clone(), rest)) + shard.as_deref().unwrap_or(""),
+                command,
                 lock: path,
             });
         }

@@ -519,3 +519,50 @@ fn bad_option_values_are_refused_before_any_scan() {
         "{err}"
     );
 }
+
+/// `--subset` defaults to val, which a dataset with no scan in a standard subset lacks (MCAP
+/// recordings, single files, SemanticKITTI sequences past 21): there the default is every scan
+/// (trial of 2026-12-25: "no scan … is selected (subset val …)" for every such dataset). A
+/// dataset with a val set keeps the default val, and `--subset val` given is still refused.
+#[test]
+fn a_dataset_without_standard_subsets_is_scored_whole_by_default() {
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 2, Some(64), 5);
+    let seq = data.path().join("sequences");
+    std::fs::rename(seq.join("00"), seq.join("99")).unwrap();
+    let pred = tempfile::tempdir().unwrap();
+    common::copy_tree(
+        &seq.join("99/labels"),
+        &pred.path().join("sequences/99/predictions"),
+    );
+    let eval = |extra: &[&str]| {
+        let args = [
+            "eval",
+            common::s(data.path()),
+            "--predictions",
+            common::s(pred.path()),
+        ];
+        common::run(&[&args[..], extra].concat())
+    };
+    let (code, stdout, err) = eval(&["--json"]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(j["scans"], 2, "{j}");
+    assert!((j["accuracy"].as_f64().unwrap() - 1.0).abs() < 1e-12, "{j}");
+    let (code, _, err) = eval(&["--subset", "val"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("no scan of") && err.contains("subset val"),
+        "{err}"
+    );
+    // with sequence 08 beside it, the dataset has a val set: the default is val again
+    common::copy_tree(&seq.join("99"), &seq.join("08"));
+    common::copy_tree(
+        &seq.join("99/labels"),
+        &pred.path().join("sequences/08/predictions"),
+    );
+    let (code, stdout, err) = eval(&["--json"]);
+    assert_eq!(code, 0, "{err}");
+    let j: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    // 2 of the 4 scans: sequence 08's alone
+    assert_eq!(j["scans"], 2, "{j}");
+}

@@ -1069,3 +1069,100 @@ fn imported_lists_are_named_for_their_format() {
     assert!(back.join("semantickitti_10pct.pkl").is_file());
     assert!(back.join("semantickitti_10pct-unlabeled.pkl").is_file());
 }
+
+/// Where no scan is in a standard subset (MCAP recordings; SemanticKITTI sequences past 21),
+/// there is no training set: `split` without `--subset` splits every scan and records `all`
+/// (trial of 2026-12-25: the default `train` refused every recording, "try --subset all").
+/// `--subset train` given on such a dataset is still refused, and a dataset with standard
+/// subsets keeps the default `train`.
+#[test]
+fn a_dataset_without_standard_subsets_is_split_whole_by_default() {
+    let d = tempfile::tempdir().unwrap();
+    let rec = d.path().join("rec");
+    let args = [
+        "synth",
+        "--dataset",
+        "mcap",
+        "--sensor",
+        "vlp-16",
+        "--sequences",
+        "2",
+        "--scans-per-sequence",
+        "5",
+        "--out",
+        s(&rec),
+        "--quiet",
+    ];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 0, "{err}");
+    let out = d.path().join("splits");
+    let v = json(&[
+        "split",
+        "uniform",
+        s(&rec),
+        "--out",
+        s(&out),
+        "--ratios",
+        "20",
+        "--json",
+    ]);
+    assert_eq!(v["subset"], "all", "{v}");
+    assert_eq!(v["scans_in_subset"], 10, "{v}");
+    let (lab, unl) = file_names_ids("mcap", "20");
+    assert_eq!(
+        lines(&out.join(lab)).len() + lines(&out.join(unl)).len(),
+        10
+    );
+    let v = json(&["split", "check", s(&rec), s(&out), "--json"]);
+    assert_eq!(v["ok"], true, "{v}");
+    let (code, _, err) = run(&[
+        "split",
+        "uniform",
+        s(&rec),
+        "--out",
+        s(&d.path().join("t")),
+        "--subset",
+        "train",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("no scans in the train subset (try --subset all)"),
+        "{err}"
+    );
+    // a KITTI layout of sequences 08 and 99: 08 is the val set, so the default stays train
+    let root = tempfile::tempdir().unwrap();
+    for seq in ["08", "99"] {
+        let dir = root.path().join(format!("sequences/{seq}/velodyne"));
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in 0..4 {
+            std::fs::File::create(dir.join(format!("{f:06}.bin"))).unwrap();
+        }
+    }
+    let (code, _, err) = run(&[
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(&d.path().join("k")),
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("no scans in the train subset"), "{err}");
+    // without 08, sequence 99 is in no subset: every scan is split
+    std::fs::remove_dir_all(root.path().join("sequences/08")).unwrap();
+    let k = d.path().join("k2");
+    let v = json(&[
+        "split",
+        "uniform",
+        s(root.path()),
+        "--out",
+        s(&k),
+        "--ratios",
+        "50",
+        "--json",
+    ]);
+    assert_eq!(
+        (v["subset"].as_str(), v["scans_in_subset"].as_u64()),
+        (Some("all"), Some(4)),
+        "{v}"
+    );
+}

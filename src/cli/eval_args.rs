@@ -63,7 +63,8 @@ pub struct EvalArgs {
     /// Score prediction files: DIR/sequences/SS/predictions/FFFFFF.label or DIR/lidarseg/<split>/<token>_lidarseg.bin
     #[arg(long, value_name = "DIR")]
     pub predictions: Option<PathBuf>,
-    /// Which scans [default: val; all when --sequences or --list is given]
+    /// Which scans [default: val; all when --sequences or --list is given, or where no scan is in
+    /// a standard subset, as in recordings and single files]
     #[arg(long, value_enum)]
     pub subset: Option<SubsetArg>,
     #[command(flatten)]

@@ -81,9 +81,10 @@ pub struct MakeArgs {
     /// Seed of the permutation (uniform) or of the block anchors (sequential)
     #[arg(long, default_value_t = 1205, value_parser = super::values::seed_value)]
     pub seed: u64,
-    /// Which scans are split (default: the training set)
-    #[arg(long, value_enum, default_value = "train")]
-    pub subset: SubsetArg,
+    /// Which scans are split [default: train; all where no scan is in a standard subset, as in
+    /// recordings and single files]
+    #[arg(long, value_enum)]
+    pub subset: Option<SubsetArg>,
     /// Format of the written lists
     #[arg(long, value_enum, default_value = "ids")]
     pub format: FormatArg,
@@ -138,7 +139,7 @@ pub struct ImportArgs {
     #[arg(long, value_enum, default_value = "ids")]
     pub format: FormatArg,
     /// Take each list as a labeled list and also write its unlabeled list: every scan of ROOT's
-    /// subset (--subset, default train) it does not name, as `<name>_unlabeled.txt`
+    /// subset (--subset, default as for `split uniform`) it does not name, as `<name>_unlabeled.txt`
     /// (`<name>-unlabeled.pkl` for mmdet3d) — what LaserMix's published lists lack for `split check`
     #[arg(long)]
     pub complement: bool,
@@ -165,6 +166,16 @@ impl SplitCommand {
             SplitCommand::Check(a) => a.json,
             SplitCommand::Import(a) => a.json,
         }
+    }
+}
+
+/// `--subset`'s default: the training set, or every scan where none is in a standard subset
+/// (recordings, single files, unknown sequences or scenes), which have no training set.
+fn default_subset(ds: &lasermix::input::dataset::Dataset) -> SubsetArg {
+    if ds.has_standard_subsets() {
+        SubsetArg::Train
+    } else {
+        SubsetArg::All
     }
 }
 
@@ -201,12 +212,13 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
             a.ratios.len()
         ));
     }
-    let subset = subset_indices(&ds, a.subset);
+    let chosen = a.subset.unwrap_or_else(|| default_subset(&ds));
+    let subset = subset_indices(&ds, chosen);
     if subset.is_empty() {
         bail!(
             "{} has no scans in the {} subset (try --subset all)",
             ds.root.display(),
-            a.subset.name()
+            chosen.name()
         );
     }
     lasermix::output::folder::check_disjoint(&a.out, &[&a.dataset.root])?;
@@ -235,7 +247,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
         &splits,
         &a.out,
         a.format.into(),
-        a.subset.name(),
+        chosen.name(),
         subset.len(),
         track,
         a.seed,
@@ -245,7 +257,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
         "{:?} split of {} {} scans (seed {}) -> {}",
         track,
         subset.len(),
-        a.subset.name(),
+        chosen.name(),
         a.seed,
         a.out.display()
     ));
@@ -267,7 +279,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
             "{} of the {} {} scans have no label file (first: {}), yet the labeled lists may name them",
             no_labels.len(),
             subset.len(),
-            a.subset.name(),
+            chosen.name(),
             lasermix::input::paths::printable(first, false)
         ));
     }
@@ -276,7 +288,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
             "ratio {}% of the {} {} scans gives 0 labeled scans (floor({} x {} / 100)); use a larger ratio or a larger subset",
             s.ratio.label(),
             subset.len(),
-            a.subset.name(),
+            chosen.name(),
             subset.len(),
             s.ratio.label()
         ));
@@ -331,7 +343,7 @@ fn import(a: ImportArgs) -> anyhow::Result<Outcome> {
     };
     let ds = a.dataset.open()?;
     lasermix::output::folder::check_disjoint(&a.out, &[&a.dataset.root])?;
-    let subset = a.subset.unwrap_or(SubsetArg::Train);
+    let subset = a.subset.unwrap_or_else(|| default_subset(&ds));
     let universe = a.complement.then(|| subset_indices(&ds, subset));
     if universe.as_ref().is_some_and(Vec::is_empty) {
         bail!(

@@ -180,6 +180,12 @@ fn file_name(p: &Path) -> String {
 }
 
 impl Dataset {
+    /// Whether any scan is in a standard subset (train, val or test). Recordings, single files
+    /// and unknown sequences or scenes are in none, so a subset's default falls back to all.
+    pub fn has_standard_subsets(&self) -> bool {
+        self.scans.iter().any(|s| s.subset != Subset::Other)
+    }
+
     /// Detects and lists the dataset at `root`.
     pub fn open(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         if !root.exists() {

@@ -329,6 +329,58 @@ fn missing_wrong_length_and_bad_files_fail_their_scan_naming_the_file() {
     assert!((j["accuracy"].as_f64().unwrap() - 1.0).abs() < 1e-12, "{j}");
 }
 
+/// A SemanticKITTI prediction folder given one, two or three levels too deep (`DIR/sequences`,
+/// `DIR/sequences/SS`, `DIR/sequences/SS/predictions`) is refused naming the DIR meant, as a
+/// nuScenes one is (trial of 2026-12-25: each scan failed with a doubled path,
+/// `DIR/sequences/sequences/00/predictions/000000.label`, and no hint).
+#[test]
+fn a_kitti_prediction_folder_given_too_deep_names_the_dir_meant() {
+    let data = common::synth(lasermix::core::kind::Kind::SemanticKitti, 1, 2, Some(64), 5);
+    let out = tempfile::tempdir().unwrap();
+    let seq = out.path().join("sequences/00");
+    common::copy_tree(
+        &data.path().join("sequences/00/labels"),
+        &seq.join("predictions"),
+    );
+    let eval_of = |predictions: &Path| {
+        let d = common::s(data.path());
+        common::run(&[
+            "eval",
+            d,
+            "--predictions",
+            common::s(predictions),
+            "--subset",
+            "all",
+        ])
+    };
+    let (code, _, err) = eval_of(out.path());
+    assert_eq!(code, 0, "{err}");
+    let canonical = std::fs::canonicalize(out.path()).unwrap();
+    for deep in [
+        out.path().join("sequences"),
+        seq.clone(),
+        seq.join("predictions"),
+    ] {
+        let (code, _, err) = eval_of(&deep);
+        assert_eq!(code, 2, "{}: {err}", deep.display());
+        assert!(
+            err.contains("holds no sequences/ folder")
+                && err.contains(&format!("here DIR is {}", canonical.display())),
+            "{}: {err}",
+            deep.display()
+        );
+    }
+    // a folder of another layout: refused, with no DIR to name
+    let other = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(other.path().join("lidarseg/val")).unwrap();
+    let (code, _, err) = eval_of(other.path());
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("holds no sequences/ folder") && !err.contains("here DIR is"),
+        "{err}"
+    );
+}
+
 #[test]
 fn a_missing_nuscenes_prediction_is_named_in_the_split_folder_given() {
     // predictions written under lidarseg/val/ (the devkit's folder for its eval set) for scans

@@ -32,6 +32,25 @@ fn kitti_parts(scan: &ScanRef) -> (&str, &str) {
     }
 }
 
+/// A prediction folder without its layout's top folder `top`. Where `root` is that folder or
+/// one of the `depth - 1` below it (`DIR/sequences/00`, `DIR/lidarseg/val`, however spelled: `.`,
+/// `..`, a link), the error names the DIR meant.
+fn no_layout_folder(root: &Path, top: &str, depth: usize, layout: &str) -> Error {
+    let resolved = std::fs::canonicalize(root).unwrap_or_else(|_| root.to_path_buf());
+    let dir = resolved
+        .ancestors()
+        .take(depth)
+        .find(|a| a.file_name().is_some_and(|n| n == top))
+        .and_then(Path::parent);
+    Error::invalid(
+        root,
+        format!(
+            "holds no {top}/ folder: {layout}{}",
+            dir.map_or(String::new(), |d| format!("; here DIR is {}", d.display()))
+        ),
+    )
+}
+
 impl PredictionDir {
     /// Opens `root` for the scans of `ds`: it must be a folder; for nuScenes its
     /// `lidarseg/*/` folders are listed once. A prediction file or folder whose links lead out of
@@ -51,21 +70,11 @@ impl PredictionDir {
             Kind::NuScenes => {
                 let seg = root.join("lidarseg");
                 if !seg.is_dir() {
-                    // given one folder too deep (`DIR/lidarseg` or `DIR/lidarseg/val`, however
-                    // spelled: `.`, `..`, a link), say which
-                    let resolved =
-                        std::fs::canonicalize(root).unwrap_or_else(|_| root.to_path_buf());
-                    let dir = resolved
-                        .ancestors()
-                        .take(2)
-                        .find(|a| a.file_name().is_some_and(|n| n == "lidarseg"))
-                        .and_then(Path::parent);
-                    return Err(Error::invalid(
+                    return Err(no_layout_folder(
                         root,
-                        format!(
-                            "holds no lidarseg/ folder: nuScenes predictions are read from DIR/lidarseg/<split>/<sample_data_token>_lidarseg.bin{}",
-                            dir.map_or(String::new(), |d| format!("; here DIR is {}", d.display()))
-                        ),
+                        "lidarseg",
+                        2,
+                        "nuScenes predictions are read from DIR/lidarseg/<split>/<sample_data_token>_lidarseg.bin",
                     ));
                 }
                 let splits = std::fs::read_dir(&seg).map_err(|e| Error::io(&seg, e))?;
@@ -92,7 +101,16 @@ impl PredictionDir {
                 }
                 split_dirs = dirs;
             }
-            Kind::SemanticKitti | Kind::ScribbleKitti => {}
+            Kind::SemanticKitti | Kind::ScribbleKitti => {
+                if !root.join("sequences").is_dir() {
+                    return Err(no_layout_folder(
+                        root,
+                        "sequences",
+                        3,
+                        "SemanticKITTI predictions are read from DIR/sequences/SS/predictions/FFFFFF.label",
+                    ));
+                }
+            }
             Kind::Mcap => {
                 return Err(Error::Unsupported {
                     what: "prediction files",

@@ -395,6 +395,55 @@ fn rows_by_ring_on_the_real_nuscenes_keyframe_give_row_0_to_the_top_beam_alone()
         .all(|(px, &r)| px[0] == 31 - r as i32));
 }
 
+/// The real nuScenes keyframe keeps its firings without a return about 0.45 m from the sensor:
+/// 8,274 of its 34,688 points have |x| < 1 m and |y| < 1 m (numpy on the `.pcd.bin`; the devkit's
+/// `remove_close(1.0)` rule), and they share pixels, so only 29,375 points (85 %) own one at
+/// 32 × 1920 (numpy: the distinct (31 − ring, azimuth column) pairs), though 99 % of the others
+/// do. convert does not take that for a narrow image (trial of 2026-12-25: it told every nuScenes
+/// user to give a wider --range); it still warns of one, counting the near points apart.
+#[test]
+fn the_real_nuscenes_keyframes_near_points_are_not_taken_for_a_narrow_image() {
+    let Some(dir) = common::shared("nuscenes/samples/LIDAR_TOP") else {
+        return;
+    };
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let d = tempfile::tempdir().unwrap();
+    let convert = |out: &str, extra: &[&str]| {
+        let out = d.path().join(out);
+        let args = [
+            "convert",
+            s(&file),
+            "--out",
+            s(&out),
+            "--no-voxel",
+            "--quiet",
+        ];
+        let (code, _, err) = run(&[&args[..], extra].concat());
+        assert_eq!(code, 0, "{err}");
+        let m = lasermix::output::cache::manifest::read_manifest(&out.join("manifest.json"));
+        (m.unwrap().scans.remove(0), err)
+    };
+    let (e, err) = convert("c", &[]);
+    assert_eq!(
+        (e.points, e.near_points, e.filled_pixels),
+        (34688, 8274, Some(29375))
+    );
+    assert!(!err.contains("pixel of their own"), "{err}");
+    let (e, err) = convert("narrow", &["--range", "32x512"]);
+    assert_eq!(e.near_points, 8274);
+    assert!(
+        err.contains("have a range-image pixel of their own")
+            && err.contains("8274 of them lie within 1 m of the sensor")
+            && err.contains("more columns than the image's 512"),
+        "{err}"
+    );
+}
+
 /// A mix of scans with a ring column (a VLP-32C recording, whose beams are unevenly spaced, and
 /// nuScenes) keeps rows by ring: `mix` writes the rings beside the outputs (`ring/*.ring`), and
 /// `info`, `convert` and a mix of the mix read them back. Before, the readers put the rows by

@@ -386,17 +386,28 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         ));
     }
     // rows by ring give each return its own pixel unless the sensor turns more columns than the
-    // image has (a VLP-16 at 5 Hz gives 3600 per ring, a 2048-column Ouster in 1024 mode)
+    // image has (a VLP-16 at 5 Hz gives 3600 per ring, a 2048-column Ouster in 1024 mode); the
+    // firings without a return that nuScenes keeps by the sensor share pixels whatever the width
     if let Some(rs) = spec
         .range
         .filter(|r| r.rows == lasermix::geometry::range_image::Rows::Ring)
     {
         let points: usize = report.entries.iter().map(|e| e.points).sum();
         let own: usize = report.entries.iter().filter_map(|e| e.filled_pixels).sum();
-        if points > 0 && (own as f64) < 0.9 * points as f64 {
+        let near: usize = report.entries.iter().map(|e| e.near_points).sum();
+        let returns = points - near.min(points);
+        if returns > 0 && (own as f64) < 0.9 * returns as f64 {
             p.warn(format!(
-                "only {own} of the {points} points converted have a range-image pixel of their own ({:.0} %): the scans likely have more columns than the image's {}; give --range {}xW with the sensor's columns per turn (a sensor file's `width`)",
+                "only {own} of the {points} points converted have a range-image pixel of their own ({:.0} %{}): the scans likely have more columns than the image's {}; give --range {}xW with the sensor's columns per turn (a sensor file's `width`)",
                 100.0 * own as f64 / points as f64,
+                if near > 0 {
+                    format!(
+                        "; {near} of them lie within {} m of the sensor",
+                        lasermix::geometry::range_image::NEAR_SENSOR_M
+                    )
+                } else {
+                    String::new()
+                },
                 rs.width,
                 rs.height
             ));

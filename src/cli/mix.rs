@@ -803,6 +803,7 @@ fn write_scan(
         labeled: img.label.is_some(),
         dropped_points: 0,
         origin_points: 0,
+        near_points: 0,
         sample_token: None,
     };
     w.finish(fp, &entry, &[])?;

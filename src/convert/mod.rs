@@ -103,6 +103,7 @@ pub fn convert_scan(
         labeled: classes.is_some(),
         dropped_points: loaded.dropped,
         origin_points: loaded.origin,
+        near_points: 0,
         sample_token: r.sample_token.clone(),
     };
     if let Some(rs) = &spec.range {
@@ -117,6 +118,7 @@ pub fn convert_scan(
             folder.array(files::RANGE_LABEL, &[h, w], &img.gather(&out, out_index(0)))?;
         }
         entry.filled_pixels = Some(img.filled());
+        entry.near_points = crate::geometry::range_image::near_sensor(scan);
     }
     if let Some(vs) = &spec.voxel {
         let vox = voxelize(&scan.x, &scan.y, &scan.z, classes.as_deref(), vs);

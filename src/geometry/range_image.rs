@@ -186,6 +186,23 @@ impl Consts {
     }
 }
 
+/// The half-width (m) of the square about the sensor, in x and y, whose points are taken for
+/// firings without a return rather than for surfaces: nuScenes keeps every firing, those with no
+/// return about 0.45 m from the sensor (the real keyframe in ../shared/data holds 8,274 of its
+/// 34,688 points there), and they share range-image pixels. The devkit drops the same points
+/// (`LidarPointCloud.remove_close`, |x| < r and |y| < r, with `from_file_multisweep`'s
+/// `min_distance = 1.0`).
+pub const NEAR_SENSOR_M: f32 = 1.0;
+
+/// The points of `scan` within [`NEAR_SENSOR_M`] of the sensor in both x and y.
+pub fn near_sensor(scan: &Scan) -> usize {
+    scan.x
+        .iter()
+        .zip(&scan.y)
+        .filter(|(x, y)| x.abs() < NEAR_SENSOR_M && y.abs() < NEAR_SENSOR_M)
+        .count()
+}
+
 /// Whether `scan` can be projected under `spec`'s rows: rows by ring need a ring column, and
 /// every ring a row of its own (a ring beyond the image's rows would be clamped onto its edge
 /// row, silently stacking beams there). The error names `path`, the scan's points file.

@@ -96,6 +96,11 @@ pub struct ScanEntry {
     /// hold the other points, in order
     #[serde(default, skip_serializing_if = "is_zero")]
     pub origin_points: usize,
+    /// points within [`crate::geometry::range_image::NEAR_SENSOR_M`] of the sensor (nuScenes'
+    /// firings without a return), which share range-image pixels; counted with range arrays
+    /// only, absent when 0 and in caches made before it was recorded
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub near_points: usize,
     /// the nuScenes sample token of the scan (LaserMix's nuScenes split lists name scans by it);
     /// absent for other datasets, and in caches made before it was recorded
     #[serde(default, skip_serializing_if = "Option::is_none")]

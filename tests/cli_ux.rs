@@ -633,3 +633,24 @@ fn info_of_a_cache_prints_its_failed_scans_as_failures() {
     );
     assert!(!err.contains("warning: failed when written"), "{err}");
 }
+
+/// A single file's scan has no sequence: `info` of the file calls its row "(single file)", and
+/// `info` of its cache did not, printing an empty name (trial of 2026-12-25).
+#[test]
+fn info_of_a_single_files_cache_names_its_row() {
+    let tiny = common::fixture("semantickitti-tiny/sequences/00/velodyne/000000.bin");
+    let d = tempfile::tempdir().unwrap();
+    let cache = d.path().join("cache");
+    let (code, _, err) = run(&["convert", s(&tiny), "--out", s(&cache), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    for root in [&tiny, &cache] {
+        let (code, out, err) = run(&["info", s(root)]);
+        assert_eq!(code, 0, "{err}");
+        let row = out.lines().nth(2).unwrap_or_default();
+        assert_eq!(
+            row.split_whitespace().collect::<Vec<_>>(),
+            ["(single", "file)", "1"],
+            "{out}"
+        );
+    }
+}

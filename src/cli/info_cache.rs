@@ -37,7 +37,7 @@ pub fn run(root: &Path, p: &Printer) -> anyhow::Result<Outcome> {
         c.points
     ));
     for (seq, n) in &c.sequences {
-        p.line(format!("  {seq:<34} {n}"));
+        p.line(super::info::sequence_line(seq, *n));
     }
     p.line(parameters(&c));
     if let Some(s) = &c.params.sensor {

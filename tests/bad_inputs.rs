@@ -123,22 +123,26 @@ fn truncated_mcap() {
     let p = d.path().join("truncated.mcap");
     std::fs::write(&p, &bytes[..bytes.len() / 2]).unwrap();
     // cut inside its only chunk (the real recording) the file fails; cut after the chunk (the small
-    // generated one, whose summary is the second half) its complete message is kept and the file
-    // is a failure, exit 1 (tests/selections.rs pins both rules); either way the file and the
-    // damage are named
+    // generated one, whose summary is the second half) its complete message is kept: a failure,
+    // exit 1, or a warning, exit 0, where the cut is past the end of the data section and so
+    // loses no message (tests/selections.rs pins these rules); each way the file and the damage
+    // are named
     let (code, _, err) = run(&["info", s(&p)]);
     assert!(
         err.contains("truncated.mcap") && err.contains("corrupt MCAP"),
         "{err}"
     );
     assert!(!err.contains("panicked"), "panic: {err}");
-    if code == 1 {
-        assert!(
+    match code {
+        0 => assert!(
+            err.contains("warning: ") && err.contains("only its summary is lost"),
+            "{err}"
+        ),
+        1 => assert!(
             err.contains("complete PointCloud2 messages before the damage"),
             "{err}"
-        );
-    } else {
-        assert_eq!(code, 2, "{err}");
+        ),
+        _ => assert_eq!(code, 2, "{err}"),
     }
 }
 

@@ -303,6 +303,104 @@ fn a_folder_of_unreadable_recordings_names_each() {
     }
 }
 
+/// The top-level records of an MCAP file: (offset, opcode, end), after the leading magic and up
+/// to the closing one (MCAP spec: a record is an opcode byte, a u64 length, the body).
+fn top_level_records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut out = Vec::new();
+    let mut pos = 8;
+    while pos + 9 <= bytes.len() - 8 {
+        let len = u64::from_le_bytes(bytes[pos + 1..pos + 9].try_into().unwrap()) as usize;
+        out.push((pos, bytes[pos], pos + 9 + len));
+        pos += 9 + len;
+    }
+    out
+}
+
+/// A recording cut exactly between two records of its data section reads as cut off there (the
+/// parser's own words were "ended in the middle of a record", with no offset), and one cut past
+/// its Data End record (0x0F: every message lies before it) loses no message: every command warns
+/// of the damage and reads every scan, exit 0, and a cache of it records nothing lost (trial of
+/// 2026-12-25: such a file counted as damaged, exit 1, "not converted: the scans after the
+/// damage").
+#[test]
+fn a_recording_cut_between_records_or_past_its_data_says_what_it_lost() {
+    let d = tempfile::tempdir().unwrap();
+    let full = d.path().join("full.mcap");
+    let msgs: Vec<_> = (0..6)
+        .map(|i| {
+            let cloud = from_scan_xyzi(&scan(20_000, 0.1 * i as f32), "v", i as i64 + 1);
+            ("/lidar".to_string(), i as u64 + 1, cloud)
+        })
+        .collect();
+    mcap::write_compressed(&full, Encoding::Cdr, None, &msgs).unwrap();
+    let bytes = std::fs::read(&full).unwrap();
+    let records = top_level_records(&bytes);
+    let chunks: Vec<usize> = records
+        .iter()
+        .filter(|r| r.1 == 0x06)
+        .map(|r| r.0)
+        .collect();
+    assert!(chunks.len() >= 2, "{records:?}");
+    let data_end = records.iter().find(|r| r.1 == 0x0F).unwrap().2;
+    let cut = d.path().join("cut.mcap");
+    // at the second chunk's first byte: the first chunk's messages are kept, the rest is lost
+    std::fs::write(&cut, &bytes[..chunks[1]]).unwrap();
+    let (kept, _) = mcap::list_partial(&cut, &[], None);
+    assert!(!kept.is_empty() && kept.len() < 6, "kept {}", kept.len());
+    let (code, _, err) = run(&["info", s(&cut)]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains(&format!(
+            "the file ends at offset {}, where a record or the closing magic should follow (it \
+             was cut off); listed the {} complete",
+            chunks[1],
+            kept.len()
+        )),
+        "{err}"
+    );
+    // right after Data End, inside the summary, and before the closing magic: nothing lost
+    for at in [
+        data_end,
+        data_end + (bytes.len() - data_end) / 2,
+        bytes.len() - 8,
+    ] {
+        std::fs::write(&cut, &bytes[..at]).unwrap();
+        let (kept, e) = mcap::list_partial(&cut, &[], None);
+        assert_eq!(kept.len(), 6, "cut at {at}");
+        assert!(e.unwrap().loses_no_message(), "cut at {at}");
+        let (code, _, err) = run(&["info", s(&cut)]);
+        assert_eq!(code, 0, "cut at {at}: {err}");
+        assert!(
+            err.contains("warning: ")
+                && err.contains("cut.mcap: corrupt MCAP")
+                && err.contains("past the end of its data section: every message is read"),
+            "cut at {at}: {err}"
+        );
+        let cache = d.path().join(format!("cache-{at}"));
+        let args = [
+            "convert",
+            s(&cut),
+            "--out",
+            s(&cache),
+            "--no-voxel",
+            "--json",
+        ];
+        let (code, out, err) = run(&args);
+        assert_eq!(code, 0, "cut at {at}: {err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_eq!(
+            (v["done"].as_u64(), v["damaged_sources"].as_u64()),
+            (Some(6), Some(0)),
+            "cut at {at}: {v}"
+        );
+        let m: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(cache.join("manifest.json")).unwrap()).unwrap();
+        assert!(m.get("lost_sources").is_none(), "cut at {at}: {m}");
+        let (code, _, err) = run(&["info", s(&cache)]);
+        assert_eq!(code, 0, "cut at {at}: {err}");
+    }
+}
+
 #[test]
 fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
     let d = tempfile::tempdir().unwrap();

@@ -291,11 +291,13 @@ impl PyDataset {
         self.ds.label_map.class_names.clone()
     }
 
-    /// Problems found while listing (scans left out, files without a partner), as text.
+    /// Problems found while listing (scans left out, files without a partner, recordings damaged
+    /// past their data section, which lose no scan), as text.
     #[getter]
     fn problems(&self) -> Vec<String> {
         let mut p = self.ds.problems.clone();
         p.extend(self.ds.failed.iter().map(|f| f.to_string()));
+        p.extend(self.ds.summary_damage.iter().cloned());
         p
     }
 

@@ -108,6 +108,10 @@ impl DatasetOpts {
         if !ds.failed.is_empty() || !ds.warnings.is_empty() {
             super::mark_failed();
         }
+        // damage past a recording's data section loses no scan: a warning
+        for w in &ds.summary_damage {
+            super::warning(w);
+        }
         Ok(ds)
     }
     pub fn load_options(&self) -> LoadOptions {

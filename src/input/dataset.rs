@@ -155,6 +155,10 @@ pub struct Dataset {
     /// source files listed only in part (a truncated recording: the messages before the damage),
     /// each with its error; every command reports them as failed (exit 1) and reads the rest
     pub warnings: Vec<String>,
+    /// recordings damaged only past the end of their data section (their summary cut off), each
+    /// with its error: every scan is listed and read, so every command warns of them and none
+    /// fails for them
+    pub summary_damage: Vec<String>,
 }
 
 fn not_dataset(path: &Path, why: impl Into<String>) -> Error {
@@ -393,6 +397,7 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
             problems,
             failed: Vec::new(),
             warnings: Vec::new(),
+            summary_damage: Vec::new(),
         });
     }
     let label_dir = opts.label_dir.clone().unwrap_or_else(|| {
@@ -470,6 +475,7 @@ fn open_kitti(root: &Path, kind: Kind, opts: &OpenOptions) -> Result<Dataset> {
         problems,
         failed: Vec::new(),
         warnings: Vec::new(),
+        summary_damage: Vec::new(),
     })
 }
 
@@ -547,6 +553,7 @@ fn open_nuscenes(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         problems,
         failed: Vec::new(),
         warnings: Vec::new(),
+        summary_damage: Vec::new(),
     };
     let plain = |p: PathBuf| {
         let id = file_name(&p).trim_end_matches(".pcd.bin").to_string();
@@ -786,13 +793,16 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
     let mut problems = Vec::new();
     let mut failed = Vec::new();
     let mut warnings = Vec::new();
+    let mut summary_damage = Vec::new();
     let mut first_error = None;
     // every PointCloud2 topic is listed, so that a --topic matching none can name those there are
     let mut topics_found: BTreeMap<String, usize> = BTreeMap::new();
     let mut listed_files = 0;
     for file in &files {
         let (mut msgs, err) = mcap::list_partial(file, &[], opts.max_record_bytes);
-        if let Some(e) = err {
+        if let Some(e) = err.as_ref().filter(|e| e.loses_no_message()) {
+            summary_damage.push(e.to_string());
+        } else if let Some(e) = err {
             if msgs.is_empty() {
                 // this file fails; the others are listed
                 failed.push(Reported::from(&e));
@@ -909,5 +919,6 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
         problems,
         failed,
         warnings,
+        summary_damage,
     })
 }

@@ -259,6 +259,13 @@ pub enum McapError {
         /// the bytes of the file from there on
         left: usize,
     },
+    /// a file that ends after a complete record (or its leading magic), without the closing
+    /// magic that ends every recording: it was cut off there
+    #[error("the file ends at offset {offset}, where a record or the closing magic should follow (it was cut off)")]
+    NoClosingMagic {
+        /// the file's length
+        offset: usize,
+    },
     /// a top-level record claiming more bytes than the file has after its header
     #[error("record at offset {offset} (opcode {opcode:#04x}) claims {len} bytes, but the file has {available} after it")]
     RecordPastEnd {
@@ -412,6 +419,12 @@ pub enum McapError {
     /// the writer's error
     #[error("{0}")]
     Write(::mcap::McapError),
+    /// damage after the data section's Data End record: every message was read, and only the
+    /// summary (the index and statistics the reader does without) is lost
+    #[error(
+        "{0}, past the end of its data section: every message is read, only its summary is lost"
+    )]
+    AfterDataEnd(Box<McapError>),
     /// a message read from where it was listed is not there any more
     #[error("{}", match chunk {
         Some(c) => format!("the message listed at byte {record} of the records of the chunk at offset {c} is not there (the file changed since it was listed)"),
@@ -430,9 +443,10 @@ impl McapError {
     /// the file. The complete records before it can still be read.
     pub fn damage_offset(&self) -> Option<usize> {
         match self {
-            McapError::RecordCutOff { offset, .. } | McapError::RecordPastEnd { offset, .. } => {
-                Some(*offset)
-            }
+            McapError::RecordCutOff { offset, .. }
+            | McapError::RecordPastEnd { offset, .. }
+            | McapError::NoClosingMagic { offset } => Some(*offset),
+            McapError::AfterDataEnd(e) => e.damage_offset(),
             _ => None,
         }
     }

@@ -283,6 +283,17 @@ impl Error {
             advice: Some(advice),
         }
     }
+    /// Whether this is a recording damaged only past the end of its data section, which loses
+    /// no message ([`decode::McapError::AfterDataEnd`]).
+    pub fn loses_no_message(&self) -> bool {
+        matches!(
+            self,
+            Error::Mcap {
+                cause: decode::McapError::AfterDataEnd(_),
+                ..
+            }
+        )
+    }
     /// What the user can do about this error, where something can be done.
     pub fn advice(&self) -> Option<Advice> {
         use decode::{LayoutError, McapError, MessageError};

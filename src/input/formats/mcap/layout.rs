@@ -53,6 +53,8 @@ pub(crate) struct Layout {
     pub chunks: Vec<ChunkSpan>,
     pub record_limit: u64,
     pub messages: Vec<Placed>,
+    /// whether a Data End record was walked: every message of the data section lies before it
+    pub data_end: bool,
 }
 
 /// The header of a Message record (channel id, sequence, log and publish time), None when the
@@ -127,12 +129,24 @@ pub(crate) fn top_level_record(
 
 /// Walks the top-level records of `bytes` without decompressing anything: every record must fit
 /// the file and the budget, and every chunk's declared sizes must fit its record, the budget and
-/// the compression-ratio bound. A file without the MCAP magic is left to the parser's own error.
+/// the compression-ratio bound; the file must end with the closing magic. A file without the
+/// MCAP magic is left to the parser's own error.
 pub(crate) fn validate_layout(bytes: &[u8], budget: u64) -> Result<Layout, McapError> {
+    walk(bytes, budget, true)
+}
+
+/// [`validate_layout`] of the part of a damaged file before its damage, which ends after a
+/// complete record with no closing magic.
+pub(crate) fn validate_prefix(bytes: &[u8], budget: u64) -> Result<Layout, McapError> {
+    walk(bytes, budget, false)
+}
+
+fn walk(bytes: &[u8], budget: u64, closed: bool) -> Result<Layout, McapError> {
     let mut layout = Layout {
         chunks: Vec::new(),
         record_limit: 0,
         messages: Vec::new(),
+        data_end: false,
     };
     let mut data_section = true;
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
@@ -141,9 +155,11 @@ pub(crate) fn validate_layout(bytes: &[u8], budget: u64) -> Result<Layout, McapE
     }
     let len = bytes.len();
     let mut pos = MAGIC.len();
+    let mut magic_closes = false;
     while pos < len {
         let rest = len - pos;
         if rest == MAGIC.len() && &bytes[pos..] == MAGIC {
+            magic_closes = true;
             break;
         }
         let (op, body) = top_level_record(bytes, pos, budget)?;
@@ -165,6 +181,10 @@ pub(crate) fn validate_layout(bytes: &[u8], budget: u64) -> Result<Layout, McapE
             data_section &= op != OP_DATA_END;
         }
         pos += 9 + body.len();
+    }
+    layout.data_end = !data_section;
+    if closed && !magic_closes {
+        return Err(McapError::NoClosingMagic { offset: len });
     }
     // A record inside a chunk is no larger than its chunk's uncompressed bytes; any other record
     // no larger than the file.

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 pub use super::DEFAULT_MAX_RECORD_BYTES;
 
 pub use index::MessageAt;
-use layout::{validate_layout, Layout, MAGIC};
+use layout::{validate_layout, validate_prefix, Layout, MAGIC};
 pub use layout::{CHUNK_RATIO_SLACK, MAX_CHUNK_RATIO};
 pub use write::{write, write_chunked, write_compressed};
 
@@ -139,14 +139,20 @@ fn for_each_cloud(
 ) -> Result<()> {
     let bytes = super::map_file(path)?;
     // a recording cut off (or damaged) at a top-level record is read up to that record: the
-    // complete messages before the damage are visited, then the damage is the error
+    // complete messages before the damage are visited, then the damage is the error; damage past
+    // the data section's end loses no message, and says so
     // (checked on every read, never memoised: a file's size and timestamp do not prove its bytes)
     let (layout, end, damage) = match validate_layout(&bytes, budget) {
         Ok(l) => (l, bytes.len(), None),
         Err(e) => match e.damage_offset() {
             Some(at) if at > MAGIC.len() && at <= bytes.len() => {
                 bytes.intact(path)?;
-                let l = validate_layout(&bytes[..at], budget).map_err(|e| corrupt(path, e))?;
+                let l = validate_prefix(&bytes[..at], budget).map_err(|e| corrupt(path, e))?;
+                let e = if l.data_end {
+                    McapError::AfterDataEnd(Box::new(e))
+                } else {
+                    e
+                };
                 (l, at, Some(e))
             }
             _ => {

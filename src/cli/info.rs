@@ -104,7 +104,7 @@ pub fn run(a: InfoArgs) -> anyhow::Result<Outcome> {
         info.labeled_scans
     ));
     for (seq, n) in &info.sequences {
-        p.line(sequence_line(seq, *n));
+        p.line(super::info_cache::sequence_line(seq, *n));
     }
     if info.subsets.len() > 1 || !info.subsets.contains_key("other") {
         let s: Vec<String> = info
@@ -233,11 +233,4 @@ fn describe_group(g: &lasermix::info::SensorGroup, follows: bool) -> String {
         "{beams}, {:+.2}° / {:+.2}°{order}{preset}",
         g.fov_up_deg, g.fov_down_deg
     )
-}
-
-/// One line of a dataset's or a cache's scans per sequence; a single file's scan has no
-/// sequence name.
-pub(super) fn sequence_line(seq: &str, scans: usize) -> String {
-    let name = if seq.is_empty() { "(single file)" } else { seq };
-    format!("  {name:<34} {scans}")
 }

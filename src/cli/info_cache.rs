@@ -37,7 +37,7 @@ pub fn run(root: &Path, p: &Printer) -> anyhow::Result<Outcome> {
         c.points
     ));
     for (seq, n) in &c.sequences {
-        p.line(super::info::sequence_line(seq, *n));
+        p.line(sequence_line(seq, *n));
     }
     p.line(parameters(&c));
     if let Some(s) = &c.params.sensor {
@@ -149,4 +149,11 @@ fn report_gaps(c: &CacheInfo, p: &Printer) {
             c.root
         ));
     }
+}
+
+/// One line of a dataset's or a cache's scans per sequence; a single file's scan has no
+/// sequence name.
+pub(super) fn sequence_line(seq: &str, scans: usize) -> String {
+    let name = if seq.is_empty() { "(single file)" } else { seq };
+    format!("  {name:<34} {scans}")
 }

@@ -362,21 +362,22 @@ fn nuscenes_and_mcap_mixes_read_back_with_their_own_sensor() {
     }
 }
 
+/// The real nuScenes keyframe of ../shared/data, where it is there.
+fn real_keyframe() -> Option<std::path::PathBuf> {
+    let dir = common::shared("nuscenes/samples/LIDAR_TOP")?;
+    let first = std::fs::read_dir(&dir).unwrap().next()?;
+    Some(first.unwrap().path())
+}
+
 /// The real nuScenes keyframe (HDL-32E): rows by ring give row 0 to ring 31, the top beam, and to
 /// nothing else. nuScenes keeps every firing, so each of its 32 rings holds 1,084 of the 34,688
 /// points (numpy: `np.bincount(ring)` of the `.pcd.bin`), and row 0 holds 3.125 % whatever the
 /// projection: one beam of 32 is more than the 2 % issue 24 asks of row 0.
 #[test]
 fn rows_by_ring_on_the_real_nuscenes_keyframe_give_row_0_to_the_top_beam_alone() {
-    let Some(dir) = common::shared("nuscenes/samples/LIDAR_TOP") else {
+    let Some(file) = real_keyframe() else {
         return;
     };
-    let file = std::fs::read_dir(&dir)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
     let ds = Dataset::open(&file, &OpenOptions::default()).unwrap();
     let decided = lasermix::input::sensor::detect(&ds, None, LoadOptions::default(), 4).unwrap();
     let range = decided.range;
@@ -403,15 +404,9 @@ fn rows_by_ring_on_the_real_nuscenes_keyframe_give_row_0_to_the_top_beam_alone()
 /// user to give a wider --range); it still warns of one, counting the near points apart.
 #[test]
 fn the_real_nuscenes_keyframes_near_points_are_not_taken_for_a_narrow_image() {
-    let Some(dir) = common::shared("nuscenes/samples/LIDAR_TOP") else {
+    let Some(file) = real_keyframe() else {
         return;
     };
-    let file = std::fs::read_dir(&dir)
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
     let d = tempfile::tempdir().unwrap();
     let convert = |out: &str, extra: &[&str]| {
         let out = d.path().join(out);

@@ -303,6 +303,18 @@ fn a_folder_of_unreadable_recordings_names_each() {
     }
 }
 
+/// A recording of 6 scans on `/lidar`, in uncompressed chunks of a small size: several chunks,
+/// so that a cut leaves complete ones.
+fn six_scan_recording(path: &Path) {
+    let msgs: Vec<_> = (0..6)
+        .map(|i| {
+            let cloud = from_scan_xyzi(&scan(20_000, 0.1 * i as f32), "v", i as i64 + 1);
+            ("/lidar".to_string(), i as u64 + 1, cloud)
+        })
+        .collect();
+    mcap::write_compressed(path, Encoding::Cdr, None, &msgs).unwrap();
+}
+
 /// The top-level records of an MCAP file: (offset, opcode, end), after the leading magic and up
 /// to the closing one (MCAP spec: a record is an opcode byte, a u64 length, the body).
 fn top_level_records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
@@ -326,13 +338,7 @@ fn top_level_records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
 fn a_recording_cut_between_records_or_past_its_data_says_what_it_lost() {
     let d = tempfile::tempdir().unwrap();
     let full = d.path().join("full.mcap");
-    let msgs: Vec<_> = (0..6)
-        .map(|i| {
-            let cloud = from_scan_xyzi(&scan(20_000, 0.1 * i as f32), "v", i as i64 + 1);
-            ("/lidar".to_string(), i as u64 + 1, cloud)
-        })
-        .collect();
-    mcap::write_compressed(&full, Encoding::Cdr, None, &msgs).unwrap();
+    six_scan_recording(&full);
     let bytes = std::fs::read(&full).unwrap();
     let records = top_level_records(&bytes);
     let chunks: Vec<usize> = records
@@ -405,17 +411,7 @@ fn a_recording_cut_between_records_or_past_its_data_says_what_it_lost() {
 fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
     let d = tempfile::tempdir().unwrap();
     let full = d.path().join("full.mcap");
-    // uncompressed chunks of a small size: several chunks, so that a cut leaves complete ones
-    let msgs: Vec<_> = (0..6)
-        .map(|i| {
-            (
-                "/lidar".to_string(),
-                i as u64 + 1,
-                from_scan_xyzi(&scan(20_000, 0.1 * i as f32), "v", i as i64 + 1),
-            )
-        })
-        .collect();
-    mcap::write_compressed(&full, Encoding::Cdr, None, &msgs).unwrap();
+    six_scan_recording(&full);
     let all = mcap::list(&full, &[]).unwrap().len();
     assert_eq!(all, 6);
     let bytes = std::fs::read(&full).unwrap();

@@ -467,3 +467,37 @@ def test_unfinished_mix_outputs_are_refused_as_the_command_line_refuses_them(cli
     (ranged / ".lasermix.lock").write_text("lasermix mix: pid 4242@elsewhere since 2026-12-24T10:00:00Z\n")
     with pytest.raises(lasermix.InputError, match="stopped before it finished writing here"):
         lasermix.Cache(ranged)
+
+
+def test_a_recording_cut_past_its_data_keeps_every_scan_and_names_the_damage(cli, tmp_path):
+    """A recording cut in its summary (past the Data End record that closes its data section)
+    loses no message: ``open`` lists every scan, and ``problems`` names the damage, as every
+    command warns of it; one cut inside its data keeps the messages before the cut."""
+    from conftest import run
+
+    rec = tmp_path / "rec"
+    run(cli, "synth", "--dataset", "mcap", "--sensor", "vlp-16", "--out", rec, "--sequences", "1",
+        "--scans-per-sequence", "4", "--quiet")
+    (path,) = rec.glob("*.mcap")
+    data = path.read_bytes()
+    # the top-level records after the 8-byte magic: opcode, u64 length, body (the MCAP spec)
+    pos, data_end, chunks = 8, None, []
+    while pos + 9 <= len(data) - 8:
+        length = int.from_bytes(data[pos + 1:pos + 9], "little")
+        if data[pos] == 0x0F:
+            data_end = pos + 9 + length
+        if data[pos] == 0x06:
+            chunks.append(pos)
+        pos += 9 + length
+    assert data_end is not None
+    whole = len(lasermix.open(rec))
+    assert whole == 4
+    path.write_bytes(data[:data_end + 5])
+    ds = lasermix.open(rec)
+    assert len(ds) == whole
+    assert any("only its summary is lost" in p for p in ds.problems), ds.problems
+    assert len(chunks) > 1, chunks
+    path.write_bytes(data[:chunks[1] + 100])
+    ds = lasermix.open(rec)
+    assert 0 < len(ds) < whole
+    assert any("complete PointCloud2 messages before the damage" in p for p in ds.problems), ds.problems

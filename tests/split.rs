@@ -992,7 +992,7 @@ fn subset_all_leaves_out_the_unlabeled_test_set() {
     let (code, _, err) = run(&[&args[..], &["--overwrite"]].concat());
     assert_eq!(code, 0, "{err}");
     assert!(
-        err.contains("1 of the 110 all scans have no label file (first: 03/000004)"),
+        err.contains("1 of the 110 scans have no label file (first: 03/000004)"),
         "{err}"
     );
 }
@@ -1110,11 +1110,24 @@ fn a_dataset_without_standard_subsets_is_split_whole_by_default() {
     assert_eq!(v["scans_in_subset"], 10, "{v}");
     let (lab, unl) = file_names_ids("mcap", "20");
     assert_eq!(
-        lines(&out.join(lab)).len() + lines(&out.join(unl)).len(),
+        lines(&out.join(&lab)).len() + lines(&out.join(unl)).len(),
         10
     );
     let v = json(&["split", "check", s(&rec), s(&out), "--json"]);
     assert_eq!(v["ok"], true, "{v}");
+    // lists without a split.json (LaserMix's own, or imported) are checked against the same
+    // default: every scan (the trial's `import --complement` output failed its own check)
+    let imported = d.path().join("imported");
+    let list = out.join(&lab);
+    let args = ["split", "import", s(&rec), s(&list), "--out", s(&imported)];
+    let (code, _, err) = run(&[&args[..], &["--complement"]].concat());
+    assert_eq!(code, 0, "{err}");
+    let v = json(&["split", "check", s(&rec), s(&imported), "--json"]);
+    assert_eq!(
+        (v["ok"].as_bool(), v["subset"].as_str()),
+        (Some(true), Some("all")),
+        "{v}"
+    );
     let (code, _, err) = run(&[
         "split",
         "uniform",
@@ -1164,5 +1177,19 @@ fn a_dataset_without_standard_subsets_is_split_whole_by_default() {
         (v["subset"].as_str(), v["scans_in_subset"].as_u64()),
         (Some("all"), Some(4)),
         "{v}"
+    );
+    // only test sequences: `all` leaves out the test set, so it cannot help; the error says why
+    std::fs::rename(
+        root.path().join("sequences/99"),
+        root.path().join("sequences/15"),
+    )
+    .unwrap();
+    let k3 = d.path().join("k3");
+    let args = ["split", "uniform", s(root.path()), "--out", s(&k3)];
+    let (code, _, err) = run(&[&args[..], &["--subset", "all"]].concat());
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("is in the test set") && !err.contains("try --subset all"),
+        "{err}"
     );
 }

@@ -2,7 +2,6 @@
 
 use super::values::{count, FormatArg};
 use super::{DatasetArgs, Outcome, Printer};
-use anyhow::bail;
 use lasermix::input::subsets::Subset;
 use lasermix::split::files;
 use lasermix::split::{self, Ratio, Track};
@@ -169,13 +168,41 @@ impl SplitCommand {
     }
 }
 
-/// `--subset`'s default: the training set, or every scan where none is in a standard subset
-/// (recordings, single files, unknown sequences or scenes), which have no training set.
+/// `--subset`'s default ([`split::default_subset`]): the training set, or every scan where none
+/// is in a standard subset.
 fn default_subset(ds: &lasermix::input::dataset::Dataset) -> SubsetArg {
-    if ds.has_standard_subsets() {
-        SubsetArg::Train
-    } else {
-        SubsetArg::All
+    match split::default_subset(ds) {
+        Some(_) => SubsetArg::Train,
+        None => SubsetArg::All,
+    }
+}
+
+/// `N train scans`, `N val scans`, or for `all` (every scan but the test set's) `N scans`.
+fn scans_of(n: usize, subset: SubsetArg) -> String {
+    match subset {
+        SubsetArg::All => format!("{n} scans"),
+        s => format!("{n} {} scans", s.name()),
+    }
+}
+
+/// The error for a subset without scans: `all` is empty only where every scan is in the test set
+/// ([`split::covers`]), which `--subset all` cannot help with.
+fn empty_subset(
+    ds: &lasermix::input::dataset::Dataset,
+    subset: SubsetArg,
+    what: &str,
+) -> anyhow::Error {
+    match subset {
+        SubsetArg::All => anyhow::anyhow!(
+            "{what}every scan of {} is in the test set (SemanticKITTI sequences 11-21, the \
+             nuScenes test scenes), which has no labels and which no split covers",
+            ds.root.display()
+        ),
+        _ => anyhow::anyhow!(
+            "{what}{} has no scans in the {} subset (try --subset all)",
+            ds.root.display(),
+            subset.name()
+        ),
     }
 }
 
@@ -215,11 +242,7 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
     let chosen = a.subset.unwrap_or_else(|| default_subset(&ds));
     let subset = subset_indices(&ds, chosen);
     if subset.is_empty() {
-        bail!(
-            "{} has no scans in the {} subset (try --subset all)",
-            ds.root.display(),
-            chosen.name()
-        );
+        return Err(empty_subset(&ds, chosen, ""));
     }
     lasermix::output::folder::check_disjoint(&a.out, &[&a.dataset.root])?;
     let splits = match track {
@@ -254,10 +277,9 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
         blocks,
     )?;
     p.line(format!(
-        "{:?} split of {} {} scans (seed {}) -> {}",
+        "{:?} split of {} (seed {}) -> {}",
         track,
-        subset.len(),
-        chosen.name(),
+        scans_of(subset.len(), chosen),
         a.seed,
         a.out.display()
     ));
@@ -276,19 +298,17 @@ fn make(a: MakeArgs, track: Track, blocks: usize) -> anyhow::Result<Outcome> {
         .collect();
     if let Some(first) = no_labels.first() {
         p.warn(format!(
-            "{} of the {} {} scans have no label file (first: {}), yet the labeled lists may name them",
+            "{} of the {} have no label file (first: {}), yet the labeled lists may name them",
             no_labels.len(),
-            subset.len(),
-            chosen.name(),
+            scans_of(subset.len(), chosen),
             lasermix::input::paths::printable(first, false)
         ));
     }
     for s in splits.iter().filter(|s| s.labeled.is_empty()) {
         p.warn(format!(
-            "ratio {}% of the {} {} scans gives 0 labeled scans (floor({} x {} / 100)); use a larger ratio or a larger subset",
+            "ratio {}% of the {} gives 0 labeled scans (floor({} x {} / 100)); use a larger ratio or a larger subset",
             s.ratio.label(),
-            subset.len(),
-            chosen.name(),
+            scans_of(subset.len(), chosen),
             subset.len(),
             s.ratio.label()
         ));
@@ -346,11 +366,7 @@ fn import(a: ImportArgs) -> anyhow::Result<Outcome> {
     let subset = a.subset.unwrap_or_else(|| default_subset(&ds));
     let universe = a.complement.then(|| subset_indices(&ds, subset));
     if universe.as_ref().is_some_and(Vec::is_empty) {
-        bail!(
-            "--complement: {} has no scans in the {} subset (try --subset all)",
-            ds.root.display(),
-            subset.name()
-        );
+        return Err(empty_subset(&ds, subset, "--complement: "));
     }
     let report = lasermix::split::import::import(
         &ds,
@@ -370,11 +386,10 @@ fn import(a: ImportArgs) -> anyhow::Result<Outcome> {
         ));
         if let Some(u) = &r.unlabeled {
             p.line(format!(
-                "{:>w$} -> {} ({} unlabeled {} scans)",
+                "{:>w$} -> {} ({} unlabeled)",
                 "",
                 a.out.join(&u.written).display(),
-                u.scans,
-                subset.name(),
+                scans_of(u.scans, subset),
                 w = r.file.len()
             ));
         }

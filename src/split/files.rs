@@ -299,7 +299,8 @@ pub fn write(
 pub struct CheckReport {
     /// true when no problem was found, here or in any ratio
     pub ok: bool,
-    /// the subset checked against: the override, else split.json's, else `train`
+    /// the subset checked against: the override, else split.json's, else
+    /// [`super::default_subset`]'s
     pub subset: String,
     /// the scans of that subset
     pub scans_in_subset: usize,
@@ -452,7 +453,7 @@ pub fn check(ds: &Dataset, dir: &Path, subset_override: Option<&str>) -> Result<
     let subset_name = subset_override
         .map(str::to_string)
         .or_else(|| json.as_ref().map(|j| j.subset.clone()))
-        .unwrap_or_else(|| "train".into());
+        .unwrap_or_else(|| super::default_subset(ds).map_or("all", |s| s.name()).into());
     // a subset check cannot guess: an unknown name (a typo, a hand-edited split.json) is refused
     let subset = match subset_name.as_str() {
         "all" => None,

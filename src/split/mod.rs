@@ -96,6 +96,16 @@ pub fn covers(
     }
 }
 
+/// The subset a split covers when none is named: the training set, or every scan (None) where
+/// no scan is in a standard subset (recordings, single files, unknown sequences or scenes), which
+/// have no training set. One default for making, checking and completing splits.
+pub fn default_subset(
+    ds: &crate::input::dataset::Dataset,
+) -> Option<crate::input::subsets::Subset> {
+    ds.has_standard_subsets()
+        .then_some(crate::input::subsets::Subset::Train)
+}
+
 /// How a split picks its labeled scans.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]

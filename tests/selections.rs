@@ -489,6 +489,33 @@ fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
         err.contains("cut.mcap: corrupt MCAP") && err.contains("not in the cache"),
         "{err}"
     );
+    // so do stats and mix --cache of it: they read the scans there are and exit 1, naming it
+    // (trial of 2026-12-25: stats of the cache exited 0, saying nothing of the lost scans)
+    let stats = d.path().join("stats");
+    let (code, out, err) = common::run(&["stats", s(&cache), "--out", s(&stats), "--json"]);
+    assert_eq!(code, 1, "{out}{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["scans"], kept.len(), "{v}");
+    assert!(
+        err.contains("cut.mcap: corrupt MCAP") && err.contains("not in the cache"),
+        "{err}"
+    );
+    let pairs = d.path().join("pairs.txt");
+    std::fs::write(&pairs, "/lidar/0 /lidar/1\n").unwrap();
+    let mixed = d.path().join("mixed");
+    let args = [
+        "mix",
+        "--cache",
+        s(&cache),
+        "--pairs",
+        s(&pairs),
+        "--out",
+        s(&mixed),
+    ];
+    let (code, out, err) = common::run(&args);
+    assert_eq!(code, 1, "{out}{err}");
+    assert!(err.contains("not in the cache"), "{err}");
+    assert!(mixed.join("mix.jsonl").is_file(), "the pair is mixed");
     // sharded: each shard records the recording, the merge names it once
     let sharded = d.path().join("sharded");
     for i in 0..2 {

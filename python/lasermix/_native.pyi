@@ -64,7 +64,8 @@ class Dataset:
     """The range image ``convert`` makes for this dataset, as :func:`range_image`'s keyword
     arguments (height, width, fov, rows, ring_order)."""
     problems: List[str]
-    """Problems found while listing (scans left out, files without a partner)."""
+    """Problems found while listing (scans left out, files without a partner, recordings damaged
+    past their data section, which lose no scan)."""
     class_names: List[str]
     """The label map's class names; index 0 is ignore."""
     def __len__(self) -> int: ...
@@ -260,6 +261,9 @@ class Cache:
     and cut short while an array of it is in use ends the process (SIGBUS). ``convert`` never
     does that (it replaces files by rename); other tools writing into a cache in use must not."""
 
+    problems: List[str]
+    """What the cache lacks: each scan that failed when it was written, and each source file
+    read in part or not at all (a damaged recording), whose lost scans have no id."""
     ids: List[str]
     params: Dict[str, Any]
     """The parameters the cache was made with (the manifest's ``params``)."""

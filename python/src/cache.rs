@@ -167,6 +167,14 @@ impl PyCache {
         self.cache.manifest().scans.len()
     }
 
+    /// What the cache lacks, as text: each scan that failed when it was written, and each source
+    /// file read in part or not at all (a damaged recording), whose lost scans have no id.
+    #[getter]
+    fn problems(&self) -> Vec<String> {
+        let losses = self.cache.manifest().losses();
+        losses.iter().map(ToString::to_string).collect()
+    }
+
     /// The scans' ids, in the manifest's order.
     #[getter]
     fn ids(&self) -> Vec<String> {

@@ -501,3 +501,9 @@ def test_a_recording_cut_past_its_data_keeps_every_scan_and_names_the_damage(cli
     ds = lasermix.open(rec)
     assert 0 < len(ds) < whole
     assert any("complete PointCloud2 messages before the damage" in p for p in ds.problems), ds.problems
+    # a cache of it lacks the scans after the damage, and says so, as info of it does
+    cache = tmp_path / "cache"
+    assert run(cli, "convert", rec, "--out", cache, "--quiet", ok=False).returncode == 1
+    c = lasermix.Cache(cache)
+    assert len(c) == len(ds)
+    assert [p for p in c.problems if "not in the cache" in p and path.name in p], c.problems

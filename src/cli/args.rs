@@ -71,6 +71,16 @@ pub fn refuse_unfinished(root: &std::path::Path) -> anyhow::Result<()> {
     Ok(lasermix::output::unfinished::check(root)?)
 }
 
+/// Reports what a cache lacks ([`lasermix::output::cache::manifest::Manifest::losses`]) as
+/// failures (exit 1), as a dataset's unreadable and damaged source files are reported when it is
+/// opened.
+pub fn cache_losses(p: &super::Printer, losses: &[lasermix::output::cache::manifest::Loss]) {
+    for l in losses {
+        p.fail(&l.item, &l.why);
+        super::mark_failed();
+    }
+}
+
 impl DatasetOpts {
     pub fn open(&self, root: &std::path::Path) -> anyhow::Result<Dataset> {
         refuse_unfinished(root)?;

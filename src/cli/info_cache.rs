@@ -121,22 +121,9 @@ fn report_gaps(c: &CacheInfo, p: &Printer) {
             if more > 0 { format!(", and {more} more") } else { String::new() }
         ));
     }
-    // a scan that failed when the cache was written is missing from it: a failure (exit 1)
-    for f in &c.failed {
-        let (id, why) = f.split_once(": ").unwrap_or((f, "failed"));
-        p.fail(
-            format!("scan {id}"),
-            format!("failed when converted: {why}"),
-        );
-    }
-    // a source file read in part or not at all: its scans are in no list (exit 1)
-    for f in &c.lost_sources {
-        let (file, why) = f.split_once(": ").unwrap_or((f, "cannot be read"));
-        p.fail(
-            file,
-            format!("{why}, when converted; the scans lost with it are not in the cache"),
-        );
-    }
+    // a scan that failed when the cache was written is missing from it, and so are the scans of
+    // a source file read in part or not at all: failures (exit 1)
+    super::args::cache_losses(p, &c.losses);
     if c.merged {
         p.line(format!(
             "merged from the shard manifests {}",

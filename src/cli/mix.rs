@@ -660,6 +660,8 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
     }
     let mut ready = sharded::ready(a, &ids)?;
     let taken = sharded::shard_line(&p, a, ids.len());
+    // the scans the cache lacks are failures (exit 1), as a dataset's lost sources are
+    super::args::cache_losses(&p, &cache_r.manifest().losses());
     // the output is a cache of range images only: the input's parameters without the voxels
     let mut params = cache_r.params().clone();
     params.voxel = None;

@@ -326,6 +326,8 @@ fn run_cache(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Res
         );
     }
     let dataset = dkind.name().to_string();
+    // the scans the cache lacks are failures (exit 1), as a dataset's lost sources are
+    super::args::cache_losses(p, &cache.manifest().losses());
     let source = Source::Cache(&cache);
     measure(a, p, &source, indices, &spec, &dataset, classes, out)
 }

@@ -58,6 +58,9 @@ pub struct CacheInfo {
     pub merged: bool,
     /// whether every listed scan is complete, none failed and no source was lost
     pub complete: bool,
+    /// the failed scans and lost sources, as every reader reports them ([`super::manifest::Manifest::losses`])
+    #[serde(skip)]
+    pub losses: Vec<super::manifest::Loss>,
 }
 
 /// Whether `root` is a cache folder (it has a `manifest.json`).
@@ -144,6 +147,7 @@ pub fn describe(root: &Path) -> Result<CacheInfo> {
         labels: m.labels.clone(),
         finished,
         complete: incomplete_count == 0 && failed.is_empty() && m.lost_sources.is_empty(),
+        losses: m.losses(),
         lost_sources: m
             .lost_sources
             .iter()

@@ -165,6 +165,40 @@ pub struct LabelRecord {
     pub ignore_index: u8,
 }
 
+/// Something a cache lacks: a scan that failed when it was written, or a source file read in
+/// part or not at all (whose lost scans have no id). Every reader of the cache reports each.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Loss {
+    /// `scan ID`, or the source file
+    pub item: String,
+    /// what happened to it
+    pub why: String,
+}
+
+impl std::fmt::Display for Loss {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.item, self.why)
+    }
+}
+
+impl Manifest {
+    /// What the cache lacks: its failed scans, then its lost source files.
+    pub fn losses(&self) -> Vec<Loss> {
+        let failed = self.failed.iter().map(|f| Loss {
+            item: format!("scan {}", f.id),
+            why: format!("failed when converted: {}", f.error),
+        });
+        let lost = self.lost_sources.iter().map(|f| Loss {
+            item: f.id.clone(),
+            why: format!(
+                "{}, when converted; the scans lost with it are not in the cache",
+                f.error
+            ),
+        });
+        failed.chain(lost).collect()
+    }
+}
+
 pub(crate) fn sort(m: &mut Manifest) {
     m.scans
         .sort_by(|a, b| (&a.sequence, a.frame, &a.id).cmp(&(&b.sequence, b.frame, &b.id)));

@@ -404,22 +404,39 @@ fn pseudo_labels_replace_the_unlabeled_scans_labels() {
     let o = read(&out, "000000");
     let a_len = o.len() - b.len();
     assert!(o.labels.as_ref().unwrap()[a_len..].iter().all(|&l| l == 81));
-    // missing pseudo-labels: the pair fails, reported, non-zero exit
-    std::fs::write(d.path().join("u2.txt"), "00/000002\n").unwrap();
-    let (code, _, err) = run(&[
-        "mix",
-        s(&root),
-        "--labeled",
-        s(&d.path().join("l.txt")),
-        "--unlabeled",
-        s(&d.path().join("u2.txt")),
-        "--out",
-        s(&d.path().join("o2")),
-        "--pseudo-labels",
-        s(&pseudo),
-    ]);
-    assert_eq!(code, 1);
+    // one unlabeled scan's pseudo-labels missing: its pair fails, reported, non-zero exit
+    std::fs::write(d.path().join("u2.txt"), "00/000001\n00/000002\n").unwrap();
+    let mix_with = |unlabeled: &str, pseudo: &Path, out: &str| {
+        run(&[
+            "mix",
+            s(&root),
+            "--labeled",
+            s(&d.path().join("l.txt")),
+            "--unlabeled",
+            s(&d.path().join(unlabeled)),
+            "--out",
+            s(&d.path().join(out)),
+            "--pseudo-labels",
+            s(pseudo),
+        ])
+    };
+    let (code, _, err) = mix_with("u2.txt", &pseudo, "o2");
+    assert_eq!(code, 1, "{err}");
     assert!(err.contains("no pseudo-labels for scan 00/000002"), "{err}");
+    // a folder with none of them (given too deep: DIR/sequences, or DIR/sequences/00/predictions)
+    // is refused up front, naming the DIR meant, as eval's --predictions is (trial of
+    // 2026-12-25: every pair failed alike, and OUT was made with an empty mix.jsonl)
+    let meant = std::fs::canonicalize(&pseudo).unwrap();
+    for deep in ["sequences", "sequences/00/predictions"] {
+        let (code, _, err) = mix_with("u.txt", &pseudo.join(deep), "o3");
+        assert_eq!(code, 2, "{deep}: {err}");
+        assert!(
+            err.contains("holds the pseudo-labels of none of the scans")
+                && err.contains(&format!("here DIR is {}", meant.display())),
+            "{deep}: {err}"
+        );
+        assert!(!d.path().join("o3").exists(), "{deep}: OUT was made");
+    }
 }
 
 #[test]

@@ -462,13 +462,18 @@ fn split_check_and_pseudo_labels_read_only_inside_their_folders() {
         "--pseudo-labels",
         s(&pseudo),
     ]);
+    // none inside: refused up front (exit 2), as a folder with none of the unlabeled scans' files
     assert_eq!(
         r.code,
-        Some(1),
-        "the pair fails: no pseudo-labels inside {}: {r:?}",
+        Some(2),
+        "no pseudo-labels inside {}: {r:?}",
         pseudo.display()
     );
-    assert!(r.stderr.contains("no pseudo-labels"), "{}", r.stderr);
+    assert!(
+        r.stderr.contains("holds the pseudo-labels of none of the scans"),
+        "{}",
+        r.stderr
+    );
     // placed where the documented encoding says, the same labels are found
     let rel =
         lasermix::input::paths::scan_dir(lasermix::core::kind::Kind::Mcap, &format!("{topic}/0"));

@@ -428,12 +428,18 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
             ds.label_map.name
         );
     }
-    let mut ready = sharded::ready(a, &ids)?;
-    let taken = sharded::shard_line(&p, a, ids.len());
     // the maps are built once for all pairs (`lists::resolve_pairs`); pair k is always the k-th
     // pair written, so a pair whose scan is missing fails alone and every other pair keeps its
     // number and bytes
     let found = lists::resolve_pairs(&ds, ids.iter().map(|(ea, eb, _, _)| (ea, eb)));
+    // a pseudo-label folder with none of the unlabeled scans' files would fail every pair
+    if let Some(dir) = &a.pseudo_labels {
+        let unlabeled = ids.iter().zip(&found).filter(|(e, _)| e.3);
+        let b = unlabeled.filter_map(|(_, (_, ib))| ib.map(|i| ds.scans[i].id.as_str()));
+        mix::check_pseudo_label_dir(dir, ds.kind, b)?;
+    }
+    let mut ready = sharded::ready(a, &ids)?;
+    let taken = sharded::shard_line(&p, a, ids.len());
     let mut pairs = Vec::new();
     let mut failures = sharded::Failures::default();
     for (k, ((ea, eb, n, unl), f)) in ids.iter().zip(found).enumerate() {

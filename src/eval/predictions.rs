@@ -36,12 +36,7 @@ fn kitti_parts(scan: &ScanRef) -> (&str, &str) {
 /// one of the `depth - 1` below it (`DIR/sequences/00`, `DIR/lidarseg/val`, however spelled: `.`,
 /// `..`, a link), the error names the DIR meant.
 fn no_layout_folder(root: &Path, top: &str, depth: usize, layout: &str) -> Error {
-    let resolved = std::fs::canonicalize(root).unwrap_or_else(|_| root.to_path_buf());
-    let dir = resolved
-        .ancestors()
-        .take(depth)
-        .find(|a| a.file_name().is_some_and(|n| n == top))
-        .and_then(Path::parent);
+    let dir = crate::input::paths::folder_meant(root, top, depth);
     Error::invalid(
         root,
         format!(

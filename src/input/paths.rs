@@ -113,6 +113,19 @@ pub fn relative(path: &Path, value: &str) -> Result<PathBuf> {
     Ok(out)
 }
 
+/// The folder meant where `dir` was given one to `depth` levels too deep into a layout whose
+/// top folder is `top` (`DIR/sequences/00` for `DIR`, however spelled: `.`, `..`, a link): the
+/// parent of the first of `dir` and its `depth - 1` ancestors named `top`, once resolved.
+pub fn folder_meant(dir: &Path, top: &str, depth: usize) -> Option<PathBuf> {
+    let resolved = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    resolved
+        .ancestors()
+        .take(depth)
+        .find(|a| a.file_name().is_some_and(|n| n == top))
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+}
+
 /// Checks that `path` lies under `root` once symlinks are resolved: its deepest existing ancestor
 /// (the path itself where it exists) is canonicalised and compared with the canonical root.
 /// Returns `path` unchanged. `what` names the root in the error (e.g. "the cache").

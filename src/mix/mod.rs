@@ -255,6 +255,36 @@ pub fn pseudo_label_path(dir: &Path, kind: Kind, id: &str) -> Result<Option<Path
     }
 }
 
+/// Refuses a pseudo-label folder that holds the pseudo-labels of none of the scans `ids` (of a
+/// dataset of `kind`), which would fail every pair: given one to three levels too deep
+/// (`DIR/sequences/SS/predictions`), the error names the DIR meant.
+pub fn check_pseudo_label_dir<'a>(
+    dir: &Path,
+    kind: Kind,
+    mut ids: impl Iterator<Item = &'a str>,
+) -> Result<()> {
+    let mut first = None;
+    for id in ids.by_ref() {
+        first.get_or_insert(id);
+        if pseudo_label_path(dir, kind, id)?.is_some() {
+            return Ok(());
+        }
+    }
+    let Some(first) = first else {
+        return Ok(());
+    };
+    let meant = crate::input::paths::folder_meant(dir, "sequences", 3);
+    Err(Error::invalid(
+        dir,
+        format!(
+            "holds the pseudo-labels of none of the scans to pseudo-label (the first is {first}): \
+             they are read from DIR/sequences/SS/predictions/FFFFFF.label, DIR/<scan>.label or \
+             DIR/<scan>_lidarseg.bin{}",
+            meant.map_or(String::new(), |d| format!("; here DIR is {}", d.display()))
+        ),
+    ))
+}
+
 /// The label ids written into the outputs' `.label` files.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum LabelSpace {

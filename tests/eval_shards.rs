@@ -406,3 +406,37 @@ fn shards_of_two_states_of_a_dataset_do_not_merge() {
     assert!(err.contains("parameters"), "{err}");
     assert!(!out.join("eval.json").exists());
 }
+
+/// eval.json records the subset used, given or by default (trial of 2026-12-25: a defaulted
+/// subset was recorded as null, so a shard run with `--subset val` and one without, which score
+/// the same scans, could not be merged).
+#[test]
+fn shards_with_the_default_subset_and_the_same_given_merge() {
+    let data = common::synth(Kind::SemanticKitti, 2, 3, Some(64), 5);
+    let seq = data.path().join("sequences");
+    std::fs::rename(seq.join("01"), seq.join("08")).unwrap();
+    let t = tempfile::tempdir().unwrap();
+    let preds = t.path().join("preds");
+    predictions(data.path(), &preds);
+    let out = t.path().join("out");
+    for (shard, extra) in [("0/2", &[][..]), ("1/2", &["--subset", "val"][..])] {
+        let args = [
+            "eval",
+            s(data.path()),
+            "--predictions",
+            s(&preds),
+            "--out",
+            s(&out),
+        ];
+        let (code, _, err) = eval(
+            &[&args[..], &["--shard", shard, "--quiet"], extra].concat(),
+            &[],
+        );
+        assert_eq!(code, 0, "shard {shard}: {err}");
+    }
+    let (code, _, err) = eval(&["merge", s(&out), "--quiet"], &[]);
+    assert_eq!(code, 0, "{err}");
+    let v = json(&out.join("eval.json"));
+    assert_eq!(v["parameters"]["selection"]["subset"], "val", "{v}");
+    assert_eq!(v["scans"], 3, "sequence 08's scans alone: {v}");
+}

@@ -470,7 +470,8 @@ fn split_check_and_pseudo_labels_read_only_inside_their_folders() {
         pseudo.display()
     );
     assert!(
-        r.stderr.contains("holds the pseudo-labels of none of the scans"),
+        r.stderr
+            .contains("holds the pseudo-labels of none of the scans"),
         "{}",
         r.stderr
     );

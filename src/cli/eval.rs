@@ -39,14 +39,7 @@ fn select(
     p: &Printer,
     ds: &lasermix::input::dataset::Dataset,
 ) -> anyhow::Result<(Vec<usize>, usize, lasermix::output::shard::Dealt)> {
-    let narrowed = a.select.narrowed();
-    let subset = match a
-        .subset
-        .unwrap_or(if narrowed || !ds.has_standard_subsets() {
-            SubsetArg::All
-        } else {
-            SubsetArg::Val
-        }) {
+    let subset = match a.subset_or_default(ds) {
         SubsetArg::Train => Some(Subset::Train),
         SubsetArg::Val => Some(Subset::Val),
         SubsetArg::Test => Some(Subset::Test),

@@ -163,3 +163,17 @@ pub struct EvalArgs {
     #[arg(long)]
     pub json: bool,
 }
+
+impl EvalArgs {
+    /// `--subset`, or its default: val; all where `--sequences` or `--list` narrows the scans, or
+    /// where no scan of `ds` is in a standard subset. Recorded as resolved, so that shards run
+    /// with it given and left out agree.
+    pub fn subset_or_default(&self, ds: &lasermix::input::dataset::Dataset) -> SubsetArg {
+        self.subset
+            .unwrap_or(if self.select.narrowed() || !ds.has_standard_subsets() {
+                SubsetArg::All
+            } else {
+                SubsetArg::Val
+            })
+    }
+}

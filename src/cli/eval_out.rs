@@ -57,7 +57,7 @@ pub fn parameters(
         },
         "protocol": protocol.name(),
         "selection": {
-            "subset": a.subset.map(|s| format!("{s:?}").to_lowercase()),
+            "subset": format!("{:?}", a.subset_or_default(ds)).to_lowercase(),
             "sequences": a.select.sequences,
             "list": a.select.list.as_deref().map(path),
             // what the shards of one run share: a shard run on another state of the dataset

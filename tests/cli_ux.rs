@@ -634,8 +634,10 @@ fn info_of_a_cache_prints_its_failed_scans_as_failures() {
     assert!(!err.contains("warning: failed when written"), "{err}");
 }
 
-/// A single file's scan has no sequence: `info` of the file calls its row "(single file)", and
-/// `info` of its cache did not, printing an empty name (trial of 2026-12-25).
+/// A single file's scan has no sequence: `info` of the file called its row "(single file)", and
+/// `info` of its cache printed an empty name (trial of 2026-12-25); a nuScenes folder without its
+/// tables was called a single file. Both say "(no sequence or scene)" now, and `--sequences`
+/// says that there are none.
 #[test]
 fn info_of_a_single_files_cache_names_its_row() {
     let tiny = common::fixture("semantickitti-tiny/sequences/00/velodyne/000000.bin");
@@ -649,8 +651,16 @@ fn info_of_a_single_files_cache_names_its_row() {
         let row = out.lines().nth(2).unwrap_or_default();
         assert_eq!(
             row.split_whitespace().collect::<Vec<_>>(),
-            ["(single", "file)", "1"],
+            ["(no", "sequence", "or", "scene)", "1"],
             "{out}"
         );
     }
+    let c2 = d.path().join("c2");
+    let args = ["convert", s(&tiny), "--out", s(&c2), "--sequences", "00"];
+    let (code, _, err) = run(&args);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("(sequences found: none: its scans have no sequence or scene)"),
+        "{err}"
+    );
 }

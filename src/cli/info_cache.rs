@@ -138,9 +138,13 @@ fn report_gaps(c: &CacheInfo, p: &Printer) {
     }
 }
 
-/// One line of a dataset's or a cache's scans per sequence; a single file's scan has no
-/// sequence name.
+/// One line of a dataset's or a cache's scans per sequence; a single file's scan, and those of a
+/// nuScenes folder without its tables, have no sequence name.
 pub(super) fn sequence_line(seq: &str, scans: usize) -> String {
-    let name = if seq.is_empty() { "(single file)" } else { seq };
+    let name = if seq.is_empty() {
+        "(no sequence or scene)"
+    } else {
+        seq
+    };
     format!("  {name:<34} {scans}")
 }

@@ -77,13 +77,14 @@ pub fn deal(
 /// The sequences (or scenes, or MCAP topics) of the dataset, in order: `00, 01`.
 pub fn found_sequences(ds: &Dataset) -> String {
     let mut seen: Vec<&str> = Vec::new();
-    for s in &ds.scans {
+    for s in ds.scans.iter().filter(|s| !s.sequence.is_empty()) {
         if !seen.contains(&s.sequence.as_str()) {
             seen.push(&s.sequence);
         }
     }
     if seen.is_empty() {
-        "none".into()
+        // a single file, a nuScenes folder without its tables
+        "none: its scans have no sequence or scene".into()
     } else {
         seen.iter()
             .map(|s| lasermix::input::paths::printable(s, false))

@@ -135,11 +135,12 @@ fn truncated_mcap() {
     assert!(!err.contains("panicked"), "panic: {err}");
     match code {
         0 => assert!(
-            err.contains("warning: ") && err.contains("only its summary is lost"),
+            err.contains("warning: ")
+                && err.contains("past the end of its data section: every message is read"),
             "{err}"
         ),
         1 => assert!(
-            err.contains("complete PointCloud2 messages before the damage"),
+            err.contains("complete PointCloud2 message") && err.contains("before the damage"),
             "{err}"
         ),
         _ => assert_eq!(code, 2, "{err}"),

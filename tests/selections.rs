@@ -364,6 +364,25 @@ fn a_recording_cut_between_records_or_past_its_data_says_what_it_lost() {
         )),
         "{err}"
     );
+    // shorter than the leading magic: its length is said
+    std::fs::write(&cut, &bytes[..5]).unwrap();
+    let (code, _, err) = run(&["info", s(&cut)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("the file has 5 bytes, fewer than the 8 of the MCAP magic"),
+        "{err}"
+    );
+    // inside the closing magic: said so, and nothing lost
+    std::fs::write(&cut, &bytes[..bytes.len() - 3]).unwrap();
+    let (code, _, err) = run(&["info", s(&cut)]);
+    assert_eq!(code, 0, "{err}");
+    let magic_at = bytes.len() - 8;
+    assert!(
+        err.contains(&format!(
+            "the closing magic at offset {magic_at} is cut off (5 of its 8 bytes)"
+        )) && err.contains("every message is read"),
+        "{err}"
+    );
     // right after Data End, inside the summary, and before the closing magic: nothing lost
     for at in [
         data_end,

@@ -495,7 +495,7 @@ def test_a_recording_cut_past_its_data_keeps_every_scan_and_names_the_damage(cli
     path.write_bytes(data[:data_end + 5])
     ds = lasermix.open(rec)
     assert len(ds) == whole
-    assert any("only its summary is lost" in p for p in ds.problems), ds.problems
+    assert any("every message is read" in p for p in ds.problems), ds.problems
     assert len(chunks) > 1, chunks
     path.write_bytes(data[:chunks[1] + 100])
     ds = lasermix.open(rec)

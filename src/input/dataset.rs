@@ -811,8 +811,9 @@ fn open_mcap(root: &Path, opts: &OpenOptions) -> Result<Dataset> {
                 continue;
             }
             let w = format!(
-                "{e}; listed the {} complete PointCloud2 messages before the damage",
-                msgs.len()
+                "{e}; listed the {} complete PointCloud2 message{} before the damage",
+                msgs.len(),
+                if msgs.len() == 1 { "" } else { "s" }
             );
             problems.push(w.clone());
             warnings.push(w);

@@ -259,6 +259,21 @@ pub enum McapError {
         /// the bytes of the file from there on
         left: usize,
     },
+    /// a file too short for the 8-byte magic that starts every recording (empty, or its start
+    /// only)
+    #[error("the file has {len} bytes, fewer than the 8 of the MCAP magic every recording starts with (it is empty or was cut off)")]
+    NoMagic {
+        /// the file's length
+        len: usize,
+    },
+    /// a file that ends inside its closing magic
+    #[error("the closing magic at offset {offset} is cut off ({left} of its 8 bytes)")]
+    MagicCutOff {
+        /// where the closing magic starts
+        offset: usize,
+        /// the bytes of it there are
+        left: usize,
+    },
     /// a file that ends after a complete record (or its leading magic), without the closing
     /// magic that ends every recording: it was cut off there
     #[error("the file ends at offset {offset}, where a record or the closing magic should follow (it was cut off)")]
@@ -420,9 +435,9 @@ pub enum McapError {
     #[error("{0}")]
     Write(::mcap::McapError),
     /// damage after the data section's Data End record: every message was read, and only the
-    /// summary (the index and statistics the reader does without) is lost
+    /// summary (the index and statistics the reader does without) or the closing magic is lost
     #[error(
-        "{0}, past the end of its data section: every message is read, only its summary is lost"
+        "{0}, past the end of its data section: every message is read (what follows it, the summary and the closing magic, lasermix does without)"
     )]
     AfterDataEnd(Box<McapError>),
     /// a message read from where it was listed is not there any more
@@ -445,7 +460,8 @@ impl McapError {
         match self {
             McapError::RecordCutOff { offset, .. }
             | McapError::RecordPastEnd { offset, .. }
-            | McapError::NoClosingMagic { offset } => Some(*offset),
+            | McapError::NoClosingMagic { offset }
+            | McapError::MagicCutOff { offset, .. } => Some(*offset),
             McapError::AfterDataEnd(e) => e.damage_offset(),
             _ => None,
         }

@@ -149,6 +149,9 @@ fn walk(bytes: &[u8], budget: u64, closed: bool) -> Result<Layout, McapError> {
         data_end: false,
     };
     let mut data_section = true;
+    if bytes.len() < MAGIC.len() && MAGIC.starts_with(bytes) {
+        return Err(McapError::NoMagic { len: bytes.len() });
+    }
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         layout.record_limit = budget.min(bytes.len() as u64);
         return Ok(layout);
@@ -161,6 +164,12 @@ fn walk(bytes: &[u8], budget: u64, closed: bool) -> Result<Layout, McapError> {
         if rest == MAGIC.len() && &bytes[pos..] == MAGIC {
             magic_closes = true;
             break;
+        }
+        if rest < MAGIC.len() && MAGIC.starts_with(&bytes[pos..]) {
+            return Err(McapError::MagicCutOff {
+                offset: pos,
+                left: rest,
+            });
         }
         let (op, body) = top_level_record(bytes, pos, budget)?;
         if op == OP_CHUNK {

@@ -433,7 +433,7 @@ fn the_real_nuscenes_keyframes_near_points_are_not_taken_for_a_narrow_image() {
     assert_eq!(e.near_points, 8274);
     assert!(
         err.contains("have a range-image pixel of their own")
-            && err.contains("8274 of them lie within 1 m of the sensor")
+            && err.contains("of the 26414 returns converted (the points but the 8274 within 1 m")
             && err.contains("more columns than the image's 512"),
         "{err}"
     );

@@ -397,17 +397,17 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<Outcome> {
         let near: usize = report.entries.iter().map(|e| e.near_points).sum();
         let returns = points - near.min(points);
         if returns > 0 && (own as f64) < 0.9 * returns as f64 {
+            let what = if near > 0 {
+                format!(
+                    "{returns} returns converted (the points but the {near} within {} m of the sensor)",
+                    lasermix::geometry::range_image::NEAR_SENSOR_M
+                )
+            } else {
+                format!("{points} points converted")
+            };
             p.warn(format!(
-                "only {own} of the {points} points converted have a range-image pixel of their own ({:.0} %{}): the scans likely have more columns than the image's {}; give --range {}xW with the sensor's columns per turn (a sensor file's `width`)",
-                100.0 * own as f64 / points as f64,
-                if near > 0 {
-                    format!(
-                        "; {near} of them lie within {} m of the sensor",
-                        lasermix::geometry::range_image::NEAR_SENSOR_M
-                    )
-                } else {
-                    String::new()
-                },
+                "only {own} of the {what} have a range-image pixel of their own ({:.0} %): the scans likely have more columns than the image's {}; give --range {}xW with the sensor's columns per turn (a sensor file's `width`)",
+                100.0 * own as f64 / returns as f64,
                 rs.width,
                 rs.height
             ));

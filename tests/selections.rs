@@ -519,6 +519,18 @@ fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
         err.contains("cut.mcap: corrupt MCAP") && err.contains("not in the cache"),
         "{err}"
     );
+    // a pair naming a scan lost with the damage: said why it may be missing
+    let lost_pair = d.path().join("lost-pair.txt");
+    std::fs::write(&lost_pair, "/lidar/0 /lidar/5\n").unwrap();
+    let m1 = d.path().join("m1");
+    let args = ["mix", s(&cut), "--pairs", s(&lost_pair), "--out", s(&m1)];
+    let (code, _, err) = common::run(&args);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("scan /lidar/5 is not in")
+            && err.contains("1 of its source files was read in part or not at all"),
+        "{err}"
+    );
     let pairs = d.path().join("pairs.txt");
     std::fs::write(&pairs, "/lidar/0 /lidar/1\n").unwrap();
     let mixed = d.path().join("mixed");

@@ -352,13 +352,24 @@ fn need_folder(option: &str, path: &Path) -> anyhow::Result<()> {
 /// input's first id as the form ids take.
 /// The failure of a pair whose scans `missing` (A's, B's, or both, as written) are not in
 /// `input`.
-fn not_in(input: &Path, missing: &[String], first_id: Option<&str>) -> String {
+fn not_in(input: &Path, missing: &[String], first_id: Option<&str>, lost: usize) -> String {
     let names = match missing {
         [one] => format!("scan {one} is"),
         many => format!("scans {} are", many.join(" and ")),
     };
+    // the scans of a source file read in part or not at all have no id: the pair may name one
+    let lost = match lost {
+        0 => String::new(),
+        1 => "; 1 of its source files was read in part or not at all (named above), and the scans \
+              lost with it have no id"
+            .into(),
+        n => format!(
+            "; {n} of its source files were read in part or not at all (named above), and the \
+             scans lost with them have no id"
+        ),
+    };
     format!(
-        "{names} not in {} (its ids look like {})",
+        "{names} not in {} (its ids look like {}){lost}",
         input.display(),
         first_id.unwrap_or("")
     )
@@ -464,6 +475,7 @@ fn run_points(a: &MixArgs) -> anyhow::Result<Outcome> {
                     root,
                     &missing_of([(ea, fa.is_some()), (eb, fb.is_some())]),
                     ds.scans.first().map(|r| r.id.as_str()),
+                    ds.warnings.len() + ds.failed.len(),
                 ),
             ),
         }
@@ -689,6 +701,7 @@ fn run_cache(a: &MixArgs, cache: &Path) -> anyhow::Result<Outcome> {
                     cache,
                     &missing_of([(ea, fa.is_some()), (eb, fb.is_some())]),
                     cache_r.manifest().scans.first().map(|e| e.id.as_str()),
+                    cache_r.manifest().lost_sources.len(),
                 );
                 if old_nuscenes {
                     why.push_str(

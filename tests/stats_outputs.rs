@@ -385,6 +385,15 @@ fn bad_values_are_refused_before_anything_is_written() {
         (vec!["--jobs", "5000"], "--jobs"),
         (vec!["--sequences", "77"], "no sequence 77"),
         (vec!["--subset", "val"], "val subset"),
+        // options the partition would ignore (trial of 2026-12-25: accepted without a word)
+        (
+            vec!["--pitch=3,-25"],
+            "--pitch does not apply to --partition beam",
+        ),
+        (
+            vec!["--partition", "random", "--radius-max", "10"],
+            "--radius-max does not apply to --partition random",
+        ),
     ] {
         let mut a = vec!["stats", s(data.path()), "--out", s(&out)];
         a.extend(args.iter().copied());

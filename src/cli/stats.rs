@@ -189,6 +189,7 @@ fn run_stats(a: StatsArgs) -> anyhow::Result<Outcome> {
         bail!("give ROOT and --out DIR");
     };
     lasermix::output::folder::check_disjoint(&out, &[&root])?;
+    refuse_unused(&a)?;
     let is_cache = root
         .join(lasermix::output::cache::files::MANIFEST)
         .is_file();
@@ -197,6 +198,34 @@ fn run_stats(a: StatsArgs) -> anyhow::Result<Outcome> {
     } else {
         run_dataset(&a, &p, &root, &out)
     }
+}
+
+/// Refuses `--pitch` and `--radius-max` where the partition does not use them (and no `--sweep`
+/// measures every partition), as mix refuses an option its strategy would ignore.
+fn refuse_unused(a: &StatsArgs) -> anyhow::Result<()> {
+    let uses = |k: &[PartitionArg]| a.sweep || k.contains(&a.partition);
+    for (given, name, by, used) in [
+        (
+            a.pitch.is_some(),
+            "--pitch",
+            "--partition inclination or grid",
+            uses(&[PartitionArg::Inclination, PartitionArg::Grid]),
+        ),
+        (
+            a.radius_max.is_some(),
+            "--radius-max",
+            "--partition radius",
+            uses(&[PartitionArg::Radius]),
+        ),
+    ] {
+        if given && !used {
+            bail!(
+                "{name} does not apply to --partition {}: it is used by {by} (and by --sweep)",
+                PartitionKind::from(a.partition).name()
+            );
+        }
+    }
+    Ok(())
 }
 
 fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Result<Outcome> {

@@ -531,6 +531,25 @@ fn a_truncated_recording_keeps_its_complete_messages_and_fails() {
             && err.contains("1 of its source files was read in part or not at all"),
         "{err}"
     );
+    // sharded, each shard records the loss in its stats.json, and the merge names it (exit 1)
+    let sharded_stats = d.path().join("sharded-stats");
+    for shard in ["0/2", "1/2"] {
+        let args = [
+            "stats",
+            s(&cache),
+            "--out",
+            s(&sharded_stats),
+            "--shard",
+            shard,
+        ];
+        assert_eq!(common::run(&args).0, 1, "shard {shard}");
+    }
+    let (code, _, err) = common::run(&["merge", s(&sharded_stats)]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.matches("cut.mcap: corrupt MCAP").count(), 1, "{err}");
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(sharded_stats.join("stats.json")).unwrap()).unwrap();
+    assert_eq!(v["lost"].as_array().map(Vec::len), Some(1), "{v}");
     let pairs = d.path().join("pairs.txt");
     std::fs::write(&pairs, "/lidar/0 /lidar/1\n").unwrap();
     let mixed = d.path().join("mixed");

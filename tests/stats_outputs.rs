@@ -596,3 +596,60 @@ fn a_second_stats_run_into_a_busy_folder_is_refused_naming_the_first() {
     stats(&["stats", s(data.path()), "--out", s(&out), "--quiet"]);
     assert!(out.join("stats.json").exists());
 }
+
+/// A sweep measures every partition kind, with the pitch range, radius and seed given: its record
+/// holds them, and shards of a sweep with other values are not merged (trial of 2026-12-25: the
+/// record held none of them, so shards with and without `--pitch 2,-20` merged into numbers of
+/// neither run).
+#[test]
+fn sweep_shards_of_other_pitch_or_radius_are_not_merged() {
+    let data = synth();
+    let t = tempfile::tempdir().unwrap();
+    for (extra, what) in [
+        (&["--pitch=2,-20"][..], "pitch"),
+        (&["--radius-max", "20"][..], "radius"),
+    ] {
+        let out = t.path().join(what);
+        let args = [
+            "stats",
+            s(data.path()),
+            "--out",
+            s(&out),
+            "--sweep",
+            "--quiet",
+        ];
+        stats(&[&args[..], &["--shard", "0/2"], extra].concat());
+        stats(&[&args[..], &["--shard", "1/2"]].concat());
+        let (code, _, err) = run(&["merge", s(&out)]);
+        assert_eq!(code, 2, "{what}: {err}");
+        assert!(err.contains("partition differs"), "{what}: {err}");
+    }
+    let out = t.path().join("one");
+    let args = [
+        "stats",
+        s(data.path()),
+        "--out",
+        s(&out),
+        "--sweep",
+        "--quiet",
+    ];
+    stats(
+        &[
+            &args[..],
+            &["--pitch=2,-20", "--radius-max", "20", "--seed", "7"],
+        ]
+        .concat(),
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("stats.json")).unwrap()).unwrap();
+    let p = &v["partition"];
+    assert_eq!(
+        (
+            p["pitch_deg"].clone(),
+            p["radius_max_m"].as_f64(),
+            p["seed"].as_u64()
+        ),
+        (serde_json::json!([-20.0, 2.0]), Some(20.0), Some(7)),
+        "{p}"
+    );
+}

@@ -122,8 +122,15 @@ fn merge_stats(p: &Printer, dir: &Path) -> anyhow::Result<Outcome> {
     let start = std::time::Instant::now();
     let merged = lasermix::stats::write::merge_dir(dir)?;
     lasermix::output::folder::prepare_merge(dir, &lasermix::output::folder::STATS)?;
+    // what the shards' input lacked, which each shard recorded: named once (exit 1)
+    for l in &merged.lost {
+        let (item, why) = l.split_once(": ").unwrap_or((l, "lost"));
+        p.fail(item, why);
+    }
     super::stats_out::finish(p, dir, &merged, start)?;
-    Ok(Outcome::of(merged.failed.is_empty()))
+    Ok(Outcome::of(
+        merged.failed.is_empty() && merged.lost.is_empty(),
+    ))
 }
 
 fn merge_cache(p: &Printer, cache: &Path) -> anyhow::Result<Outcome> {

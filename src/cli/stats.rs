@@ -286,7 +286,10 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
     // named for the scans measured: a mix output of nuScenes scans (SemanticKITTI's layout) is
     // nuScenes data
     let dataset = ds.source.scans.name();
-    let outcome = measure(a, p, &source, indices, &spec, dataset, classes, out)?;
+    // the source files read in part or not at all (reported when the dataset was opened)
+    let failed = ds.failed.iter().map(ToString::to_string);
+    let lost = ds.warnings.iter().cloned().chain(failed).collect();
+    let outcome = measure(a, p, &source, indices, &spec, dataset, classes, lost, out)?;
     Ok(if list_missing > 0 {
         Outcome::Partial
     } else {
@@ -356,9 +359,11 @@ fn run_cache(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Res
     }
     let dataset = dkind.name().to_string();
     // the scans the cache lacks are failures (exit 1), as a dataset's lost sources are
-    super::args::cache_losses(p, &cache.manifest().losses());
+    let losses = cache.manifest().losses();
+    super::args::cache_losses(p, &losses);
+    let lost = losses.iter().map(ToString::to_string).collect();
     let source = Source::Cache(&cache);
-    measure(a, p, &source, indices, &spec, &dataset, classes, out)
+    measure(a, p, &source, indices, &spec, &dataset, classes, lost, out)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -370,6 +375,7 @@ fn measure(
     spec: &StatsSpec,
     dataset: &str,
     classes: Vec<lasermix::stats::ClassMeta>,
+    mut lost: Vec<String>,
     out: &Path,
 ) -> anyhow::Result<Outcome> {
     // a beam group is at least one row: more groups than rows leave groups empty
@@ -402,6 +408,8 @@ fn measure(
     let (mut summary, failed) = super::pool(a.jobs)?.install(|| {
         lasermix::stats::accumulate::run(source, &indices, spec, dataset, classes, &|| pb.inc(1))
     });
+    lost.sort();
+    summary.lost = lost;
     summary.shard = a
         .shard
         .zip(dealt)

@@ -113,11 +113,12 @@ pub fn run(
     let summary = Summary {
         dataset: dataset.to_string(),
         classes,
-        partition: PartitionRecord::new(&spec.partition, &spec.range),
+        partition: PartitionRecord::new(&spec.partition, &spec.range, spec.sweep),
         scans: acc.scans,
         labeled_scans: acc.labeled_scans,
         points: acc.points,
         failed: ids,
+        lost: Vec::new(),
         counts: acc.counts,
         sweep: acc.sweep,
         heat: acc.heat,

@@ -175,17 +175,20 @@ pub struct RangeRecord {
 
 impl PartitionRecord {
     /// The record of partition `p` on the range image `range` (None for the parameters its kind
-    /// does not use).
-    pub fn new(p: &Partition, range: &RangeSpec) -> Self {
+    /// does not use; with `sweep`, which measures every kind, the pitch range, radius and seed
+    /// always, so that a sweep's record says what made its numbers and shards of other values
+    /// are not merged).
+    pub fn new(p: &Partition, range: &RangeSpec, sweep: bool) -> Self {
         use PartitionKind as K;
         let k = p.kind;
         PartitionRecord {
             kind: k,
             areas: p.areas,
             azimuth_areas: (k == K::Grid).then_some(p.azimuth_areas),
-            pitch_deg: matches!(k, K::Inclination | K::Grid).then_some([p.pitch.down, p.pitch.up]),
-            radius_max_m: (k == K::Radius).then_some(p.radius_max),
-            seed: (k == K::Random).then_some(p.seed),
+            pitch_deg: (sweep || matches!(k, K::Inclination | K::Grid))
+                .then_some([p.pitch.down, p.pitch.up]),
+            radius_max_m: (sweep || k == K::Radius).then_some(p.radius_max),
+            seed: (sweep || k == K::Random).then_some(p.seed),
             range: RangeRecord {
                 height: range.height,
                 width: range.width,
@@ -255,6 +258,10 @@ pub struct Summary {
     pub points: u64,
     /// the scans that could not be read, by id, sorted
     pub failed: Vec<String>,
+    /// what the input lacked before any scan was read, each as `ITEM: why`, sorted: a dataset's
+    /// source files read in part or not at all (a damaged recording), a cache's failed scans
+    /// and lost sources. Every shard records them; a merge names them once and exits 1.
+    pub lost: Vec<String>,
     /// `counts[class][area]` under `partition`, class 0 (ignore) included
     pub counts: Counts,
     /// the sweep's tables in the sweep's canonical order, not ranked (empty without the sweep)

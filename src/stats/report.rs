@@ -62,6 +62,8 @@ struct StatsOut<'a> {
     points: u64,
     labeled_points: u64,
     failed: &'a [String],
+    #[serde(skip_serializing_if = "<[String]>::is_empty")]
+    lost: &'a [String],
     #[serde(skip_serializing_if = "Option::is_none")]
     note: Option<&'static str>,
     partition: &'a PartitionRecord,
@@ -84,6 +86,8 @@ struct StatsIn {
     labeled_scans: u64,
     points: u64,
     failed: Vec<String>,
+    #[serde(default)]
+    lost: Vec<String>,
     partition: PartitionRecord,
     ignore: ClassJson,
     classes: Vec<ClassJson>,
@@ -156,6 +160,7 @@ pub fn stats_json(s: &Summary) -> String {
         points: s.points,
         labeled_points: labeled,
         failed: &s.failed,
+        lost: &s.lost,
         note: (labeled == 0).then_some(UNLABELED_NOTE),
         partition: &s.partition,
         ignore: class_json(s, 0, labeled),
@@ -280,6 +285,7 @@ pub fn parse_stats_json(path: &Path, text: &str) -> Result<Summary> {
         labeled_scans: v.labeled_scans,
         points: v.points,
         failed: v.failed,
+        lost: v.lost,
         counts,
         sweep,
         heat: Vec::new(),

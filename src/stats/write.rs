@@ -84,6 +84,9 @@ pub fn merge_dir(dir: &Path) -> Result<Summary> {
         },
     )?;
     acc.failed.sort();
+    // each shard records what the input lacked: named once
+    acc.lost.sort();
+    acc.lost.dedup();
     acc.shard = None;
     Ok(acc)
 }
@@ -182,6 +185,7 @@ fn add(acc: &mut Summary, first_dir: &Path, dir: &Path, s: Summary) -> Result<()
         }
     }
     acc.failed.extend(s.failed);
+    acc.lost.extend(s.lost);
     super::counts::merge_heat(&mut acc.heat, &s.heat);
     Ok(())
 }

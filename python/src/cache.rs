@@ -230,7 +230,8 @@ impl PyCache {
     /// Pickling (a DataLoader's `spawn` workers): the cache is opened again from its folder.
     fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyTuple>> {
         let py = slf.py();
-        let root = slf.get().cache.root().to_path_buf();
+        // absolute: a script may change directory after opening, a worker start in another
+        let root = crate::dataset::absolute(slf.get().cache.root());
         PyTuple::new(
             py,
             [

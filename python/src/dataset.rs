@@ -130,9 +130,13 @@ fn open(
         ("label_dir", label_dir.clone()),
         ("version", version.clone()),
         ("sensor", sensor.map(str::to_string)),
+        // absolute, as the root is pickled: a worker may start in another directory
         (
             "label_config",
-            label_config.as_ref().map(|p| p.display().to_string()),
+            label_config
+                .as_ref()
+                .map(|p| std::path::absolute(p).unwrap_or_else(|_| p.clone()))
+                .map(|p| p.display().to_string()),
         ),
     ];
     let topics_given = topics.clone();
@@ -325,7 +329,8 @@ impl PyDataset {
     }
 
     /// Pickling (a DataLoader's `spawn` workers): the dataset is opened again from its root with
-    /// the same options.
+    /// the same options, the paths made absolute (a script may change directory after opening,
+    /// and a worker may start in another).
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
         let kwargs = PyDict::new(py);
         for (k, v) in &self.options {
@@ -341,7 +346,10 @@ impl PyDataset {
             .call((open,), Some(&kwargs))?;
         PyTuple::new(
             py,
-            [reopen, PyTuple::new(py, [self.ds.root.clone()])?.into_any()],
+            [
+                reopen,
+                PyTuple::new(py, [absolute(&self.ds.root)])?.into_any(),
+            ],
         )
     }
 
@@ -353,4 +361,9 @@ impl PyDataset {
             self.ds.scans.len()
         )
     }
+}
+
+/// `path` made absolute against the current directory, as pickles record paths.
+pub(crate) fn absolute(path: &std::path::Path) -> PathBuf {
+    std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())
 }

@@ -201,6 +201,26 @@ def test_datasets_caches_and_scans_pickle_for_spawned_workers(cli, tmp_path):
     assert worker.exitcode == 0 and got == ds[0].points.tobytes()
 
 
+def test_pickles_of_datasets_opened_by_relative_paths_survive_a_change_of_directory(
+    cli, tmp_path, monkeypatch
+):
+    """A script that opens its data by a relative path, then changes into a run folder (as
+    Hydra does), pickles the dataset and cache for its spawned workers: the pickles hold the
+    absolute paths, so they open from anywhere."""
+    import shutil
+    from conftest import run
+
+    shutil.copytree(FIXTURES / "semantickitti-tiny", tmp_path / "data")
+    run(cli, "convert", tmp_path / "data", "--out", tmp_path / "cache", "--quiet")
+    monkeypatch.chdir(tmp_path)
+    ds, cache = lasermix.open("data"), lasermix.Cache("cache")
+    blobs = pickle.dumps(ds), pickle.dumps(cache)
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path / "elsewhere")
+    again, cache_again = (pickle.loads(b) for b in blobs)
+    assert again.ids == ds.ids and cache_again.ids == cache.ids
+
+
 def test_a_confusion_shared_by_threads_counts_every_batch():
     shared = lasermix.Confusion("semantickitti")
     gt = np.arange(200_000) % 20

@@ -439,6 +439,69 @@ fn pseudo_labels_replace_the_unlabeled_scans_labels() {
     }
 }
 
+/// nuScenes pseudo-labels are predictions as `eval --write-predictions` writes them (and the
+/// lidarseg challenge holds them): one class byte per point, 1…16, under
+/// `DIR/lidarseg/<split>/<token>_lidarseg.bin`. They are read as classes and written as each
+/// class's raw id (trial of 2026-12-25: `mix` did not look in that layout, and a `_lidarseg.bin`
+/// it did find was read as fine ids, so class 4, car, came out as fine id 4, a construction
+/// worker: a pedestrian).
+#[test]
+fn nuscenes_pseudo_labels_are_read_as_evals_predictions() {
+    let root = common::fixture("nuscenes-tiny");
+    let ds = lasermix::input::dataset::Dataset::open(&root, &Default::default()).unwrap();
+    let (a, b) = (&ds.scans[0], &ds.scans[1]);
+    let n_b = ds.load(b, Default::default()).unwrap().scan.len();
+    let d = tempfile::tempdir().unwrap();
+    let pseudo = d.path().join("pseudo");
+    let split = pseudo.join("lidarseg").join(b.subset.name());
+    std::fs::create_dir_all(&split).unwrap();
+    let file = split.join(format!("{}_lidarseg.bin", b.id));
+    std::fs::write(&file, vec![4u8; n_b]).unwrap();
+    std::fs::write(d.path().join("l.txt"), format!("{}\n", a.id)).unwrap();
+    std::fs::write(d.path().join("u.txt"), format!("{}\n", b.id)).unwrap();
+    let mix_into = |out: &str, dir: &Path| {
+        run(&[
+            "mix",
+            s(&root),
+            "--labeled",
+            s(&d.path().join("l.txt")),
+            "--unlabeled",
+            s(&d.path().join("u.txt")),
+            "--pseudo-labels",
+            s(dir),
+            "--strategy",
+            "mix3d",
+            "--out",
+            s(&d.path().join(out)),
+        ])
+    };
+    let (code, _, err) = mix_into("out", &pseudo);
+    assert_eq!(code, 0, "{err}");
+    let car = ds.label_map.learning_map_inv[4];
+    assert_eq!((ds.label_map.class_names[4].as_str(), car), ("car", 17));
+    let o = read(&d.path().join("out"), "000000");
+    let labels = o.labels.unwrap();
+    assert!(
+        labels[labels.len() - n_b..].iter().all(|&l| l == car),
+        "B's points are cars"
+    );
+    // DIR/lidarseg given: refused, naming the DIR meant
+    let (code, _, err) = mix_into("out2", &pseudo.join("lidarseg"));
+    assert_eq!(code, 2, "{err}");
+    let meant = std::fs::canonicalize(&pseudo).unwrap();
+    assert!(
+        err.contains(&format!("here DIR is {}", meant.display())),
+        "{err}"
+    );
+    // a 0 (no class) fails the pair, naming the file
+    let mut bytes = vec![4u8; n_b];
+    bytes[3] = 0;
+    std::fs::write(&file, bytes).unwrap();
+    let (code, _, err) = mix_into("out3", &pseudo);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("point 3 is predicted as 0"), "{err}");
+}
+
 #[test]
 fn nuscenes_mixes_read_back_with_their_own_labels_and_rings() {
     let root = common::fixture("nuscenes-tiny");

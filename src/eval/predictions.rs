@@ -184,18 +184,11 @@ impl PredictionDir {
             ));
         }
         match self.kind {
-            Kind::NuScenes => {
-                let raw = crate::input::formats::nuscenes::read_lidarseg(&path, points)?;
-                let classes = ds.label_map.num_classes() as u32;
-                if let Some((i, &v)) = raw.iter().enumerate().find(|(_, &v)| v == 0 || v > classes)
-                {
-                    return Err(Error::invalid(
-                        &path,
-                        format!("point {i} is predicted as {v}; nuScenes predictions are classes 1 to {classes}"),
-                    ));
-                }
-                Ok(raw.into_iter().map(|v| v as u8).collect())
-            }
+            Kind::NuScenes => crate::input::formats::nuscenes::read_predictions(
+                &path,
+                points,
+                ds.label_map.num_classes(),
+            ),
             _ => {
                 let raw = crate::input::formats::kitti::read_label(&path, points)?;
                 ds.label_map.map_labels(&raw, &path, ClassIndexing::Ignore0)

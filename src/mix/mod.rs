@@ -227,9 +227,10 @@ pub fn draw_areas(areas: &[usize], rng: &mut Rng) -> usize {
 }
 
 /// Where a scan's pseudo-labels are: `DIR/sequences/SS/predictions/FFFFFF.label` (semantic-kitti-api's
-/// layout), `DIR/<folder>.label`, or `DIR/<folder>_lidarseg.bin`, where `<folder>` is the scan's
-/// cache folder ([`crate::input::paths::scan_dir`]: the id with each part made a safe path component).
-/// The file found must lie inside DIR once symlinks are resolved.
+/// layout), `DIR/<folder>.label`, `DIR/<folder>_lidarseg.bin`, or `DIR/lidarseg/<split>/<folder>_lidarseg.bin`
+/// (the layout `eval --write-predictions` writes nuScenes predictions in), where `<folder>` is the
+/// scan's cache folder ([`crate::input::paths::scan_dir`]: the id with each part made a safe path
+/// component). The file found must lie inside DIR once symlinks are resolved.
 pub fn pseudo_label_path(dir: &Path, kind: Kind, id: &str) -> Result<Option<PathBuf>> {
     let rel = crate::input::paths::scan_dir(kind, id);
     let mut candidates = vec![
@@ -244,6 +245,17 @@ pub fn pseudo_label_path(dir: &Path, kind: Kind, id: &str) -> Result<Option<Path
                 .join("predictions")
                 .join(format!("{frame}.label")),
         );
+    }
+    if kind == Kind::NuScenes {
+        let splits = std::fs::read_dir(dir.join("lidarseg"))
+            .into_iter()
+            .flatten();
+        let mut in_splits: Vec<PathBuf> = splits
+            .flatten()
+            .map(|e| e.path().join(format!("{rel}_lidarseg.bin")))
+            .collect();
+        in_splits.sort();
+        candidates.extend(in_splits);
     }
     match candidates.into_iter().find(|p| p.is_file()) {
         Some(p) => Ok(Some(crate::input::paths::inside(
@@ -273,13 +285,16 @@ pub fn check_pseudo_label_dir<'a>(
     let Some(first) = first else {
         return Ok(());
     };
-    let meant = crate::input::paths::folder_meant(dir, "sequences", 3);
+    let meant = match kind {
+        Kind::NuScenes => crate::input::paths::folder_meant(dir, "lidarseg", 2),
+        _ => crate::input::paths::folder_meant(dir, "sequences", 3),
+    };
     Err(Error::invalid(
         dir,
         format!(
             "holds the pseudo-labels of none of the scans to pseudo-label (the first is {first}): \
-             they are read from DIR/sequences/SS/predictions/FFFFFF.label, DIR/<scan>.label or \
-             DIR/<scan>_lidarseg.bin{}",
+             they are read from DIR/sequences/SS/predictions/FFFFFF.label, DIR/<scan>.label, \
+             DIR/<scan>_lidarseg.bin or DIR/lidarseg/<split>/<scan>_lidarseg.bin{}",
             meant.map_or(String::new(), |d| format!("; here DIR is {}", d.display()))
         ),
     ))
@@ -376,8 +391,17 @@ fn load_pair_scan(
                 // one label per point of the scan's file, as `eval --write-predictions` writes
                 // them: those of the points dropped on loading are left out
                 let in_file = loaded.kept.as_ref().map_or(scan.len(), |k| k.1);
+                // a `.label` holds raw ids, a `_lidarseg.bin` the devkit's prediction bytes (classes
+                // 1…C), as eval writes each: the classes are written as their raw ids
                 let labels = if path.to_string_lossy().ends_with("_lidarseg.bin") {
-                    crate::input::formats::nuscenes::read_lidarseg(&path, in_file)?
+                    let map = &ds.label_map;
+                    let classes = crate::input::formats::nuscenes::read_predictions(
+                        &path,
+                        in_file,
+                        map.num_classes(),
+                    )?;
+                    let raw = |c: u8| map.learning_map_inv.get(c as usize).copied().unwrap_or(0);
+                    classes.into_iter().map(raw).collect()
                 } else {
                     kitti::read_label(&path, in_file)?
                 };

@@ -47,6 +47,27 @@ pub fn read_lidarseg(path: &Path, points: usize) -> Result<Vec<u32>> {
     Ok(labels)
 }
 
+/// Reads a prediction file in the devkit's lidarseg layout (`<token>_lidarseg.bin`: one class
+/// byte per point, 1 to `classes`, as the lidarseg challenge's submissions and
+/// `eval --write-predictions` hold them); its count must equal `points`, and a 0 or a byte past
+/// `classes` is an error naming the file and the point.
+pub fn read_predictions(path: &Path, points: usize, classes: usize) -> Result<Vec<u8>> {
+    let raw = read_lidarseg(path, points)?;
+    if let Some((i, &v)) = raw
+        .iter()
+        .enumerate()
+        .find(|(_, &v)| v == 0 || v as usize > classes)
+    {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "point {i} is predicted as {v}; nuScenes predictions are classes 1 to {classes}"
+            ),
+        ));
+    }
+    Ok(raw.into_iter().map(|v| v as u8).collect())
+}
+
 /// The bytes of a `.pcd.bin` (ring 0 where the scan has none).
 pub fn encode_pcd_bin(scan: &Scan) -> Vec<u8> {
     let mut out = Vec::with_capacity(scan.len() * 20);

@@ -1186,10 +1186,12 @@ fn a_dataset_without_standard_subsets_is_split_whole_by_default() {
     .unwrap();
     let k3 = d.path().join("k3");
     let args = ["split", "uniform", s(root.path()), "--out", s(&k3)];
-    let (code, _, err) = run(&[&args[..], &["--subset", "all"]].concat());
-    assert_eq!(code, 2, "{err}");
-    assert!(
-        err.contains("is in the test set") && !err.contains("try --subset all"),
-        "{err}"
-    );
+    for extra in [&["--subset", "all"][..], &[]] {
+        let (code, _, err) = run(&[&args[..], extra].concat());
+        assert_eq!(code, 2, "{extra:?}: {err}");
+        assert!(
+            err.contains("is in the test set") && !err.contains("try --subset all"),
+            "{extra:?}: {err}"
+        );
+    }
 }

@@ -186,14 +186,17 @@ fn scans_of(n: usize, subset: SubsetArg) -> String {
 }
 
 /// The error for a subset without scans: `all` is empty only where every scan is in the test set
-/// ([`split::covers`]), which `--subset all` cannot help with.
+/// ([`split::covers`]), which `--subset all` cannot help with, so it is suggested only where it
+/// holds scans.
 fn empty_subset(
     ds: &lasermix::input::dataset::Dataset,
     subset: SubsetArg,
     what: &str,
 ) -> anyhow::Error {
+    // `all` cannot help where it is empty too: every scan is in the test set
+    let all_empty = subset_indices(ds, SubsetArg::All).is_empty();
     match subset {
-        SubsetArg::All => anyhow::anyhow!(
+        _ if all_empty => anyhow::anyhow!(
             "{what}every scan of {} is in the test set (SemanticKITTI sequences 11-21, the \
              nuScenes test scenes), which has no labels and which no split covers",
             ds.root.display()

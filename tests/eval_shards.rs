@@ -439,4 +439,26 @@ fn shards_with_the_default_subset_and_the_same_given_merge() {
     let v = json(&out.join("eval.json"));
     assert_eq!(v["parameters"]["selection"]["subset"], "val", "{v}");
     assert_eq!(v["scans"], 3, "sequence 08's scans alone: {v}");
+    // shards of other subsets: the merge names the field that differs
+    let other = t.path().join("other");
+    for (shard, subset) in [("0/2", "val"), ("1/2", "all")] {
+        let args = [
+            "eval",
+            s(data.path()),
+            "--predictions",
+            s(&preds),
+            "--out",
+            s(&other),
+        ];
+        let extra = ["--shard", shard, "--subset", subset, "--quiet"];
+        let (code, _, err) = eval(&[&args[..], &extra].concat(), &[]);
+        assert_eq!(code, 0, "shard {shard}: {err}");
+    }
+    let (code, _, err) = eval(&["merge", s(&other)], &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("its parameters differ from those of")
+            && err.contains(r#"(selection.subset: "all" here, "val" there)"#),
+        "{err}"
+    );
 }

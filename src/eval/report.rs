@@ -287,7 +287,14 @@ pub fn merge_dir(dir: &Path) -> Result<Record> {
                 return Err(differ("class list"));
             }
             if r.parameters != a.parameters {
-                return Err(differ("parameters"));
+                let at = crate::output::merge::differences(&a.parameters, &r.parameters);
+                return Err(crate::output::merge::differs_at(
+                    path,
+                    first,
+                    "parameters",
+                    "eval",
+                    at,
+                ));
             }
             if r.tally.bins.len() != a.tally.bins.len() {
                 return Err(differ("range bins"));

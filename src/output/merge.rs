@@ -148,13 +148,76 @@ pub fn check_dealt(
 /// A shard's record whose `what` differs from that of the first shard's (`first`): only the
 /// shards of one run of `command` merge.
 pub fn differs(path: &Path, first: &Path, what: &str, command: &str) -> Error {
+    differs_at(path, first, what, command, None)
+}
+
+/// [`differs`], saying where (`detail`: the fields that differ, as
+/// [`differences`] gives it).
+pub fn differs_at(
+    path: &Path,
+    first: &Path,
+    what: &str,
+    command: &str,
+    detail: Option<String>,
+) -> Error {
+    let (verb, that) = if what.ends_with('s') {
+        ("differ", "those")
+    } else {
+        ("differs", "that")
+    };
     Error::invalid(
         path,
         format!(
-            "its {what} differs from that of {}: only the shards of one {command} run merge",
-            first.display()
+            "its {what} {verb} from {that} of {}{}: only the shards of one {command} run merge",
+            first.display(),
+            detail.map_or(String::new(), |d| format!(" ({d})"))
         ),
     )
+}
+
+/// The fields in which two JSON records differ, as `a.b.c: X here, Y there` (`here`: `b`, the
+/// shard that differs; `there`: `a`, the first shard), the first 3 joined by `; `, or None where
+/// they are equal. A `dealt` stamp (what the shards deal, [`crate::output::shard::Dealt`]) is
+/// named only where nothing else differs: another selection changes it too.
+pub fn differences(a: &serde_json::Value, b: &serde_json::Value) -> Option<String> {
+    use serde_json::Value;
+    fn walk(a: &Value, b: &Value, at: &mut Vec<String>, out: &mut Vec<(bool, String)>) {
+        match (a, b) {
+            (Value::Object(x), Value::Object(y)) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                for k in keys {
+                    let null = Value::Null;
+                    let (u, v) = (x.get(k).unwrap_or(&null), y.get(k).unwrap_or(&null));
+                    at.push(k.clone());
+                    walk(u, v, at, out);
+                    at.pop();
+                }
+            }
+            _ if a == b => {}
+            _ => out.push((
+                at.iter().any(|k| k == "dealt"),
+                format!("{}: {b} here, {a} there", at.join(".")),
+            )),
+        }
+    }
+    let mut all = Vec::new();
+    walk(a, b, &mut Vec::new(), &mut all);
+    let chosen: Vec<&str> = match all.iter().any(|(dealt, _)| !dealt) {
+        true => all
+            .iter()
+            .filter(|(d, _)| !d)
+            .map(|(_, s)| s.as_str())
+            .collect(),
+        false => all.iter().map(|(_, s)| s.as_str()).collect(),
+    };
+    (!chosen.is_empty()).then(|| {
+        let more = chosen.len().saturating_sub(3);
+        let mut text = chosen[..chosen.len().min(3)].join("; ");
+        if more > 0 {
+            text.push_str(&format!("; and {more} more"));
+        }
+        text
+    })
 }
 
 /// Reads the complete set `STEM.shard-I-of-N.EXT` of `dir` in shard order, each file by `read`,

@@ -31,6 +31,10 @@ static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    // a thread count that cannot be is refused at import, not taken for the default
+    if let Some(Err(e)) = pool::env_threads() {
+        return Err(pyo3::exceptions::PyValueError::new_err(e));
+    }
     errors::register(m)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     dataset::register(m)?;

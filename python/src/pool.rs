@@ -20,13 +20,24 @@ pub fn install<R: Send>(f: impl FnOnce() -> R + Send) -> R {
     pool().install(f)
 }
 
-/// The number of threads: `LASERMIX_NUM_THREADS` when set to a positive number, else rayon's
-/// default (`RAYON_NUM_THREADS`, or one per CPU).
+/// `LASERMIX_NUM_THREADS` read: None where unset, else the count, or what is wrong with it (a
+/// whole number from 1 to [`lasermix::core::limits::MAX_THREADS`]).
+pub fn env_threads() -> Option<Result<usize, String>> {
+    let v = std::env::var("LASERMIX_NUM_THREADS").ok()?;
+    let max = lasermix::core::limits::MAX_THREADS;
+    Some(match v.trim().parse::<u64>() {
+        Ok(n) if (1..=max).contains(&n) => Ok(n as usize),
+        _ => Err(format!(
+            "LASERMIX_NUM_THREADS={v:?}: give a whole number of threads from 1 to {max} (unset: \
+             one per CPU)"
+        )),
+    })
+}
+
+/// The number of threads: `LASERMIX_NUM_THREADS` (checked when the module is imported), else
+/// rayon's default (`RAYON_NUM_THREADS`, or one per CPU).
 fn threads() -> usize {
-    std::env::var("LASERMIX_NUM_THREADS")
-        .ok()
-        .and_then(|v| v.trim().parse::<usize>().ok())
-        .unwrap_or(0)
+    env_threads().and_then(Result::ok).unwrap_or(0)
 }
 
 fn pool() -> &'static rayon::ThreadPool {

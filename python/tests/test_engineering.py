@@ -527,3 +527,22 @@ def test_a_recording_cut_past_its_data_keeps_every_scan_and_names_the_damage(cli
     c = lasermix.Cache(cache)
     assert len(c) == len(ds)
     assert [p for p in c.problems if "not in the cache" in p and path.name in p], c.problems
+
+
+def test_a_thread_count_that_cannot_be_is_refused_at_import():
+    """``LASERMIX_NUM_THREADS`` is a whole number from 1 to 1024, as ``--jobs`` takes: ``abc`` and
+    ``-1`` were taken for the default, and 100000 hung the first call starting its threads."""
+    import os
+    import subprocess
+    import sys
+
+    def imports(value):
+        env = dict(os.environ, LASERMIX_NUM_THREADS=value)
+        return subprocess.run([sys.executable, "-c", "import lasermix"], env=env,
+                              capture_output=True, text=True, timeout=120)
+
+    for bad in ["abc", "-1", "0", "100000"]:
+        p = imports(bad)
+        assert p.returncode != 0, bad
+        assert "ValueError" in p.stderr and "from 1 to 1024" in p.stderr, p.stderr
+    assert imports("2").returncode == 0

@@ -12,7 +12,7 @@ use std::str::FromStr;
 pub use lasermix::core::limits::MAX_SIDE;
 
 /// The most worker threads `--jobs` accepts (0 = one per core).
-pub const MAX_JOBS: u64 = 1024;
+pub const MAX_JOBS: u64 = lasermix::core::limits::MAX_THREADS;
 
 /// Numbers separated by `,` (or `x` for sizes); `pi` and `-pi` stand for ±π.
 fn numbers(s: &str, n: usize, what: &str) -> Result<Vec<f64>, String> {

@@ -5,6 +5,9 @@
 /// The largest range image side and voxel grid axis accepted.
 pub const MAX_SIDE: usize = 65536;
 
+/// The most worker threads a run may ask for (`--jobs`, Python's `LASERMIX_NUM_THREADS`).
+pub const MAX_THREADS: u64 = 1024;
+
 /// The bytes one scan's range image needs per pixel while it is made: five f32 planes (range,
 /// x, y, z, intensity), the i32 point index, the u8 label and the u64 owner of each pixel.
 pub const RANGE_BYTES_PER_PIXEL: u64 = 5 * 4 + 4 + 1 + 8;

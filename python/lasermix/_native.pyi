@@ -153,7 +153,7 @@ def lasermix(
 ) -> Tuple[Output, Output]:
     """LaserMix of A and B: output 1 takes the even inclination areas (0 at the top) from A and
     the odd ones from B, output 2 the rest, as mmdet3d's transform and ``lasermix mix`` do.
-    ``areas``: an int fixes the number of areas, a sequence is drawn from (default 3, 4, 5, 6);
+    ``areas``: an int fixes the number of areas (1 to 64, as ``mix --areas``), a sequence is drawn from (default 3, 4, 5, 6);
     ``pitch`` is (up, down) in degrees. With ``seed``, the draw is ``lasermix mix --seed``'s for
     pair ``pair``; None draws a fresh seed."""
 

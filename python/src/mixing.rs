@@ -247,9 +247,10 @@ pub fn areas_arg(areas: &Bound<'_, PyAny>) -> PyResult<(Option<usize>, Vec<usize
             (None, list)
         }
     };
-    if list.is_empty() || list.iter().any(|&n| !(1..128).contains(&n)) {
+    let max = lasermix::mix::MAX_AREAS;
+    if list.is_empty() || list.iter().any(|&n| !(1..=max).contains(&n)) {
         return Err(invalid(format!(
-            "areas={list:?}: each number of areas is 1 to 127, and at least one is given"
+            "areas={list:?}: each number of areas is 1 to {max}, as mix --areas takes, and at least one is given"
         )));
     }
     Ok((fixed, list))

@@ -334,6 +334,10 @@ def test_a_negative_or_huge_integer_argument_is_named():
         lasermix.mixup(p, None, p, None, pair=-1)
     with pytest.raises(TypeError, match="argument 'ignore_index'"):
         lasermix.Confusion("mmdet3d", 3, ignore_index=-1)
+    # the areas mix --areas takes, 1 to 64: a mix of 65 could not be made again by the CLI
+    lasermix.lasermix(p, None, p, None, areas=64, seed=1)
+    with pytest.raises(lasermix.InputError, match="1 to 64, as mix --areas takes"):
+        lasermix.lasermix(p, None, p, None, areas=65, seed=1)
 
 
 def fresh_draws(queue):

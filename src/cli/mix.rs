@@ -164,7 +164,7 @@ type PairEntry = (Entry, Entry, Option<usize>, bool);
 
 /// Pairs as scan ids: from a pairs file, or from labeled/unlabeled lists.
 /// The most areas a pair may be split into, by `--areas` or a pairs file's N.
-const MAX_AREAS: usize = 64;
+const MAX_AREAS: usize = mix::MAX_AREAS;
 
 /// `known`: whether each entry names a scan of the input (ROOT, or the cache); a `--labeled`
 /// list's entries that name none are left out of the draw (with a warning), and lists that name

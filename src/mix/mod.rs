@@ -219,6 +219,9 @@ pub fn mix_scans(
     m
 }
 
+/// The most areas a pair may be split into (`mix --areas`, a pairs file's N, Python's `areas=`).
+pub const MAX_AREAS: usize = 64;
+
 /// The number of areas of a pair, drawn uniformly from `areas` (none given: 2, LaserMix's fewest):
 /// the first draw of the pair's stream, as `mix` makes it.
 pub fn draw_areas(areas: &[usize], rng: &mut Rng) -> usize {

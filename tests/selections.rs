@@ -347,7 +347,7 @@ fn a_recording_cut_between_records_or_past_its_data_says_what_it_lost() {
         .map(|r| r.0)
         .collect();
     assert!(chunks.len() >= 2, "{records:?}");
-    let data_end = records.iter().find(|r| r.1 == 0x0F).unwrap().2;
+    let (data_end_at, _, data_end) = *records.iter().find(|r| r.1 == 0x0F).unwrap();
     let cut = d.path().join("cut.mcap");
     // at the second chunk's first byte: the first chunk's messages are kept, the rest is lost
     std::fs::write(&cut, &bytes[..chunks[1]]).unwrap();
@@ -383,8 +383,10 @@ fn a_recording_cut_between_records_or_past_its_data_says_what_it_lost() {
         )) && err.contains("every message is read"),
         "{err}"
     );
-    // right after Data End, inside the summary, and before the closing magic: nothing lost
+    // inside Data End, right after it, inside the summary, and before the closing magic: nothing
+    // lost
     for at in [
+        data_end_at + 3,
         data_end,
         data_end + (bytes.len() - data_end) / 2,
         bytes.len() - 8,

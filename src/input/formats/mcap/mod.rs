@@ -148,7 +148,8 @@ fn for_each_cloud(
             Some(at) if at > MAGIC.len() && at <= bytes.len() => {
                 bytes.intact(path)?;
                 let l = validate_prefix(&bytes[..at], budget).map_err(|e| corrupt(path, e))?;
-                let e = if l.data_end {
+                // the record cut off may be the Data End itself: the data section ended before it
+                let e = if l.data_end || bytes.get(at) == Some(&layout::OP_DATA_END) {
                     McapError::AfterDataEnd(Box::new(e))
                 } else {
                     e

@@ -89,7 +89,12 @@ pub fn scan_of(rows: &[f32], c: usize, what: &str) -> PyResult<Scan> {
     if !finite {
         if let Some((i, column)) = s.first_non_finite() {
             return Err(invalid(format!(
-                "{what}: point {i} has a {column} that is not finite"
+                "{what}: point {i} has {} {column} that is not finite",
+                if column.starts_with(['a', 'e', 'i', 'o', 'u']) {
+                    "an"
+                } else {
+                    "a"
+                }
             )));
         }
     }

@@ -155,9 +155,19 @@ fn open(
     // scans a mix or synth is writing, stopped writing or has not merged: refused, as the
     // command line refuses them
     lasermix::output::unfinished::check(&root).or_raise()?;
-    let ds = py
-        .detach(|| crate::pool::install(|| Dataset::open(&root, &opts)))
-        .or_raise()?;
+    let ds = py.detach(|| crate::pool::install(|| Dataset::open(&root, &opts)));
+    // a convert cache is no dataset: lasermix.Cache reads it
+    if let Err(lasermix::Error::NotADataset { .. }) = &ds {
+        if lasermix::output::cache::describe::is_cache(&root) && root.join("scans").is_dir() {
+            return Err(invalid(format!(
+                "{}: a lasermix cache, not a dataset: read it with lasermix.Cache({:?}), or \
+                 open the dataset it was converted from",
+                root.display(),
+                root.display().to_string()
+            )));
+        }
+    }
+    let ds = ds.or_raise()?;
     let resolver = lasermix::input::lists::Resolver::new(&ds);
     Ok(PyDataset {
         ds: Arc::new(ds),

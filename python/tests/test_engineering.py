@@ -212,6 +212,9 @@ def test_pickles_of_datasets_opened_by_relative_paths_survive_a_change_of_direct
 
     shutil.copytree(FIXTURES / "semantickitti-tiny", tmp_path / "data")
     run(cli, "convert", tmp_path / "data", "--out", tmp_path / "cache", "--quiet")
+    # a cache given to open is named, with the reader it needs
+    with pytest.raises(lasermix.InputError, match=r"a lasermix cache, not a dataset: read it with lasermix\.Cache"):
+        lasermix.open(tmp_path / "cache")
     monkeypatch.chdir(tmp_path)
     ds, cache = lasermix.open("data"), lasermix.Cache("cache")
     blobs = pickle.dumps(ds), pickle.dumps(cache)

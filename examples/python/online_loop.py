@@ -87,8 +87,10 @@ class MixedScans(Scans):
         a = self.labeled[int(rng.integers(len(self.labeled)))]
         u = self.scan(i)  # its labels, if the files have any, are never read
         pseudo = self.teacher.predict(u.points)  # pseudo-labels stand in as B's labels
+        # the dataset's own pitch range: nuScenes' +10/-30 degrees, an Ouster's FOV
         mixes = lasermix.lasermix(a["points"], a["labels"], u.points, pseudo,
-                                  areas=(3, 4, 5, 6), seed=self.epoch, pair=i)
+                                  areas=(3, 4, 5, 6), pitch=self.ds.pitch,
+                                  seed=self.epoch, pair=i)
         return {"id": f"{a['id']}+{u.id}", "mixes": mixes}
 
 

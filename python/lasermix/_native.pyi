@@ -60,6 +60,10 @@ class Dataset:
     root: str
     sensor: str
     """How the range image was chosen (``the semantickitti preset``, ``the sensor surveyed: …``)."""
+    pitch: Tuple[float, float]
+    """LaserMix's pitch range (up, down) in degrees, as ``mix`` takes it without ``--pitch``: the
+    sensor's FOV where a sensor decided the image, else the dataset's preset (SemanticKITTI
+    +3/−25°, nuScenes +10/−30°). ``lasermix(..., pitch=ds.pitch)`` gives the bytes ``mix`` writes."""
     range: Dict[str, Any]
     """The range image ``convert`` makes for this dataset, as :func:`range_image`'s keyword
     arguments (height, width, fov, rows, ring_order)."""

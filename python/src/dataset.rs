@@ -239,6 +239,15 @@ impl PyDataset {
         Ok(self.decided(py)?.how.to_string())
     }
 
+    /// LaserMix's pitch range (up, down) in degrees for this dataset, as `mix` takes it without
+    /// `--pitch`: the sensor's FOV where a sensor decided the image, else the dataset's preset.
+    /// Give it as `lasermix(..., pitch=ds.pitch)` for the bytes `mix` writes.
+    #[getter]
+    fn pitch(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
+        let (down, up) = self.decided(py)?.pitch(self.ds.source.scans);
+        Ok((up, down))
+    }
+
     /// The range image `convert` makes for this dataset: the keyword arguments of `range_image`.
     #[getter]
     fn range<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

@@ -228,3 +228,31 @@ def test_range_view_boxes_by_ring_equal_mix_on_nuscenes(cli, tmp_path, strategy)
         assert_output(seq, k, o, *outs[o])
     with pytest.raises(lasermix.InputError, match="ring_a"):
         lasermix.cutmix(a.points, None, b.points, None, preset="nuscenes")
+
+
+def test_a_lasermix_with_the_datasets_pitch_equals_mix_on_nuscenes_and_an_ouster(cli, tmp_path):
+    """``Dataset.pitch`` is the pitch range ``mix`` takes without ``--pitch``: nuScenes'
+    +10/-30 degrees, a sensor's FOV where one decided the image (an OS1-64 rev 6: its beams'
+    span). With it, a lasermix is the bytes ``mix`` writes (trial of 2026-12-25: Python's default,
+    SemanticKITTI's +3/-25, gave other points on nuScenes, and no attribute said which range
+    mix used)."""
+    rec = tmp_path / "rec"
+    run(cli, "synth", "--dataset", "mcap", "--sensor", "os1-64", "--out", rec, "--sequences", "1",
+        "--scans-per-sequence", "2", "--quiet")
+    assert lasermix.open(KITTI).pitch == (3.0, -25.0)
+    for root, want in [(FIXTURES / "nuscenes-tiny", (10.0, -30.0)), (rec, None)]:
+        ds = lasermix.open(root)
+        assert want is None or ds.pitch == want, ds.pitch
+        if want is None:
+            assert ds.pitch == tuple(ds.range["fov"]), (ds.pitch, ds.range)
+        pairs = tmp_path / "pairs.txt"
+        pairs.write_text(f"{ds.ids[0]} {ds.ids[1]}\n")
+        out = tmp_path / f"mix-{root.name}"
+        run(cli, "mix", root, "--out", out, "--pairs", pairs, "--seed", "7", "--quiet")
+        a, b = ds[0], ds[1]
+        outs = lasermix.lasermix(a.points, a.labels, b.points, b.labels, areas=[2, 3, 4, 5, 6],
+                                 pitch=ds.pitch, seed=7, pair=0)
+        seq = out / "sequences" / "00"
+        for o in range(2):
+            points = outs[o][0]
+            assert points.tobytes() == read_bin(seq / "velodyne" / f"{o:06}.bin").tobytes(), (root, o)

@@ -305,11 +305,7 @@ fn pair_ids(
 
 /// `--pitch`, or the sensor's range image FOV, or the dataset's preset.
 fn pitch(a: &MixArgs, kind: lasermix::core::kind::Kind, sensor: &Decided) -> (f64, f64) {
-    let preset = match sensor.sensor {
-        Some(_) => (sensor.range.fov_down, sensor.range.fov_up),
-        None => lasermix::input::presets::pitch(kind),
-    };
-    a.pitch.map_or(preset, |p| (p.down, p.up))
+    a.pitch.map_or(sensor.pitch(kind), |p| (p.down, p.up))
 }
 
 /// The strategies that have a range-view form (`mix --cache`).

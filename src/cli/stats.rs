@@ -230,7 +230,7 @@ fn refuse_unused(a: &StatsArgs) -> anyhow::Result<()> {
 
 fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::Result<Outcome> {
     let ds = a.dataset.open(root)?;
-    let (_, mut pitch, radius) = presets(ds.source.scans);
+    let (_, _, radius) = presets(ds.source.scans);
     // the sensor (`--sensor`, or `auto` on up to 4 scans per recording topic, as convert and mix
     // choose it) gives the range image, its ring order, and the inclination range
     let sensor =
@@ -241,8 +241,8 @@ fn run_dataset(a: &StatsArgs, p: &Printer, root: &Path, out: &Path) -> anyhow::R
             "range view for {}",
             super::advice::how(&sensor.how)
         ));
-        pitch = (sensor.range.fov_down, sensor.range.fov_up);
     }
+    let pitch = sensor.pitch(ds.source.scans);
     let mut range = sensor.range;
     super::args::rows_for_image(p, &mut range, a.range, a.fov.is_some())?;
     if let Some(r) = a.range {

@@ -306,6 +306,16 @@ pub struct Decided {
 }
 
 impl Decided {
+    /// LaserMix's pitch range (down, up) in degrees for scans recorded as `scans`: the sensor's
+    /// FOV where a sensor decided the image, else the dataset's preset
+    /// ([`crate::input::presets::pitch`]: SemanticKITTI's −25…3°, nuScenes' −30…10°), as mmdet3d's
+    /// configs set it per dataset. One rule for `mix`, `stats` and Python's `Dataset.pitch`.
+    pub fn pitch(&self, scans: crate::core::kind::Kind) -> (f64, f64) {
+        match self.sensor {
+            Some(_) => (self.range.fov_down, self.range.fov_up),
+            None => crate::input::presets::pitch(scans),
+        }
+    }
     /// Where a sensor given (`--sensor PRESET` or a sensor file) contradicts what the scans'
     /// ring column shows, one sentence each: another ring order (the image comes out upside
     /// down), more beams or under 7/8 of them (rings past the image, or rows left empty), or beams measured
